@@ -1,0 +1,1 @@
+//! Integrators: the Monte Carlo reference and the SH methods.

@@ -1,0 +1,26 @@
+//! # polylight-core
+//!
+//! The renderer's domain layer, free of file formats. Stages are types
+//! (style guide §3.5): `SceneDesc` (in `polylight-io`) → [`scene::Scene`] →
+//! precomputed visibility and BRDF tables → film.
+//!
+//! * [`brdf`] — the `Brdf` trait, analytic and measured models, SH projection.
+//! * [`geometry`], [`scene`], [`light`], [`camera`] — meshes, BVH ray casting, polygon lights.
+//! * [`sampling`] — solid-angle sampling of spherical polygons (MC reference).
+//! * [`visibility`] — per-vertex visibility cube maps, BSPVTs, SH visibility.
+//! * [`integrator`] — Monte Carlo reference and the SH methods.
+//! * [`film`] — images and per-vertex image formation.
+//! * [`progress`] — progress reporting without printing.
+//!
+//! Conventions: `ARCHITECTURE.md` § Conventions.
+
+pub mod brdf;
+pub mod camera;
+pub mod film;
+pub mod geometry;
+pub mod integrator;
+pub mod light;
+pub mod progress;
+pub mod sampling;
+pub mod scene;
+pub mod visibility;

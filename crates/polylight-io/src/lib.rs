@@ -1,0 +1,7 @@
+//! # polylight-io
+//!
+//! File formats: scene description (TOML), meshes (PLY/OBJ), MERL BRDFs,
+//! images (OpenEXR/PNG) and versioned cache files. Every reader reports the
+//! file and the place of a problem; every writer is atomic (temp + rename).
+
+pub mod atomic;

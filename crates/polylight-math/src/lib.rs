@@ -1,0 +1,29 @@
+//! # polylight-math
+//!
+//! Pure, dependency-light mathematics for polylight. Everything here is `f64`
+//! (see `ARCHITECTURE.md` § Numerics for why) and independent of files, scenes
+//! and threads, so it compiles fast and carries most of the unit tests.
+//!
+//! * [`sh`] — the real spherical-harmonic basis (`algorithms.md` §5.1–5.3),
+//!   its index `k = l² + l + m`, z-rotation, and the shared zonal lobe set (§3.2).
+//! * [`sphere`] — convex spherical polygons: clipping and splitting by planes
+//!   through the origin, signed solid angle, orientation, clean-up.
+//! * [`shint`] — analytic integrals of SH over spherical polygons: the
+//!   Wang & Ramamoorthi zonal recurrence (§3.1) and, as an independent second
+//!   route, Arvo/Belcour axial moments (§3.3, §3.5).
+//! * [`cubemap`] — the OpenGL cube-map face tables used by the visibility trees (§0).
+//! * [`quadrature`], [`frame`], [`robust`], [`rng`] — the supporting toolkit.
+//!
+//! Conventions (frames, orientation, SH basis) are written down once in
+//! `ARCHITECTURE.md` § Conventions.
+
+pub mod cubemap;
+pub mod frame;
+pub mod quadrature;
+pub mod rng;
+pub mod robust;
+pub mod sh;
+pub mod shint;
+pub mod sphere;
+
+pub use glam::DVec3;

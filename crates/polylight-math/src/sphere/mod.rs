@@ -1,0 +1,20 @@
+//! Convex spherical polygons (`algorithms.md` §0, §2.3, §3.1.1, §3.4).
+//!
+//! A spherical polygon is a list of directions whose consecutive pairs are
+//! joined by great-circle arcs shorter than π. polylight's orientation is
+//! **CCW-outside**: seen from outside the sphere the vertices turn
+//! counter-clockwise, equivalently every edge normal `normalize(w_e × w_{e+1})`
+//! points *into* the polygon, equivalently the signed solid angle is positive.
+//!
+//! Every plane through the origin cuts a spherical polygon along a great
+//! circle, so clipping by such planes (the BSPVT's split lines, §2.3, the
+//! horizon, cube-face frusta) keeps polygons spherical; the routines here work
+//! on unnormalised vertices too, since a direction's length does not change
+//! which side of such a plane it is on.
+
+mod polygon;
+
+pub use polygon::{
+    CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError,
+    SphericalPolygon, Verts, clip_by_plane, signed_solid_angle, split_by_plane,
+};

@@ -1,0 +1,437 @@
+use crate::robust::angle_between;
+use glam::DVec3;
+use smallvec::SmallVec;
+
+/// Inline vertex storage: light polygons are quads or small n-gons and every
+/// clip adds at most one vertex, so 12 covers nearly all sub-polygons without
+/// touching the heap.
+pub type Verts = SmallVec<[DVec3; 12]>;
+
+/// Consecutive vertices closer than this angle (radians) are merged (§2.6
+/// step 4). Two rounding-level duplicates from a clip differ by ~1e-16; a
+/// genuine BSPVT cell edge at cube resolution 4096 still spans ≥ 1e-4.
+pub const MERGE_ANGLE: f64 = 1e-9;
+
+/// Edges shorter than this arc are dropped before integrating: their normal
+/// `normalize(w_e × w_{e+1})` would be NaN (§3.4). Kept below [`MERGE_ANGLE`]
+/// so that it is never reached after merging; it guards direct callers.
+pub const MIN_EDGE_ANGLE: f64 = 1e-12;
+
+/// Pieces with `|Ω|` below this (steradians) vanish (§3.4): their SH integral
+/// is below `Ω · max|Y_k| < 1e-13` for every band used here.
+pub const MIN_SOLID_ANGLE: f64 = 1e-14;
+
+/// A vertex may lie this far (as a sine of an angle) on the wrong side of an
+/// edge plane before a polygon is declared non-convex; collinear input
+/// vertices typed by a user to ~10 digits stay accepted.
+pub const CONVEXITY_TOLERANCE: f64 = 1e-10;
+
+/// Why a list of directions is not a valid convex spherical polygon.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolygonError {
+    /// Fewer than three distinct vertices.
+    #[error("a spherical polygon needs at least 3 distinct vertices, got {0}")]
+    TooFewVertices(usize),
+    /// A vertex is zero, infinite or NaN.
+    #[error("vertex {index} ({vertex:?}) is not a finite non-zero direction")]
+    BadVertex { index: usize, vertex: [f64; 3] },
+    /// Two consecutive vertices are antipodal, so the edge between them is not unique.
+    #[error(
+        "vertices {0} and {1} are (nearly) antipodal: the great-circle edge between them is undefined"
+    )]
+    AntipodalEdge(usize, usize),
+    /// The vertices are not convex (or not in one open hemisphere).
+    #[error(
+        "the polygon is not convex: vertex {vertex} lies outside the great circle of edge {edge}"
+    )]
+    NotConvex { edge: usize, vertex: usize },
+    /// Zero area.
+    #[error("the polygon is degenerate (solid angle {0:e} sr)")]
+    Degenerate(f64),
+    /// Valid but clockwise as seen from outside.
+    #[error(
+        "the vertices run clockwise as seen from outside the sphere (solid angle {0:e}); list them counter-clockwise"
+    )]
+    Clockwise(f64),
+}
+
+/// A convex spherical polygon with unit vertices, CCW-outside.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SphericalPolygon {
+    vertices: Verts,
+}
+
+impl SphericalPolygon {
+    /// Validates user input strictly: directions are normalised, exact
+    /// duplicates merged, and the result must be convex, non-degenerate and
+    /// counter-clockwise as seen from outside.
+    ///
+    /// # Errors
+    /// Any [`PolygonError`].
+    pub fn new(directions: &[DVec3]) -> Result<Self, PolygonError> {
+        let mut v = Verts::new();
+        for (index, d) in directions.iter().enumerate() {
+            let len = d.length();
+            if !len.is_finite() || len == 0.0 || !d.is_finite() {
+                return Err(PolygonError::BadVertex {
+                    index,
+                    vertex: d.to_array(),
+                });
+            }
+            v.push(*d / len);
+        }
+        merge_near_duplicates(&mut v);
+        if v.len() < 3 {
+            return Err(PolygonError::TooFewVertices(v.len()));
+        }
+        let m = v.len();
+        for e in 0..m {
+            let (a, b) = (v[e], v[(e + 1) % m]);
+            if a.cross(b).length() < MIN_EDGE_ANGLE && a.dot(b) < 0.0 {
+                return Err(PolygonError::AntipodalEdge(e, (e + 1) % m));
+            }
+        }
+        let omega = signed_solid_angle(&v);
+        if omega.abs() < MIN_SOLID_ANGLE {
+            return Err(PolygonError::Degenerate(omega));
+        }
+        // Convexity: every vertex on the inner side of every edge plane, for
+        // one consistent orientation.
+        let sign = omega.signum();
+        for e in 0..m {
+            let u = v[e].cross(v[(e + 1) % m]).normalize_or_zero() * sign;
+            for k in 0..m {
+                if k == e || k == (e + 1) % m {
+                    continue;
+                }
+                if u.dot(v[k]) < -CONVEXITY_TOLERANCE {
+                    return Err(PolygonError::NotConvex { edge: e, vertex: k });
+                }
+            }
+        }
+        if omega < 0.0 {
+            return Err(PolygonError::Clockwise(omega));
+        }
+        Ok(Self { vertices: v })
+    }
+
+    /// Builds a polygon from directions produced by clipping (any lengths,
+    /// any orientation): normalises, merges near-duplicates, orients
+    /// CCW-outside and returns `None` if nothing of measure remains. No
+    /// convexity check: clipping a convex polygon by planes keeps it convex.
+    #[must_use]
+    pub fn from_clipped(directions: &[DVec3]) -> Option<Self> {
+        let mut v: Verts = directions.iter().map(|d| d.normalize_or_zero()).collect();
+        if v.contains(&DVec3::ZERO) {
+            v.retain(|d| *d != DVec3::ZERO);
+        }
+        merge_near_duplicates(&mut v);
+        if v.len() < 3 {
+            return None;
+        }
+        let omega = signed_solid_angle(&v);
+        if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
+            return None;
+        }
+        if omega < 0.0 {
+            v.reverse();
+        }
+        Some(Self { vertices: v })
+    }
+
+    /// The unit vertices, CCW-outside.
+    #[must_use]
+    pub fn vertices(&self) -> &[DVec3] {
+        &self.vertices
+    }
+
+    /// Solid angle in steradians (positive).
+    #[must_use]
+    pub fn solid_angle(&self) -> f64 {
+        signed_solid_angle(&self.vertices)
+    }
+
+    /// The same region with the opposite vertex order (clockwise-outside).
+    /// Only for tests of orientation handling.
+    #[must_use]
+    pub fn reversed_vertices(&self) -> Verts {
+        self.vertices.iter().rev().copied().collect()
+    }
+
+    /// The part with `normal · d ≥ 0`, or `None` if it has no measure.
+    #[must_use]
+    pub fn clip(&self, normal: DVec3) -> Option<Self> {
+        let mut out = Verts::new();
+        clip_by_plane(&self.vertices, normal, &mut out);
+        Self::from_clipped(&out)
+    }
+
+    /// The parts with `normal · d < 0` and `normal · d ≥ 0`.
+    #[must_use]
+    pub fn split(&self, normal: DVec3) -> (Option<Self>, Option<Self>) {
+        let (mut neg, mut pos) = (Verts::new(), Verts::new());
+        split_by_plane(&self.vertices, normal, &mut neg, &mut pos);
+        (Self::from_clipped(&neg), Self::from_clipped(&pos))
+    }
+
+    /// The part above the horizon `z ≥ 0` of the local frame.
+    #[must_use]
+    pub fn clip_to_horizon(&self) -> Option<Self> {
+        self.clip(DVec3::Z)
+    }
+}
+
+/// Removes consecutive (cyclically) vertices closer than [`MERGE_ANGLE`].
+fn merge_near_duplicates(v: &mut Verts) {
+    let mut i = 0;
+    while v.len() > 1 && i < v.len() {
+        let j = (i + 1) % v.len();
+        if angle_between(v[i], v[j]) < MERGE_ANGLE {
+            v.remove(j);
+            if j < i {
+                i -= 1;
+            }
+        } else {
+            i += 1;
+        }
+    }
+}
+
+/// Signed solid angle of a convex spherical polygon with unit vertices by the
+/// Van Oosterom–Strackee fan (§3.1.1):
+/// `Ω = Σ_k 2 atan2(w_0·(w_k×w_{k+1}), 1 + w_0·w_k + w_k·w_{k+1} + w_{k+1}·w_0)`.
+/// Positive for CCW-outside. Accurate for tiny polygons, unlike the
+/// interior-angle sum.
+#[must_use]
+pub fn signed_solid_angle(v: &[DVec3]) -> f64 {
+    if v.len() < 3 {
+        return 0.0;
+    }
+    let w0 = v[0];
+    let mut sum = 0.0;
+    for k in 1..v.len() - 1 {
+        let (a, b) = (v[k], v[k + 1]);
+        let num = w0.dot(a.cross(b));
+        let den = 1.0 + w0.dot(a) + a.dot(b) + b.dot(w0);
+        sum += 2.0 * num.atan2(den);
+    }
+    sum
+}
+
+/// Sutherland–Hodgman clip of a convex polygon (vertices of any length) by
+/// the plane through the origin with normal `n`, keeping `n·d ≥ 0`.
+/// Intersections `p0 + t (p1 − p0)`, `t = d0 / (d0 − d1)`, lie on the chord,
+/// hence on the great circle through `p0`, `p1`.
+pub fn clip_by_plane(v: &[DVec3], n: DVec3, out: &mut Verts) {
+    out.clear();
+    let m = v.len();
+    if m == 0 {
+        return;
+    }
+    let mut prev = v[m - 1];
+    let mut dp = n.dot(prev);
+    for &cur in v {
+        let dc = n.dot(cur);
+        if (dp >= 0.0) != (dc >= 0.0) {
+            let t = dp / (dp - dc);
+            out.push(prev + t * (cur - prev));
+        }
+        if dc >= 0.0 {
+            out.push(cur);
+        }
+        prev = cur;
+        dp = dc;
+    }
+}
+
+/// One-pass two-sided Sutherland–Hodgman split (§2.4 step 4): vertices with
+/// `n·d < 0` go to `neg`, `n·d ≥ 0` to `pos`, and each crossing point to both.
+pub fn split_by_plane(v: &[DVec3], n: DVec3, neg: &mut Verts, pos: &mut Verts) {
+    neg.clear();
+    pos.clear();
+    let m = v.len();
+    if m == 0 {
+        return;
+    }
+    let mut prev = v[m - 1];
+    let mut dp = n.dot(prev);
+    for &cur in v {
+        let dc = n.dot(cur);
+        if (dp >= 0.0) != (dc >= 0.0) {
+            let t = dp / (dp - dc);
+            let x = prev + t * (cur - prev);
+            neg.push(x);
+            pos.push(x);
+        }
+        if dc >= 0.0 {
+            pos.push(cur);
+        } else {
+            neg.push(cur);
+        }
+        prev = cur;
+        dp = dc;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Pcg32;
+    use std::f64::consts::PI;
+
+    fn octant() -> SphericalPolygon {
+        SphericalPolygon::new(&[DVec3::X, DVec3::Y, DVec3::Z]).unwrap()
+    }
+
+    #[test]
+    fn octant_has_solid_angle_pi_over_two() {
+        assert!((octant().solid_angle() - PI / 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn clockwise_input_is_rejected_with_a_clear_error() {
+        let err = SphericalPolygon::new(&[DVec3::X, DVec3::Z, DVec3::Y]).unwrap_err();
+        assert!(matches!(err, PolygonError::Clockwise(_)), "{err}");
+    }
+
+    #[test]
+    fn non_convex_and_degenerate_inputs_are_rejected() {
+        let c = |x: f64, y: f64| DVec3::new(x, y, 1.0);
+        let dart = [c(-1.0, -1.0), c(1.0, -1.0), c(0.0, -0.5), c(0.0, 1.0)];
+        assert!(matches!(
+            SphericalPolygon::new(&dart),
+            Err(PolygonError::NotConvex { .. })
+        ));
+        let line = [c(0.0, 0.0), c(0.5, 0.0), c(1.0, 0.0)];
+        assert!(matches!(
+            SphericalPolygon::new(&line),
+            Err(PolygonError::Degenerate(_))
+        ));
+        assert!(matches!(
+            SphericalPolygon::new(&[DVec3::X, DVec3::X, DVec3::Y]),
+            Err(PolygonError::TooFewVertices(2))
+        ));
+        assert!(matches!(
+            SphericalPolygon::new(&[DVec3::X, DVec3::new(f64::NAN, 0.0, 1.0), DVec3::Y]),
+            Err(PolygonError::BadVertex { index: 1, .. })
+        ));
+    }
+
+    /// The six cube faces tile the sphere: 4π in total.
+    #[test]
+    fn cube_faces_sum_to_four_pi() {
+        let mut total = 0.0;
+        for f in 0..6 {
+            total += crate::cubemap::face_polygon(f).solid_angle();
+        }
+        assert!((total - 4.0 * PI).abs() < 1e-13);
+    }
+
+    /// Splitting preserves area: Ω(neg) + Ω(pos) = Ω for random cuts,
+    /// including cuts through vertices.
+    #[test]
+    fn split_preserves_solid_angle() {
+        let mut rng = Pcg32::new(11, 0);
+        let p = SphericalPolygon::new(&[
+            DVec3::new(-0.4, -0.3, 1.0),
+            DVec3::new(0.5, -0.4, 1.0),
+            DVec3::new(0.6, 0.5, 1.0),
+            DVec3::new(-0.3, 0.4, 1.0),
+        ])
+        .unwrap();
+        let omega = p.solid_angle();
+        for i in 0..200 {
+            let n = if i < 4 {
+                // Through a vertex.
+                p.vertices()[i].cross(DVec3::new(0.1, 0.9, 0.2)).normalize()
+            } else {
+                DVec3::new(
+                    rng.next_f64() - 0.5,
+                    rng.next_f64() - 0.5,
+                    0.2 * (rng.next_f64() - 0.5),
+                )
+                .normalize()
+            };
+            let (a, b) = p.split(n);
+            let sum = a.map_or(0.0, |q| q.solid_angle()) + b.map_or(0.0, |q| q.solid_angle());
+            assert!((sum - omega).abs() < 1e-13, "cut {i}: {sum} vs {omega}");
+        }
+    }
+
+    /// All 2⁴ sign patterns of a quad against a plane (style guide §4: test
+    /// the general clip exhaustively): the clipped area equals the area of
+    /// the polygon intersected with the half-space, computed independently as
+    /// Ω(P) − Ω(P ∩ other side).
+    #[test]
+    fn clip_all_sign_patterns() {
+        let quad: Vec<DVec3> = (0..4)
+            .map(|k| {
+                let a = PI / 2.0 * k as f64 + 0.3;
+                DVec3::new(0.6 * a.cos(), 0.6 * a.sin(), 1.0).normalize()
+            })
+            .collect();
+        let p = SphericalPolygon::new(&quad).unwrap();
+        for pattern in 0..16u32 {
+            // A plane normal n with sign(n·v_k) = bit k where realisable.
+            let target: Vec<f64> = (0..4)
+                .map(|k| if pattern >> k & 1 == 1 { 1.0 } else { -1.0 })
+                .collect();
+            // Least-squares-ish: n = Σ target_k v_k, then test the realised pattern.
+            let n: DVec3 = quad.iter().zip(&target).map(|(v, t)| *v * *t).sum();
+            let n = if n.length() < 1e-12 {
+                DVec3::Z
+            } else {
+                n.normalize()
+            };
+            let pos = p.clip(n).map_or(0.0, |q| q.solid_angle());
+            let neg = p.clip(-n).map_or(0.0, |q| q.solid_angle());
+            assert!(
+                (pos + neg - p.solid_angle()).abs() < 1e-13,
+                "pattern {pattern:04b}"
+            );
+            for q in p.clip(n).iter() {
+                for v in q.vertices() {
+                    assert!(
+                        n.dot(*v) > -1e-15,
+                        "pattern {pattern:04b}: vertex on the wrong side"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn from_clipped_orients_and_drops_vanishing_pieces() {
+        let v = [DVec3::X, DVec3::Z, DVec3::Y];
+        let p = SphericalPolygon::from_clipped(&v).unwrap();
+        assert!(p.solid_angle() > 0.0);
+        let tiny = [
+            DVec3::Z,
+            DVec3::new(1e-9, 0.0, 1.0),
+            DVec3::new(0.0, 1e-9, 1.0),
+        ];
+        assert!(SphericalPolygon::from_clipped(&tiny).is_none());
+        let dup = [DVec3::X, DVec3::X * 2.0, DVec3::Y, DVec3::Z];
+        assert_eq!(
+            SphericalPolygon::from_clipped(&dup)
+                .unwrap()
+                .vertices()
+                .len(),
+            3
+        );
+    }
+
+    #[test]
+    fn solid_angle_is_accurate_for_tiny_polygons() {
+        // A spherical square of side s near the pole: Ω ≈ s² (1 − s²/6 …).
+        let s = 1e-6;
+        let v = [
+            DVec3::new(0.0, 0.0, 1.0),
+            DVec3::new(s, 0.0, 1.0),
+            DVec3::new(s, s, 1.0),
+            DVec3::new(0.0, s, 1.0),
+        ];
+        let p = SphericalPolygon::from_clipped(&v).unwrap();
+        assert!((p.solid_angle() / (s * s) - 1.0).abs() < 1e-8);
+    }
+}
