@@ -5,3 +5,4 @@
 //! file and the place of a problem; every writer is atomic (temp + rename).
 
 pub mod atomic;
+pub mod cache;

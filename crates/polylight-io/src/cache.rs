@@ -1,0 +1,301 @@
+//! Versioned, hash-keyed cache files (style guide §3.5 item 11).
+//!
+//! Layout (little-endian):
+//!
+//! ```text
+//! magic     8 bytes  b"PLYLIGHT"
+//! kind      8 bytes  what the payload is, e.g. b"BRDFSH\0\0", b"BSPVT\0\0\0"
+//! version   u32      the payload format version of that kind
+//! hash     32 bytes  SHA-256 of the inputs (files, settings) the payload was made from
+//! length    u64      payload bytes
+//! payload   length bytes
+//! checksum 32 bytes  SHA-256 of the payload
+//! ```
+//!
+//! A reader states what it expects (kind, version, input hash); anything else
+//! is a [`CacheError`], never a panic and never a silently wrong result.
+//! Writes are atomic ([`crate::atomic`]).
+
+use crate::atomic::{AtomicWriteError, write_atomic};
+use sha2::{Digest, Sha256};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"PLYLIGHT";
+const HEADER_LEN: usize = 8 + 8 + 4 + 32 + 8;
+
+/// Why a cache file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    /// Missing or unreadable.
+    #[error("cannot read cache {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not a polylight cache, or truncated / corrupted.
+    #[error("{path} is not a valid polylight cache: {reason}")]
+    Corrupt { path: PathBuf, reason: String },
+    /// A cache of another kind.
+    #[error("{path} holds a `{found}` cache, expected `{expected}`")]
+    WrongKind {
+        path: PathBuf,
+        expected: String,
+        found: String,
+    },
+    /// Written by another format version.
+    #[error(
+        "{path}: cache format version {found}, this polylight reads version {expected}; recompute it"
+    )]
+    Version {
+        path: PathBuf,
+        expected: u32,
+        found: u32,
+    },
+    /// Made from other inputs or settings.
+    #[error(
+        "{path} is stale: made from inputs {found}, the current inputs hash to {expected}; recompute it"
+    )]
+    Stale {
+        path: PathBuf,
+        expected: String,
+        found: String,
+    },
+    /// Writing failed.
+    #[error(transparent)]
+    Write(#[from] AtomicWriteError),
+}
+
+/// Incremental SHA-256 over everything a cached result depends on.
+#[derive(Debug, Clone, Default)]
+pub struct InputHasher(Sha256);
+
+impl InputHasher {
+    /// A fresh hasher.
+    #[must_use]
+    pub fn new() -> Self {
+        Self(Sha256::new())
+    }
+
+    /// Adds a labelled byte string (the label keeps fields from running together).
+    pub fn bytes(&mut self, label: &str, data: &[u8]) -> &mut Self {
+        self.0.update((label.len() as u64).to_le_bytes());
+        self.0.update(label.as_bytes());
+        self.0.update((data.len() as u64).to_le_bytes());
+        self.0.update(data);
+        self
+    }
+
+    /// Adds a labelled `u64`.
+    pub fn u64(&mut self, label: &str, v: u64) -> &mut Self {
+        self.bytes(label, &v.to_le_bytes())
+    }
+
+    /// Adds a labelled `f64` (bit pattern).
+    pub fn f64(&mut self, label: &str, v: f64) -> &mut Self {
+        self.bytes(label, &v.to_bits().to_le_bytes())
+    }
+
+    /// Adds a labelled slice of `f32`s.
+    pub fn f32s(&mut self, label: &str, v: &[f32]) -> &mut Self {
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        self.bytes(label, &bytes)
+    }
+
+    /// Adds the contents of a file.
+    ///
+    /// # Errors
+    /// If the file cannot be read.
+    pub fn file(&mut self, label: &str, path: &Path) -> Result<&mut Self, std::io::Error> {
+        let mut f = std::fs::File::open(path)?;
+        let mut h = Sha256::new();
+        let mut buf = vec![0u8; 1 << 20];
+        loop {
+            let n = f.read(&mut buf)?;
+            if n == 0 {
+                break;
+            }
+            h.update(&buf[..n]);
+        }
+        let digest: [u8; 32] = h.finalize().into();
+        Ok(self.bytes(label, &digest))
+    }
+
+    /// The digest.
+    #[must_use]
+    pub fn finish(&self) -> [u8; 32] {
+        self.0.clone().finalize().into()
+    }
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+fn kind_str(k: &[u8]) -> String {
+    String::from_utf8_lossy(k)
+        .trim_end_matches('\0')
+        .to_string()
+}
+
+/// Writes a cache file atomically.
+///
+/// # Errors
+/// If the file cannot be written.
+pub fn write_cache(
+    path: &Path,
+    kind: &[u8; 8],
+    version: u32,
+    input_hash: &[u8; 32],
+    payload: &[u8],
+) -> Result<(), CacheError> {
+    let checksum: [u8; 32] = Sha256::digest(payload).into();
+    write_atomic(path, |w| {
+        w.write_all(MAGIC)?;
+        w.write_all(kind)?;
+        w.write_all(&version.to_le_bytes())?;
+        w.write_all(input_hash)?;
+        w.write_all(&(payload.len() as u64).to_le_bytes())?;
+        w.write_all(payload)?;
+        w.write_all(&checksum)
+    })?;
+    Ok(())
+}
+
+/// Reads a cache file and checks kind, version, input hash and checksum.
+///
+/// # Errors
+/// Any [`CacheError`].
+pub fn read_cache(
+    path: &Path,
+    kind: &[u8; 8],
+    version: u32,
+    input_hash: &[u8; 32],
+) -> Result<Vec<u8>, CacheError> {
+    let data = std::fs::read(path).map_err(|source| CacheError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let corrupt = |reason: &str| CacheError::Corrupt {
+        path: path.to_path_buf(),
+        reason: reason.to_string(),
+    };
+    if data.len() < HEADER_LEN + 32 {
+        return Err(corrupt(&format!(
+            "{} bytes is shorter than a header",
+            data.len()
+        )));
+    }
+    if &data[0..8] != MAGIC {
+        return Err(corrupt("bad magic number"));
+    }
+    if &data[8..16] != kind {
+        return Err(CacheError::WrongKind {
+            path: path.to_path_buf(),
+            expected: kind_str(kind),
+            found: kind_str(&data[8..16]),
+        });
+    }
+    let found_version = u32::from_le_bytes(data[16..20].try_into().expect("4 bytes"));
+    if found_version != version {
+        return Err(CacheError::Version {
+            path: path.to_path_buf(),
+            expected: version,
+            found: found_version,
+        });
+    }
+    if &data[20..52] != input_hash {
+        return Err(CacheError::Stale {
+            path: path.to_path_buf(),
+            expected: hex(input_hash),
+            found: hex(&data[20..52]),
+        });
+    }
+    let len = u64::from_le_bytes(data[52..60].try_into().expect("8 bytes"));
+    let expected_total = (HEADER_LEN as u64)
+        .checked_add(len)
+        .and_then(|x| x.checked_add(32));
+    if expected_total != Some(data.len() as u64) {
+        return Err(corrupt(&format!(
+            "payload length {len} does not match the file size {} (truncated?)",
+            data.len()
+        )));
+    }
+    let payload = &data[HEADER_LEN..HEADER_LEN + len as usize];
+    let checksum: [u8; 32] = Sha256::digest(payload).into();
+    if checksum[..] != data[HEADER_LEN + len as usize..] {
+        return Err(corrupt("payload checksum mismatch (corrupted file)"));
+    }
+    Ok(payload.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const KIND: &[u8; 8] = b"TEST\0\0\0\0";
+
+    fn hash(s: &str) -> [u8; 32] {
+        InputHasher::new().bytes("s", s.as_bytes()).finish()
+    }
+
+    #[test]
+    fn round_trip_and_every_rejection() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.bin");
+        let payload: Vec<u8> = (0..1000u32).flat_map(|x| x.to_le_bytes()).collect();
+        write_cache(&p, KIND, 3, &hash("a"), &payload).unwrap();
+        assert_eq!(read_cache(&p, KIND, 3, &hash("a")).unwrap(), payload);
+        assert!(matches!(
+            read_cache(&p, KIND, 3, &hash("b")),
+            Err(CacheError::Stale { .. })
+        ));
+        assert!(matches!(
+            read_cache(&p, KIND, 4, &hash("a")),
+            Err(CacheError::Version {
+                expected: 4,
+                found: 3,
+                ..
+            })
+        ));
+        assert!(matches!(
+            read_cache(&p, b"OTHER\0\0\0", 3, &hash("a")),
+            Err(CacheError::WrongKind { .. })
+        ));
+        // Truncation and corruption.
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() - 10]).unwrap();
+        assert!(matches!(
+            read_cache(&p, KIND, 3, &hash("a")),
+            Err(CacheError::Corrupt { .. })
+        ));
+        let mut flipped = bytes.clone();
+        flipped[HEADER_LEN + 5] ^= 1;
+        std::fs::write(&p, &flipped).unwrap();
+        let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
+        assert!(e.to_string().contains("checksum"), "{e}");
+        std::fs::write(&p, b"nonsense").unwrap();
+        assert!(matches!(
+            read_cache(&p, KIND, 3, &hash("a")),
+            Err(CacheError::Corrupt { .. })
+        ));
+        assert!(matches!(
+            read_cache(&dir.path().join("missing"), KIND, 3, &hash("a")),
+            Err(CacheError::Io { .. })
+        ));
+    }
+
+    #[test]
+    fn hasher_separates_fields() {
+        let a = InputHasher::new()
+            .bytes("x", b"ab")
+            .bytes("y", b"c")
+            .finish();
+        let b = InputHasher::new()
+            .bytes("x", b"a")
+            .bytes("y", b"bc")
+            .finish();
+        assert_ne!(a, b);
+    }
+}
