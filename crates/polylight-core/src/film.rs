@@ -20,12 +20,7 @@ impl Image {
     /// A black, uncovered image.
     #[must_use]
     pub fn new(width: usize, height: usize) -> Self {
-        Self {
-            width,
-            height,
-            pixels: vec![[0.0; 3]; width * height],
-            coverage: vec![false; width * height],
-        }
+        Self { width, height, pixels: vec![[0.0; 3]; width * height], coverage: vec![false; width * height] }
     }
 
     /// Flat index of pixel `(x, y)`.

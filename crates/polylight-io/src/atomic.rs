@@ -24,10 +24,7 @@ pub fn write_atomic<F>(path: &Path, fill: F) -> Result<(), AtomicWriteError>
 where
     F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
 {
-    let err = |source| AtomicWriteError {
-        path: path.to_path_buf(),
-        source,
-    };
+    let err = |source| AtomicWriteError { path: path.to_path_buf(), source };
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),

@@ -39,29 +39,13 @@ pub enum CacheError {
     Corrupt { path: PathBuf, reason: String },
     /// A cache of another kind.
     #[error("{path} holds a `{found}` cache, expected `{expected}`")]
-    WrongKind {
-        path: PathBuf,
-        expected: String,
-        found: String,
-    },
+    WrongKind { path: PathBuf, expected: String, found: String },
     /// Written by another format version.
-    #[error(
-        "{path}: cache format version {found}, this polylight reads version {expected}; recompute it"
-    )]
-    Version {
-        path: PathBuf,
-        expected: u32,
-        found: u32,
-    },
+    #[error("{path}: cache format version {found}, this polylight reads version {expected}; recompute it")]
+    Version { path: PathBuf, expected: u32, found: u32 },
     /// Made from other inputs or settings.
-    #[error(
-        "{path} is stale: made from inputs {found}, the current inputs hash to {expected}; recompute it"
-    )]
-    Stale {
-        path: PathBuf,
-        expected: String,
-        found: String,
-    },
+    #[error("{path} is stale: made from inputs {found}, the current inputs hash to {expected}; recompute it")]
+    Stale { path: PathBuf, expected: String, found: String },
     /// Writing failed.
     #[error(transparent)]
     Write(#[from] AtomicWriteError),
@@ -134,9 +118,7 @@ fn hex(b: &[u8]) -> String {
 }
 
 fn kind_str(k: &[u8]) -> String {
-    String::from_utf8_lossy(k)
-        .trim_end_matches('\0')
-        .to_string()
+    String::from_utf8_lossy(k).trim_end_matches('\0').to_string()
 }
 
 /// Writes a cache file atomically.
@@ -167,25 +149,11 @@ pub fn write_cache(
 ///
 /// # Errors
 /// Any [`CacheError`].
-pub fn read_cache(
-    path: &Path,
-    kind: &[u8; 8],
-    version: u32,
-    input_hash: &[u8; 32],
-) -> Result<Vec<u8>, CacheError> {
-    let data = std::fs::read(path).map_err(|source| CacheError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let corrupt = |reason: &str| CacheError::Corrupt {
-        path: path.to_path_buf(),
-        reason: reason.to_string(),
-    };
+pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 32]) -> Result<Vec<u8>, CacheError> {
+    let data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
+    let corrupt = |reason: &str| CacheError::Corrupt { path: path.to_path_buf(), reason: reason.to_string() };
     if data.len() < HEADER_LEN + 32 {
-        return Err(corrupt(&format!(
-            "{} bytes is shorter than a header",
-            data.len()
-        )));
+        return Err(corrupt(&format!("{} bytes is shorter than a header", data.len())));
     }
     if &data[0..8] != MAGIC {
         return Err(corrupt("bad magic number"));
@@ -199,11 +167,7 @@ pub fn read_cache(
     }
     let found_version = u32::from_le_bytes(data[16..20].try_into().expect("4 bytes"));
     if found_version != version {
-        return Err(CacheError::Version {
-            path: path.to_path_buf(),
-            expected: version,
-            found: found_version,
-        });
+        return Err(CacheError::Version { path: path.to_path_buf(), expected: version, found: found_version });
     }
     if &data[20..52] != input_hash {
         return Err(CacheError::Stale {
@@ -213,14 +177,9 @@ pub fn read_cache(
         });
     }
     let len = u64::from_le_bytes(data[52..60].try_into().expect("8 bytes"));
-    let expected_total = (HEADER_LEN as u64)
-        .checked_add(len)
-        .and_then(|x| x.checked_add(32));
+    let expected_total = (HEADER_LEN as u64).checked_add(len).and_then(|x| x.checked_add(32));
     if expected_total != Some(data.len() as u64) {
-        return Err(corrupt(&format!(
-            "payload length {len} does not match the file size {} (truncated?)",
-            data.len()
-        )));
+        return Err(corrupt(&format!("payload length {len} does not match the file size {} (truncated?)", data.len())));
     }
     let payload = &data[HEADER_LEN..HEADER_LEN + len as usize];
     let checksum: [u8; 32] = Sha256::digest(payload).into();
@@ -247,55 +206,27 @@ mod tests {
         let payload: Vec<u8> = (0..1000u32).flat_map(|x| x.to_le_bytes()).collect();
         write_cache(&p, KIND, 3, &hash("a"), &payload).unwrap();
         assert_eq!(read_cache(&p, KIND, 3, &hash("a")).unwrap(), payload);
-        assert!(matches!(
-            read_cache(&p, KIND, 3, &hash("b")),
-            Err(CacheError::Stale { .. })
-        ));
-        assert!(matches!(
-            read_cache(&p, KIND, 4, &hash("a")),
-            Err(CacheError::Version {
-                expected: 4,
-                found: 3,
-                ..
-            })
-        ));
-        assert!(matches!(
-            read_cache(&p, b"OTHER\0\0\0", 3, &hash("a")),
-            Err(CacheError::WrongKind { .. })
-        ));
+        assert!(matches!(read_cache(&p, KIND, 3, &hash("b")), Err(CacheError::Stale { .. })));
+        assert!(matches!(read_cache(&p, KIND, 4, &hash("a")), Err(CacheError::Version { expected: 4, found: 3, .. })));
+        assert!(matches!(read_cache(&p, b"OTHER\0\0\0", 3, &hash("a")), Err(CacheError::WrongKind { .. })));
         // Truncation and corruption.
         let bytes = std::fs::read(&p).unwrap();
         std::fs::write(&p, &bytes[..bytes.len() - 10]).unwrap();
-        assert!(matches!(
-            read_cache(&p, KIND, 3, &hash("a")),
-            Err(CacheError::Corrupt { .. })
-        ));
+        assert!(matches!(read_cache(&p, KIND, 3, &hash("a")), Err(CacheError::Corrupt { .. })));
         let mut flipped = bytes.clone();
         flipped[HEADER_LEN + 5] ^= 1;
         std::fs::write(&p, &flipped).unwrap();
         let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
         assert!(e.to_string().contains("checksum"), "{e}");
         std::fs::write(&p, b"nonsense").unwrap();
-        assert!(matches!(
-            read_cache(&p, KIND, 3, &hash("a")),
-            Err(CacheError::Corrupt { .. })
-        ));
-        assert!(matches!(
-            read_cache(&dir.path().join("missing"), KIND, 3, &hash("a")),
-            Err(CacheError::Io { .. })
-        ));
+        assert!(matches!(read_cache(&p, KIND, 3, &hash("a")), Err(CacheError::Corrupt { .. })));
+        assert!(matches!(read_cache(&dir.path().join("missing"), KIND, 3, &hash("a")), Err(CacheError::Io { .. })));
     }
 
     #[test]
     fn hasher_separates_fields() {
-        let a = InputHasher::new()
-            .bytes("x", b"ab")
-            .bytes("y", b"c")
-            .finish();
-        let b = InputHasher::new()
-            .bytes("x", b"a")
-            .bytes("y", b"bc")
-            .finish();
+        let a = InputHasher::new().bytes("x", b"ab").bytes("y", b"c").finish();
+        let b = InputHasher::new().bytes("x", b"a").bytes("y", b"bc").finish();
         assert_ne!(a, b);
     }
 }

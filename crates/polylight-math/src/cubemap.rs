@@ -13,36 +13,12 @@ pub const FACE_NAMES: [&str; 6] = ["NX", "PX", "NY", "PY", "NZ", "PZ"];
 
 /// `(U_f, V_f, W_f)` of each face.
 pub const FACE_AXES: [[DVec3; 3]; 6] = [
-    [
-        DVec3::new(0.0, 0.0, 1.0),
-        DVec3::new(0.0, -1.0, 0.0),
-        DVec3::new(-1.0, 0.0, 0.0),
-    ],
-    [
-        DVec3::new(0.0, 0.0, -1.0),
-        DVec3::new(0.0, -1.0, 0.0),
-        DVec3::new(1.0, 0.0, 0.0),
-    ],
-    [
-        DVec3::new(1.0, 0.0, 0.0),
-        DVec3::new(0.0, 0.0, -1.0),
-        DVec3::new(0.0, -1.0, 0.0),
-    ],
-    [
-        DVec3::new(1.0, 0.0, 0.0),
-        DVec3::new(0.0, 0.0, 1.0),
-        DVec3::new(0.0, 1.0, 0.0),
-    ],
-    [
-        DVec3::new(-1.0, 0.0, 0.0),
-        DVec3::new(0.0, -1.0, 0.0),
-        DVec3::new(0.0, 0.0, -1.0),
-    ],
-    [
-        DVec3::new(1.0, 0.0, 0.0),
-        DVec3::new(0.0, -1.0, 0.0),
-        DVec3::new(0.0, 0.0, 1.0),
-    ],
+    [DVec3::new(0.0, 0.0, 1.0), DVec3::new(0.0, -1.0, 0.0), DVec3::new(-1.0, 0.0, 0.0)],
+    [DVec3::new(0.0, 0.0, -1.0), DVec3::new(0.0, -1.0, 0.0), DVec3::new(1.0, 0.0, 0.0)],
+    [DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 0.0, -1.0), DVec3::new(0.0, -1.0, 0.0)],
+    [DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 0.0, 1.0), DVec3::new(0.0, 1.0, 0.0)],
+    [DVec3::new(-1.0, 0.0, 0.0), DVec3::new(0.0, -1.0, 0.0), DVec3::new(0.0, 0.0, -1.0)],
+    [DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, -1.0, 0.0), DVec3::new(0.0, 0.0, 1.0)],
 ];
 
 /// The unnormalised direction of face point `(x, y)` on face `f`.
@@ -112,8 +88,7 @@ pub fn rect_solid_angle(x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
 /// The whole face `f` as a CCW-outside spherical polygon.
 #[must_use]
 pub fn face_polygon(face: usize) -> SphericalPolygon {
-    let corners =
-        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| omega(face, x, y));
+    let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| omega(face, x, y));
     SphericalPolygon::from_clipped(&corners).expect("a cube face has solid angle 4π/6")
 }
 

@@ -42,11 +42,7 @@ impl Frame {
             return Self::from_normal(n);
         }
         let t = tangential / len;
-        Self {
-            t,
-            b: n.cross(t),
-            n,
-        }
+        Self { t, b: n.cross(t), n }
     }
 
     /// World → local.
@@ -80,12 +76,8 @@ mod tests {
 
     #[test]
     fn frames_are_right_handed_orthonormal() {
-        for n in [
-            DVec3::Z,
-            -DVec3::Z,
-            DVec3::new(0.3, -0.4, 0.5).normalize(),
-            DVec3::new(1e-9, 0.0, -1.0).normalize(),
-        ] {
+        for n in [DVec3::Z, -DVec3::Z, DVec3::new(0.3, -0.4, 0.5).normalize(), DVec3::new(1e-9, 0.0, -1.0).normalize()]
+        {
             check_orthonormal(&Frame::from_normal(n));
             let f = Frame::view_aligned(n, DVec3::new(0.2, 0.9, -0.1).normalize());
             check_orthonormal(&f);

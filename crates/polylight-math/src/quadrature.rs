@@ -93,11 +93,7 @@ mod tests {
             let (x, w) = gauss_legendre(n);
             for d in 0..2 * n {
                 let got: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(d as i32)).sum();
-                let exact = if d % 2 == 1 {
-                    0.0
-                } else {
-                    2.0 / (d as f64 + 1.0)
-                };
+                let exact = if d % 2 == 1 { 0.0 } else { 2.0 / (d as f64 + 1.0) };
                 assert!((got - exact).abs() < 1e-13, "n={n} d={d}: {got} vs {exact}");
             }
         }

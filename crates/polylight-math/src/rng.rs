@@ -19,9 +19,7 @@ pub fn splitmix64(mut z: u64) -> u64 {
 /// Hashes a key of several integers into one 64-bit seed.
 #[must_use]
 pub fn hash_key(parts: &[u64]) -> u64 {
-    parts
-        .iter()
-        .fold(0x243F_6A88_85A3_08D3, |h, &p| splitmix64(h ^ splitmix64(p)))
+    parts.iter().fold(0x243F_6A88_85A3_08D3, |h, &p| splitmix64(h ^ splitmix64(p)))
 }
 
 /// PCG32 (XSH-RR output, 64-bit LCG state).
@@ -37,10 +35,7 @@ impl Pcg32 {
     /// A generator for `seed` on stream `stream`.
     #[must_use]
     pub fn new(seed: u64, stream: u64) -> Self {
-        let mut rng = Self {
-            state: 0,
-            inc: (stream << 1) | 1,
-        };
+        let mut rng = Self { state: 0, inc: (stream << 1) | 1 };
         rng.next_u32();
         rng.state = rng.state.wrapping_add(seed);
         rng.next_u32();
@@ -83,12 +78,7 @@ mod tests {
     fn pcg32_matches_reference_stream() {
         let mut rng = Pcg32::new(42, 54);
         let got: Vec<u32> = (0..6).map(|_| rng.next_u32()).collect();
-        assert_eq!(
-            got,
-            [
-                0xa15c02b7, 0x7b47f409, 0xba1d3330, 0x83d2f293, 0xbfa4784b, 0xcbed606e
-            ]
-        );
+        assert_eq!(got, [0xa15c02b7, 0x7b47f409, 0xba1d3330, 0x83d2f293, 0xbfa4784b, 0xcbed606e]);
     }
 
     #[test]

@@ -20,10 +20,7 @@ pub fn safe_sqrt(x: f64) -> f64 {
 #[inline]
 #[must_use]
 pub fn safe_acos(x: f64) -> f64 {
-    debug_assert!(
-        x.abs() < 1.0 + TRIG_DOMAIN_SLACK || x.is_nan(),
-        "safe_acos({x})"
-    );
+    debug_assert!(x.abs() < 1.0 + TRIG_DOMAIN_SLACK || x.is_nan(), "safe_acos({x})");
     x.clamp(-1.0, 1.0).acos()
 }
 
@@ -31,10 +28,7 @@ pub fn safe_acos(x: f64) -> f64 {
 #[inline]
 #[must_use]
 pub fn safe_asin(x: f64) -> f64 {
-    debug_assert!(
-        x.abs() < 1.0 + TRIG_DOMAIN_SLACK || x.is_nan(),
-        "safe_asin({x})"
-    );
+    debug_assert!(x.abs() < 1.0 + TRIG_DOMAIN_SLACK || x.is_nan(), "safe_asin({x})");
     x.clamp(-1.0, 1.0).asin()
 }
 

@@ -40,17 +40,10 @@ pub fn run(cmd: ShCommand) -> Result<()> {
 /// Parses `"x,y,z x,y,z …"` (whitespace- or semicolon-separated triples).
 pub fn parse_vertices(s: &str) -> Result<Vec<DVec3>> {
     let mut out = Vec::new();
-    for (i, tok) in s
-        .split(|c: char| c.is_whitespace() || c == ';')
-        .filter(|t| !t.is_empty())
-        .enumerate()
-    {
+    for (i, tok) in s.split(|c: char| c.is_whitespace() || c == ';').filter(|t| !t.is_empty()).enumerate() {
         let parts: Vec<&str> = tok.split(',').collect();
         if parts.len() != 3 {
-            bail!(
-                "vertex {} (`{tok}`): expected three comma-separated numbers x,y,z",
-                i + 1
-            );
+            bail!("vertex {} (`{tok}`): expected three comma-separated numbers x,y,z", i + 1);
         }
         let mut v = [0.0; 3];
         for (j, p) in parts.iter().enumerate() {

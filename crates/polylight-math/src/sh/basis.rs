@@ -51,24 +51,10 @@ impl ShEvaluator {
             }
         }
         let sectoral = (0..order.max(1))
-            .map(|m| {
-                if m == 0 {
-                    0.0
-                } else {
-                    -((2.0 * m as f64 + 1.0) / (2.0 * m as f64)).sqrt()
-                }
-            })
+            .map(|m| if m == 0 { 0.0 } else { -((2.0 * m as f64 + 1.0) / (2.0 * m as f64)).sqrt() })
             .collect();
-        let first_off = (0..order.max(1))
-            .map(|m| (2.0 * m as f64 + 3.0).sqrt())
-            .collect();
-        Self {
-            order,
-            a,
-            b,
-            sectoral,
-            first_off,
-        }
+        let first_off = (0..order.max(1)).map(|m| (2.0 * m as f64 + 3.0).sqrt()).collect();
+        Self { order, a, b, sectoral, first_off }
     }
 
     /// The order (number of bands) these tables serve.
@@ -99,9 +85,7 @@ impl ShEvaluator {
         for m in 0..n {
             for l in (m + 2)..n {
                 let i = legendre_index(l, m);
-                out[i] = self.a[i]
-                    * (z * out[legendre_index(l - 1, m)]
-                        - self.b[i] * out[legendre_index(l - 2, m)]);
+                out[i] = self.a[i] * (z * out[legendre_index(l - 1, m)] - self.b[i] * out[legendre_index(l - 2, m)]);
             }
         }
     }
@@ -112,11 +96,7 @@ impl ShEvaluator {
         let n = self.order;
         self.legendre(d.z, scratch);
         let rho = (d.x * d.x + d.y * d.y).sqrt();
-        let (c1, s1) = if rho < POLE_EPSILON {
-            (1.0, 0.0)
-        } else {
-            (d.x / rho, d.y / rho)
-        };
+        let (c1, s1) = if rho < POLE_EPSILON { (1.0, 0.0) } else { (d.x / rho, d.y / rho) };
         let sqrt2 = std::f64::consts::SQRT_2;
         for l in 0..n {
             out[l * l + l] = scratch[legendre_index(l, 0)];
@@ -166,13 +146,7 @@ mod tests {
 
     #[test]
     fn low_orders_match_closed_forms() {
-        for d in [
-            DVec3::new(0.3, -0.5, 0.81),
-            DVec3::new(-0.7, 0.1, -0.2),
-            DVec3::Z,
-            -DVec3::Z,
-            DVec3::X,
-        ] {
+        for d in [DVec3::new(0.3, -0.5, 0.81), DVec3::new(-0.7, 0.1, -0.2), DVec3::Z, -DVec3::Z, DVec3::X] {
             let d = d.normalize();
             let (x, y, z) = (d.x, d.y, d.z);
             let y_all = eval_basis(3, d);
@@ -188,11 +162,7 @@ mod tests {
                 (index(2, 2), 0.546_274_215_296_039_6 * (x * x - y * y)),
             ];
             for (k, want) in expected {
-                assert!(
-                    (y_all[k] - want).abs() < CLOSED_FORM_TOLERANCE,
-                    "k={k} d={d}: {} vs {want}",
-                    y_all[k]
-                );
+                assert!((y_all[k] - want).abs() < CLOSED_FORM_TOLERANCE, "k={k} d={d}: {} vs {want}", y_all[k]);
             }
         }
     }
@@ -213,11 +183,7 @@ mod tests {
             let s = (1.0 - z * z).sqrt();
             for j in 0..nphi {
                 let phi = 2.0 * PI * j as f64 / nphi as f64;
-                e.eval(
-                    DVec3::new(s * phi.cos(), s * phi.sin(), *z),
-                    &mut y,
-                    &mut scratch,
-                );
+                e.eval(DVec3::new(s * phi.cos(), s * phi.sin(), *z), &mut y, &mut scratch);
                 let weight = w * 2.0 * PI / nphi as f64;
                 for a in 0..n2 {
                     let ya = y[a] * weight;
@@ -248,9 +214,7 @@ mod tests {
         let mut p = vec![0.0; order];
         crate::quadrature::legendre_polynomials(a.dot(b), &mut p);
         for l in 0..order {
-            let sum: f64 = (-(l as i32)..=l as i32)
-                .map(|m| ya[index(l, m)] * yb[index(l, m)])
-                .sum();
+            let sum: f64 = (-(l as i32)..=l as i32).map(|m| ya[index(l, m)] * yb[index(l, m)]).sum();
             let got = 4.0 * PI / (2 * l + 1) as f64 * sum;
             assert!((got - p[l]).abs() < 1e-13, "l={l}: {got} vs {}", p[l]);
         }

@@ -64,12 +64,8 @@ impl LobeSet {
     pub fn shared() -> &'static LobeSet {
         static SHARED: OnceLock<LobeSet> = OnceLock::new();
         SHARED.get_or_init(|| {
-            let dirs: Vec<DVec3> = super::lobe_table::LOBE_DIRECTIONS
-                .iter()
-                .map(|d| DVec3::from_array(*d))
-                .collect();
-            LobeSet::from_directions(super::MAX_ORDER, dirs)
-                .expect("the stored lobe table is well conditioned")
+            let dirs: Vec<DVec3> = super::lobe_table::LOBE_DIRECTIONS.iter().map(|d| DVec3::from_array(*d)).collect();
+            LobeSet::from_directions(super::MAX_ORDER, dirs).expect("the stored lobe table is well conditioned")
         })
     }
 
@@ -90,12 +86,7 @@ impl LobeSet {
             let scale = (2 * l + 1) as f64 / (4.0 * PI);
             blocks.push(inv.into_iter().map(|x| x * scale).collect());
         }
-        Some(Self {
-            order,
-            directions,
-            blocks,
-            conditions,
-        })
+        Some(Self { order, directions, blocks, conditions })
     }
 
     /// Greedy generation (see the module docs).
@@ -126,8 +117,7 @@ impl LobeSet {
                     best = Some((kappa, pair, inv));
                 }
             }
-            let (mut kappa, mut pair, mut inv) =
-                best.expect("random lobe candidates are almost surely non-singular");
+            let (mut kappa, mut pair, mut inv) = best.expect("random lobe candidates are almost surely non-singular");
             for step in 0..REFINE_STEPS {
                 if kappa < REFINE_TARGET {
                     break;
@@ -176,24 +166,21 @@ impl LobeSet {
     }
 
     /// Full SH coefficients `∫ Y_k`, `k < order²`, from zonal integrals
-    /// `zonal[i * stride + l] = S_l(ω_i)` (`i < 2·order − 1`, `l < order`).
+    /// `zonal[l * stride + i] = S_l(ω_i)` (band-major; `i < 2l + 1`, `l < order`).
     ///
     /// # Panics
     /// If `order` exceeds [`LobeSet::order`].
     pub fn sh_from_zonal(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
-        assert!(
-            order <= self.order,
-            "lobe set has {} bands, {order} requested",
-            self.order
-        );
+        assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
         for l in 0..order {
             let w = 2 * l + 1;
             let a = &self.blocks[l];
+            let z = &zonal[l * stride..l * stride + w];
             for r in 0..w {
                 let row = &a[r * w..(r + 1) * w];
                 let mut acc = 0.0;
                 for i in 0..w {
-                    acc += row[i] * zonal[i * stride + l];
+                    acc += row[i] * z[i];
                 }
                 out[l * l + r] = acc;
             }
@@ -231,8 +218,7 @@ pub(crate) fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
         inv[i * n + i] = 1.0;
     }
     for col in 0..n {
-        let piv =
-            (col..n).max_by(|&r, &s| m[r * n + col].abs().total_cmp(&m[s * n + col].abs()))?;
+        let piv = (col..n).max_by(|&r, &s| m[r * n + col].abs().total_cmp(&m[s * n + col].abs()))?;
         if m[piv * n + col].abs() < SINGULAR_PIVOT * scale {
             return None;
         }
@@ -275,25 +261,16 @@ mod tests {
     fn shared_set_is_well_conditioned_with_no_antipodal_pairs() {
         let s = LobeSet::shared();
         assert_eq!(s.directions().len(), 2 * MAX_ORDER - 1);
-        let all: Vec<String> = (0..MAX_ORDER)
-            .map(|l| format!("{:.2}", s.condition(l)))
-            .collect();
+        let all: Vec<String> = (0..MAX_ORDER).map(|l| format!("{:.2}", s.condition(l))).collect();
         eprintln!("lobe conditions by band: {}", all.join(" "));
         for l in 0..MAX_ORDER {
-            assert!(
-                s.condition(l) < MAX_CONDITION,
-                "band {l}: condition {}",
-                s.condition(l)
-            );
+            assert!(s.condition(l) < MAX_CONDITION, "band {l}: condition {}", s.condition(l));
         }
         let d = s.directions();
         for i in 0..d.len() {
             assert!((d[i].length() - 1.0).abs() < 1e-15);
             for j in 0..i {
-                assert!(
-                    d[i].dot(d[j]).abs() < 1.0 - 1e-6,
-                    "lobes {i} and {j} are (anti)parallel"
-                );
+                assert!(d[i].dot(d[j]).abs() < 1.0 - 1e-6, "lobes {i} and {j} are (anti)parallel");
             }
         }
     }
@@ -312,11 +289,7 @@ mod tests {
     #[test]
     fn stored_table_matches_generator() {
         let generated = LobeSet::generate(MAX_ORDER, LOBE_SEED);
-        for (a, b) in generated
-            .directions()
-            .iter()
-            .zip(LobeSet::shared().directions())
-        {
+        for (a, b) in generated.directions().iter().zip(LobeSet::shared().directions()) {
             // The table holds 17 significant digits; libm may differ by an ulp.
             assert!((*a - *b).length() < 1e-15, "{a} vs {b}");
         }
@@ -332,22 +305,19 @@ mod tests {
         let order = MAX_ORDER;
         let x = DVec3::new(0.36, -0.48, 0.8);
         let y = eval_basis(order, x);
-        let mut zonal = vec![0.0; (2 * order - 1) * order];
+        let nl = 2 * order - 1;
+        let mut zonal = vec![0.0; nl * order];
+        let mut p = vec![0.0; order];
         for (i, w) in s.directions().iter().enumerate() {
-            crate::quadrature::legendre_polynomials(
-                w.dot(x),
-                &mut zonal[i * order..(i + 1) * order],
-            );
+            crate::quadrature::legendre_polynomials(w.dot(x), &mut p);
+            for l in 0..order {
+                zonal[l * nl + i] = p[l];
+            }
         }
         let mut got = vec![0.0; order * order];
-        s.sh_from_zonal(order, &zonal, order, &mut got);
+        s.sh_from_zonal(order, &zonal, nl, &mut got);
         for k in 0..order * order {
-            assert!(
-                (got[k] - y[k]).abs() < 1e-11,
-                "k={k}: {} vs {}",
-                got[k],
-                y[k]
-            );
+            assert!((got[k] - y[k]).abs() < 1e-11, "k={k}: {} vs {}", got[k], y[k]);
         }
     }
 

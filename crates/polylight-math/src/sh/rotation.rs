@@ -70,12 +70,7 @@ mod tests {
         for alpha in [0.3, -1.7, 2.9] {
             rotate_z(order, &f, alpha, &mut g);
             for _ in 0..20 {
-                let w = DVec3::new(
-                    rng.next_f64() - 0.5,
-                    rng.next_f64() - 0.5,
-                    rng.next_f64() - 0.5,
-                )
-                .normalize();
+                let w = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
                 let rotated = DMat3::from_rotation_z(-alpha) * w;
                 let lhs = dot(&g, &eval_basis(order, w));
                 let rhs = dot(&f, &eval_basis(order, rotated));

@@ -59,11 +59,7 @@ pub fn axial_moments(geometry: &PolygonGeometry, omega: DVec3, max_k: usize, out
         }
     }
     for k in 0..=max_k {
-        let even = if k % 2 == 0 {
-            geometry.solid_angle
-        } else {
-            0.0
-        };
+        let even = if k % 2 == 0 { geometry.solid_angle } else { 0.0 };
         out[k] = (even + r[k]) / (k as f64 + 1.0);
     }
 }
@@ -95,12 +91,7 @@ pub fn legendre_monomials(order: usize) -> Vec<Vec<f64>> {
 
 /// `S_l(ω) = Σ_k p_{l,k} M_k(ω)` for `l < order`: the zonal integrals by the
 /// axial-moment route.
-pub fn zonal_integrals_axial(
-    geometry: &PolygonGeometry,
-    omega: DVec3,
-    order: usize,
-    out: &mut [f64],
-) {
+pub fn zonal_integrals_axial(geometry: &PolygonGeometry, omega: DVec3, order: usize, out: &mut [f64]) {
     if order == 0 {
         return;
     }

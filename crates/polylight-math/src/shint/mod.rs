@@ -16,7 +16,7 @@ pub mod wang;
 
 use crate::sh::{LobeSet, MAX_ORDER};
 use crate::sphere::SphericalPolygon;
-pub use wang::{EdgeGeometry, PolygonGeometry};
+pub use wang::{EdgeGeometry, PolygonGeometry, ZonalScratch};
 
 /// All `order²` coefficients `∫_P Y_k(ω) dω` (index `k = l² + l + m`) by the
 /// Wang recurrence along the shared lobe set.
@@ -36,6 +36,7 @@ pub struct ShPolygonIntegrator {
     order: usize,
     lobes: &'static LobeSet,
     geometry: PolygonGeometry,
+    scratch: ZonalScratch,
     zonal: Vec<f64>,
 }
 
@@ -46,14 +47,12 @@ impl ShPolygonIntegrator {
     /// If `order` is 0 or exceeds [`MAX_ORDER`].
     #[must_use]
     pub fn new(order: usize) -> Self {
-        assert!(
-            (1..=MAX_ORDER).contains(&order),
-            "SH order must be in 1..={MAX_ORDER}, got {order}"
-        );
+        assert!((1..=MAX_ORDER).contains(&order), "SH order must be in 1..={MAX_ORDER}, got {order}");
         Self {
             order,
             lobes: LobeSet::shared(),
             geometry: PolygonGeometry::default(),
+            scratch: ZonalScratch::default(),
             zonal: vec![0.0; (2 * order - 1) * order],
         }
     }
@@ -67,21 +66,22 @@ impl ShPolygonIntegrator {
     /// Writes `∫_P Y_k` for `k < order²` into `out`.
     pub fn integrate(&mut self, polygon: &SphericalPolygon, out: &mut [f64]) {
         self.zonal_all_lobes(polygon);
-        self.lobes
-            .sh_from_zonal(self.order, &self.zonal, self.order, out);
+        self.lobes.sh_from_zonal(self.order, &self.zonal, 2 * self.order - 1, out);
     }
 
     /// The zonal integrals `S_l(ω_i)` for every shared lobe `i < 2·order − 1`
-    /// and band `l < order`, laid out `[i * order + l]`. Adding these over
-    /// sub-polygons and applying precomputed lobe weights is the render-time
-    /// form of eq. 5 (§5.5).
+    /// and band `l < order`, laid out band-major `[l * (2·order − 1) + i]`.
+    /// Adding these over sub-polygons and applying precomputed lobe weights
+    /// is the render-time form of eq. 5 (§5.5).
     pub fn zonal_all_lobes(&mut self, polygon: &SphericalPolygon) -> &[f64] {
         let n = self.order;
         self.geometry.set(polygon.vertices());
-        for (i, w) in self.lobes.directions()[..2 * n - 1].iter().enumerate() {
-            self.geometry
-                .zonal_integrals(*w, n, &mut self.zonal[i * n..(i + 1) * n]);
-        }
+        self.geometry.zonal_integrals_lobes(
+            &self.lobes.directions()[..2 * n - 1],
+            n,
+            &mut self.scratch,
+            &mut self.zonal,
+        );
         &self.zonal
     }
 }

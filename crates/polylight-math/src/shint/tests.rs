@@ -34,19 +34,13 @@ fn quadrature<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, mut f: F) {
     }
     let mut done = Vec::new();
     while let Some([a, b, c]) = tris.pop() {
-        let longest = [(a, b), (b, c), (c, a)]
-            .iter()
-            .map(|(p, q)| crate::robust::angle_between(*p, *q))
-            .fold(0.0, f64::max);
+        let longest =
+            [(a, b), (b, c), (c, a)].iter().map(|(p, q)| crate::robust::angle_between(*p, *q)).fold(0.0, f64::max);
         if longest <= QUAD_MAX_ARC {
             done.push([a, b, c]);
             continue;
         }
-        let (ab, bc, ca) = (
-            (a + b).normalize(),
-            (b + c).normalize(),
-            (c + a).normalize(),
-        );
+        let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
         tris.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
     }
     for [a, b, c] in done {
@@ -90,13 +84,7 @@ fn random_unit(rng: &mut Pcg32) -> DVec3 {
 /// A random convex polygon: `m` points on a circle of angular radius
 /// `radius` around `center`, at sorted random azimuths (CCW-outside), with
 /// the circle optionally squashed to make near-degenerate edges.
-fn random_polygon(
-    rng: &mut Pcg32,
-    center: DVec3,
-    radius: f64,
-    m: usize,
-    squash: f64,
-) -> SphericalPolygon {
+fn random_polygon(rng: &mut Pcg32, center: DVec3, radius: f64, m: usize, squash: f64) -> SphericalPolygon {
     let frame = crate::frame::Frame::from_normal(center);
     let mut az: Vec<f64> = (0..m).map(|_| 2.0 * PI * rng.next_f64()).collect();
     az.sort_by(f64::total_cmp);
@@ -105,9 +93,7 @@ fn random_polygon(
         .map(|a| {
             let (s, c) = a.sin_cos();
             let r = radius.tan();
-            frame
-                .to_world(DVec3::new(r * c, r * s * squash, 1.0))
-                .normalize()
+            frame.to_world(DVec3::new(r * c, r * s * squash, 1.0)).normalize()
         })
         .collect();
     SphericalPolygon::from_clipped(&pts).expect("random polygon has area")
@@ -122,44 +108,24 @@ fn test_polygons() -> Vec<(String, SphericalPolygon)> {
         let c = random_unit(&mut rng);
         let m = 3 + (i % 6);
         let r = 0.2 + 1.0 * rng.next_f64();
-        out.push((
-            format!("generic#{i}"),
-            random_polygon(&mut rng, c, r, m, 1.0),
-        ));
+        out.push((format!("generic#{i}"), random_polygon(&mut rng, c, r, m, 1.0)));
     }
     for i in 0..4 {
         let c = random_unit(&mut rng);
         let r = 1e-4 * (1.0 + 10.0 * rng.next_f64());
-        out.push((
-            format!("tiny#{i}"),
-            random_polygon(&mut rng, c, r, 3 + i, 1.0),
-        ));
+        out.push((format!("tiny#{i}"), random_polygon(&mut rng, c, r, 3 + i, 1.0)));
     }
     for i in 0..4 {
-        let c = DVec3::new(
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-            0.05 * (rng.next_f64() - 0.5),
-        )
-        .normalize();
-        out.push((
-            format!("horizon#{i}"),
-            random_polygon(&mut rng, c, 0.6, 4 + i, 1.0),
-        ));
+        let c = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 0.05 * (rng.next_f64() - 0.5)).normalize();
+        out.push((format!("horizon#{i}"), random_polygon(&mut rng, c, 0.6, 4 + i, 1.0)));
     }
     for i in 0..4 {
         let c = random_unit(&mut rng);
-        out.push((
-            format!("sliver#{i}"),
-            random_polygon(&mut rng, c, 0.7, 5, 1e-3),
-        ));
+        out.push((format!("sliver#{i}"), random_polygon(&mut rng, c, 0.7, 5, 1e-3)));
     }
     for i in 0..3 {
         let c = random_unit(&mut rng);
-        out.push((
-            format!("near-hemisphere#{i}"),
-            random_polygon(&mut rng, c, PI / 2.0 - 0.02, 6 + i, 1.0),
-        ));
+        out.push((format!("near-hemisphere#{i}"), random_polygon(&mut rng, c, PI / 2.0 - 0.02, 6 + i, 1.0)));
     }
     // Near-degenerate edge: two vertices 1e-7 rad apart.
     let base = [
@@ -168,10 +134,7 @@ fn test_polygons() -> Vec<(String, SphericalPolygon)> {
         DVec3::new(0.5, -0.4 + 1e-7, 1.0),
         DVec3::new(0.0, 0.6, 1.0),
     ];
-    out.push((
-        "short-edge".into(),
-        SphericalPolygon::from_clipped(&base).unwrap(),
-    ));
+    out.push(("short-edge".into(), SphericalPolygon::from_clipped(&base).unwrap()));
     out
 }
 
@@ -182,15 +145,8 @@ fn wang_matches_quadrature_for_all_families_and_orders() {
         let reference = quadrature_sh(p, 16);
         for order in 1..=16 {
             let got = integrate_sh(p, order);
-            let err = got
-                .iter()
-                .zip(&reference)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            assert!(
-                err < QUADRATURE_AGREEMENT,
-                "{name}, n={order}: max abs error {err:e}"
-            );
+            let err = got.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(err < QUADRATURE_AGREEMENT, "{name}, n={order}: max abs error {err:e}");
         }
     }
 }
@@ -209,12 +165,7 @@ fn wang_zonal_matches_axial_moments() {
             zonal_integrals_axial(&g, w, order, &mut b);
             // The monomial route amplifies rounding by Σ|p_lk| ≈ 1e5 at l = 15 (§3.4).
             for l in 0..order {
-                assert!(
-                    (a[l] - b[l]).abs() < 1e-9,
-                    "{name} l={l}: wang {} vs axial {}",
-                    a[l],
-                    b[l]
-                );
+                assert!((a[l] - b[l]).abs() < 1e-9, "{name} l={l}: wang {} vs axial {}", a[l], b[l]);
             }
         }
     }
@@ -252,11 +203,7 @@ fn zonal_integrals_match_quadrature_even_for_axes_along_edge_normals() {
     let mut g = PolygonGeometry::default();
     g.set(p.vertices());
     let edge_normal = g.edges[0].1.normal;
-    for w in [
-        random_unit(&mut rng),
-        (edge_normal + DVec3::new(1e-4, -2e-4, 1e-4)).normalize(),
-        edge_normal,
-    ] {
+    for w in [random_unit(&mut rng), (edge_normal + DVec3::new(1e-4, -2e-4, 1e-4)).normalize(), edge_normal] {
         let mut s = vec![0.0; order];
         g.zonal_integrals(w, order, &mut s);
         let mut q = vec![0.0; order];
@@ -280,10 +227,7 @@ fn cube_faces_sum_to_the_sphere_integral() {
     let order = 16;
     let mut total = vec![0.0; order * order];
     for f in 0..6 {
-        for (t, x) in total
-            .iter_mut()
-            .zip(integrate_sh(&cubemap::face_polygon(f), order))
-        {
+        for (t, x) in total.iter_mut().zip(integrate_sh(&cubemap::face_polygon(f), order)) {
             *t += x;
         }
     }
@@ -304,13 +248,7 @@ fn cube_faces_sum_to_the_sphere_integral() {
 #[test]
 fn orientation_reversal_negates_higher_bands() {
     let mut rng = Pcg32::new(3, 1);
-    let p = random_polygon(
-        &mut rng,
-        DVec3::new(-0.2, 0.4, 0.8).normalize(),
-        0.6,
-        5,
-        1.0,
-    );
+    let p = random_polygon(&mut rng, DVec3::new(-0.2, 0.4, 0.8).normalize(), 0.6, 5, 1.0);
     let w = random_unit(&mut rng);
     let (mut ccw, mut cw) = (PolygonGeometry::default(), PolygonGeometry::default());
     ccw.set(p.vertices());
@@ -349,12 +287,7 @@ fn z_rotation_identity() {
 fn band_one_is_lambert_formula() {
     let mut rng = Pcg32::new(6, 6);
     for _ in 0..10 {
-        let c = DVec3::new(
-            rng.next_f64() - 0.5,
-            rng.next_f64() - 0.5,
-            0.5 + rng.next_f64(),
-        )
-        .normalize();
+        let c = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 0.5 + rng.next_f64()).normalize();
         let p = random_polygon(&mut rng, c, 0.5, 4, 1.0);
         let v = p.vertices();
         let lambert: f64 = (0..v.len())
@@ -365,12 +298,7 @@ fn band_one_is_lambert_formula() {
             .sum();
         let sh = integrate_sh(&p, 2);
         let y10 = (3.0 / (4.0 * PI)).sqrt();
-        assert!(
-            (sh[2] - y10 * lambert).abs() < 1e-14,
-            "{} vs {}",
-            sh[2],
-            y10 * lambert
-        );
+        assert!((sh[2] - y10 * lambert).abs() < 1e-14, "{} vs {}", sh[2], y10 * lambert);
     }
 }
 
@@ -396,6 +324,27 @@ fn basis_orthonormal_by_face_quadrature() {
         for b in 0..n2 {
             let want = if a == b { 1.0 } else { 0.0 };
             assert!((gram[a * n2 + b] - want).abs() < 1e-12);
+        }
+    }
+}
+
+/// The batched all-lobes recurrence equals the one-axis recurrence.
+#[test]
+fn batched_lobes_equal_single_axis_recurrence() {
+    let order = 20;
+    let lobes = &crate::sh::LobeSet::shared().directions()[..2 * order - 1];
+    for (name, p) in test_polygons() {
+        let mut g = PolygonGeometry::default();
+        g.set(p.vertices());
+        let nl = lobes.len();
+        let mut batched = vec![0.0; order * nl];
+        g.zonal_integrals_lobes(lobes, order, &mut ZonalScratch::default(), &mut batched);
+        for (i, w) in lobes.iter().enumerate() {
+            let mut single = vec![0.0; order];
+            g.zonal_integrals(*w, order, &mut single);
+            for l in 0..order {
+                assert!((batched[l * nl + i] - single[l]).abs() < 1e-15, "{name} lobe {i} l={l}");
+            }
         }
     }
 }

@@ -20,6 +20,21 @@
 
 use crate::quadrature::legendre_polynomials;
 use crate::sh::MAX_ORDER;
+
+/// The most lobes a batched evaluation handles: the shared set's `2·MAX_ORDER − 1`.
+pub const MAX_LOBES: usize = 2 * MAX_ORDER - 1;
+
+/// `1/l` for `l < MAX_ORDER` (index 0 unused): the recurrence divides by `l`
+/// twice per step, and divisions dominate its latency otherwise.
+const INV: [f64; MAX_ORDER] = {
+    let mut t = [0.0; MAX_ORDER];
+    let mut l = 1;
+    while l < MAX_ORDER {
+        t[l] = 1.0 / l as f64;
+        l += 1;
+    }
+    t
+};
 use crate::sphere::{MIN_EDGE_ANGLE, signed_solid_angle};
 use glam::DVec3;
 use smallvec::SmallVec;
@@ -68,18 +83,114 @@ impl PolygonGeometry {
             }
             let normal = cross / s;
             let tangent = normal.cross(a);
-            self.edges.push((
-                e,
-                EdgeGeometry {
-                    normal,
-                    tangent,
-                    arc,
-                    sin_arc: arc.sin(),
-                    cos_arc: arc.cos(),
-                },
-            ));
+            self.edges.push((e, EdgeGeometry { normal, tangent, arc, sin_arc: arc.sin(), cos_arc: arc.cos() }));
         }
         self.solid_angle = signed_solid_angle(w);
+    }
+
+    /// `S_l(ω_i)` for many axes at once, `out[l * lobes.len() + i]`
+    /// (band-major). The same recurrence as [`Self::zonal_integrals`], but
+    /// the inner loops run over the independent lobes, so the sequential
+    /// dependency chain of each recurrence is interleaved with the others
+    /// (and vectorised). `scratch` is reused across calls: no allocation and
+    /// no clearing beyond what the order needs.
+    ///
+    /// # Panics
+    /// If `order > MAX_ORDER` or `lobes.len() > MAX_LOBES`.
+    pub fn zonal_integrals_lobes(&self, lobes: &[DVec3], order: usize, scratch: &mut ZonalScratch, out: &mut [f64]) {
+        let nl = lobes.len();
+        assert!(order <= MAX_ORDER && nl <= MAX_LOBES);
+        if order == 0 {
+            return;
+        }
+        out[..nl].fill(self.solid_angle);
+        if order == 1 {
+            return;
+        }
+        let nb = order - 1; // B bands needed: 0 … order−2
+        scratch.resize(nb, nl);
+        let ZonalScratch { sum_cb, p0, p1, lanes } = scratch;
+        sum_cb[..nb * nl].fill(0.0);
+        let m = self.vertices.len();
+        let mut p1_vertex = usize::MAX; // which vertex p1 currently holds
+        // Legendre values P_k(ω_i·w), [k * nl + i], by Bonnet's recurrence.
+        let fill = |p: &mut [f64], w: DVec3| {
+            for i in 0..nl {
+                p[i] = 1.0;
+                p[nl + i] = lobes[i].dot(w);
+            }
+            for k in 2..nb {
+                let (a, b) = ((2 * k - 1) as f64 * INV[k], (k - 1) as f64 * INV[k]);
+                let (head, tail) = p.split_at_mut(k * nl);
+                let (z, pm1, pm2) = (&head[nl..2 * nl], &head[(k - 1) * nl..k * nl], &head[(k - 2) * nl..(k - 1) * nl]);
+                for i in 0..nl {
+                    tail[i] = a * z[i] * pm1[i] - b * pm2[i];
+                }
+            }
+        };
+        // Exact-length views let the compiler drop bounds checks and vectorise.
+        let [a, b, c, end, q, bm2, bm1, dm2, dm1] = lanes.each_mut().map(|v| &mut v[..nl]);
+        for &(e, ref g) in &self.edges {
+            let (v0, v1) = (e, (e + 1) % m);
+            let (w0, w1) = (self.vertices[v0], self.vertices[v1]);
+            let gamma = g.arc;
+            for i in 0..nl {
+                a[i] = lobes[i].dot(w0);
+                b[i] = lobes[i].dot(g.tangent);
+                c[i] = lobes[i].dot(g.normal);
+                end[i] = a[i] * g.sin_arc - b[i] * g.cos_arc;
+                q[i] = a[i] * a[i] + b[i] * b[i] - 1.0;
+                sum_cb[i] += c[i] * gamma;
+                bm2[i] = gamma;
+                bm1[i] = end[i] + b[i];
+                dm2[i] = 0.0;
+                dm1[i] = gamma;
+            }
+            if nb == 1 {
+                continue;
+            }
+            for i in 0..nl {
+                sum_cb[nl + i] += c[i] * bm1[i];
+            }
+            if nb == 2 {
+                continue;
+            }
+            if p1_vertex == v0 {
+                std::mem::swap(p0, p1);
+            } else {
+                fill(p0, w0);
+            }
+            fill(p1, w1);
+            p1_vertex = v1;
+            for l in 2..nb {
+                let il = INV[l];
+                let (k1, k2, k3) = ((l - 1) as f64, (2 * l - 1) as f64 * il, (l - 1) as f64 * il);
+                let k4 = (2 * l - 1) as f64;
+                let (pa, pb) = (&p1[(l - 1) * nl..l * nl], &p0[(l - 1) * nl..l * nl]);
+                let row = &mut sum_cb[l * nl..(l + 1) * nl];
+                for i in 0..nl {
+                    let cl = (end[i] * pa[i] + b[i] * pb[i] + q[i] * dm1[i] + k1 * bm2[i]) * il;
+                    let bl = k2 * cl - k3 * bm2[i];
+                    let dl = k4 * bm1[i] + dm2[i];
+                    row[i] += c[i] * bl;
+                    bm2[i] = bm1[i];
+                    bm1[i] = bl;
+                    dm2[i] = dm1[i];
+                    dm1[i] = dl;
+                }
+            }
+        }
+        for i in 0..nl {
+            out[nl + i] = 0.5 * sum_cb[i];
+        }
+        for l in 2..order {
+            let lf = l as f64;
+            let k = 1.0 / (lf * (lf + 1.0));
+            let (ka, kb) = ((2.0 * lf - 1.0) * k, (lf - 2.0) * (lf - 1.0) * k);
+            for i in 0..nl {
+                out[l * nl + i] = ka * sum_cb[(l - 1) * nl + i] + kb * out[(l - 2) * nl + i];
+            }
+        }
     }
 
     /// `S_l(ω) = ∫_P P_l(ω·x) dx` for `l < order` into `out[..order]`.
@@ -126,9 +237,7 @@ impl PolygonGeometry {
             let (mut d_lm2, mut d_lm1) = (0.0, gamma);
             for l in 2..nb {
                 let lf = l as f64;
-                let cl =
-                    (end * p_next[l - 1] + b * p_first[l - 1] + q * d_lm1 + (lf - 1.0) * b_lm2)
-                        / lf;
+                let cl = (end * p_next[l - 1] + b * p_first[l - 1] + q * d_lm1 + (lf - 1.0) * b_lm2) / lf;
                 let bl = ((2.0 * lf - 1.0) * cl - (lf - 1.0) * b_lm2) / lf;
                 let dl = (2.0 * lf - 1.0) * b_lm1 + d_lm2;
                 sum_cb[l] += c * bl;
@@ -142,8 +251,32 @@ impl PolygonGeometry {
         for l in 2..order {
             let lf = l as f64;
             let k = 1.0 / (lf * (lf + 1.0));
-            out[l] =
-                (2.0 * lf - 1.0) * k * sum_cb[l - 1] + (lf - 2.0) * (lf - 1.0) * k * out[l - 2];
+            out[l] = (2.0 * lf - 1.0) * k * sum_cb[l - 1] + (lf - 2.0) * (lf - 1.0) * k * out[l - 2];
+        }
+    }
+}
+
+/// Reusable buffers of [`PolygonGeometry::zonal_integrals_lobes`].
+#[derive(Debug, Clone, Default)]
+pub struct ZonalScratch {
+    sum_cb: Vec<f64>,
+    p0: Vec<f64>,
+    p1: Vec<f64>,
+    lanes: [Vec<f64>; 9],
+}
+
+impl ZonalScratch {
+    fn resize(&mut self, nb: usize, nl: usize) {
+        let need = nb * nl;
+        for v in [&mut self.sum_cb, &mut self.p0, &mut self.p1] {
+            if v.len() < need {
+                v.resize(need, 0.0);
+            }
+        }
+        for v in &mut self.lanes {
+            if v.len() < nl {
+                v.resize(nl, 0.0);
+            }
         }
     }
 }

@@ -15,6 +15,6 @@
 mod polygon;
 
 pub use polygon::{
-    CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError,
-    SphericalPolygon, Verts, clip_by_plane, signed_solid_angle, split_by_plane,
+    CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
+    clip_by_plane, signed_solid_angle, split_by_plane,
 };

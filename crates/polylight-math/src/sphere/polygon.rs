@@ -36,14 +36,10 @@ pub enum PolygonError {
     #[error("vertex {index} ({vertex:?}) is not a finite non-zero direction")]
     BadVertex { index: usize, vertex: [f64; 3] },
     /// Two consecutive vertices are antipodal, so the edge between them is not unique.
-    #[error(
-        "vertices {0} and {1} are (nearly) antipodal: the great-circle edge between them is undefined"
-    )]
+    #[error("vertices {0} and {1} are (nearly) antipodal: the great-circle edge between them is undefined")]
     AntipodalEdge(usize, usize),
     /// The vertices are not convex (or not in one open hemisphere).
-    #[error(
-        "the polygon is not convex: vertex {vertex} lies outside the great circle of edge {edge}"
-    )]
+    #[error("the polygon is not convex: vertex {vertex} lies outside the great circle of edge {edge}")]
     NotConvex { edge: usize, vertex: usize },
     /// Zero area.
     #[error("the polygon is degenerate (solid angle {0:e} sr)")]
@@ -73,10 +69,7 @@ impl SphericalPolygon {
         for (index, d) in directions.iter().enumerate() {
             let len = d.length();
             if !len.is_finite() || len == 0.0 || !d.is_finite() {
-                return Err(PolygonError::BadVertex {
-                    index,
-                    vertex: d.to_array(),
-                });
+                return Err(PolygonError::BadVertex { index, vertex: d.to_array() });
             }
             v.push(*d / len);
         }
@@ -298,19 +291,10 @@ mod tests {
     fn non_convex_and_degenerate_inputs_are_rejected() {
         let c = |x: f64, y: f64| DVec3::new(x, y, 1.0);
         let dart = [c(-1.0, -1.0), c(1.0, -1.0), c(0.0, -0.5), c(0.0, 1.0)];
-        assert!(matches!(
-            SphericalPolygon::new(&dart),
-            Err(PolygonError::NotConvex { .. })
-        ));
+        assert!(matches!(SphericalPolygon::new(&dart), Err(PolygonError::NotConvex { .. })));
         let line = [c(0.0, 0.0), c(0.5, 0.0), c(1.0, 0.0)];
-        assert!(matches!(
-            SphericalPolygon::new(&line),
-            Err(PolygonError::Degenerate(_))
-        ));
-        assert!(matches!(
-            SphericalPolygon::new(&[DVec3::X, DVec3::X, DVec3::Y]),
-            Err(PolygonError::TooFewVertices(2))
-        ));
+        assert!(matches!(SphericalPolygon::new(&line), Err(PolygonError::Degenerate(_))));
+        assert!(matches!(SphericalPolygon::new(&[DVec3::X, DVec3::X, DVec3::Y]), Err(PolygonError::TooFewVertices(2))));
         assert!(matches!(
             SphericalPolygon::new(&[DVec3::X, DVec3::new(f64::NAN, 0.0, 1.0), DVec3::Y]),
             Err(PolygonError::BadVertex { index: 1, .. })
@@ -345,12 +329,7 @@ mod tests {
                 // Through a vertex.
                 p.vertices()[i].cross(DVec3::new(0.1, 0.9, 0.2)).normalize()
             } else {
-                DVec3::new(
-                    rng.next_f64() - 0.5,
-                    rng.next_f64() - 0.5,
-                    0.2 * (rng.next_f64() - 0.5),
-                )
-                .normalize()
+                DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 0.2 * (rng.next_f64() - 0.5)).normalize()
             };
             let (a, b) = p.split(n);
             let sum = a.map_or(0.0, |q| q.solid_angle()) + b.map_or(0.0, |q| q.solid_angle());
@@ -373,28 +352,16 @@ mod tests {
         let p = SphericalPolygon::new(&quad).unwrap();
         for pattern in 0..16u32 {
             // A plane normal n with sign(n·v_k) = bit k where realisable.
-            let target: Vec<f64> = (0..4)
-                .map(|k| if pattern >> k & 1 == 1 { 1.0 } else { -1.0 })
-                .collect();
+            let target: Vec<f64> = (0..4).map(|k| if pattern >> k & 1 == 1 { 1.0 } else { -1.0 }).collect();
             // Least-squares-ish: n = Σ target_k v_k, then test the realised pattern.
             let n: DVec3 = quad.iter().zip(&target).map(|(v, t)| *v * *t).sum();
-            let n = if n.length() < 1e-12 {
-                DVec3::Z
-            } else {
-                n.normalize()
-            };
+            let n = if n.length() < 1e-12 { DVec3::Z } else { n.normalize() };
             let pos = p.clip(n).map_or(0.0, |q| q.solid_angle());
             let neg = p.clip(-n).map_or(0.0, |q| q.solid_angle());
-            assert!(
-                (pos + neg - p.solid_angle()).abs() < 1e-13,
-                "pattern {pattern:04b}"
-            );
+            assert!((pos + neg - p.solid_angle()).abs() < 1e-13, "pattern {pattern:04b}");
             for q in p.clip(n).iter() {
                 for v in q.vertices() {
-                    assert!(
-                        n.dot(*v) > -1e-15,
-                        "pattern {pattern:04b}: vertex on the wrong side"
-                    );
+                    assert!(n.dot(*v) > -1e-15, "pattern {pattern:04b}: vertex on the wrong side");
                 }
             }
         }
@@ -405,32 +372,17 @@ mod tests {
         let v = [DVec3::X, DVec3::Z, DVec3::Y];
         let p = SphericalPolygon::from_clipped(&v).unwrap();
         assert!(p.solid_angle() > 0.0);
-        let tiny = [
-            DVec3::Z,
-            DVec3::new(1e-9, 0.0, 1.0),
-            DVec3::new(0.0, 1e-9, 1.0),
-        ];
+        let tiny = [DVec3::Z, DVec3::new(1e-9, 0.0, 1.0), DVec3::new(0.0, 1e-9, 1.0)];
         assert!(SphericalPolygon::from_clipped(&tiny).is_none());
         let dup = [DVec3::X, DVec3::X * 2.0, DVec3::Y, DVec3::Z];
-        assert_eq!(
-            SphericalPolygon::from_clipped(&dup)
-                .unwrap()
-                .vertices()
-                .len(),
-            3
-        );
+        assert_eq!(SphericalPolygon::from_clipped(&dup).unwrap().vertices().len(), 3);
     }
 
     #[test]
     fn solid_angle_is_accurate_for_tiny_polygons() {
         // A spherical square of side s near the pole: Ω ≈ s² (1 − s²/6 …).
         let s = 1e-6;
-        let v = [
-            DVec3::new(0.0, 0.0, 1.0),
-            DVec3::new(s, 0.0, 1.0),
-            DVec3::new(s, s, 1.0),
-            DVec3::new(0.0, s, 1.0),
-        ];
+        let v = [DVec3::new(0.0, 0.0, 1.0), DVec3::new(s, 0.0, 1.0), DVec3::new(s, s, 1.0), DVec3::new(0.0, s, 1.0)];
         let p = SphericalPolygon::from_clipped(&v).unwrap();
         assert!((p.solid_angle() / (s * s) - 1.0).abs() < 1e-8);
     }
