@@ -12,7 +12,10 @@
 //! on unnormalised vertices too, since a direction's length does not change
 //! which side of such a plane it is on.
 
+mod plane_tree;
 mod polygon;
+
+pub use plane_tree::{PlaneNode, PlaneTree, TreeScratch, split_by_tree};
 
 pub use polygon::{
     CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
