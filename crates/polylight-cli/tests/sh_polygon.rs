@@ -28,7 +28,8 @@ fn vertices_are_normalised_by_the_tool() {
     let a = polylight(&["sh", "polygon", "--order", "3", "--vertices", "2,0,0 0,5,0 0,0,0.1"]);
     let b = polylight(&["sh", "polygon", "--order", "3", "--vertices", "1,0,0 0,1,0 0,0,1"]);
     assert!(a.status.success() && b.status.success());
-    let (a, b): (Vec<f64>, Vec<f64>) = (serde_json::from_slice(&a.stdout).unwrap(), serde_json::from_slice(&b.stdout).unwrap());
+    let (a, b): (Vec<f64>, Vec<f64>) =
+        (serde_json::from_slice(&a.stdout).unwrap(), serde_json::from_slice(&b.stdout).unwrap());
     for (x, y) in a.iter().zip(&b) {
         assert!((x - y).abs() < 1e-15);
     }

@@ -1,1 +1,3 @@
 //! Integrators: the Monte Carlo reference and the SH methods.
+
+pub mod sh;

@@ -1,0 +1,421 @@
+//! Per-vertex SH shading shared by the `bspvt`, `wang` and `unshadowed`
+//! methods (paper eq. 5; `algorithms.md` §2.6, §4.2).
+//!
+//! All three methods factor the same way. With `F` the vertex's **fixed
+//! tangent frame** (Duff ONB of the normal, ARCHITECTURE.md § Conventions):
+//!
+//! 1. **Light step** (view-independent, recomputed only when the light or
+//!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F ω) dω` of the
+//!    *visible* light, in `F`, where `L̂` is
+//!    * `unshadowed`: the indicator of the light polygon above the horizon;
+//!    * `bspvt`: `Σ_j V̄_j · 1[P_j]` over the pieces `P_j` of the light cut
+//!      by the vertex's BSPVT, each clipped to the horizon — eq. 5 with the
+//!      integrals moved before the BRDF dot product (they are linear);
+//!    * `wang`: the SH product of the light's SH vector with the SH
+//!      visibility, `s_k = Σ_ij γ_ijk ℓ_i v_j` (the triple product, §4.2).
+//! 2. **View step** (per camera): with `θo, φo` the view direction in `F`,
+//!    `L_o = L_e · Σ_k f_k(θo) · [R_z(−φo) s]_k` — the BRDF table is defined
+//!    in the view-aligned frame (φo = 0), and rotating the scalar light
+//!    vector by −φo about the normal is the same as rotating the (RGB) BRDF
+//!    vector by +φo (§5.3). O(n²).
+//!
+//! A camera-only change therefore costs one z-rotation and one n²-dot
+//! product per vertex.
+//!
+//! **Linearity shortcut (ours, exact).** The pieces tile the light, so
+//! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`. The light step integrates
+//! whichever side needs fewer polygons: a vertex that sees the whole light
+//! costs one polygon however many faces and leaves the light crosses.
+
+use glam::DVec3;
+use polylight_math::cubemap;
+use polylight_math::frame::Frame;
+use polylight_math::sh::LobeSet;
+use polylight_math::shint::{PolygonGeometry, ZonalScratch};
+use polylight_math::sphere::{PlaneTree, SphericalPolygon, TreeScratch, Verts, clip_by_plane, split_by_tree};
+
+/// Reusable per-thread buffers for the light step.
+#[derive(Debug)]
+pub struct LightStepScratch {
+    order: usize,
+    geometry: PolygonGeometry,
+    zonal_scratch: ZonalScratch,
+    /// One polygon's zonal integrals, band-major `[l * nl + i]`.
+    zonal_one: Vec<f64>,
+    /// Weighted sum of zonal integrals over pieces.
+    zonal_acc: Vec<f64>,
+    tree: TreeScratch,
+    pieces: Vec<(f32, Verts)>,
+    piece_pool: Vec<Verts>,
+    clip_a: Verts,
+    clip_b: Verts,
+}
+
+impl LightStepScratch {
+    /// Buffers for SH order `order`.
+    #[must_use]
+    pub fn new(order: usize) -> Self {
+        let nl = 2 * order - 1;
+        Self {
+            order,
+            geometry: PolygonGeometry::default(),
+            zonal_scratch: ZonalScratch::default(),
+            zonal_one: vec![0.0; order * nl],
+            zonal_acc: vec![0.0; order * nl],
+            tree: TreeScratch::default(),
+            pieces: Vec::new(),
+            piece_pool: Vec::new(),
+            clip_a: Verts::new(),
+            clip_b: Verts::new(),
+        }
+    }
+
+    /// The order served.
+    #[must_use]
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// Adds `weight · S_l(ω_i)` of the world-space direction polygon
+    /// `world_dirs` (unnormalised, from the vertex) after moving it to `frame`
+    /// and clipping it to the horizon. Returns whether anything was added.
+    fn add_polygon(&mut self, frame: &Frame, world_dirs: &[DVec3], weight: f64) -> bool {
+        let local: Verts = world_dirs.iter().map(|d| frame.to_local(*d)).collect();
+        clip_by_plane(&local, DVec3::Z, &mut self.clip_a);
+        let Some(poly) = SphericalPolygon::from_clipped(&self.clip_a) else { return false };
+        let n = self.order;
+        let lobes = &LobeSet::shared().directions()[..2 * n - 1];
+        self.geometry.set(poly.vertices());
+        self.geometry.zonal_integrals_lobes(lobes, n, &mut self.zonal_scratch, &mut self.zonal_one);
+        for (acc, z) in self.zonal_acc.iter_mut().zip(&self.zonal_one) {
+            *acc += weight * z;
+        }
+        true
+    }
+
+    fn finish(&mut self, out: &mut [f64]) {
+        let n = self.order;
+        LobeSet::shared().sh_from_zonal(n, &self.zonal_acc, 2 * n - 1, out);
+    }
+}
+
+/// Counts of the work one light step did (for statistics and benchmarks).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LightStepStats {
+    /// Leaf pieces the light was cut into (all faces, before horizon clipping).
+    pub pieces: u32,
+    /// Polygons actually integrated.
+    pub integrated: u32,
+}
+
+/// Light step of `unshadowed`: `out[k] = ∫_{P ∩ H} Y_k(F ω) dω` for the
+/// light polygon `light` (world positions) seen from `x`.
+pub fn light_sh_unshadowed(x: DVec3, frame: &Frame, light: &[DVec3], scratch: &mut LightStepScratch, out: &mut [f64]) {
+    scratch.zonal_acc.fill(0.0);
+    let dirs: Verts = light.iter().map(|p| *p - x).collect();
+    scratch.add_polygon(frame, &dirs, 1.0);
+    scratch.finish(out);
+}
+
+/// Light step of `bspvt` (eq. 5): the light seen from `x` is clipped to each
+/// cube-face frustum, split down that face's tree (`roots[f]`), and every
+/// piece with `V̄ > 0` is clipped to the horizon and integrated with weight
+/// `V̄` — or, when fewer polygons are needed, the whole light minus the
+/// pieces with `V̄ < 1` weighted by `1 − V̄` (module docs).
+///
+/// Cube-map directions are **world** directions (the trees were built from
+/// world-space cube maps at the vertex).
+pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
+    x: DVec3,
+    frame: &Frame,
+    light: &[DVec3],
+    tree: &T,
+    roots: &[u32; 6],
+    scratch: &mut LightStepScratch,
+    out: &mut [f64],
+) -> LightStepStats {
+    scratch.zonal_acc.fill(0.0);
+    let dirs: Verts = light.iter().map(|p| *p - x).collect();
+    // Collect all leaf pieces (weight V̄) over the six faces.
+    let mut pieces = std::mem::take(&mut scratch.pieces);
+    for (_, v) in pieces.drain(..) {
+        scratch.piece_pool.push(v);
+    }
+    for (face, &root) in roots.iter().enumerate() {
+        let mut q = scratch.clip_b.clone();
+        q.clear();
+        q.extend_from_slice(&dirs);
+        for n in cubemap::frustum_normals(face) {
+            clip_by_plane(&q, n, &mut scratch.clip_a);
+            std::mem::swap(&mut q, &mut scratch.clip_a);
+            if q.len() < 3 {
+                break;
+            }
+        }
+        if q.len() < 3 {
+            continue;
+        }
+        let pool = &mut scratch.piece_pool;
+        split_by_tree(tree, root, &q, &mut scratch.tree, |v, piece| {
+            let mut buf = pool.pop().unwrap_or_default();
+            buf.clear();
+            buf.extend_from_slice(piece);
+            pieces.push((v, buf));
+        });
+    }
+    let visible = pieces.iter().filter(|(v, _)| *v > 0.0).count();
+    let partial = pieces.iter().filter(|(v, _)| *v < 1.0).count();
+    let mut stats = LightStepStats { pieces: pieces.len() as u32, integrated: 0 };
+    if partial + 1 < visible {
+        if scratch.add_polygon(frame, &dirs, 1.0) {
+            stats.integrated += 1;
+        }
+        for (v, piece) in &pieces {
+            if *v < 1.0 && scratch.add_polygon(frame, piece, -(1.0 - f64::from(*v))) {
+                stats.integrated += 1;
+            }
+        }
+    } else {
+        for (v, piece) in &pieces {
+            if *v > 0.0 && scratch.add_polygon(frame, piece, f64::from(*v)) {
+                stats.integrated += 1;
+            }
+        }
+    }
+    scratch.pieces = pieces;
+    scratch.finish(out);
+    stats
+}
+
+/// View step: `Σ_k f_k · [R_z(−φo) s]_k` per RGB channel, with `brdf` the
+/// table's coefficients at this θo (full index `k`, only `m ≥ 0` read) and
+/// `light_sh` the light step's output in the fixed frame.
+#[must_use]
+pub fn shade_view(order: usize, light_sh: &[f64], brdf: &[[f64; 3]], phi_o: f64) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    let (s1, c1) = phi_o.sin_cos();
+    for l in 0..order {
+        let k0 = l * l + l;
+        for c in 0..3 {
+            out[c] += brdf[k0][c] * light_sh[k0];
+        }
+    }
+    let (mut cm, mut sm) = (1.0, 0.0);
+    for m in 1..order {
+        let cn = c1 * cm - s1 * sm;
+        sm = s1 * cm + c1 * sm;
+        cm = cn;
+        for l in m..order {
+            let k0 = l * l + l;
+            // ∫ g·s with g = R_z(+φo) f and f_{l,−m} = 0: f_lm (cos mφ s_lm + sin mφ s_l,−m).
+            let t = cm * light_sh[k0 + m] + sm * light_sh[k0 - m];
+            for c in 0..3 {
+                out[c] += brdf[k0 + m][c] * t;
+            }
+        }
+    }
+    out
+}
+
+/// `(θo, φo)` of the unit view direction `wo` (world) in `frame`.
+#[must_use]
+pub fn view_angles(frame: &Frame, wo: DVec3) -> (f64, f64) {
+    let l = frame.to_local(wo);
+    (polylight_math::robust::safe_acos(l.z), l.y.atan2(l.x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polylight_math::quadrature::gauss_legendre;
+    use polylight_math::rng::Pcg32;
+    use polylight_math::sh::{index, normalized_legendre};
+    use polylight_math::shint::integrate_sh;
+    use polylight_math::sphere::PlaneNode;
+    use std::f64::consts::PI;
+
+    const ORDER: usize = 8;
+
+    fn light() -> Vec<DVec3> {
+        vec![
+            DVec3::new(-0.8, 1.0, -0.6),
+            DVec3::new(-0.8, 1.0, 0.7),
+            DVec3::new(0.9, 1.2, 0.7),
+            DVec3::new(0.9, 1.2, -0.6),
+        ]
+    }
+
+    /// A random BSPVT-like tree per face with all leaves V̄ = `vbar`.
+    fn random_trees(rng: &mut Pcg32, depth: usize, vbar: impl Fn(&mut Pcg32) -> f32) -> (Vec<PlaneNode>, [u32; 6]) {
+        fn build(
+            rng: &mut Pcg32,
+            depth: usize,
+            face: usize,
+            nodes: &mut Vec<PlaneNode>,
+            vbar: &dyn Fn(&mut Pcg32) -> f32,
+        ) -> u32 {
+            let id = nodes.len() as u32;
+            if depth == 0 {
+                let v = vbar(rng);
+                nodes.push(PlaneNode::Leaf(v));
+                return id;
+            }
+            nodes.push(PlaneNode::Leaf(0.0));
+            // A random face line sin θ x − cos θ y + c = 0 → N = sinθ U − cosθ V + c W (§2.3).
+            let th = PI * rng.next_f64();
+            let c = 1.6 * (rng.next_f64() - 0.5);
+            let [u, v, w] = cubemap::FACE_AXES[face];
+            let normal = th.sin() * u - th.cos() * v + c * w;
+            let a = build(rng, depth - 1, face, nodes, vbar);
+            let b = build(rng, depth - 1, face, nodes, vbar);
+            nodes[id as usize] = PlaneNode::Split { normal, children: [a, b] };
+            id
+        }
+        let mut nodes = Vec::new();
+        let mut roots = [0; 6];
+        for (f, r) in roots.iter_mut().enumerate() {
+            *r = build(rng, depth, f, &mut nodes, &vbar);
+        }
+        (nodes, roots)
+    }
+
+    /// V ≡ 1: bspvt equals unshadowed to 1e-9 (issue acceptance), for trees
+    /// that cut the light into many pieces; and with the shortcut disabled by
+    /// construction (all pieces integrated) as well.
+    #[test]
+    fn all_visible_tree_equals_unshadowed() {
+        let mut rng = Pcg32::new(5, 5);
+        let (nodes, roots) = random_trees(&mut rng, 5, |_| 1.0);
+        let x = DVec3::new(0.1, 0.0, 0.05);
+        let frame = Frame::from_normal(DVec3::new(0.1, 1.0, -0.2).normalize());
+        let mut s = LightStepScratch::new(ORDER);
+        let (mut a, mut b) = (vec![0.0; ORDER * ORDER], vec![0.0; ORDER * ORDER]);
+        light_sh_unshadowed(x, &frame, &light(), &mut s, &mut a);
+        let stats = light_sh_bspvt(x, &frame, &light(), nodes.as_slice(), &roots, &mut s, &mut b);
+        assert!(stats.pieces > 6, "the test trees must cut the light");
+        assert_eq!(stats.integrated, 1, "the linearity shortcut integrates the whole light once");
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-9);
+        }
+        // Mixed V̄: shortcut and direct sums must agree with each other. Build
+        // the same tree with V̄ ∈ {0.25, 1} and compare against a
+        // piece-by-piece reference computed here.
+        let mut rng = Pcg32::new(6, 6);
+        let (nodes, roots) = random_trees(&mut rng, 4, |r| if r.next_f64() < 0.2 { 0.25 } else { 1.0 });
+        let got = {
+            let mut out = vec![0.0; ORDER * ORDER];
+            light_sh_bspvt(x, &frame, &light(), nodes.as_slice(), &roots, &mut s, &mut out);
+            out
+        };
+        let mut want = vec![0.0; ORDER * ORDER];
+        let dirs: Vec<DVec3> = light().iter().map(|p| *p - x).collect();
+        for (face, &root) in roots.iter().enumerate() {
+            let mut q: Verts = dirs.iter().copied().collect();
+            for n in cubemap::frustum_normals(face) {
+                let mut o = Verts::new();
+                clip_by_plane(&q, n, &mut o);
+                q = o;
+            }
+            if q.len() < 3 {
+                continue;
+            }
+            split_by_tree(nodes.as_slice(), root, &q, &mut TreeScratch::default(), |v, piece| {
+                let local: Vec<DVec3> = piece.iter().map(|d| frame.to_local(*d)).collect();
+                if let Some(p) = SphericalPolygon::from_clipped(&local).and_then(|p| p.clip_to_horizon()) {
+                    for (w, c) in want.iter_mut().zip(integrate_sh(&p, ORDER)) {
+                        *w += f64::from(v) * c;
+                    }
+                }
+            });
+        }
+        for (x, y) in got.iter().zip(&want) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    /// The fixed-frame + rotation path equals shading directly in the
+    /// view-aligned frame (where the BRDF table is defined), for a BRDF-like
+    /// coefficient vector with arbitrary m ≥ 0 content.
+    #[test]
+    fn view_rotation_matches_direct_view_aligned_integration() {
+        let mut rng = Pcg32::new(9, 9);
+        let order = 10;
+        let n = DVec3::new(0.2, 1.0, 0.1).normalize();
+        let x = DVec3::new(0.0, 0.1, 0.0);
+        let wo = DVec3::new(0.7, 0.6, -0.3).normalize();
+        let mut brdf = vec![[0.0; 3]; order * order];
+        for l in 0..order {
+            for m in 0..=l {
+                brdf[index(l, m as i32)] = [rng.next_f64(), rng.next_f64(), rng.next_f64()];
+            }
+        }
+        let fixed = Frame::from_normal(n);
+        let mut s = LightStepScratch::new(order);
+        let mut light_sh = vec![0.0; order * order];
+        light_sh_unshadowed(x, &fixed, &light(), &mut s, &mut light_sh);
+        let (_, phi_o) = view_angles(&fixed, wo);
+        let got = shade_view(order, &light_sh, &brdf, phi_o);
+        // Direct: the light in the view-aligned frame, unrotated BRDF.
+        let va = Frame::view_aligned(n, wo);
+        assert!(va.to_local(wo).y.abs() < 1e-14);
+        let local: Vec<DVec3> = light().iter().map(|p| va.to_local(*p - x)).collect();
+        let p = SphericalPolygon::from_clipped(&local).unwrap().clip_to_horizon().unwrap();
+        let ell = integrate_sh(&p, order);
+        let mut want = [0.0; 3];
+        for k in 0..order * order {
+            for c in 0..3 {
+                want[c] += brdf[k][c] * ell[k];
+            }
+        }
+        for c in 0..3 {
+            assert!((got[c] - want[c]).abs() < 1e-12, "{got:?} vs {want:?}");
+        }
+    }
+
+    /// Lambertian BRDF: with its exact SH coefficients (zonal, from
+    /// independent quadrature of ρ/π·max(0, z) against Y_l0), the shading
+    /// converges to Lambert's formula ρ/π · ½ Σ_e γ_e (u_e·z) as n grows.
+    #[test]
+    fn lambert_converges_to_exact_formula() {
+        let x = DVec3::ZERO;
+        let frame = Frame::from_normal(DVec3::Y);
+        let rho = 0.8;
+        // Exact: clip the light to the horizon in the local frame, edge formula.
+        let local: Vec<DVec3> = light().iter().map(|p| frame.to_local(*p - x)).collect();
+        let p = SphericalPolygon::from_clipped(&local).unwrap().clip_to_horizon().unwrap();
+        let v = p.vertices();
+        let exact: f64 = rho / PI
+            * (0..v.len())
+                .map(|e| {
+                    let (a, b) = (v[e], v[(e + 1) % v.len()]);
+                    0.5 * polylight_math::robust::angle_between(a, b) * a.cross(b).normalize().z
+                })
+                .sum::<f64>();
+        let (zs, wz) = gauss_legendre(200);
+        let mut errors = Vec::new();
+        for order in [2usize, 4, 8, 16] {
+            let mut brdf = vec![[0.0; 3]; order * order];
+            for l in 0..order {
+                // f_l0 = 2π ∫_0^1 (ρ/π) z P̄_l^0(z) dz, GL on [0, 1].
+                let c: f64 = zs
+                    .iter()
+                    .zip(&wz)
+                    .map(|(t, w)| {
+                        let z = 0.5 * (t + 1.0);
+                        0.5 * w * 2.0 * PI * rho / PI * z * normalized_legendre(order, z)[l * (l + 1) / 2]
+                    })
+                    .sum();
+                brdf[index(l, 0)] = [c; 3];
+            }
+            let mut s = LightStepScratch::new(order);
+            let mut light_sh = vec![0.0; order * order];
+            light_sh_unshadowed(x, &frame, &light(), &mut s, &mut light_sh);
+            let got = shade_view(order, &light_sh, &brdf, 0.3)[0];
+            errors.push((got - exact).abs() / exact);
+        }
+        eprintln!("Lambert relative error at n = 2, 4, 8, 16: {errors:?}");
+        assert!(errors[3] < errors[1] && errors[1] < errors[0], "{errors:?}");
+        // Measured: 2.2e-1, 2.6e-2, 2.9e-3, 3.8e-5 (roughly n^-3, faster at n = 16).
+        assert!(errors[2] < 5e-3 && errors[3] < 1e-4, "{errors:?}");
+    }
+}
