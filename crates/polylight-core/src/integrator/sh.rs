@@ -30,7 +30,7 @@
 use glam::DVec3;
 use polylight_math::cubemap;
 use polylight_math::frame::Frame;
-use polylight_math::sh::LobeSet;
+use polylight_math::sh::{GauntTable, LobeSet};
 use polylight_math::shint::{PolygonGeometry, ZonalScratch};
 use polylight_math::sphere::{PlaneTree, SphericalPolygon, TreeScratch, Verts, clip_by_plane, split_by_tree};
 
@@ -187,6 +187,30 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     stats
 }
 
+/// Light step of the `wang` baseline (§4.2): the horizon-clipped light's SH
+/// vector `ℓ` in the fixed frame, multiplied with the vertex's SH visibility
+/// `v` (same frame, at least `order²` coefficients; higher bands ignored)
+/// through the real Gaunt coefficients: `out_k = Σ_ij γ_ijk ℓ_i v_j` — the
+/// O(n⁵) triple product. `product` holds a scratch `ℓ` of `order²` entries.
+pub fn light_sh_wang<V: Copy + Into<f64>>(
+    x: DVec3,
+    frame: &Frame,
+    light: &[DVec3],
+    visibility_sh: &[V],
+    gaunt: &GauntTable,
+    scratch: &mut LightStepScratch,
+    ell: &mut [f64],
+    vis: &mut [f64],
+    out: &mut [f64],
+) {
+    let n2 = scratch.order * scratch.order;
+    light_sh_unshadowed(x, frame, light, scratch, ell);
+    for (d, s) in vis[..n2].iter_mut().zip(&visibility_sh[..n2]) {
+        *d = (*s).into();
+    }
+    gaunt.product(ell, vis, out);
+}
+
 /// View step: `Σ_k f_k · [R_z(−φo) s]_k` per RGB channel, with `brdf` the
 /// table's coefficients at this θo (full index `k`, only `m ≥ 0` read) and
 /// `light_sh` the light step's output in the fixed frame.
@@ -330,6 +354,26 @@ mod tests {
         }
         for (x, y) in got.iter().zip(&want) {
             assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    /// With constant visibility V ≡ 1 (`v = √(4π) δ_k0`), the Wang product
+    /// returns the light vector itself, so `wang` equals `unshadowed`.
+    #[test]
+    fn wang_with_constant_visibility_equals_unshadowed() {
+        let order = 6;
+        let gaunt = GauntTable::new(order);
+        let x = DVec3::new(0.05, 0.0, -0.1);
+        let frame = Frame::from_normal(DVec3::new(0.0, 1.0, 0.3).normalize());
+        let mut s = LightStepScratch::new(order);
+        let n2 = order * order;
+        let mut vsh = vec![0.0f64; n2];
+        vsh[0] = (4.0 * PI).sqrt();
+        let (mut ell, mut vis, mut out, mut plain) = (vec![0.0; n2], vec![0.0; n2], vec![0.0; n2], vec![0.0; n2]);
+        light_sh_wang(x, &frame, &light(), &vsh, &gaunt, &mut s, &mut ell, &mut vis, &mut out);
+        light_sh_unshadowed(x, &frame, &light(), &mut s, &mut plain);
+        for (a, b) in out.iter().zip(&plain) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
         }
     }
 
