@@ -1,1 +1,261 @@
-//! (to be written)
+//! Planar convex polygon lights with constant RGB radiance
+//! (`ARCHITECTURE.md` § Conventions, "Lights").
+//!
+//! A light is a planar convex polygon with any number (≥ 3) of vertices. A
+//! one-sided light emits towards its normal, the direction of
+//! `(v1 − v0) × (v2 − v0)` (computed robustly as the Newell normal, which
+//! has that direction for every convex polygon); a two-sided light emits to
+//! both sides. Lights are not part of the ray-traced geometry: they neither
+//! block rays nor appear in images.
+
+use glam::DVec3;
+
+/// Non-planarity tolerance: every vertex must lie within this fraction of
+/// the polygon's diameter of its best-fit plane. Coordinates typed with 7+
+/// significant digits pass; a visibly bent quad does not.
+pub const PLANARITY_TOLERANCE: f64 = 1e-6;
+
+/// Convexity tolerance: the cross product of consecutive edges may point
+/// against the normal by at most this fraction of `diameter²` (so collinear
+/// vertices on an edge are accepted, reflex corners are not).
+pub const CONVEXITY_TOLERANCE: f64 = 1e-9;
+
+/// A polygon whose area is below this fraction of `diameter²` is degenerate
+/// (collinear or coincident vertices).
+pub const DEGENERATE_AREA_REL: f64 = 1e-9;
+
+/// Why a light is invalid. Locations are added by the scene loader.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LightError {
+    /// Fewer than three vertices.
+    #[error("a polygon light needs at least 3 vertices, got {0}")]
+    TooFewVertices(usize),
+    /// NaN or infinite coordinate.
+    #[error("vertex {index} {value:?} is not finite")]
+    NonFinite {
+        /// Vertex index.
+        index: usize,
+        /// The coordinates.
+        value: [f64; 3],
+    },
+    /// Radiance negative or not finite.
+    #[error("radiance {0:?} must be finite and non-negative")]
+    BadRadiance([f64; 3]),
+    /// Zero area.
+    #[error("the polygon is degenerate (area {area:e} for diameter {diameter:e})")]
+    Degenerate {
+        /// Polygon area.
+        area: f64,
+        /// Largest vertex distance.
+        diameter: f64,
+    },
+    /// Vertices not in one plane.
+    #[error(
+        "the polygon is not planar: vertex {index} is {distance:e} from the plane (tolerance {tolerance:e})"
+    )]
+    NonPlanar {
+        /// Vertex index.
+        index: usize,
+        /// Its distance from the plane.
+        distance: f64,
+        /// Allowed distance.
+        tolerance: f64,
+    },
+    /// A reflex corner, or the vertices wind around more than once.
+    #[error(
+        "the polygon is not convex (at vertex {0}); list the vertices of a convex polygon in order"
+    )]
+    NonConvex(usize),
+}
+
+/// A planar convex polygonal light with constant radiance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolygonLight {
+    vertices: Vec<DVec3>,
+    radiance: [f64; 3],
+    two_sided: bool,
+    normal: DVec3,
+    area: f64,
+}
+
+impl PolygonLight {
+    /// Validates and builds a light.
+    ///
+    /// # Errors
+    /// Any [`LightError`].
+    pub fn new(
+        vertices: Vec<DVec3>,
+        radiance: [f64; 3],
+        two_sided: bool,
+    ) -> Result<Self, LightError> {
+        let m = vertices.len();
+        if m < 3 {
+            return Err(LightError::TooFewVertices(m));
+        }
+        for (index, v) in vertices.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(LightError::NonFinite {
+                    index,
+                    value: v.to_array(),
+                });
+            }
+        }
+        if radiance.iter().any(|r| !r.is_finite() || *r < 0.0) {
+            return Err(LightError::BadRadiance(radiance));
+        }
+        let mut diameter: f64 = 0.0;
+        for a in &vertices {
+            for b in &vertices {
+                diameter = diameter.max(a.distance(*b));
+            }
+        }
+        // Newell's normal: twice the vector area, exact for planar polygons.
+        let mut newell = DVec3::ZERO;
+        for k in 0..m {
+            newell += vertices[k].cross(vertices[(k + 1) % m]);
+        }
+        let area = 0.5 * newell.length();
+        if area.is_nan() || area <= DEGENERATE_AREA_REL * diameter * diameter {
+            return Err(LightError::Degenerate { area, diameter });
+        }
+        let normal = newell.normalize();
+        let centroid = vertices.iter().copied().sum::<DVec3>() / m as f64;
+        let tolerance = PLANARITY_TOLERANCE * diameter;
+        for (index, v) in vertices.iter().enumerate() {
+            let distance = (*v - centroid).dot(normal).abs();
+            if distance > tolerance {
+                return Err(LightError::NonPlanar {
+                    index,
+                    distance,
+                    tolerance,
+                });
+            }
+        }
+        // Convex: every corner turns the same way as the normal, and the
+        // turning angles sum to 2π (one winding, excludes star polygons).
+        let mut turning = 0.0;
+        for k in 0..m {
+            let a = vertices[(k + m - 1) % m];
+            let b = vertices[k];
+            let c = vertices[(k + 1) % m];
+            let (e0, e1) = (b - a, c - b);
+            if e0.cross(e1).dot(normal) < -CONVEXITY_TOLERANCE * diameter * diameter {
+                return Err(LightError::NonConvex(k));
+            }
+            if e0.length() > 0.0 && e1.length() > 0.0 {
+                turning += e0.cross(e1).dot(normal).atan2(e0.dot(e1));
+            }
+        }
+        if (turning - std::f64::consts::TAU).abs() > 1e-6 {
+            return Err(LightError::NonConvex(0));
+        }
+        Ok(Self {
+            vertices,
+            radiance,
+            two_sided,
+            normal,
+            area,
+        })
+    }
+
+    /// The vertices, in the given order.
+    #[must_use]
+    pub fn vertices(&self) -> &[DVec3] {
+        &self.vertices
+    }
+
+    /// Constant RGB radiance `L_e`.
+    #[must_use]
+    pub fn radiance(&self) -> [f64; 3] {
+        self.radiance
+    }
+
+    /// Whether the light emits to both sides.
+    #[must_use]
+    pub fn two_sided(&self) -> bool {
+        self.two_sided
+    }
+
+    /// Unit normal, the direction of `(v1 − v0) × (v2 − v0)`.
+    #[must_use]
+    pub fn normal(&self) -> DVec3 {
+        self.normal
+    }
+
+    /// Area (m²).
+    #[must_use]
+    pub fn area(&self) -> f64 {
+        self.area
+    }
+
+    /// Whether a point receives light: strictly on the emitting side (a
+    /// point in the light's plane sees it edge-on and receives nothing).
+    #[must_use]
+    pub fn illuminates(&self, p: DVec3) -> bool {
+        let s = (p - self.vertices[0]).dot(self.normal);
+        if self.two_sided { s != 0.0 } else { s > 0.0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad() -> Vec<DVec3> {
+        vec![
+            DVec3::new(-1.0, 1.0, -1.0),
+            DVec3::new(-1.0, 1.0, 1.0),
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(1.0, 1.0, -1.0),
+        ]
+    }
+
+    #[test]
+    fn quad_has_expected_normal_and_area() {
+        let l = PolygonLight::new(quad(), [1.0; 3], false).unwrap();
+        // (v1−v0)×(v2−v0) = (0,0,2)×(2,0,2) = (0,4,0): emits towards +y.
+        assert!((l.normal() - DVec3::Y).length() < 1e-15);
+        assert!((l.area() - 4.0).abs() < 1e-14);
+        assert!(l.illuminates(DVec3::new(0.0, 2.0, 0.0)));
+        assert!(!l.illuminates(DVec3::ZERO));
+    }
+
+    #[test]
+    fn invalid_lights_are_rejected() {
+        let mut bent = quad();
+        bent[2].y += 0.1;
+        assert!(matches!(
+            PolygonLight::new(bent, [1.0; 3], false),
+            Err(LightError::NonPlanar { .. })
+        ));
+        let mut dart = quad();
+        dart[2] = DVec3::new(-0.5, 1.0, 0.0);
+        assert!(matches!(
+            PolygonLight::new(dart, [1.0; 3], false),
+            Err(LightError::NonConvex(_))
+        ));
+        // A bow-tie (self-intersecting) order.
+        let q = quad();
+        let bow = vec![q[0], q[2], q[1], q[3]];
+        assert!(PolygonLight::new(bow, [1.0; 3], false).is_err());
+        let line = vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        assert!(matches!(
+            PolygonLight::new(line, [1.0; 3], false),
+            Err(LightError::Degenerate { .. })
+        ));
+        let mut nan = quad();
+        nan[1].x = f64::NAN;
+        assert!(matches!(
+            PolygonLight::new(nan, [1.0; 3], false),
+            Err(LightError::NonFinite { index: 1, .. })
+        ));
+        assert!(matches!(
+            PolygonLight::new(quad(), [1.0, -1.0, 0.0], false),
+            Err(LightError::BadRadiance(_))
+        ));
+        // A pentagon with a collinear vertex is fine.
+        let mut penta = quad();
+        penta.insert(1, DVec3::new(-1.0, 1.0, 0.0));
+        assert!(PolygonLight::new(penta, [1.0; 3], true).is_ok());
+    }
+}

@@ -1,0 +1,360 @@
+//! The Monte Carlo reference for direct lighting from polygon lights
+//! (`algorithms.md` §6).
+//!
+//! At a surface point `x` with normal `n`, viewed from `ωo`:
+//!
+//! `L_o = Σ_lights L_e ∫_P V(x, ω) f_r(ωo, ω) max(0, n·ω) dω`
+//!
+//! estimated per light with directions drawn uniformly in solid angle over
+//! the spherical polygon of the light ([`SphericalPolygonSampler`], pdf
+//! `1/Ω`), stratified on a `√N × √N` jittered grid of `(u, v)`, the BRDF
+//! evaluated directly ([`Brdf::eval`] in the local frame `z = n`), and one
+//! shadow ray per sample towards the sampled light point. No clamping, no
+//! other bias.
+//!
+//! * Visibility ([`Visibility`]): by default rays go to infinity with the
+//!   emitters excluded from the occluders, the definition shared with the
+//!   BSPVT and the SH visibility (§6, §10 "Visibility definition"); the
+//!   physically exact variant stops at the light plane.
+//! * One-sided lights contribute nothing at points behind them.
+//! * Determinism: sample `s` of pixel (or vertex) `i` draws its jitter from
+//!   `Pcg32::from_key(&[i, s, seed])`, two numbers per light in scene order,
+//!   so every pixel is a pure function of `(scene, spp, seed)` and parallel
+//!   loops give bit-identical results for any thread count.
+//! * Error estimate: the per-point variance of the mean is `s²/N` with `s²`
+//!   the sample variance over the `N` stratified samples (Welford). For a
+//!   stratified estimator this over-estimates the true variance, so tests
+//!   that accept within `kσ` of it are conservative, not biased towards
+//!   passing a wrong mean.
+//! * Shading normals are used as given: a point whose shading normal faces
+//!   away from the viewer (`n·ωo ≤ 0`) gets `L_o = 0`, exactly as the
+//!   per-vertex methods would see it.
+
+use glam::DVec3;
+use polylight_math::frame::Frame;
+use polylight_math::rng::Pcg32;
+use rayon::prelude::*;
+
+use crate::brdf::Brdf;
+use crate::film::{Image, PrimaryHits, view_direction};
+use crate::progress::Progress;
+use crate::sampling::SphericalPolygonSampler;
+use crate::scene::Scene;
+
+/// Which geometry blocks a shadow ray.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Visibility {
+    /// Rays to infinity (emitters excluded): the BSPVT / SH definition.
+    #[default]
+    ToInfinity,
+    /// Rays stop at the sampled light point (physically exact).
+    ToLight,
+}
+
+/// Settings of the reference renderer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceSettings {
+    /// Samples per pixel (or vertex) and per light; a perfect square
+    /// (`√N × √N` strata).
+    pub spp: u32,
+    /// Seed of the sample streams.
+    pub seed: u64,
+    /// Shadow-ray definition.
+    pub visibility: Visibility,
+}
+
+impl Default for ReferenceSettings {
+    fn default() -> Self {
+        Self {
+            spp: 1024,
+            seed: 0,
+            visibility: Visibility::ToInfinity,
+        }
+    }
+}
+
+/// Invalid settings.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReferenceError {
+    /// `spp` not a positive perfect square.
+    #[error(
+        "samples per pixel must be a positive perfect square (stratified √N × √N), got {0}; nearest: {1}"
+    )]
+    SppNotSquare(u32, u32),
+}
+
+/// Counters of a reference run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReferenceStats {
+    /// Primary rays traced.
+    pub primary_rays: u64,
+    /// Points shaded (covered pixels or seen vertices).
+    pub shaded_points: u64,
+    /// Shadow rays traced (samples whose BRDF·cosine was zero cast none).
+    pub shadow_rays: u64,
+}
+
+/// A Monte Carlo estimate at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Estimate {
+    /// Mean outgoing radiance per channel.
+    pub mean: [f64; 3],
+    /// Estimated variance of the mean per channel.
+    pub variance_of_mean: [f64; 3],
+    /// Shadow rays cast.
+    pub shadow_rays: u64,
+}
+
+/// A reference image with its per-pixel error estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceImage {
+    /// Linear RGB radiance and coverage.
+    pub image: Image,
+    /// Per-pixel variance of the mean (per-pixel mode) — zero in per-vertex
+    /// mode, where errors are interpolated (see [`PerVertexReference`]).
+    pub variance: Vec<[f32; 3]>,
+    /// Counters.
+    pub stats: ReferenceStats,
+}
+
+/// The per-vertex reference: estimates at the seen vertices, and the image
+/// formed from them by the shared interpolation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerVertexReference {
+    /// Outgoing radiance towards the eye at every global vertex (zero for
+    /// vertices not seen by any pixel).
+    pub vertex_radiance: Vec<[f64; 3]>,
+    /// Variance of the mean at every global vertex.
+    pub vertex_variance: Vec<[f64; 3]>,
+    /// The image formed by [`PrimaryHits::gather`].
+    pub image: ReferenceImage,
+}
+
+/// `√spp`, or an error naming the nearest valid count.
+///
+/// # Errors
+/// [`ReferenceError::SppNotSquare`].
+pub fn strata(spp: u32) -> Result<u32, ReferenceError> {
+    let k = (f64::from(spp)).sqrt().round() as u32;
+    if spp == 0 || k * k != spp {
+        let k = k.max(1);
+        return Err(ReferenceError::SppNotSquare(spp, k * k));
+    }
+    Ok(k)
+}
+
+/// Estimates `L_o` at a point. `origin_for(dir)` gives the (offset) shadow
+/// ray origin for a direction; `key` is the pixel or vertex index.
+#[must_use]
+pub fn estimate(
+    scene: &Scene,
+    position: DVec3,
+    normal: DVec3,
+    wo: DVec3,
+    brdf: &dyn Brdf,
+    origin_for: &dyn Fn(DVec3) -> DVec3,
+    key: u64,
+    strata: u32,
+    settings: &ReferenceSettings,
+) -> Estimate {
+    let frame = Frame::from_normal(normal);
+    let wo_local = frame.to_local(wo);
+    let mut est = Estimate::default();
+    if wo_local.z <= 0.0 {
+        return est;
+    }
+    let samplers: Vec<Option<SphericalPolygonSampler>> = scene
+        .lights()
+        .iter()
+        .map(|l| {
+            if l.illuminates(position) {
+                SphericalPolygonSampler::new(l.vertices(), position)
+            } else {
+                None
+            }
+        })
+        .collect();
+    if samplers.iter().all(Option::is_none) {
+        return est;
+    }
+    let n = strata * strata;
+    let inv_k = 1.0 / f64::from(strata);
+    // Welford's online mean and M2 (sum of squared deviations).
+    let mut mean = [0.0_f64; 3];
+    let mut m2 = [0.0_f64; 3];
+    for s in 0..n {
+        let mut rng = Pcg32::from_key(&[key, u64::from(s), settings.seed]);
+        let (i, j) = (f64::from(s % strata), f64::from(s / strata));
+        let mut x = [0.0_f64; 3];
+        for (light, sampler) in scene.lights().iter().zip(&samplers) {
+            let u = [(i + rng.next_f64()) * inv_k, (j + rng.next_f64()) * inv_k];
+            let Some(sampler) = sampler else { continue };
+            let Some(ls) = sampler.sample(u) else {
+                continue;
+            };
+            if ls.pdf_sa.is_nan() || ls.pdf_sa <= 0.0 {
+                continue;
+            }
+            let wi_local = frame.to_local(ls.direction);
+            if wi_local.z <= 0.0 {
+                continue;
+            }
+            let f = brdf.eval(wo_local, wi_local);
+            if f.iter().all(|c| *c == 0.0) {
+                continue;
+            }
+            let t_max = match settings.visibility {
+                Visibility::ToInfinity => f64::INFINITY,
+                Visibility::ToLight => ls.distance,
+            };
+            est.shadow_rays += 1;
+            if scene.occluded_within(origin_for(ls.direction), ls.direction, t_max) {
+                continue;
+            }
+            let w = wi_local.z / ls.pdf_sa;
+            let le = light.radiance();
+            for c in 0..3 {
+                x[c] += le[c] * f[c] * w;
+            }
+        }
+        let count = f64::from(s + 1);
+        for c in 0..3 {
+            let d = x[c] - mean[c];
+            mean[c] += d / count;
+            m2[c] += d * (x[c] - mean[c]);
+        }
+    }
+    est.mean = mean;
+    if n > 1 {
+        let nf = f64::from(n);
+        est.variance_of_mean = m2.map(|v| v / (nf - 1.0) / nf);
+    }
+    est
+}
+
+/// Per-pixel reference: the primary ray through each pixel centre, then
+/// [`estimate`] at the hit. Runs on the current rayon pool.
+///
+/// # Errors
+/// Invalid settings.
+pub fn render_per_pixel(
+    scene: &Scene,
+    settings: &ReferenceSettings,
+    progress: &dyn Progress,
+) -> Result<ReferenceImage, ReferenceError> {
+    let k = strata(settings.spp)?;
+    let cam = scene.camera();
+    let (w, h) = (cam.width(), cam.height());
+    let rows: Vec<Vec<Option<Estimate>>> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let row = (0..w)
+                .map(|x| {
+                    let d = cam.pixel_direction(x, y);
+                    let sp = scene.intersect(cam.eye(), d)?;
+                    let brdf = scene.materials()[sp.material as usize].brdf.as_ref();
+                    let origin_for = |dir: DVec3| scene.surface_ray_origin(&sp, dir);
+                    Some(estimate(
+                        scene,
+                        sp.position,
+                        sp.normal,
+                        -d,
+                        brdf,
+                        &origin_for,
+                        (y * w + x) as u64,
+                        k,
+                        settings,
+                    ))
+                })
+                .collect();
+            progress.inc(w as u64);
+            row
+        })
+        .collect();
+    let mut image = Image::new(w, h);
+    let mut variance = vec![[0.0_f32; 3]; w * h];
+    let mut stats = ReferenceStats {
+        primary_rays: (w * h) as u64,
+        ..ReferenceStats::default()
+    };
+    for (i, e) in rows.into_iter().flatten().enumerate() {
+        if let Some(e) = e {
+            image.pixels[i] = e.mean.map(|v| v as f32);
+            image.coverage[i] = true;
+            variance[i] = e.variance_of_mean.map(|v| v as f32);
+            stats.shaded_points += 1;
+            stats.shadow_rays += e.shadow_rays;
+        }
+    }
+    Ok(ReferenceImage {
+        image,
+        variance,
+        stats,
+    })
+}
+
+/// Per-vertex reference (§6 "per-vertex MC"): [`estimate`] at every vertex
+/// seen by some pixel, with `ωo` towards the eye and the vertex normal, then
+/// the shared image formation [`PrimaryHits::gather`]. Progress counts
+/// vertices.
+///
+/// # Errors
+/// Invalid settings.
+pub fn render_per_vertex(
+    scene: &Scene,
+    hits: &PrimaryHits,
+    settings: &ReferenceSettings,
+    progress: &dyn Progress,
+) -> Result<PerVertexReference, ReferenceError> {
+    let k = strata(settings.spp)?;
+    let eye = scene.camera().eye();
+    let seen = hits.visible_vertices(scene.triangles(), scene.positions().len());
+    let estimates: Vec<Estimate> = (0..scene.positions().len())
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|v| {
+            if !seen[v] {
+                return Estimate::default();
+            }
+            let p = scene.positions()[v];
+            let material = scene.vertex_materials()[v] as usize;
+            let brdf = scene.materials()[material].brdf.as_ref();
+            let origin_for = |dir: DVec3| scene.vertex_ray_origin(v, dir);
+            let e = estimate(
+                scene,
+                p,
+                scene.normals()[v],
+                view_direction(eye, p),
+                brdf,
+                &origin_for,
+                v as u64,
+                k,
+                settings,
+            );
+            progress.inc(1);
+            e
+        })
+        .collect();
+    let vertex_radiance: Vec<[f64; 3]> = estimates.iter().map(|e| e.mean).collect();
+    let vertex_variance: Vec<[f64; 3]> = estimates.iter().map(|e| e.variance_of_mean).collect();
+    let radiance_f32: Vec<[f32; 3]> = vertex_radiance
+        .iter()
+        .map(|l| l.map(|v| v as f32))
+        .collect();
+    let image = hits.gather(scene.triangles(), &radiance_f32);
+    let stats = ReferenceStats {
+        primary_rays: (hits.width() * hits.height()) as u64,
+        shaded_points: seen.iter().filter(|s| **s).count() as u64,
+        shadow_rays: estimates.iter().map(|e| e.shadow_rays).sum(),
+    };
+    let n = image.pixels.len();
+    Ok(PerVertexReference {
+        vertex_radiance,
+        vertex_variance,
+        image: ReferenceImage {
+            image,
+            variance: vec![[0.0; 3]; n],
+            stats,
+        },
+    })
+}
