@@ -1,3 +1,6 @@
-//! Integrators: the Monte Carlo reference and the SH methods.
+//! Integrators: the Monte Carlo ground truth ([`reference`]) and the SH
+//! methods ([`sh`]: BSPVT + SH, the Wang baseline, unshadowed), which share
+//! the per-vertex image formation of [`crate::film::PrimaryHits`].
 
+pub mod reference;
 pub mod sh;
