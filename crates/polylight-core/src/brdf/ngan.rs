@@ -1,0 +1,164 @@
+//! The Cook–Torrance model in the form fitted by Ngan, Durand & Matusik,
+//! "Experimental Analysis of BRDF Models" (EGSR 2005), used as the built-in
+//! stand-in for MERL `fruitwood-241` when no measured file is given.
+//!
+//! ```text
+//! f_r = ρd/π + ρs · F(θd) · D(θh) · G / (4π cos θi cos θo)
+//! D(θh) = exp(−tan²θh / m²) / (m² cos⁴θh)                   (Beckmann, Cook & Torrance 1981)
+//! G     = min(1, 2 cos θh cos θo / cos θd, 2 cos θh cos θi / cos θd)
+//! F     = unpolarised dielectric Fresnel at cos θd = wi·h, index η = (1 + √F0)/(1 − √F0)
+//! ```
+//!
+//! `ρd`, `ρs` are RGB, `F0` and `m` scalars; the fitted values are the
+//! `CookTorrance,fruitwood-241` row of `ngan2005_merl_fits_all_models.csv`
+//! (shared data; numbers only, no fit errors).
+//!
+//! **Choice of model.** The table lists seven fitted models but no errors.
+//! Ngan et al. report Cook–Torrance, Ashikhmin–Shirley and He as the best
+//! fitting models overall; we compared Cook–Torrance and Ashikhmin–Shirley
+//! against the NBRDF reconstruction `fruitwood-241.nbrdf.binary.gz` at random
+//! MERL samples. Cook–Torrance has the lower cosine-weighted RMS error for
+//! θd ≤ 45° (0.0091 vs 0.0125) and θd ≤ 70° (0.026 vs 0.030), the range that
+//! matters for rendering, so it is the stand-in.
+//!
+//! **Normalisation.** The same comparison fixes the constant in front of the
+//! specular term: with `1/(4π)` (`D/π` is then the normalised Beckmann
+//! distribution and the term is the usual `F D G / (4 cos cos)` microfacet
+//! form) the fit reproduces the reconstruction's lobe; with Cook & Torrance's
+//! original `1/π` it is ~4× too bright everywhere (log-RMS error 0.35 vs 0.12).
+//! The formula is symmetric in `wi`, `wo` (reciprocal).
+
+use super::{Brdf, Rgb};
+use glam::DVec3;
+use std::f64::consts::PI;
+
+/// Ngan et al.'s Cook–Torrance fit (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NganFit {
+    /// Material name the fit belongs to.
+    pub material: &'static str,
+    /// Diffuse albedo `ρd`.
+    pub rho_d: Rgb,
+    /// Specular scale `ρs`.
+    pub rho_s: Rgb,
+    /// Fresnel reflectance at normal incidence.
+    pub f0: f64,
+    /// Beckmann RMS slope `m`.
+    pub m: f64,
+}
+
+impl NganFit {
+    /// The published fit of MERL `fruitwood-241` (Ngan et al. 2005, row
+    /// `CookTorrance,fruitwood-241`: ρd = (0.0568, 0.0369, 0.0168),
+    /// ρs = (0.305, 0.251, 0.166), F0 = 0.0233, m = 0.0924).
+    #[must_use]
+    pub fn fruitwood_241() -> Self {
+        Self {
+            material: "fruitwood-241",
+            rho_d: [0.0568, 0.0369, 0.0168],
+            rho_s: [0.305, 0.251, 0.166],
+            f0: 0.0233,
+            m: 0.0924,
+        }
+    }
+
+    /// Beckmann `D(θh)` without the `1/π` (Cook & Torrance 1981).
+    #[must_use]
+    pub fn distribution(&self, cos_h: f64) -> f64 {
+        if cos_h <= 0.0 {
+            return 0.0;
+        }
+        let c2 = cos_h * cos_h;
+        let tan2 = (1.0 - c2).max(0.0) / c2;
+        let m2 = self.m * self.m;
+        (-tan2 / m2).exp() / (m2 * c2 * c2)
+    }
+
+    /// Unpolarised dielectric Fresnel reflectance for `c = cos θd`
+    /// (Cook & Torrance 1981, eq. in §"The Fresnel term").
+    #[must_use]
+    pub fn fresnel(&self, c: f64) -> f64 {
+        let s = self.f0.sqrt();
+        let eta = (1.0 + s) / (1.0 - s);
+        let c = c.clamp(0.0, 1.0);
+        let g = (eta * eta + c * c - 1.0).sqrt();
+        let a = (g - c) / (g + c);
+        let b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0);
+        0.5 * a * a * (1.0 + b * b)
+    }
+}
+
+impl Brdf for NganFit {
+    fn eval(&self, wo: DVec3, wi: DVec3) -> Rgb {
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return [0.0; 3];
+        }
+        let h = (wo + wi).normalize();
+        let cd = wi.dot(h).max(1e-300);
+        let g = (2.0 * h.z * wo.z / cd).min(2.0 * h.z * wi.z / cd).min(1.0);
+        let s = self.fresnel(cd) * self.distribution(h.z) * g / (4.0 * PI * wi.z * wo.z);
+        [0, 1, 2].map(|c| self.rho_d[c] / PI + self.rho_s[c] * s)
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "ngan2005 cook-torrance fit of {} (rho_d {:?}, rho_s {:?}, F0 {}, m {})",
+            self.material, self.rho_d, self.rho_s, self.f0, self.m
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::brdf::albedo;
+    use crate::brdf::test_util::upper_dir;
+    use polylight_math::rng::Pcg32;
+
+    #[test]
+    fn fresnel_matches_f0_and_grazing_limit() {
+        let f = NganFit::fruitwood_241();
+        assert!((f.fresnel(1.0) - f.f0).abs() < 1e-12);
+        assert!((f.fresnel(0.0) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn beckmann_is_normalised_with_the_pi() {
+        // ∫ D(h)/π cos θh dωh = 1 by θ-Gauss–Legendre (φ → 2π).
+        let f = NganFit::fruitwood_241();
+        let (x, w) = polylight_math::quadrature::gauss_legendre(400);
+        let i: f64 = x
+            .iter()
+            .zip(&w)
+            .map(|(x, w)| {
+                let th = std::f64::consts::FRAC_PI_4 * (1.0 + x);
+                std::f64::consts::FRAC_PI_4 * w * th.sin() * th.cos() * f.distribution(th.cos())
+                    / PI
+                    * 2.0
+                    * PI
+            })
+            .sum();
+        assert!((i - 1.0).abs() < 1e-8, "{i}");
+    }
+
+    #[test]
+    fn reciprocal_and_energy_bounded() {
+        let f = NganFit::fruitwood_241();
+        let mut rng = Pcg32::from_key(&[41, 2]);
+        for _ in 0..500 {
+            let a = upper_dir(rng.next_f64(), rng.next_f64());
+            let b = upper_dir(rng.next_f64(), rng.next_f64());
+            let (x, y) = (f.eval(a, b), f.eval(b, a));
+            for c in 0..3 {
+                assert!((x[c] - y[c]).abs() <= 1e-12 * x[c].max(1.0));
+            }
+        }
+        for theta_o in [0.05, 0.4, 0.8, 1.2, 1.5] {
+            let al = albedo(&f, theta_o, 512, 512);
+            assert!(
+                al.iter().all(|&x| x > 0.0 && x <= 1.0),
+                "θo={theta_o}: {al:?}"
+            );
+        }
+    }
+}
