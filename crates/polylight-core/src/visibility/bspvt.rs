@@ -1,0 +1,672 @@
+//! Binary Space Partitioning Visibility Trees (Okuno & Iwasaki; paper §3.2;
+//! `algorithms.md` §2.2–2.5 C): construction and flat storage.
+//!
+//! # Construction (§2.5 C, best-gain variant)
+//!
+//! Per face, the texels `{(d_i, w_i = dω_i, V_i)}` and candidate lines `L`.
+//! `build(Q, depth)` over the texels whose centres lie in the region `Q`:
+//!
+//! * `W = Σw`, `μ = Σ w V / W`, `σ² = Σ w (V − μ)² / W` (solid-angle weighted);
+//! * leaf if `σ² < τ`, fewer than `n_min` texels, or `depth ≥ d_max`; the leaf
+//!   stores `V̄ = μ`, snapped to 0 (`μ ≤ ε0`) or 1 (`μ ≥ 1 − ε0`);
+//! * otherwise the candidate with the smallest weighted SSE after the split,
+//!   `W_L σ_L² + W_R σ_R²`, among those that leave texels on both sides. If
+//!   the best gain is below [`LOCAL_REDETECT_FRACTION`] of `W σ²` the
+//!   boundary texels inside `Q` are re-run through the line detector (the
+//!   optional step of §2.5 C) and those lines join the contest; if still no
+//!   line cuts `Q`, axis-aligned lines on texel borders are the fallback.
+//!
+//! Candidate lines are rounded to the stored `f32` plane normal **before**
+//! they are evaluated, and texels are assigned by the same `N·d ≥ 0` test as
+//! queries, so the tree answers exactly what it was built from.
+//!
+//! # Storage
+//!
+//! One `Vec<Node>` for all vertices plus `roots[6·v + face]`. A [`Node`] is
+//! 16 bytes: three `f32` and one `u32` link. Internal nodes hold the plane
+//! normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (§2.3) and the index of child 0;
+//! child 1 is the next node. Child 0 ↔ `N·d < 0`, child 1 ↔ `N·d ≥ 0`
+//! (`ARCHITECTURE.md` § Conventions). Leaves set the top bit of the link, keep
+//! their [`LeafKind`] in the low bits and `V̄` in the first float.
+
+use super::cubemap::TexelTable;
+use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, detect_lines};
+use glam::{DVec3, Vec3};
+use polylight_math::cubemap::{face_of, omega};
+use polylight_math::sphere::{SphericalPolygon, Verts, split_by_plane};
+
+/// If the best global candidate removes less than this fraction of a
+/// region's weighted SSE, lines are re-detected from the region's own
+/// boundary texels (global top-K candidates are dominated by the longest
+/// boundaries and can miss short ones).
+pub const LOCAL_REDETECT_FRACTION: f64 = 0.5;
+
+const LEAF_FLAG: u32 = 1 << 31;
+
+/// The three leaf types of the original file format (§2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LeafKind {
+    /// `V̄ = 0`.
+    Invisible,
+    /// `V̄ = 1`.
+    Visible,
+    /// `0 < V̄ < 1`.
+    Partial,
+}
+
+/// A 16-byte tree node (see module docs for the encoding).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct Node {
+    /// Internal: plane normal `N`. Leaf: `[V̄, 0, 0]`.
+    pub data: [f32; 3],
+    /// Internal: index of child 0 (child 1 = link + 1). Leaf: `LEAF_FLAG | kind`.
+    pub link: u32,
+}
+
+/// A decoded node.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NodeRef {
+    /// Split by the plane through the origin with normal `normal`.
+    Internal {
+        /// `N` (unnormalised, `|N| = √(1 + c²)`).
+        normal: Vec3,
+        /// `[child for N·d < 0, child for N·d ≥ 0]`.
+        children: [u32; 2],
+    },
+    /// A region of mean visibility `value`.
+    Leaf {
+        /// `V̄ ∈ [0, 1]`.
+        value: f32,
+        /// Its type.
+        kind: LeafKind,
+    },
+}
+
+impl Node {
+    /// A leaf of mean visibility `value` (already snapped).
+    #[must_use]
+    pub fn leaf(value: f32) -> Self {
+        let kind = if value <= 0.0 {
+            0
+        } else if value >= 1.0 {
+            1
+        } else {
+            2
+        };
+        Self {
+            data: [value.clamp(0.0, 1.0), 0.0, 0.0],
+            link: LEAF_FLAG | kind,
+        }
+    }
+
+    /// An internal node.
+    #[must_use]
+    pub fn internal(normal: Vec3, child0: u32) -> Self {
+        debug_assert!(child0 & LEAF_FLAG == 0);
+        Self {
+            data: normal.to_array(),
+            link: child0,
+        }
+    }
+
+    /// `true` for leaves.
+    #[inline]
+    #[must_use]
+    pub fn is_leaf(&self) -> bool {
+        self.link & LEAF_FLAG != 0
+    }
+
+    /// Decodes the node.
+    #[must_use]
+    pub fn get(&self) -> NodeRef {
+        if self.is_leaf() {
+            let kind = match self.link & 3 {
+                0 => LeafKind::Invisible,
+                1 => LeafKind::Visible,
+                _ => LeafKind::Partial,
+            };
+            NodeRef::Leaf {
+                value: self.data[0],
+                kind,
+            }
+        } else {
+            NodeRef::Internal {
+                normal: Vec3::from_array(self.data),
+                children: [self.link, self.link + 1],
+            }
+        }
+    }
+
+    /// The plane normal in f64 (internal nodes).
+    #[inline]
+    #[must_use]
+    pub fn normal_f64(&self) -> DVec3 {
+        Vec3::from_array(self.data).as_dvec3()
+    }
+
+    /// The child on the side of direction `d`: `link + (N·d ≥ 0)`.
+    #[inline]
+    #[must_use]
+    pub fn child_for(&self, d: DVec3) -> u32 {
+        self.link + u32::from(self.normal_f64().dot(d) >= 0.0)
+    }
+
+    fn shifted(mut self, base: u32) -> Self {
+        if !self.is_leaf() {
+            self.link += base;
+        }
+        self
+    }
+}
+
+/// Construction parameters (§2.5 C).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeSettings {
+    /// Variance threshold `τ`: a region with `σ² < τ` becomes a leaf. For binary
+    /// `V`, `σ² = μ(1 − μ)`, so the minority share of a leaf is ≲ τ.
+    pub threshold: f64,
+    /// `n_min`: regions with fewer texels become leaves.
+    pub min_texels: usize,
+    /// `d_max`: maximum depth of a face tree.
+    pub max_depth: usize,
+    /// `ε0`: means within this of 0 or 1 are snapped.
+    pub snap: f64,
+    /// Line detector parameters.
+    pub edges: EdgeSettings,
+}
+
+impl Default for TreeSettings {
+    /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3`: inside §2.5's
+    /// suggested ranges.
+    fn default() -> Self {
+        Self {
+            threshold: 1e-3,
+            min_texels: 4,
+            max_depth: 24,
+            snap: 1e-3,
+            edges: EdgeSettings::default(),
+        }
+    }
+}
+
+/// Snaps a mean to the leaf value (§2.5 C).
+#[must_use]
+pub fn snap_mean(mu: f64, eps0: f64) -> f32 {
+    if mu <= eps0 {
+        0.0
+    } else if mu >= 1.0 - eps0 {
+        1.0
+    } else {
+        mu as f32
+    }
+}
+
+/// Inputs of one face tree.
+#[derive(Debug)]
+pub struct FaceInput<'a> {
+    /// Face id.
+    pub face: usize,
+    /// The face's `R²` visibility values (index `j·R + i`).
+    pub values: &'a [f32],
+    /// Texel geometry.
+    pub table: &'a TexelTable,
+    /// Candidate lines (image or exact mode, plus the horizon).
+    pub candidates: &'a [FaceLine],
+    /// The face's boundary texels (for local re-detection).
+    pub boundary: &'a [BoundaryTexel],
+}
+
+struct Builder<'a> {
+    input: &'a FaceInput<'a>,
+    settings: &'a TreeSettings,
+    /// Texel directions of this face.
+    dirs: Vec<DVec3>,
+    weights: Vec<f64>,
+    values: Vec<f64>,
+    /// Index into `input.boundary` per texel, `u32::MAX` if none.
+    boundary_index: Vec<u32>,
+    /// Candidate planes (rounded to f32, then widened).
+    planes: Vec<(Vec3, DVec3)>,
+    nodes: Vec<Node>,
+}
+
+/// The candidate's plane rounded to the stored `f32`, and widened back.
+fn rounded_plane(line: &FaceLine, face: usize) -> (Vec3, DVec3) {
+    let nf = line.plane(face).as_vec3();
+    (nf, nf.as_dvec3())
+}
+
+/// Builds the tree of one face and appends its nodes to `out`; returns the
+/// root's index in `out`. Node links are indices into `out`.
+pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut Vec<Node>) -> u32 {
+    let r = input.table.resolution();
+    let n = r * r;
+    let base = input.face * n;
+    let root = out.len() as u32;
+    // Uniform faces (the common case) need no texel tables.
+    let first = input.values[0];
+    if input.values.iter().all(|&v| v == first) {
+        out.push(Node::leaf(snap_mean(f64::from(first), settings.snap)));
+        return root;
+    }
+    let mut boundary_index = vec![u32::MAX; n];
+    for (k, b) in input.boundary.iter().enumerate() {
+        boundary_index[b.id as usize] = k as u32;
+    }
+    let mut b = Builder {
+        input,
+        settings,
+        dirs: (0..n).map(|t| input.table.dir(base + t)).collect(),
+        weights: (0..n).map(|t| input.table.solid_angle(t)).collect(),
+        values: input.values.iter().map(|&v| f64::from(v)).collect(),
+        boundary_index,
+        planes: input
+            .candidates
+            .iter()
+            .map(|l| rounded_plane(l, input.face))
+            .collect(),
+        nodes: vec![Node::leaf(0.0)],
+    };
+    let ids: Vec<u32> = (0..n as u32).collect();
+    b.build(0, &ids, 0);
+    out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
+    root
+}
+
+#[derive(Clone, Copy)]
+struct Moments {
+    w: f64,
+    s: f64,
+    q: f64,
+    count: usize,
+}
+
+impl Moments {
+    fn sse(&self) -> f64 {
+        if self.w > 0.0 {
+            (self.q - self.s * self.s / self.w).max(0.0)
+        } else {
+            0.0
+        }
+    }
+}
+
+impl Builder<'_> {
+    fn moments(&self, ids: &[u32], plane: Option<DVec3>) -> Moments {
+        let mut m = Moments {
+            w: 0.0,
+            s: 0.0,
+            q: 0.0,
+            count: 0,
+        };
+        for &t in ids {
+            let t = t as usize;
+            if let Some(p) = plane
+                && p.dot(self.dirs[t]) < 0.0
+            {
+                continue;
+            }
+            let (w, v) = (self.weights[t], self.values[t]);
+            m.w += w;
+            m.s += w * v;
+            m.q += w * v * v;
+            m.count += 1;
+        }
+        m
+    }
+
+    /// The best plane among `planes` for `ids` (cost, plane); only planes
+    /// leaving texels on both sides count.
+    fn best_of(
+        &self,
+        ids: &[u32],
+        total: &Moments,
+        planes: &[(Vec3, DVec3)],
+    ) -> Option<(f64, (Vec3, DVec3))> {
+        let mut best: Option<(f64, (Vec3, DVec3))> = None;
+        for &(nf, nd) in planes {
+            let pos = self.moments(ids, Some(nd));
+            if pos.count == 0 || pos.count == ids.len() {
+                continue;
+            }
+            let neg = Moments {
+                w: total.w - pos.w,
+                s: total.s - pos.s,
+                q: total.q - pos.q,
+                count: total.count - pos.count,
+            };
+            let cost = pos.sse() + neg.sse();
+            if best.is_none_or(|(bc, _)| cost < bc) {
+                best = Some((cost, (nf, nd)));
+            }
+        }
+        best
+    }
+
+    fn build(&mut self, slot: usize, ids: &[u32], depth: usize) {
+        let total = self.moments(ids, None);
+        let mu = total.s / total.w;
+        let mut sse = 0.0;
+        for &t in ids {
+            let d = self.values[t as usize] - mu;
+            sse += self.weights[t as usize] * d * d;
+        }
+        let var = sse / total.w;
+        let st = self.settings;
+        if var < st.threshold || ids.len() < st.min_texels || depth >= st.max_depth {
+            self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
+            return;
+        }
+        let mut best = self.best_of(ids, &total, &self.planes);
+        if best.is_none_or(|(c, _)| sse - c < LOCAL_REDETECT_FRACTION * sse) {
+            let local: Vec<BoundaryTexel> = ids
+                .iter()
+                .filter_map(|&t| {
+                    let k = self.boundary_index[t as usize];
+                    (k != u32::MAX).then(|| self.input.boundary[k as usize])
+                })
+                .collect();
+            let r = self.input.table.resolution();
+            let lines = detect_lines(&local, r, &st.edges);
+            let planes: Vec<_> = lines
+                .iter()
+                .map(|l| rounded_plane(l, self.input.face))
+                .collect();
+            if let Some(b) = self.best_of(ids, &total, &planes)
+                && best.is_none_or(|(c, _)| b.0 < c)
+            {
+                best = Some(b);
+            }
+        }
+        if best.is_none() {
+            // Fallback: axis-aligned lines on texel borders.
+            let r = self.input.table.resolution();
+            let planes: Vec<_> = (1..r)
+                .flat_map(|k| {
+                    let x = -1.0 + 2.0 * k as f64 / r as f64;
+                    [
+                        FaceLine::from_abc(1.0, 0.0, -x),
+                        FaceLine::from_abc(0.0, 1.0, -x),
+                    ]
+                })
+                .flatten()
+                .map(|l| rounded_plane(&l, self.input.face))
+                .collect();
+            best = self.best_of(ids, &total, &planes);
+        }
+        let Some((_, (nf, nd))) = best else {
+            self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
+            return;
+        };
+        let (mut left, mut right) = (Vec::new(), Vec::new());
+        for &t in ids {
+            if nd.dot(self.dirs[t as usize]) >= 0.0 {
+                right.push(t);
+            } else {
+                left.push(t);
+            }
+        }
+        let child = self.nodes.len();
+        self.nodes.push(Node::leaf(0.0));
+        self.nodes.push(Node::leaf(0.0));
+        self.nodes[slot] = Node::internal(nf, child as u32);
+        self.build(child, &left, depth + 1);
+        self.build(child + 1, &right, depth + 1);
+    }
+}
+
+/// All vertices' trees: one flat node array plus `roots[6·v + face]`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Bspvt {
+    nodes: Vec<Node>,
+    roots: Vec<u32>,
+}
+
+/// A leaf's cell on its face: a convex polygon of unnormalised directions
+/// (vertex order as produced by the splits; CW-outside on these left-handed
+/// faces — re-orient with `SphericalPolygon::from_clipped`).
+#[derive(Debug, Clone)]
+pub struct LeafCell {
+    /// Cell vertices (3-D, on the face plane `W_f·d = 1` or its cuts).
+    pub vertices: Verts,
+    /// `V̄`.
+    pub value: f32,
+    /// Depth of the leaf (root = 0).
+    pub depth: usize,
+}
+
+/// Tree statistics (the counters of the original loader, §2.2).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BspvtStats {
+    /// Vertices.
+    pub vertices: usize,
+    /// All nodes.
+    pub nodes: usize,
+    /// Internal nodes.
+    pub internal: usize,
+    /// Leaves with `V̄ = 0`.
+    pub leaves_invisible: usize,
+    /// Leaves with `V̄ = 1`.
+    pub leaves_visible: usize,
+    /// Leaves with `0 < V̄ < 1`.
+    pub leaves_partial: usize,
+    /// Deepest leaf.
+    pub max_depth: usize,
+    /// Mean leaf depth over all leaves.
+    pub mean_leaf_depth: f64,
+    /// Most leaves in one face tree.
+    pub max_leaves_per_face: usize,
+    /// Bytes of the in-memory storage (nodes + roots).
+    pub bytes: usize,
+}
+
+impl BspvtStats {
+    /// Storage bytes per vertex.
+    #[must_use]
+    pub fn bytes_per_vertex(&self) -> f64 {
+        self.bytes as f64 / self.vertices.max(1) as f64
+    }
+}
+
+impl Bspvt {
+    /// Assembles from raw parts (deserialisation).
+    ///
+    /// # Errors
+    /// A description of the first inconsistency (link or root out of range,
+    /// a node reachable twice, a non-finite value).
+    pub fn from_parts(nodes: Vec<Node>, roots: Vec<u32>) -> Result<Self, String> {
+        if roots.len() % 6 != 0 {
+            return Err(format!("{} roots is not a multiple of 6", roots.len()));
+        }
+        let n = nodes.len() as u64;
+        for (k, nd) in nodes.iter().enumerate() {
+            if nd.data.iter().any(|x| !x.is_finite()) {
+                return Err(format!("node {k} has a non-finite value"));
+            }
+            if nd.is_leaf() {
+                if nd.link & !LEAF_FLAG > 2 || !(0.0..=1.0).contains(&nd.data[0]) {
+                    return Err(format!("leaf {k} is malformed"));
+                }
+            } else if u64::from(nd.link) + 1 >= n || nd.link as usize <= k {
+                return Err(format!("node {k} links to {} outside (k, {n})", nd.link));
+            }
+        }
+        if let Some((k, r)) = roots.iter().enumerate().find(|(_, r)| u64::from(**r) >= n) {
+            return Err(format!("root {k} = {r} is outside the {n} nodes"));
+        }
+        Ok(Self { nodes, roots })
+    }
+
+    /// Appends one vertex's six face trees given in local indices (links and
+    /// roots relative to the start of `nodes`).
+    pub fn push_vertex(&mut self, nodes: &[Node], roots: [u32; 6]) {
+        let base = self.nodes.len() as u32;
+        self.nodes.extend(nodes.iter().map(|n| n.shifted(base)));
+        self.roots.extend(roots.iter().map(|r| r + base));
+    }
+
+    /// Number of vertices.
+    #[must_use]
+    pub fn num_vertices(&self) -> usize {
+        self.roots.len() / 6
+    }
+
+    /// The flat node array.
+    #[must_use]
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    /// `roots[6·v + face]`.
+    #[must_use]
+    pub fn roots(&self) -> &[u32] {
+        &self.roots
+    }
+
+    /// Root node index of vertex `v`, face `face`.
+    #[inline]
+    #[must_use]
+    pub fn root(&self, v: usize, face: usize) -> u32 {
+        self.roots[6 * v + face]
+    }
+
+    /// Node `i`.
+    #[inline]
+    #[must_use]
+    pub fn node(&self, i: u32) -> &Node {
+        &self.nodes[i as usize]
+    }
+
+    /// The leaf reached by direction `d` (any length) on face `face` — `d`
+    /// must be in that face's frustum for the answer to mean anything.
+    #[must_use]
+    pub fn leaf_on_face(&self, v: usize, face: usize, d: DVec3) -> &Node {
+        let mut k = self.root(v, face);
+        loop {
+            let nd = &self.nodes[k as usize];
+            if nd.is_leaf() {
+                return nd;
+            }
+            k = nd.child_for(d);
+        }
+    }
+
+    /// `V̄` of the leaf containing direction `d` at vertex `v`.
+    #[must_use]
+    pub fn visibility(&self, v: usize, d: DVec3) -> f32 {
+        self.leaf_on_face(v, face_of(d), d).data[0]
+    }
+
+    /// Clips the convex polygon `polygon` (3-D directions of any length,
+    /// already inside face `face`'s frustum — §2.4 step 2) through the tree
+    /// and calls `visit(piece, V̄)` for every leaf piece with ≥ 3 vertices
+    /// (including `V̄ = 0` pieces; callers skip them). This is the render-time
+    /// traversal of §2.6, done in 3-D (§2.3): each internal node is one
+    /// two-sided Sutherland–Hodgman split by its plane.
+    pub fn clip_polygon(
+        &self,
+        v: usize,
+        face: usize,
+        polygon: &[DVec3],
+        visit: &mut impl FnMut(&[DVec3], f32),
+    ) {
+        self.clip_rec(self.root(v, face), polygon, visit);
+    }
+
+    fn clip_rec(&self, k: u32, poly: &[DVec3], visit: &mut impl FnMut(&[DVec3], f32)) {
+        let nd = &self.nodes[k as usize];
+        if nd.is_leaf() {
+            visit(poly, nd.data[0]);
+            return;
+        }
+        let (mut neg, mut pos) = (Verts::new(), Verts::new());
+        split_by_plane(poly, nd.normal_f64(), &mut neg, &mut pos);
+        if neg.len() >= 3 {
+            self.clip_rec(nd.link, &neg, visit);
+        }
+        if pos.len() >= 3 {
+            self.clip_rec(nd.link + 1, &pos, visit);
+        }
+    }
+
+    /// Every leaf cell of face `face` of vertex `v`: the face square split by
+    /// the tree's planes. Cells of all leaves tile the face.
+    #[must_use]
+    pub fn leaf_cells(&self, v: usize, face: usize) -> Vec<LeafCell> {
+        let square: Verts = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .iter()
+            .map(|&(x, y)| omega(face, x, y))
+            .collect();
+        let mut out = Vec::new();
+        self.cells_rec(self.root(v, face), &square, 0, &mut out);
+        out
+    }
+
+    fn cells_rec(&self, k: u32, poly: &Verts, depth: usize, out: &mut Vec<LeafCell>) {
+        let nd = &self.nodes[k as usize];
+        if nd.is_leaf() {
+            out.push(LeafCell {
+                vertices: poly.clone(),
+                value: nd.data[0],
+                depth,
+            });
+            return;
+        }
+        let (mut neg, mut pos) = (Verts::new(), Verts::new());
+        split_by_plane(poly, nd.normal_f64(), &mut neg, &mut pos);
+        if neg.len() >= 3 {
+            self.cells_rec(nd.link, &neg, depth + 1, out);
+        }
+        if pos.len() >= 3 {
+            self.cells_rec(nd.link + 1, &pos, depth + 1, out);
+        }
+    }
+
+    /// Statistics over all trees.
+    #[must_use]
+    pub fn stats(&self) -> BspvtStats {
+        let mut s = BspvtStats {
+            vertices: self.num_vertices(),
+            nodes: self.nodes.len(),
+            bytes: self.nodes.len() * size_of::<Node>() + self.roots.len() * 4,
+            ..Default::default()
+        };
+        let mut depth_sum = 0usize;
+        let mut stack = Vec::new();
+        for &root in &self.roots {
+            let mut leaves = 0;
+            stack.push((root, 0usize));
+            while let Some((k, d)) = stack.pop() {
+                match self.nodes[k as usize].get() {
+                    NodeRef::Internal { children, .. } => {
+                        s.internal += 1;
+                        stack.push((children[1], d + 1));
+                        stack.push((children[0], d + 1));
+                    }
+                    NodeRef::Leaf { kind, .. } => {
+                        leaves += 1;
+                        depth_sum += d;
+                        s.max_depth = s.max_depth.max(d);
+                        match kind {
+                            LeafKind::Invisible => s.leaves_invisible += 1,
+                            LeafKind::Visible => s.leaves_visible += 1,
+                            LeafKind::Partial => s.leaves_partial += 1,
+                        }
+                    }
+                }
+            }
+            s.max_leaves_per_face = s.max_leaves_per_face.max(leaves);
+        }
+        let leaves = s.leaves_invisible + s.leaves_visible + s.leaves_partial;
+        s.mean_leaf_depth = depth_sum as f64 / leaves.max(1) as f64;
+        s
+    }
+}
+
+/// Solid angle of a leaf cell (independent: Van Oosterom–Strackee via
+/// [`SphericalPolygon`]); 0 for degenerate cells.
+#[must_use]
+pub fn cell_solid_angle(cell: &LeafCell) -> f64 {
+    SphericalPolygon::from_clipped(&cell.vertices).map_or(0.0, |p| p.solid_angle())
+}

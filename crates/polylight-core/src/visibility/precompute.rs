@@ -1,0 +1,426 @@
+//! The precomputation stage (paper §3.1 step ①; `algorithms.md` §2.5, §4.2):
+//! for every vertex, the visibility cube map, six face BSPVTs and optionally
+//! the SH visibility of the baseline.
+//!
+//! Vertices are processed in parallel by rayon over fixed chunks of
+//! [`VERTEX_CHUNK`] vertices; every vertex's result depends on that vertex
+//! alone and results are concatenated in vertex order, so the output is
+//! bit-identical for any thread count. Runs inside the caller's rayon pool
+//! (libraries never build the global pool).
+
+use super::Occluder;
+use super::bspvt::{Bspvt, FaceInput, Node, TreeSettings, build_face_tree};
+use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
+use super::edges::{FaceLine, boundary_texels, detect_lines};
+use super::exact::silhouette_lines;
+use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_map};
+use crate::progress::Progress;
+use glam::DVec3;
+use polylight_math::sh::ShEvaluator;
+use rayon::prelude::*;
+
+/// Vertices per parallel work item (and per progress increment).
+pub const VERTEX_CHUNK: usize = 64;
+
+/// Largest accepted cube-map resolution (memory of one map: `6R²` f32).
+pub const MAX_RESOLUTION: usize = 1024;
+
+/// Where candidate split lines come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CandidateMode {
+    /// Edge detection on the cube-map faces (the paper's method, §2.5 B.1–4).
+    Image,
+    /// Projected occluder triangle edges (§2.5 B.5).
+    Exact,
+}
+
+impl CandidateMode {
+    /// `"image"` / `"exact"`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Image => "image",
+            Self::Exact => "exact",
+        }
+    }
+}
+
+/// Settings of the stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrecomputeSettings {
+    /// Cube-map resolution `R`.
+    pub resolution: usize,
+    /// `s×s` rays per texel.
+    pub supersampling: usize,
+    /// Tree construction.
+    pub tree: TreeSettings,
+    /// Candidate source.
+    pub mode: CandidateMode,
+    /// Largest SH visibility order to compute (0 = none).
+    pub sh_order: usize,
+    /// Ray origins are `x + origin_offset · n` (world units); see
+    /// [`default_origin_offset`].
+    pub origin_offset: f64,
+}
+
+/// Default cube-map resolution; chosen from the accuracy/cost measurements
+/// reported with the `polylight precompute` benchmark (misclassification vs R).
+pub const DEFAULT_RESOLUTION: usize = 32;
+
+/// Relative ray-origin offset: `ε = 1e-4 · scene diagonal` (§2.5 A).
+pub const ORIGIN_OFFSET_RELATIVE: f64 = 1e-4;
+
+/// `ε` for a scene of bounding-box diagonal `diagonal`.
+#[must_use]
+pub fn default_origin_offset(diagonal: f64) -> f64 {
+    ORIGIN_OFFSET_RELATIVE * diagonal
+}
+
+impl Default for PrecomputeSettings {
+    fn default() -> Self {
+        Self {
+            resolution: DEFAULT_RESOLUTION,
+            supersampling: 1,
+            tree: TreeSettings::default(),
+            mode: CandidateMode::Image,
+            sh_order: 0,
+            origin_offset: 0.0,
+        }
+    }
+}
+
+/// Vertex positions and unit normals.
+#[derive(Debug, Clone, Copy)]
+pub struct VertexInput<'a> {
+    /// Positions.
+    pub positions: &'a [DVec3],
+    /// Unit normals (same length).
+    pub normals: &'a [DVec3],
+}
+
+/// Why the stage cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PrecomputeError {
+    /// Mismatched input lengths.
+    #[error("{positions} vertex positions but {normals} normals")]
+    LengthMismatch { positions: usize, normals: usize },
+    /// A non-finite position or a normal that is not a unit vector.
+    #[error("vertex {vertex}: {what}")]
+    BadVertex { vertex: usize, what: String },
+    /// A setting out of range.
+    #[error("setting `{name}` = {value}: {expected}")]
+    BadSetting {
+        name: &'static str,
+        value: String,
+        expected: String,
+    },
+}
+
+/// Counters of one run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PrecomputeStats {
+    /// Rays cast (cube maps plus exact-mode first-hit queries).
+    pub rays: u64,
+    /// Face trees built from non-uniform faces.
+    pub split_faces: u64,
+}
+
+/// The stage's artifact.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Precomputed {
+    /// What it was made with.
+    pub settings: PrecomputeSettings,
+    /// All vertices' trees.
+    pub trees: Bspvt,
+    /// SH visibility up to `settings.sh_order` (if > 0).
+    pub sh: Option<ShVisibility>,
+    /// Counters.
+    pub stats: PrecomputeStats,
+}
+
+/// Validates the settings.
+///
+/// # Errors
+/// [`PrecomputeError::BadSetting`].
+pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> {
+    let bad = |name, value: String, expected: &str| {
+        Err(PrecomputeError::BadSetting {
+            name,
+            value,
+            expected: expected.to_string(),
+        })
+    };
+    if !(2..=MAX_RESOLUTION).contains(&s.resolution) {
+        return bad(
+            "resolution",
+            s.resolution.to_string(),
+            &format!("expected 2 ..= {MAX_RESOLUTION}"),
+        );
+    }
+    if !(1..=8).contains(&s.supersampling) {
+        return bad(
+            "supersampling",
+            s.supersampling.to_string(),
+            "expected 1 ..= 8",
+        );
+    }
+    if !(s.tree.threshold >= 0.0 && s.tree.threshold.is_finite()) {
+        return bad(
+            "threshold",
+            s.tree.threshold.to_string(),
+            "expected a finite τ ≥ 0",
+        );
+    }
+    if !(0.0..0.5).contains(&s.tree.snap) {
+        return bad("snap", s.tree.snap.to_string(), "expected 0 ≤ ε0 < 0.5");
+    }
+    if s.tree.max_depth == 0 || s.tree.max_depth > 64 {
+        return bad(
+            "max_depth",
+            s.tree.max_depth.to_string(),
+            "expected 1 ..= 64",
+        );
+    }
+    if s.sh_order > MAX_SH_VISIBILITY_ORDER {
+        return bad(
+            "sh_order",
+            s.sh_order.to_string(),
+            &format!("expected 0 ..= {MAX_SH_VISIBILITY_ORDER}"),
+        );
+    }
+    if !(s.origin_offset >= 0.0 && s.origin_offset.is_finite()) {
+        return bad(
+            "origin_offset",
+            s.origin_offset.to_string(),
+            "expected a finite ε ≥ 0",
+        );
+    }
+    Ok(())
+}
+
+/// One vertex's six face trees in local indices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VertexTrees {
+    /// Nodes; links index into this vector.
+    pub nodes: Vec<Node>,
+    /// Root per face.
+    pub roots: [u32; 6],
+    /// Exact-mode first-hit rays.
+    pub extra_rays: u64,
+    /// Faces that needed a split.
+    pub split_faces: u64,
+}
+
+/// The ray origin of a vertex: `x + ε n`.
+#[must_use]
+pub fn ray_origin(position: DVec3, normal: DVec3, settings: &PrecomputeSettings) -> DVec3 {
+    position + settings.origin_offset * normal
+}
+
+/// The candidate lines of one face (mode's lines plus the horizon).
+fn face_candidates<O: Occluder + ?Sized>(
+    occluder: &O,
+    origin: DVec3,
+    normal: DVec3,
+    face: usize,
+    map: &VisibilityCubeMap,
+    table: &TexelTable,
+    boundary: &[super::edges::BoundaryTexel],
+    settings: &PrecomputeSettings,
+    extra_rays: &mut u64,
+) -> Vec<FaceLine> {
+    let r = table.resolution();
+    let mut lines = Vec::new();
+    // The horizon n·d = 0 is a great circle known exactly: (a, b, c) = (n·U, n·V, n·W).
+    let [u, v, w] = polylight_math::cubemap::FACE_AXES[face];
+    if let Some(h) = FaceLine::from_abc(normal.dot(u), normal.dot(v), normal.dot(w)) {
+        lines.push(h);
+    }
+    let image = |lines: &mut Vec<FaceLine>| {
+        lines.extend(detect_lines(boundary, r, &settings.tree.edges));
+    };
+    match settings.mode {
+        CandidateMode::Image => image(&mut lines),
+        CandidateMode::Exact => {
+            let mut tris: Vec<[DVec3; 3]> = Vec::new();
+            let face_values = map.face(face);
+            for b in boundary {
+                let t = face * r * r + b.id as usize;
+                let d = table.dir(t);
+                if face_values[b.id as usize] >= 0.5 || d.dot(normal) <= 0.0 {
+                    continue;
+                }
+                *extra_rays += 1;
+                if let Some(tri) = occluder.first_hit_triangle(origin, d) {
+                    let key = |t: &[DVec3; 3]| t.map(|p| p.to_array().map(f64::to_bits));
+                    if !tris.iter().any(|x| key(x) == key(&tri)) {
+                        tris.push(tri);
+                    }
+                }
+            }
+            if tris.is_empty() {
+                image(&mut lines);
+            } else {
+                lines.extend(silhouette_lines(
+                    face,
+                    origin,
+                    &tris,
+                    boundary,
+                    r,
+                    settings.tree.edges.max_candidates,
+                ));
+            }
+        }
+    }
+    lines
+}
+
+/// Builds the six face trees of one vertex from its cube map.
+pub fn build_vertex_trees<O: Occluder + ?Sized>(
+    occluder: &O,
+    origin: DVec3,
+    normal: DVec3,
+    map: &VisibilityCubeMap,
+    table: &TexelTable,
+    settings: &PrecomputeSettings,
+) -> VertexTrees {
+    let r = table.resolution();
+    let mut out = VertexTrees {
+        nodes: Vec::new(),
+        roots: [0; 6],
+        extra_rays: 0,
+        split_faces: 0,
+    };
+    for face in 0..6 {
+        let values = map.face(face);
+        let uniform = values.iter().all(|&v| v == values[0]);
+        let (boundary, candidates) = if uniform {
+            (Vec::new(), Vec::new())
+        } else {
+            out.split_faces += 1;
+            let b = boundary_texels(values, r, |i| table.coord(i));
+            let c = face_candidates(
+                occluder,
+                origin,
+                normal,
+                face,
+                map,
+                table,
+                &b,
+                settings,
+                &mut out.extra_rays,
+            );
+            (b, c)
+        };
+        let input = FaceInput {
+            face,
+            values,
+            table,
+            candidates: &candidates,
+            boundary: &boundary,
+        };
+        out.roots[face] = build_face_tree(&input, &settings.tree, &mut out.nodes);
+    }
+    out
+}
+
+struct VertexResult {
+    trees: VertexTrees,
+    sh: Vec<f32>,
+    rays: u64,
+}
+
+fn process_vertex<O: Occluder + ?Sized>(
+    occluder: &O,
+    position: DVec3,
+    normal: DVec3,
+    table: &TexelTable,
+    settings: &PrecomputeSettings,
+    eval: Option<&ShEvaluator>,
+) -> VertexResult {
+    let origin = ray_origin(position, normal, settings);
+    let map = trace_cube_map(occluder, origin, normal, table, settings.supersampling);
+    let trees = build_vertex_trees(occluder, origin, normal, &map, table, settings);
+    let sh = eval.map_or_else(Vec::new, |e| {
+        let mut c = vec![0.0; e.order() * e.order()];
+        project_cube_map(&map, table, normal, e, &mut c);
+        c.into_iter().map(|x| x as f32).collect()
+    });
+    VertexResult {
+        rays: map.rays + trees.extra_rays,
+        trees,
+        sh,
+    }
+}
+
+/// Runs the stage for all vertices; reports one progress unit per vertex.
+///
+/// # Errors
+/// Bad settings or vertex data ([`PrecomputeError`]).
+pub fn precompute<O: Occluder + ?Sized>(
+    occluder: &O,
+    vertices: VertexInput<'_>,
+    settings: &PrecomputeSettings,
+    progress: &dyn Progress,
+) -> Result<Precomputed, PrecomputeError> {
+    validate_settings(settings)?;
+    let nv = vertices.positions.len();
+    if vertices.normals.len() != nv {
+        return Err(PrecomputeError::LengthMismatch {
+            positions: nv,
+            normals: vertices.normals.len(),
+        });
+    }
+    for (k, (p, n)) in vertices.positions.iter().zip(vertices.normals).enumerate() {
+        if !p.is_finite() {
+            return Err(PrecomputeError::BadVertex {
+                vertex: k,
+                what: format!("position {p} is not finite"),
+            });
+        }
+        if !n.is_finite() || (n.length() - 1.0).abs() > 1e-6 {
+            return Err(PrecomputeError::BadVertex {
+                vertex: k,
+                what: format!("normal {n} is not a unit vector"),
+            });
+        }
+    }
+    let table = TexelTable::new(settings.resolution);
+    let eval = (settings.sh_order > 0).then(|| ShEvaluator::new(settings.sh_order));
+    let chunks: Vec<Vec<VertexResult>> = (0..nv.div_ceil(VERTEX_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let range = c * VERTEX_CHUNK..((c + 1) * VERTEX_CHUNK).min(nv);
+            let n = range.len();
+            let res: Vec<VertexResult> = range
+                .map(|v| {
+                    process_vertex(
+                        occluder,
+                        vertices.positions[v],
+                        vertices.normals[v],
+                        &table,
+                        settings,
+                        eval.as_ref(),
+                    )
+                })
+                .collect();
+            progress.inc(n as u64);
+            res
+        })
+        .collect();
+    let mut trees = Bspvt::default();
+    let mut sh = Vec::new();
+    let mut stats = PrecomputeStats::default();
+    for r in chunks.into_iter().flatten() {
+        trees.push_vertex(&r.trees.nodes, r.trees.roots);
+        sh.extend_from_slice(&r.sh);
+        stats.rays += r.rays;
+        stats.split_faces += r.trees.split_faces;
+    }
+    Ok(Precomputed {
+        settings: *settings,
+        trees,
+        sh: eval.map(|e| ShVisibility::new(e.order(), sh)),
+        stats,
+    })
+}

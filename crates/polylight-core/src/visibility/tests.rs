@@ -1,0 +1,299 @@
+//! Stage-level tests of the visibility trees against independent
+//! computations: spherical-polygon solid angles, the cube map itself, and
+//! fresh ray casts.
+
+use super::bspvt::cell_solid_angle;
+use super::cubemap::{TexelTable, trace_cube_map};
+use super::precompute::{CandidateMode, PrecomputeSettings, VertexInput, precompute, ray_origin};
+use super::testutil::TriangleSoup;
+use super::{Occluder, Precomputed};
+use crate::progress::NoProgress;
+use glam::DVec3;
+use polylight_math::cubemap::{FACE_AXES, omega, rect_solid_angle};
+use polylight_math::rng::Pcg32;
+use std::f64::consts::PI;
+
+/// Leaf cells must tile each face to this (spherical-polygon solid angles).
+const TILING_TOLERANCE: f64 = 1e-9;
+
+/// A floor-level scene: a few large tilted quads above and beside the
+/// vertices, so every vertex has straight visibility boundaries.
+fn scene() -> TriangleSoup {
+    let mut s = TriangleSoup::default();
+    // A roof slab over part of the sky.
+    s.quad(
+        DVec3::new(-0.5, -2.0, 1.0),
+        DVec3::new(2.0, -2.0, 1.2),
+        DVec3::new(2.0, 0.3, 1.4),
+        DVec3::new(-0.5, 0.3, 1.2),
+    );
+    // A wall on the −x side.
+    s.quad(
+        DVec3::new(-1.0, -3.0, -0.1),
+        DVec3::new(-1.0, 3.0, -0.1),
+        DVec3::new(-1.3, 3.0, 2.0),
+        DVec3::new(-1.3, -3.0, 2.0),
+    );
+    // A small tilted blocker triangle.
+    s.triangles.push([
+        DVec3::new(0.4, 0.8, 0.5),
+        DVec3::new(1.0, 1.5, 0.7),
+        DVec3::new(-0.2, 1.4, 0.9),
+    ]);
+    s
+}
+
+fn vertices() -> (Vec<DVec3>, Vec<DVec3>) {
+    let mut p = Vec::new();
+    let mut n = Vec::new();
+    let mut rng = Pcg32::from_key(&[5, 1]);
+    for _ in 0..12 {
+        p.push(DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 0.0));
+        n.push(
+            DVec3::new(
+                0.3 * (rng.next_f64() - 0.5),
+                0.3 * (rng.next_f64() - 0.5),
+                1.0,
+            )
+            .normalize(),
+        );
+    }
+    (p, n)
+}
+
+fn settings(r: usize, mode: CandidateMode) -> PrecomputeSettings {
+    PrecomputeSettings {
+        resolution: r,
+        mode,
+        origin_offset: 1e-6,
+        ..Default::default()
+    }
+}
+
+fn run(r: usize, mode: CandidateMode, sh_order: usize) -> Precomputed {
+    let (p, n) = vertices();
+    let mut s = settings(r, mode);
+    s.sh_order = sh_order;
+    precompute(
+        &scene(),
+        VertexInput {
+            positions: &p,
+            normals: &n,
+        },
+        &s,
+        &NoProgress,
+    )
+    .unwrap()
+}
+
+fn random_dir(rng: &mut Pcg32) -> DVec3 {
+    let z = 2.0 * rng.next_f64() - 1.0;
+    let phi = 2.0 * PI * rng.next_f64();
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    DVec3::new(s * phi.cos(), s * phi.sin(), z)
+}
+
+#[test]
+fn leaf_cells_tile_every_face() {
+    let pre = run(24, CandidateMode::Image, 0);
+    let face = rect_solid_angle(-1.0, 1.0, -1.0, 1.0);
+    let mut split = 0;
+    for v in 0..pre.trees.num_vertices() {
+        for f in 0..6 {
+            let cells = pre.trees.leaf_cells(v, f);
+            split += usize::from(cells.len() > 1);
+            let sum: f64 = cells.iter().map(cell_solid_angle).sum();
+            assert!(
+                (sum - face).abs() < TILING_TOLERANCE,
+                "v{v} f{f}: {sum} vs {face}"
+            );
+            // Every cell lies in the face's frustum.
+            for c in &cells {
+                for d in &c.vertices {
+                    assert!(FACE_AXES[f][2].dot(*d) > 0.0);
+                }
+            }
+        }
+    }
+    assert!(
+        split >= 12,
+        "the scene must exercise real trees ({split} split faces)"
+    );
+}
+
+/// Σ V̄·Ω(leaf) vs Σ V dω of the cube map. Rigorous bound: leaf means equal
+/// the texel means up to the snap ε0·W, and a cell and the texels centred in
+/// it differ only in texels that some split plane cuts, each contributing at
+/// most its solid angle (V, V̄ ∈ [0, 1]).
+#[test]
+fn leaf_weighted_means_match_the_cube_map() {
+    let r = 24;
+    let s = settings(r, CandidateMode::Image);
+    let pre = run(r, CandidateMode::Image, 0);
+    let (p, n) = vertices();
+    let table = TexelTable::new(r);
+    let occ = scene();
+    for v in 0..p.len() {
+        let map = trace_cube_map(&occ, ray_origin(p[v], n[v], &s), n[v], &table, 1);
+        for f in 0..6 {
+            let cells = pre.trees.leaf_cells(v, f);
+            let tree: f64 = cells
+                .iter()
+                .map(|c| f64::from(c.value) * cell_solid_angle(c))
+                .sum();
+            let mut texels = 0.0;
+            let mut cut = 0.0;
+            // Planes of this face tree.
+            let mut planes = Vec::new();
+            let mut stack = vec![pre.trees.root(v, f)];
+            while let Some(k) = stack.pop() {
+                let nd = pre.trees.node(k);
+                if !nd.is_leaf() {
+                    planes.push(nd.normal_f64());
+                    stack.extend([nd.link, nd.link + 1]);
+                }
+            }
+            let h = 1.0 / r as f64;
+            for j in 0..r {
+                for i in 0..r {
+                    let w = table.solid_angle(j * r + i);
+                    texels += f64::from(map.face(f)[j * r + i]) * w;
+                    let (x, y) = (table.coord(i), table.coord(j));
+                    let corners = [(-h, -h), (h, -h), (h, h), (-h, h)]
+                        .map(|(dx, dy)| omega(f, x + dx, y + dy));
+                    if planes.iter().any(|pl| {
+                        let s0 = pl.dot(corners[0]) >= 0.0;
+                        corners.iter().any(|c| (pl.dot(*c) >= 0.0) != s0)
+                    }) {
+                        cut += w;
+                    }
+                }
+            }
+            let bound = cut + s.tree.snap * rect_solid_angle(-1.0, 1.0, -1.0, 1.0) + 1e-12;
+            assert!(
+                (tree - texels).abs() <= bound,
+                "v{v} f{f}: {tree} vs {texels} (bound {bound})"
+            );
+        }
+    }
+}
+
+/// Tree answers vs fresh ray casts at random directions. `round(V̄) ≠ V` is a
+/// misclassification; `|V̄ − V|` the error.
+fn misclassification(pre: &Precomputed, samples: usize) -> (f64, f64) {
+    let (p, n) = vertices();
+    let occ = scene();
+    let mut rng = Pcg32::from_key(&[77]);
+    let (mut wrong, mut err, mut total) = (0usize, 0.0, 0usize);
+    for v in 0..p.len() {
+        let o = ray_origin(p[v], n[v], &pre.settings);
+        for _ in 0..samples {
+            let d = random_dir(&mut rng);
+            let truth = d.dot(n[v]) > 0.0 && !occ.occluded(o, d);
+            let vis = pre.trees.visibility(v, d);
+            wrong += usize::from((vis >= 0.5) != truth);
+            err += (f64::from(vis) - f64::from(u8::from(truth))).abs();
+            total += 1;
+        }
+    }
+    (wrong as f64 / total as f64, err / total as f64)
+}
+
+/// Stated bound for this scene at R = 32, image mode: 2 % of directions
+/// (measured 0.67 %). Errors come from fitted lines off the true boundary by
+/// a fraction of a texel and from n_min/d_max leaves; the boundary band one
+/// texel wide covers ≈ 6 % of the visible sphere here, so 2 % leaves a
+/// margin while still failing if line fitting breaks.
+const IMAGE_MISCLASSIFICATION_BOUND: f64 = 0.02;
+/// Exact mode: 0.5 % (measured 0.05 %); its lines are the true silhouettes,
+/// so only leaves stopped by n_min/d_max or sub-texel features can err.
+const EXACT_MISCLASSIFICATION_BOUND: f64 = 0.005;
+
+#[test]
+fn tree_queries_vs_fresh_ray_casts() {
+    let image = run(32, CandidateMode::Image, 0);
+    let exact = run(32, CandidateMode::Exact, 0);
+    let (mi, ei) = misclassification(&image, 4000);
+    let (mx, ex) = misclassification(&exact, 4000);
+    eprintln!(
+        "R=32 misclassification: image {mi:.4} (mean |err| {ei:.4}, {} nodes), exact {mx:.4} (mean |err| {ex:.4}, {} nodes)",
+        image.trees.nodes().len(),
+        exact.trees.nodes().len()
+    );
+    assert!(
+        mi <= IMAGE_MISCLASSIFICATION_BOUND,
+        "image {mi} (mean |err| {ei})"
+    );
+    assert!(
+        mx <= EXACT_MISCLASSIFICATION_BOUND,
+        "exact {mx} (mean |err| {ex})"
+    );
+    assert!(mx < mi, "exact {mx} must beat image {mi}");
+}
+
+#[test]
+fn output_is_identical_for_any_thread_count() {
+    let go = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run(16, CandidateMode::Image, 4))
+    };
+    let a = go(1);
+    let b = go(3);
+    assert_eq!(a, b);
+    assert!(a.trees.nodes().len() > 6 * a.trees.num_vertices());
+}
+
+#[test]
+fn clip_polygon_pieces_partition_a_light_polygon() {
+    let pre = run(24, CandidateMode::Image, 0);
+    // A quad light overhead, frustum-clipped to face PZ, pushed through tree 0.
+    let light = [
+        DVec3::new(-0.6, -0.5, 1.0),
+        DVec3::new(0.7, -0.4, 1.0),
+        DVec3::new(0.6, 0.8, 1.0),
+        DVec3::new(-0.5, 0.6, 1.0),
+    ];
+    let whole = polylight_math::sphere::SphericalPolygon::from_clipped(&light)
+        .unwrap()
+        .solid_angle();
+    for v in 0..pre.trees.num_vertices() {
+        let (mut sum, mut vis) = (0.0, 0.0);
+        pre.trees.clip_polygon(v, 5, &light, &mut |piece, value| {
+            let w = polylight_math::sphere::SphericalPolygon::from_clipped(piece)
+                .map_or(0.0, |p| p.solid_angle());
+            sum += w;
+            vis += f64::from(value) * w;
+        });
+        assert!(
+            (sum - whole).abs() < TILING_TOLERANCE,
+            "v{v}: {sum} vs {whole}"
+        );
+        // Cross-check the visible part by point queries on a fine grid of the light.
+        let mut mc = 0.0;
+        let k = 200;
+        let mut wsum = 0.0;
+        for a in 0..k {
+            for b in 0..k {
+                let (x, y) = (
+                    -0.6 + 1.3 * (a as f64 + 0.5) / k as f64,
+                    -0.5 + 1.3 * (b as f64 + 0.5) / k as f64,
+                );
+                let d = DVec3::new(x, y, 1.0);
+                let inside = (0..4).all(|e| light[e].cross(light[(e + 1) % 4]).dot(d) >= 0.0);
+                if inside {
+                    let w = (1.0 + x * x + y * y).powf(-1.5);
+                    wsum += w;
+                    mc += w * f64::from(pre.trees.visibility(v, d));
+                }
+            }
+        }
+        let grid = mc / wsum * whole;
+        assert!(
+            (grid - vis).abs() < 0.01 * whole,
+            "v{v}: clip {vis} vs grid {grid}"
+        );
+    }
+}
