@@ -32,6 +32,7 @@ pub mod cubemap;
 pub mod edges;
 pub mod exact;
 pub mod precompute;
+pub mod scene_occluder;
 pub mod sh_visibility;
 
 #[cfg(test)]
@@ -46,6 +47,7 @@ pub use cubemap::{TexelTable, VisibilityCubeMap};
 pub use precompute::{
     CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, VertexInput, precompute,
 };
+pub use scene_occluder::{scene_ray_origins, scene_vertex_input};
 pub use sh_visibility::ShVisibility;
 
 /// Answers "does anything block the ray from `origin` towards `dir`?" for

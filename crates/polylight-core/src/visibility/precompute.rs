@@ -58,23 +58,11 @@ pub struct PrecomputeSettings {
     pub mode: CandidateMode,
     /// Largest SH visibility order to compute (0 = none).
     pub sh_order: usize,
-    /// Ray origins are `x + origin_offset · n` (world units); see
-    /// [`default_origin_offset`].
-    pub origin_offset: f64,
 }
 
 /// Default cube-map resolution; chosen from the accuracy/cost measurements
 /// reported with the `polylight precompute` benchmark (misclassification vs R).
 pub const DEFAULT_RESOLUTION: usize = 32;
-
-/// Relative ray-origin offset: `ε = 1e-4 · scene diagonal` (§2.5 A).
-pub const ORIGIN_OFFSET_RELATIVE: f64 = 1e-4;
-
-/// `ε` for a scene of bounding-box diagonal `diagonal`.
-#[must_use]
-pub fn default_origin_offset(diagonal: f64) -> f64 {
-    ORIGIN_OFFSET_RELATIVE * diagonal
-}
 
 impl Default for PrecomputeSettings {
     fn default() -> Self {
@@ -84,16 +72,17 @@ impl Default for PrecomputeSettings {
             tree: TreeSettings::default(),
             mode: CandidateMode::Image,
             sh_order: 0,
-            origin_offset: 0.0,
         }
     }
 }
 
-/// Vertex positions and unit normals.
+/// Per vertex: the ray origin (the vertex position already offset off the
+/// surface towards `+n`, e.g. by `Scene::vertex_ray_origin`, §2.5 A) and the
+/// unit normal that defines the horizon.
 #[derive(Debug, Clone, Copy)]
 pub struct VertexInput<'a> {
-    /// Positions.
-    pub positions: &'a [DVec3],
+    /// Ray origins.
+    pub origins: &'a [DVec3],
     /// Unit normals (same length).
     pub normals: &'a [DVec3],
 }
@@ -102,8 +91,8 @@ pub struct VertexInput<'a> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PrecomputeError {
     /// Mismatched input lengths.
-    #[error("{positions} vertex positions but {normals} normals")]
-    LengthMismatch { positions: usize, normals: usize },
+    #[error("{origins} vertex ray origins but {normals} normals")]
+    LengthMismatch { origins: usize, normals: usize },
     /// A non-finite position or a normal that is not a unit vector.
     #[error("vertex {vertex}: {what}")]
     BadVertex { vertex: usize, what: String },
@@ -188,13 +177,6 @@ pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> 
             &format!("expected 0 ..= {MAX_SH_VISIBILITY_ORDER}"),
         );
     }
-    if !(s.origin_offset >= 0.0 && s.origin_offset.is_finite()) {
-        return bad(
-            "origin_offset",
-            s.origin_offset.to_string(),
-            "expected a finite ε ≥ 0",
-        );
-    }
     Ok(())
 }
 
@@ -209,12 +191,6 @@ pub struct VertexTrees {
     pub extra_rays: u64,
     /// Faces that needed a split.
     pub split_faces: u64,
-}
-
-/// The ray origin of a vertex: `x + ε n`.
-#[must_use]
-pub fn ray_origin(position: DVec3, normal: DVec3, settings: &PrecomputeSettings) -> DVec3 {
-    position + settings.origin_offset * normal
 }
 
 /// The candidate lines of one face (mode's lines plus the horizon).
@@ -332,13 +308,12 @@ struct VertexResult {
 
 fn process_vertex<O: Occluder + ?Sized>(
     occluder: &O,
-    position: DVec3,
+    origin: DVec3,
     normal: DVec3,
     table: &TexelTable,
     settings: &PrecomputeSettings,
     eval: Option<&ShEvaluator>,
 ) -> VertexResult {
-    let origin = ray_origin(position, normal, settings);
     let map = trace_cube_map(occluder, origin, normal, table, settings.supersampling);
     let trees = build_vertex_trees(occluder, origin, normal, &map, table, settings);
     let sh = eval.map_or_else(Vec::new, |e| {
@@ -364,18 +339,18 @@ pub fn precompute<O: Occluder + ?Sized>(
     progress: &dyn Progress,
 ) -> Result<Precomputed, PrecomputeError> {
     validate_settings(settings)?;
-    let nv = vertices.positions.len();
+    let nv = vertices.origins.len();
     if vertices.normals.len() != nv {
         return Err(PrecomputeError::LengthMismatch {
-            positions: nv,
+            origins: nv,
             normals: vertices.normals.len(),
         });
     }
-    for (k, (p, n)) in vertices.positions.iter().zip(vertices.normals).enumerate() {
+    for (k, (p, n)) in vertices.origins.iter().zip(vertices.normals).enumerate() {
         if !p.is_finite() {
             return Err(PrecomputeError::BadVertex {
                 vertex: k,
-                what: format!("position {p} is not finite"),
+                what: format!("ray origin {p} is not finite"),
             });
         }
         if !n.is_finite() || (n.length() - 1.0).abs() > 1e-6 {
@@ -396,7 +371,7 @@ pub fn precompute<O: Occluder + ?Sized>(
                 .map(|v| {
                     process_vertex(
                         occluder,
-                        vertices.positions[v],
+                        vertices.origins[v],
                         vertices.normals[v],
                         &table,
                         settings,

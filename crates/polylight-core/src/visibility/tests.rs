@@ -4,7 +4,7 @@
 
 use super::bspvt::cell_solid_angle;
 use super::cubemap::{TexelTable, trace_cube_map};
-use super::precompute::{CandidateMode, PrecomputeSettings, VertexInput, precompute, ray_origin};
+use super::precompute::{CandidateMode, PrecomputeSettings, VertexInput, precompute};
 use super::testutil::TriangleSoup;
 use super::{Occluder, Precomputed};
 use crate::progress::NoProgress;
@@ -43,12 +43,13 @@ fn scene() -> TriangleSoup {
     s
 }
 
+/// Ray origins (already off the floor) and normals.
 fn vertices() -> (Vec<DVec3>, Vec<DVec3>) {
     let mut p = Vec::new();
     let mut n = Vec::new();
     let mut rng = Pcg32::from_key(&[5, 1]);
     for _ in 0..12 {
-        p.push(DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 0.0));
+        p.push(DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 1e-6));
         n.push(
             DVec3::new(
                 0.3 * (rng.next_f64() - 0.5),
@@ -65,7 +66,6 @@ fn settings(r: usize, mode: CandidateMode) -> PrecomputeSettings {
     PrecomputeSettings {
         resolution: r,
         mode,
-        origin_offset: 1e-6,
         ..Default::default()
     }
 }
@@ -77,7 +77,7 @@ fn run(r: usize, mode: CandidateMode, sh_order: usize) -> Precomputed {
     precompute(
         &scene(),
         VertexInput {
-            positions: &p,
+            origins: &p,
             normals: &n,
         },
         &s,
@@ -134,7 +134,7 @@ fn leaf_weighted_means_match_the_cube_map() {
     let table = TexelTable::new(r);
     let occ = scene();
     for v in 0..p.len() {
-        let map = trace_cube_map(&occ, ray_origin(p[v], n[v], &s), n[v], &table, 1);
+        let map = trace_cube_map(&occ, p[v], n[v], &table, 1);
         for f in 0..6 {
             let cells = pre.trees.leaf_cells(v, f);
             let tree: f64 = cells
@@ -186,7 +186,7 @@ fn misclassification(pre: &Precomputed, samples: usize) -> (f64, f64) {
     let mut rng = Pcg32::from_key(&[77]);
     let (mut wrong, mut err, mut total) = (0usize, 0.0, 0usize);
     for v in 0..p.len() {
-        let o = ray_origin(p[v], n[v], &pre.settings);
+        let o = p[v];
         for _ in 0..samples {
             let d = random_dir(&mut rng);
             let truth = d.dot(n[v]) > 0.0 && !occ.occluded(o, d);
