@@ -57,13 +57,8 @@ impl Camera {
         if !(eye.is_finite() && target.is_finite() && up.is_finite() && fov_y_deg.is_finite()) {
             return Err(CameraError::NonFinite);
         }
-        let forward = (target - eye)
-            .try_normalize()
-            .ok_or(CameraError::EyeAtTarget)?;
-        let right = forward
-            .cross(up)
-            .try_normalize()
-            .ok_or(CameraError::BadUp)?;
+        let forward = (target - eye).try_normalize().ok_or(CameraError::EyeAtTarget)?;
+        let right = forward.cross(up).try_normalize().ok_or(CameraError::BadUp)?;
         if forward.cross(up).length() < 1e-9 * up.length() {
             return Err(CameraError::BadUp);
         }
@@ -137,10 +132,7 @@ impl Camera {
         let aspect = self.width as f64 / self.height as f64;
         let sx = d.dot(self.right) / z / (aspect * self.tan_half_fov);
         let sy = d.dot(self.up) / z / self.tan_half_fov;
-        Some([
-            (sx + 1.0) * 0.5 * self.width as f64,
-            (1.0 - sy) * 0.5 * self.height as f64,
-        ])
+        Some([(sx + 1.0) * 0.5 * self.width as f64, (1.0 - sy) * 0.5 * self.height as f64])
     }
 }
 
@@ -150,22 +142,11 @@ mod tests {
 
     #[test]
     fn project_inverts_direction() {
-        let c = Camera::look_at(
-            DVec3::new(0.3, 1.0, 2.0),
-            DVec3::new(0.0, 0.1, 0.0),
-            DVec3::Y,
-            45.0,
-            64,
-            36,
-        )
-        .unwrap();
+        let c = Camera::look_at(DVec3::new(0.3, 1.0, 2.0), DVec3::new(0.0, 0.1, 0.0), DVec3::Y, 45.0, 64, 36).unwrap();
         for &(x, y) in &[(0.5, 0.5), (10.2, 30.9), (63.5, 17.0)] {
             let p = c.eye() + c.direction(x, y) * 3.7;
             let [u, v] = c.project(p).unwrap();
-            assert!(
-                (u - x).abs() < 1e-9 && (v - y).abs() < 1e-9,
-                "{u},{v} vs {x},{y}"
-            );
+            assert!((u - x).abs() < 1e-9 && (v - y).abs() < 1e-9, "{u},{v} vs {x},{y}");
         }
         // Centre of the image looks at the target; top rows look up.
         assert!((c.direction(32.0, 18.0) - c.forward()).length() < 1e-12);
@@ -178,21 +159,9 @@ mod tests {
     #[test]
     fn bad_cameras_are_rejected() {
         let e = DVec3::Z;
-        assert_eq!(
-            Camera::look_at(e, e, DVec3::Y, 45.0, 4, 4),
-            Err(CameraError::EyeAtTarget)
-        );
-        assert_eq!(
-            Camera::look_at(e, DVec3::ZERO, DVec3::Z, 45.0, 4, 4),
-            Err(CameraError::BadUp)
-        );
-        assert_eq!(
-            Camera::look_at(e, DVec3::ZERO, DVec3::Y, 180.0, 4, 4),
-            Err(CameraError::BadFov(180.0))
-        );
-        assert_eq!(
-            Camera::look_at(e, DVec3::ZERO, DVec3::Y, 45.0, 0, 4),
-            Err(CameraError::BadSize(0, 4))
-        );
+        assert_eq!(Camera::look_at(e, e, DVec3::Y, 45.0, 4, 4), Err(CameraError::EyeAtTarget));
+        assert_eq!(Camera::look_at(e, DVec3::ZERO, DVec3::Z, 45.0, 4, 4), Err(CameraError::BadUp));
+        assert_eq!(Camera::look_at(e, DVec3::ZERO, DVec3::Y, 180.0, 4, 4), Err(CameraError::BadFov(180.0)));
+        assert_eq!(Camera::look_at(e, DVec3::ZERO, DVec3::Y, 45.0, 0, 4), Err(CameraError::BadSize(0, 4)));
     }
 }

@@ -75,17 +75,10 @@ impl PrimaryHits {
                 scene
                     .accel()
                     .closest_hit(cam.eye(), d, f64::INFINITY)
-                    .map(|hit| PixelHit {
-                        triangle: hit.triangle,
-                        barycentric: hit.barycentric.map(|b| b as f32),
-                    })
+                    .map(|hit| PixelHit { triangle: hit.triangle, barycentric: hit.barycentric.map(|b| b as f32) })
             })
             .collect();
-        Self {
-            width: w,
-            height: h,
-            hits,
-        }
+        Self { width: w, height: h, hits }
     }
 
     /// Image width.
@@ -127,26 +120,21 @@ impl PrimaryHits {
     #[must_use]
     pub fn gather(&self, triangles: &[[u32; 3]], vertex_radiance: &[[f32; 3]]) -> Image {
         let mut img = Image::new(self.width, self.height);
-        img.pixels
-            .par_iter_mut()
-            .zip(img.coverage.par_iter_mut())
-            .zip(self.hits.par_iter())
-            .for_each(|((px, cov), hit)| {
+        img.pixels.par_iter_mut().zip(img.coverage.par_iter_mut()).zip(self.hits.par_iter()).for_each(
+            |((px, cov), hit)| {
                 if let Some(h) = hit {
                     let [i0, i1, i2] = triangles[h.triangle as usize];
                     let [b1, b2] = h.barycentric;
                     let b0 = 1.0 - b1 - b2;
-                    let (l0, l1, l2) = (
-                        vertex_radiance[i0 as usize],
-                        vertex_radiance[i1 as usize],
-                        vertex_radiance[i2 as usize],
-                    );
+                    let (l0, l1, l2) =
+                        (vertex_radiance[i0 as usize], vertex_radiance[i1 as usize], vertex_radiance[i2 as usize]);
                     for c in 0..3 {
                         px[c] = b0 * l0[c] + b1 * l1[c] + b2 * l2[c];
                     }
                     *cov = true;
                 }
-            });
+            },
+        );
         img
     }
 }

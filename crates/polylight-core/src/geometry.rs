@@ -132,10 +132,7 @@ impl TriangleMesh {
         }
         for (index, p) in positions.iter().enumerate() {
             if !p.is_finite() {
-                return Err(MeshError::NonFiniteVertex {
-                    index,
-                    value: p.to_array(),
-                });
+                return Err(MeshError::NonFiniteVertex { index, value: p.to_array() });
             }
         }
         let count = positions.len();
@@ -143,11 +140,7 @@ impl TriangleMesh {
         for (triangle, t) in triangles.iter().enumerate() {
             for &vertex in t {
                 if vertex >= count as u64 {
-                    return Err(MeshError::IndexOutOfRange {
-                        triangle,
-                        vertex,
-                        count,
-                    });
+                    return Err(MeshError::IndexOutOfRange { triangle, vertex, count });
                 }
             }
             tris.push([t[0] as u32, t[1] as u32, t[2] as u32]);
@@ -160,29 +153,19 @@ impl TriangleMesh {
             None => computed,
             Some(given) => {
                 if given.len() != count {
-                    return Err(MeshError::NormalCount {
-                        normals: given.len(),
-                        vertices: count,
-                    });
+                    return Err(MeshError::NormalCount { normals: given.len(), vertices: count });
                 }
                 let mut out = Vec::with_capacity(count);
                 for (index, (n, c)) in given.iter().zip(&computed).enumerate() {
                     if !n.is_finite() {
-                        return Err(MeshError::NonFiniteNormal {
-                            index,
-                            value: n.to_array(),
-                        });
+                        return Err(MeshError::NonFiniteNormal { index, value: n.to_array() });
                     }
                     out.push(n.try_normalize().unwrap_or(*c));
                 }
                 out
             }
         };
-        Ok(Self {
-            positions,
-            normals,
-            triangles: tris,
-        })
+        Ok(Self { positions, normals, triangles: tris })
     }
 
     /// Vertex positions.
@@ -209,16 +192,8 @@ impl TriangleMesh {
     #[must_use]
     pub fn transformed(&self, scale: f64, rotation: glam::DMat3, translate: DVec3) -> Self {
         Self {
-            positions: self
-                .positions
-                .iter()
-                .map(|p| rotation * (*p * scale) + translate)
-                .collect(),
-            normals: self
-                .normals
-                .iter()
-                .map(|n| (rotation * *n).normalize_or(*n))
-                .collect(),
+            positions: self.positions.iter().map(|p| rotation * (*p * scale) + translate).collect(),
+            normals: self.normals.iter().map(|n| (rotation * *n).normalize_or(*n)).collect(),
             triangles: self.triangles.clone(),
         }
     }
@@ -229,10 +204,7 @@ impl TriangleMesh {
 pub fn is_degenerate(positions: &[DVec3], t: [u32; 3]) -> bool {
     let [a, b, c] = t.map(|i| positions[i as usize]);
     let (e1, e2, e3) = (b - a, c - a, c - b);
-    let longest = e1
-        .length_squared()
-        .max(e2.length_squared())
-        .max(e3.length_squared());
+    let longest = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
     let area2 = e1.cross(e2).length();
     area2.is_nan() || area2 <= DEGENERATE_TRIANGLE_REL * longest || !area2.is_finite()
 }
@@ -258,9 +230,7 @@ pub fn angle_weighted_normals(positions: &[DVec3], triangles: &[[u32; 3]]) -> Ve
             acc[t[k] as usize] += n * angle;
         }
     }
-    acc.into_iter()
-        .map(|n| n.try_normalize().unwrap_or(DVec3::Z))
-        .collect()
+    acc.into_iter().map(|n| n.try_normalize().unwrap_or(DVec3::Z)).collect()
 }
 
 /// A ray–triangle hit, refined in `f64`.
@@ -330,34 +300,16 @@ impl Accel {
             ids.push(i as u32);
             tris.push(Triangle { v0, v1, v2 });
         }
-        let params = BvhBuildParams {
-            pre_split: false,
-            ..BvhBuildParams::medium_build()
-        };
+        let params = BvhBuildParams { pre_split: false, ..BvhBuildParams::medium_build() };
         let (bvh, tris, ids) = if tris.is_empty() {
             (CwBvh::default(), tris, ids)
         } else {
             let bvh = build_cwbvh_from_tris(&tris, params, &mut Duration::default());
-            let ordered: Vec<Triangle> = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| tris[i as usize])
-                .collect();
-            let ordered_ids: Vec<u32> = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| ids[i as usize])
-                .collect();
+            let ordered: Vec<Triangle> = bvh.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
+            let ordered_ids: Vec<u32> = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
             (bvh, ordered, ordered_ids)
         };
-        Self {
-            bvh,
-            tris,
-            ids,
-            positions: positions.to_vec(),
-            triangles: triangles.to_vec(),
-            scale,
-        }
+        Self { bvh, tris, ids, positions: positions.to_vec(), triangles: triangles.to_vec(), scale }
     }
 
     /// The power of two by which the stored geometry is scaled.
@@ -379,33 +331,17 @@ impl Accel {
         if self.tris.is_empty() {
             return None;
         }
-        let ray = Ray::new(
-            to_f32(origin * self.scale),
-            dir_to_f32(dir),
-            0.0,
-            (t_max * self.scale) as f32,
-        );
+        let ray = Ray::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32);
         let mut hit = RayHit::none();
         let tris = &self.tris;
-        if !self
-            .bvh
-            .ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r))
-        {
+        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)) {
             return None;
         }
         let triangle = self.ids[hit.primitive_id as usize];
         let [p0, p1, p2] = self.triangles[triangle as usize].map(|k| self.positions[k as usize]);
         let (b1, b2, t) = barycentric_f64(origin, dir, p0, p1, p2);
-        let t = if t.is_finite() {
-            t
-        } else {
-            f64::from(hit.t) / self.scale
-        };
-        Some(Hit {
-            triangle,
-            barycentric: [b1, b2],
-            t,
-        })
+        let t = if t.is_finite() { t } else { f64::from(hit.t) / self.scale };
+        Some(Hit { triangle, barycentric: [b1, b2], t })
     }
 
     /// Whether any triangle is hit by `origin + t·dir` for `0 ≤ t ≤ t_max`
@@ -417,16 +353,9 @@ impl Accel {
         if self.tris.is_empty() {
             return false;
         }
-        let ray = Ray::new(
-            to_f32(origin * self.scale),
-            dir_to_f32(dir),
-            0.0,
-            (t_max * self.scale) as f32,
-        );
+        let ray = Ray::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32);
         let tris = &self.tris;
-        !self
-            .bvh
-            .ray_traverse_miss(ray, |r, id| tris[id].intersect(r))
+        !self.bvh.ray_traverse_miss(ray, |r, id| tris[id].intersect(r))
     }
 }
 
@@ -477,11 +406,7 @@ fn barycentric_f64(o: DVec3, d: DVec3, p0: DVec3, p1: DVec3, p2: DVec3) -> (f64,
 #[must_use]
 pub fn offset_ray_origin(p: DVec3, n: DVec3, extent: f64, dir: DVec3) -> DVec3 {
     let delta = RAY_OFFSET_ULPS * f64::from(f32::EPSILON) * (p.abs().max_element() + extent);
-    if n.dot(dir) >= 0.0 {
-        p + n * delta
-    } else {
-        p - n * delta
-    }
+    if n.dot(dir) >= 0.0 { p + n * delta } else { p - n * delta }
 }
 
 #[cfg(test)]
@@ -490,22 +415,11 @@ mod tests {
     use polylight_math::rng::Pcg32;
 
     fn unit_cube() -> TriangleMesh {
-        let p: Vec<DVec3> = (0..8)
-            .map(|i| DVec3::new((i & 1) as f64, (i >> 1 & 1) as f64, (i >> 2 & 1) as f64))
-            .collect();
+        let p: Vec<DVec3> =
+            (0..8).map(|i| DVec3::new((i & 1) as f64, (i >> 1 & 1) as f64, (i >> 2 & 1) as f64)).collect();
         // Outward-facing quads split into triangles.
-        let quads: [[u64; 4]; 6] = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let tris = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
+        let quads: [[u64; 4]; 6] = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let tris = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
         TriangleMesh::new(p, None, tris).unwrap()
     }
 
@@ -518,10 +432,7 @@ mod tests {
         for (i, n) in m.normals().iter().enumerate() {
             let p = m.positions()[i];
             let expected = (p - DVec3::splat(0.5)).normalize();
-            assert!(
-                (*n - expected).length() < 1e-12,
-                "vertex {i}: {n} vs {expected}"
-            );
+            assert!((*n - expected).length() < 1e-12, "vertex {i}: {n} vs {expected}");
         }
     }
 
@@ -532,10 +443,7 @@ mod tests {
             TriangleMesh::new(p.clone(), None, vec![[0, 1, 3]]),
             Err(MeshError::IndexOutOfRange { vertex: 3, .. })
         ));
-        assert!(matches!(
-            TriangleMesh::new(p.clone(), None, vec![[0, 1, 1]]),
-            Err(MeshError::Empty)
-        ));
+        assert!(matches!(TriangleMesh::new(p.clone(), None, vec![[0, 1, 1]]), Err(MeshError::Empty)));
         let mut q = p.clone();
         q[1].y = f64::NAN;
         assert!(matches!(
@@ -558,9 +466,7 @@ mod tests {
         assert!((m.normals()[0] - DVec3::Z).length() < 1e-15);
         let a = Accel::build(m.positions(), m.triangles());
         assert_eq!(a.primitive_count(), 1);
-        let h = a
-            .closest_hit(DVec3::new(0.2, 0.2, 1.0), -DVec3::Z, f64::INFINITY)
-            .unwrap();
+        let h = a.closest_hit(DVec3::new(0.2, 0.2, 1.0), -DVec3::Z, f64::INFINITY).unwrap();
         assert_eq!(h.triangle, 0);
     }
 
@@ -572,17 +478,8 @@ mod tests {
         let a = Accel::build(m.positions(), m.triangles());
         let mut rng = Pcg32::new(3, 1);
         for _ in 0..2000 {
-            let o = DVec3::new(
-                rng.next_f64() * 4.0 - 1.5,
-                rng.next_f64() * 4.0 - 1.5,
-                rng.next_f64() * 4.0 - 1.5,
-            );
-            let d = DVec3::new(
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-            )
-            .normalize();
+            let o = DVec3::new(rng.next_f64() * 4.0 - 1.5, rng.next_f64() * 4.0 - 1.5, rng.next_f64() * 4.0 - 1.5);
+            let d = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
             // Slab test.
             let (mut t0, mut t1) = (0.0_f64, f64::INFINITY);
             for k in 0..3 {
@@ -602,8 +499,7 @@ mod tests {
             match (expected, got) {
                 (Some(t), Some(h)) => {
                     assert!((t - h.t).abs() < 1e-5, "t {t} vs {}", h.t);
-                    let [p0, p1, p2] =
-                        m.triangles()[h.triangle as usize].map(|k| m.positions()[k as usize]);
+                    let [p0, p1, p2] = m.triangles()[h.triangle as usize].map(|k| m.positions()[k as usize]);
                     let [b1, b2] = h.barycentric;
                     let x = p0 * (1.0 - b1 - b2) + p1 * b1 + p2 * b2;
                     assert!((x - (o + d * t)).length() < 1e-5);
@@ -639,12 +535,7 @@ mod tests {
             let mut n = DVec3::ZERO;
             n[axis] = if side > 0.5 { 1.0 } else { -1.0 };
             // Directions in the outer hemisphere, down to grazing.
-            let mut d = DVec3::new(
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-            )
-            .normalize();
+            let mut d = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
             if d.dot(n) < 0.0 {
                 d -= 2.0 * d.dot(n) * n;
             }

@@ -21,6 +21,7 @@ pub mod geometry;
 pub mod integrator;
 pub mod light;
 pub mod progress;
+pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod visibility;

@@ -50,9 +50,7 @@ pub enum LightError {
         diameter: f64,
     },
     /// Vertices not in one plane.
-    #[error(
-        "the polygon is not planar: vertex {index} is {distance:e} from the plane (tolerance {tolerance:e})"
-    )]
+    #[error("the polygon is not planar: vertex {index} is {distance:e} from the plane (tolerance {tolerance:e})")]
     NonPlanar {
         /// Vertex index.
         index: usize,
@@ -62,9 +60,7 @@ pub enum LightError {
         tolerance: f64,
     },
     /// A reflex corner, or the vertices wind around more than once.
-    #[error(
-        "the polygon is not convex (at vertex {0}); list the vertices of a convex polygon in order"
-    )]
+    #[error("the polygon is not convex (at vertex {0}); list the vertices of a convex polygon in order")]
     NonConvex(usize),
 }
 
@@ -83,21 +79,14 @@ impl PolygonLight {
     ///
     /// # Errors
     /// Any [`LightError`].
-    pub fn new(
-        vertices: Vec<DVec3>,
-        radiance: [f64; 3],
-        two_sided: bool,
-    ) -> Result<Self, LightError> {
+    pub fn new(vertices: Vec<DVec3>, radiance: [f64; 3], two_sided: bool) -> Result<Self, LightError> {
         let m = vertices.len();
         if m < 3 {
             return Err(LightError::TooFewVertices(m));
         }
         for (index, v) in vertices.iter().enumerate() {
             if !v.is_finite() {
-                return Err(LightError::NonFinite {
-                    index,
-                    value: v.to_array(),
-                });
+                return Err(LightError::NonFinite { index, value: v.to_array() });
             }
         }
         if radiance.iter().any(|r| !r.is_finite() || *r < 0.0) {
@@ -124,11 +113,7 @@ impl PolygonLight {
         for (index, v) in vertices.iter().enumerate() {
             let distance = (*v - centroid).dot(normal).abs();
             if distance > tolerance {
-                return Err(LightError::NonPlanar {
-                    index,
-                    distance,
-                    tolerance,
-                });
+                return Err(LightError::NonPlanar { index, distance, tolerance });
             }
         }
         // Convex: every corner turns the same way as the normal, and the
@@ -149,13 +134,7 @@ impl PolygonLight {
         if (turning - std::f64::consts::TAU).abs() > 1e-6 {
             return Err(LightError::NonConvex(0));
         }
-        Ok(Self {
-            vertices,
-            radiance,
-            two_sided,
-            normal,
-            area,
-        })
+        Ok(Self { vertices, radiance, two_sided, normal, area })
     }
 
     /// The vertices, in the given order.
@@ -224,35 +203,20 @@ mod tests {
     fn invalid_lights_are_rejected() {
         let mut bent = quad();
         bent[2].y += 0.1;
-        assert!(matches!(
-            PolygonLight::new(bent, [1.0; 3], false),
-            Err(LightError::NonPlanar { .. })
-        ));
+        assert!(matches!(PolygonLight::new(bent, [1.0; 3], false), Err(LightError::NonPlanar { .. })));
         let mut dart = quad();
         dart[2] = DVec3::new(-0.5, 1.0, 0.0);
-        assert!(matches!(
-            PolygonLight::new(dart, [1.0; 3], false),
-            Err(LightError::NonConvex(_))
-        ));
+        assert!(matches!(PolygonLight::new(dart, [1.0; 3], false), Err(LightError::NonConvex(_))));
         // A bow-tie (self-intersecting) order.
         let q = quad();
         let bow = vec![q[0], q[2], q[1], q[3]];
         assert!(PolygonLight::new(bow, [1.0; 3], false).is_err());
         let line = vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
-        assert!(matches!(
-            PolygonLight::new(line, [1.0; 3], false),
-            Err(LightError::Degenerate { .. })
-        ));
+        assert!(matches!(PolygonLight::new(line, [1.0; 3], false), Err(LightError::Degenerate { .. })));
         let mut nan = quad();
         nan[1].x = f64::NAN;
-        assert!(matches!(
-            PolygonLight::new(nan, [1.0; 3], false),
-            Err(LightError::NonFinite { index: 1, .. })
-        ));
-        assert!(matches!(
-            PolygonLight::new(quad(), [1.0, -1.0, 0.0], false),
-            Err(LightError::BadRadiance(_))
-        ));
+        assert!(matches!(PolygonLight::new(nan, [1.0; 3], false), Err(LightError::NonFinite { index: 1, .. })));
+        assert!(matches!(PolygonLight::new(quad(), [1.0, -1.0, 0.0], false), Err(LightError::BadRadiance(_))));
         // A pentagon with a collinear vertex is fine.
         let mut penta = quad();
         penta.insert(1, DVec3::new(-1.0, 1.0, 0.0));

@@ -173,11 +173,7 @@ impl SphericalPolygonSampler {
     /// `Triangles` ignores the solid-angle limits that would otherwise select
     /// area sampling, except that degenerate input still returns `None`.
     #[must_use]
-    pub fn with_strategy(
-        vertices: &[DVec3],
-        origin: DVec3,
-        strategy: SamplingStrategy,
-    ) -> Option<Self> {
+    pub fn with_strategy(vertices: &[DVec3], origin: DVec3, strategy: SamplingStrategy) -> Option<Self> {
         Self::build(vertices, origin, Some(strategy))
     }
 
@@ -198,17 +194,11 @@ impl SphericalPolygonSampler {
         let normal = newell / twice_area;
         let area = 0.5 * twice_area;
         let h = normal.dot(vertices[0] - origin);
-        let reach = vertices
-            .iter()
-            .map(|v| (*v - origin).length())
-            .fold(0.0, f64::max);
+        let reach = vertices.iter().map(|v| (*v - origin).length()).fold(0.0, f64::max);
         if !positive_finite(h.abs() - IN_PLANE_TOLERANCE * reach) {
             return None;
         }
-        let w: SmallVec<[DVec3; 8]> = vertices
-            .iter()
-            .map(|v| (*v - origin).normalize_or_zero())
-            .collect();
+        let w: SmallVec<[DVec3; 8]> = vertices.iter().map(|v| (*v - origin).normalize_or_zero()).collect();
         if w.contains(&DVec3::ZERO) {
             return None;
         }
@@ -220,9 +210,8 @@ impl SphericalPolygonSampler {
         // Inward edge normals for the cone test: for CCW-outside winding the
         // normal w_e × w_{e+1} points inwards; flip for the other winding.
         let sign = signed.signum();
-        let edge_normals: SmallVec<[DVec3; 8]> = (0..m)
-            .map(|e| w[e].cross(w[(e + 1) % m]).normalize_or_zero() * sign)
-            .collect();
+        let edge_normals: SmallVec<[DVec3; 8]> =
+            (0..m).map(|e| w[e].cross(w[(e + 1) % m]).normalize_or_zero() * sign).collect();
 
         let mut s = Self {
             origin,
@@ -251,12 +240,7 @@ impl SphericalPolygonSampler {
                 if !is_rect {
                     return None;
                 }
-                let r = SphRect::new(
-                    vertices[0],
-                    vertices[1] - vertices[0],
-                    vertices[3] - vertices[0],
-                    origin,
-                )?;
+                let r = SphRect::new(vertices[0], vertices[1] - vertices[0], vertices[3] - vertices[0], origin)?;
                 s.rect = Some(r);
                 s.strategy = SamplingStrategy::Rectangle;
             }
@@ -364,11 +348,7 @@ impl SphericalPolygonSampler {
                 let d = dv / r;
                 let cos_l = self.normal.dot(d).abs();
                 let pdf = r * r / (cos_l * self.area);
-                (d.is_finite() && pdf.is_finite()).then_some(LightSample {
-                    direction: d,
-                    pdf_sa: pdf,
-                    distance: r,
-                })
+                (d.is_finite() && pdf.is_finite()).then_some(LightSample { direction: d, pdf_sa: pdf, distance: r })
             }
         }
     }
@@ -385,9 +365,7 @@ impl SphericalPolygonSampler {
     /// Whether the unit direction points into the polygon (within [`INSIDE_TOLERANCE`]).
     #[must_use]
     pub fn contains(&self, direction: DVec3) -> bool {
-        self.edge_normals
-            .iter()
-            .all(|n| n.dot(direction) >= -INSIDE_TOLERANCE)
+        self.edge_normals.iter().all(|n| n.dot(direction) >= -INSIDE_TOLERANCE)
             && self.normal.dot(direction) * self.h > 0.0
     }
 
@@ -478,8 +456,7 @@ fn is_rectangle(v: &[DVec3]) -> bool {
         return false;
     }
     let closing = (v[0] + v[2] - v[1] - v[3]).length();
-    closing <= RECTANGLE_TOLERANCE * lx.max(ly)
-        && (ex.dot(ey) / (lx * ly)).abs() <= RECTANGLE_TOLERANCE
+    closing <= RECTANGLE_TOLERANCE * lx.max(ly) && (ex.dot(ey) / (lx * ly)).abs() <= RECTANGLE_TOLERANCE
 }
 
 impl SphRect {
@@ -517,20 +494,7 @@ impl SphRect {
         if !positive_finite(sa) {
             return None;
         }
-        Some(Self {
-            x_hat,
-            y_hat,
-            z_hat,
-            x0,
-            x1,
-            y0,
-            y1,
-            z0,
-            b0: n0.z,
-            b1: n2.z,
-            k: TAU - g2 - g3,
-            s: sa,
-        })
+        Some(Self { x_hat, y_hat, z_hat, x0, x1, y0, y1, z0, b0: n0.z, b1: n2.z, k: TAU - g2 - g3, s: sa })
     }
 
     fn sample(&self, [u, v]: [f64; 2]) -> DVec3 {
@@ -561,10 +525,7 @@ impl SphRect {
     fn invert(&self, d: DVec3) -> [f64; 2] {
         let (lx, ly, lz) = (d.dot(self.x_hat), d.dot(self.y_hat), d.dot(self.z_hat));
         let t = self.z0 / lz;
-        let (xu, yv) = (
-            (t * lx).clamp(self.x0, self.x1),
-            (t * ly).clamp(self.y0, self.y1),
-        );
+        let (xu, yv) = ((t * lx).clamp(self.x0, self.x1), (t * ly).clamp(self.y0, self.y1));
         // u: solid angle of the sub-rectangle [x0, xu] × [y0, y1] over the total.
         let corners = [
             DVec3::new(self.x0, self.y0, self.z0).normalize(),
@@ -577,10 +538,7 @@ impl SphRect {
         let h0 = self.y0 / (dd * dd + self.y0 * self.y0).sqrt();
         let h1 = self.y1 / (dd * dd + self.y1 * self.y1).sqrt();
         let hv = yv / (dd * dd + yv * yv).sqrt();
-        [
-            (sub / self.s).clamp(0.0, 1.0),
-            ((hv - h0) / (h1 - h0)).clamp(0.0, 1.0),
-        ]
+        [(sub / self.s).clamp(0.0, 1.0), ((hv - h0) / (h1 - h0)).clamp(0.0, 1.0)]
     }
 }
 
@@ -590,25 +548,12 @@ impl SphTri {
         let n_ab = a.cross(b).normalize_or_zero();
         let n_ca = c.cross(a).normalize_or_zero();
         let c_perp = (c - a * c.dot(a)).normalize_or_zero();
-        if !positive_finite(area)
-            || n_ab == DVec3::ZERO
-            || n_ca == DVec3::ZERO
-            || c_perp == DVec3::ZERO
-        {
+        if !positive_finite(area) || n_ab == DVec3::ZERO || n_ca == DVec3::ZERO || c_perp == DVec3::ZERO {
             return None;
         }
         // Interior angle at a: between the planes (a,b) and (a,c), §6: α = ∠(n_ab, −n_ca).
         let alpha = polylight_math::robust::angle_between(n_ab, -n_ca);
-        Some(Self {
-            a,
-            b,
-            c,
-            area,
-            cos_alpha: alpha.cos(),
-            sin_alpha: alpha.sin(),
-            cos_c: a.dot(b),
-            c_perp,
-        })
+        Some(Self { a, b, c, area, cos_alpha: alpha.cos(), sin_alpha: alpha.sin(), cos_c: a.dot(b), c_perp })
     }
 
     /// Arvo 1995 (§6, Arvo's original form): `Â = u0·A; s = sin(Â−α);
@@ -623,13 +568,8 @@ impl SphTri {
         let t = ca * self.cos_alpha + sa * self.sin_alpha;
         let uu = t - self.cos_alpha;
         let vv = s + self.sin_alpha * self.cos_c;
-        let q = (((vv * t - uu * s) * self.cos_alpha - vv) / ((vv * s + uu * t) * self.sin_alpha))
-            .clamp(-1.0, 1.0);
-        let c_hat = if q.is_finite() {
-            self.a * q + self.c_perp * safe_sqrt(1.0 - q * q)
-        } else {
-            self.a
-        };
+        let q = (((vv * t - uu * s) * self.cos_alpha - vv) / ((vv * s + uu * t) * self.sin_alpha)).clamp(-1.0, 1.0);
+        let c_hat = if q.is_finite() { self.a * q + self.c_perp * safe_sqrt(1.0 - q * q) } else { self.a };
         // 1 − Ĉ·b = |Ĉ − b|²/2 and 1 − z = u1 (1 − Ĉ·b): no cancellation for thin triangles.
         let one_minus_cb = 0.5 * (c_hat - self.b).length_squared();
         let one_minus_z = u1 * one_minus_cb;
@@ -642,9 +582,7 @@ impl SphTri {
     fn contains(&self, d: DVec3) -> bool {
         let (a, b, c) = (self.a, self.b, self.c);
         let sgn = a.cross(b).dot(c).signum();
-        [a.cross(b), b.cross(c), c.cross(a)]
-            .iter()
-            .all(|n| n.normalize_or_zero().dot(d) * sgn >= -INSIDE_TOLERANCE)
+        [a.cross(b), b.cross(c), c.cross(a)].iter().all(|n| n.normalize_or_zero().dot(d) * sgn >= -INSIDE_TOLERANCE)
     }
 
     /// Inverse of [`Self::sample`]: `Ĉ` is where the great circle through `b`

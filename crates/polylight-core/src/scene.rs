@@ -122,21 +122,14 @@ impl Scene {
         let mut mesh_triangles = Vec::new();
         for (k, (mesh, material)) in meshes.iter().enumerate() {
             if *material >= materials.len() {
-                return Err(SceneError::UnknownMaterial {
-                    mesh: k,
-                    material: *material,
-                    count: materials.len(),
-                });
+                return Err(SceneError::UnknownMaterial { mesh: k, material: *material, count: materials.len() });
             }
             let base = positions.len() as u32;
             mesh_vertices.push(positions.len()..positions.len() + mesh.positions().len());
             mesh_triangles.push(triangles.len()..triangles.len() + mesh.triangles().len());
             positions.extend_from_slice(mesh.positions());
             normals.extend_from_slice(mesh.normals());
-            vertex_material.extend(std::iter::repeat_n(
-                *material as u32,
-                mesh.positions().len(),
-            ));
+            vertex_material.extend(std::iter::repeat_n(*material as u32, mesh.positions().len()));
             for t in mesh.triangles() {
                 triangles.push(t.map(|i| i + base));
                 triangle_material.push(*material as u32);
@@ -277,12 +270,7 @@ impl Scene {
     /// error bound of [`crate::geometry`] (extent = longest incident edge).
     #[must_use]
     pub fn vertex_ray_origin(&self, v: usize, dir: DVec3) -> DVec3 {
-        offset_ray_origin(
-            self.positions[v],
-            self.normals[v],
-            self.vertex_extent[v],
-            dir,
-        )
+        offset_ray_origin(self.positions[v], self.normals[v], self.vertex_extent[v], dir)
     }
 
     /// Whether the ray from global vertex `v` (offset origin) in unit
@@ -305,8 +293,7 @@ impl Scene {
     /// to infinity).
     #[must_use]
     pub fn surface_occluded(&self, sp: &SurfacePoint, dir: DVec3, t_max: f64) -> bool {
-        self.accel
-            .occluded(self.surface_ray_origin(sp, dir), dir, t_max)
+        self.accel.occluded(self.surface_ray_origin(sp, dir), dir, t_max)
     }
 
     /// The closest surface point along a ray, `t ∈ [0, ∞)`.
@@ -325,9 +312,7 @@ impl Scene {
         let [p0, p1, p2] = t.map(|i| self.positions[i as usize]);
         let [n0, n1, n2] = t.map(|i| self.normals[i as usize]);
         let geometric_normal = (p1 - p0).cross(p2 - p0).normalize();
-        let normal = (n0 * b0 + n1 * b1 + n2 * b2)
-            .try_normalize()
-            .unwrap_or(geometric_normal);
+        let normal = (n0 * b0 + n1 * b1 + n2 * b2).try_normalize().unwrap_or(geometric_normal);
         SurfacePoint {
             position: p0 * b0 + p1 * b1 + p2 * b2,
             normal,

@@ -47,9 +47,7 @@ impl Fresnel {
                 let p = (1.0 - c).powi(5);
                 f0.map(|f| f + (1.0 - f) * p)
             }
-            Fresnel::Conductor { eta, k } => {
-                [0, 1, 2].map(|i| conductor_reflectance(c, Complex(eta[i], k[i])))
-            }
+            Fresnel::Conductor { eta, k } => [0, 1, 2].map(|i| conductor_reflectance(c, Complex(eta[i], k[i]))),
         }
     }
 }
@@ -75,10 +73,7 @@ impl Complex {
     }
     fn div(self, o: Complex) -> Complex {
         let d = o.norm2();
-        Complex(
-            (self.0 * o.0 + self.1 * o.1) / d,
-            (self.1 * o.0 - self.0 * o.1) / d,
-        )
+        Complex((self.0 * o.0 + self.1 * o.1) / d, (self.1 * o.0 - self.0 * o.1) / d)
     }
     /// Principal square root.
     fn sqrt(self) -> Complex {
@@ -168,13 +163,7 @@ mod tests {
             .zip(&w)
             .map(|(x, w)| {
                 let th = std::f64::consts::FRAC_PI_4 * (1.0 + x);
-                std::f64::consts::FRAC_PI_4
-                    * w
-                    * th.sin()
-                    * th.cos()
-                    * g.distribution(th.cos())
-                    * 2.0
-                    * PI
+                std::f64::consts::FRAC_PI_4 * w * th.sin() * th.cos() * g.distribution(th.cos()) * 2.0 * PI
             })
             .sum()
     }
@@ -182,15 +171,9 @@ mod tests {
     #[test]
     fn ndf_projected_integral_is_one() {
         for alpha in [0.1, 0.3, 0.7, 1.0, 1.5] {
-            let g = Ggx {
-                alpha,
-                fresnel: Fresnel::Schlick { f0: [1.0; 3] },
-            };
+            let g = Ggx { alpha, fresnel: Fresnel::Schlick { f0: [1.0; 3] } };
             let i = projected_ndf_integral(&g, 400);
-            assert!(
-                (i - 1.0).abs() < NDF_NORMALISATION_TOLERANCE,
-                "α={alpha}: {i}"
-            );
+            assert!((i - 1.0).abs() < NDF_NORMALISATION_TOLERANCE, "α={alpha}: {i}");
         }
     }
 
@@ -199,10 +182,7 @@ mod tests {
     /// h over the hemisphere (independent of the BRDF formula).
     #[test]
     fn smith_lambda_satisfies_projected_area_identity() {
-        let g = Ggx {
-            alpha: 0.5,
-            fresnel: Fresnel::Schlick { f0: [1.0; 3] },
-        };
+        let g = Ggx { alpha: 0.5, fresnel: Fresnel::Schlick { f0: [1.0; 3] } };
         let (x, w) = gauss_legendre(300);
         let nphi = 600;
         for theta_o in [0.2_f64, 0.8, 1.3] {
@@ -227,17 +207,8 @@ mod tests {
     #[test]
     fn reciprocal_and_energy_bounded() {
         let models = [
-            Ggx {
-                alpha: 0.2,
-                fresnel: Fresnel::Schlick { f0: [1.0; 3] },
-            },
-            Ggx {
-                alpha: 0.6,
-                fresnel: Fresnel::Conductor {
-                    eta: [0.2, 0.4, 1.4],
-                    k: [3.9, 2.4, 1.8],
-                },
-            },
+            Ggx { alpha: 0.2, fresnel: Fresnel::Schlick { f0: [1.0; 3] } },
+            Ggx { alpha: 0.6, fresnel: Fresnel::Conductor { eta: [0.2, 0.4, 1.4], k: [3.9, 2.4, 1.8] } },
         ];
         let mut rng = Pcg32::from_key(&[31, 7]);
         for m in &models {
@@ -246,10 +217,7 @@ mod tests {
                 let b = upper_dir(rng.next_f64(), rng.next_f64());
                 let (f, r) = (m.eval(a, b), m.eval(b, a));
                 for c in 0..3 {
-                    assert!(
-                        (f[c] - r[c]).abs() <= 1e-12 * f[c].abs().max(1.0),
-                        "{f:?} {r:?}"
-                    );
+                    assert!((f[c] - r[c]).abs() <= 1e-12 * f[c].abs().max(1.0), "{f:?} {r:?}");
                 }
             }
             for theta_o in [0.05, 0.5, 1.0, 1.45] {
@@ -263,26 +231,14 @@ mod tests {
     fn conductor_fresnel_limits() {
         // Normal incidence: |(η−1)/(η+1)|² for complex η (closed form).
         let (n, k) = (0.2, 3.9);
-        let f = Fresnel::Conductor {
-            eta: [n; 3],
-            k: [k; 3],
-        }
-        .eval(1.0)[0];
+        let f = Fresnel::Conductor { eta: [n; 3], k: [k; 3] }.eval(1.0)[0];
         let exact = ((n - 1.0) * (n - 1.0) + k * k) / ((n + 1.0) * (n + 1.0) + k * k);
         assert!((f - exact).abs() < 1e-12, "{f} vs {exact}");
         // Grazing incidence reflects everything.
-        let g = Fresnel::Conductor {
-            eta: [n; 3],
-            k: [k; 3],
-        }
-        .eval(0.0)[0];
+        let g = Fresnel::Conductor { eta: [n; 3], k: [k; 3] }.eval(0.0)[0];
         assert!((g - 1.0).abs() < 1e-12, "{g}");
         // A real index reduces to the dielectric formula at normal incidence.
-        let d = Fresnel::Conductor {
-            eta: [1.5; 3],
-            k: [0.0; 3],
-        }
-        .eval(1.0)[0];
+        let d = Fresnel::Conductor { eta: [1.5; 3], k: [0.0; 3] }.eval(1.0)[0];
         assert!((d - 0.04).abs() < 1e-12, "{d}");
     }
 }

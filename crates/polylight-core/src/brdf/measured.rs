@@ -161,16 +161,9 @@ impl MerlTable {
     ///
     /// # Errors
     /// Wrong length or a non-finite value.
-    pub fn from_raw(
-        raw: Vec<f64>,
-        lookup: MerlLookup,
-        label: impl Into<String>,
-    ) -> Result<Self, MerlTableError> {
+    pub fn from_raw(raw: Vec<f64>, lookup: MerlLookup, label: impl Into<String>) -> Result<Self, MerlTableError> {
         if raw.len() != 3 * MERL_SAMPLES {
-            return Err(MerlTableError::Length {
-                expected: 3 * MERL_SAMPLES,
-                found: raw.len(),
-            });
+            return Err(MerlTableError::Length { expected: 3 * MERL_SAMPLES, found: raw.len() });
         }
         let mut invalid = [0; 3];
         for (idx, &v) in raw.iter().enumerate() {
@@ -185,12 +178,7 @@ impl MerlTable {
                 invalid[idx / MERL_SAMPLES] += 1;
             }
         }
-        Ok(Self {
-            raw,
-            lookup,
-            label: label.into(),
-            invalid,
-        })
+        Ok(Self { raw, lookup, label: label.into(), invalid })
     }
 
     /// Tabulates any BRDF at the MERL sample positions (φh = 0; entries with a
@@ -220,19 +208,14 @@ impl MerlTable {
                 raw[c * MERL_SAMPLES + s] = v[c];
             }
         }
-        Self::from_raw(raw, lookup, format!("tabulated {}", brdf.describe()))
-            .expect("finite analytic BRDF values")
+        Self::from_raw(raw, lookup, format!("tabulated {}", brdf.describe())).expect("finite analytic BRDF values")
     }
 
     /// The angles `(θh, θd, φd)` of sample `(i, j, k)`.
     #[must_use]
     pub fn sample_angles(i: usize, j: usize, k: usize) -> (f64, f64, f64) {
         let u = i as f64 / MERL_DIMS[0] as f64;
-        (
-            u * u * FRAC_PI_2,
-            j as f64 / MERL_DIMS[1] as f64 * FRAC_PI_2,
-            k as f64 / MERL_DIMS[2] as f64 * PI,
-        )
+        (u * u * FRAC_PI_2, j as f64 / MERL_DIMS[1] as f64 * FRAC_PI_2, k as f64 / MERL_DIMS[2] as f64 * PI)
     }
 
     /// The unscaled values, R, G, B blocks (file order).
@@ -280,11 +263,9 @@ impl MerlTable {
         let v = theta_d_coord(theta_d);
         let w = phi_d_coord(phi_d);
         match self.lookup {
-            MerlLookup::Nearest => self.sample(
-                clamp_index(u, MERL_DIMS[0]),
-                clamp_index(v, MERL_DIMS[1]),
-                clamp_index(w, MERL_DIMS[2]),
-            ),
+            MerlLookup::Nearest => {
+                self.sample(clamp_index(u, MERL_DIMS[0]), clamp_index(v, MERL_DIMS[1]), clamp_index(w, MERL_DIMS[2]))
+            }
             MerlLookup::Trilinear => {
                 let (i0, fu) = lerp_cell(u, MERL_DIMS[0]);
                 let (j0, fv) = lerp_cell(v, MERL_DIMS[1]);
@@ -333,11 +314,7 @@ impl Brdf for MerlTable {
     }
 
     fn describe(&self) -> String {
-        format!(
-            "merl table `{}` ({} lookup)",
-            self.label,
-            self.lookup.name()
-        )
+        format!("merl table `{}` ({} lookup)", self.label, self.lookup.name())
     }
 }
 
@@ -374,12 +351,7 @@ mod tests {
 
     #[test]
     fn tabulated_lookup_equals_model_at_sample_positions() {
-        let model = Ggx {
-            alpha: 0.3,
-            fresnel: Fresnel::Schlick {
-                f0: [0.9, 0.5, 0.2],
-            },
-        };
+        let model = Ggx { alpha: 0.3, fresnel: Fresnel::Schlick { f0: [0.9, 0.5, 0.2] } };
         let t = MerlTable::tabulate(&model, MerlLookup::Nearest);
         let tri = t.clone().with_lookup(MerlLookup::Trilinear);
         let mut rng = Pcg32::from_key(&[8, 1]);
@@ -425,12 +397,7 @@ mod tests {
 
     #[test]
     fn invalid_samples_are_counted_and_read_as_zero() {
-        let t = MerlTable::tabulate(
-            &Lambert {
-                albedo: [0.5, 0.5, 0.5],
-            },
-            MerlLookup::Nearest,
-        );
+        let t = MerlTable::tabulate(&Lambert { albedo: [0.5, 0.5, 0.5] }, MerlLookup::Nearest);
         let inv = t.invalid_counts();
         assert!(inv[0] > 0 && inv[0] == inv[1] && inv[1] == inv[2]);
         // Independent count of below-horizon sample positions.
@@ -475,11 +442,7 @@ mod tests {
         raw[MERL_SAMPLES + 7] = f64::NAN;
         assert!(matches!(
             MerlTable::from_raw(raw, MerlLookup::Nearest, "x"),
-            Err(MerlTableError::NonFinite {
-                channel: 1,
-                index: 7,
-                ..
-            })
+            Err(MerlTableError::NonFinite { channel: 1, index: 7, .. })
         ));
     }
 }

@@ -110,15 +110,10 @@ mod tests {
 
     #[test]
     fn lambert_albedo_equals_rho() {
-        let l = Lambert {
-            albedo: [0.2, 0.5, 1.0],
-        };
+        let l = Lambert { albedo: [0.2, 0.5, 1.0] };
         let a = albedo(&l, 0.7, 32, 8);
         for c in 0..3 {
-            assert!(
-                (a[c] - l.albedo[c]).abs() < LAMBERT_ALBEDO_TOLERANCE,
-                "{a:?}"
-            );
+            assert!((a[c] - l.albedo[c]).abs() < LAMBERT_ALBEDO_TOLERANCE, "{a:?}");
         }
     }
 }

@@ -132,10 +132,7 @@ mod tests {
             .zip(&w)
             .map(|(x, w)| {
                 let th = std::f64::consts::FRAC_PI_4 * (1.0 + x);
-                std::f64::consts::FRAC_PI_4 * w * th.sin() * th.cos() * f.distribution(th.cos())
-                    / PI
-                    * 2.0
-                    * PI
+                std::f64::consts::FRAC_PI_4 * w * th.sin() * th.cos() * f.distribution(th.cos()) / PI * 2.0 * PI
             })
             .sum();
         assert!((i - 1.0).abs() < 1e-8, "{i}");
@@ -155,10 +152,7 @@ mod tests {
         }
         for theta_o in [0.05, 0.4, 0.8, 1.2, 1.5] {
             let al = albedo(&f, theta_o, 512, 512);
-            assert!(
-                al.iter().all(|&x| x > 0.0 && x <= 1.0),
-                "θo={theta_o}: {al:?}"
-            );
+            assert!(al.iter().all(|&x| x > 0.0 && x <= 1.0), "θo={theta_o}: {al:?}");
         }
     }
 }

@@ -58,12 +58,7 @@ pub struct ProjectionSettings {
 impl Default for ProjectionSettings {
     /// `n = 16`, `N_t = 90`, `N_θ = 256`, `N_φ = 512` (§5.4).
     fn default() -> Self {
-        Self {
-            order: 16,
-            bins: 90,
-            n_theta: 256,
-            n_phi: 512,
-        }
+        Self { order: 16, bins: 90, n_theta: 256, n_phi: 512 }
     }
 }
 
@@ -90,11 +85,7 @@ impl ProjectionSettings {
         if !(1..=MAX_ORDER).contains(&self.order) {
             return Err(ProjectionError::Order(self.order));
         }
-        for (what, v) in [
-            ("bins", self.bins),
-            ("n_theta", self.n_theta),
-            ("n_phi", self.n_phi),
-        ] {
+        for (what, v) in [("bins", self.bins), ("n_theta", self.n_theta), ("n_phi", self.n_phi)] {
             if v == 0 {
                 return Err(ProjectionError::Zero { what });
             }
@@ -140,11 +131,7 @@ impl BrdfShTable {
         let s = settings;
         let (x, w) = gauss_legendre(s.n_theta);
         let thetas: Vec<f64> = x.iter().map(|x| FRAC_PI_4 * (1.0 + x)).collect();
-        let weights_a: Vec<f64> = thetas
-            .iter()
-            .zip(&w)
-            .map(|(th, w)| FRAC_PI_4 * w * th.sin())
-            .collect();
+        let weights_a: Vec<f64> = thetas.iter().zip(&w).map(|(th, w)| FRAC_PI_4 * w * th.sin()).collect();
         let dphi = PI / s.n_phi as f64;
         let phis: Vec<f64> = (0..s.n_phi).map(|b| (b as f64 + 0.5) * dphi).collect();
         // cos(m φ_b), [b][m].
@@ -229,11 +216,7 @@ impl BrdfShTable {
                 }
             }
         }
-        Some(Self {
-            settings,
-            coeffs,
-            weights,
-        })
+        Some(Self { settings, coeffs, weights })
     }
 
     /// The settings the table was made with.
@@ -318,11 +301,7 @@ impl BrdfShTable {
         let (t0, t1, u) = self.interpolation(theta_o);
         let a = self.bin_coeffs_m_nonneg(t0);
         let b = self.bin_coeffs_m_nonneg(t1);
-        let mixed: Vec<Rgb> = a
-            .iter()
-            .zip(b)
-            .map(|(a, b)| [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c]))
-            .collect();
+        let mixed: Vec<Rgb> = a.iter().zip(b).map(|(a, b)| [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])).collect();
         expand_full(self.order(), &mixed)
     }
 
@@ -420,12 +399,7 @@ mod tests {
     }
 
     fn small(order: usize) -> ProjectionSettings {
-        ProjectionSettings {
-            order,
-            bins: 6,
-            n_theta: 64,
-            n_phi: 64,
-        }
+        ProjectionSettings { order, bins: 6, n_theta: 64, n_phi: 64 }
     }
 
     #[test]
@@ -447,10 +421,7 @@ mod tests {
     #[test]
     fn lambert_projection_equals_clamped_cosine_zh() {
         let albedo = [0.3, 0.6, 0.9];
-        let s = ProjectionSettings {
-            order: 20,
-            ..small(20)
-        };
+        let s = ProjectionSettings { order: 20, ..small(20) };
         let t = BrdfShTable::project(&Lambert { albedo }, s, &NoProgress).unwrap();
         for bin in 0..t.bins() {
             let f = t.bin_coeffs_full(bin);
@@ -459,11 +430,7 @@ mod tests {
                     let k = l * l + l;
                     let got = f[(k as i32 + m) as usize];
                     for c in 0..3 {
-                        let expect = if m == 0 {
-                            albedo[c] / PI * clamped_cosine_zh(l)
-                        } else {
-                            0.0
-                        };
+                        let expect = if m == 0 { albedo[c] / PI * clamped_cosine_zh(l) } else { 0.0 };
                         assert!(
                             (got[c] - expect).abs() < LAMBERT_TOLERANCE,
                             "bin {bin} l={l} m={m}: {} vs {expect}",
@@ -490,11 +457,7 @@ mod tests {
                 let ph = (b as f64 + 0.5) * 2.0 * PI / np as f64;
                 let wi = DVec3::new(s * ph.cos(), s * ph.sin(), mu);
                 let r = t.reconstruct(bin, order, wi)[0];
-                let f = if mu > 0.0 {
-                    brdf.eval(wo, wi)[0] * mu
-                } else {
-                    0.0
-                };
+                let f = if mu > 0.0 { brdf.eval(wo, wi)[0] * mu } else { 0.0 };
                 let d = (f - r) * (f - r) / nm as f64 * 2.0 * PI / np as f64;
                 if mu > 0.0 {
                     hemi += d;
@@ -508,22 +471,11 @@ mod tests {
 
     #[test]
     fn reconstruction_error_decreases_with_order() {
-        let brdf = Ggx {
-            alpha: 0.35,
-            fresnel: Fresnel::Schlick { f0: [0.8; 3] },
-        };
-        let s = ProjectionSettings {
-            order: 16,
-            bins: 3,
-            n_theta: 96,
-            n_phi: 96,
-        };
+        let brdf = Ggx { alpha: 0.35, fresnel: Fresnel::Schlick { f0: [0.8; 3] } };
+        let s = ProjectionSettings { order: 16, bins: 3, n_theta: 96, n_phi: 96 };
         let t = BrdfShTable::project(&brdf, s, &NoProgress).unwrap();
         for bin in 0..3 {
-            let errs: Vec<(f64, f64)> = [2, 4, 8, 16]
-                .iter()
-                .map(|&n| l2_errors(&t, &brdf, bin, n))
-                .collect();
+            let errs: Vec<(f64, f64)> = [2, 4, 8, 16].iter().map(|&n| l2_errors(&t, &brdf, bin, n)).collect();
             for w in errs.windows(2) {
                 assert!(w[1].0 < w[0].0, "bin {bin} hemisphere: {errs:?}");
                 assert!(w[1].1 < w[0].1, "bin {bin} sphere: {errs:?}");
@@ -547,12 +499,7 @@ mod tests {
             let proj = |nt: usize, np: usize| {
                 BrdfShTable::project(
                     &table,
-                    ProjectionSettings {
-                        order: 8,
-                        bins: 2,
-                        n_theta: nt,
-                        n_phi: np,
-                    },
+                    ProjectionSettings { order: 8, bins: 2, n_theta: nt, n_phi: np },
                     &NoProgress,
                 )
                 .unwrap()
@@ -623,12 +570,9 @@ mod tests {
         let brdf = NganFit::fruitwood_241();
         let s = small(6);
         let t = BrdfShTable::project(&brdf, s, &NoProgress).unwrap();
-        let poly = SphericalPolygon::new(&[
-            DVec3::new(0.3, -0.2, 1.0),
-            DVec3::new(0.6, 0.1, 0.8),
-            DVec3::new(0.1, 0.5, 0.9),
-        ])
-        .unwrap();
+        let poly =
+            SphericalPolygon::new(&[DVec3::new(0.3, -0.2, 1.0), DVec3::new(0.6, 0.1, 0.8), DVec3::new(0.1, 0.5, 0.9)])
+                .unwrap();
         let n = s.order;
         let ints = integrate_sh(&poly, n);
         let lobes = LobeSet::shared();
@@ -642,19 +586,12 @@ mod tests {
                 for l in 0..n {
                     for i in 0..2 * l + 1 {
                         let y = polylight_math::sh::eval_basis(n, lobes.directions()[i]);
-                        let sl: f64 = (0..2 * l + 1)
-                            .map(|j| y[l * l + j] * ints[l * l + j])
-                            .sum::<f64>()
-                            * 4.0
-                            * PI
+                        let sl: f64 = (0..2 * l + 1).map(|j| y[l * l + j] * ints[l * l + j]).sum::<f64>() * 4.0 * PI
                             / (2 * l + 1) as f64;
                         via += w[c][l * l + i] * sl;
                     }
                 }
-                assert!(
-                    (direct - via).abs() < 1e-10 * direct.abs().max(1e-3),
-                    "θ={theta} c={c}: {direct} vs {via}"
-                );
+                assert!((direct - via).abs() < 1e-10 * direct.abs().max(1e-3), "θ={theta} c={c}: {direct} vs {via}");
             }
         }
     }
@@ -684,22 +621,10 @@ mod tests {
     fn bad_settings_are_rejected() {
         let l = Lambert { albedo: [1.0; 3] };
         for s in [
-            ProjectionSettings {
-                order: 0,
-                ..small(1)
-            },
-            ProjectionSettings {
-                order: MAX_ORDER + 1,
-                ..small(1)
-            },
-            ProjectionSettings {
-                bins: 0,
-                ..small(2)
-            },
-            ProjectionSettings {
-                n_phi: 0,
-                ..small(2)
-            },
+            ProjectionSettings { order: 0, ..small(1) },
+            ProjectionSettings { order: MAX_ORDER + 1, ..small(1) },
+            ProjectionSettings { bins: 0, ..small(2) },
+            ProjectionSettings { n_phi: 0, ..small(2) },
         ] {
             assert!(BrdfShTable::project(&l, s, &NoProgress).is_err());
         }

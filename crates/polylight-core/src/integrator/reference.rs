@@ -65,11 +65,7 @@ pub struct ReferenceSettings {
 
 impl Default for ReferenceSettings {
     fn default() -> Self {
-        Self {
-            spp: 1024,
-            seed: 0,
-            visibility: Visibility::ToInfinity,
-        }
+        Self { spp: 1024, seed: 0, visibility: Visibility::ToInfinity }
     }
 }
 
@@ -77,9 +73,7 @@ impl Default for ReferenceSettings {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReferenceError {
     /// `spp` not a positive perfect square.
-    #[error(
-        "samples per pixel must be a positive perfect square (stratified √N × √N), got {0}; nearest: {1}"
-    )]
+    #[error("samples per pixel must be a positive perfect square (stratified √N × √N), got {0}; nearest: {1}")]
     SppNotSquare(u32, u32),
 }
 
@@ -166,13 +160,7 @@ pub fn estimate(
     let samplers: Vec<Option<SphericalPolygonSampler>> = scene
         .lights()
         .iter()
-        .map(|l| {
-            if l.illuminates(position) {
-                SphericalPolygonSampler::new(l.vertices(), position)
-            } else {
-                None
-            }
-        })
+        .map(|l| if l.illuminates(position) { SphericalPolygonSampler::new(l.vertices(), position) } else { None })
         .collect();
     if samplers.iter().all(Option::is_none) {
         return est;
@@ -273,10 +261,7 @@ pub fn render_per_pixel(
         .collect();
     let mut image = Image::new(w, h);
     let mut variance = vec![[0.0_f32; 3]; w * h];
-    let mut stats = ReferenceStats {
-        primary_rays: (w * h) as u64,
-        ..ReferenceStats::default()
-    };
+    let mut stats = ReferenceStats { primary_rays: (w * h) as u64, ..ReferenceStats::default() };
     for (i, e) in rows.into_iter().flatten().enumerate() {
         if let Some(e) = e {
             image.pixels[i] = e.mean.map(|v| v as f32);
@@ -286,11 +271,7 @@ pub fn render_per_pixel(
             stats.shadow_rays += e.shadow_rays;
         }
     }
-    Ok(ReferenceImage {
-        image,
-        variance,
-        stats,
-    })
+    Ok(ReferenceImage { image, variance, stats })
 }
 
 /// Per-vertex reference (§6 "per-vertex MC"): [`estimate`] at every vertex
@@ -337,10 +318,7 @@ pub fn render_per_vertex(
         .collect();
     let vertex_radiance: Vec<[f64; 3]> = estimates.iter().map(|e| e.mean).collect();
     let vertex_variance: Vec<[f64; 3]> = estimates.iter().map(|e| e.variance_of_mean).collect();
-    let radiance_f32: Vec<[f32; 3]> = vertex_radiance
-        .iter()
-        .map(|l| l.map(|v| v as f32))
-        .collect();
+    let radiance_f32: Vec<[f32; 3]> = vertex_radiance.iter().map(|l| l.map(|v| v as f32)).collect();
     let image = hits.gather(scene.triangles(), &radiance_f32);
     let stats = ReferenceStats {
         primary_rays: (hits.width() * hits.height()) as u64,
@@ -351,10 +329,6 @@ pub fn render_per_vertex(
     Ok(PerVertexReference {
         vertex_radiance,
         vertex_variance,
-        image: ReferenceImage {
-            image,
-            variance: vec![[0.0; 3]; n],
-            stats,
-        },
+        image: ReferenceImage { image, variance: vec![[0.0; 3]; n], stats },
     })
 }

@@ -41,17 +41,9 @@ fn chi2_critical(df: usize) -> f64 {
 /// The light polygons and shading points tested.
 fn configs() -> Vec<(&'static str, Vec<DVec3>, DVec3)> {
     let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
-    let square = vec![
-        v(-1.0, 1.0, -1.0),
-        v(-1.0, 1.0, 1.0),
-        v(1.0, 1.0, 1.0),
-        v(1.0, 1.0, -1.0),
-    ];
+    let square = vec![v(-1.0, 1.0, -1.0), v(-1.0, 1.0, 1.0), v(1.0, 1.0, 1.0), v(1.0, 1.0, -1.0)];
     // A 1 × 3 rectangle in a tilted frame.
-    let (ax, ay) = (
-        v(0.6, 0.0, 0.8),
-        v(0.0, 1.0, 0.0).cross(v(0.6, 0.0, 0.8)).normalize(),
-    );
+    let (ax, ay) = (v(0.6, 0.0, 0.8), v(0.0, 1.0, 0.0).cross(v(0.6, 0.0, 0.8)).normalize());
     let c = v(0.3, -0.2, 2.0);
     let tilted = vec![c, c + ax, c + ax + ay * 3.0, c + ay * 3.0];
     let pentagon: Vec<DVec3> = (0..5)
@@ -74,21 +66,12 @@ fn configs() -> Vec<(&'static str, Vec<DVec3>, DVec3)> {
         ("square_grazing", square.clone(), v(2.5, 0.8, -0.3)),
         ("square_near_plane", square, v(0.3, 0.8, 0.1)),
         ("tilted_rect", tilted, v(0.0, 0.0, 0.0)),
-        (
-            "triangle",
-            vec![v(1.0, 2.0, 0.5), v(-1.0, 2.5, 0.0), v(0.3, 1.8, -1.0)],
-            v(0.0, 0.0, 0.0),
-        ),
+        ("triangle", vec![v(1.0, 2.0, 0.5), v(-1.0, 2.5, 0.0), v(0.3, 1.8, -1.0)], v(0.0, 0.0, 0.0)),
         ("pentagon_cw", pentagon, v(0.4, 0.0, -0.2)),
         ("hexagon_behind", hexagon, v(0.5, 1.0, 3.0)),
         (
             "parallelogram",
-            vec![
-                v(0.0, 1.0, 0.0),
-                v(2.0, 1.0, 0.0),
-                v(3.0, 1.0, 1.0),
-                v(1.0, 1.0, 1.0),
-            ],
+            vec![v(0.0, 1.0, 0.0), v(2.0, 1.0, 0.0), v(3.0, 1.0, 1.0), v(1.0, 1.0, 1.0)],
             v(0.5, 0.0, 0.5),
         ),
     ]
@@ -107,19 +90,11 @@ impl Plane2 {
         let e1 = (v[1] - v[0]).normalize();
         let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
         let e2 = n.cross(e1);
-        let mut poly: Vec<[f64; 2]> = v
-            .iter()
-            .map(|p| [(*p - v[0]).dot(e1), (*p - v[0]).dot(e2)])
-            .collect();
+        let mut poly: Vec<[f64; 2]> = v.iter().map(|p| [(*p - v[0]).dot(e1), (*p - v[0]).dot(e2)]).collect();
         if signed_area_2d(&poly) < 0.0 {
             poly.reverse();
         }
-        Self {
-            o: v[0],
-            e1,
-            e2,
-            poly,
-        }
+        Self { o: v[0], e1, e2, poly }
     }
     fn to_3d(&self, p: [f64; 2]) -> DVec3 {
         self.o + self.e1 * p[0] + self.e2 * p[1]
@@ -180,11 +155,7 @@ fn clip_2d(subject: &[[f64; 2]], clip: &[[f64; 2]]) -> Vec<[f64; 2]> {
 
 /// `∫_poly f(x) dA` over a convex 2-D polygon: fan triangles, each mapped
 /// from the unit square by the collapsed (Duffy) map with Gauss–Legendre.
-fn integrate_2d(
-    poly: &[[f64; 2]],
-    gl: &(Vec<f64>, Vec<f64>),
-    f: &mut dyn FnMut([f64; 2]) -> f64,
-) -> f64 {
+fn integrate_2d(poly: &[[f64; 2]], gl: &(Vec<f64>, Vec<f64>), f: &mut dyn FnMut([f64; 2]) -> f64) -> f64 {
     let (x, w) = gl;
     let mut total = 0.0;
     for k in 1..poly.len().saturating_sub(1) {
@@ -208,12 +179,7 @@ fn integrate_2d(
 
 /// Per-cell `∫ g(ω) dω` over the `grid × grid` cells of the polygon's bbox,
 /// as planar integrals with `dω = |h| / r³ dA`.
-fn cell_integrals(
-    verts: &[DVec3],
-    origin: DVec3,
-    grid: usize,
-    g: &dyn Fn(DVec3) -> f64,
-) -> (Plane2, Vec<f64>) {
+fn cell_integrals(verts: &[DVec3], origin: DVec3, grid: usize, g: &dyn Fn(DVec3) -> f64) -> (Plane2, Vec<f64>) {
     let pl = Plane2::new(verts);
     let n = pl.e1.cross(pl.e2);
     let h = n.dot(pl.o - origin).abs();
@@ -289,11 +255,7 @@ fn chi2(observed: &[f64], expected: &[f64]) -> (f64, f64) {
     (stat, chi2_critical(cells - 1))
 }
 
-fn expected_counts(
-    s: &SphericalPolygonSampler,
-    verts: &[DVec3],
-    origin: DVec3,
-) -> (Plane2, Vec<f64>) {
+fn expected_counts(s: &SphericalPolygonSampler, verts: &[DVec3], origin: DVec3) -> (Plane2, Vec<f64>) {
     let (pl, cells) = cell_integrals(verts, origin, CHI2_GRID, &|d| s.pdf(d));
     let e = cells.iter().map(|p| p * CHI2_SAMPLES as f64).collect();
     (pl, e)
@@ -303,11 +265,7 @@ fn run_chi2(name: &str, s: &SphericalPolygonSampler, verts: &[DVec3], origin: DV
     let (pl, expected) = expected_counts(s, verts, origin);
     let observed = histogram(s, &pl, origin, seed);
     let (stat, crit) = chi2(&observed, &expected);
-    assert!(
-        stat < crit,
-        "{name} ({:?}): χ² = {stat:.1} ≥ critical {crit:.1} at α = {CHI2_ALPHA}",
-        s.strategy()
-    );
+    assert!(stat < crit, "{name} ({:?}): χ² = {stat:.1} ≥ critical {crit:.1} at α = {CHI2_ALPHA}", s.strategy());
 }
 
 #[test]
@@ -374,10 +332,7 @@ fn pdf_integrates_to_one_by_quadrature() {
             let s = SphericalPolygonSampler::with_strategy(&v, o, strat).unwrap();
             let (_, cells) = cell_integrals(&v, o, 48, &|d| s.pdf(d));
             let total: f64 = cells.iter().sum();
-            assert!(
-                (total - 1.0).abs() < 1e-6,
-                "{name} {strat:?}: ∫pdf = {total}"
-            );
+            assert!((total - 1.0).abs() < 1e-6, "{name} {strat:?}: ∫pdf = {total}");
         }
     }
 }
@@ -389,10 +344,7 @@ fn solid_angle_vs_quadrature_and_vos() {
         let (_, cells) = cell_integrals(&v, o, 48, &|_| 1.0);
         let quad: f64 = cells.iter().sum();
         let omega = s.solid_angle();
-        assert!(
-            (omega - quad).abs() < 1e-6 * omega,
-            "{name}: Ω = {omega}, quadrature {quad}"
-        );
+        assert!((omega - quad).abs() < 1e-6 * omega, "{name}: Ω = {omega}, quadrature {quad}");
         let w: Vec<DVec3> = v.iter().map(|p| *p - o).collect();
         let sp = SphericalPolygon::from_clipped(&w).unwrap();
         assert!((omega - sp.solid_angle()).abs() < 1e-13, "{name}");
@@ -408,11 +360,7 @@ fn sample_pdf_equals_evaluated_pdf_and_distance_hits_the_plane() {
     let mut rng = Pcg32::from_key(&[0x9df, 1]);
     for (name, v, o) in configs() {
         let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
-        for strat in [
-            None,
-            Some(SamplingStrategy::Triangles),
-            Some(SamplingStrategy::Area),
-        ] {
+        for strat in [None, Some(SamplingStrategy::Triangles), Some(SamplingStrategy::Area)] {
             let s = match strat {
                 None => SphericalPolygonSampler::new(&v, o),
                 Some(t) => SphericalPolygonSampler::with_strategy(&v, o, t),
@@ -429,10 +377,7 @@ fn sample_pdf_equals_evaluated_pdf_and_distance_hits_the_plane() {
                     ls.pdf_sa
                 );
                 let hit = o + ls.direction * ls.distance;
-                assert!(
-                    n.dot(hit - v[0]).abs() < 1e-12 * ls.distance.max(1.0),
-                    "{name}"
-                );
+                assert!(n.dot(hit - v[0]).abs() < 1e-12 * ls.distance.max(1.0), "{name}");
             }
         }
     }
@@ -442,11 +387,7 @@ fn sample_pdf_equals_evaluated_pdf_and_distance_hits_the_plane() {
 fn inverse_round_trips() {
     let mut rng = Pcg32::from_key(&[0x1a7, 2]);
     for (name, v, o) in configs() {
-        for strat in [
-            None,
-            Some(SamplingStrategy::Triangles),
-            Some(SamplingStrategy::Area),
-        ] {
+        for strat in [None, Some(SamplingStrategy::Triangles), Some(SamplingStrategy::Area)] {
             let s = match strat {
                 None => SphericalPolygonSampler::new(&v, o),
                 Some(t) => SphericalPolygonSampler::with_strategy(&v, o, t),
@@ -457,11 +398,7 @@ fn inverse_round_trips() {
                 let d = s.sample(u).unwrap().direction;
                 let back = s.invert(d).unwrap();
                 let err = (back[0] - u[0]).abs().max((back[1] - u[1]).abs());
-                assert!(
-                    err < 1e-7,
-                    "{name} {:?}: u = {u:?} → {back:?}",
-                    s.strategy()
-                );
+                assert!(err < 1e-7, "{name} {:?}: u = {u:?} → {back:?}", s.strategy());
             }
         }
     }
@@ -470,12 +407,7 @@ fn inverse_round_trips() {
 #[test]
 fn tiny_light_uses_area_sampling_with_consistent_pdf() {
     let e = 1e-3;
-    let v = vec![
-        DVec3::new(0.0, 2.0, 0.0),
-        DVec3::new(e, 2.0, 0.0),
-        DVec3::new(e, 2.0, e),
-        DVec3::new(0.0, 2.0, e),
-    ];
+    let v = vec![DVec3::new(0.0, 2.0, 0.0), DVec3::new(e, 2.0, 0.0), DVec3::new(e, 2.0, e), DVec3::new(0.0, 2.0, e)];
     let o = DVec3::new(0.3, 0.0, -0.4);
     let s = SphericalPolygonSampler::new(&v, o).unwrap();
     assert!(s.solid_angle() < MIN_SOLID_ANGLE_SAMPLING);
@@ -508,19 +440,12 @@ fn nearly_hemispherical_light_falls_back_to_area() {
 #[test]
 fn strategy_selection() {
     let c = configs();
-    let strat = |i: usize| {
-        SphericalPolygonSampler::new(&c[i].1, c[i].2)
-            .unwrap()
-            .strategy()
-    };
+    let strat = |i: usize| SphericalPolygonSampler::new(&c[i].1, c[i].2).unwrap().strategy();
     assert_eq!(strat(0), SamplingStrategy::Rectangle);
     assert_eq!(strat(3), SamplingStrategy::Rectangle);
     assert_eq!(strat(4), SamplingStrategy::Triangles);
     assert_eq!(strat(7), SamplingStrategy::Triangles);
-    assert!(
-        SphericalPolygonSampler::with_strategy(&c[7].1, c[7].2, SamplingStrategy::Rectangle)
-            .is_none()
-    );
+    assert!(SphericalPolygonSampler::with_strategy(&c[7].1, c[7].2, SamplingStrategy::Rectangle).is_none());
 }
 
 #[test]
@@ -548,14 +473,7 @@ fn degenerate_inputs_return_none_without_panicking() {
     for (_, cv, o) in configs() {
         for strat in [SamplingStrategy::Triangles, SamplingStrategy::Area] {
             let s = SphericalPolygonSampler::with_strategy(&cv, o, strat).unwrap();
-            for u in [
-                [0.0, 0.0],
-                [1.0, 1.0],
-                [0.0, 1.0],
-                [1.0, 0.0],
-                [0.5, 1.0],
-                [-1.0, 2.0],
-            ] {
+            for u in [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0], [0.5, 1.0], [-1.0, 2.0]] {
                 if let Some(ls) = s.sample(u) {
                     assert!(ls.direction.is_finite() && ls.pdf_sa > 0.0 && ls.distance > 0.0);
                 }

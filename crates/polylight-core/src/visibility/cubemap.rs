@@ -56,12 +56,7 @@ impl TexelTable {
                 }
             }
         }
-        Self {
-            resolution: r,
-            coords,
-            dirs,
-            solid_angles,
-        }
+        Self { resolution: r, coords, dirs, solid_angles }
     }
 
     /// Resolution `R` (texels per face edge).
@@ -174,11 +169,7 @@ pub fn trace_cube_map<O: Occluder + ?Sized>(
             }
         }
     }
-    VisibilityCubeMap {
-        resolution: r,
-        values,
-        rays,
-    }
+    VisibilityCubeMap { resolution: r, values, rays }
 }
 
 #[cfg(test)]

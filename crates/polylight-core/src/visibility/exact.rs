@@ -47,10 +47,7 @@ pub fn silhouette_lines(
             if scored.iter().any(|(_, _, l)| same(l, &line)) {
                 continue;
             }
-            let support = boundary
-                .iter()
-                .filter(|b| line.signed_distance(b.x, b.y).abs() <= texel)
-                .count();
+            let support = boundary.iter().filter(|b| line.signed_distance(b.x, b.y).abs() <= texel).count();
             if support >= MIN_SUPPORT {
                 scored.push((support, order, line));
                 order += 1;
@@ -81,22 +78,10 @@ mod tests {
             .map(|k| {
                 let t = k as f64 / 10.0;
                 let (px, py) = project(face, qa + t * (qb - qa) - x).unwrap();
-                BoundaryTexel {
-                    id: k,
-                    x: px,
-                    y: py,
-                    theta: None,
-                }
+                BoundaryTexel { id: k, x: px, y: py, theta: None }
             })
             .collect();
-        let lines = silhouette_lines(
-            face,
-            x,
-            &[[qa, qb, DVec3::new(0.0, -3.0, 1.0)]],
-            &pts,
-            32,
-            8,
-        );
+        let lines = silhouette_lines(face, x, &[[qa, qb, DVec3::new(0.0, -3.0, 1.0)]], &pts, 32, 8);
         assert!(!lines.is_empty());
         let l = lines[0];
         for p in &pts {
@@ -105,10 +90,7 @@ mod tests {
         // The plane agrees in sign with the line on the face (§2.3).
         let n = l.plane(face);
         for (x2, y2) in [(0.3, 0.1), (-0.7, 0.9), (0.9, -0.9)] {
-            assert_eq!(
-                l.signed_distance(x2, y2) >= 0.0,
-                n.dot(omega(face, x2, y2)) >= 0.0
-            );
+            assert_eq!(l.signed_distance(x2, y2) >= 0.0, n.dot(omega(face, x2, y2)) >= 0.0);
         }
     }
 }

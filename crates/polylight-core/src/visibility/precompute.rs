@@ -98,11 +98,7 @@ pub enum PrecomputeError {
     BadVertex { vertex: usize, what: String },
     /// A setting out of range.
     #[error("setting `{name}` = {value}: {expected}")]
-    BadSetting {
-        name: &'static str,
-        value: String,
-        expected: String,
-    },
+    BadSetting { name: &'static str, value: String, expected: String },
 }
 
 /// Counters of one run.
@@ -133,49 +129,25 @@ pub struct Precomputed {
 /// [`PrecomputeError::BadSetting`].
 pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> {
     let bad = |name, value: String, expected: &str| {
-        Err(PrecomputeError::BadSetting {
-            name,
-            value,
-            expected: expected.to_string(),
-        })
+        Err(PrecomputeError::BadSetting { name, value, expected: expected.to_string() })
     };
     if !(2..=MAX_RESOLUTION).contains(&s.resolution) {
-        return bad(
-            "resolution",
-            s.resolution.to_string(),
-            &format!("expected 2 ..= {MAX_RESOLUTION}"),
-        );
+        return bad("resolution", s.resolution.to_string(), &format!("expected 2 ..= {MAX_RESOLUTION}"));
     }
     if !(1..=8).contains(&s.supersampling) {
-        return bad(
-            "supersampling",
-            s.supersampling.to_string(),
-            "expected 1 ..= 8",
-        );
+        return bad("supersampling", s.supersampling.to_string(), "expected 1 ..= 8");
     }
     if !(s.tree.threshold >= 0.0 && s.tree.threshold.is_finite()) {
-        return bad(
-            "threshold",
-            s.tree.threshold.to_string(),
-            "expected a finite τ ≥ 0",
-        );
+        return bad("threshold", s.tree.threshold.to_string(), "expected a finite τ ≥ 0");
     }
     if !(0.0..0.5).contains(&s.tree.snap) {
         return bad("snap", s.tree.snap.to_string(), "expected 0 ≤ ε0 < 0.5");
     }
     if s.tree.max_depth == 0 || s.tree.max_depth > 64 {
-        return bad(
-            "max_depth",
-            s.tree.max_depth.to_string(),
-            "expected 1 ..= 64",
-        );
+        return bad("max_depth", s.tree.max_depth.to_string(), "expected 1 ..= 64");
     }
     if s.sh_order > MAX_SH_VISIBILITY_ORDER {
-        return bad(
-            "sh_order",
-            s.sh_order.to_string(),
-            &format!("expected 0 ..= {MAX_SH_VISIBILITY_ORDER}"),
-        );
+        return bad("sh_order", s.sh_order.to_string(), &format!("expected 0 ..= {MAX_SH_VISIBILITY_ORDER}"));
     }
     Ok(())
 }
@@ -237,14 +209,7 @@ fn face_candidates<O: Occluder + ?Sized>(
             if tris.is_empty() {
                 image(&mut lines);
             } else {
-                lines.extend(silhouette_lines(
-                    face,
-                    origin,
-                    &tris,
-                    boundary,
-                    r,
-                    settings.tree.edges.max_candidates,
-                ));
+                lines.extend(silhouette_lines(face, origin, &tris, boundary, r, settings.tree.edges.max_candidates));
             }
         }
     }
@@ -261,12 +226,7 @@ pub fn build_vertex_trees<O: Occluder + ?Sized>(
     settings: &PrecomputeSettings,
 ) -> VertexTrees {
     let r = table.resolution();
-    let mut out = VertexTrees {
-        nodes: Vec::new(),
-        roots: [0; 6],
-        extra_rays: 0,
-        split_faces: 0,
-    };
+    let mut out = VertexTrees { nodes: Vec::new(), roots: [0; 6], extra_rays: 0, split_faces: 0 };
     for face in 0..6 {
         let values = map.face(face);
         let uniform = values.iter().all(|&v| v == values[0]);
@@ -275,26 +235,10 @@ pub fn build_vertex_trees<O: Occluder + ?Sized>(
         } else {
             out.split_faces += 1;
             let b = boundary_texels(values, r, |i| table.coord(i));
-            let c = face_candidates(
-                occluder,
-                origin,
-                normal,
-                face,
-                map,
-                table,
-                &b,
-                settings,
-                &mut out.extra_rays,
-            );
+            let c = face_candidates(occluder, origin, normal, face, map, table, &b, settings, &mut out.extra_rays);
             (b, c)
         };
-        let input = FaceInput {
-            face,
-            values,
-            table,
-            candidates: &candidates,
-            boundary: &boundary,
-        };
+        let input = FaceInput { face, values, table, candidates: &candidates, boundary: &boundary };
         out.roots[face] = build_face_tree(&input, &settings.tree, &mut out.nodes);
     }
     out
@@ -321,11 +265,7 @@ fn process_vertex<O: Occluder + ?Sized>(
         project_cube_map(&map, table, normal, e, &mut c);
         c.into_iter().map(|x| x as f32).collect()
     });
-    VertexResult {
-        rays: map.rays + trees.extra_rays,
-        trees,
-        sh,
-    }
+    VertexResult { rays: map.rays + trees.extra_rays, trees, sh }
 }
 
 /// Runs the stage for all vertices; reports one progress unit per vertex.
@@ -341,23 +281,14 @@ pub fn precompute<O: Occluder + ?Sized>(
     validate_settings(settings)?;
     let nv = vertices.origins.len();
     if vertices.normals.len() != nv {
-        return Err(PrecomputeError::LengthMismatch {
-            origins: nv,
-            normals: vertices.normals.len(),
-        });
+        return Err(PrecomputeError::LengthMismatch { origins: nv, normals: vertices.normals.len() });
     }
     for (k, (p, n)) in vertices.origins.iter().zip(vertices.normals).enumerate() {
         if !p.is_finite() {
-            return Err(PrecomputeError::BadVertex {
-                vertex: k,
-                what: format!("ray origin {p} is not finite"),
-            });
+            return Err(PrecomputeError::BadVertex { vertex: k, what: format!("ray origin {p} is not finite") });
         }
         if !n.is_finite() || (n.length() - 1.0).abs() > 1e-6 {
-            return Err(PrecomputeError::BadVertex {
-                vertex: k,
-                what: format!("normal {n} is not a unit vector"),
-            });
+            return Err(PrecomputeError::BadVertex { vertex: k, what: format!("normal {n} is not a unit vector") });
         }
     }
     let table = TexelTable::new(settings.resolution);
@@ -369,14 +300,7 @@ pub fn precompute<O: Occluder + ?Sized>(
             let n = range.len();
             let res: Vec<VertexResult> = range
                 .map(|v| {
-                    process_vertex(
-                        occluder,
-                        vertices.origins[v],
-                        vertices.normals[v],
-                        &table,
-                        settings,
-                        eval.as_ref(),
-                    )
+                    process_vertex(occluder, vertices.origins[v], vertices.normals[v], &table, settings, eval.as_ref())
                 })
                 .collect();
             progress.inc(n as u64);
@@ -392,10 +316,5 @@ pub fn precompute<O: Occluder + ?Sized>(
         stats.rays += r.rays;
         stats.split_faces += r.trees.split_faces;
     }
-    Ok(Precomputed {
-        settings: *settings,
-        trees,
-        sh: eval.map(|e| ShVisibility::new(e.order(), sh)),
-        stats,
-    })
+    Ok(Precomputed { settings: *settings, trees, sh: eval.map(|e| ShVisibility::new(e.order(), sh)), stats })
 }

@@ -12,9 +12,7 @@ impl Occluder for Scene {
     }
 
     fn first_hit_triangle(&self, origin: DVec3, dir: DVec3) -> Option<[DVec3; 3]> {
-        let hit = self
-            .accel()
-            .closest_hit(origin, dir.normalize(), f64::INFINITY)?;
+        let hit = self.accel().closest_hit(origin, dir.normalize(), f64::INFINITY)?;
         let t = self.triangles()[hit.triangle as usize];
         Some(t.map(|i| self.positions()[i as usize]))
     }
@@ -26,16 +24,11 @@ impl Occluder for Scene {
 /// are traced, so the offset side is the same for all of them).
 #[must_use]
 pub fn scene_ray_origins(scene: &Scene) -> Vec<DVec3> {
-    (0..scene.positions().len())
-        .map(|v| scene.vertex_ray_origin(v, scene.normals()[v]))
-        .collect()
+    (0..scene.positions().len()).map(|v| scene.vertex_ray_origin(v, scene.normals()[v])).collect()
 }
 
 /// The stage's input for `scene`, with `origins` from [`scene_ray_origins`].
 #[must_use]
 pub fn scene_vertex_input<'a>(scene: &'a Scene, origins: &'a [DVec3]) -> VertexInput<'a> {
-    VertexInput {
-        origins,
-        normals: scene.normals(),
-    }
+    VertexInput { origins, normals: scene.normals() }
 }

@@ -28,16 +28,10 @@ impl ShVisibility {
     /// If `coeffs.len()` is not a multiple of `order²` or `order` is out of range.
     pub fn from_parts(order: usize, coeffs: Vec<f32>) -> Result<Self, String> {
         if !(1..=MAX_SH_VISIBILITY_ORDER).contains(&order) {
-            return Err(format!(
-                "SH visibility order {order} outside 1..={MAX_SH_VISIBILITY_ORDER}"
-            ));
+            return Err(format!("SH visibility order {order} outside 1..={MAX_SH_VISIBILITY_ORDER}"));
         }
         if coeffs.len() % (order * order) != 0 {
-            return Err(format!(
-                "{} coefficients is not a multiple of {}",
-                coeffs.len(),
-                order * order
-            ));
+            return Err(format!("{} coefficients is not a multiple of {}", coeffs.len(), order * order));
         }
         Ok(Self { order, coeffs })
     }
@@ -66,11 +60,7 @@ impl ShVisibility {
     /// If `order` exceeds the stored order or `v` is out of range.
     #[must_use]
     pub fn coefficients(&self, v: usize, order: usize) -> &[f32] {
-        assert!(
-            order <= self.order,
-            "SH visibility stored up to order {}",
-            self.order
-        );
+        assert!(order <= self.order, "SH visibility stored up to order {}", self.order);
         let n2 = self.order * self.order;
         &self.coeffs[v * n2..v * n2 + order * order]
     }
@@ -130,11 +120,7 @@ mod tests {
         let n = DVec3::new(0.2, -0.3, 0.93).normalize();
         let frame = Frame::from_normal(n);
         // An occluding triangle, given in local coordinates, placed in world space.
-        let local = [
-            DVec3::new(0.3, 0.1, 1.0),
-            DVec3::new(-0.4, 0.5, 1.0),
-            DVec3::new(-0.2, -0.6, 1.0),
-        ];
+        let local = [DVec3::new(0.3, 0.1, 1.0), DVec3::new(-0.4, 0.5, 1.0), DVec3::new(-0.2, -0.6, 1.0)];
         let mut soup = TriangleSoup::default();
         soup.triangles.push(local.map(|p| frame.to_world(p * 10.0)));
         let order = 8;
@@ -157,11 +143,7 @@ mod tests {
             let map = trace_cube_map(&soup, DVec3::ZERO, n, &table, s);
             let mut got = vec![0.0; order * order];
             project_cube_map(&map, &table, n, &eval, &mut got);
-            let err = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let err = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             errs.push(err);
         }
         // Boundary-texel discretisation error is O(1/R): 4× finer → clearly smaller.

@@ -35,11 +35,7 @@ fn scene() -> TriangleSoup {
         DVec3::new(-1.3, -3.0, 2.0),
     );
     // A small tilted blocker triangle.
-    s.triangles.push([
-        DVec3::new(0.4, 0.8, 0.5),
-        DVec3::new(1.0, 1.5, 0.7),
-        DVec3::new(-0.2, 1.4, 0.9),
-    ]);
+    s.triangles.push([DVec3::new(0.4, 0.8, 0.5), DVec3::new(1.0, 1.5, 0.7), DVec3::new(-0.2, 1.4, 0.9)]);
     s
 }
 
@@ -50,40 +46,20 @@ fn vertices() -> (Vec<DVec3>, Vec<DVec3>) {
     let mut rng = Pcg32::from_key(&[5, 1]);
     for _ in 0..12 {
         p.push(DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 1e-6));
-        n.push(
-            DVec3::new(
-                0.3 * (rng.next_f64() - 0.5),
-                0.3 * (rng.next_f64() - 0.5),
-                1.0,
-            )
-            .normalize(),
-        );
+        n.push(DVec3::new(0.3 * (rng.next_f64() - 0.5), 0.3 * (rng.next_f64() - 0.5), 1.0).normalize());
     }
     (p, n)
 }
 
 fn settings(r: usize, mode: CandidateMode) -> PrecomputeSettings {
-    PrecomputeSettings {
-        resolution: r,
-        mode,
-        ..Default::default()
-    }
+    PrecomputeSettings { resolution: r, mode, ..Default::default() }
 }
 
 fn run(r: usize, mode: CandidateMode, sh_order: usize) -> Precomputed {
     let (p, n) = vertices();
     let mut s = settings(r, mode);
     s.sh_order = sh_order;
-    precompute(
-        &scene(),
-        VertexInput {
-            origins: &p,
-            normals: &n,
-        },
-        &s,
-        &NoProgress,
-    )
-    .unwrap()
+    precompute(&scene(), VertexInput { origins: &p, normals: &n }, &s, &NoProgress).unwrap()
 }
 
 fn random_dir(rng: &mut Pcg32) -> DVec3 {
@@ -103,10 +79,7 @@ fn leaf_cells_tile_every_face() {
             let cells = pre.trees.leaf_cells(v, f);
             split += usize::from(cells.len() > 1);
             let sum: f64 = cells.iter().map(cell_solid_angle).sum();
-            assert!(
-                (sum - face).abs() < TILING_TOLERANCE,
-                "v{v} f{f}: {sum} vs {face}"
-            );
+            assert!((sum - face).abs() < TILING_TOLERANCE, "v{v} f{f}: {sum} vs {face}");
             // Every cell lies in the face's frustum.
             for c in &cells {
                 for d in &c.vertices {
@@ -115,10 +88,7 @@ fn leaf_cells_tile_every_face() {
             }
         }
     }
-    assert!(
-        split >= 12,
-        "the scene must exercise real trees ({split} split faces)"
-    );
+    assert!(split >= 12, "the scene must exercise real trees ({split} split faces)");
 }
 
 /// Σ V̄·Ω(leaf) vs Σ V dω of the cube map. Rigorous bound: leaf means equal
@@ -137,10 +107,7 @@ fn leaf_weighted_means_match_the_cube_map() {
         let map = trace_cube_map(&occ, p[v], n[v], &table, 1);
         for f in 0..6 {
             let cells = pre.trees.leaf_cells(v, f);
-            let tree: f64 = cells
-                .iter()
-                .map(|c| f64::from(c.value) * cell_solid_angle(c))
-                .sum();
+            let tree: f64 = cells.iter().map(|c| f64::from(c.value) * cell_solid_angle(c)).sum();
             let mut texels = 0.0;
             let mut cut = 0.0;
             // Planes of this face tree.
@@ -159,8 +126,7 @@ fn leaf_weighted_means_match_the_cube_map() {
                     let w = table.solid_angle(j * r + i);
                     texels += f64::from(map.face(f)[j * r + i]) * w;
                     let (x, y) = (table.coord(i), table.coord(j));
-                    let corners = [(-h, -h), (h, -h), (h, h), (-h, h)]
-                        .map(|(dx, dy)| omega(f, x + dx, y + dy));
+                    let corners = [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(dx, dy)| omega(f, x + dx, y + dy));
                     if planes.iter().any(|pl| {
                         let s0 = pl.dot(corners[0]) >= 0.0;
                         corners.iter().any(|c| (pl.dot(*c) >= 0.0) != s0)
@@ -170,10 +136,7 @@ fn leaf_weighted_means_match_the_cube_map() {
                 }
             }
             let bound = cut + s.tree.snap * rect_solid_angle(-1.0, 1.0, -1.0, 1.0) + 1e-12;
-            assert!(
-                (tree - texels).abs() <= bound,
-                "v{v} f{f}: {tree} vs {texels} (bound {bound})"
-            );
+            assert!((tree - texels).abs() <= bound, "v{v} f{f}: {tree} vs {texels} (bound {bound})");
         }
     }
 }
@@ -220,14 +183,8 @@ fn tree_queries_vs_fresh_ray_casts() {
         image.trees.nodes().len(),
         exact.trees.nodes().len()
     );
-    assert!(
-        mi <= IMAGE_MISCLASSIFICATION_BOUND,
-        "image {mi} (mean |err| {ei})"
-    );
-    assert!(
-        mx <= EXACT_MISCLASSIFICATION_BOUND,
-        "exact {mx} (mean |err| {ex})"
-    );
+    assert!(mi <= IMAGE_MISCLASSIFICATION_BOUND, "image {mi} (mean |err| {ei})");
+    assert!(mx <= EXACT_MISCLASSIFICATION_BOUND, "exact {mx} (mean |err| {ex})");
     assert!(mx < mi, "exact {mx} must beat image {mi}");
 }
 
@@ -256,31 +213,22 @@ fn clip_polygon_pieces_partition_a_light_polygon() {
         DVec3::new(0.6, 0.8, 1.0),
         DVec3::new(-0.5, 0.6, 1.0),
     ];
-    let whole = polylight_math::sphere::SphericalPolygon::from_clipped(&light)
-        .unwrap()
-        .solid_angle();
+    let whole = polylight_math::sphere::SphericalPolygon::from_clipped(&light).unwrap().solid_angle();
     for v in 0..pre.trees.num_vertices() {
         let (mut sum, mut vis) = (0.0, 0.0);
         pre.trees.clip_polygon(v, 5, &light, &mut |piece, value| {
-            let w = polylight_math::sphere::SphericalPolygon::from_clipped(piece)
-                .map_or(0.0, |p| p.solid_angle());
+            let w = polylight_math::sphere::SphericalPolygon::from_clipped(piece).map_or(0.0, |p| p.solid_angle());
             sum += w;
             vis += f64::from(value) * w;
         });
-        assert!(
-            (sum - whole).abs() < TILING_TOLERANCE,
-            "v{v}: {sum} vs {whole}"
-        );
+        assert!((sum - whole).abs() < TILING_TOLERANCE, "v{v}: {sum} vs {whole}");
         // Cross-check the visible part by point queries on a fine grid of the light.
         let mut mc = 0.0;
         let k = 200;
         let mut wsum = 0.0;
         for a in 0..k {
             for b in 0..k {
-                let (x, y) = (
-                    -0.6 + 1.3 * (a as f64 + 0.5) / k as f64,
-                    -0.5 + 1.3 * (b as f64 + 0.5) / k as f64,
-                );
+                let (x, y) = (-0.6 + 1.3 * (a as f64 + 0.5) / k as f64, -0.5 + 1.3 * (b as f64 + 0.5) / k as f64);
                 let d = DVec3::new(x, y, 1.0);
                 let inside = (0..4).all(|e| light[e].cross(light[(e + 1) % 4]).dot(d) >= 0.0);
                 if inside {
@@ -291,9 +239,6 @@ fn clip_polygon_pieces_partition_a_light_polygon() {
             }
         }
         let grid = mc / wsum * whole;
-        assert!(
-            (grid - vis).abs() < 0.01 * whole,
-            "v{v}: clip {vis} vs grid {grid}"
-        );
+        assert!((grid - vis).abs() < 0.01 * whole, "v{v}: clip {vis} vs grid {grid}");
     }
 }

@@ -13,16 +13,10 @@ pub struct CapOccluder {
 
 impl CapOccluder {
     pub fn new(axis: DVec3, alpha: f64) -> Self {
-        Self {
-            axis: axis.normalize(),
-            cos_alpha: alpha.cos(),
-        }
+        Self { axis: axis.normalize(), cos_alpha: alpha.cos() }
     }
     pub fn none() -> Self {
-        Self {
-            axis: DVec3::Z,
-            cos_alpha: 2.0,
-        }
+        Self { axis: DVec3::Z, cos_alpha: 2.0 }
     }
 }
 

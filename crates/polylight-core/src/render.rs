@@ -1,0 +1,364 @@
+//! Whole-frame per-vertex SH rendering (paper §3.3, eq. 5): the stage
+//! `Scene + Precomputed + BRDF tables + camera → per-vertex radiance → Image`.
+//!
+//! Frames split into the two steps of [`crate::integrator::sh`]:
+//! [`light_step`] (per light configuration; the expensive, method-specific
+//! part: BSPVT traversal and polygon integrals, or the Wang triple product)
+//! produces a [`LightCache`]; [`view_step`] (per camera) turns it into
+//! radiance with one z-rotation and one n²-dot product per vertex. A frame
+//! with a new light *and* camera costs both; a camera-only change costs only
+//! [`view_step`].
+//!
+//! Only the vertices the camera sees are shaded (the original BSPVT renderer
+//! uses an ID buffer the same way); [`crate::film::PrimaryHits`] provides
+//! that list and the final gather into pixels.
+//!
+//! Parallelism: rayon over fixed-size vertex chunks, each writing its own
+//! slice of the output with thread-local scratch; results are bit-identical
+//! for any thread count.
+
+use crate::brdf::sh_projection::BrdfShTable;
+use crate::integrator::sh::{
+    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, view_angles,
+};
+use crate::scene::Scene;
+use crate::visibility::bspvt::{Bspvt, NodeRef};
+use crate::visibility::sh_visibility::ShVisibility;
+use glam::DVec3;
+use polylight_math::frame::Frame;
+use polylight_math::sh::{GauntTable, MAX_ORDER, legendre_index};
+use polylight_math::sphere::{PlaneNode, PlaneTree};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Vertices per parallel work item: large enough to amortise scheduling,
+/// small enough to balance the uneven per-vertex cost of BSPVT traversal.
+pub const VERTEX_CHUNK: usize = 256;
+
+/// The per-vertex SH methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ShMethod {
+    /// Proposed: BSPVT visibility + SH BRDF (eq. 5).
+    Bspvt,
+    /// Wang et al. baseline: SH visibility × SH BRDF × SH light (triple products).
+    Wang,
+    /// The same SH shading with V ≡ 1 (the cost floor of any visibility method).
+    Unshadowed,
+}
+
+impl ShMethod {
+    /// The CLI / report name.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Bspvt => "bspvt",
+            Self::Wang => "wang",
+            Self::Unshadowed => "unshadowed",
+        }
+    }
+}
+
+/// Why a frame cannot be rendered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RenderError {
+    /// Order out of range.
+    #[error("SH order {0} is out of range 1..={MAX_ORDER}")]
+    Order(usize),
+    /// A BRDF table of too low an order, or missing for a material.
+    #[error("material {material}: {reason}")]
+    BrdfTable { material: usize, reason: String },
+    /// The method needs precomputed data that was not given.
+    #[error("method `{method}` needs {what}; run `polylight precompute` first")]
+    MissingPrecompute { method: &'static str, what: &'static str },
+    /// Precomputed data for another scene.
+    #[error("precomputed data has {found} vertices, the scene {expected}")]
+    VertexCount { expected: usize, found: usize },
+}
+
+/// Everything a frame reads.
+#[derive(Debug, Clone, Copy)]
+pub struct ShInputs<'a> {
+    /// The scene.
+    pub scene: &'a Scene,
+    /// One BRDF table per scene material (same order as `scene.materials()`).
+    pub tables: &'a [Arc<BrdfShTable>],
+    /// Per-vertex BSPVTs (for [`ShMethod::Bspvt`]).
+    pub trees: Option<&'a Bspvt>,
+    /// Per-vertex SH visibility in the fixed tangent frame (for [`ShMethod::Wang`]).
+    pub visibility_sh: Option<&'a ShVisibility>,
+    /// Real Gaunt coefficients of at least the render order (for [`ShMethod::Wang`]).
+    pub gaunt: Option<&'a GauntTable>,
+}
+
+/// The view-independent result of a light step: for every listed vertex
+/// and light, the SH vector of the visible light in the vertex's fixed
+/// tangent frame.
+#[derive(Debug, Clone)]
+pub struct LightCache {
+    method: ShMethod,
+    order: usize,
+    vertices: Vec<u32>,
+    lights: usize,
+    /// `[(vertex_slot * lights + light) * n² + k]`.
+    coeffs: Vec<f64>,
+    /// Whether light `j` reaches vertex slot `s` at all (`[s * lights + j]`).
+    lit: Vec<bool>,
+    /// Work counters summed over vertices and lights.
+    pub stats: LightStepStats,
+}
+
+impl LightCache {
+    /// The method that made it.
+    #[must_use]
+    pub fn method(&self) -> ShMethod {
+        self.method
+    }
+
+    /// The SH order.
+    #[must_use]
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The shaded vertices.
+    #[must_use]
+    pub fn vertices(&self) -> &[u32] {
+        &self.vertices
+    }
+
+    /// The SH vector of light `light` at vertex slot `slot` (zeros when the
+    /// light does not reach it).
+    #[must_use]
+    pub fn coefficients(&self, slot: usize, light: usize) -> &[f64] {
+        let n2 = self.order * self.order;
+        let base = (slot * self.lights + light) * n2;
+        &self.coeffs[base..base + n2]
+    }
+
+    /// Bytes held.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        self.coeffs.len() * 8 + self.lit.len() + self.vertices.len() * 4
+    }
+}
+
+/// [`PlaneTree`] view of a [`Bspvt`].
+struct TreeView<'a>(&'a Bspvt);
+
+impl PlaneTree for TreeView<'_> {
+    #[inline]
+    fn node(&self, id: u32) -> PlaneNode {
+        match self.0.node(id).get() {
+            NodeRef::Leaf { value, .. } => PlaneNode::Leaf(value),
+            NodeRef::Internal { normal, children } => PlaneNode::Split { normal: normal.as_dvec3(), children },
+        }
+    }
+}
+
+fn check_inputs(inputs: &ShInputs<'_>, method: ShMethod, order: usize) -> Result<(), RenderError> {
+    if !(1..=MAX_ORDER).contains(&order) {
+        return Err(RenderError::Order(order));
+    }
+    let nv = inputs.scene.positions().len();
+    let nm = inputs.scene.materials().len();
+    if inputs.tables.len() != nm {
+        return Err(RenderError::BrdfTable {
+            material: inputs.tables.len().min(nm),
+            reason: format!("{} BRDF tables for {nm} materials", inputs.tables.len()),
+        });
+    }
+    for (material, t) in inputs.tables.iter().enumerate() {
+        if t.order() < order {
+            return Err(RenderError::BrdfTable {
+                material,
+                reason: format!("table order {} < render order {order}", t.order()),
+            });
+        }
+    }
+    match method {
+        ShMethod::Bspvt => {
+            let trees =
+                inputs.trees.ok_or(RenderError::MissingPrecompute { method: "bspvt", what: "visibility trees" })?;
+            if trees.num_vertices() != nv {
+                return Err(RenderError::VertexCount { expected: nv, found: trees.num_vertices() });
+            }
+        }
+        ShMethod::Wang => {
+            let vis = inputs
+                .visibility_sh
+                .ok_or(RenderError::MissingPrecompute { method: "wang", what: "SH visibility (--sh-orders)" })?;
+            if vis.num_vertices() != nv {
+                return Err(RenderError::VertexCount { expected: nv, found: vis.num_vertices() });
+            }
+            if vis.order() < order {
+                return Err(RenderError::MissingPrecompute {
+                    method: "wang",
+                    what: "SH visibility of at least the render order",
+                });
+            }
+            match inputs.gaunt {
+                Some(g) if g.order() >= order => {}
+                _ => {
+                    return Err(RenderError::MissingPrecompute {
+                        method: "wang",
+                        what: "a Gaunt table of the render order",
+                    });
+                }
+            }
+        }
+        ShMethod::Unshadowed => {}
+    }
+    Ok(())
+}
+
+/// The light step for `vertices` (scene vertex ids), all scene lights.
+///
+/// # Errors
+/// Missing or mismatched inputs ([`RenderError`]).
+pub fn light_step(
+    inputs: &ShInputs<'_>,
+    method: ShMethod,
+    order: usize,
+    vertices: &[u32],
+) -> Result<LightCache, RenderError> {
+    check_inputs(inputs, method, order)?;
+    let scene = inputs.scene;
+    let lights = scene.lights();
+    let nl = lights.len();
+    let n2 = order * order;
+    let mut coeffs = vec![0.0; vertices.len() * nl * n2];
+    let mut lit = vec![false; vertices.len() * nl];
+    let stride = nl * n2;
+    let tree_view = inputs.trees.map(TreeView);
+    let gaunt = inputs.gaunt;
+    let per_chunk: Vec<LightStepStats> = coeffs
+        .par_chunks_mut(VERTEX_CHUNK * stride)
+        .zip(lit.par_chunks_mut(VERTEX_CHUNK * nl))
+        .zip(vertices.par_chunks(VERTEX_CHUNK))
+        .map(|((out, lit), verts)| {
+            let mut scratch = LightStepScratch::new(order);
+            let (mut ell, mut vis) = (vec![0.0; n2], vec![0.0; n2]);
+            let mut stats = LightStepStats::default();
+            for (s, &v) in verts.iter().enumerate() {
+                let v = v as usize;
+                let x = scene.positions()[v];
+                let frame = Frame::from_normal(scene.normals()[v]);
+                for (j, light) in lights.iter().enumerate() {
+                    if !light.illuminates(x) {
+                        continue;
+                    }
+                    lit[s * nl + j] = true;
+                    let o = &mut out[s * stride + j * n2..s * stride + (j + 1) * n2];
+                    match method {
+                        ShMethod::Unshadowed => light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o),
+                        ShMethod::Bspvt => {
+                            let trees = inputs.trees.expect("checked");
+                            let roots = std::array::from_fn(|f| trees.root(v, f));
+                            let tv = tree_view.as_ref().expect("checked");
+                            let st = light_sh_bspvt(x, &frame, light.vertices(), tv, &roots, &mut scratch, o);
+                            stats.pieces += st.pieces;
+                            stats.integrated += st.integrated;
+                        }
+                        ShMethod::Wang => {
+                            let vsh = inputs.visibility_sh.expect("checked").coefficients(v, order);
+                            let g = gaunt.expect("checked");
+                            light_sh_wang(x, &frame, light.vertices(), vsh, g, &mut scratch, &mut ell, &mut vis, o);
+                        }
+                    }
+                }
+            }
+            stats
+        })
+        .collect();
+    let stats = per_chunk.iter().fold(LightStepStats::default(), |a, b| LightStepStats {
+        pieces: a.pieces + b.pieces,
+        integrated: a.integrated + b.integrated,
+    });
+    Ok(LightCache { method, order, vertices: vertices.to_vec(), lights: nl, coeffs, lit, stats })
+}
+
+/// The view step: radiance of every cached vertex seen from `eye`, written
+/// into `radiance` (indexed by scene vertex; other entries untouched).
+///
+/// Vertices facing away from the eye (`n·ωo ≤ 0`) get zero, as in the
+/// reference.
+///
+/// # Panics
+/// If `radiance` is shorter than the scene's vertex count.
+pub fn view_step(inputs: &ShInputs<'_>, cache: &LightCache, eye: DVec3, radiance: &mut [[f32; 3]]) {
+    let scene = inputs.scene;
+    let order = cache.order;
+    let n2 = order * order;
+    let nl = cache.lights;
+    let stride = nl * n2;
+    let le: Vec<[f64; 3]> = scene.lights().iter().map(|l| l.radiance()).collect();
+    let mut shaded = vec![[0.0f32; 3]; cache.vertices.len()];
+    shaded.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each(|(c, out)| {
+        let base = c * VERTEX_CHUNK;
+        for (s, o) in out.iter_mut().enumerate() {
+            let slot = base + s;
+            let v = cache.vertices[slot] as usize;
+            let x = scene.positions()[v];
+            let frame = Frame::from_normal(scene.normals()[v]);
+            let wo = (eye - x).normalize_or_zero();
+            if frame.n.dot(wo) <= 0.0 {
+                *o = [0.0; 3];
+                continue;
+            }
+            let (theta_o, phi_o) = view_angles(&frame, wo);
+            let table = &inputs.tables[scene.vertex_materials()[v] as usize];
+            let (t0, t1, u) = table.interpolation(theta_o);
+            let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
+            let mut acc = [0.0f64; 3];
+            for j in 0..nl {
+                if !cache.lit[slot * nl + j] {
+                    continue;
+                }
+                let s_vec = &cache.coeffs[slot * stride + j * n2..slot * stride + (j + 1) * n2];
+                let l = shade_view_interpolated(order, s_vec, fa, fb, u, phi_o);
+                for ch in 0..3 {
+                    acc[ch] += le[j][ch] * l[ch];
+                }
+            }
+            // SH truncation can ring slightly negative in dark regions; radiance cannot.
+            *o = acc.map(|a| a.max(0.0) as f32);
+        }
+    });
+    for (slot, &v) in cache.vertices.iter().enumerate() {
+        radiance[v as usize] = shaded[slot];
+    }
+}
+
+/// [`crate::integrator::sh::shade_view`] reading the BRDF table's
+/// triangular `m ≥ 0` layout and interpolating two θo bins on the fly:
+/// `f = (1−u) fa + u fb`.
+#[inline]
+fn shade_view_interpolated(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: f64, phi_o: f64) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    let w0 = 1.0 - u;
+    let (s1, c1) = phi_o.sin_cos();
+    for l in 0..order {
+        let (k0, t) = (l * l + l, legendre_index(l, 0));
+        for c in 0..3 {
+            out[c] += (w0 * fa[t][c] + u * fb[t][c]) * s[k0];
+        }
+    }
+    let (mut cm, mut sm) = (1.0, 0.0);
+    for m in 1..order {
+        let cn = c1 * cm - s1 * sm;
+        sm = s1 * cm + c1 * sm;
+        cm = cn;
+        for l in m..order {
+            let k0 = l * l + l;
+            let t = legendre_index(l, m);
+            let rot = cm * s[k0 + m] + sm * s[k0 - m];
+            for c in 0..3 {
+                out[c] += (w0 * fa[t][c] + u * fb[t][c]) * rot;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;
