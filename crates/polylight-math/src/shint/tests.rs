@@ -14,19 +14,25 @@ use std::f64::consts::PI;
 const QUADRATURE_AGREEMENT: f64 = 1e-10;
 
 /// Gauss–Legendre points per direction of each collapsed-square sub-triangle.
-const QUAD_NODES: usize = 24;
+const QUAD_NODES: usize = 20;
 
 /// Triangles are subdivided by arc midpoints until their longest edge is
 /// below this arc (radians), so every piece is small and its integrand smooth.
-const QUAD_MAX_ARC: f64 = 0.12;
+/// With 20 nodes, 0.3 rad reproduces band-15 integrals to ~1e-14 (checked by
+/// halving both moves the reference by < 1e-13: `quadrature_reference_is_converged`).
+const QUAD_MAX_ARC: f64 = 0.3;
 
 /// High-order quadrature of `∫_P g(x) dx`: fan-triangulate, subdivide each
 /// spherical triangle by arc midpoints, then integrate each piece over its
 /// flat triangle `q(u,v) = A + u(B−A) + v(C−A)` with `dω = |q·N| / |q|³ du dv`
 /// (the solid angle of a planar element), on a Duffy-collapsed GL grid.
 /// Entirely independent of the edge-based analytic formulas.
-fn quadrature<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, mut f: F) {
-    let (x, w) = gauss_legendre(QUAD_NODES);
+fn quadrature<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, f: F) {
+    quadrature_with(p, QUAD_NODES, QUAD_MAX_ARC, f)
+}
+
+fn quadrature_with<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, nodes: usize, max_arc: f64, mut f: F) {
+    let (x, w) = gauss_legendre(nodes);
     let v = p.vertices();
     let mut tris = Vec::new();
     for k in 1..v.len() - 1 {
@@ -36,7 +42,7 @@ fn quadrature<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, mut f: F) {
     while let Some([a, b, c]) = tris.pop() {
         let longest =
             [(a, b), (b, c), (c, a)].iter().map(|(p, q)| crate::robust::angle_between(*p, *q)).fold(0.0, f64::max);
-        if longest <= QUAD_MAX_ARC {
+        if longest <= max_arc {
             done.push([a, b, c]);
             continue;
         }
@@ -46,9 +52,9 @@ fn quadrature<F: FnMut(DVec3, f64)>(p: &SphericalPolygon, mut f: F) {
     for [a, b, c] in done {
         let (e1, e2) = (b - a, c - a);
         let n = e1.cross(e2);
-        for i in 0..QUAD_NODES {
+        for i in 0..nodes {
             let s = 0.5 * (x[i] + 1.0);
-            for j in 0..QUAD_NODES {
+            for j in 0..nodes {
                 let t = 0.5 * (x[j] + 1.0);
                 let (u, vv) = (s * (1.0 - t), s * t);
                 let q = a + u * e1 + vv * e2;
@@ -310,9 +316,12 @@ fn basis_orthonormal_by_face_quadrature() {
     let order = 6;
     let n2 = order * order;
     let mut gram = vec![0.0; n2 * n2];
+    let e = ShEvaluator::new(order);
+    let mut y = vec![0.0; n2];
+    let mut scratch = vec![0.0; order * (order + 1) / 2];
     for f in 0..6 {
         quadrature(&cubemap::face_polygon(f), |d, w| {
-            let y = eval_basis(order, d);
+            e.eval(d, &mut y, &mut scratch);
             for a in 0..n2 {
                 for b in 0..n2 {
                     gram[a * n2 + b] += w * y[a] * y[b];
@@ -346,5 +355,30 @@ fn batched_lobes_equal_single_axis_recurrence() {
                 assert!((batched[l * nl + i] - single[l]).abs() < 1e-15, "{name} lobe {i} l={l}");
             }
         }
+    }
+}
+
+/// The quadrature reference is converged: halving the sub-triangle size and
+/// raising the node count moves it by less than 1e-13 at order 16.
+#[test]
+fn quadrature_reference_is_converged() {
+    let order = 16;
+    let e = ShEvaluator::new(order);
+    let mut scratch = vec![0.0; order * (order + 1) / 2];
+    let mut y = vec![0.0; order * order];
+    for (name, p) in test_polygons().iter().step_by(9) {
+        let mut run = |nodes: usize, arc: f64| {
+            let mut acc = vec![0.0; order * order];
+            quadrature_with(p, nodes, arc, |d, w| {
+                e.eval(d, &mut y, &mut scratch);
+                for k in 0..acc.len() {
+                    acc[k] += w * y[k];
+                }
+            });
+            acc
+        };
+        let (a, b) = (run(QUAD_NODES, QUAD_MAX_ARC), run(QUAD_NODES + 4, QUAD_MAX_ARC / 2.0));
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(d < 1e-13, "{name}: reference moves by {d:e}");
     }
 }
