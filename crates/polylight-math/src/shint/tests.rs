@@ -5,7 +5,7 @@ use super::*;
 use crate::cubemap;
 use crate::quadrature::{gauss_legendre, legendre_polynomials};
 use crate::rng::Pcg32;
-use crate::sh::{ShEvaluator, eval_basis, rotate_z};
+use crate::sh::{ShEvaluator, rotate_z};
 use crate::sphere::SphericalPolygon;
 use glam::{DMat3, DVec3};
 use std::f64::consts::PI;
