@@ -10,6 +10,8 @@
 //! * [`visibility`] — per-vertex visibility cube maps, BSPVTs, SH visibility.
 //! * [`integrator`] — Monte Carlo reference and the SH methods.
 //! * [`film`] — images and per-vertex image formation.
+//! * [`tonemap`] — the PNG display transform and 8-bit RGB images.
+//! * [`metrics`] — image comparisons (RMSE, PSNR, …) and error heatmaps.
 //! * [`progress`] — progress reporting without printing.
 //!
 //! Conventions: `ARCHITECTURE.md` § Conventions.
@@ -20,7 +22,9 @@ pub mod film;
 pub mod geometry;
 pub mod integrator;
 pub mod light;
+pub mod metrics;
 pub mod progress;
 pub mod sampling;
 pub mod scene;
+pub mod tonemap;
 pub mod visibility;

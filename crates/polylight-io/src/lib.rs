@@ -6,3 +6,5 @@
 
 pub mod atomic;
 pub mod cache;
+pub mod figure;
+pub mod image;

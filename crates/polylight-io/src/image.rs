@@ -1,0 +1,343 @@
+//! Image files: linear float RGB OpenEXR with a coverage channel, and
+//! tone-mapped sRGB PNG.
+//!
+//! * **EXR** ([`write_exr`], [`read_exr`]): one layer, channels `R G B A` as
+//!   32-bit floats, ZIP-compressed (lossless, so a round trip is
+//!   bit-exact). `A` is the coverage mask: 1 where a primary ray hit
+//!   geometry, 0 on background. Reading accepts any RGB(A) EXR (f16/f32/u32
+//!   samples); without `A` every pixel counts as covered; `A > 0.5` is covered.
+//! * **PNG** ([`write_png`], [`write_rgb8_png`], [`read_png_rgb8`]): 8-bit
+//!   sRGB, no alpha. [`write_png`] applies
+//!   [`polylight_core::tonemap::ToneMap`] (exposure scale, clamp, sRGB OETF —
+//!   exactly as documented there).
+//!
+//! Every writer is atomic ([`crate::atomic`]); every error names the file.
+
+use crate::atomic::{AtomicWriteError, write_bytes_atomic};
+use polylight_core::film::Image;
+use polylight_core::tonemap::{Rgb8Image, ToneMap};
+use std::path::{Path, PathBuf};
+
+/// An image file could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// Writing failed (I/O).
+    #[error(transparent)]
+    Write(#[from] AtomicWriteError),
+    /// The EXR encoder failed.
+    #[error("cannot encode EXR {path}: {msg}")]
+    EncodeExr {
+        /// The destination.
+        path: PathBuf,
+        /// The encoder's message.
+        msg: String,
+    },
+    /// The PNG encoder failed.
+    #[error("cannot encode PNG {path}: {msg}")]
+    EncodePng {
+        /// The destination.
+        path: PathBuf,
+        /// The encoder's message.
+        msg: String,
+    },
+    /// The file could not be opened.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a readable image of the expected kind.
+    #[error("{path}: not a valid {kind} image: {msg}")]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// `"OpenEXR"` or `"PNG"`.
+        kind: &'static str,
+        /// The decoder's message.
+        msg: String,
+    },
+    /// The image has zero pixels or inconsistent buffers.
+    #[error("{path}: {msg}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+fn check_image(path: &Path, img: &Image) -> Result<(), ImageError> {
+    let n = img.width * img.height;
+    if img.width == 0 || img.height == 0 || img.pixels.len() != n || img.coverage.len() != n {
+        return Err(ImageError::Invalid {
+            path: path.to_path_buf(),
+            msg: format!(
+                "image is {}×{} but has {} pixels and {} coverage flags",
+                img.width,
+                img.height,
+                img.pixels.len(),
+                img.coverage.len()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Writes `img` as a linear float RGBA OpenEXR (`A` = coverage), atomically.
+///
+/// # Errors
+/// An empty or inconsistent image, an encoder failure, or an I/O failure.
+pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
+    use exr::prelude::traits::*;
+    use exr::prelude::{Encoding, Layer, LayerAttributes, SpecificChannels, Vec2};
+    check_image(path, img)?;
+    let (w, h) = (img.width, img.height);
+    let layer = Layer::new(
+        (w, h),
+        LayerAttributes::named("polylight"),
+        Encoding::SMALL_LOSSLESS,
+        SpecificChannels::rgba(|p: Vec2<usize>| {
+            let i = p.y() * w + p.x();
+            let [r, g, b] = img.pixels[i];
+            (r, g, b, if img.coverage[i] { 1.0f32 } else { 0.0f32 })
+        }),
+    );
+    let mut buf = std::io::Cursor::new(Vec::new());
+    exr::prelude::Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut buf)
+        .map_err(|e| ImageError::EncodeExr {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+    write_bytes_atomic(path, buf.get_ref())?;
+    Ok(())
+}
+
+/// Reads an RGB(A) OpenEXR (first valid layer, largest resolution level).
+/// Coverage is `A > 0.5`, or everywhere when there is no `A` channel.
+///
+/// # Errors
+/// A missing or unreadable file, or one that is not an RGB EXR.
+pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+    use exr::prelude::traits::*;
+    use exr::prelude::{RgbaChannels, Vec2};
+    let bytes = std::fs::read(path).map_err(|source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let decoded = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |res: Vec2<usize>, _: &RgbaChannels| {
+                let mut img = Image::new(res.width(), res.height());
+                img.coverage.fill(true);
+                img
+            },
+            |img: &mut Image, p: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
+                let i = p.y() * img.width + p.x();
+                img.pixels[i] = [r, g, b];
+                img.coverage[i] = a > 0.5;
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| ImageError::Decode {
+            path: path.to_path_buf(),
+            kind: "OpenEXR",
+            msg: e.to_string(),
+        })?;
+    let img = decoded.layer_data.channel_data.pixels;
+    check_image(path, &img)?;
+    Ok(img)
+}
+
+/// Writes `img` as an 8-bit sRGB PNG through `tone` (module docs), atomically.
+///
+/// # Errors
+/// As [`write_rgb8_png`].
+pub fn write_png(path: &Path, img: &Image, tone: &ToneMap) -> Result<(), ImageError> {
+    check_image(path, img)?;
+    write_rgb8_png(path, &tone.to_rgb8(img))
+}
+
+/// Writes an 8-bit RGB image as PNG, atomically.
+///
+/// # Errors
+/// An empty or inconsistent image, an encoder failure, or an I/O failure.
+pub fn write_rgb8_png(path: &Path, img: &Rgb8Image) -> Result<(), ImageError> {
+    use ::image::ImageEncoder;
+    let n = img.width * img.height;
+    if img.width == 0 || img.height == 0 || img.pixels.len() != n {
+        return Err(ImageError::Invalid {
+            path: path.to_path_buf(),
+            msg: format!(
+                "image is {}×{} but has {} pixels",
+                img.width,
+                img.height,
+                img.pixels.len()
+            ),
+        });
+    }
+    let too_big = |_| ImageError::Invalid {
+        path: path.to_path_buf(),
+        msg: format!("image {}×{} is too large for PNG", img.width, img.height),
+    };
+    let (w, h) = (
+        u32::try_from(img.width).map_err(too_big)?,
+        u32::try_from(img.height).map_err(too_big)?,
+    );
+    let bytes = img.as_bytes();
+    let mut encoded = Vec::new();
+    ::image::codecs::png::PngEncoder::new(&mut encoded)
+        .write_image(&bytes, w, h, ::image::ExtendedColorType::Rgb8)
+        .map_err(|e| ImageError::EncodePng {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+    write_bytes_atomic(path, &encoded)?;
+    Ok(())
+}
+
+/// Reads a PNG as 8-bit RGB (grey and alpha are converted: alpha is dropped,
+/// 16-bit samples are reduced to 8 bits).
+///
+/// # Errors
+/// A missing or unreadable file, or one that is not a PNG.
+pub fn read_png_rgb8(path: &Path) -> Result<Rgb8Image, ImageError> {
+    let bytes = std::fs::read(path).map_err(|source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dynimg =
+        ::image::load_from_memory_with_format(&bytes, ::image::ImageFormat::Png).map_err(|e| {
+            ImageError::Decode {
+                path: path.to_path_buf(),
+                kind: "PNG",
+                msg: e.to_string(),
+            }
+        })?;
+    let rgb = dynimg.to_rgb8();
+    Ok(Rgb8Image {
+        width: rgb.width() as usize,
+        height: rgb.height() as usize,
+        pixels: rgb.pixels().map(|p| p.0).collect(),
+    })
+}
+
+/// The PNG path written beside an EXR: `out.exr` → `out.png`.
+#[must_use]
+pub fn png_beside(exr_path: &Path) -> PathBuf {
+    exr_path.with_extension("png")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polylight_math::rng::Pcg32;
+
+    fn test_image(w: usize, h: usize) -> Image {
+        let mut img = Image::new(w, h);
+        let mut rng = Pcg32::from_key(&[42]);
+        for i in 0..w * h {
+            // Values spanning many orders of magnitude, plus exact zeros.
+            let s = (10.0f64).powf(8.0 * rng.next_f64() - 4.0) as f32;
+            img.pixels[i] = [s, s * 0.5, if i % 7 == 0 { 0.0 } else { s * 3.0 }];
+            img.coverage[i] = i % 5 != 0;
+        }
+        img
+    }
+
+    #[test]
+    fn exr_round_trip_is_bit_exact_with_coverage() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.exr");
+        let img = test_image(37, 23);
+        write_exr(&p, &img).unwrap();
+        let back = read_exr(&p).unwrap();
+        assert_eq!(back, img);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn exr_without_alpha_is_fully_covered() {
+        use exr::prelude::*;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("rgb.exr");
+        let layer = Layer::new(
+            (4, 3),
+            LayerAttributes::default(),
+            Encoding::UNCOMPRESSED,
+            SpecificChannels::rgb(|q: Vec2<usize>| (q.x() as f32, q.y() as f32, 0.25f32)),
+        );
+        exr::prelude::Image::from_layer(layer)
+            .write()
+            .to_file(&p)
+            .unwrap();
+        let img = read_exr(&p).unwrap();
+        assert_eq!((img.width, img.height), (4, 3));
+        assert!(img.coverage.iter().all(|&c| c));
+        assert_eq!(img.pixels[img.index(3, 2)], [3.0, 2.0, 0.25]);
+    }
+
+    #[test]
+    fn read_errors_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("missing.exr");
+        let e = read_exr(&missing).unwrap_err().to_string();
+        assert!(e.contains("missing.exr"), "{e}");
+        let junk = dir.path().join("junk.exr");
+        std::fs::write(&junk, b"this is not an exr file").unwrap();
+        let e = read_exr(&junk).unwrap_err().to_string();
+        assert!(e.contains("junk.exr") && e.contains("OpenEXR"), "{e}");
+        let e = read_png_rgb8(&junk).unwrap_err().to_string();
+        assert!(e.contains("junk.exr") && e.contains("PNG"), "{e}");
+    }
+
+    #[test]
+    fn png_holds_the_tone_mapped_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.png");
+        let img = test_image(19, 11);
+        let tone = ToneMap { exposure: 1.5 };
+        write_png(&p, &img, &tone).unwrap();
+        let back = read_png_rgb8(&p).unwrap();
+        assert_eq!((back.width, back.height), (19, 11));
+        for (q, px) in back.pixels.iter().zip(&img.pixels) {
+            for c in 0..3 {
+                // Independent evaluation of the documented transform.
+                let y = (f64::from(px[c]) * 1.5f64.exp2()).clamp(0.0, 1.0);
+                let v = if y <= 0.003_130_8 {
+                    12.92 * y
+                } else {
+                    1.055 * y.powf(1.0 / 2.4) - 0.055
+                };
+                assert_eq!(q[c], (v * 255.0).round() as u8);
+            }
+        }
+    }
+
+    #[test]
+    fn writing_an_inconsistent_image_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut img = Image::new(3, 3);
+        img.pixels.pop();
+        assert!(write_exr(&dir.path().join("x.exr"), &img).is_err());
+        assert!(write_png(&dir.path().join("x.png"), &img, &ToneMap::default()).is_err());
+        assert!(write_exr(&dir.path().join("y.exr"), &Image::new(0, 4)).is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn png_beside_replaces_the_extension() {
+        assert_eq!(
+            png_beside(Path::new("out/ref.exr")),
+            PathBuf::from("out/ref.png")
+        );
+    }
+}
