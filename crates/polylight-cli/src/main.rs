@@ -18,12 +18,20 @@ enum Command {
     /// Spherical-harmonics tools.
     #[command(subcommand)]
     Sh(cmd::sh::ShCommand),
+    /// Compares a test EXR with a reference EXR over covered pixels: RMSE,
+    /// relative RMSE, max error and PSNR, linear and after the PNG tone map.
+    Compare(cmd::compare::CompareArgs),
+    /// Composes labelled images side by side into one PNG, with an optional
+    /// zoomed crop.
+    Figure(cmd::figure::FigureArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sh(c) => cmd::sh::run(c),
+        Command::Compare(a) => cmd::compare::run(a),
+        Command::Figure(a) => cmd::figure::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,3 +1,5 @@
 //! One module per subcommand group.
 
+pub mod compare;
+pub mod figure;
 pub mod sh;

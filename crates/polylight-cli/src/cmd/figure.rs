@@ -1,0 +1,119 @@
+//! `polylight figure`: labelled side-by-side figures with an optional
+//! zoomed crop (layout in `polylight_io::figure`).
+//!
+//! ```text
+//! polylight figure --out fig.png --label Reference ref.png --label Proposed ours.exr \
+//!     [--crop x,y,w,h --zoom 4] [--columns N] [--text-scale 2] [--exposure 0]
+//! ```
+//! Images are PNG, or EXR (tone-mapped like every polylight PNG). The i-th
+//! `--label` names the i-th image; without labels the file names are used.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use polylight_core::tonemap::ToneMap;
+use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
+use polylight_io::image::{read_exr, read_png_rgb8, write_rgb8_png};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Args)]
+pub struct FigureArgs {
+    /// Output PNG.
+    #[arg(long, short = 'o', value_name = "PNG")]
+    pub out: PathBuf,
+    /// Input images (PNG, or EXR which is tone-mapped), left to right.
+    #[arg(required = true, value_name = "IMAGE")]
+    pub images: Vec<PathBuf>,
+    /// A label per image, in the same order (repeat the flag).
+    #[arg(long, value_name = "TEXT")]
+    pub label: Vec<String>,
+    /// Region to magnify under every image: `x,y,w,h` in pixels.
+    #[arg(long, value_name = "X,Y,W,H")]
+    pub crop: Option<String>,
+    /// Magnification of the crop (nearest neighbour).
+    #[arg(long, default_value_t = 4)]
+    pub zoom: usize,
+    /// Images per row (0 = all in one row).
+    #[arg(long, default_value_t = 0)]
+    pub columns: usize,
+    /// Label size: each font pixel becomes an N×N block.
+    #[arg(long, default_value_t = 2)]
+    pub text_scale: usize,
+    /// Exposure in stops for EXR inputs.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f64,
+}
+
+/// Parses `x,y,w,h`.
+pub fn parse_crop(s: &str, zoom: usize) -> Result<Crop> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        bail!("--crop `{s}`: expected four comma-separated integers x,y,w,h");
+    }
+    let mut v = [0usize; 4];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .parse()
+            .with_context(|| format!("--crop `{s}`: `{p}` is not a non-negative integer"))?;
+    }
+    Ok(Crop {
+        x: v[0],
+        y: v[1],
+        width: v[2],
+        height: v[3],
+        zoom,
+    })
+}
+
+fn load(path: &Path, tone: &ToneMap) -> Result<polylight_core::tonemap::Rgb8Image> {
+    let is_exr = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    Ok(if is_exr {
+        tone.to_rgb8(&read_exr(path)?)
+    } else {
+        read_png_rgb8(path)?
+    })
+}
+
+pub fn run(a: FigureArgs) -> Result<()> {
+    if !a.label.is_empty() && a.label.len() != a.images.len() {
+        bail!(
+            "{} --label flags for {} images: give one label per image, or none",
+            a.label.len(),
+            a.images.len()
+        );
+    }
+    if !a.exposure.is_finite() {
+        bail!(
+            "--exposure must be a finite number of stops, got {}",
+            a.exposure
+        );
+    }
+    let tone = ToneMap {
+        exposure: a.exposure,
+    };
+    let mut panels = Vec::new();
+    for (i, path) in a.images.iter().enumerate() {
+        let label = a.label.get(i).cloned().unwrap_or_else(|| {
+            path.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        });
+        panels.push(Panel {
+            image: load(path, &tone)?,
+            label,
+        });
+    }
+    let crop = a
+        .crop
+        .as_deref()
+        .map(|s| parse_crop(s, a.zoom))
+        .transpose()?;
+    let style = FigureStyle {
+        columns: a.columns,
+        text_scale: a.text_scale,
+        ..FigureStyle::default()
+    };
+    let fig = compose(&panels, crop.as_ref(), &style)?;
+    write_rgb8_png(&a.out, &fig)?;
+    Ok(())
+}
