@@ -5,4 +5,6 @@
 //! file and the place of a problem; every writer is atomic (temp + rename).
 
 pub mod atomic;
+pub mod brdf_cache;
 pub mod cache;
+pub mod merl;
