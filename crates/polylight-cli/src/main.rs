@@ -15,6 +15,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// BRDF tools: MERL files, analytic models, SH projection.
+    #[command(subcommand)]
+    Brdf(cmd::brdf::BrdfCommand),
     /// Spherical-harmonics tools.
     #[command(subcommand)]
     Sh(cmd::sh::ShCommand),
@@ -23,6 +26,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Brdf(c) => cmd::brdf::run(c),
         Command::Sh(c) => cmd::sh::run(c),
     };
     match result {

@@ -427,5 +427,21 @@ mod tests {
         // Normal incidence and reflection: a finite positive value.
         let v = t.eval(glam::DVec3::Z, glam::DVec3::Z);
         assert!(v.iter().all(|&x| x > 0.0 && x.is_finite()), "{v:?}");
+        // The built-in stand-in (Ngan fit of the real measurement) and the
+        // NBRDF reconstruction (neural fit of the same measurement) must agree
+        // on the directional albedo to within the fits' accuracy. The bound
+        // (±15 %) catches a wrong normalisation (1/π vs 1/(4π) is a factor
+        // ~4) or channel convention (the G/B scales are 1.15, 1.66), not fit
+        // quality; measured agreement is 1–8 % (see `NganFit` docs).
+        let standin = polylight_core::brdf::NganFit::fruitwood_241();
+        for deg in [15.0f64, 40.0, 60.0] {
+            let a = polylight_core::brdf::albedo(&t, deg.to_radians(), 128, 256);
+            let b = polylight_core::brdf::albedo(&standin, deg.to_radians(), 256, 256);
+            eprintln!("θo {deg}°: NBRDF albedo {a:?}, Ngan fit {b:?}");
+            for c in 0..3 {
+                let r = b[c] / a[c];
+                assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
+            }
+        }
     }
 }

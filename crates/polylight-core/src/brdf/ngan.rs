@@ -27,8 +27,19 @@
 //! form) the fit reproduces the reconstruction's lobe; with Cook & Torrance's
 //! original `1/π` it is ~4× too bright everywhere (log-RMS error 0.35 vs 0.12).
 //! The formula is symmetric in `wi`, `wo` (reciprocal).
+//!
+//! **Colour channels.** The published ρd, ρs reproduce the red channel of the
+//! reconstruction but not green and blue: the fit's albedo ratios are
+//! R:G:B ≈ 1 : 0.67 : 0.32, the reconstruction's (read with the MERL channel
+//! scales 1, 1.15, 1.66 of §7) 1 : 0.76 : 0.52. Multiplying G and B by 1.15
+//! and 1.66 brings the albedo at θo = 15° to within 1.6 %, 3 % and 5 % (R, G,
+//! B), so the published values are expressed without the MERL reader's
+//! per-channel scale. [`NganFit::channel_scale`] restores it:
+//! [`NganFit::fruitwood_241`] uses `MERL_SCALE · 1500 = (1, 1.15, 1.66)` so the
+//! stand-in is in the same units as a MERL file read by the reference reader;
+//! [`NganFit::fruitwood_241_published`] keeps the table's numbers unchanged.
 
-use super::{Brdf, Rgb};
+use super::{Brdf, MERL_SCALE, Rgb};
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -45,20 +56,36 @@ pub struct NganFit {
     pub f0: f64,
     /// Beckmann RMS slope `m`.
     pub m: f64,
+    /// Per-channel factor applied to the whole BRDF (see "Colour channels"
+    /// in the module docs); `[1, 1, 1]` is the published fit.
+    pub channel_scale: Rgb,
 }
 
 impl NganFit {
-    /// The published fit of MERL `fruitwood-241` (Ngan et al. 2005, row
-    /// `CookTorrance,fruitwood-241`: ρd = (0.0568, 0.0369, 0.0168),
-    /// ρs = (0.305, 0.251, 0.166), F0 = 0.0233, m = 0.0924).
+    /// The built-in stand-in for MERL `fruitwood-241`: the published fit
+    /// ([`NganFit::fruitwood_241_published`]) in the units of the MERL
+    /// reference reader, i.e. with `channel_scale = (1, 1.15, 1.66)` (module
+    /// docs, "Colour channels").
     #[must_use]
     pub fn fruitwood_241() -> Self {
+        Self {
+            channel_scale: MERL_SCALE.map(|s| s * 1500.0),
+            ..Self::fruitwood_241_published()
+        }
+    }
+
+    /// The published fit of MERL `fruitwood-241` unchanged (Ngan et al. 2005,
+    /// row `CookTorrance,fruitwood-241`: ρd = (0.0568, 0.0369, 0.0168),
+    /// ρs = (0.305, 0.251, 0.166), F0 = 0.0233, m = 0.0924).
+    #[must_use]
+    pub fn fruitwood_241_published() -> Self {
         Self {
             material: "fruitwood-241",
             rho_d: [0.0568, 0.0369, 0.0168],
             rho_s: [0.305, 0.251, 0.166],
             f0: 0.0233,
             m: 0.0924,
+            channel_scale: [1.0; 3],
         }
     }
 
@@ -97,13 +124,13 @@ impl Brdf for NganFit {
         let cd = wi.dot(h).max(1e-300);
         let g = (2.0 * h.z * wo.z / cd).min(2.0 * h.z * wi.z / cd).min(1.0);
         let s = self.fresnel(cd) * self.distribution(h.z) * g / (4.0 * PI * wi.z * wo.z);
-        [0, 1, 2].map(|c| self.rho_d[c] / PI + self.rho_s[c] * s)
+        [0, 1, 2].map(|c| self.channel_scale[c] * (self.rho_d[c] / PI + self.rho_s[c] * s))
     }
 
     fn describe(&self) -> String {
         format!(
-            "ngan2005 cook-torrance fit of {} (rho_d {:?}, rho_s {:?}, F0 {}, m {})",
-            self.material, self.rho_d, self.rho_s, self.f0, self.m
+            "ngan2005 cook-torrance fit of {} (rho_d {:?}, rho_s {:?}, F0 {}, m {}, channel scale {:?})",
+            self.material, self.rho_d, self.rho_s, self.f0, self.m, self.channel_scale
         )
     }
 }
@@ -139,6 +166,17 @@ mod tests {
             })
             .sum();
         assert!((i - 1.0).abs() < 1e-8, "{i}");
+    }
+
+    #[test]
+    fn channel_scale_multiplies_the_published_fit() {
+        let (a, b) = (NganFit::fruitwood_241(), NganFit::fruitwood_241_published());
+        let wo = DVec3::new(0.3, 0.1, 0.9).normalize();
+        let wi = DVec3::new(-0.2, 0.0, 0.95).normalize();
+        let (x, y) = (a.eval(wo, wi), b.eval(wo, wi));
+        for (c, s) in [1.0, 1.15, 1.66].iter().enumerate() {
+            assert!((x[c] - s * y[c]).abs() < 1e-14 * x[c]);
+        }
     }
 
     #[test]
