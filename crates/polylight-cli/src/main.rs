@@ -15,6 +15,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// BRDF tools: MERL files, analytic models, SH projection.
+    #[command(subcommand)]
+    Brdf(cmd::brdf::BrdfCommand),
     /// Spherical-harmonics tools.
     #[command(subcommand)]
     Sh(cmd::sh::ShCommand),
@@ -29,6 +32,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Brdf(c) => cmd::brdf::run(c),
         Command::Sh(c) => cmd::sh::run(c),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Figure(a) => cmd::figure::run(a),

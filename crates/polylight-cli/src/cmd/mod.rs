@@ -1,5 +1,6 @@
 //! One module per subcommand group.
 
+pub mod brdf;
 pub mod compare;
 pub mod figure;
 pub mod sh;
