@@ -5,6 +5,11 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Unix permissions of written files (`rw-r--r--`), instead of the 0600 of
+/// temporary files.
+#[cfg(unix)]
+pub const OUTPUT_MODE: u32 = 0o644;
+
 /// An I/O failure on a named file.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write {path}: {source}")]
@@ -36,6 +41,12 @@ where
         w.flush().map_err(err)?;
     }
     tmp.as_file().sync_all().map_err(err)?;
+    // Temporary files are created 0600; outputs are ordinary files.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(OUTPUT_MODE)).map_err(err)?;
+    }
     tmp.persist(path).map_err(|e| err(e.error))?;
     Ok(())
 }
@@ -59,6 +70,11 @@ mod tests {
         write_bytes_atomic(&p, b"first").unwrap();
         write_bytes_atomic(&p, b"second").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"second");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            assert_eq!(std::fs::metadata(&p).unwrap().permissions().mode() & 0o777, OUTPUT_MODE);
+        }
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
