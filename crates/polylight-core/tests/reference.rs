@@ -1,0 +1,332 @@
+//! The Monte Carlo reference against exact values (`algorithms.md` §3.5, §6):
+//! a Lambertian plane under a quad light, with and without a planar
+//! occluder, computed independently by polygon clipping and Lambert's edge
+//! formula; thread-count determinism; the per-vertex image formation.
+
+use std::sync::Arc;
+
+use glam::DVec3;
+use polylight_core::brdf::{Brdf, Lambert};
+use polylight_core::camera::Camera;
+use polylight_core::film::PrimaryHits;
+use polylight_core::geometry::TriangleMesh;
+use polylight_core::integrator::reference::{
+    ReferenceSettings, Visibility, render_per_pixel, render_per_vertex,
+};
+use polylight_core::light::PolygonLight;
+use polylight_core::progress::NoProgress;
+use polylight_core::scene::{Material, Scene};
+use polylight_math::robust::angle_between;
+use polylight_math::sphere::SphericalPolygon;
+
+/// Accept an estimate within this many of its own standard errors.
+const SIGMAS: f64 = 4.0;
+/// Absolute slack for pixels whose estimate has zero variance (full umbra or
+/// exactly constant integrand): f32 image storage rounds to ~1e-7 relative.
+const ABS_SLACK: f64 = 1e-6;
+
+const ALBEDO: [f64; 3] = [0.8, 0.5, 0.2];
+const RADIANCE: [f64; 3] = [2.0, 3.0, 5.0];
+
+/// An `n × n`-cell grid in the plane y = 0 over `[-s, s]²`, normal +y.
+fn floor(n: usize, s: f64) -> TriangleMesh {
+    let mut p = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let x = -s + 2.0 * s * i as f64 / n as f64;
+            let z = -s + 2.0 * s * j as f64 / n as f64;
+            p.push(DVec3::new(x, 0.0, z));
+        }
+    }
+    let mut t = Vec::new();
+    let idx = |i: usize, j: usize| (j * (n + 1) + i) as u64;
+    for j in 0..n {
+        for i in 0..n {
+            // (x, z) grid: counter-clockwise seen from +y is (i,j) → (i,j+1) → (i+1,j+1).
+            t.push([idx(i, j), idx(i, j + 1), idx(i + 1, j + 1)]);
+            t.push([idx(i, j), idx(i + 1, j + 1), idx(i + 1, j)]);
+        }
+    }
+    TriangleMesh::new(p, None, t).unwrap()
+}
+
+/// A horizontal square `[-h, h]²` at height `y`, facing down (normal −y).
+fn square_facing_down(h: f64, y: f64) -> Vec<DVec3> {
+    vec![
+        DVec3::new(-h, y, -h),
+        DVec3::new(h, y, -h),
+        DVec3::new(h, y, h),
+        DVec3::new(-h, y, h),
+    ]
+}
+
+fn light() -> PolygonLight {
+    let v = square_facing_down(0.5, 1.0);
+    let l = PolygonLight::new(v, RADIANCE, false).unwrap();
+    assert!((l.normal() + DVec3::Y).length() < 1e-15);
+    l
+}
+
+fn scene(with_occluder: bool, width: usize) -> Scene {
+    let camera = Camera::look_at(
+        DVec3::new(0.0, 3.0, 0.0),
+        DVec3::ZERO,
+        DVec3::Z,
+        60.0,
+        width,
+        width,
+    )
+    .unwrap();
+    let brdf: Arc<dyn Brdf> = Arc::new(Lambert { albedo: ALBEDO });
+    let materials = vec![Material {
+        name: "white".into(),
+        brdf,
+    }];
+    let mut meshes = vec![(floor(8, 2.0), 0)];
+    if with_occluder {
+        let v = square_facing_down(0.3, 0.5);
+        let occ = TriangleMesh::new(v, None, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+        meshes.push((occ, 0));
+    }
+    Scene::new(camera, materials, meshes, vec![light()]).unwrap()
+}
+
+/// `E = ∫_Q max(0, n·ω) dω` for a spherical polygon `Q`: clip to the horizon
+/// of `n`, then Lambert's edge formula `½ Σ_e (u_e·n) γ_e` with inward edge
+/// normals `u_e` of the CCW-outside polygon (§3.5).
+fn irradiance_factor(q: &SphericalPolygon, n: DVec3) -> f64 {
+    let Some(c) = q.clip(n) else { return 0.0 };
+    let v = c.vertices();
+    let m = v.len();
+    (0..m)
+        .map(|e| {
+            let (a, b) = (v[e], v[(e + 1) % m]);
+            0.5 * a.cross(b).normalize().dot(n) * angle_between(a, b)
+        })
+        .sum()
+}
+
+fn spherical(vertices: &[DVec3], x: DVec3) -> SphericalPolygon {
+    let d: Vec<DVec3> = vertices.iter().map(|v| *v - x).collect();
+    SphericalPolygon::from_clipped(&d).unwrap()
+}
+
+/// Exact `L_o` at a floor point `x` (normal +y): `(ρ/π) L_e E`, with the part
+/// of the light hidden by the occluder (if any) removed by splitting the
+/// light's spherical polygon along the occluder's edge planes: pieces on the
+/// outer side of some edge are visible, the rest is hidden.
+fn exact(x: DVec3, occluder: Option<&[DVec3]>) -> [f64; 3] {
+    let n = DVec3::Y;
+    let lp = spherical(light().vertices(), x);
+    let e = match occluder {
+        None => irradiance_factor(&lp, n),
+        Some(o) => {
+            let op = spherical(o, x);
+            let ov = op.vertices();
+            let mut visible = 0.0;
+            let mut rest = Some(lp);
+            for k in 0..ov.len() {
+                let Some(r) = rest else { break };
+                let u = ov[k].cross(ov[(k + 1) % ov.len()]); // inward
+                let (outside, inside) = r.split(u);
+                if let Some(p) = outside {
+                    visible += irradiance_factor(&p, n);
+                }
+                rest = inside;
+            }
+            visible
+        }
+    };
+    std::array::from_fn(|c| ALBEDO[c] / std::f64::consts::PI * RADIANCE[c] * e)
+}
+
+fn check_against_exact(with_occluder: bool) {
+    let s = scene(with_occluder, 16);
+    let settings = ReferenceSettings {
+        spp: 256,
+        seed: 7,
+        visibility: Visibility::ToInfinity,
+    };
+    let out = render_per_pixel(&s, &settings, &NoProgress).unwrap();
+    let occ = square_facing_down(0.3, 0.5);
+    let cam = s.camera();
+    let (mut lit, mut umbra, mut penumbra) = (0, 0, 0);
+    for y in 0..16 {
+        for x in 0..16 {
+            let i = y * 16 + x;
+            let sp = s.intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
+            assert!(out.image.coverage[i]);
+            if sp.position.y.abs() > 1e-9 {
+                continue; // the occluder itself (seen from behind: black)
+            }
+            let ex = exact(sp.position, with_occluder.then_some(&occ[..]));
+            let unoccluded = exact(sp.position, None);
+            if ex[0] < 0.5 * unoccluded[0] {
+                umbra += 1; // deep shadow (the true umbra is hidden from the camera)
+            } else if (ex[0] - unoccluded[0]).abs() < 1e-12 {
+                lit += 1;
+            } else {
+                penumbra += 1;
+            }
+            for c in 0..3 {
+                let got = f64::from(out.image.pixels[i][c]);
+                let sigma = f64::from(out.variance[i][c]).sqrt();
+                let tol = SIGMAS * sigma + ABS_SLACK * ex[c].max(1e-3);
+                assert!(
+                    (got - ex[c]).abs() <= tol,
+                    "pixel ({x},{y}) at {} channel {c}: MC {got} ± {sigma}, exact {}",
+                    sp.position,
+                    ex[c]
+                );
+            }
+        }
+    }
+    assert!(lit > 20, "too few lit pixels: {lit}");
+    if with_occluder {
+        assert!(
+            penumbra > 10 && umbra > 2,
+            "penumbra {penumbra}, deep shadow {umbra}"
+        );
+    }
+}
+
+#[test]
+fn lambert_plane_under_quad_light_matches_edge_formula() {
+    check_against_exact(false);
+}
+
+#[test]
+fn occluded_plane_matches_clipped_visible_light() {
+    check_against_exact(true);
+}
+
+/// The exact-value helper itself against a brute-force quadrature over the
+/// light's area (independent of spherical geometry): `E = ∫_A cosθ_x cosθ_l / r² dA`.
+#[test]
+fn exact_helper_vs_area_quadrature() {
+    let x = DVec3::new(0.3, 0.0, -0.7);
+    let occ = square_facing_down(0.3, 0.5);
+    let m = 400;
+    let (mut e_free, mut e_occ) = (0.0, 0.0);
+    for j in 0..m {
+        for i in 0..m {
+            let p = DVec3::new(
+                -0.5 + (i as f64 + 0.5) / m as f64,
+                1.0,
+                -0.5 + (j as f64 + 0.5) / m as f64,
+            );
+            let d = p - x;
+            let r2 = d.length_squared();
+            let c = d.y / r2.sqrt();
+            let de = c * c / r2 / (m * m) as f64;
+            e_free += de;
+            // The segment hits the occluder plane y = 0.5 at:
+            let h = x + d * (0.5 / d.y);
+            if !(h.x.abs() < 0.3 && h.z.abs() < 0.3) {
+                e_occ += de;
+            }
+        }
+    }
+    let k = ALBEDO[0] / std::f64::consts::PI * RADIANCE[0];
+    assert!((exact(x, None)[0] / k - e_free).abs() < 1e-5 * e_free);
+    assert!((exact(x, Some(&occ))[0] / k - e_occ).abs() < 2e-3 * e_occ);
+    assert!(e_occ < 0.95 * e_free, "the occluder must matter here");
+}
+
+#[test]
+fn results_are_bit_identical_for_any_thread_count() {
+    let s = scene(true, 12);
+    let settings = ReferenceSettings {
+        spp: 16,
+        seed: 3,
+        visibility: Visibility::ToLight,
+    };
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let px = render_per_pixel(&s, &settings, &NoProgress).unwrap();
+                let hits = PrimaryHits::trace(&s);
+                let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
+                (px, pv)
+            })
+    };
+    let (a, b) = (run(1), run(2));
+    let bits = |img: &[[f32; 3]]| {
+        img.iter()
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a.0.image.pixels), bits(&b.0.image.pixels));
+    assert_eq!(bits(&a.0.variance), bits(&b.0.variance));
+    assert_eq!(a.1, b.1);
+    // A different seed does change the result (the test can fail).
+    let other = render_per_pixel(
+        &s,
+        &ReferenceSettings {
+            seed: 4,
+            ..settings
+        },
+        &NoProgress,
+    )
+    .unwrap();
+    assert_ne!(bits(&a.0.image.pixels), bits(&other.image.pixels));
+}
+
+/// Per-vertex mode: vertex estimates agree with the exact value at each
+/// vertex; the gathered image reproduces a linear function exactly.
+#[test]
+fn per_vertex_reference_and_image_formation() {
+    let s = scene(false, 16);
+    let hits = PrimaryHits::trace(&s);
+    let settings = ReferenceSettings {
+        spp: 256,
+        seed: 1,
+        visibility: Visibility::ToInfinity,
+    };
+    let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
+    let seen = hits.visible_vertices(s.triangles(), s.positions().len());
+    let mut checked = 0;
+    for (v, p) in s.positions().iter().enumerate() {
+        if !seen[v] {
+            assert_eq!(pv.vertex_radiance[v], [0.0; 3]);
+            continue;
+        }
+        let ex = exact(*p, None);
+        for c in 0..3 {
+            let sigma = pv.vertex_variance[v][c].sqrt();
+            assert!(
+                (pv.vertex_radiance[v][c] - ex[c]).abs() <= SIGMAS * sigma + 1e-12,
+                "vertex {v} at {p}: {} ± {sigma} vs {}",
+                pv.vertex_radiance[v][c],
+                ex[c]
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked > 20);
+    // A linear function of position is reproduced exactly by barycentric
+    // interpolation, so the gathered image must equal it at each pixel's hit.
+    let f = |p: DVec3| [p.x + 2.0 * p.z + 3.0, 1.0 - p.x, 0.5 + p.z];
+    let lin: Vec<[f32; 3]> = s
+        .positions()
+        .iter()
+        .map(|p| f(*p).map(|v| v as f32))
+        .collect();
+    let img = hits.gather(s.triangles(), &lin);
+    let cam = s.camera();
+    for y in 0..16 {
+        for x in 0..16 {
+            let sp = s.intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
+            let want = f(sp.position);
+            let got = img.pixels[y * 16 + x];
+            for c in 0..3 {
+                assert!((f64::from(got[c]) - want[c]).abs() < 1e-5, "({x},{y}) {c}");
+            }
+        }
+    }
+    assert_eq!(pv.image.image.coverage.iter().filter(|c| **c).count(), 256);
+}
