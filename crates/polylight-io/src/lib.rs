@@ -6,3 +6,4 @@
 
 pub mod atomic;
 pub mod cache;
+pub mod mesh;

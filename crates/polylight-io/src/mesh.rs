@@ -1,0 +1,776 @@
+//! Mesh files: Wavefront `.obj` (through `tobj`) and Stanford `.ply`
+//! (ASCII, binary little- and big-endian; read here), each optionally
+//! gzip-compressed (`.gz` suffix or gzip magic bytes).
+//!
+//! PLY: the `vertex` element must have `x`, `y`, `z` properties, and may have
+//! `nx`, `ny`, `nz`; the `face` element needs a list property
+//! `vertex_indices` (or `vertex_index`). Other elements and properties are
+//! skipped. Polygons are fan-triangulated. Every problem is reported with the
+//! file and the header line, body line (ASCII) or element index (binary),
+//! and what was expected; corrupt or truncated files never panic.
+//!
+//! OBJ: all objects/groups are merged; faces are triangulated by `tobj`;
+//! `vn` normals are used when every vertex has one, computed otherwise.
+//! Materials (`mtllib`) are ignored: the scene file assigns materials.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use polylight_core::geometry::{MeshError, TriangleMesh};
+
+/// Why a mesh file cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshFileError {
+    /// The file cannot be opened or read (or gunzipped).
+    #[error("cannot read mesh {path}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not `.obj` or `.ply` (optionally `.gz`).
+    #[error("{path}: unsupported mesh format (expected .obj or .ply, optionally .gz)")]
+    UnsupportedFormat {
+        /// File.
+        path: PathBuf,
+    },
+    /// A problem at a place in a PLY file.
+    #[error("{path}: {place}: {msg}")]
+    Ply {
+        /// File.
+        path: PathBuf,
+        /// "header line N", "line N" or "element `face` 12 (binary)".
+        place: String,
+        /// What is wrong and what was expected.
+        msg: String,
+    },
+    /// tobj rejected the OBJ file.
+    #[error("{path}: invalid OBJ: {msg}")]
+    Obj {
+        /// File.
+        path: PathBuf,
+        /// tobj's message.
+        msg: String,
+    },
+    /// The data parse but do not form a valid mesh.
+    #[error("{path}: invalid mesh")]
+    Mesh {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: MeshError,
+    },
+}
+
+/// Reads a mesh file (format from the extension, `.gz` allowed).
+///
+/// # Errors
+/// Any [`MeshFileError`].
+pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    let io = |source| MeshFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let name = name.strip_suffix(".gz").unwrap_or(&name);
+    if !(name.ends_with(".ply") || name.ends_with(".obj")) {
+        return Err(MeshFileError::UnsupportedFormat {
+            path: path.to_path_buf(),
+        });
+    }
+    let raw = std::fs::read(path).map_err(io)?;
+    let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
+        let mut out = Vec::new();
+        flate2::read::MultiGzDecoder::new(&raw[..])
+            .read_to_end(&mut out)
+            .map_err(io)?;
+        out
+    } else {
+        raw
+    };
+    if name.ends_with(".ply") {
+        parse_ply(&bytes, path)
+    } else {
+        parse_obj(&bytes, path)
+    }
+}
+
+/// Parses an OBJ file's contents (`path` only names errors).
+///
+/// # Errors
+/// [`MeshFileError::Obj`] or [`MeshFileError::Mesh`].
+pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    let opts = tobj::LoadOptions {
+        single_index: true,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let mut reader = std::io::BufReader::new(bytes);
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
+            |e| MeshFileError::Obj {
+                path: path.to_path_buf(),
+                msg: e.to_string(),
+            },
+        )?;
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    let mut all_normals = true;
+    let mut triangles = Vec::new();
+    for m in &models {
+        let base = positions.len() as u64;
+        let mesh = &m.mesh;
+        positions.extend(
+            mesh.positions
+                .chunks_exact(3)
+                .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
+        );
+        if mesh.normals.len() == mesh.positions.len() {
+            normals.extend(
+                mesh.normals
+                    .chunks_exact(3)
+                    .map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]))),
+            );
+        } else {
+            all_normals = false;
+        }
+        for t in mesh.indices.chunks_exact(3) {
+            triangles.push([
+                base + u64::from(t[0]),
+                base + u64::from(t[1]),
+                base + u64::from(t[2]),
+            ]);
+        }
+    }
+    TriangleMesh::new(positions, all_normals.then_some(normals), triangles).map_err(|source| {
+        MeshFileError::Mesh {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Format {
+    Ascii,
+    BinaryLe,
+    BinaryBe,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "char" | "int8" => Self::I8,
+            "uchar" | "uint8" => Self::U8,
+            "short" | "int16" => Self::I16,
+            "ushort" | "uint16" => Self::U16,
+            "int" | "int32" => Self::I32,
+            "uint" | "uint32" => Self::U32,
+            "float" | "float32" => Self::F32,
+            "double" | "float64" => Self::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Self::I8 | Self::U8 => 1,
+            Self::I16 | Self::U16 => 2,
+            Self::I32 | Self::U32 | Self::F32 => 4,
+            Self::F64 => 8,
+        }
+    }
+
+    fn is_integer(self) -> bool {
+        !matches!(self, Self::F32 | Self::F64)
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Property {
+    Scalar(String, Scalar),
+    List(String, Scalar, Scalar),
+}
+
+#[derive(Debug, Clone)]
+struct Element {
+    name: String,
+    count: usize,
+    props: Vec<Property>,
+}
+
+/// Parses a PLY file's contents (`path` only names errors).
+///
+/// # Errors
+/// [`MeshFileError::Ply`] or [`MeshFileError::Mesh`].
+pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    let err = |place: String, msg: String| MeshFileError::Ply {
+        path: path.to_path_buf(),
+        place,
+        msg,
+    };
+    // Header: ASCII lines up to and including `end_header`.
+    let mut pos = 0;
+    let mut line_no = 0;
+    let mut format = None;
+    let mut elements: Vec<Element> = Vec::new();
+    let mut ended = false;
+    while pos < bytes.len() {
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |k| pos + k);
+        let line = String::from_utf8_lossy(&bytes[pos..end]);
+        let line = line.trim_end_matches('\r').trim();
+        pos = (end + 1).min(bytes.len());
+        line_no += 1;
+        let place = || format!("header line {line_no}");
+        let words: Vec<&str> = line.split_whitespace().collect();
+        if line_no == 1 {
+            if line != "ply" {
+                return Err(err(
+                    place(),
+                    format!("expected the magic `ply`, found `{line}`"),
+                ));
+            }
+            continue;
+        }
+        match words.first().copied() {
+            None | Some("comment" | "obj_info") => {}
+            Some("format") => {
+                format = Some(match (words.get(1).copied(), words.get(2).copied()) {
+                    (Some("ascii"), Some("1.0")) => Format::Ascii,
+                    (Some("binary_little_endian"), Some("1.0")) => Format::BinaryLe,
+                    (Some("binary_big_endian"), Some("1.0")) => Format::BinaryBe,
+                    _ => {
+                        return Err(err(
+                            place(),
+                            format!(
+                                "expected `format ascii|binary_little_endian|binary_big_endian 1.0`, found `{line}`"
+                            ),
+                        ));
+                    }
+                });
+            }
+            Some("element") => {
+                let (Some(name), Some(count), None) = (words.get(1), words.get(2), words.get(3))
+                else {
+                    return Err(err(
+                        place(),
+                        format!("expected `element NAME COUNT`, found `{line}`"),
+                    ));
+                };
+                let count = count.parse::<usize>().map_err(|_| {
+                    err(
+                        place(),
+                        format!("element count `{count}` is not a non-negative integer"),
+                    )
+                })?;
+                elements.push(Element {
+                    name: (*name).to_string(),
+                    count,
+                    props: Vec::new(),
+                });
+            }
+            Some("property") => {
+                let Some(el) = elements.last_mut() else {
+                    return Err(err(place(), "`property` before any `element`".into()));
+                };
+                let bad_type = |t: &str| {
+                    err(
+                        place(),
+                        format!(
+                            "unknown property type `{t}` (expected char, uchar, short, ushort, int, uint, float, double or their sized names)"
+                        ),
+                    )
+                };
+                if words.get(1) == Some(&"list") {
+                    let (Some(ct), Some(it), Some(name), None) =
+                        (words.get(2), words.get(3), words.get(4), words.get(5))
+                    else {
+                        return Err(err(
+                            place(),
+                            format!(
+                                "expected `property list COUNT_TYPE ITEM_TYPE NAME`, found `{line}`"
+                            ),
+                        ));
+                    };
+                    let c = Scalar::parse(ct).ok_or_else(|| bad_type(ct))?;
+                    let i = Scalar::parse(it).ok_or_else(|| bad_type(it))?;
+                    if !c.is_integer() {
+                        return Err(err(
+                            place(),
+                            format!("list count type `{ct}` must be an integer type"),
+                        ));
+                    }
+                    el.props.push(Property::List((*name).to_string(), c, i));
+                } else {
+                    let (Some(t), Some(name), None) = (words.get(1), words.get(2), words.get(3))
+                    else {
+                        return Err(err(
+                            place(),
+                            format!("expected `property TYPE NAME`, found `{line}`"),
+                        ));
+                    };
+                    let s = Scalar::parse(t).ok_or_else(|| bad_type(t))?;
+                    el.props.push(Property::Scalar((*name).to_string(), s));
+                }
+            }
+            Some("end_header") => {
+                ended = true;
+                break;
+            }
+            Some(w) => {
+                return Err(err(place(), format!("unexpected header keyword `{w}`")));
+            }
+        }
+    }
+    if !ended {
+        return Err(err(
+            format!("header line {line_no}"),
+            "the file ends before `end_header`".into(),
+        ));
+    }
+    let Some(format) = format else {
+        return Err(err("header".into(), "missing `format` line".into()));
+    };
+    let vertex = elements.iter().position(|e| e.name == "vertex");
+    let face = elements.iter().position(|e| e.name == "face");
+    let (Some(vertex), Some(face)) = (vertex, face) else {
+        return Err(err(
+            "header".into(),
+            "expected a `vertex` and a `face` element".into(),
+        ));
+    };
+    let find = |e: &Element, n: &str| {
+        e.props
+            .iter()
+            .position(|p| matches!(p, Property::Scalar(name, _) if name == n))
+    };
+    let ve = &elements[vertex];
+    let (Some(ix), Some(iy), Some(iz)) = (find(ve, "x"), find(ve, "y"), find(ve, "z")) else {
+        return Err(err(
+            "header".into(),
+            "the `vertex` element needs float properties `x`, `y`, `z`".into(),
+        ));
+    };
+    let normal_idx = match (find(ve, "nx"), find(ve, "ny"), find(ve, "nz")) {
+        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+        _ => None,
+    };
+    let fe = &elements[face];
+    let Some(ilist) = fe.props.iter().position(
+        |p| matches!(p, Property::List(name, _, _) if name == "vertex_indices" || name == "vertex_index"),
+    ) else {
+        return Err(err(
+            "header".into(),
+            "the `face` element needs a list property `vertex_indices`".into(),
+        ));
+    };
+    // Sanity-check counts against the data size before allocating: every
+    // element instance takes at least one byte (binary) or two (ASCII).
+    let body = &bytes[pos..];
+    for e in &elements {
+        if e.count > body.len() {
+            return Err(err(
+                "header".into(),
+                format!(
+                    "element `{}` claims {} entries but only {} bytes of data follow (truncated file?)",
+                    e.name,
+                    e.count,
+                    body.len()
+                ),
+            ));
+        }
+    }
+    let mut reader = Body::new(body, format, line_no);
+    let mut positions = Vec::with_capacity(ve.count);
+    let mut normals = Vec::with_capacity(if normal_idx.is_some() { ve.count } else { 0 });
+    let mut triangles = Vec::with_capacity(2 * fe.count);
+    let mut values: Vec<f64> = Vec::new();
+    let mut list: Vec<f64> = Vec::new();
+    for (ei, e) in elements.iter().enumerate() {
+        for k in 0..e.count {
+            reader
+                .begin_instance(&e.name, k)
+                .map_err(|m| err(reader.place(&e.name, k), m))?;
+            values.clear();
+            for (pi, p) in e.props.iter().enumerate() {
+                match p {
+                    Property::Scalar(_, s) => {
+                        values.push(
+                            reader
+                                .scalar(*s)
+                                .map_err(|m| err(reader.place(&e.name, k), m))?,
+                        );
+                    }
+                    Property::List(name, ct, it) => {
+                        let n = reader
+                            .scalar(*ct)
+                            .map_err(|m| err(reader.place(&e.name, k), m))?;
+                        if !(0.0..=1e6).contains(&n) || n.fract() != 0.0 {
+                            return Err(err(
+                                reader.place(&e.name, k),
+                                format!("list `{name}` has invalid length {n}"),
+                            ));
+                        }
+                        let keep = ei == face && pi == ilist;
+                        if keep {
+                            list.clear();
+                        }
+                        for _ in 0..n as usize {
+                            let v = reader
+                                .scalar(*it)
+                                .map_err(|m| err(reader.place(&e.name, k), m))?;
+                            if keep {
+                                list.push(v);
+                            }
+                        }
+                        values.push(f64::NAN);
+                    }
+                }
+            }
+            reader
+                .end_instance()
+                .map_err(|m| err(reader.place(&e.name, k), m))?;
+            if ei == vertex {
+                positions.push(DVec3::new(values[ix], values[iy], values[iz]));
+                if let Some([a, b, c]) = normal_idx {
+                    normals.push(DVec3::new(values[a], values[b], values[c]));
+                }
+            } else if ei == face {
+                if list.len() < 3 {
+                    return Err(err(
+                        reader.place(&e.name, k),
+                        format!(
+                            "a face needs at least 3 vertex indices, found {}",
+                            list.len()
+                        ),
+                    ));
+                }
+                let mut idx = Vec::with_capacity(list.len());
+                for &v in &list {
+                    if v < 0.0 || v.fract() != 0.0 || v >= ve.count as f64 {
+                        return Err(err(
+                            reader.place(&e.name, k),
+                            format!(
+                                "vertex index {v} out of range (the file has {} vertices)",
+                                ve.count
+                            ),
+                        ));
+                    }
+                    idx.push(v as u64);
+                }
+                for j in 1..idx.len() - 1 {
+                    triangles.push([idx[0], idx[j], idx[j + 1]]);
+                }
+            }
+        }
+    }
+    TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles).map_err(|source| {
+        MeshFileError::Mesh {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
+}
+
+/// Sequential reader of the PLY body, ASCII or binary.
+struct Body<'a> {
+    data: &'a [u8],
+    pos: usize,
+    format: Format,
+    line: usize,
+    tokens: Vec<&'a str>,
+    tok: usize,
+}
+
+impl<'a> Body<'a> {
+    fn new(data: &'a [u8], format: Format, header_lines: usize) -> Self {
+        Self {
+            data,
+            pos: 0,
+            format,
+            line: header_lines,
+            tokens: Vec::new(),
+            tok: 0,
+        }
+    }
+
+    fn place(&self, element: &str, k: usize) -> String {
+        match self.format {
+            Format::Ascii => format!("line {} (element `{element}` {k})", self.line),
+            _ => format!("element `{element}` {k} (binary, byte {})", self.pos),
+        }
+    }
+
+    fn begin_instance(&mut self, element: &str, k: usize) -> Result<(), String> {
+        if self.format != Format::Ascii {
+            return Ok(());
+        }
+        // The next non-empty line holds one element instance.
+        loop {
+            if self.pos >= self.data.len() {
+                return Err(format!(
+                    "the file ends early: expected element `{element}` {k} (truncated file?)"
+                ));
+            }
+            let end = self.data[self.pos..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(self.data.len(), |e| self.pos + e);
+            let line = std::str::from_utf8(&self.data[self.pos..end])
+                .map_err(|_| "invalid (non-UTF-8) bytes in an ASCII PLY body".to_string())?;
+            self.pos = end + 1;
+            self.line += 1;
+            self.tokens = line.split_whitespace().collect();
+            self.tok = 0;
+            if !self.tokens.is_empty() {
+                return Ok(());
+            }
+        }
+    }
+
+    fn end_instance(&mut self) -> Result<(), String> {
+        if self.format == Format::Ascii && self.tok != self.tokens.len() {
+            return Err(format!(
+                "expected {} values on this line, found {}",
+                self.tok,
+                self.tokens.len()
+            ));
+        }
+        Ok(())
+    }
+
+    fn scalar(&mut self, s: Scalar) -> Result<f64, String> {
+        match self.format {
+            Format::Ascii => {
+                let Some(t) = self.tokens.get(self.tok) else {
+                    return Err(format!(
+                        "too few values on this line: expected at least {}",
+                        self.tok + 1
+                    ));
+                };
+                self.tok += 1;
+                let v = if s.is_integer() {
+                    t.parse::<i64>()
+                        .map(|v| v as f64)
+                        .map_err(|_| format!("`{t}` is not an integer (property type {s:?})"))?
+                } else {
+                    t.parse::<f64>()
+                        .map_err(|_| format!("`{t}` is not a number"))?
+                };
+                Ok(v)
+            }
+            Format::BinaryLe | Format::BinaryBe => {
+                let n = s.size();
+                if self.pos + n > self.data.len() {
+                    return Err("the file ends in the middle of the data (truncated file?)".into());
+                }
+                let mut b = [0u8; 8];
+                b[..n].copy_from_slice(&self.data[self.pos..self.pos + n]);
+                self.pos += n;
+                if self.format == Format::BinaryBe {
+                    b[..n].reverse();
+                }
+                Ok(match s {
+                    Scalar::I8 => f64::from(b[0] as i8),
+                    Scalar::U8 => f64::from(b[0]),
+                    Scalar::I16 => f64::from(i16::from_le_bytes([b[0], b[1]])),
+                    Scalar::U16 => f64::from(u16::from_le_bytes([b[0], b[1]])),
+                    Scalar::I32 => f64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                    Scalar::U32 => f64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                    Scalar::F32 => f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                    Scalar::F64 => f64::from_le_bytes(b),
+                })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ASCII: &str = "ply\nformat ascii 1.0\ncomment tetra\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 1\n1 0 0 2\n0 1 0 3\n1 1 0 4\n3 0 1 2\n4 0 1 3 2\n";
+
+    fn p() -> &'static Path {
+        Path::new("test.ply")
+    }
+
+    fn binary(be: bool) -> Vec<u8> {
+        let fmt = if be {
+            "binary_big_endian"
+        } else {
+            "binary_little_endian"
+        };
+        let mut out = format!(
+            "ply\nformat {fmt} 1.0\nelement vertex 3\nproperty double x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n"
+        )
+        .into_bytes();
+        let f32b = |v: f32| if be { v.to_be_bytes() } else { v.to_le_bytes() };
+        for v in [[0.0f32, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 3.0, 0.0]] {
+            out.extend(if be {
+                f64::from(v[0]).to_be_bytes()
+            } else {
+                f64::from(v[0]).to_le_bytes()
+            });
+            out.extend(f32b(v[1]));
+            out.extend(f32b(v[2]));
+            out.extend(f32b(0.0));
+            out.extend(f32b(0.0));
+            out.extend(f32b(2.0)); // normalised on load
+        }
+        out.push(3);
+        for i in [0u32, 1, 2] {
+            out.extend(if be { i.to_be_bytes() } else { i.to_le_bytes() });
+        }
+        out
+    }
+
+    #[test]
+    fn ascii_ply_with_quads_and_extra_properties() {
+        let m = parse_ply(ASCII.as_bytes(), p()).unwrap();
+        assert_eq!(m.positions().len(), 4);
+        assert_eq!(m.triangles(), &[[0, 1, 2], [0, 1, 3], [0, 3, 2]]);
+        assert!((m.normals()[0] - DVec3::Z).length() < 1e-12);
+    }
+
+    #[test]
+    fn binary_ply_both_endians_agree() {
+        let a = parse_ply(&binary(false), p()).unwrap();
+        let b = parse_ply(&binary(true), p()).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.positions()[2], DVec3::new(0.0, 3.0, 0.0));
+        assert_eq!(a.normals()[1], DVec3::Z);
+    }
+
+    fn msg(r: Result<TriangleMesh, MeshFileError>) -> String {
+        r.unwrap_err().to_string()
+    }
+
+    #[test]
+    fn corrupt_ply_files_give_located_errors() {
+        // Truncated ASCII body.
+        let cut = &ASCII[..ASCII.len() - 12];
+        let e = msg(parse_ply(cut.as_bytes(), p()));
+        assert!(e.contains("test.ply") && e.contains("face"), "{e}");
+        // Truncated binary body (every cut point).
+        let b = binary(false);
+        let header_len = b.len() - (3 * 24 + 13);
+        for cut in header_len..b.len() {
+            let e = msg(parse_ply(&b[..cut], p()));
+            assert!(
+                e.contains("truncated") || e.contains("ends"),
+                "cut {cut}: {e}"
+            );
+        }
+        // Bad header.
+        let e = msg(parse_ply(ASCII.replace("ascii", "asci").as_bytes(), p()));
+        assert!(e.contains("header line 2") && e.contains("format"), "{e}");
+        let e = msg(parse_ply(
+            ASCII.replace("uchar red", "colour red").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("header line 8") && e.contains("colour"), "{e}");
+        let e = msg(parse_ply(b"plx\n", p()));
+        assert!(e.contains("header line 1"), "{e}");
+        let e = msg(parse_ply(ASCII.replace("end_header\n", "").as_bytes(), p()));
+        assert!(e.contains("unexpected") || e.contains("end_header"), "{e}");
+        // Bad indices.
+        let e = msg(parse_ply(
+            ASCII.replace("3 0 1 2\n", "3 0 1 9\n").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("line 16") && e.contains("out of range"), "{e}");
+        let e = msg(parse_ply(
+            ASCII.replace("3 0 1 2\n", "3 0 -1 2\n").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("out of range"), "{e}");
+        let e = msg(parse_ply(
+            ASCII.replace("3 0 1 2\n", "2 0 1\n").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("at least 3"), "{e}");
+        // Bad numbers and counts.
+        let e = msg(parse_ply(
+            ASCII.replace("1 0 0 2\n", "1 zero 0 2\n").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("line 13") && e.contains("`zero`"), "{e}");
+        let e = msg(parse_ply(
+            ASCII.replace("1 0 0 2\n", "1 0 0 2 5\n").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("line 13"), "{e}");
+        let e = msg(parse_ply(
+            ASCII.replace("vertex 4", "vertex 99999999999").as_bytes(),
+            p(),
+        ));
+        assert!(e.contains("truncated"), "{e}");
+        // Garbage after the magic never panics.
+        for n in 0..ASCII.len() {
+            let _ = parse_ply(&ASCII.as_bytes()[..n], p());
+        }
+    }
+
+    #[test]
+    fn obj_and_gzip_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+        let path = dir.path().join("quad.obj.gz");
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        std::io::Write::write_all(&mut enc, obj.as_bytes()).unwrap();
+        std::fs::write(&path, enc.finish().unwrap()).unwrap();
+        let m = read_mesh(&path).unwrap();
+        assert_eq!(m.triangles().len(), 2);
+        assert!((m.normals()[2] - DVec3::Z).length() < 1e-12);
+        let bad = dir.path().join("bad.obj");
+        std::fs::write(&bad, "v 0 0 0\nf 1 2 3\n").unwrap();
+        let e = read_mesh(&bad).unwrap_err().to_string();
+        assert!(e.contains("bad.obj"), "{e}");
+        let e = read_mesh(&dir.path().join("missing.ply"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.ply"), "{e}");
+        let e = read_mesh(&dir.path().join("x.stl"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.stl"), "{e}");
+    }
+
+    /// The shared dragon, if present: counts from `../shared/data/README.md`.
+    #[test]
+    fn dragon_res4_if_available() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data/meshes/dragon_vrip_res4.ply.gz");
+        if !path.exists() {
+            eprintln!("notice: {} absent, skipping", path.display());
+            return;
+        }
+        let m = read_mesh(&path).unwrap();
+        assert_eq!(m.positions().len(), 5205);
+        assert_eq!(m.triangles().len(), 11102);
+    }
+}
