@@ -7,3 +7,4 @@
 pub mod atomic;
 pub mod cache;
 pub mod mesh;
+pub mod scene_desc;

@@ -1,0 +1,631 @@
+//! The TOML scene description (`SceneDesc`) and its validation into a
+//! [`Scene`] (style guide §3.5/§3.6: description → scene).
+//!
+//! ```toml
+//! [camera]                      # pinhole, look-at
+//! eye = [0.0, 0.3, 1.0]
+//! target = [0.0, 0.1, 0.0]
+//! up = [0.0, 1.0, 0.0]
+//! fov_y = 45.0                  # degrees, vertical
+//! width = 640
+//! height = 360
+//!
+//! [materials.wood]
+//! type = "merl"                 # a MERL .binary or .binary.gz
+//! file = "fruitwood-241.binary" # paths are relative to the scene file
+//! [materials.white]
+//! type = "lambert"
+//! albedo = [0.8, 0.8, 0.8]
+//! # type = "ggx": roughness (α), specular (F0 RGB), diffuse (RGB, default 0)
+//! # type = "fruitwood": the built-in stand-in for MERL fruitwood-241
+//!
+//! [[meshes]]
+//! file = "dragon_vrip_res2.ply.gz"   # .obj or .ply (ascii or binary), optionally gzipped
+//! material = "wood"
+//! scale = 1.0                   # optional, uniform, > 0
+//! rotate_deg = [0.0, 90.0, 0.0] # optional, Euler angles about x, then y, then z
+//! translate = [0.0, 0.0, 0.0]   # optional
+//!
+//! [[lights]]
+//! vertices = [[-1.0, 1.0, -1.0], [-1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, -1.0]]
+//! radiance = [5.0, 5.0, 5.0]    # constant RGB radiance L_e
+//! two_sided = false             # one-sided lights emit toward (v1−v0)×(v2−v0)
+//! ```
+//!
+//! The format is strict: unknown fields, wrong types, unknown material
+//! names, missing files, non-planar / non-convex / degenerate lights and NaN
+//! values are errors naming the file, line and column. A mesh transform maps
+//! `x ↦ translate + R·(scale·x)` with `R = R_z·R_y·R_x`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DMat3, DVec3};
+use polylight_core::brdf::{Brdf, Lambert};
+use polylight_core::camera::Camera;
+use polylight_core::light::PolygonLight;
+use polylight_core::scene::{Material, Scene};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::mesh::{MeshFileError, read_mesh};
+
+/// Why a scene file cannot be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneFileError {
+    /// The scene file cannot be read.
+    #[error("cannot read scene file {path}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A syntax, type or validation error at a place in the scene file.
+    #[error("{path}:{line}:{col}: {msg}")]
+    At {
+        /// Scene file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// What is wrong and what was expected.
+        msg: String,
+    },
+    /// A mesh referenced at a place in the scene file cannot be loaded.
+    #[error("{path}:{line}:{col}: cannot load mesh")]
+    Mesh {
+        /// Scene file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// Cause.
+        #[source]
+        source: MeshFileError,
+    },
+}
+
+/// The scene file as written (all fields after serde's checks).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDesc {
+    /// The camera.
+    pub camera: Spanned<CameraDesc>,
+    /// Named materials.
+    #[serde(default)]
+    pub materials: BTreeMap<String, Spanned<MaterialDesc>>,
+    /// Meshes.
+    pub meshes: Vec<Spanned<MeshDesc>>,
+    /// Polygon lights.
+    pub lights: Vec<Spanned<LightDesc>>,
+}
+
+/// `[camera]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    /// Eye position.
+    pub eye: [f64; 3],
+    /// Look-at point.
+    pub target: [f64; 3],
+    /// Up vector.
+    pub up: [f64; 3],
+    /// Vertical field of view, degrees.
+    pub fov_y: f64,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+}
+
+/// `[materials.NAME]`, tagged by `type`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MaterialDesc {
+    /// A MERL binary file (optionally `.gz`), relative to the scene file.
+    Merl {
+        /// Path.
+        file: PathBuf,
+    },
+    /// Lambertian.
+    Lambert {
+        /// Albedo per channel in `[0, 1]`.
+        albedo: [f64; 3],
+    },
+    /// GGX microfacet (Smith shadowing, Schlick Fresnel) plus a Lambertian
+    /// base.
+    Ggx {
+        /// GGX α (roughness), in `(0, 1]`.
+        roughness: f64,
+        /// Normal-incidence Fresnel reflectance F0 per channel.
+        specular: [f64; 3],
+        /// Lambertian albedo under the specular layer.
+        #[serde(default)]
+        diffuse: [f64; 3],
+    },
+    /// The built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 fit).
+    Fruitwood {},
+}
+
+/// `[[meshes]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshDesc {
+    /// Mesh file, relative to the scene file.
+    pub file: Spanned<PathBuf>,
+    /// Material name.
+    pub material: Spanned<String>,
+    /// Uniform scale (> 0), default 1.
+    #[serde(default)]
+    pub scale: Option<Spanned<f64>>,
+    /// Euler angles in degrees about x, then y, then z.
+    #[serde(default)]
+    pub rotate_deg: Option<Spanned<[f64; 3]>>,
+    /// Translation.
+    #[serde(default)]
+    pub translate: Option<Spanned<[f64; 3]>>,
+}
+
+/// `[[lights]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightDesc {
+    /// Polygon vertices, in order (planar, convex).
+    pub vertices: Spanned<Vec<[f64; 3]>>,
+    /// Constant RGB radiance.
+    pub radiance: Spanned<[f64; 3]>,
+    /// Emit to both sides (default false).
+    #[serde(default)]
+    pub two_sided: bool,
+}
+
+/// A loaded scene plus what the user should be told about it.
+#[derive(Debug)]
+pub struct LoadedScene {
+    /// The validated scene.
+    pub scene: Scene,
+    /// The description it came from.
+    pub desc: SceneDesc,
+    /// One line per material: `name: description` (e.g. that a stand-in
+    /// BRDF is used).
+    pub material_notes: Vec<String>,
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+struct Ctx<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn at(&self, span: std::ops::Range<usize>, msg: impl Into<String>) -> SceneFileError {
+        let (line, col) = line_col(self.text, span.start);
+        SceneFileError::At {
+            path: self.path.to_path_buf(),
+            line,
+            col,
+            msg: msg.into(),
+        }
+    }
+
+    fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+}
+
+/// Parses (syntax and types only) a scene description; `path` names errors.
+///
+/// # Errors
+/// [`SceneFileError::At`].
+pub fn parse_scene_desc(text: &str, path: &Path) -> Result<SceneDesc, SceneFileError> {
+    toml::from_str::<SceneDesc>(text).map_err(|e| {
+        let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
+        SceneFileError::At {
+            path: path.to_path_buf(),
+            line,
+            col,
+            msg: e.message().trim().to_string(),
+        }
+    })
+}
+
+/// Reads, validates and builds a scene file (meshes, materials, BVH).
+///
+/// # Errors
+/// Any [`SceneFileError`].
+pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let desc = parse_scene_desc(&text, path)?;
+    let ctx = Ctx { path, text: &text };
+
+    let c = desc.camera.get_ref();
+    let cspan = desc.camera.span();
+    for (name, v) in [("eye", c.eye), ("target", c.target), ("up", c.up)] {
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(ctx.at(
+                cspan.clone(),
+                format!("camera: `{name}` must be finite, got {v:?}"),
+            ));
+        }
+    }
+    let camera = Camera::look_at(
+        DVec3::from_array(c.eye),
+        DVec3::from_array(c.target),
+        DVec3::from_array(c.up),
+        c.fov_y,
+        c.width,
+        c.height,
+    )
+    .map_err(|e| ctx.at(cspan, format!("camera: {e}")))?;
+
+    let mut materials = Vec::new();
+    let mut notes = Vec::new();
+    let mut index = BTreeMap::new();
+    for (name, m) in &desc.materials {
+        let brdf = build_brdf(m.get_ref(), name, &|p| ctx.resolve(p))
+            .map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?;
+        notes.push(format!("{name}: {}", brdf.describe()));
+        index.insert(name.clone(), materials.len());
+        materials.push(Material {
+            name: name.clone(),
+            brdf,
+        });
+    }
+
+    let mut meshes = Vec::new();
+    for (k, m) in desc.meshes.iter().enumerate() {
+        let md = m.get_ref();
+        let mat_name = md.material.get_ref();
+        let Some(&mi) = index.get(mat_name) else {
+            let known: Vec<&str> = index.keys().map(String::as_str).collect();
+            return Err(ctx.at(
+                md.material.span(),
+                format!(
+                    "mesh {}: unknown material `{mat_name}` (defined: {known:?})",
+                    k + 1
+                ),
+            ));
+        };
+        let file = ctx.resolve(md.file.get_ref());
+        let fspan = md.file.span();
+        if !file.exists() {
+            return Err(ctx.at(
+                fspan,
+                format!("mesh {}: file {} does not exist", k + 1, file.display()),
+            ));
+        }
+        let mesh = read_mesh(&file).map_err(|source| {
+            let (line, col) = line_col(&text, fspan.start);
+            SceneFileError::Mesh {
+                path: path.to_path_buf(),
+                line,
+                col,
+                source,
+            }
+        })?;
+        let scale = match &md.scale {
+            None => 1.0,
+            Some(s) => {
+                let v = *s.get_ref();
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(ctx.at(
+                        s.span(),
+                        format!("mesh {}: scale must be finite and > 0, got {v}", k + 1),
+                    ));
+                }
+                v
+            }
+        };
+        let rotation = match &md.rotate_deg {
+            None => DMat3::IDENTITY,
+            Some(r) => {
+                let [x, y, z] = *r.get_ref();
+                if ![x, y, z].iter().all(|a| a.is_finite()) {
+                    return Err(ctx.at(
+                        r.span(),
+                        format!("mesh {}: rotate_deg must be finite", k + 1),
+                    ));
+                }
+                DMat3::from_rotation_z(z.to_radians())
+                    * DMat3::from_rotation_y(y.to_radians())
+                    * DMat3::from_rotation_x(x.to_radians())
+            }
+        };
+        let translate = match &md.translate {
+            None => DVec3::ZERO,
+            Some(t) => {
+                let v = DVec3::from_array(*t.get_ref());
+                if !v.is_finite() {
+                    return Err(ctx.at(
+                        t.span(),
+                        format!("mesh {}: translate must be finite", k + 1),
+                    ));
+                }
+                v
+            }
+        };
+        meshes.push((mesh.transformed(scale, rotation, translate), mi));
+    }
+    if meshes.is_empty() {
+        return Err(ctx.at(0..0, "the scene needs at least one [[meshes]] entry"));
+    }
+
+    let mut lights = Vec::new();
+    for (k, l) in desc.lights.iter().enumerate() {
+        let ld = l.get_ref();
+        let verts: Vec<DVec3> = ld
+            .vertices
+            .get_ref()
+            .iter()
+            .map(|v| DVec3::from_array(*v))
+            .collect();
+        let light =
+            PolygonLight::new(verts, *ld.radiance.get_ref(), ld.two_sided).map_err(|e| {
+                let span = if matches!(e, polylight_core::light::LightError::BadRadiance(_)) {
+                    ld.radiance.span()
+                } else {
+                    ld.vertices.span()
+                };
+                ctx.at(span, format!("light {}: {e}", k + 1))
+            })?;
+        lights.push(light);
+    }
+    if lights.is_empty() {
+        return Err(ctx.at(0..0, "the scene needs at least one [[lights]] entry"));
+    }
+
+    let scene =
+        Scene::new(camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
+    Ok(LoadedScene {
+        scene,
+        desc,
+        material_notes: notes,
+    })
+}
+
+/// Builds the BRDF of a material description — the one place where
+/// material types become [`Brdf`] objects. `resolve` maps a path in the
+/// scene file to a real path.
+///
+/// # Errors
+/// A message (the caller adds the location) for invalid parameters, missing
+/// files, or material types this build cannot construct yet.
+pub fn build_brdf(
+    desc: &MaterialDesc,
+    name: &str,
+    resolve: &dyn Fn(&Path) -> PathBuf,
+) -> Result<Arc<dyn Brdf>, String> {
+    let _ = name;
+    match desc {
+        MaterialDesc::Lambert { albedo } => {
+            if albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
+                return Err(format!("albedo must be in [0, 1] per channel, got {albedo:?}"));
+            }
+            Ok(Arc::new(Lambert { albedo: *albedo }))
+        }
+        MaterialDesc::Merl { file } => {
+            let p = resolve(file);
+            if !p.exists() {
+                return Err(format!("MERL file {} does not exist", p.display()));
+            }
+            Err("material type `merl` is not yet supported by this build (the MERL reader is not merged yet)".into())
+        }
+        MaterialDesc::Ggx {
+            roughness,
+            specular,
+            diffuse,
+        } => {
+            if !(roughness.is_finite() && *roughness > 0.0 && *roughness <= 1.0) {
+                return Err(format!("roughness must be in (0, 1], got {roughness}"));
+            }
+            if specular.iter().chain(diffuse).any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
+                return Err("specular and diffuse must be in [0, 1] per channel".into());
+            }
+            Err("material type `ggx` is not yet supported by this build (the GGX model is not merged yet)".into())
+        }
+        MaterialDesc::Fruitwood {} => Err(
+            "material type `fruitwood` is not yet supported by this build (the Ngan-fit stand-in is not merged yet)".into(),
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PLY: &str = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n-1 0 -1\n-1 0 1\n1 0 1\n1 0 -1\n3 0 1 2\n3 0 2 3\n";
+
+    const GOOD: &str = r#"[camera]
+eye = [0.0, 3.0, 0.5]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 45.0
+width = 8
+height = 6
+
+[materials.white]
+type = "lambert"
+albedo = [0.8, 0.8, 0.8]
+
+[[meshes]]
+file = "floor.ply"
+material = "white"
+scale = 2.0
+rotate_deg = [0.0, 90.0, 0.0]
+translate = [0.0, -1.0, 0.0]
+
+[[lights]]
+vertices = [[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]
+radiance = [5.0, 5.0, 5.0]
+two_sided = false
+"#;
+
+    fn write(dir: &Path, scene: &str) -> PathBuf {
+        std::fs::write(dir.join("floor.ply"), PLY).unwrap();
+        let p = dir.join("scene.toml");
+        std::fs::write(&p, scene).unwrap();
+        p
+    }
+
+    #[test]
+    fn good_scene_loads_with_transform_and_relative_paths() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), GOOD);
+        let s = load_scene(&p).unwrap().scene;
+        let b = s.bounds();
+        // scale 2, rotated about y (square stays a square), moved down by 1.
+        assert!(
+            (b[0] - DVec3::new(-2.0, -1.0, -2.0)).length() < 1e-12,
+            "{b:?}"
+        );
+        assert!((b[1] - DVec3::new(2.0, -1.0, 2.0)).length() < 1e-12);
+        // One-sided light facing −y: (v1−v0)×(v2−v0) = (2,0,0)×(2,0,2) = (0,−4,0).
+        assert!((s.lights()[0].normal() + DVec3::Y).length() < 1e-15);
+        assert!((s.normals()[0] - DVec3::Y).length() < 1e-12);
+    }
+
+    /// Each broken variant: the error names the file, the line and column of
+    /// the offending field, and what is wrong.
+    #[test]
+    fn scene_errors_name_file_line_and_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let cases: &[(&str, &str, usize, &str)] = &[
+            ("fov_y = 45.0", "fov_y = 45.0\nfov = 3", 6, "unknown field"),
+            ("width = 8", "width = \"8\"", 6, "invalid type"),
+            ("albedo = [0.8, 0.8, 0.8]", "albedo = [0.8, 0.8]", 9, ""),
+            ("type = \"lambert\"", "type = \"plastic\"", 10, "plastic"),
+            (
+                "material = \"white\"",
+                "material = \"wood\"",
+                15,
+                "unknown material `wood`",
+            ),
+            (
+                "file = \"floor.ply\"",
+                "file = \"nope.ply\"",
+                14,
+                "does not exist",
+            ),
+            (
+                "[1.0, 1.0, 1.0], [-1.0",
+                "[1.0, 1.5, 1.0], [-1.0",
+                21,
+                "not planar",
+            ),
+            (
+                "[1.0, 1.0, -1.0], [1.0, 1.0, 1.0]",
+                "[1.0, 1.0, 1.0], [1.0, 1.0, -1.0]",
+                21,
+                "degenerate", // a bow-tie order has zero net area
+            ),
+            (
+                "[1.0, 1.0, 1.0], [-1.0",
+                "[0.0, 1.0, -0.5], [-1.0",
+                21,
+                "not convex",
+            ),
+            (
+                "[-1.0, 1.0, -1.0], [1.0",
+                "[nan, 1.0, -1.0], [1.0",
+                21,
+                "not finite",
+            ),
+            (
+                "radiance = [5.0, 5.0, 5.0]",
+                "radiance = [5.0, -5.0, 5.0]",
+                22,
+                "radiance",
+            ),
+            ("scale = 2.0", "scale = -2.0", 16, "scale"),
+            ("two_sided = false", "two_sided = 0", 23, "invalid type"),
+        ];
+        for (from, to, line, needle) in cases {
+            assert!(GOOD.contains(from), "{from}");
+            let p = write(dir.path(), &GOOD.replacen(from, to, 1));
+            let e = load_scene(&p).unwrap_err().to_string();
+            let prefix = format!("{}:{line}:", p.display());
+            assert!(
+                e.starts_with(&prefix),
+                "`{to}`: expected {prefix}…, got: {e}"
+            );
+            assert!(e.contains(needle), "`{to}`: expected `{needle}` in: {e}");
+        }
+        // Non-convex (bow-tie order) and degenerate lights.
+        let bow = GOOD.replacen(
+            "[[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]",
+            "[[-1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]]",
+            1,
+        );
+        let e = load_scene(&write(dir.path(), &bow))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":21:") && e.contains("light 1"), "{e}");
+        let line = GOOD.replacen(
+            "[[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]",
+            "[[0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 0.0]]",
+            1,
+        );
+        let e = load_scene(&write(dir.path(), &line))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("degenerate"), "{e}");
+        // A corrupt mesh: the scene location plus the mesh's own error.
+        let p = write(dir.path(), GOOD);
+        std::fs::write(dir.path().join("floor.ply"), &PLY[..PLY.len() - 8]).unwrap();
+        let e = load_scene(&p).unwrap_err();
+        let chain = format!("{}: {}", e, std::error::Error::source(&e).unwrap());
+        assert!(
+            chain.contains(":14:") && chain.contains("floor.ply"),
+            "{chain}"
+        );
+        // Missing scene file.
+        let e = load_scene(&dir.path().join("none.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("none.toml"), "{e}");
+    }
+
+    #[test]
+    fn all_material_types_parse() {
+        let text = GOOD.replace(
+            "[materials.white]",
+            "[materials.a]\ntype = \"merl\"\nfile = \"x.binary\"\n[materials.b]\ntype = \"ggx\"\nroughness = 0.3\nspecular = [0.04, 0.04, 0.04]\n[materials.c]\ntype = \"fruitwood\"\n[materials.white]",
+        );
+        let d = parse_scene_desc(&text, Path::new("s.toml")).unwrap();
+        assert_eq!(d.materials.len(), 4);
+        assert_eq!(
+            d.materials["b"].get_ref(),
+            &MaterialDesc::Ggx {
+                roughness: 0.3,
+                specular: [0.04; 3],
+                diffuse: [0.0; 3]
+            }
+        );
+        assert_eq!(d.materials["c"].get_ref(), &MaterialDesc::Fruitwood {});
+        let bad = text.replace("roughness = 0.3", "roughness = 0.3\nsheen = 1.0");
+        let e = parse_scene_desc(&bad, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sheen"), "{e}");
+    }
+}
