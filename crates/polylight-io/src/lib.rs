@@ -6,5 +6,7 @@
 
 pub mod atomic;
 pub mod cache;
+pub mod figure;
+pub mod image;
 pub mod mesh;
 pub mod scene_desc;
