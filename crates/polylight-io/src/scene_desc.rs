@@ -16,7 +16,7 @@
 //! [materials.white]
 //! type = "lambert"
 //! albedo = [0.8, 0.8, 0.8]
-//! # type = "ggx": roughness (α), specular (F0 RGB), diffuse (RGB, default 0)
+//! # type = "ggx": roughness (α) and either specular (Schlick F0, RGB) or eta + k (conductor)
 //! # type = "fruitwood": the built-in stand-in for MERL fruitwood-241
 //!
 //! [[meshes]]
@@ -42,13 +42,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use glam::{DMat3, DVec3};
-use polylight_core::brdf::{Brdf, Lambert};
+use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MerlLookup, NganFit};
 use polylight_core::camera::Camera;
 use polylight_core::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::merl::{provenance_note, read_merl};
 use crate::mesh::{MeshFileError, read_mesh};
 
 /// Why a scene file cannot be loaded.
@@ -137,16 +138,20 @@ pub enum MaterialDesc {
         /// Albedo per channel in `[0, 1]`.
         albedo: [f64; 3],
     },
-    /// GGX microfacet (Smith shadowing, Schlick Fresnel) plus a Lambertian
-    /// base.
+    /// GGX microfacet (Smith shadowing) with either Schlick Fresnel
+    /// (`specular` = F0) or a conductor Fresnel (`eta` and `k`).
     Ggx {
         /// GGX α (roughness), in `(0, 1]`.
         roughness: f64,
-        /// Normal-incidence Fresnel reflectance F0 per channel.
-        specular: [f64; 3],
-        /// Lambertian albedo under the specular layer.
+        /// Normal-incidence Fresnel reflectance F0 per channel (Schlick).
         #[serde(default)]
-        diffuse: [f64; 3],
+        specular: Option<[f64; 3]>,
+        /// Conductor index of refraction, real part, per channel.
+        #[serde(default)]
+        eta: Option<[f64; 3]>,
+        /// Conductor extinction coefficient per channel.
+        #[serde(default)]
+        k: Option<[f64; 3]>,
     },
     /// The built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 fit).
     Fruitwood {},
@@ -284,7 +289,19 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
     for (name, m) in &desc.materials {
         let brdf = build_brdf(m.get_ref(), name, &|p| ctx.resolve(p))
             .map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?;
-        notes.push(format!("{name}: {}", brdf.describe()));
+        let mut note = format!("{name}: {}", brdf.describe());
+        match m.get_ref() {
+            MaterialDesc::Merl { file } => {
+                if let Some(p) = provenance_note(file) {
+                    note.push_str(&format!(" — {p}"));
+                }
+            }
+            MaterialDesc::Fruitwood {} => note.push_str(
+                " — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement",
+            ),
+            _ => {}
+        }
+        notes.push(note);
         index.insert(name.clone(), materials.len());
         materials.push(Material {
             name: name.clone(),
@@ -416,10 +433,13 @@ pub fn build_brdf(
     resolve: &dyn Fn(&Path) -> PathBuf,
 ) -> Result<Arc<dyn Brdf>, String> {
     let _ = name;
+    let unit = |v: &[f64; 3]| v.iter().all(|a| a.is_finite() && (0.0..=1.0).contains(a));
     match desc {
         MaterialDesc::Lambert { albedo } => {
-            if albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
-                return Err(format!("albedo must be in [0, 1] per channel, got {albedo:?}"));
+            if !unit(albedo) {
+                return Err(format!(
+                    "albedo must be in [0, 1] per channel, got {albedo:?}"
+                ));
             }
             Ok(Arc::new(Lambert { albedo: *albedo }))
         }
@@ -428,24 +448,56 @@ pub fn build_brdf(
             if !p.exists() {
                 return Err(format!("MERL file {} does not exist", p.display()));
             }
-            Err("material type `merl` is not yet supported by this build (the MERL reader is not merged yet)".into())
+            let table = read_merl(&p, MerlLookup::Nearest).map_err(|e| {
+                let mut msg = e.to_string();
+                let mut src = std::error::Error::source(&e);
+                while let Some(c) = src {
+                    msg.push_str(&format!(": {c}"));
+                    src = c.source();
+                }
+                msg
+            })?;
+            Ok(Arc::new(table))
         }
         MaterialDesc::Ggx {
             roughness,
             specular,
-            diffuse,
+            eta,
+            k,
         } => {
             if !(roughness.is_finite() && *roughness > 0.0 && *roughness <= 1.0) {
                 return Err(format!("roughness must be in (0, 1], got {roughness}"));
             }
-            if specular.iter().chain(diffuse).any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
-                return Err("specular and diffuse must be in [0, 1] per channel".into());
-            }
-            Err("material type `ggx` is not yet supported by this build (the GGX model is not merged yet)".into())
+            let fresnel = match (specular, eta, k) {
+                (Some(f0), None, None) => {
+                    if !unit(f0) {
+                        return Err(format!(
+                            "specular must be in [0, 1] per channel, got {f0:?}"
+                        ));
+                    }
+                    Fresnel::Schlick { f0: *f0 }
+                }
+                (None, Some(eta), Some(k)) => {
+                    if eta.iter().chain(k).any(|v| !(v.is_finite() && *v >= 0.0))
+                        || eta.iter().any(|v| *v == 0.0)
+                    {
+                        return Err("eta must be finite and > 0, k finite and ≥ 0".into());
+                    }
+                    Fresnel::Conductor { eta: *eta, k: *k }
+                }
+                _ => {
+                    return Err(
+                        "give either `specular` (Schlick F0) or both `eta` and `k` (conductor)"
+                            .into(),
+                    );
+                }
+            };
+            Ok(Arc::new(Ggx {
+                alpha: *roughness,
+                fresnel,
+            }))
         }
-        MaterialDesc::Fruitwood {} => Err(
-            "material type `fruitwood` is not yet supported by this build (the Ngan-fit stand-in is not merged yet)".into(),
-        ),
+        MaterialDesc::Fruitwood {} => Ok(Arc::new(NganFit::fruitwood_241())),
     }
 }
 
@@ -617,8 +669,9 @@ two_sided = false
             d.materials["b"].get_ref(),
             &MaterialDesc::Ggx {
                 roughness: 0.3,
-                specular: [0.04; 3],
-                diffuse: [0.0; 3]
+                specular: Some([0.04; 3]),
+                eta: None,
+                k: None,
             }
         );
         assert_eq!(d.materials["c"].get_ref(), &MaterialDesc::Fruitwood {});
@@ -627,5 +680,66 @@ two_sided = false
             .unwrap_err()
             .to_string();
         assert!(e.contains("sheen"), "{e}");
+    }
+
+    /// Every material type builds through `build_brdf`; a MERL file written
+    /// from a Lambertian BRDF evaluates back to `ρ/π`.
+    #[test]
+    fn all_material_types_build() {
+        let dir = tempfile::tempdir().unwrap();
+        let merl = dir.path().join("white.binary");
+        crate::merl::write_merl(&merl, &Lambert { albedo: [0.5; 3] }).unwrap();
+        let resolve = |p: &Path| dir.path().join(p);
+        let wo = DVec3::new(0.3, 0.0, 1.0).normalize();
+        let wi = DVec3::new(-0.2, 0.4, 1.0).normalize();
+        let m = build_brdf(
+            &MaterialDesc::Merl {
+                file: "white.binary".into(),
+            },
+            "m",
+            &resolve,
+        )
+        .unwrap();
+        let f = m.eval(wo, wi);
+        assert!((f[0] - 0.5 / std::f64::consts::PI).abs() < 1e-3, "{f:?}");
+        for d in [
+            MaterialDesc::Fruitwood {},
+            MaterialDesc::Ggx {
+                roughness: 0.2,
+                specular: Some([0.04; 3]),
+                eta: None,
+                k: None,
+            },
+            MaterialDesc::Ggx {
+                roughness: 0.2,
+                specular: None,
+                eta: Some([0.2, 0.9, 1.1]),
+                k: Some([3.9, 2.4, 2.2]),
+            },
+        ] {
+            let b = build_brdf(&d, "x", &resolve).unwrap();
+            assert!(b.eval(wo, wi).iter().all(|v| v.is_finite() && *v > 0.0));
+        }
+        let e = build_brdf(
+            &MaterialDesc::Ggx {
+                roughness: 0.2,
+                specular: None,
+                eta: None,
+                k: None,
+            },
+            "x",
+            &resolve,
+        )
+        .unwrap_err();
+        assert!(e.contains("specular"), "{e}");
+        let e = build_brdf(
+            &MaterialDesc::Merl {
+                file: "missing.binary".into(),
+            },
+            "x",
+            &resolve,
+        )
+        .unwrap_err();
+        assert!(e.contains("missing.binary"), "{e}");
     }
 }
