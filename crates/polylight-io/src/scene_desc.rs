@@ -479,7 +479,7 @@ pub fn build_brdf(
                 }
                 (None, Some(eta), Some(k)) => {
                     if eta.iter().chain(k).any(|v| !(v.is_finite() && *v >= 0.0))
-                        || eta.iter().any(|v| *v == 0.0)
+                        || eta.contains(&0.0)
                     {
                         return Err("eta must be finite and > 0, k finite and ≥ 0".into());
                     }
