@@ -18,12 +18,15 @@ enum Command {
     /// Spherical-harmonics tools.
     #[command(subcommand)]
     Sh(cmd::sh::ShCommand),
+    /// Renders a scene file to OpenEXR (+ a PNG beside it).
+    Render(cmd::render::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sh(c) => cmd::sh::run(c),
+        Command::Render(a) => cmd::render::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
