@@ -27,6 +27,8 @@ enum Command {
     /// Composes labelled images side by side into one PNG, with an optional
     /// zoomed crop.
     Figure(cmd::figure::FigureArgs),
+    /// Renders a scene file to OpenEXR (+ a PNG beside it).
+    Render(cmd::render::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -36,6 +38,7 @@ fn main() -> std::process::ExitCode {
         Command::Sh(c) => cmd::sh::run(c),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Figure(a) => cmd::figure::run(a),
+        Command::Render(a) => cmd::render::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -10,3 +10,5 @@ pub mod cache;
 pub mod figure;
 pub mod image;
 pub mod merl;
+pub mod mesh;
+pub mod scene_desc;

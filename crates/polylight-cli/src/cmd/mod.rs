@@ -3,4 +3,5 @@
 pub mod brdf;
 pub mod compare;
 pub mod figure;
+pub mod render;
 pub mod sh;
