@@ -5,4 +5,5 @@
 //! file and the place of a problem; every writer is atomic (temp + rename).
 
 pub mod atomic;
+pub mod bspvt_cache;
 pub mod cache;
