@@ -30,7 +30,7 @@
 //! their [`LeafKind`] in the low bits and `V̄` in the first float.
 
 use super::cubemap::TexelTable;
-use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, detect_lines};
+use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
 use polylight_math::sphere::{SphericalPolygon, Verts, split_by_plane};
@@ -226,10 +226,11 @@ struct Builder<'a> {
     values: Vec<f64>,
     /// Index into `input.boundary` per texel, `u32::MAX` if none.
     boundary_index: Vec<u32>,
-    /// Candidate planes (rounded to f32, then widened).
-    planes: Vec<(Vec3, DVec3)>,
+    detector: LineDetector,
     nodes: Vec<Node>,
 }
+
+type Plane = (Vec3, DVec3);
 
 /// The candidate's plane rounded to the stored `f32`, and widened back.
 fn rounded_plane(line: &FaceLine, face: usize) -> (Vec3, DVec3) {
@@ -261,15 +262,16 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         weights: (0..n).map(|t| input.table.solid_angle(t)).collect(),
         values: input.values.iter().map(|&v| f64::from(v)).collect(),
         boundary_index,
-        planes: input
-            .candidates
-            .iter()
-            .map(|l| rounded_plane(l, input.face))
-            .collect(),
+        detector: LineDetector::new(r, &settings.edges),
         nodes: vec![Node::leaf(0.0)],
     };
     let ids: Vec<u32> = (0..n as u32).collect();
-    b.build(0, &ids, 0);
+    let planes: Vec<Plane> = input
+        .candidates
+        .iter()
+        .map(|l| rounded_plane(l, input.face))
+        .collect();
+    b.build(0, &ids, &planes, 0);
     out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
     root
 }
@@ -317,19 +319,23 @@ impl Builder<'_> {
     }
 
     /// The best plane among `planes` for `ids` (cost, plane); only planes
-    /// leaving texels on both sides count.
+    /// leaving texels on both sides count, and those are appended to
+    /// `cutting` (a plane that does not cut a region cannot cut its parts,
+    /// so children only test these).
     fn best_of(
         &self,
         ids: &[u32],
         total: &Moments,
-        planes: &[(Vec3, DVec3)],
-    ) -> Option<(f64, (Vec3, DVec3))> {
-        let mut best: Option<(f64, (Vec3, DVec3))> = None;
+        planes: &[Plane],
+        cutting: &mut Vec<Plane>,
+    ) -> Option<(f64, Plane)> {
+        let mut best: Option<(f64, Plane)> = None;
         for &(nf, nd) in planes {
             let pos = self.moments(ids, Some(nd));
             if pos.count == 0 || pos.count == ids.len() {
                 continue;
             }
+            cutting.push((nf, nd));
             let neg = Moments {
                 w: total.w - pos.w,
                 s: total.s - pos.s,
@@ -344,7 +350,7 @@ impl Builder<'_> {
         best
     }
 
-    fn build(&mut self, slot: usize, ids: &[u32], depth: usize) {
+    fn build(&mut self, slot: usize, ids: &[u32], planes: &[Plane], depth: usize) {
         let total = self.moments(ids, None);
         let mu = total.s / total.w;
         let mut sse = 0.0;
@@ -358,7 +364,8 @@ impl Builder<'_> {
             self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
             return;
         }
-        let mut best = self.best_of(ids, &total, &self.planes);
+        let mut cutting = Vec::with_capacity(planes.len());
+        let mut best = self.best_of(ids, &total, planes, &mut cutting);
         if best.is_none_or(|(c, _)| sse - c < LOCAL_REDETECT_FRACTION * sse) {
             let local: Vec<BoundaryTexel> = ids
                 .iter()
@@ -367,13 +374,12 @@ impl Builder<'_> {
                     (k != u32::MAX).then(|| self.input.boundary[k as usize])
                 })
                 .collect();
-            let r = self.input.table.resolution();
-            let lines = detect_lines(&local, r, &st.edges);
+            let lines = self.detector.detect(&local);
             let planes: Vec<_> = lines
                 .iter()
                 .map(|l| rounded_plane(l, self.input.face))
                 .collect();
-            if let Some(b) = self.best_of(ids, &total, &planes)
+            if let Some(b) = self.best_of(ids, &total, &planes, &mut cutting)
                 && best.is_none_or(|(c, _)| b.0 < c)
             {
                 best = Some(b);
@@ -393,7 +399,7 @@ impl Builder<'_> {
                 .flatten()
                 .map(|l| rounded_plane(&l, self.input.face))
                 .collect();
-            best = self.best_of(ids, &total, &planes);
+            best = self.best_of(ids, &total, &planes, &mut cutting);
         }
         let Some((_, (nf, nd))) = best else {
             self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
@@ -411,8 +417,8 @@ impl Builder<'_> {
         self.nodes.push(Node::leaf(0.0));
         self.nodes.push(Node::leaf(0.0));
         self.nodes[slot] = Node::internal(nf, child as u32);
-        self.build(child, &left, depth + 1);
-        self.build(child + 1, &right, depth + 1);
+        self.build(child, &left, &cutting, depth + 1);
+        self.build(child + 1, &right, &cutting, depth + 1);
     }
 }
 

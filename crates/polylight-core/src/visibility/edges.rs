@@ -185,38 +185,84 @@ fn wrap_pi(t: f64) -> f64 {
 
 /// Candidate lines through the given boundary texels of a face of
 /// resolution `r` (Hough + NMS + TLS, module docs). Deterministic.
+/// Convenience wrapper around [`LineDetector`].
 #[must_use]
 pub fn detect_lines(points: &[BoundaryTexel], r: usize, settings: &EdgeSettings) -> Vec<FaceLine> {
-    let nt = settings.theta_bins.max(1);
-    let texel = 2.0 / r as f64;
-    // |c| ≤ √2 for any line meeting the square [−1,1]².
-    let c_max = std::f64::consts::SQRT_2 + texel;
-    let nc = (2.0 * c_max / texel).ceil() as usize + 1;
-    let mut acc = vec![0u32; nt * nc];
-    let trig: Vec<(f64, f64, f64)> = (0..nt)
-        .map(|k| {
-            let t = (k as f64 + 0.5) * PI / nt as f64;
-            (t, t.sin(), t.cos())
-        })
-        .collect();
-    let c_bin = |c: f64| -> usize { (((c + c_max) / texel).floor().max(0.0) as usize).min(nc - 1) };
-    for p in points {
-        let Some(theta) = p.theta else { continue };
-        let k0 = ((theta / PI * nt as f64).floor() as isize).clamp(0, nt as isize - 1);
-        let spread = settings.vote_spread as isize;
-        for dk in -spread..=spread {
-            // Bins wrap around θ = 0 ≡ π; the line through `p` at the bin's
-            // angle is the same set of points either way.
-            let k = (k0 + dk).rem_euclid(nt as isize) as usize;
-            let (_, s, co) = trig[k];
-            acc[k * nc + c_bin(-(s * p.x - co * p.y))] += 1;
+    LineDetector::new(r, settings).detect(points)
+}
+
+/// The line detector with its tables and accumulator, reusable across calls
+/// of one resolution (tree building calls it per region).
+#[derive(Debug, Clone)]
+pub struct LineDetector {
+    settings: EdgeSettings,
+    r: usize,
+    nc: usize,
+    c_max: f64,
+    /// `(θ_k, sin θ_k, cos θ_k)` per bin.
+    trig: Vec<(f64, f64, f64)>,
+    acc: Vec<u32>,
+    touched: Vec<u32>,
+}
+
+impl LineDetector {
+    /// Tables for resolution `r`.
+    #[must_use]
+    pub fn new(r: usize, settings: &EdgeSettings) -> Self {
+        let nt = settings.theta_bins.max(1);
+        let texel = 2.0 / r as f64;
+        // |c| ≤ √2 for any line meeting the square [−1,1]².
+        let c_max = std::f64::consts::SQRT_2 + texel;
+        let nc = (2.0 * c_max / texel).ceil() as usize + 1;
+        let trig = (0..nt)
+            .map(|k| {
+                let t = (k as f64 + 0.5) * PI / nt as f64;
+                (t, t.sin(), t.cos())
+            })
+            .collect();
+        Self {
+            settings: *settings,
+            r,
+            nc,
+            c_max,
+            trig,
+            acc: vec![0; nt * nc],
+            touched: Vec::new(),
         }
     }
-    // Non-maximum suppression over 3×3 neighbourhoods (θ clamped, not wrapped).
-    let mut peaks: Vec<(u32, usize)> = Vec::new();
-    for k in 0..nt {
-        for b in 0..nc {
-            let v = acc[k * nc + b];
+
+    /// Candidate lines through `points` (module docs).
+    pub fn detect(&mut self, points: &[BoundaryTexel]) -> Vec<FaceLine> {
+        let settings = self.settings;
+        let nt = self.trig.len();
+        let (nc, c_max) = (self.nc, self.c_max);
+        let texel = 2.0 / self.r as f64;
+        let c_bin =
+            |c: f64| -> usize { (((c + c_max) / texel).floor().max(0.0) as usize).min(nc - 1) };
+        self.touched.clear();
+        for p in points {
+            let Some(theta) = p.theta else { continue };
+            let k0 = ((theta / PI * nt as f64).floor() as isize).clamp(0, nt as isize - 1);
+            let spread = settings.vote_spread as isize;
+            for dk in -spread..=spread {
+                // Bins wrap around θ = 0 ≡ π; the line through `p` at the bin's
+                // angle is the same set of points either way.
+                let k = (k0 + dk).rem_euclid(nt as isize) as usize;
+                let (_, s, co) = self.trig[k];
+                let cell = k * nc + c_bin(-(s * p.x - co * p.y));
+                if self.acc[cell] == 0 {
+                    self.touched.push(cell as u32);
+                }
+                self.acc[cell] += 1;
+            }
+        }
+        // Non-maximum suppression over 3×3 neighbourhoods (θ clamped, not
+        // wrapped), visiting only cells that received votes.
+        let mut peaks: Vec<(u32, usize)> = Vec::new();
+        for &cell in &self.touched {
+            let cell = cell as usize;
+            let (k, b) = (cell / nc, cell % nc);
+            let v = self.acc[cell];
             if v < settings.min_votes {
                 continue;
             }
@@ -230,7 +276,7 @@ pub fn detect_lines(points: &[BoundaryTexel], r: usize, settings: &EdgeSettings)
                     if kk < 0 || bb < 0 || kk >= nt as isize || bb >= nc as isize {
                         continue;
                     }
-                    let w = acc[kk as usize * nc + bb as usize];
+                    let w = self.acc[kk as usize * nc + bb as usize];
                     let earlier = (dk, db) < (0, 0);
                     if w > v || (earlier && w == v) {
                         is_peak = false;
@@ -239,38 +285,41 @@ pub fn detect_lines(points: &[BoundaryTexel], r: usize, settings: &EdgeSettings)
                 }
             }
             if is_peak {
-                peaks.push((v, k * nc + b));
+                peaks.push((v, cell));
             }
         }
-    }
-    peaks.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-    let mut lines: Vec<FaceLine> = Vec::new();
-    for &(_, cell) in &peaks {
-        if lines.len() >= settings.max_candidates {
-            break;
+        for &cell in &self.touched {
+            self.acc[cell as usize] = 0;
         }
-        let (k, b) = (cell / nc, cell % nc);
-        let hough = FaceLine {
-            theta: trig[k].0,
-            c: -c_max + (b as f64 + 0.5) * texel,
-        };
-        // TLS, iterated: each refit re-selects the support around the
-        // better line (the Hough cell is only ±½ bin accurate).
-        let Some(mut line) = refine_tls(points, hough, texel) else {
-            continue;
-        };
-        for _ in 1..TLS_ITERATIONS {
-            match refine_tls(points, line, texel) {
-                Some(l) => line = l,
-                None => break,
+        peaks.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        let mut lines: Vec<FaceLine> = Vec::new();
+        for &(_, cell) in &peaks {
+            if lines.len() >= settings.max_candidates {
+                break;
+            }
+            let (k, b) = (cell / nc, cell % nc);
+            let hough = FaceLine {
+                theta: self.trig[k].0,
+                c: -c_max + (b as f64 + 0.5) * texel,
+            };
+            // TLS, iterated: each refit re-selects the support around the
+            // better line (the Hough cell is only ±½ bin accurate).
+            let Some(mut line) = refine_tls(points, hough, texel) else {
+                continue;
+            };
+            for _ in 1..TLS_ITERATIONS {
+                match refine_tls(points, line, texel) {
+                    Some(l) => line = l,
+                    None => break,
+                }
+            }
+            let duplicate = lines.iter().any(|l| same_line(l, &line, texel));
+            if !duplicate {
+                lines.push(line);
             }
         }
-        let duplicate = lines.iter().any(|l| same_line(l, &line, texel));
-        if !duplicate {
-            lines.push(line);
-        }
+        lines
     }
-    lines
 }
 
 /// Two lines closer than ~1° and half a texel are the same candidate.

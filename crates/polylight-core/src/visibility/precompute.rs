@@ -60,9 +60,15 @@ pub struct PrecomputeSettings {
     pub sh_order: usize,
 }
 
-/// Default cube-map resolution; chosen from the accuracy/cost measurements
-/// reported with the `polylight precompute` benchmark (misclassification vs R).
-pub const DEFAULT_RESOLUTION: usize = 32;
+/// Default cube-map resolution `R = 16`, chosen by measurement
+/// (`benches/precompute.rs`, dragon res2, 300–1000-vertex subsets, image mode):
+/// misclassification against fresh ray casts 2.3 % (R = 8), 1.1 % (16),
+/// 0.8 % (24), 0.4–0.6 % (32), 0.38 % (48), 0.27 % (64), while cost grows
+/// ∝ R² (≈ 1, 3, 6, 9.5, 20, 39 ms per vertex on a contended 2-core
+/// machine). R = 16 halves the error of R = 8 and is the largest resolution
+/// that keeps the 100k-vertex dragon near the 3-minute budget; ray casting
+/// dominates the cost.
+pub const DEFAULT_RESOLUTION: usize = 16;
 
 impl Default for PrecomputeSettings {
     fn default() -> Self {
