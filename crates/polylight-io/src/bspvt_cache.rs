@@ -1,9 +1,14 @@
 //! Cache files of the visibility precomputation (BSPVTs + SH visibility),
 //! in the versioned, hash-keyed container of [`crate::cache`].
 //!
-//! The input hash covers the occluding geometry (positions, normals,
-//! triangles — lights are not occluders) and every setting of the stage, so a
-//! cache made from other inputs is rejected as stale. Payload (little-endian,
+//! The container's input hash is the hash of the occluding geometry
+//! ([`geometry_hash`]: positions, normals, triangles — lights are not
+//! occluders), so a cache made for other geometry is rejected as
+//! [`CacheError::Stale`]. The stage's settings are stored in the payload; a
+//! reader that requires particular settings passes them and gets
+//! [`BspvtCacheError::SettingsMismatch`] when they differ — stale by
+//! settings. A reader that takes whatever was precomputed (the renderer)
+//! passes `None` and reports the stored settings. Payload (little-endian,
 //! version [`BSPVT_CACHE_VERSION`]):
 //!
 //! ```text
@@ -43,6 +48,13 @@ pub enum BspvtCacheError {
     /// The payload does not decode.
     #[error("{path}: malformed BSPVT payload: {reason}")]
     Malformed { path: PathBuf, reason: String },
+    /// Made with other settings than required.
+    #[error("{path} is stale: precomputed with {stored}, but {expected} is required; recompute it")]
+    SettingsMismatch {
+        path: PathBuf,
+        stored: String,
+        expected: String,
+    },
 }
 
 /// SHA-256 of the occluding geometry.
@@ -63,16 +75,6 @@ pub fn geometry_hash(positions: &[DVec3], normals: &[DVec3], triangles: &[[u32; 
         .flat_map(|i| i.to_le_bytes())
         .collect();
     h.bytes("triangles", &t);
-    h.finish()
-}
-
-/// The cache's input hash: geometry plus every setting.
-#[must_use]
-pub fn input_hash(geometry: &[u8; 32], s: &PrecomputeSettings) -> [u8; 32] {
-    let mut h = InputHasher::new();
-    h.bytes("kind", b"bspvt precompute");
-    h.bytes("geometry", geometry);
-    h.bytes("settings", &encode_settings(s));
     h.finish()
 }
 
@@ -268,38 +270,67 @@ pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
     })
 }
 
-/// Writes `pre` atomically to `path`, keyed by `input_hash`.
+/// Writes `pre` atomically to `path`, keyed by the geometry hash.
 ///
 /// # Errors
 /// If the file cannot be written.
 pub fn write_bspvt_cache(
     path: &Path,
     pre: &Precomputed,
-    input_hash: &[u8; 32],
+    geometry: &[u8; 32],
 ) -> Result<(), BspvtCacheError> {
     write_cache(
         path,
         BSPVT_CACHE_KIND,
         BSPVT_CACHE_VERSION,
-        input_hash,
+        geometry,
         &encode(pre),
     )?;
     Ok(())
 }
 
-/// Reads a cache, rejecting it unless kind, version and `input_hash` match.
+/// Reads a cache, rejecting it unless kind, version and the geometry hash
+/// match and, if `expected` is given, the stored settings equal it.
 ///
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
 pub fn read_bspvt_cache(
     path: &Path,
-    input_hash: &[u8; 32],
+    geometry: &[u8; 32],
+    expected: Option<&PrecomputeSettings>,
 ) -> Result<Precomputed, BspvtCacheError> {
-    let data = read_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, input_hash)?;
-    decode(&data).map_err(|reason| BspvtCacheError::Malformed {
+    let data = read_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry)?;
+    let pre = decode(&data).map_err(|reason| BspvtCacheError::Malformed {
         path: path.to_path_buf(),
         reason,
-    })
+    })?;
+    if let Some(e) = expected
+        && *e != pre.settings
+    {
+        return Err(BspvtCacheError::SettingsMismatch {
+            path: path.to_path_buf(),
+            stored: describe_settings(&pre.settings),
+            expected: describe_settings(e),
+        });
+    }
+    Ok(pre)
+}
+
+/// One-line human description of the settings.
+#[must_use]
+pub fn describe_settings(s: &PrecomputeSettings) -> String {
+    format!(
+        "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} sh_order={}",
+        s.resolution,
+        s.supersampling,
+        s.mode.name(),
+        s.tree.threshold,
+        s.tree.min_texels,
+        s.tree.max_depth,
+        s.tree.snap,
+        s.tree.edges.max_candidates,
+        s.sh_order
+    )
 }
 
 #[cfg(test)]
@@ -334,8 +365,7 @@ mod tests {
             &NoProgress,
         )
         .unwrap();
-        let g = geometry_hash(&origins, &normals, &[[0, 1, 0]]);
-        (pre, input_hash(&g, &settings))
+        (pre, geometry_hash(&origins, &normals, &[[0, 1, 0]]))
     }
 
     #[test]
@@ -346,7 +376,8 @@ mod tests {
             assert!(pre.trees.nodes().len() > 12);
             let p = dir.path().join(format!("c{order}.bspvt"));
             write_bspvt_cache(&p, &pre, &h).unwrap();
-            let back = read_bspvt_cache(&p, &h).unwrap();
+            let back = read_bspvt_cache(&p, &h, Some(&pre.settings)).unwrap();
+            assert_eq!(read_bspvt_cache(&p, &h, None).unwrap(), pre);
             assert_eq!(back, pre);
         }
     }
@@ -357,20 +388,12 @@ mod tests {
         let (pre, h) = sample(0);
         let p = dir.path().join("c.bspvt");
         write_bspvt_cache(&p, &pre, &h).unwrap();
-        // Other settings → other hash → stale.
+        // Required settings differ → stale by settings.
         let mut s2 = pre.settings;
         s2.tree.threshold *= 2.0;
-        let g = geometry_hash(
-            &[DVec3::ZERO, DVec3::X],
-            &[DVec3::Z, DVec3::new(0.0, 0.6, 0.8)],
-            &[[0, 1, 0]],
-        );
-        assert_eq!(input_hash(&g, &pre.settings), h);
-        let e = read_bspvt_cache(&p, &input_hash(&g, &s2)).unwrap_err();
-        assert!(
-            matches!(e, BspvtCacheError::Cache(CacheError::Stale { .. })),
-            "{e}"
-        );
+        let e = read_bspvt_cache(&p, &h, Some(&s2)).unwrap_err();
+        assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
+        assert!(e.to_string().contains("recompute"), "{e}");
         // Other geometry → stale.
         let g2 = geometry_hash(
             &[DVec3::ZERO, DVec3::Y],
@@ -378,7 +401,7 @@ mod tests {
             &[[0, 1, 0]],
         );
         assert!(matches!(
-            read_bspvt_cache(&p, &input_hash(&g2, &pre.settings)),
+            read_bspvt_cache(&p, &g2, None),
             Err(BspvtCacheError::Cache(CacheError::Stale { .. }))
         ));
         // A payload with a dangling link decodes to an error, not a panic.
