@@ -18,12 +18,19 @@ enum Command {
     /// Spherical-harmonics tools.
     #[command(subcommand)]
     Sh(cmd::sh::ShCommand),
+    /// Precomputes per-vertex visibility (BSPVTs, optional SH visibility) into a cache file.
+    Precompute(cmd::precompute::PrecomputeArgs),
+    /// Visibility-tree inspection tools.
+    #[command(subcommand)]
+    Bspvt(cmd::bspvt::BspvtCommand),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sh(c) => cmd::sh::run(c),
+        Command::Precompute(a) => cmd::precompute::run(a),
+        Command::Bspvt(c) => cmd::bspvt::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -5,6 +5,7 @@
 //! cargo bench -p polylight-core --bench precompute                 # sweep R on a vertex subset
 //! PL_BENCH_VERTICES=5000 cargo bench -p polylight-core --bench precompute
 //! PL_BENCH_FULL=1 cargo bench -p polylight-core --bench precompute # + the whole mesh at the default R
+//! PL_BENCH_FULL=only cargo bench -p polylight-core --bench precompute # only the whole mesh
 //! PL_BENCH_MESH=dragon_vrip_res4.ply.gz ...                        # another mesh
 //! ```
 //!
@@ -211,7 +212,8 @@ fn main() {
             100.0 * st.leaves_partial as f64 / leaves as f64,
         );
     };
-    {
+    let full_only = std::env::var("PL_BENCH_FULL").is_ok_and(|v| v == "only");
+    if !full_only {
         // Breakdown: ray casting alone at the default R, single thread.
         use polylight_core::visibility::TexelTable;
         use polylight_core::visibility::cubemap::trace_cube_map;
@@ -243,6 +245,9 @@ fn main() {
         );
     }
     for r in [8, 16, 24, 32, 48, 64] {
+        if full_only {
+            break;
+        }
         let s = PrecomputeSettings {
             resolution: r,
             ..Default::default()
@@ -251,28 +256,29 @@ fn main() {
         report(r, "image", &pre, secs);
     }
     let r = DEFAULT_RESOLUTION;
-    let s = PrecomputeSettings {
-        resolution: r,
-        mode: CandidateMode::Exact,
-        ..Default::default()
-    };
-    let (pre, secs) = run(&s);
-    report(r, "exact", &pre, secs);
-    for order in [4, 8, 16] {
+    if !full_only {
         let s = PrecomputeSettings {
             resolution: r,
-            sh_order: order,
+            mode: CandidateMode::Exact,
             ..Default::default()
         };
         let (pre, secs) = run(&s);
-        println!(
-            "R={r} + SH visibility n={order}: {:.3} ms/vertex ({} B/vertex SH)",
-            secs * 1e3 / ids.len() as f64,
-            polylight_core::visibility::ShVisibility::bytes_per_vertex(order)
-        );
-        drop(pre);
+        report(r, "exact", &pre, secs);
+        for order in [4, 8, 16] {
+            let s = PrecomputeSettings {
+                resolution: r,
+                sh_order: order,
+                ..Default::default()
+            };
+            let (_, secs) = run(&s);
+            println!(
+                "R={r} + SH visibility n={order}: {:.3} ms/vertex ({} B/vertex SH)",
+                secs * 1e3 / ids.len() as f64,
+                polylight_core::visibility::ShVisibility::bytes_per_vertex(order)
+            );
+        }
     }
-    if std::env::var("PL_BENCH_FULL").is_ok_and(|v| v == "1") {
+    if full_only || std::env::var("PL_BENCH_FULL").is_ok_and(|v| v == "1") {
         let s = PrecomputeSettings::default();
         let input = VertexInput {
             origins: &all_origins,

@@ -558,6 +558,16 @@ impl Bspvt {
         }
     }
 
+    /// Index of the leaf reached by `d` on face `face` (see [`Self::leaf_on_face`]).
+    #[must_use]
+    pub fn leaf_index_on_face(&self, v: usize, face: usize, d: DVec3) -> u32 {
+        let mut k = self.root(v, face);
+        while !self.nodes[k as usize].is_leaf() {
+            k = self.nodes[k as usize].child_for(d);
+        }
+        k
+    }
+
     /// `V̄` of the leaf containing direction `d` at vertex `v`.
     #[must_use]
     pub fn visibility(&self, v: usize, d: DVec3) -> f32 {
