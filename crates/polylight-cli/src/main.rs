@@ -29,6 +29,11 @@ enum Command {
     Figure(cmd::figure::FigureArgs),
     /// Renders a scene file to OpenEXR (+ a PNG beside it).
     Render(cmd::render::RenderArgs),
+    /// Precomputes per-vertex visibility (BSPVTs, optional SH visibility) into a cache file.
+    Precompute(cmd::precompute::PrecomputeArgs),
+    /// Visibility-tree inspection tools.
+    #[command(subcommand)]
+    Bspvt(cmd::bspvt::BspvtCommand),
 }
 
 fn main() -> std::process::ExitCode {
@@ -39,6 +44,8 @@ fn main() -> std::process::ExitCode {
         Command::Compare(a) => cmd::compare::run(a),
         Command::Figure(a) => cmd::figure::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::Precompute(a) => cmd::precompute::run(a),
+        Command::Bspvt(c) => cmd::bspvt::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

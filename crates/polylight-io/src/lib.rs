@@ -6,6 +6,7 @@
 
 pub mod atomic;
 pub mod brdf_cache;
+pub mod bspvt_cache;
 pub mod cache;
 pub mod figure;
 pub mod image;

@@ -30,7 +30,7 @@
 //! their [`LeafKind`] in the low bits and `V̄` in the first float.
 
 use super::cubemap::TexelTable;
-use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, detect_lines};
+use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
 use polylight_math::sphere::{SphericalPolygon, Verts, split_by_plane};
@@ -94,14 +94,20 @@ impl Node {
         } else {
             2
         };
-        Self { data: [value.clamp(0.0, 1.0), 0.0, 0.0], link: LEAF_FLAG | kind }
+        Self {
+            data: [value.clamp(0.0, 1.0), 0.0, 0.0],
+            link: LEAF_FLAG | kind,
+        }
     }
 
     /// An internal node.
     #[must_use]
     pub fn internal(normal: Vec3, child0: u32) -> Self {
         debug_assert!(child0 & LEAF_FLAG == 0);
-        Self { data: normal.to_array(), link: child0 }
+        Self {
+            data: normal.to_array(),
+            link: child0,
+        }
     }
 
     /// `true` for leaves.
@@ -120,9 +126,15 @@ impl Node {
                 1 => LeafKind::Visible,
                 _ => LeafKind::Partial,
             };
-            NodeRef::Leaf { value: self.data[0], kind }
+            NodeRef::Leaf {
+                value: self.data[0],
+                kind,
+            }
         } else {
-            NodeRef::Internal { normal: Vec3::from_array(self.data), children: [self.link, self.link + 1] }
+            NodeRef::Internal {
+                normal: Vec3::from_array(self.data),
+                children: [self.link, self.link + 1],
+            }
         }
     }
 
@@ -168,7 +180,13 @@ impl Default for TreeSettings {
     /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3`: inside §2.5's
     /// suggested ranges.
     fn default() -> Self {
-        Self { threshold: 1e-3, min_texels: 4, max_depth: 24, snap: 1e-3, edges: EdgeSettings::default() }
+        Self {
+            threshold: 1e-3,
+            min_texels: 4,
+            max_depth: 24,
+            snap: 1e-3,
+            edges: EdgeSettings::default(),
+        }
     }
 }
 
@@ -208,10 +226,11 @@ struct Builder<'a> {
     values: Vec<f64>,
     /// Index into `input.boundary` per texel, `u32::MAX` if none.
     boundary_index: Vec<u32>,
-    /// Candidate planes (rounded to f32, then widened).
-    planes: Vec<(Vec3, DVec3)>,
+    detector: LineDetector,
     nodes: Vec<Node>,
 }
+
+type Plane = (Vec3, DVec3);
 
 /// The candidate's plane rounded to the stored `f32`, and widened back.
 fn rounded_plane(line: &FaceLine, face: usize) -> (Vec3, DVec3) {
@@ -243,11 +262,16 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         weights: (0..n).map(|t| input.table.solid_angle(t)).collect(),
         values: input.values.iter().map(|&v| f64::from(v)).collect(),
         boundary_index,
-        planes: input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect(),
+        detector: LineDetector::new(r, &settings.edges),
         nodes: vec![Node::leaf(0.0)],
     };
     let ids: Vec<u32> = (0..n as u32).collect();
-    b.build(0, &ids, 0);
+    let planes: Vec<Plane> = input
+        .candidates
+        .iter()
+        .map(|l| rounded_plane(l, input.face))
+        .collect();
+    b.build(0, &ids, &planes, 0);
     out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
     root
 }
@@ -262,13 +286,22 @@ struct Moments {
 
 impl Moments {
     fn sse(&self) -> f64 {
-        if self.w > 0.0 { (self.q - self.s * self.s / self.w).max(0.0) } else { 0.0 }
+        if self.w > 0.0 {
+            (self.q - self.s * self.s / self.w).max(0.0)
+        } else {
+            0.0
+        }
     }
 }
 
 impl Builder<'_> {
     fn moments(&self, ids: &[u32], plane: Option<DVec3>) -> Moments {
-        let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: 0 };
+        let mut m = Moments {
+            w: 0.0,
+            s: 0.0,
+            q: 0.0,
+            count: 0,
+        };
         for &t in ids {
             let t = t as usize;
             if let Some(p) = plane
@@ -286,16 +319,29 @@ impl Builder<'_> {
     }
 
     /// The best plane among `planes` for `ids` (cost, plane); only planes
-    /// leaving texels on both sides count.
-    fn best_of(&self, ids: &[u32], total: &Moments, planes: &[(Vec3, DVec3)]) -> Option<(f64, (Vec3, DVec3))> {
-        let mut best: Option<(f64, (Vec3, DVec3))> = None;
+    /// leaving texels on both sides count, and those are appended to
+    /// `cutting` (a plane that does not cut a region cannot cut its parts,
+    /// so children only test these).
+    fn best_of(
+        &self,
+        ids: &[u32],
+        total: &Moments,
+        planes: &[Plane],
+        cutting: &mut Vec<Plane>,
+    ) -> Option<(f64, Plane)> {
+        let mut best: Option<(f64, Plane)> = None;
         for &(nf, nd) in planes {
             let pos = self.moments(ids, Some(nd));
             if pos.count == 0 || pos.count == ids.len() {
                 continue;
             }
-            let neg =
-                Moments { w: total.w - pos.w, s: total.s - pos.s, q: total.q - pos.q, count: total.count - pos.count };
+            cutting.push((nf, nd));
+            let neg = Moments {
+                w: total.w - pos.w,
+                s: total.s - pos.s,
+                q: total.q - pos.q,
+                count: total.count - pos.count,
+            };
             let cost = pos.sse() + neg.sse();
             if best.is_none_or(|(bc, _)| cost < bc) {
                 best = Some((cost, (nf, nd)));
@@ -304,7 +350,7 @@ impl Builder<'_> {
         best
     }
 
-    fn build(&mut self, slot: usize, ids: &[u32], depth: usize) {
+    fn build(&mut self, slot: usize, ids: &[u32], planes: &[Plane], depth: usize) {
         let total = self.moments(ids, None);
         let mu = total.s / total.w;
         let mut sse = 0.0;
@@ -318,7 +364,8 @@ impl Builder<'_> {
             self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
             return;
         }
-        let mut best = self.best_of(ids, &total, &self.planes);
+        let mut cutting = Vec::with_capacity(planes.len());
+        let mut best = self.best_of(ids, &total, planes, &mut cutting);
         if best.is_none_or(|(c, _)| sse - c < LOCAL_REDETECT_FRACTION * sse) {
             let local: Vec<BoundaryTexel> = ids
                 .iter()
@@ -327,10 +374,12 @@ impl Builder<'_> {
                     (k != u32::MAX).then(|| self.input.boundary[k as usize])
                 })
                 .collect();
-            let r = self.input.table.resolution();
-            let lines = detect_lines(&local, r, &st.edges);
-            let planes: Vec<_> = lines.iter().map(|l| rounded_plane(l, self.input.face)).collect();
-            if let Some(b) = self.best_of(ids, &total, &planes)
+            let lines = self.detector.detect(&local);
+            let planes: Vec<_> = lines
+                .iter()
+                .map(|l| rounded_plane(l, self.input.face))
+                .collect();
+            if let Some(b) = self.best_of(ids, &total, &planes, &mut cutting)
                 && best.is_none_or(|(c, _)| b.0 < c)
             {
                 best = Some(b);
@@ -342,12 +391,15 @@ impl Builder<'_> {
             let planes: Vec<_> = (1..r)
                 .flat_map(|k| {
                     let x = -1.0 + 2.0 * k as f64 / r as f64;
-                    [FaceLine::from_abc(1.0, 0.0, -x), FaceLine::from_abc(0.0, 1.0, -x)]
+                    [
+                        FaceLine::from_abc(1.0, 0.0, -x),
+                        FaceLine::from_abc(0.0, 1.0, -x),
+                    ]
                 })
                 .flatten()
                 .map(|l| rounded_plane(&l, self.input.face))
                 .collect();
-            best = self.best_of(ids, &total, &planes);
+            best = self.best_of(ids, &total, &planes, &mut cutting);
         }
         let Some((_, (nf, nd))) = best else {
             self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
@@ -365,8 +417,8 @@ impl Builder<'_> {
         self.nodes.push(Node::leaf(0.0));
         self.nodes.push(Node::leaf(0.0));
         self.nodes[slot] = Node::internal(nf, child as u32);
-        self.build(child, &left, depth + 1);
-        self.build(child + 1, &right, depth + 1);
+        self.build(child, &left, &cutting, depth + 1);
+        self.build(child + 1, &right, &cutting, depth + 1);
     }
 }
 
@@ -506,6 +558,16 @@ impl Bspvt {
         }
     }
 
+    /// Index of the leaf reached by `d` on face `face` (see [`Self::leaf_on_face`]).
+    #[must_use]
+    pub fn leaf_index_on_face(&self, v: usize, face: usize, d: DVec3) -> u32 {
+        let mut k = self.root(v, face);
+        while !self.nodes[k as usize].is_leaf() {
+            k = self.nodes[k as usize].child_for(d);
+        }
+        k
+    }
+
     /// `V̄` of the leaf containing direction `d` at vertex `v`.
     #[must_use]
     pub fn visibility(&self, v: usize, d: DVec3) -> f32 {
@@ -518,7 +580,13 @@ impl Bspvt {
     /// (including `V̄ = 0` pieces; callers skip them). This is the render-time
     /// traversal of §2.6, done in 3-D (§2.3): each internal node is one
     /// two-sided Sutherland–Hodgman split by its plane.
-    pub fn clip_polygon(&self, v: usize, face: usize, polygon: &[DVec3], visit: &mut impl FnMut(&[DVec3], f32)) {
+    pub fn clip_polygon(
+        &self,
+        v: usize,
+        face: usize,
+        polygon: &[DVec3],
+        visit: &mut impl FnMut(&[DVec3], f32),
+    ) {
         self.clip_rec(self.root(v, face), polygon, visit);
     }
 
@@ -542,8 +610,10 @@ impl Bspvt {
     /// the tree's planes. Cells of all leaves tile the face.
     #[must_use]
     pub fn leaf_cells(&self, v: usize, face: usize) -> Vec<LeafCell> {
-        let square: Verts =
-            [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().map(|&(x, y)| omega(face, x, y)).collect();
+        let square: Verts = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .iter()
+            .map(|&(x, y)| omega(face, x, y))
+            .collect();
         let mut out = Vec::new();
         self.cells_rec(self.root(v, face), &square, 0, &mut out);
         out
@@ -552,7 +622,11 @@ impl Bspvt {
     fn cells_rec(&self, k: u32, poly: &Verts, depth: usize, out: &mut Vec<LeafCell>) {
         let nd = &self.nodes[k as usize];
         if nd.is_leaf() {
-            out.push(LeafCell { vertices: poly.clone(), value: nd.data[0], depth });
+            out.push(LeafCell {
+                vertices: poly.clone(),
+                value: nd.data[0],
+                depth,
+            });
             return;
         }
         let (mut neg, mut pos) = (Verts::new(), Verts::new());
