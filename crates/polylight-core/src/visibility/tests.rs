@@ -297,3 +297,65 @@ fn clip_polygon_pieces_partition_a_light_polygon() {
         );
     }
 }
+
+/// The BVH-backed [`crate::scene::Scene`] occluder against the brute-force
+/// triangle list on the same geometry and origins: the cube maps agree
+/// except for rays grazing triangle edges (f32 BVH vs f64 Möller–Trumbore).
+#[test]
+fn scene_occluder_matches_brute_force_triangles() {
+    use crate::brdf::Lambert;
+    use crate::camera::Camera;
+    use crate::geometry::TriangleMesh;
+    use crate::light::PolygonLight;
+    use crate::scene::{Material, Scene};
+    use std::sync::Arc;
+    let soup = scene();
+    let mut positions = Vec::new();
+    let mut tris = Vec::new();
+    for t in &soup.triangles {
+        let base = positions.len() as u64;
+        positions.extend_from_slice(t);
+        tris.push([base, base + 1, base + 2]);
+    }
+    let mesh = TriangleMesh::new(positions, None, tris).unwrap();
+    let camera = Camera::look_at(
+        DVec3::new(0.0, -3.0, 1.0),
+        DVec3::ZERO,
+        DVec3::Z,
+        45.0,
+        8,
+        8,
+    )
+    .unwrap();
+    let light = PolygonLight::new(
+        vec![
+            DVec3::new(-1.0, -1.0, 5.0),
+            DVec3::new(1.0, -1.0, 5.0),
+            DVec3::new(1.0, 1.0, 5.0),
+        ],
+        [1.0; 3],
+        true,
+    )
+    .unwrap();
+    let materials = vec![Material {
+        name: "m".into(),
+        brdf: Arc::new(Lambert { albedo: [0.5; 3] }),
+    }];
+    let sc = Scene::new(camera, materials, vec![(mesh, 0)], vec![light]).unwrap();
+    let (p, n) = vertices();
+    let table = TexelTable::new(24);
+    let (mut differ, mut total) = (0usize, 0usize);
+    for v in 0..p.len() {
+        let a = trace_cube_map(&sc, p[v], n[v], &table, 1);
+        let b = trace_cube_map(&soup, p[v], n[v], &table, 1);
+        assert_eq!(a.rays, b.rays);
+        differ += a
+            .values
+            .iter()
+            .zip(&b.values)
+            .filter(|(x, y)| x != y)
+            .count();
+        total += a.values.len();
+    }
+    assert!(differ * 1000 <= total, "{differ} of {total} texels differ");
+}
