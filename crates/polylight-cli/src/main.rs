@@ -1,6 +1,7 @@
 //! The `polylight` command-line tool. The only crate that prints.
 
 mod cmd;
+mod pipeline;
 
 use clap::{Parser, Subcommand};
 

@@ -17,13 +17,35 @@ use polylight_core::progress::{NoProgress, Progress};
 use polylight_core::tonemap::ToneMap;
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::image::{png_beside, write_exr, write_png};
-use polylight_io::scene_desc::load_scene;
+use polylight_io::scene_desc::{LoadedScene, load_scene};
+
+use crate::pipeline::{brdf_tables, load_precomputed, sh_frame, visible_vertices};
+use polylight_core::brdf::sh_projection::ProjectionSettings;
+use polylight_core::render::{ShInputs, ShMethod};
+use polylight_math::sh::GauntTable;
 
 /// Rendering method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Method {
     /// Monte Carlo ground truth (direct lighting, solid-angle light sampling).
     Reference,
+    /// Proposed: BSPVT visibility + SH BRDF, analytic SH over sub-polygons (paper eq. 5).
+    Bspvt,
+    /// Wang et al. baseline: SH visibility × SH BRDF × SH light (triple products).
+    Wang,
+    /// SH shading with V ≡ 1 (no shadows; the cost floor of visibility methods).
+    Unshadowed,
+}
+
+impl Method {
+    fn sh(self) -> Option<ShMethod> {
+        match self {
+            Self::Reference => None,
+            Self::Bspvt => Some(ShMethod::Bspvt),
+            Self::Wang => Some(ShMethod::Wang),
+            Self::Unshadowed => Some(ShMethod::Unshadowed),
+        }
+    }
 }
 
 /// Shadow-ray definition.
@@ -70,6 +92,16 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    /// SH order n (bands 0 … n−1) of the SH methods.
+    #[arg(long, default_value_t = 4)]
+    pub order: usize,
+    /// Precomputed visibility of the SH methods (default: SCENE with extension `.bspvt`,
+    /// as written by `polylight precompute`).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// View bins N_t of the BRDF SH tables (θo discretisation).
+    #[arg(long, default_value_t = 90)]
+    pub bins: usize,
 }
 
 /// An indicatif bar behind the library's progress trait.
@@ -125,9 +157,13 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             VisibilityArg::Light => Visibility::ToLight,
         },
     };
+    if let Some(method) = args.method.sh() {
+        return render_sh(args, &loaded, method, threads);
+    }
     let t1 = Instant::now();
     let (w, h) = (scene.camera().width(), scene.camera().height());
     let result = match args.method {
+        Method::Bspvt | Method::Wang | Method::Unshadowed => unreachable!("handled above"),
         Method::Reference if args.per_vertex => {
             let hits = PrimaryHits::trace(scene);
             let seen = hits
@@ -215,6 +251,81 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         });
         let text = serde_json::to_string_pretty(&json)? + "\n";
         write_bytes_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `--method bspvt|wang|unshadowed`: per-vertex SH shading of the vertices
+/// the camera sees, then the shared image formation.
+fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads: usize) -> Result<()> {
+    let scene = &loaded.scene;
+    let order = args.order;
+    let settings = ProjectionSettings { order, bins: args.bins, ..ProjectionSettings::default() };
+    let tables = brdf_tables(loaded, &args.scene, None, settings)?;
+    let cache_path = args.cache.clone().unwrap_or_else(|| crate::cmd::precompute::default_cache_path(&args.scene));
+    let pre = match method {
+        ShMethod::Unshadowed => None,
+        _ => Some(load_precomputed(loaded, &cache_path, &args.scene)?),
+    };
+    if method == ShMethod::Wang && pre.as_ref().and_then(|p| p.sh.as_ref()).is_none_or(|v| v.order() < order) {
+        bail!(
+            "{} has no SH visibility of order {order}; rerun `polylight precompute {} --sh-orders {order}`",
+            cache_path.display(),
+            args.scene.display()
+        );
+    }
+    let gaunt = (method == ShMethod::Wang).then(|| GauntTable::new(order));
+    let inputs = ShInputs {
+        scene,
+        tables: &tables,
+        trees: pre.as_ref().map(|p| &p.trees),
+        visibility_sh: pre.as_ref().and_then(|p| p.sh.as_ref()),
+        gaunt: gaunt.as_ref(),
+    };
+    let t = Instant::now();
+    let hits = PrimaryHits::trace(scene);
+    let primary_s = t.elapsed().as_secs_f64();
+    let visible = visible_vertices(loaded, &hits);
+    let (image, cache, times) = sh_frame(&inputs, method, order, &hits, &visible)?;
+    for p in [Some(&args.output), args.stats.as_ref()].into_iter().flatten() {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
+        }
+    }
+    write_exr(&args.output, &image).with_context(|| format!("writing {}", args.output.display()))?;
+    let png = png_beside(&args.output);
+    write_png(&png, &image, &ToneMap { exposure: args.exposure }).with_context(|| format!("writing {}", png.display()))?;
+    eprintln!(
+        "{} n={order}: {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
+        method.name(),
+        visible.len(),
+        times.light_s * 1e3,
+        times.view_s * 1e3,
+        times.gather_s * 1e3,
+        cache.stats.pieces,
+        cache.stats.integrated,
+        args.output.display(),
+        png.display()
+    );
+    if let Some(path) = &args.stats {
+        let json = serde_json::json!({
+            "scene": args.scene.display().to_string(),
+            "method": method.name(),
+            "order": order,
+            "threads": threads,
+            "visible_vertices": visible.len(),
+            "vertices": scene.positions().len(),
+            "primary_seconds": primary_s,
+            "light_step_seconds": times.light_s,
+            "view_step_seconds": times.view_s,
+            "gather_seconds": times.gather_s,
+            "pieces": cache.stats.pieces,
+            "integrated_polygons": cache.stats.integrated,
+            "materials": loaded.material_notes,
+            "output": args.output.display().to_string(),
+        });
+        write_bytes_atomic(path, (serde_json::to_string_pretty(&json)? + "\n").as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
