@@ -1,7 +1,9 @@
 //! Shadow-ray throughput on the Stanford dragon (res2, 202k triangles) on a
 //! floor, as in the MC reference: rays from random surface vertices (offset
 //! origins) towards random points of a quad light, any-hit occlusion to
-//! infinity and to the light, on a 2-thread pool (issue target ≥ 4 Mrays/s).
+//! infinity and to the light, on a 2-thread pool (issue target ≥ 4 Mrays/s);
+//! and the reference renderer's pattern — shadow rays from the camera's
+//! primary hits in pixel order — which is far more coherent.
 //!
 //! Needs `../shared/data/meshes/dragon_vrip_res2.ply.gz`; prints a notice
 //! and does nothing without it. (A minimal ASCII-PLY reader lives here because
@@ -92,6 +94,34 @@ fn bench(c: &mut Criterion) {
             (offset_ray_origin(p, n, 0.01, d), d, (q - p).length())
         })
         .collect();
+    // The reference's pattern: primary hits of the scenes/dragon.toml camera
+    // (320 × 180) in pixel order, 8 light samples each.
+    let cam = polylight_core::camera::Camera::look_at(
+        DVec3::new(0.35, 0.5 + y0, 1.35),
+        DVec3::new(-0.02, 0.3 + y0, 0.0),
+        DVec3::Y,
+        45.0,
+        320,
+        180,
+    )
+    .unwrap();
+    let mut pixel_rays = Vec::new();
+    for py in 0..180 {
+        for px in 0..320 {
+            let d = cam.pixel_direction(px, py);
+            let Some(h) = accel.closest_hit(cam.eye(), d, f64::INFINITY) else {
+                continue;
+            };
+            let p = cam.eye() + d * h.t;
+            let [a, b2, c2] = triangles[h.triangle as usize].map(|k| positions[k as usize]);
+            let n = (b2 - a).cross(c2 - a).normalize();
+            for _ in 0..8 {
+                let q = light(rng.next_f64(), rng.next_f64());
+                let dir = (q - p).normalize();
+                pixel_rays.push((offset_ray_origin(p, n, 0.01, dir), dir, (q - p).length()));
+            }
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(THREADS)
         .build()
@@ -128,6 +158,25 @@ fn bench(c: &mut Criterion) {
             })
         });
     });
+    g.finish();
+    let mut g = c.benchmark_group("shadow_rays_dragon_res2_pixel_order");
+    g.throughput(Throughput::Elements(pixel_rays.len() as u64));
+    g.sample_size(10);
+    g.bench_function("occluded_to_infinity_2_threads", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                pixel_rays
+                    .par_iter()
+                    .with_min_len(1024)
+                    .filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY))
+                    .count()
+            })
+        });
+    });
+    g.finish();
+    let mut g = c.benchmark_group("closest_hit_dragon_res2");
+    g.throughput(Throughput::Elements(RAYS as u64));
+    g.sample_size(10);
     g.bench_function("closest_hit_2_threads", |bch| {
         bch.iter(|| {
             pool.install(|| {
