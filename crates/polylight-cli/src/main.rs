@@ -35,6 +35,9 @@ enum Command {
     /// Visibility-tree inspection tools.
     #[command(subcommand)]
     Bspvt(cmd::bspvt::BspvtCommand),
+    /// The paper's experiment as one command: precompute, reference, proposed
+    /// and Wang et al. at n = 4, 8, 16, then report.md, results.json and figures.
+    Paper(Box<cmd::paper::PaperArgs>),
 }
 
 fn main() -> std::process::ExitCode {
@@ -47,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Render(a) => cmd::render::run(a),
         Command::Precompute(a) => cmd::precompute::run(a),
         Command::Bspvt(c) => cmd::bspvt::run(c),
+        Command::Paper(a) => cmd::paper::run(*a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

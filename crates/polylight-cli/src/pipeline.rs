@@ -58,7 +58,12 @@ pub fn brdf_tables(
             CacheOutcome::Created => format!("projected in {:.1} s", t.elapsed().as_secs_f64()),
             CacheOutcome::Replaced(why) => format!("re-projected in {:.1} s ({why})", t.elapsed().as_secs_f64()),
         };
-        eprintln!("BRDF `{name}`: SH order {} × {} view bins, {what} ({})", settings.order, settings.bins, cache.display());
+        eprintln!(
+            "BRDF `{name}`: SH order {} × {} view bins, {what} ({})",
+            settings.order,
+            settings.bins,
+            cache.display()
+        );
         out.push(Arc::new(table));
     }
     Ok(out)

@@ -8,10 +8,7 @@ use std::path::Path;
 use std::process::Command;
 
 fn polylight(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_polylight"))
-        .args(args)
-        .output()
-        .expect("run polylight")
+    Command::new(env!("CARGO_BIN_EXE_polylight")).args(args).output().expect("run polylight")
 }
 
 fn constant(w: usize, h: usize, v: f32) -> Image {
@@ -28,11 +25,7 @@ fn s(p: &Path) -> &str {
 #[test]
 fn compare_json_reports_closed_form_metrics_and_writes_a_heatmap() {
     let dir = tempfile::tempdir().unwrap();
-    let (a, b, h) = (
-        dir.path().join("a.exr"),
-        dir.path().join("b.exr"),
-        dir.path().join("err.png"),
-    );
+    let (a, b, h) = (dir.path().join("a.exr"), dir.path().join("b.exr"), dir.path().join("err.png"));
     // Reference 0.5; test 0.75 on one pixel of 16, one channel → RMSE = 0.25 √(1/48).
     let reference = constant(4, 4, 0.5);
     let mut test = reference.clone();
@@ -40,11 +33,7 @@ fn compare_json_reports_closed_form_metrics_and_writes_a_heatmap() {
     write_exr(&a, &test).unwrap();
     write_exr(&b, &reference).unwrap();
     let out = polylight(&["compare", s(&a), s(&b), "--json", "--heatmap", s(&h)]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rmse = j["linear"]["rmse"].as_f64().unwrap();
     assert!((rmse - 0.25 / 48f64.sqrt()).abs() < 1e-12, "{j}");
@@ -83,11 +72,7 @@ fn compare_errors_name_the_problem() {
 #[test]
 fn figure_composes_labelled_panels_with_a_crop() {
     let dir = tempfile::tempdir().unwrap();
-    let (p1, p2, fig) = (
-        dir.path().join("r.png"),
-        dir.path().join("p.exr"),
-        dir.path().join("fig.png"),
-    );
+    let (p1, p2, fig) = (dir.path().join("r.png"), dir.path().join("p.exr"), dir.path().join("fig.png"));
     write_png(&p1, &constant(30, 20, 0.2), &ToneMap::default()).unwrap();
     write_exr(&p2, &constant(30, 20, 0.8)).unwrap();
     let out = polylight(&[
@@ -105,11 +90,7 @@ fn figure_composes_labelled_panels_with_a_crop() {
         "--zoom",
         "3",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let img = read_png_rgb8(&fig).unwrap();
     // Default style: padding 8, text scale 2; cell width = max(30, label "Reference" = 106).
     let cell_w = (9 * 6 - 1) * 2;

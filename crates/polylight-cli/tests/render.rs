@@ -26,8 +26,7 @@ fn render_writes_exr_png_and_stats_deterministically() {
     let o = render(&a, &["--threads", "1", "--stats", stats.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(dir.path().join("a.png").exists());
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(json["spp"], 4);
     assert!(json["shadow_rays"].as_u64().unwrap() > 0);
     let b = dir.path().join("b.exr");

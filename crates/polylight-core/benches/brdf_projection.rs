@@ -20,8 +20,7 @@ fn bench(c: &mut Criterion) {
         let t = table.clone().with_lookup(lookup);
         group.bench_function(format!("merl_{}_n16_90bins", lookup.name()), |b| {
             b.iter(|| {
-                BrdfShTable::project(black_box(&t), ProjectionSettings::default(), &NoProgress)
-                    .expect("valid settings")
+                BrdfShTable::project(black_box(&t), ProjectionSettings::default(), &NoProgress).expect("valid settings")
             })
         });
     }

@@ -24,8 +24,7 @@ use polylight_core::progress::NoProgress;
 use polylight_core::scene::{Material, Scene};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::{
-    CandidateMode, Occluder, PrecomputeSettings, Precomputed, VertexInput, precompute,
-    scene_ray_origins,
+    CandidateMode, Occluder, PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins,
 };
 use polylight_math::DVec3;
 use polylight_math::rng::Pcg32;
@@ -56,21 +55,14 @@ fn read_ply_gz(path: &std::path::Path) -> (Vec<DVec3>, Vec<[u64; 3]>) {
     for _ in 0..nv {
         line.clear();
         r.read_line(&mut line).unwrap();
-        let v: Vec<f64> = line
-            .split_whitespace()
-            .take(3)
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let v: Vec<f64> = line.split_whitespace().take(3).map(|x| x.parse().unwrap()).collect();
         p.push(DVec3::new(v[0], v[1], v[2]));
     }
     let mut tris = Vec::with_capacity(nf);
     for _ in 0..nf {
         line.clear();
         r.read_line(&mut line).unwrap();
-        let v: Vec<u64> = line
-            .split_whitespace()
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let v: Vec<u64> = line.split_whitespace().map(|x| x.parse().unwrap()).collect();
         for k in 2..v[0] as usize {
             tris.push([v[1], v[k], v[k + 1]]);
         }
@@ -86,13 +78,7 @@ fn random_dir(rng: &mut Pcg32) -> DVec3 {
 }
 
 /// (misclassification rate, mean |V̄ − V|) over `k` random directions per vertex.
-fn accuracy(
-    scene: &Scene,
-    origins: &[DVec3],
-    normals: &[DVec3],
-    pre: &Precomputed,
-    k: usize,
-) -> (f64, f64) {
+fn accuracy(scene: &Scene, origins: &[DVec3], normals: &[DVec3], pre: &Precomputed, k: usize) -> (f64, f64) {
     let (mut wrong, mut err, mut n) = (0usize, 0.0, 0usize);
     for v in 0..origins.len() {
         let mut rng = Pcg32::from_key(&[v as u64, 99]);
@@ -109,38 +95,18 @@ fn accuracy(
 }
 
 fn main() {
-    let mesh_name =
-        std::env::var("PL_BENCH_MESH").unwrap_or_else(|_| "dragon_vrip_res2.ply.gz".into());
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/meshes")
-        .join(&mesh_name);
+    let mesh_name = std::env::var("PL_BENCH_MESH").unwrap_or_else(|_| "dragon_vrip_res2.ply.gz".into());
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/meshes").join(&mesh_name);
     if !path.exists() {
-        eprintln!(
-            "notice: {} not found; precompute benchmark skipped",
-            path.display()
-        );
+        eprintln!("notice: {} not found; precompute benchmark skipped", path.display());
         return;
     }
-    let subset: usize = std::env::var("PL_BENCH_VERTICES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2000);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
+    let subset: usize = std::env::var("PL_BENCH_VERTICES").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let t0 = Instant::now();
     let (p, tris) = read_ply_gz(&path);
     let mesh = TriangleMesh::new(p, None, tris).expect("mesh");
-    let camera = Camera::look_at(
-        DVec3::new(0.0, 0.1, 0.5),
-        DVec3::ZERO,
-        DVec3::Y,
-        45.0,
-        64,
-        64,
-    )
-    .unwrap();
+    let camera = Camera::look_at(DVec3::new(0.0, 0.1, 0.5), DVec3::ZERO, DVec3::Y, 45.0, 64, 64).unwrap();
     let light = PolygonLight::new(
         vec![
             DVec3::new(-1.0, 0.9, 1.0),
@@ -152,10 +118,7 @@ fn main() {
         true,
     )
     .unwrap();
-    let materials = vec![Material {
-        name: "white".into(),
-        brdf: Arc::new(Lambert { albedo: [0.8; 3] }),
-    }];
+    let materials = vec![Material { name: "white".into(), brdf: Arc::new(Lambert { albedo: [0.8; 3] }) }];
     let scene = Scene::new(camera, materials, vec![(mesh, 0)], vec![light]).expect("scene");
     let all_origins = scene_ray_origins(&scene);
     let nv = all_origins.len();
@@ -168,32 +131,15 @@ fn main() {
     let ids: Vec<usize> = (0..nv).step_by(stride).take(subset).collect();
     let origins: Vec<DVec3> = ids.iter().map(|&v| all_origins[v]).collect();
     let normals: Vec<DVec3> = ids.iter().map(|&v| scene.normals()[v]).collect();
-    let input = VertexInput {
-        origins: &origins,
-        normals: &normals,
-    };
-    println!(
-        "subset: {} vertices (every {stride}th), 2 threads, 64 random test rays per vertex",
-        ids.len()
-    );
+    let input = VertexInput { origins: &origins, normals: &normals };
+    println!("subset: {} vertices (every {stride}th), 2 threads, 64 random test rays per vertex", ids.len());
     println!(
         "{:>4} {:>6} {:>10} {:>10} {:>10} {:>9} {:>9} {:>7} {:>8} {:>9}",
-        "R",
-        "mode",
-        "ms/vertex",
-        "Mrays/s",
-        "extrap.s",
-        "misclass",
-        "mean|e|",
-        "nodes/v",
-        "B/vertex",
-        "partial%"
+        "R", "mode", "ms/vertex", "Mrays/s", "extrap.s", "misclass", "mean|e|", "nodes/v", "B/vertex", "partial%"
     );
     let run = |s: &PrecomputeSettings| {
         let t = Instant::now();
-        let pre = pool
-            .install(|| precompute(&scene, input, s, &NoProgress))
-            .unwrap();
+        let pre = pool.install(|| precompute(&scene, input, s, &NoProgress)).unwrap();
         (pre, t.elapsed().as_secs_f64())
     };
     let report = |r: usize, mode: &str, pre: &Precomputed, secs: f64| {
@@ -248,28 +194,17 @@ fn main() {
         if full_only {
             break;
         }
-        let s = PrecomputeSettings {
-            resolution: r,
-            ..Default::default()
-        };
+        let s = PrecomputeSettings { resolution: r, ..Default::default() };
         let (pre, secs) = run(&s);
         report(r, "image", &pre, secs);
     }
     let r = DEFAULT_RESOLUTION;
     if !full_only {
-        let s = PrecomputeSettings {
-            resolution: r,
-            mode: CandidateMode::Exact,
-            ..Default::default()
-        };
+        let s = PrecomputeSettings { resolution: r, mode: CandidateMode::Exact, ..Default::default() };
         let (pre, secs) = run(&s);
         report(r, "exact", &pre, secs);
         for order in [4, 8, 16] {
-            let s = PrecomputeSettings {
-                resolution: r,
-                sh_order: order,
-                ..Default::default()
-            };
+            let s = PrecomputeSettings { resolution: r, sh_order: order, ..Default::default() };
             let (_, secs) = run(&s);
             println!(
                 "R={r} + SH visibility n={order}: {:.3} ms/vertex ({} B/vertex SH)",
@@ -280,14 +215,9 @@ fn main() {
     }
     if full_only || std::env::var("PL_BENCH_FULL").is_ok_and(|v| v == "1") {
         let s = PrecomputeSettings::default();
-        let input = VertexInput {
-            origins: &all_origins,
-            normals: scene.normals(),
-        };
+        let input = VertexInput { origins: &all_origins, normals: scene.normals() };
         let t = Instant::now();
-        let pre = pool
-            .install(|| precompute(&scene, input, &s, &NoProgress))
-            .unwrap();
+        let pre = pool.install(|| precompute(&scene, input, &s, &NoProgress)).unwrap();
         let secs = t.elapsed().as_secs_f64();
         let st = pre.trees.stats();
         println!(

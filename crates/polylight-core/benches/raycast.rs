@@ -22,19 +22,13 @@ const RAYS: usize = 200_000;
 const THREADS: usize = 2;
 
 fn load_dragon() -> Option<TriangleMesh> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/meshes/dragon_vrip_res2.ply.gz");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/meshes/dragon_vrip_res2.ply.gz");
     let Ok(raw) = std::fs::read(&path) else {
-        eprintln!(
-            "notice: {} not found; skipping the ray-casting bench",
-            path.display()
-        );
+        eprintln!("notice: {} not found; skipping the ray-casting bench", path.display());
         return None;
     };
     let mut text = String::new();
-    flate2::read::GzDecoder::new(&raw[..])
-        .read_to_string(&mut text)
-        .ok()?;
+    flate2::read::GzDecoder::new(&raw[..]).read_to_string(&mut text).ok()?;
     let mut lines = text.lines();
     let (mut nv, mut nf) = (0, 0);
     for l in lines.by_ref() {
@@ -48,20 +42,12 @@ fn load_dragon() -> Option<TriangleMesh> {
     }
     let mut p = Vec::with_capacity(nv);
     for l in lines.by_ref().take(nv) {
-        let v: Vec<f64> = l
-            .split_whitespace()
-            .take(3)
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let v: Vec<f64> = l.split_whitespace().take(3).map(|x| x.parse().unwrap()).collect();
         p.push(DVec3::new(v[0], v[1], v[2]) * 5.0);
     }
     let mut t = Vec::with_capacity(nf);
     for l in lines.take(nf) {
-        let v: Vec<u64> = l
-            .split_whitespace()
-            .skip(1)
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let v: Vec<u64> = l.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();
         t.push([v[0], v[1], v[2]]);
     }
     TriangleMesh::new(p, None, t).ok()
@@ -122,14 +108,8 @@ fn bench(c: &mut Criterion) {
             }
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(THREADS)
-        .build()
-        .unwrap();
-    let blocked = rays
-        .iter()
-        .filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY))
-        .count();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(THREADS).build().unwrap();
+    let blocked = rays.iter().filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY)).count();
     eprintln!(
         "dragon res2 + floor: {} triangles, {RAYS} shadow rays, {:.1}% blocked",
         accel.primitive_count(),
@@ -141,21 +121,13 @@ fn bench(c: &mut Criterion) {
     g.bench_function("occluded_to_infinity_2_threads", |bch| {
         bch.iter(|| {
             pool.install(|| {
-                rays.par_iter()
-                    .with_min_len(1024)
-                    .filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY))
-                    .count()
+                rays.par_iter().with_min_len(1024).filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY)).count()
             })
         });
     });
     g.bench_function("occluded_to_light_2_threads", |bch| {
         bch.iter(|| {
-            pool.install(|| {
-                rays.par_iter()
-                    .with_min_len(1024)
-                    .filter(|(o, d, t)| accel.occluded(*o, *d, *t))
-                    .count()
-            })
+            pool.install(|| rays.par_iter().with_min_len(1024).filter(|(o, d, t)| accel.occluded(*o, *d, *t)).count())
         });
     });
     g.finish();

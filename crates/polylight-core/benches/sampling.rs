@@ -19,19 +19,11 @@ fn bench(c: &mut Criterion) {
     ];
     let mut g = c.benchmark_group("sampler");
     g.throughput(Throughput::Elements(SAMPLES_PER_POINT as u64));
-    for strat in [
-        SamplingStrategy::Rectangle,
-        SamplingStrategy::Triangles,
-        SamplingStrategy::Area,
-    ] {
+    for strat in [SamplingStrategy::Rectangle, SamplingStrategy::Triangles, SamplingStrategy::Area] {
         g.bench_function(format!("quad_{strat:?}_new+16"), |b| {
             let mut rng = Pcg32::from_key(&[1]);
             b.iter(|| {
-                let o = DVec3::new(
-                    rng.next_f64() - 0.5,
-                    0.2 * rng.next_f64(),
-                    rng.next_f64() - 0.5,
-                );
+                let o = DVec3::new(rng.next_f64() - 0.5, 0.2 * rng.next_f64(), rng.next_f64() - 0.5);
                 let s = SphericalPolygonSampler::with_strategy(&quad, o, strat).unwrap();
                 let mut acc = 0.0;
                 for _ in 0..SAMPLES_PER_POINT {

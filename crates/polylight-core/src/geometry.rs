@@ -409,6 +409,56 @@ pub fn offset_ray_origin(p: DVec3, n: DVec3, extent: f64, dir: DVec3) -> DVec3 {
     if n.dot(dir) >= 0.0 { p + n * delta } else { p - n * delta }
 }
 
+/// Watertight ray–triangle intersection (Woop, Benthin, Wald, "Watertight
+/// Ray/Triangle Intersection", JCGT 2(1), 2013): the vertices are sheared
+/// into a frame where the ray is the +z axis, and the three 2-D edge
+/// functions are evaluated from the *shared* transformed vertices, so a ray
+/// through an edge or vertex shared by two triangles hits at least one of
+/// them. obvhs's Möller–Trumbore test lets rays through shared edges escape,
+/// which leaks light through closed meshes and split quads (found by the
+/// fully-blocked-light render test). Edge functions that come out exactly 0
+/// are recomputed in f64, as the paper recommends. Returns `t` or ∞.
+#[inline]
+fn intersect_watertight(tri: &Triangle, ray: &Ray) -> f32 {
+    let d = ray.direction;
+    let ad = d.abs();
+    let kz = if ad.x > ad.y {
+        if ad.x > ad.z { 0 } else { 2 }
+    } else if ad.y > ad.z {
+        1
+    } else {
+        2
+    };
+    let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    let (sx, sy, sz) = (d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+    let (a, b, c) = (tri.v0 - ray.origin, tri.v1 - ray.origin, tri.v2 - ray.origin);
+    let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
+    let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
+    let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        let f = |p: f32, q: f32, r: f32, s: f32| (f64::from(p) * f64::from(q) - f64::from(r) * f64::from(s)) as f32;
+        u = f(cx, by, cy, bx);
+        v = f(ax, cy, ay, cx);
+        w = f(bx, ay, by, ax);
+    }
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return f32::INFINITY;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return f32::INFINITY;
+    }
+    let t_scaled = u * (sz * a[kz]) + v * (sz * b[kz]) + w * (sz * c[kz]);
+    let t = t_scaled / det;
+    if t >= ray.tmin && t <= ray.tmax { t } else { f32::INFINITY }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -549,48 +599,29 @@ mod tests {
             assert!(a.occluded(o, -d, f64::INFINITY), "inward {p} dir {d}");
         }
     }
-}
 
-/// Watertight ray–triangle intersection (Woop, Benthin, Wald, "Watertight
-/// Ray/Triangle Intersection", JCGT 2(1), 2013): the vertices are sheared
-/// into a frame where the ray is the +z axis, and the three 2-D edge
-/// functions are evaluated from the *shared* transformed vertices, so a ray
-/// through an edge or vertex shared by two triangles hits at least one of
-/// them. obvhs's Möller–Trumbore test lets rays through shared edges escape,
-/// which leaks light through closed meshes and split quads (found by the
-/// fully-blocked-light render test). Edge functions that come out exactly 0
-/// are recomputed in f64, as the paper recommends. Returns `t` or ∞.
-#[inline]
-fn intersect_watertight(tri: &Triangle, ray: &Ray) -> f32 {
-    let d = ray.direction;
-    let ad = d.abs();
-    let kz = if ad.x > ad.y { if ad.x > ad.z { 0 } else { 2 } } else if ad.y > ad.z { 1 } else { 2 };
-    let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
-    if d[kz] < 0.0 {
-        std::mem::swap(&mut kx, &mut ky);
+    /// Rays through the shared diagonal of a split quad must hit (the
+    /// watertightness Möller–Trumbore lacked): a grid of rays exactly on the
+    /// edge x = −z, from vertices of a floor grid below.
+    #[test]
+    fn rays_through_a_shared_edge_do_not_leak() {
+        let p = vec![
+            DVec3::new(-3.0, 0.75, -3.0),
+            DVec3::new(3.0, 0.75, -3.0),
+            DVec3::new(3.0, 0.75, 3.0),
+            DVec3::new(-3.0, 0.75, 3.0),
+        ];
+        let accel = Accel::build(&p, &[[0, 3, 1], [1, 3, 2]]);
+        let mut leaks = 0;
+        for k in -20..=20 {
+            let x = f64::from(k) * 0.125;
+            let origin = DVec3::new(x, 0.0, -x);
+            for dir in [DVec3::Y, DVec3::new(-0.25, 1.0, 0.25).normalize(), DVec3::new(0.5, 1.0, -0.5).normalize()] {
+                if !accel.occluded(origin, dir, f64::INFINITY) {
+                    leaks += 1;
+                }
+            }
+        }
+        assert_eq!(leaks, 0);
     }
-    let (sx, sy, sz) = (d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
-    let (a, b, c) = (tri.v0 - ray.origin, tri.v1 - ray.origin, tri.v2 - ray.origin);
-    let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
-    let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
-    let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
-    let mut u = cx * by - cy * bx;
-    let mut v = ax * cy - ay * cx;
-    let mut w = bx * ay - by * ax;
-    if u == 0.0 || v == 0.0 || w == 0.0 {
-        let f = |p: f32, q: f32, r: f32, s: f32| (f64::from(p) * f64::from(q) - f64::from(r) * f64::from(s)) as f32;
-        u = f(cx, by, cy, bx);
-        v = f(ax, cy, ay, cx);
-        w = f(bx, ay, by, ax);
-    }
-    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-        return f32::INFINITY;
-    }
-    let det = u + v + w;
-    if det == 0.0 {
-        return f32::INFINITY;
-    }
-    let t_scaled = u * (sz * a[kz]) + v * (sz * b[kz]) + w * (sz * c[kz]);
-    let t = t_scaled / det;
-    if t >= ray.tmin && t <= ray.tmax { t } else { f32::INFINITY }
 }

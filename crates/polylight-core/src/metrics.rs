@@ -152,32 +152,16 @@ fn stats(
 ///
 /// # Errors
 /// Different sizes, inconsistent buffers, or no covered pixel.
-pub fn compare(
-    test: &Image,
-    reference: &Image,
-    tone: &ToneMap,
-) -> Result<Comparison, MetricsError> {
+pub fn compare(test: &Image, reference: &Image, tone: &ToneMap) -> Result<Comparison, MetricsError> {
     check_same_size(test, reference)?;
-    let covered: Vec<usize> = (0..test.pixels.len())
-        .filter(|&i| test.coverage[i] || reference.coverage[i])
-        .collect();
+    let covered: Vec<usize> = (0..test.pixels.len()).filter(|&i| test.coverage[i] || reference.coverage[i]).collect();
     if covered.is_empty() {
         return Err(MetricsError::NoCoveredPixels);
     }
-    let coverage_mismatches = (0..test.pixels.len())
-        .filter(|&i| test.coverage[i] != reference.coverage[i])
-        .count();
-    let lin = |i: usize| {
-        (
-            test.pixels[i].map(f64::from),
-            reference.pixels[i].map(f64::from),
-        )
-    };
+    let coverage_mismatches = (0..test.pixels.len()).filter(|&i| test.coverage[i] != reference.coverage[i]).count();
+    let lin = |i: usize| (test.pixels[i].map(f64::from), reference.pixels[i].map(f64::from));
     let tm = |i: usize| {
-        (
-            test.pixels[i].map(|v| tone.apply(f64::from(v))),
-            reference.pixels[i].map(|v| tone.apply(f64::from(v))),
-        )
+        (test.pixels[i].map(|v| tone.apply(f64::from(v))), reference.pixels[i].map(|v| tone.apply(f64::from(v))))
     };
     Ok(Comparison {
         covered_pixels: covered.len(),
@@ -196,20 +180,12 @@ pub fn cubehelix(lambda: f64) -> [f64; 3] {
     const START: f64 = 0.5;
     const ROTATIONS: f64 = -1.5;
     const HUE: f64 = 1.0;
-    let l = if lambda.is_nan() {
-        0.0
-    } else {
-        lambda.clamp(0.0, 1.0)
-    };
+    let l = if lambda.is_nan() { 0.0 } else { lambda.clamp(0.0, 1.0) };
     let phi = 2.0 * std::f64::consts::PI * (START / 3.0 + ROTATIONS * l);
     let amp = HUE * l * (1.0 - l) / 2.0;
     let (s, c) = phi.sin_cos();
-    [
-        l + amp * (-0.148_61 * c + 1.782_77 * s),
-        l + amp * (-0.292_27 * c - 0.906_49 * s),
-        l + amp * (1.972_94 * c),
-    ]
-    .map(|v| v.clamp(0.0, 1.0))
+    [l + amp * (-0.148_61 * c + 1.782_77 * s), l + amp * (-0.292_27 * c - 0.906_49 * s), l + amp * (1.972_94 * c)]
+        .map(|v| v.clamp(0.0, 1.0))
 }
 
 /// Side of a square of the checkerboard marking uncovered pixels.
@@ -221,11 +197,7 @@ pub const HEATMAP_CHECKER: usize = 8;
 ///
 /// # Errors
 /// As [`compare`] (size mismatch, inconsistent buffers).
-pub fn error_heatmap(
-    test: &Image,
-    reference: &Image,
-    scale: Option<f64>,
-) -> Result<(Rgb8Image, f64), MetricsError> {
+pub fn error_heatmap(test: &Image, reference: &Image, scale: Option<f64>) -> Result<(Rgb8Image, f64), MetricsError> {
     check_same_size(test, reference)?;
     let n = test.pixels.len();
     let err: Vec<Option<f64>> = (0..n)
@@ -252,11 +224,7 @@ pub fn error_heatmap(
             let c = match err[i] {
                 Some(e) => cubehelix(e / scale).map(|v| (v * 255.0).round() as u8),
                 None => {
-                    let g = if (x / HEATMAP_CHECKER + y / HEATMAP_CHECKER) % 2 == 0 {
-                        40
-                    } else {
-                        64
-                    };
+                    let g = if (x / HEATMAP_CHECKER + y / HEATMAP_CHECKER) % 2 == 0 { 40 } else { 64 };
                     [g; 3]
                 }
             };
@@ -376,12 +344,7 @@ mod tests {
         let expect = 12.92 * (f64::from(0.002f32) - f64::from(0.001f32));
         assert!((c.tone_mapped.rmse - expect).abs() < 1e-15);
         // Above 1 everything clamps to white: no tone-mapped difference.
-        let c = compare(
-            &constant(2, 2, [3.0; 3]),
-            &constant(2, 2, [9.0; 3]),
-            &ToneMap::default(),
-        )
-        .unwrap();
+        let c = compare(&constant(2, 2, [3.0; 3]), &constant(2, 2, [9.0; 3]), &ToneMap::default()).unwrap();
         assert_eq!(c.tone_mapped.rmse, 0.0);
         assert_eq!(c.linear.rmse, 6.0);
     }
@@ -392,16 +355,10 @@ mod tests {
         let e = compare(&Image::new(3, 2), &Image::new(2, 3), &t).unwrap_err();
         assert!(matches!(e, MetricsError::SizeMismatch { .. }));
         assert!(e.to_string().contains("3×2 vs 2×3"));
-        assert_eq!(
-            compare(&Image::new(3, 2), &Image::new(3, 2), &t).unwrap_err(),
-            MetricsError::NoCoveredPixels
-        );
+        assert_eq!(compare(&Image::new(3, 2), &Image::new(3, 2), &t).unwrap_err(), MetricsError::NoCoveredPixels);
         let mut bad = Image::new(3, 2);
         bad.pixels.pop();
-        assert!(matches!(
-            compare(&bad, &Image::new(3, 2), &t),
-            Err(MetricsError::Inconsistent(_))
-        ));
+        assert!(matches!(compare(&bad, &Image::new(3, 2), &t), Err(MetricsError::Inconsistent(_))));
         assert!(error_heatmap(&Image::new(1, 2), &Image::new(2, 1), None).is_err());
     }
 
@@ -441,10 +398,7 @@ mod tests {
         let half = cubehelix(0.5).map(|v| (v * 255.0).round() as u8);
         let got = h.get(5, 4);
         for c in 0..3 {
-            assert!(
-                (i32::from(got[c]) - i32::from(half[c])).abs() <= 1,
-                "{got:?} vs {half:?}"
-            );
+            assert!((i32::from(got[c]) - i32::from(half[c])).abs() <= 1, "{got:?} vs {half:?}");
         }
         assert_eq!(h.get(15, 15), [40; 3]);
         // An explicit scale saturates larger errors.

@@ -38,11 +38,7 @@ impl Default for ToneMap {
 #[must_use]
 pub fn srgb_oetf(y: f64) -> f64 {
     let y = if y.is_nan() { 0.0 } else { y.clamp(0.0, 1.0) };
-    if y <= SRGB_LINEAR_THRESHOLD {
-        12.92 * y
-    } else {
-        1.055 * y.powf(1.0 / 2.4) - 0.055
-    }
+    if y <= SRGB_LINEAR_THRESHOLD { 12.92 * y } else { 1.055 * y.powf(1.0 / 2.4) - 0.055 }
 }
 
 /// Inverse of [`srgb_oetf`] on `[0, 1]` (for tests and for reading PNGs back
@@ -50,11 +46,7 @@ pub fn srgb_oetf(y: f64) -> f64 {
 #[must_use]
 pub fn srgb_eotf(v: f64) -> f64 {
     let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
-    if v <= 12.92 * SRGB_LINEAR_THRESHOLD {
-        v / 12.92
-    } else {
-        ((v + 0.055) / 1.055).powf(2.4)
-    }
+    if v <= 12.92 * SRGB_LINEAR_THRESHOLD { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
 }
 
 impl ToneMap {
@@ -77,11 +69,7 @@ impl ToneMap {
         Rgb8Image {
             width: img.width,
             height: img.height,
-            pixels: img
-                .pixels
-                .iter()
-                .map(|p| p.map(|c| self.apply_u8(f64::from(c))))
-                .collect(),
+            pixels: img.pixels.iter().map(|p| p.map(|c| self.apply_u8(f64::from(c)))).collect(),
         }
     }
 }
@@ -101,11 +89,7 @@ impl Rgb8Image {
     /// A `width × height` image filled with `colour`.
     #[must_use]
     pub fn filled(width: usize, height: usize, colour: [u8; 3]) -> Self {
-        Self {
-            width,
-            height,
-            pixels: vec![colour; width * height],
-        }
+        Self { width, height, pixels: vec![colour; width * height] }
     }
 
     /// Pixel `(x, y)`.
@@ -114,12 +98,7 @@ impl Rgb8Image {
     /// If `(x, y)` is outside the image.
     #[must_use]
     pub fn get(&self, x: usize, y: usize) -> [u8; 3] {
-        assert!(
-            x < self.width && y < self.height,
-            "pixel ({x}, {y}) outside {}×{}",
-            self.width,
-            self.height
-        );
+        assert!(x < self.width && y < self.height, "pixel ({x}, {y}) outside {}×{}", self.width, self.height);
         self.pixels[y * self.width + x]
     }
 

@@ -10,9 +10,7 @@ use polylight_core::brdf::{Brdf, Lambert};
 use polylight_core::camera::Camera;
 use polylight_core::film::PrimaryHits;
 use polylight_core::geometry::TriangleMesh;
-use polylight_core::integrator::reference::{
-    ReferenceSettings, Visibility, render_per_pixel, render_per_vertex,
-};
+use polylight_core::integrator::reference::{ReferenceSettings, Visibility, render_per_pixel, render_per_vertex};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::NoProgress;
 use polylight_core::scene::{Material, Scene};
@@ -52,12 +50,7 @@ fn floor(n: usize, s: f64) -> TriangleMesh {
 
 /// A horizontal square `[-h, h]²` at height `y`, facing down (normal −y).
 fn square_facing_down(h: f64, y: f64) -> Vec<DVec3> {
-    vec![
-        DVec3::new(-h, y, -h),
-        DVec3::new(h, y, -h),
-        DVec3::new(h, y, h),
-        DVec3::new(-h, y, h),
-    ]
+    vec![DVec3::new(-h, y, -h), DVec3::new(h, y, -h), DVec3::new(h, y, h), DVec3::new(-h, y, h)]
 }
 
 fn light() -> PolygonLight {
@@ -68,20 +61,9 @@ fn light() -> PolygonLight {
 }
 
 fn scene(with_occluder: bool, width: usize) -> Scene {
-    let camera = Camera::look_at(
-        DVec3::new(0.0, 3.0, 0.0),
-        DVec3::ZERO,
-        DVec3::Z,
-        60.0,
-        width,
-        width,
-    )
-    .unwrap();
+    let camera = Camera::look_at(DVec3::new(0.0, 3.0, 0.0), DVec3::ZERO, DVec3::Z, 60.0, width, width).unwrap();
     let brdf: Arc<dyn Brdf> = Arc::new(Lambert { albedo: ALBEDO });
-    let materials = vec![Material {
-        name: "white".into(),
-        brdf,
-    }];
+    let materials = vec![Material { name: "white".into(), brdf }];
     let mut meshes = vec![(floor(8, 2.0), 0)];
     if with_occluder {
         let v = square_facing_down(0.3, 0.5);
@@ -142,11 +124,7 @@ fn exact(x: DVec3, occluder: Option<&[DVec3]>) -> [f64; 3] {
 
 fn check_against_exact(with_occluder: bool) {
     let s = scene(with_occluder, 16);
-    let settings = ReferenceSettings {
-        spp: 256,
-        seed: 7,
-        visibility: Visibility::ToInfinity,
-    };
+    let settings = ReferenceSettings { spp: 256, seed: 7, visibility: Visibility::ToInfinity };
     let out = render_per_pixel(&s, &settings, &NoProgress).unwrap();
     let occ = square_facing_down(0.3, 0.5);
     let cam = s.camera();
@@ -211,11 +189,7 @@ fn exact_helper_vs_area_quadrature() {
     let (mut e_free, mut e_occ) = (0.0, 0.0);
     for j in 0..m {
         for i in 0..m {
-            let p = DVec3::new(
-                -0.5 + (i as f64 + 0.5) / m as f64,
-                1.0,
-                -0.5 + (j as f64 + 0.5) / m as f64,
-            );
+            let p = DVec3::new(-0.5 + (i as f64 + 0.5) / m as f64, 1.0, -0.5 + (j as f64 + 0.5) / m as f64);
             let d = p - x;
             let r2 = d.length_squared();
             let c = d.y / r2.sqrt();
@@ -237,43 +211,22 @@ fn exact_helper_vs_area_quadrature() {
 #[test]
 fn results_are_bit_identical_for_any_thread_count() {
     let s = scene(true, 12);
-    let settings = ReferenceSettings {
-        spp: 16,
-        seed: 3,
-        visibility: Visibility::ToLight,
-    };
+    let settings = ReferenceSettings { spp: 16, seed: 3, visibility: Visibility::ToLight };
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let px = render_per_pixel(&s, &settings, &NoProgress).unwrap();
-                let hits = PrimaryHits::trace(&s);
-                let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
-                (px, pv)
-            })
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let px = render_per_pixel(&s, &settings, &NoProgress).unwrap();
+            let hits = PrimaryHits::trace(&s);
+            let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
+            (px, pv)
+        })
     };
     let (a, b) = (run(1), run(2));
-    let bits = |img: &[[f32; 3]]| {
-        img.iter()
-            .flatten()
-            .map(|v| v.to_bits())
-            .collect::<Vec<_>>()
-    };
+    let bits = |img: &[[f32; 3]]| img.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.0.image.pixels), bits(&b.0.image.pixels));
     assert_eq!(bits(&a.0.variance), bits(&b.0.variance));
     assert_eq!(a.1, b.1);
     // A different seed does change the result (the test can fail).
-    let other = render_per_pixel(
-        &s,
-        &ReferenceSettings {
-            seed: 4,
-            ..settings
-        },
-        &NoProgress,
-    )
-    .unwrap();
+    let other = render_per_pixel(&s, &ReferenceSettings { seed: 4, ..settings }, &NoProgress).unwrap();
     assert_ne!(bits(&a.0.image.pixels), bits(&other.image.pixels));
 }
 
@@ -283,11 +236,7 @@ fn results_are_bit_identical_for_any_thread_count() {
 fn per_vertex_reference_and_image_formation() {
     let s = scene(false, 16);
     let hits = PrimaryHits::trace(&s);
-    let settings = ReferenceSettings {
-        spp: 256,
-        seed: 1,
-        visibility: Visibility::ToInfinity,
-    };
+    let settings = ReferenceSettings { spp: 256, seed: 1, visibility: Visibility::ToInfinity };
     let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
     let seen = hits.visible_vertices(s.triangles(), s.positions().len());
     let mut checked = 0;
@@ -312,11 +261,7 @@ fn per_vertex_reference_and_image_formation() {
     // A linear function of position is reproduced exactly by barycentric
     // interpolation, so the gathered image must equal it at each pixel's hit.
     let f = |p: DVec3| [p.x + 2.0 * p.z + 3.0, 1.0 - p.x, 0.5 + p.z];
-    let lin: Vec<[f32; 3]> = s
-        .positions()
-        .iter()
-        .map(|p| f(*p).map(|v| v as f32))
-        .collect();
+    let lin: Vec<[f32; 3]> = s.positions().iter().map(|p| f(*p).map(|v| v as f32)).collect();
     let img = hits.gather(s.triangles(), &lin);
     let cam = s.camera();
     for y in 0..16 {

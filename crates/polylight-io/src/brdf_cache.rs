@@ -84,19 +84,12 @@ pub enum CacheOutcome {
 ///
 /// # Errors
 /// If a source file cannot be read.
-pub fn input_hash(
-    source: BrdfSource<'_>,
-    settings: &ProjectionSettings,
-) -> Result<[u8; 32], BrdfCacheError> {
+pub fn input_hash(source: BrdfSource<'_>, settings: &ProjectionSettings) -> Result<[u8; 32], BrdfCacheError> {
     let mut h = InputHasher::new();
     h.u64("format", u64::from(FORMAT_VERSION));
     match source {
         BrdfSource::File { path, lookup } => {
-            h.file("merl-file", path)
-                .map_err(|source| BrdfCacheError::Input {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
+            h.file("merl-file", path).map_err(|source| BrdfCacheError::Input { path: path.to_path_buf(), source })?;
             h.bytes("lookup", lookup.name().as_bytes());
         }
         BrdfSource::Analytic(b) => {
@@ -132,38 +125,21 @@ pub fn encode(table: &BrdfShTable) -> Vec<u8> {
 /// # Errors
 /// [`BrdfCacheError::Payload`] when sizes or settings are inconsistent.
 pub fn decode(path: &Path, payload: &[u8]) -> Result<BrdfShTable, BrdfCacheError> {
-    let bad = |reason: String| BrdfCacheError::Payload {
-        path: path.to_path_buf(),
-        reason,
-    };
+    let bad = |reason: String| BrdfCacheError::Payload { path: path.to_path_buf(), reason };
     if payload.len() < 32 {
         return Err(bad(format!("{} bytes is too short", payload.len())));
     }
-    let u = |i: usize| {
-        u64::from_le_bytes(payload[8 * i..8 * i + 8].try_into().expect("8 bytes")) as usize
-    };
-    let settings = ProjectionSettings {
-        order: u(0),
-        bins: u(1),
-        n_theta: u(2),
-        n_phi: u(3),
-    };
-    settings
-        .validate()
-        .map_err(|e| bad(format!("settings {settings:?}: {e}")))?;
+    let u = |i: usize| u64::from_le_bytes(payload[8 * i..8 * i + 8].try_into().expect("8 bytes")) as usize;
+    let settings = ProjectionSettings { order: u(0), bins: u(1), n_theta: u(2), n_phi: u(3) };
+    settings.validate().map_err(|e| bad(format!("settings {settings:?}: {e}")))?;
     let body = &payload[32..];
     let n = settings.bins.checked_mul(settings.stored_per_bin());
     if n.and_then(|n| n.checked_mul(24)) != Some(body.len()) {
-        return Err(bad(format!(
-            "{} coefficient bytes do not match {settings:?}",
-            body.len()
-        )));
+        return Err(bad(format!("{} coefficient bytes do not match {settings:?}", body.len())));
     }
     let coeffs: Vec<[f64; 3]> = body
         .chunks_exact(24)
-        .map(|c| {
-            [0, 1, 2].map(|i| f64::from_le_bytes(c[8 * i..8 * i + 8].try_into().expect("8 bytes")))
-        })
+        .map(|c| [0, 1, 2].map(|i| f64::from_le_bytes(c[8 * i..8 * i + 8].try_into().expect("8 bytes"))))
         .collect();
     if coeffs.iter().flatten().any(|v| !v.is_finite()) {
         return Err(bad("non-finite coefficient".into()));
@@ -192,9 +168,7 @@ pub fn load_or_project(
             Ok(_) => CacheOutcome::Replaced("settings in payload differ".into()),
             Err(e) => CacheOutcome::Replaced(e.to_string()),
         },
-        Err(CacheError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
-            CacheOutcome::Created
-        }
+        Err(CacheError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => CacheOutcome::Created,
         Err(e) => CacheOutcome::Replaced(e.to_string()),
     };
     let table = BrdfShTable::project(brdf, settings, progress)?;
@@ -209,12 +183,7 @@ mod tests {
     use polylight_core::progress::NoProgress;
 
     fn settings() -> ProjectionSettings {
-        ProjectionSettings {
-            order: 4,
-            bins: 3,
-            n_theta: 16,
-            n_phi: 16,
-        }
+        ProjectionSettings { order: 4, bins: 3, n_theta: 16, n_phi: 16 }
     }
 
     #[test]
@@ -222,11 +191,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("t.brdfsh");
         let a = NganFit::fruitwood_241();
-        let (t1, o1) =
-            load_or_project(&p, BrdfSource::Analytic(&a), &a, settings(), &NoProgress).unwrap();
+        let (t1, o1) = load_or_project(&p, BrdfSource::Analytic(&a), &a, settings(), &NoProgress).unwrap();
         assert_eq!(o1, CacheOutcome::Created);
-        let (t2, o2) =
-            load_or_project(&p, BrdfSource::Analytic(&a), &a, settings(), &NoProgress).unwrap();
+        let (t2, o2) = load_or_project(&p, BrdfSource::Analytic(&a), &a, settings(), &NoProgress).unwrap();
         assert_eq!(o2, CacheOutcome::Hit);
         assert_eq!(t1, t2);
         // A decoded table equals a fresh projection (lobe weights included).
@@ -234,15 +201,9 @@ mod tests {
         assert_eq!(t2, fresh);
 
         // Other settings → stale → recomputed.
-        let s2 = ProjectionSettings {
-            n_phi: 32,
-            ..settings()
-        };
+        let s2 = ProjectionSettings { n_phi: 32, ..settings() };
         let (_, o3) = load_or_project(&p, BrdfSource::Analytic(&a), &a, s2, &NoProgress).unwrap();
-        assert!(
-            matches!(o3, CacheOutcome::Replaced(ref r) if r.contains("stale")),
-            "{o3:?}"
-        );
+        assert!(matches!(o3, CacheOutcome::Replaced(ref r) if r.contains("stale")), "{o3:?}");
 
         // Another BRDF → stale.
         let l = Lambert { albedo: [0.5; 3] };
@@ -270,14 +231,8 @@ mod tests {
         assert_ne!(h1, h2);
         assert_ne!(h1, h3);
         assert!(
-            input_hash(
-                BrdfSource::File {
-                    path: &dir.path().join("missing"),
-                    lookup: MerlLookup::Nearest
-                },
-                &s
-            )
-            .is_err()
+            input_hash(BrdfSource::File { path: &dir.path().join("missing"), lookup: MerlLookup::Nearest }, &s)
+                .is_err()
         );
     }
 

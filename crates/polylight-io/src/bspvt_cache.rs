@@ -28,9 +28,7 @@ use crate::cache::{CacheError, InputHasher, read_cache, write_cache};
 use glam::DVec3;
 use polylight_core::visibility::bspvt::{Bspvt, Node, TreeSettings};
 use polylight_core::visibility::edges::EdgeSettings;
-use polylight_core::visibility::{
-    CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility,
-};
+use polylight_core::visibility::{CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
 use std::path::{Path, PathBuf};
 
 /// Cache kind tag.
@@ -50,30 +48,17 @@ pub enum BspvtCacheError {
     Malformed { path: PathBuf, reason: String },
     /// Made with other settings than required.
     #[error("{path} is stale: precomputed with {stored}, but {expected} is required; recompute it")]
-    SettingsMismatch {
-        path: PathBuf,
-        stored: String,
-        expected: String,
-    },
+    SettingsMismatch { path: PathBuf, stored: String, expected: String },
 }
 
 /// SHA-256 of the occluding geometry.
 #[must_use]
 pub fn geometry_hash(positions: &[DVec3], normals: &[DVec3], triangles: &[[u32; 3]]) -> [u8; 32] {
     let mut h = InputHasher::new();
-    let f64s = |v: &[DVec3]| -> Vec<u8> {
-        v.iter()
-            .flat_map(|p| p.to_array())
-            .flat_map(f64::to_le_bytes)
-            .collect()
-    };
+    let f64s = |v: &[DVec3]| -> Vec<u8> { v.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect() };
     h.bytes("positions", &f64s(positions));
     h.bytes("normals", &f64s(normals));
-    let t: Vec<u8> = triangles
-        .iter()
-        .flatten()
-        .flat_map(|i| i.to_le_bytes())
-        .collect();
+    let t: Vec<u8> = triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
     h.bytes("triangles", &t);
     h.finish()
 }
@@ -142,12 +127,7 @@ impl<'a> Reader<'a> {
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.data.len())
-            .ok_or_else(|| {
-                format!(
-                    "truncated while reading {what} ({n} bytes at offset {})",
-                    self.pos
-                )
-            })?;
+            .ok_or_else(|| format!("truncated while reading {what} ({n} bytes at offset {})", self.pos))?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -156,27 +136,19 @@ impl<'a> Reader<'a> {
         Ok(self.take(1, what)?[0])
     }
     fn u32(&mut self, what: &str) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(
-            self.take(4, what)?.try_into().expect("4 bytes"),
-        ))
+        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().expect("4 bytes")))
     }
     fn u64(&mut self, what: &str) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(
-            self.take(8, what)?.try_into().expect("8 bytes"),
-        ))
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
     }
     fn f64(&mut self, what: &str) -> Result<f64, String> {
-        Ok(f64::from_le_bytes(
-            self.take(8, what)?.try_into().expect("8 bytes"),
-        ))
+        Ok(f64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
     }
     fn len(&mut self, count: u64, size: usize, what: &str) -> Result<usize, String> {
         let n = usize::try_from(count).map_err(|_| format!("{what}: count {count} too large"))?;
         n.checked_mul(size)
             .filter(|&b| b <= self.data.len() - self.pos)
-            .ok_or_else(|| {
-                format!("{what}: {count} entries do not fit in the remaining payload")
-            })?;
+            .ok_or_else(|| format!("{what}: {count} entries do not fit in the remaining payload"))?;
         Ok(n)
     }
 }
@@ -208,20 +180,11 @@ pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
     let settings = PrecomputeSettings {
         resolution,
         supersampling,
-        tree: TreeSettings {
-            threshold,
-            min_texels,
-            max_depth,
-            snap,
-            edges,
-        },
+        tree: TreeSettings { threshold, min_texels, max_depth, snap, edges },
         mode,
         sh_order,
     };
-    let stats = PrecomputeStats {
-        rays: r.u64("rays")?,
-        split_faces: r.u64("split_faces")?,
-    };
+    let stats = PrecomputeStats { rays: r.u64("rays")?, split_faces: r.u64("split_faces")? };
     let nv = r.u64("vertex count")?;
     let nn = r.u64("node count")?;
     let nn = r.len(nn, 16, "nodes")?;
@@ -230,10 +193,7 @@ pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
         .chunks_exact(16)
         .map(|c| {
             let f = |k: usize| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4 bytes"));
-            Node {
-                data: [f(0), f(1), f(2)],
-                link: u32::from_le_bytes(c[12..16].try_into().expect("4 bytes")),
-            }
+            Node { data: [f(0), f(1), f(2)], link: u32::from_le_bytes(c[12..16].try_into().expect("4 bytes")) }
         })
         .collect();
     let nroots = r.len(nv.saturating_mul(6), 4, "roots")?;
@@ -247,11 +207,7 @@ pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
     let sh = if stored == 0 {
         None
     } else {
-        let n = r.len(
-            nv.saturating_mul((stored * stored) as u64),
-            4,
-            "SH coefficients",
-        )?;
+        let n = r.len(nv.saturating_mul((stored * stored) as u64), 4, "SH coefficients")?;
         let c: Vec<f32> = r
             .take(n * 4, "SH coefficients")?
             .chunks_exact(4)
@@ -262,30 +218,15 @@ pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
     if r.pos != data.len() {
         return Err(format!("{} trailing bytes", data.len() - r.pos));
     }
-    Ok(Precomputed {
-        settings,
-        trees,
-        sh,
-        stats,
-    })
+    Ok(Precomputed { settings, trees, sh, stats })
 }
 
 /// Writes `pre` atomically to `path`, keyed by the geometry hash.
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_bspvt_cache(
-    path: &Path,
-    pre: &Precomputed,
-    geometry: &[u8; 32],
-) -> Result<(), BspvtCacheError> {
-    write_cache(
-        path,
-        BSPVT_CACHE_KIND,
-        BSPVT_CACHE_VERSION,
-        geometry,
-        &encode(pre),
-    )?;
+pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, geometry: &[u8; 32]) -> Result<(), BspvtCacheError> {
+    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry, &encode(pre))?;
     Ok(())
 }
 
@@ -300,10 +241,7 @@ pub fn read_bspvt_cache(
     expected: Option<&PrecomputeSettings>,
 ) -> Result<Precomputed, BspvtCacheError> {
     let data = read_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry)?;
-    let pre = decode(&data).map_err(|reason| BspvtCacheError::Malformed {
-        path: path.to_path_buf(),
-        reason,
-    })?;
+    let pre = decode(&data).map_err(|reason| BspvtCacheError::Malformed { path: path.to_path_buf(), reason })?;
     if let Some(e) = expected
         && *e != pre.settings
     {
@@ -350,21 +288,9 @@ mod tests {
     fn sample(sh_order: usize) -> (Precomputed, [u8; 32]) {
         let origins = vec![DVec3::ZERO, DVec3::X];
         let normals = vec![DVec3::Z, DVec3::new(0.0, 0.6, 0.8)];
-        let settings = PrecomputeSettings {
-            resolution: 12,
-            sh_order,
-            ..Default::default()
-        };
-        let pre = precompute(
-            &Cone,
-            VertexInput {
-                origins: &origins,
-                normals: &normals,
-            },
-            &settings,
-            &NoProgress,
-        )
-        .unwrap();
+        let settings = PrecomputeSettings { resolution: 12, sh_order, ..Default::default() };
+        let pre =
+            precompute(&Cone, VertexInput { origins: &origins, normals: &normals }, &settings, &NoProgress).unwrap();
         (pre, geometry_hash(&origins, &normals, &[[0, 1, 0]]))
     }
 
@@ -395,15 +321,8 @@ mod tests {
         assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
         assert!(e.to_string().contains("recompute"), "{e}");
         // Other geometry → stale.
-        let g2 = geometry_hash(
-            &[DVec3::ZERO, DVec3::Y],
-            &[DVec3::Z, DVec3::new(0.0, 0.6, 0.8)],
-            &[[0, 1, 0]],
-        );
-        assert!(matches!(
-            read_bspvt_cache(&p, &g2, None),
-            Err(BspvtCacheError::Cache(CacheError::Stale { .. }))
-        ));
+        let g2 = geometry_hash(&[DVec3::ZERO, DVec3::Y], &[DVec3::Z, DVec3::new(0.0, 0.6, 0.8)], &[[0, 1, 0]]);
+        assert!(matches!(read_bspvt_cache(&p, &g2, None), Err(BspvtCacheError::Cache(CacheError::Stale { .. }))));
         // A payload with a dangling link decodes to an error, not a panic.
         let mut bytes = encode(&pre);
         bytes.truncate(bytes.len() - 3);
@@ -412,10 +331,6 @@ mod tests {
         let off = 4 + 4 + 1 + 4 + 8 + 4 + 4 + 8 + 16 + 16 + 16;
         // First node's link → far out of range (node 0 is a root; make it internal with a bad link).
         bad[off + 12..off + 16].copy_from_slice(&0x7fff_fff0u32.to_le_bytes());
-        assert!(
-            decode(&bad).unwrap_err().contains("links"),
-            "{:?}",
-            decode(&bad).err()
-        );
+        assert!(decode(&bad).unwrap_err().contains("links"), "{:?}", decode(&bad).err());
     }
 }

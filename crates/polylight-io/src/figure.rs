@@ -137,23 +137,12 @@ pub enum FigureError {
 #[must_use]
 pub fn text_width(text: &str, scale: usize) -> usize {
     let n = text.chars().count();
-    if n == 0 {
-        0
-    } else {
-        (n * font::ADVANCE - 1) * scale
-    }
+    if n == 0 { 0 } else { (n * font::ADVANCE - 1) * scale }
 }
 
 /// Draws `text` with its top-left corner at `(x, y)`; pixels outside the
 /// image are skipped.
-pub fn draw_text(
-    img: &mut Rgb8Image,
-    x: usize,
-    y: usize,
-    text: &str,
-    scale: usize,
-    colour: [u8; 3],
-) {
+pub fn draw_text(img: &mut Rgb8Image, x: usize, y: usize, text: &str, scale: usize, colour: [u8; 3]) {
     for (k, c) in text.chars().enumerate() {
         let g = font::glyph(c);
         let x0 = x + k * font::ADVANCE * scale;
@@ -218,35 +207,22 @@ pub fn zoomed(src: &Rgb8Image, crop: &Crop) -> Rgb8Image {
 /// # Errors
 /// No panels, an empty crop, a crop outside an image, inconsistent panel
 /// buffers, or a figure larger than [`MAX_FIGURE_SIDE`].
-pub fn compose(
-    panels: &[Panel],
-    crop: Option<&Crop>,
-    style: &FigureStyle,
-) -> Result<Rgb8Image, FigureError> {
+pub fn compose(panels: &[Panel], crop: Option<&Crop>, style: &FigureStyle) -> Result<Rgb8Image, FigureError> {
     if panels.is_empty() {
         return Err(FigureError::NoPanels);
     }
     for (i, p) in panels.iter().enumerate() {
         if p.image.pixels.len() != p.image.width * p.image.height {
-            return Err(FigureError::Inconsistent {
-                panel: i,
-                label: p.label.clone(),
-            });
+            return Err(FigureError::Inconsistent { panel: i, label: p.label.clone() });
         }
     }
     if let Some(c) = crop {
         if c.width == 0 || c.height == 0 || c.zoom == 0 {
-            return Err(FigureError::EmptyCrop {
-                width: c.width,
-                height: c.height,
-                zoom: c.zoom,
-            });
+            return Err(FigureError::EmptyCrop { width: c.width, height: c.height, zoom: c.zoom });
         }
         for (i, p) in panels.iter().enumerate() {
             let fits = c.x.checked_add(c.width).is_some_and(|r| r <= p.image.width)
-                && c.y
-                    .checked_add(c.height)
-                    .is_some_and(|b| b <= p.image.height);
+                && c.y.checked_add(c.height).is_some_and(|b| b <= p.image.height);
             if !fits {
                 return Err(FigureError::CropOutside {
                     panel: i,
@@ -265,26 +241,14 @@ pub fn compose(
     let scale = style.text_scale.max(1);
     let label_h = font::GLYPH_HEIGHT * scale;
     let big = |v: usize| v.min(MAX_FIGURE_SIDE + 1);
-    let (crop_w, crop_h) = crop.map_or((0, 0), |c| {
-        (
-            big(c.width.saturating_mul(c.zoom)),
-            big(c.height.saturating_mul(c.zoom)),
-        )
-    });
+    let (crop_w, crop_h) =
+        crop.map_or((0, 0), |c| (big(c.width.saturating_mul(c.zoom)), big(c.height.saturating_mul(c.zoom))));
     let img_w = panels.iter().map(|p| p.image.width).max().unwrap_or(0);
     let img_h = panels.iter().map(|p| p.image.height).max().unwrap_or(0);
-    let lab_w = panels
-        .iter()
-        .map(|p| text_width(&p.label, scale))
-        .max()
-        .unwrap_or(0);
+    let lab_w = panels.iter().map(|p| text_width(&p.label, scale)).max().unwrap_or(0);
     let cell_w = img_w.max(crop_w).max(lab_w);
     let cell_h = label_h + pad + img_h + if crop.is_some() { pad + crop_h } else { 0 };
-    let cols = if style.columns == 0 {
-        panels.len()
-    } else {
-        style.columns.min(panels.len())
-    };
+    let cols = if style.columns == 0 { panels.len() } else { style.columns.min(panels.len()) };
     let rows = panels.len().div_ceil(cols);
     let width = pad.saturating_add(cols.saturating_mul(cell_w.saturating_add(pad)));
     let height = pad.saturating_add(rows.saturating_mul(cell_h.saturating_add(pad)));
@@ -299,14 +263,7 @@ pub fn compose(
         let iy = cy + label_h + pad;
         blit(&mut out, &p.image, cx, iy);
         if let Some(c) = crop {
-            frame(
-                &mut out,
-                cx + c.x,
-                iy + c.y,
-                c.width,
-                c.height,
-                style.crop_colour,
-            );
+            frame(&mut out, cx + c.x, iy + c.y, c.width, c.height, style.crop_colour);
             let zy = iy + img_h + pad;
             blit(&mut out, &zoomed(&p.image, c), cx, zy);
             frame(&mut out, cx, zy, crop_w, crop_h, style.crop_colour);
@@ -351,16 +308,9 @@ mod tests {
 
     #[test]
     fn layout_has_the_documented_size_and_places_images() {
-        let panels: Vec<Panel> = (0..3)
-            .map(|k| Panel {
-                image: gradient(20, 10, k),
-                label: char::from(b'A' + k).to_string(),
-            })
-            .collect();
-        let style = FigureStyle {
-            columns: 2,
-            ..FigureStyle::default()
-        };
+        let panels: Vec<Panel> =
+            (0..3).map(|k| Panel { image: gradient(20, 10, k), label: char::from(b'A' + k).to_string() }).collect();
+        let style = FigureStyle { columns: 2, ..FigureStyle::default() };
         let fig = compose(&panels, None, &style).unwrap();
         // cell 20 × (16 + 8 + 10) = 20 × 34; 2 columns, 2 rows, padding 8.
         assert_eq!((fig.width, fig.height), (8 + 2 * 28, 8 + 2 * 42));
@@ -374,22 +324,10 @@ mod tests {
     #[test]
     fn crops_are_nearest_neighbour_magnified_and_framed() {
         let panels = vec![
-            Panel {
-                image: gradient(30, 20, 1),
-                label: "Reference".into(),
-            },
-            Panel {
-                image: gradient(30, 20, 2),
-                label: "Proposed".into(),
-            },
+            Panel { image: gradient(30, 20, 1), label: "Reference".into() },
+            Panel { image: gradient(30, 20, 2), label: "Proposed".into() },
         ];
-        let crop = Crop {
-            x: 5,
-            y: 6,
-            width: 4,
-            height: 3,
-            zoom: 4,
-        };
+        let crop = Crop { x: 5, y: 6, width: 4, height: 3, zoom: 4 };
         let z = zoomed(&panels[0].image, &crop);
         assert_eq!((z.width, z.height), (16, 12));
         for y in 0..12 {
@@ -415,54 +353,15 @@ mod tests {
     fn bad_inputs_are_errors() {
         let s = FigureStyle::default();
         assert_eq!(compose(&[], None, &s).unwrap_err(), FigureError::NoPanels);
-        let p = vec![Panel {
-            image: gradient(10, 10, 0),
-            label: "a".into(),
-        }];
-        let c = Crop {
-            x: 8,
-            y: 0,
-            width: 4,
-            height: 2,
-            zoom: 2,
-        };
+        let p = vec![Panel { image: gradient(10, 10, 0), label: "a".into() }];
+        let c = Crop { x: 8, y: 0, width: 4, height: 2, zoom: 2 };
         let e = compose(&p, Some(&c), &s).unwrap_err();
-        assert!(
-            matches!(e, FigureError::CropOutside { panel: 0, .. }),
-            "{e}"
-        );
-        let c = Crop {
-            x: 0,
-            y: 0,
-            width: 4,
-            height: 2,
-            zoom: 0,
-        };
-        assert!(matches!(
-            compose(&p, Some(&c), &s),
-            Err(FigureError::EmptyCrop { .. })
-        ));
-        let c = Crop {
-            x: 0,
-            y: 0,
-            width: 4,
-            height: 2,
-            zoom: usize::MAX,
-        };
-        assert!(matches!(
-            compose(&p, Some(&c), &s),
-            Err(FigureError::TooLarge { .. })
-        ));
-        let c = Crop {
-            x: usize::MAX,
-            y: 0,
-            width: 4,
-            height: 2,
-            zoom: 1,
-        };
-        assert!(matches!(
-            compose(&p, Some(&c), &s),
-            Err(FigureError::CropOutside { .. })
-        ));
+        assert!(matches!(e, FigureError::CropOutside { panel: 0, .. }), "{e}");
+        let c = Crop { x: 0, y: 0, width: 4, height: 2, zoom: 0 };
+        assert!(matches!(compose(&p, Some(&c), &s), Err(FigureError::EmptyCrop { .. })));
+        let c = Crop { x: 0, y: 0, width: 4, height: 2, zoom: usize::MAX };
+        assert!(matches!(compose(&p, Some(&c), &s), Err(FigureError::TooLarge { .. })));
+        let c = Crop { x: usize::MAX, y: 0, width: 4, height: 2, zoom: 1 };
+        assert!(matches!(compose(&p, Some(&c), &s), Err(FigureError::CropOutside { .. })));
     }
 }

@@ -109,10 +109,7 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
     exr::prelude::Image::from_layer(layer)
         .write()
         .to_buffered(&mut buf)
-        .map_err(|e| ImageError::EncodeExr {
-            path: path.to_path_buf(),
-            msg: e.to_string(),
-        })?;
+        .map_err(|e| ImageError::EncodeExr { path: path.to_path_buf(), msg: e.to_string() })?;
     write_bytes_atomic(path, buf.get_ref())?;
     Ok(())
 }
@@ -125,10 +122,7 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
 pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
     use exr::prelude::traits::*;
     use exr::prelude::{RgbaChannels, Vec2};
-    let bytes = std::fs::read(path).map_err(|source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let decoded = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -147,11 +141,7 @@ pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         .first_valid_layer()
         .all_attributes()
         .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| ImageError::Decode {
-            path: path.to_path_buf(),
-            kind: "OpenEXR",
-            msg: e.to_string(),
-        })?;
+        .map_err(|e| ImageError::Decode { path: path.to_path_buf(), kind: "OpenEXR", msg: e.to_string() })?;
     let img = decoded.layer_data.channel_data.pixels;
     check_image(path, &img)?;
     Ok(img)
@@ -176,30 +166,19 @@ pub fn write_rgb8_png(path: &Path, img: &Rgb8Image) -> Result<(), ImageError> {
     if img.width == 0 || img.height == 0 || img.pixels.len() != n {
         return Err(ImageError::Invalid {
             path: path.to_path_buf(),
-            msg: format!(
-                "image is {}×{} but has {} pixels",
-                img.width,
-                img.height,
-                img.pixels.len()
-            ),
+            msg: format!("image is {}×{} but has {} pixels", img.width, img.height, img.pixels.len()),
         });
     }
     let too_big = |_| ImageError::Invalid {
         path: path.to_path_buf(),
         msg: format!("image {}×{} is too large for PNG", img.width, img.height),
     };
-    let (w, h) = (
-        u32::try_from(img.width).map_err(too_big)?,
-        u32::try_from(img.height).map_err(too_big)?,
-    );
+    let (w, h) = (u32::try_from(img.width).map_err(too_big)?, u32::try_from(img.height).map_err(too_big)?);
     let bytes = img.as_bytes();
     let mut encoded = Vec::new();
     ::image::codecs::png::PngEncoder::new(&mut encoded)
         .write_image(&bytes, w, h, ::image::ExtendedColorType::Rgb8)
-        .map_err(|e| ImageError::EncodePng {
-            path: path.to_path_buf(),
-            msg: e.to_string(),
-        })?;
+        .map_err(|e| ImageError::EncodePng { path: path.to_path_buf(), msg: e.to_string() })?;
     write_bytes_atomic(path, &encoded)?;
     Ok(())
 }
@@ -210,18 +189,9 @@ pub fn write_rgb8_png(path: &Path, img: &Rgb8Image) -> Result<(), ImageError> {
 /// # Errors
 /// A missing or unreadable file, or one that is not a PNG.
 pub fn read_png_rgb8(path: &Path) -> Result<Rgb8Image, ImageError> {
-    let bytes = std::fs::read(path).map_err(|source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let dynimg =
-        ::image::load_from_memory_with_format(&bytes, ::image::ImageFormat::Png).map_err(|e| {
-            ImageError::Decode {
-                path: path.to_path_buf(),
-                kind: "PNG",
-                msg: e.to_string(),
-            }
-        })?;
+    let bytes = std::fs::read(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let dynimg = ::image::load_from_memory_with_format(&bytes, ::image::ImageFormat::Png)
+        .map_err(|e| ImageError::Decode { path: path.to_path_buf(), kind: "PNG", msg: e.to_string() })?;
     let rgb = dynimg.to_rgb8();
     Ok(Rgb8Image {
         width: rgb.width() as usize,
@@ -275,10 +245,7 @@ mod tests {
             Encoding::UNCOMPRESSED,
             SpecificChannels::rgb(|q: Vec2<usize>| (q.x() as f32, q.y() as f32, 0.25f32)),
         );
-        exr::prelude::Image::from_layer(layer)
-            .write()
-            .to_file(&p)
-            .unwrap();
+        exr::prelude::Image::from_layer(layer).write().to_file(&p).unwrap();
         let img = read_exr(&p).unwrap();
         assert_eq!((img.width, img.height), (4, 3));
         assert!(img.coverage.iter().all(|&c| c));
@@ -312,11 +279,7 @@ mod tests {
             for c in 0..3 {
                 // Independent evaluation of the documented transform.
                 let y = (f64::from(px[c]) * 1.5f64.exp2()).clamp(0.0, 1.0);
-                let v = if y <= 0.003_130_8 {
-                    12.92 * y
-                } else {
-                    1.055 * y.powf(1.0 / 2.4) - 0.055
-                };
+                let v = if y <= 0.003_130_8 { 12.92 * y } else { 1.055 * y.powf(1.0 / 2.4) - 0.055 };
                 assert_eq!(q[c], (v * 255.0).round() as u8);
             }
         }
@@ -335,9 +298,6 @@ mod tests {
 
     #[test]
     fn png_beside_replaces_the_extension() {
-        assert_eq!(
-            png_beside(Path::new("out/ref.exr")),
-            PathBuf::from("out/ref.png")
-        );
+        assert_eq!(png_beside(Path::new("out/ref.exr")), PathBuf::from("out/ref.png"));
     }
 }

@@ -59,9 +59,7 @@ pub enum MerlError {
         compressed: bool,
     },
     /// Longer than a MERL file (trailing data).
-    #[error(
-        "MERL file {path} has the wrong size: {found} bytes, expected exactly {expected} (trailing data?)"
-    )]
+    #[error("MERL file {path} has the wrong size: {found} bytes, expected exactly {expected} (trailing data?)")]
     WrongSize {
         /// The file.
         path: PathBuf,
@@ -108,16 +106,14 @@ pub enum MerlError {
 /// measurement, and output must say so.
 #[must_use]
 pub fn is_nbrdf_reconstruction(path: &Path) -> bool {
-    path.file_name()
-        .is_some_and(|n| n.to_string_lossy().to_ascii_lowercase().contains("nbrdf"))
+    path.file_name().is_some_and(|n| n.to_string_lossy().to_ascii_lowercase().contains("nbrdf"))
 }
 
 /// A provenance note for output about `path`, if it is recognised.
 #[must_use]
 pub fn provenance_note(path: &Path) -> Option<&'static str> {
-    is_nbrdf_reconstruction(path).then_some(
-        "MERL-format reconstruction of an NBRDF neural fit (Sztrajman et al. 2021), not a measurement",
-    )
+    is_nbrdf_reconstruction(path)
+        .then_some("MERL-format reconstruction of an NBRDF neural fit (Sztrajman et al. 2021), not a measurement")
 }
 
 /// Reads a MERL file (plain or gzip) into a [`MerlTable`] with the given
@@ -131,10 +127,7 @@ pub fn read_merl(path: &Path, lookup: MerlLookup) -> Result<MerlTable, MerlError
 }
 
 fn read_bytes(path: &Path) -> Result<(Vec<u8>, bool), MerlError> {
-    let io = |source| MerlError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| MerlError::Io { path: path.to_path_buf(), source };
     let raw = std::fs::read(path).map_err(io)?;
     if raw.len() >= 2 && raw[0] == 0x1f && raw[1] == 0x8b {
         let mut out = Vec::with_capacity(MERL_FILE_BYTES);
@@ -143,10 +136,7 @@ fn read_bytes(path: &Path) -> Result<(Vec<u8>, bool), MerlError> {
             // trailing data without inflating arbitrarily large input.
             .take(MERL_FILE_BYTES as u64 + 1)
             .read_to_end(&mut out)
-            .map_err(|source| MerlError::Gzip {
-                path: path.to_path_buf(),
-                source,
-            })?;
+            .map_err(|source| MerlError::Gzip { path: path.to_path_buf(), source })?;
         Ok((out, true))
     } else {
         Ok((raw, false))
@@ -157,62 +147,35 @@ fn read_bytes(path: &Path) -> Result<(Vec<u8>, bool), MerlError> {
 ///
 /// # Errors
 /// As [`read_merl`].
-pub fn parse_merl(
-    path: &Path,
-    bytes: &[u8],
-    compressed: bool,
-    lookup: MerlLookup,
-) -> Result<MerlTable, MerlError> {
-    let truncated = || MerlError::Truncated {
-        path: path.to_path_buf(),
-        expected: MERL_FILE_BYTES,
-        found: bytes.len(),
-        compressed,
-    };
+pub fn parse_merl(path: &Path, bytes: &[u8], compressed: bool, lookup: MerlLookup) -> Result<MerlTable, MerlError> {
+    let truncated =
+        || MerlError::Truncated { path: path.to_path_buf(), expected: MERL_FILE_BYTES, found: bytes.len(), compressed };
     if bytes.len() < MERL_HEADER_BYTES {
         return Err(truncated());
     }
-    let dims =
-        [0, 1, 2].map(|i| i32::from_le_bytes(bytes[4 * i..4 * i + 4].try_into().expect("4 bytes")));
+    let dims = [0, 1, 2].map(|i| i32::from_le_bytes(bytes[4 * i..4 * i + 4].try_into().expect("4 bytes")));
     if dims != MERL_DIMS.map(|d| d as i32) {
-        return Err(MerlError::WrongDims {
-            path: path.to_path_buf(),
-            found: dims,
-        });
+        return Err(MerlError::WrongDims { path: path.to_path_buf(), found: dims });
     }
     if bytes.len() < MERL_FILE_BYTES {
         return Err(truncated());
     }
     if bytes.len() > MERL_FILE_BYTES {
-        return Err(MerlError::WrongSize {
-            path: path.to_path_buf(),
-            expected: MERL_FILE_BYTES,
-            found: bytes.len(),
-        });
+        return Err(MerlError::WrongSize { path: path.to_path_buf(), expected: MERL_FILE_BYTES, found: bytes.len() });
     }
     let raw: Vec<f64> = bytes[MERL_HEADER_BYTES..]
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
         .collect();
-    let name = path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
     let label = match provenance_note(path) {
         Some(note) => format!("{name} ({note})"),
         None => name,
     };
     MerlTable::from_raw(raw, lookup, label).map_err(|e| match e {
-        MerlTableError::NonFinite {
-            channel,
-            index,
-            value,
-        } => MerlError::NonFinite {
-            path: path.to_path_buf(),
-            channel,
-            index,
-            value,
-        },
+        MerlTableError::NonFinite { channel, index, value } => {
+            MerlError::NonFinite { path: path.to_path_buf(), channel, index, value }
+        }
         MerlTableError::Length { found, .. } => MerlError::Truncated {
             path: path.to_path_buf(),
             expected: MERL_FILE_BYTES,
@@ -242,9 +205,7 @@ pub fn merl_bytes(table: &MerlTable) -> Vec<u8> {
 /// If the file cannot be written.
 pub fn write_merl_table(path: &Path, table: &MerlTable) -> Result<(), MerlError> {
     let bytes = merl_bytes(table);
-    let gz = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let gz = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz"));
     write_atomic(path, |w| {
         if gz {
             let mut enc = flate2::write::GzEncoder::new(w, flate2::Compression::default());
@@ -281,13 +242,7 @@ mod tests {
     const CELL_NUDGE: f64 = 1e-6;
 
     fn model() -> Ggx {
-        Ggx {
-            alpha: 0.25,
-            fresnel: Fresnel::Conductor {
-                eta: [0.2, 0.4, 1.4],
-                k: [3.9, 2.4, 1.8],
-            },
-        }
+        Ggx { alpha: 0.25, fresnel: Fresnel::Conductor { eta: [0.2, 0.4, 1.4], k: [3.9, 2.4, 1.8] } }
     }
 
     #[test]
@@ -367,16 +322,7 @@ mod tests {
         dims[..12].copy_from_slice(&header([180, 90, 90]));
         std::fs::write(&p, &dims).unwrap();
         let e = read_merl(&p, MerlLookup::Nearest).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                MerlError::WrongDims {
-                    found: [180, 90, 90],
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, MerlError::WrongDims { found: [180, 90, 90], .. }), "{e}");
 
         for bad in [f64::NAN, f64::INFINITY] {
             let mut nan = good.clone();
@@ -384,17 +330,7 @@ mod tests {
             nan[at..at + 8].copy_from_slice(&bad.to_le_bytes());
             std::fs::write(&p, &nan).unwrap();
             let e = read_merl(&p, MerlLookup::Nearest).unwrap_err();
-            assert!(
-                matches!(
-                    e,
-                    MerlError::NonFinite {
-                        channel: 1,
-                        index: 12345,
-                        ..
-                    }
-                ),
-                "{e}"
-            );
+            assert!(matches!(e, MerlError::NonFinite { channel: 1, index: 12345, .. }), "{e}");
             assert!(e.to_string().contains("G block"), "{e}");
         }
 
@@ -404,10 +340,7 @@ mod tests {
         let bytes = std::fs::read(&gz).unwrap();
         std::fs::write(&gz, &bytes[..bytes.len() / 2]).unwrap();
         let e = read_merl(&gz, MerlLookup::Nearest).unwrap_err();
-        assert!(
-            matches!(e, MerlError::Gzip { .. } | MerlError::Truncated { .. }),
-            "{e}"
-        );
+        assert!(matches!(e, MerlError::Gzip { .. } | MerlError::Truncated { .. }), "{e}");
         assert!(e.to_string().contains("bad.binary.gz"), "{e}");
 
         let e = read_merl(&dir.path().join("missing.binary"), MerlLookup::Nearest).unwrap_err();
@@ -416,8 +349,7 @@ mod tests {
 
     #[test]
     fn shared_nbrdf_file_reads_and_is_labelled() {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/brdf/fruitwood-241.nbrdf.binary.gz");
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/brdf/fruitwood-241.nbrdf.binary.gz");
         if !p.exists() {
             eprintln!("notice: {} not found; skipping", p.display());
             return;

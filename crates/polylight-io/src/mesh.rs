@@ -71,35 +71,21 @@ pub enum MeshFileError {
 /// # Errors
 /// Any [`MeshFileError`].
 pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
-    let io = |source| MeshFileError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
+    let io = |source| MeshFileError::Io { path: path.to_path_buf(), source };
+    let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     let name = name.strip_suffix(".gz").unwrap_or(&name);
     if !(name.ends_with(".ply") || name.ends_with(".obj")) {
-        return Err(MeshFileError::UnsupportedFormat {
-            path: path.to_path_buf(),
-        });
+        return Err(MeshFileError::UnsupportedFormat { path: path.to_path_buf() });
     }
     let raw = std::fs::read(path).map_err(io)?;
     let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
         let mut out = Vec::new();
-        flate2::read::MultiGzDecoder::new(&raw[..])
-            .read_to_end(&mut out)
-            .map_err(io)?;
+        flate2::read::MultiGzDecoder::new(&raw[..]).read_to_end(&mut out).map_err(io)?;
         out
     } else {
         raw
     };
-    if name.ends_with(".ply") {
-        parse_ply(&bytes, path)
-    } else {
-        parse_obj(&bytes, path)
-    }
+    if name.ends_with(".ply") { parse_ply(&bytes, path) } else { parse_obj(&bytes, path) }
 }
 
 /// Parses an OBJ file's contents (`path` only names errors).
@@ -107,20 +93,10 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
 /// # Errors
 /// [`MeshFileError::Obj`] or [`MeshFileError::Mesh`].
 pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
-    let opts = tobj::LoadOptions {
-        single_index: true,
-        triangulate: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
+    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::BufReader::new(bytes);
-    let (models, _materials) =
-        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
-            |e| MeshFileError::Obj {
-                path: path.to_path_buf(),
-                msg: e.to_string(),
-            },
-        )?;
+    let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| MeshFileError::Obj { path: path.to_path_buf(), msg: e.to_string() })?;
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     let mut all_normals = true;
@@ -129,33 +105,21 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
         let base = positions.len() as u64;
         let mesh = &m.mesh;
         positions.extend(
-            mesh.positions
-                .chunks_exact(3)
-                .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
+            mesh.positions.chunks_exact(3).map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
         );
         if mesh.normals.len() == mesh.positions.len() {
             normals.extend(
-                mesh.normals
-                    .chunks_exact(3)
-                    .map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]))),
+                mesh.normals.chunks_exact(3).map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]))),
             );
         } else {
             all_normals = false;
         }
         for t in mesh.indices.chunks_exact(3) {
-            triangles.push([
-                base + u64::from(t[0]),
-                base + u64::from(t[1]),
-                base + u64::from(t[2]),
-            ]);
+            triangles.push([base + u64::from(t[0]), base + u64::from(t[1]), base + u64::from(t[2])]);
         }
     }
-    TriangleMesh::new(positions, all_normals.then_some(normals), triangles).map_err(|source| {
-        MeshFileError::Mesh {
-            path: path.to_path_buf(),
-            source,
-        }
-    })
+    TriangleMesh::new(positions, all_normals.then_some(normals), triangles)
+        .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,11 +188,7 @@ struct Element {
 /// # Errors
 /// [`MeshFileError::Ply`] or [`MeshFileError::Mesh`].
 pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
-    let err = |place: String, msg: String| MeshFileError::Ply {
-        path: path.to_path_buf(),
-        place,
-        msg,
-    };
+    let err = |place: String, msg: String| MeshFileError::Ply { path: path.to_path_buf(), place, msg };
     // Header: ASCII lines up to and including `end_header`.
     let mut pos = 0;
     let mut line_no = 0;
@@ -236,10 +196,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let mut elements: Vec<Element> = Vec::new();
     let mut ended = false;
     while pos < bytes.len() {
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |k| pos + k);
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |k| pos + k);
         let line = String::from_utf8_lossy(&bytes[pos..end]);
         let line = line.trim_end_matches('\r').trim();
         pos = (end + 1).min(bytes.len());
@@ -248,10 +205,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
         let words: Vec<&str> = line.split_whitespace().collect();
         if line_no == 1 {
             if line != "ply" {
-                return Err(err(
-                    place(),
-                    format!("expected the magic `ply`, found `{line}`"),
-                ));
+                return Err(err(place(), format!("expected the magic `ply`, found `{line}`")));
             }
             continue;
         }
@@ -273,24 +227,13 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                 });
             }
             Some("element") => {
-                let (Some(name), Some(count), None) = (words.get(1), words.get(2), words.get(3))
-                else {
-                    return Err(err(
-                        place(),
-                        format!("expected `element NAME COUNT`, found `{line}`"),
-                    ));
+                let (Some(name), Some(count), None) = (words.get(1), words.get(2), words.get(3)) else {
+                    return Err(err(place(), format!("expected `element NAME COUNT`, found `{line}`")));
                 };
-                let count = count.parse::<usize>().map_err(|_| {
-                    err(
-                        place(),
-                        format!("element count `{count}` is not a non-negative integer"),
-                    )
-                })?;
-                elements.push(Element {
-                    name: (*name).to_string(),
-                    count,
-                    props: Vec::new(),
-                });
+                let count = count
+                    .parse::<usize>()
+                    .map_err(|_| err(place(), format!("element count `{count}` is not a non-negative integer")))?;
+                elements.push(Element { name: (*name).to_string(), count, props: Vec::new() });
             }
             Some("property") => {
                 let Some(el) = elements.last_mut() else {
@@ -310,27 +253,18 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                     else {
                         return Err(err(
                             place(),
-                            format!(
-                                "expected `property list COUNT_TYPE ITEM_TYPE NAME`, found `{line}`"
-                            ),
+                            format!("expected `property list COUNT_TYPE ITEM_TYPE NAME`, found `{line}`"),
                         ));
                     };
                     let c = Scalar::parse(ct).ok_or_else(|| bad_type(ct))?;
                     let i = Scalar::parse(it).ok_or_else(|| bad_type(it))?;
                     if !c.is_integer() {
-                        return Err(err(
-                            place(),
-                            format!("list count type `{ct}` must be an integer type"),
-                        ));
+                        return Err(err(place(), format!("list count type `{ct}` must be an integer type")));
                     }
                     el.props.push(Property::List((*name).to_string(), c, i));
                 } else {
-                    let (Some(t), Some(name), None) = (words.get(1), words.get(2), words.get(3))
-                    else {
-                        return Err(err(
-                            place(),
-                            format!("expected `property TYPE NAME`, found `{line}`"),
-                        ));
+                    let (Some(t), Some(name), None) = (words.get(1), words.get(2), words.get(3)) else {
+                        return Err(err(place(), format!("expected `property TYPE NAME`, found `{line}`")));
                     };
                     let s = Scalar::parse(t).ok_or_else(|| bad_type(t))?;
                     el.props.push(Property::Scalar((*name).to_string(), s));
@@ -346,10 +280,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
         }
     }
     if !ended {
-        return Err(err(
-            format!("header line {line_no}"),
-            "the file ends before `end_header`".into(),
-        ));
+        return Err(err(format!("header line {line_no}"), "the file ends before `end_header`".into()));
     }
     let Some(format) = format else {
         return Err(err("header".into(), "missing `format` line".into()));
@@ -357,35 +288,24 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let vertex = elements.iter().position(|e| e.name == "vertex");
     let face = elements.iter().position(|e| e.name == "face");
     let (Some(vertex), Some(face)) = (vertex, face) else {
-        return Err(err(
-            "header".into(),
-            "expected a `vertex` and a `face` element".into(),
-        ));
+        return Err(err("header".into(), "expected a `vertex` and a `face` element".into()));
     };
-    let find = |e: &Element, n: &str| {
-        e.props
-            .iter()
-            .position(|p| matches!(p, Property::Scalar(name, _) if name == n))
-    };
+    let find = |e: &Element, n: &str| e.props.iter().position(|p| matches!(p, Property::Scalar(name, _) if name == n));
     let ve = &elements[vertex];
     let (Some(ix), Some(iy), Some(iz)) = (find(ve, "x"), find(ve, "y"), find(ve, "z")) else {
-        return Err(err(
-            "header".into(),
-            "the `vertex` element needs float properties `x`, `y`, `z`".into(),
-        ));
+        return Err(err("header".into(), "the `vertex` element needs float properties `x`, `y`, `z`".into()));
     };
     let normal_idx = match (find(ve, "nx"), find(ve, "ny"), find(ve, "nz")) {
         (Some(a), Some(b), Some(c)) => Some([a, b, c]),
         _ => None,
     };
     let fe = &elements[face];
-    let Some(ilist) = fe.props.iter().position(
-        |p| matches!(p, Property::List(name, _, _) if name == "vertex_indices" || name == "vertex_index"),
-    ) else {
-        return Err(err(
-            "header".into(),
-            "the `face` element needs a list property `vertex_indices`".into(),
-        ));
+    let Some(ilist) = fe
+        .props
+        .iter()
+        .position(|p| matches!(p, Property::List(name, _, _) if name == "vertex_indices" || name == "vertex_index"))
+    else {
+        return Err(err("header".into(), "the `face` element needs a list property `vertex_indices`".into()));
     };
     // Sanity-check counts against the data size before allocating: every
     // element instance takes at least one byte (binary) or two (ASCII).
@@ -411,37 +331,24 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let mut list: Vec<f64> = Vec::new();
     for (ei, e) in elements.iter().enumerate() {
         for k in 0..e.count {
-            reader
-                .begin_instance(&e.name, k)
-                .map_err(|m| err(reader.place(&e.name, k), m))?;
+            reader.begin_instance(&e.name, k).map_err(|m| err(reader.place(&e.name, k), m))?;
             values.clear();
             for (pi, p) in e.props.iter().enumerate() {
                 match p {
                     Property::Scalar(_, s) => {
-                        values.push(
-                            reader
-                                .scalar(*s)
-                                .map_err(|m| err(reader.place(&e.name, k), m))?,
-                        );
+                        values.push(reader.scalar(*s).map_err(|m| err(reader.place(&e.name, k), m))?);
                     }
                     Property::List(name, ct, it) => {
-                        let n = reader
-                            .scalar(*ct)
-                            .map_err(|m| err(reader.place(&e.name, k), m))?;
+                        let n = reader.scalar(*ct).map_err(|m| err(reader.place(&e.name, k), m))?;
                         if !(0.0..=1e6).contains(&n) || n.fract() != 0.0 {
-                            return Err(err(
-                                reader.place(&e.name, k),
-                                format!("list `{name}` has invalid length {n}"),
-                            ));
+                            return Err(err(reader.place(&e.name, k), format!("list `{name}` has invalid length {n}")));
                         }
                         let keep = ei == face && pi == ilist;
                         if keep {
                             list.clear();
                         }
                         for _ in 0..n as usize {
-                            let v = reader
-                                .scalar(*it)
-                                .map_err(|m| err(reader.place(&e.name, k), m))?;
+                            let v = reader.scalar(*it).map_err(|m| err(reader.place(&e.name, k), m))?;
                             if keep {
                                 list.push(v);
                             }
@@ -450,9 +357,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                     }
                 }
             }
-            reader
-                .end_instance()
-                .map_err(|m| err(reader.place(&e.name, k), m))?;
+            reader.end_instance().map_err(|m| err(reader.place(&e.name, k), m))?;
             if ei == vertex {
                 positions.push(DVec3::new(values[ix], values[iy], values[iz]));
                 if let Some([a, b, c]) = normal_idx {
@@ -462,10 +367,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                 if list.len() < 3 {
                     return Err(err(
                         reader.place(&e.name, k),
-                        format!(
-                            "a face needs at least 3 vertex indices, found {}",
-                            list.len()
-                        ),
+                        format!("a face needs at least 3 vertex indices, found {}", list.len()),
                     ));
                 }
                 let mut idx = Vec::with_capacity(list.len());
@@ -473,10 +375,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                     if v < 0.0 || v.fract() != 0.0 || v >= ve.count as f64 {
                         return Err(err(
                             reader.place(&e.name, k),
-                            format!(
-                                "vertex index {v} out of range (the file has {} vertices)",
-                                ve.count
-                            ),
+                            format!("vertex index {v} out of range (the file has {} vertices)", ve.count),
                         ));
                     }
                     idx.push(v as u64);
@@ -487,12 +386,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
             }
         }
     }
-    TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles).map_err(|source| {
-        MeshFileError::Mesh {
-            path: path.to_path_buf(),
-            source,
-        }
-    })
+    TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles)
+        .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
 }
 
 /// Sequential reader of the PLY body, ASCII or binary.
@@ -507,14 +402,7 @@ struct Body<'a> {
 
 impl<'a> Body<'a> {
     fn new(data: &'a [u8], format: Format, header_lines: usize) -> Self {
-        Self {
-            data,
-            pos: 0,
-            format,
-            line: header_lines,
-            tokens: Vec::new(),
-            tok: 0,
-        }
+        Self { data, pos: 0, format, line: header_lines, tokens: Vec::new(), tok: 0 }
     }
 
     fn place(&self, element: &str, k: usize) -> String {
@@ -531,14 +419,9 @@ impl<'a> Body<'a> {
         // The next non-empty line holds one element instance.
         loop {
             if self.pos >= self.data.len() {
-                return Err(format!(
-                    "the file ends early: expected element `{element}` {k} (truncated file?)"
-                ));
+                return Err(format!("the file ends early: expected element `{element}` {k} (truncated file?)"));
             }
-            let end = self.data[self.pos..]
-                .iter()
-                .position(|&b| b == b'\n')
-                .map_or(self.data.len(), |e| self.pos + e);
+            let end = self.data[self.pos..].iter().position(|&b| b == b'\n').map_or(self.data.len(), |e| self.pos + e);
             let line = std::str::from_utf8(&self.data[self.pos..end])
                 .map_err(|_| "invalid (non-UTF-8) bytes in an ASCII PLY body".to_string())?;
             self.pos = end + 1;
@@ -553,11 +436,7 @@ impl<'a> Body<'a> {
 
     fn end_instance(&mut self) -> Result<(), String> {
         if self.format == Format::Ascii && self.tok != self.tokens.len() {
-            return Err(format!(
-                "expected {} values on this line, found {}",
-                self.tok,
-                self.tokens.len()
-            ));
+            return Err(format!("expected {} values on this line, found {}", self.tok, self.tokens.len()));
         }
         Ok(())
     }
@@ -566,10 +445,7 @@ impl<'a> Body<'a> {
         match self.format {
             Format::Ascii => {
                 let Some(t) = self.tokens.get(self.tok) else {
-                    return Err(format!(
-                        "too few values on this line: expected at least {}",
-                        self.tok + 1
-                    ));
+                    return Err(format!("too few values on this line: expected at least {}", self.tok + 1));
                 };
                 self.tok += 1;
                 let v = if s.is_integer() {
@@ -577,8 +453,7 @@ impl<'a> Body<'a> {
                         .map(|v| v as f64)
                         .map_err(|_| format!("`{t}` is not an integer (property type {s:?})"))?
                 } else {
-                    t.parse::<f64>()
-                        .map_err(|_| format!("`{t}` is not a number"))?
+                    t.parse::<f64>().map_err(|_| format!("`{t}` is not a number"))?
                 };
                 Ok(v)
             }
@@ -619,22 +494,14 @@ mod tests {
     }
 
     fn binary(be: bool) -> Vec<u8> {
-        let fmt = if be {
-            "binary_big_endian"
-        } else {
-            "binary_little_endian"
-        };
+        let fmt = if be { "binary_big_endian" } else { "binary_little_endian" };
         let mut out = format!(
             "ply\nformat {fmt} 1.0\nelement vertex 3\nproperty double x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n"
         )
         .into_bytes();
         let f32b = |v: f32| if be { v.to_be_bytes() } else { v.to_le_bytes() };
         for v in [[0.0f32, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 3.0, 0.0]] {
-            out.extend(if be {
-                f64::from(v[0]).to_be_bytes()
-            } else {
-                f64::from(v[0]).to_le_bytes()
-            });
+            out.extend(if be { f64::from(v[0]).to_be_bytes() } else { f64::from(v[0]).to_le_bytes() });
             out.extend(f32b(v[1]));
             out.extend(f32b(v[2]));
             out.extend(f32b(0.0));
@@ -680,54 +547,30 @@ mod tests {
         let header_len = b.len() - (3 * 24 + 13);
         for cut in header_len..b.len() {
             let e = msg(parse_ply(&b[..cut], p()));
-            assert!(
-                e.contains("truncated") || e.contains("ends"),
-                "cut {cut}: {e}"
-            );
+            assert!(e.contains("truncated") || e.contains("ends"), "cut {cut}: {e}");
         }
         // Bad header.
         let e = msg(parse_ply(ASCII.replace("ascii", "asci").as_bytes(), p()));
         assert!(e.contains("header line 2") && e.contains("format"), "{e}");
-        let e = msg(parse_ply(
-            ASCII.replace("uchar red", "colour red").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("uchar red", "colour red").as_bytes(), p()));
         assert!(e.contains("header line 8") && e.contains("colour"), "{e}");
         let e = msg(parse_ply(b"plx\n", p()));
         assert!(e.contains("header line 1"), "{e}");
         let e = msg(parse_ply(ASCII.replace("end_header\n", "").as_bytes(), p()));
         assert!(e.contains("unexpected") || e.contains("end_header"), "{e}");
         // Bad indices.
-        let e = msg(parse_ply(
-            ASCII.replace("3 0 1 2\n", "3 0 1 9\n").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("3 0 1 2\n", "3 0 1 9\n").as_bytes(), p()));
         assert!(e.contains("line 16") && e.contains("out of range"), "{e}");
-        let e = msg(parse_ply(
-            ASCII.replace("3 0 1 2\n", "3 0 -1 2\n").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("3 0 1 2\n", "3 0 -1 2\n").as_bytes(), p()));
         assert!(e.contains("out of range"), "{e}");
-        let e = msg(parse_ply(
-            ASCII.replace("3 0 1 2\n", "2 0 1\n").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("3 0 1 2\n", "2 0 1\n").as_bytes(), p()));
         assert!(e.contains("at least 3"), "{e}");
         // Bad numbers and counts.
-        let e = msg(parse_ply(
-            ASCII.replace("1 0 0 2\n", "1 zero 0 2\n").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("1 0 0 2\n", "1 zero 0 2\n").as_bytes(), p()));
         assert!(e.contains("line 13") && e.contains("`zero`"), "{e}");
-        let e = msg(parse_ply(
-            ASCII.replace("1 0 0 2\n", "1 0 0 2 5\n").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("1 0 0 2\n", "1 0 0 2 5\n").as_bytes(), p()));
         assert!(e.contains("line 13"), "{e}");
-        let e = msg(parse_ply(
-            ASCII.replace("vertex 4", "vertex 99999999999").as_bytes(),
-            p(),
-        ));
+        let e = msg(parse_ply(ASCII.replace("vertex 4", "vertex 99999999999").as_bytes(), p()));
         assert!(e.contains("truncated"), "{e}");
         // Garbage after the magic never panics.
         for n in 0..ASCII.len() {
@@ -750,21 +593,16 @@ mod tests {
         std::fs::write(&bad, "v 0 0 0\nf 1 2 3\n").unwrap();
         let e = read_mesh(&bad).unwrap_err().to_string();
         assert!(e.contains("bad.obj"), "{e}");
-        let e = read_mesh(&dir.path().join("missing.ply"))
-            .unwrap_err()
-            .to_string();
+        let e = read_mesh(&dir.path().join("missing.ply")).unwrap_err().to_string();
         assert!(e.contains("missing.ply"), "{e}");
-        let e = read_mesh(&dir.path().join("x.stl"))
-            .unwrap_err()
-            .to_string();
+        let e = read_mesh(&dir.path().join("x.stl")).unwrap_err().to_string();
         assert!(e.contains("x.stl"), "{e}");
     }
 
     /// The shared dragon, if present: counts from `../shared/data/README.md`.
     #[test]
     fn dragon_res4_if_available() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/meshes/dragon_vrip_res4.ply.gz");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/meshes/dragon_vrip_res4.ply.gz");
         if !path.exists() {
             eprintln!("notice: {} absent, skipping", path.display());
             return;

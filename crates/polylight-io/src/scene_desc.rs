@@ -218,20 +218,11 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     fn at(&self, span: std::ops::Range<usize>, msg: impl Into<String>) -> SceneFileError {
         let (line, col) = line_col(self.text, span.start);
-        SceneFileError::At {
-            path: self.path.to_path_buf(),
-            line,
-            col,
-            msg: msg.into(),
-        }
+        SceneFileError::At { path: self.path.to_path_buf(), line, col, msg: msg.into() }
     }
 
     fn resolve(&self, p: &Path) -> PathBuf {
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            self.path.parent().unwrap_or(Path::new(".")).join(p)
-        }
+        if p.is_absolute() { p.to_path_buf() } else { self.path.parent().unwrap_or(Path::new(".")).join(p) }
     }
 }
 
@@ -242,12 +233,7 @@ impl Ctx<'_> {
 pub fn parse_scene_desc(text: &str, path: &Path) -> Result<SceneDesc, SceneFileError> {
     toml::from_str::<SceneDesc>(text).map_err(|e| {
         let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-        SceneFileError::At {
-            path: path.to_path_buf(),
-            line,
-            col,
-            msg: e.message().trim().to_string(),
-        }
+        SceneFileError::At { path: path.to_path_buf(), line, col, msg: e.message().trim().to_string() }
     })
 }
 
@@ -256,10 +242,8 @@ pub fn parse_scene_desc(text: &str, path: &Path) -> Result<SceneDesc, SceneFileE
 /// # Errors
 /// Any [`SceneFileError`].
 pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneFileError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SceneFileError::Io { path: path.to_path_buf(), source })?;
     let desc = parse_scene_desc(&text, path)?;
     let ctx = Ctx { path, text: &text };
 
@@ -267,10 +251,7 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
     let cspan = desc.camera.span();
     for (name, v) in [("eye", c.eye), ("target", c.target), ("up", c.up)] {
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(ctx.at(
-                cspan.clone(),
-                format!("camera: `{name}` must be finite, got {v:?}"),
-            ));
+            return Err(ctx.at(cspan.clone(), format!("camera: `{name}` must be finite, got {v:?}")));
         }
     }
     let camera = Camera::look_at(
@@ -296,17 +277,14 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
                     note.push_str(&format!(" — {p}"));
                 }
             }
-            MaterialDesc::Fruitwood {} => note.push_str(
-                " — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement",
-            ),
+            MaterialDesc::Fruitwood {} => {
+                note.push_str(" — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement")
+            }
             _ => {}
         }
         notes.push(note);
         index.insert(name.clone(), materials.len());
-        materials.push(Material {
-            name: name.clone(),
-            brdf,
-        });
+        materials.push(Material { name: name.clone(), brdf });
     }
 
     let mut meshes = Vec::new();
@@ -317,38 +295,24 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
             let known: Vec<&str> = index.keys().map(String::as_str).collect();
             return Err(ctx.at(
                 md.material.span(),
-                format!(
-                    "mesh {}: unknown material `{mat_name}` (defined: {known:?})",
-                    k + 1
-                ),
+                format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1),
             ));
         };
         let file = ctx.resolve(md.file.get_ref());
         let fspan = md.file.span();
         if !file.exists() {
-            return Err(ctx.at(
-                fspan,
-                format!("mesh {}: file {} does not exist", k + 1, file.display()),
-            ));
+            return Err(ctx.at(fspan, format!("mesh {}: file {} does not exist", k + 1, file.display())));
         }
         let mesh = read_mesh(&file).map_err(|source| {
             let (line, col) = line_col(&text, fspan.start);
-            SceneFileError::Mesh {
-                path: path.to_path_buf(),
-                line,
-                col,
-                source,
-            }
+            SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
         })?;
         let scale = match &md.scale {
             None => 1.0,
             Some(s) => {
                 let v = *s.get_ref();
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(ctx.at(
-                        s.span(),
-                        format!("mesh {}: scale must be finite and > 0, got {v}", k + 1),
-                    ));
+                    return Err(ctx.at(s.span(), format!("mesh {}: scale must be finite and > 0, got {v}", k + 1)));
                 }
                 v
             }
@@ -358,10 +322,7 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
             Some(r) => {
                 let [x, y, z] = *r.get_ref();
                 if ![x, y, z].iter().all(|a| a.is_finite()) {
-                    return Err(ctx.at(
-                        r.span(),
-                        format!("mesh {}: rotate_deg must be finite", k + 1),
-                    ));
+                    return Err(ctx.at(r.span(), format!("mesh {}: rotate_deg must be finite", k + 1)));
                 }
                 DMat3::from_rotation_z(z.to_radians())
                     * DMat3::from_rotation_y(y.to_radians())
@@ -373,10 +334,7 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
             Some(t) => {
                 let v = DVec3::from_array(*t.get_ref());
                 if !v.is_finite() {
-                    return Err(ctx.at(
-                        t.span(),
-                        format!("mesh {}: translate must be finite", k + 1),
-                    ));
+                    return Err(ctx.at(t.span(), format!("mesh {}: translate must be finite", k + 1)));
                 }
                 v
             }
@@ -390,34 +348,23 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
     let mut lights = Vec::new();
     for (k, l) in desc.lights.iter().enumerate() {
         let ld = l.get_ref();
-        let verts: Vec<DVec3> = ld
-            .vertices
-            .get_ref()
-            .iter()
-            .map(|v| DVec3::from_array(*v))
-            .collect();
-        let light =
-            PolygonLight::new(verts, *ld.radiance.get_ref(), ld.two_sided).map_err(|e| {
-                let span = if matches!(e, polylight_core::light::LightError::BadRadiance(_)) {
-                    ld.radiance.span()
-                } else {
-                    ld.vertices.span()
-                };
-                ctx.at(span, format!("light {}: {e}", k + 1))
-            })?;
+        let verts: Vec<DVec3> = ld.vertices.get_ref().iter().map(|v| DVec3::from_array(*v)).collect();
+        let light = PolygonLight::new(verts, *ld.radiance.get_ref(), ld.two_sided).map_err(|e| {
+            let span = if matches!(e, polylight_core::light::LightError::BadRadiance(_)) {
+                ld.radiance.span()
+            } else {
+                ld.vertices.span()
+            };
+            ctx.at(span, format!("light {}: {e}", k + 1))
+        })?;
         lights.push(light);
     }
     if lights.is_empty() {
         return Err(ctx.at(0..0, "the scene needs at least one [[lights]] entry"));
     }
 
-    let scene =
-        Scene::new(camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
-    Ok(LoadedScene {
-        scene,
-        desc,
-        material_notes: notes,
-    })
+    let scene = Scene::new(camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
+    Ok(LoadedScene { scene, desc, material_notes: notes })
 }
 
 /// Builds the BRDF of a material description — the one place where
@@ -437,9 +384,7 @@ pub fn build_brdf(
     match desc {
         MaterialDesc::Lambert { albedo } => {
             if !unit(albedo) {
-                return Err(format!(
-                    "albedo must be in [0, 1] per channel, got {albedo:?}"
-                ));
+                return Err(format!("albedo must be in [0, 1] per channel, got {albedo:?}"));
             }
             Ok(Arc::new(Lambert { albedo: *albedo }))
         }
@@ -459,43 +404,28 @@ pub fn build_brdf(
             })?;
             Ok(Arc::new(table))
         }
-        MaterialDesc::Ggx {
-            roughness,
-            specular,
-            eta,
-            k,
-        } => {
+        MaterialDesc::Ggx { roughness, specular, eta, k } => {
             if !(roughness.is_finite() && *roughness > 0.0 && *roughness <= 1.0) {
                 return Err(format!("roughness must be in (0, 1], got {roughness}"));
             }
             let fresnel = match (specular, eta, k) {
                 (Some(f0), None, None) => {
                     if !unit(f0) {
-                        return Err(format!(
-                            "specular must be in [0, 1] per channel, got {f0:?}"
-                        ));
+                        return Err(format!("specular must be in [0, 1] per channel, got {f0:?}"));
                     }
                     Fresnel::Schlick { f0: *f0 }
                 }
                 (None, Some(eta), Some(k)) => {
-                    if eta.iter().chain(k).any(|v| !(v.is_finite() && *v >= 0.0))
-                        || eta.contains(&0.0)
-                    {
+                    if eta.iter().chain(k).any(|v| !(v.is_finite() && *v >= 0.0)) || eta.contains(&0.0) {
                         return Err("eta must be finite and > 0, k finite and ≥ 0".into());
                     }
                     Fresnel::Conductor { eta: *eta, k: *k }
                 }
                 _ => {
-                    return Err(
-                        "give either `specular` (Schlick F0) or both `eta` and `k` (conductor)"
-                            .into(),
-                    );
+                    return Err("give either `specular` (Schlick F0) or both `eta` and `k` (conductor)".into());
                 }
             };
-            Ok(Arc::new(Ggx {
-                alpha: *roughness,
-                fresnel,
-            }))
+            Ok(Arc::new(Ggx { alpha: *roughness, fresnel }))
         }
         MaterialDesc::Fruitwood {} => Ok(Arc::new(NganFit::fruitwood_241())),
     }
@@ -546,10 +476,7 @@ two_sided = false
         let s = load_scene(&p).unwrap().scene;
         let b = s.bounds();
         // scale 2, rotated about y (square stays a square), moved down by 1.
-        assert!(
-            (b[0] - DVec3::new(-2.0, -1.0, -2.0)).length() < 1e-12,
-            "{b:?}"
-        );
+        assert!((b[0] - DVec3::new(-2.0, -1.0, -2.0)).length() < 1e-12, "{b:?}");
         assert!((b[1] - DVec3::new(2.0, -1.0, 2.0)).length() < 1e-12);
         // One-sided light facing −y: (v1−v0)×(v2−v0) = (2,0,0)×(2,0,2) = (0,−4,0).
         assert!((s.lights()[0].normal() + DVec3::Y).length() < 1e-15);
@@ -566,48 +493,18 @@ two_sided = false
             ("width = 8", "width = \"8\"", 6, "invalid type"),
             ("albedo = [0.8, 0.8, 0.8]", "albedo = [0.8, 0.8]", 9, ""),
             ("type = \"lambert\"", "type = \"plastic\"", 10, "plastic"),
-            (
-                "material = \"white\"",
-                "material = \"wood\"",
-                15,
-                "unknown material `wood`",
-            ),
-            (
-                "file = \"floor.ply\"",
-                "file = \"nope.ply\"",
-                14,
-                "does not exist",
-            ),
-            (
-                "[1.0, 1.0, 1.0], [-1.0",
-                "[1.0, 1.5, 1.0], [-1.0",
-                21,
-                "not planar",
-            ),
+            ("material = \"white\"", "material = \"wood\"", 15, "unknown material `wood`"),
+            ("file = \"floor.ply\"", "file = \"nope.ply\"", 14, "does not exist"),
+            ("[1.0, 1.0, 1.0], [-1.0", "[1.0, 1.5, 1.0], [-1.0", 21, "not planar"),
             (
                 "[1.0, 1.0, -1.0], [1.0, 1.0, 1.0]",
                 "[1.0, 1.0, 1.0], [1.0, 1.0, -1.0]",
                 21,
                 "degenerate", // a bow-tie order has zero net area
             ),
-            (
-                "[1.0, 1.0, 1.0], [-1.0",
-                "[0.0, 1.0, -0.5], [-1.0",
-                21,
-                "not convex",
-            ),
-            (
-                "[-1.0, 1.0, -1.0], [1.0",
-                "[nan, 1.0, -1.0], [1.0",
-                21,
-                "not finite",
-            ),
-            (
-                "radiance = [5.0, 5.0, 5.0]",
-                "radiance = [5.0, -5.0, 5.0]",
-                22,
-                "radiance",
-            ),
+            ("[1.0, 1.0, 1.0], [-1.0", "[0.0, 1.0, -0.5], [-1.0", 21, "not convex"),
+            ("[-1.0, 1.0, -1.0], [1.0", "[nan, 1.0, -1.0], [1.0", 21, "not finite"),
+            ("radiance = [5.0, 5.0, 5.0]", "radiance = [5.0, -5.0, 5.0]", 22, "radiance"),
             ("scale = 2.0", "scale = -2.0", 16, "scale"),
             ("two_sided = false", "two_sided = 0", 23, "invalid type"),
         ];
@@ -616,10 +513,7 @@ two_sided = false
             let p = write(dir.path(), &GOOD.replacen(from, to, 1));
             let e = load_scene(&p).unwrap_err().to_string();
             let prefix = format!("{}:{line}:", p.display());
-            assert!(
-                e.starts_with(&prefix),
-                "`{to}`: expected {prefix}…, got: {e}"
-            );
+            assert!(e.starts_with(&prefix), "`{to}`: expected {prefix}…, got: {e}");
             assert!(e.contains(needle), "`{to}`: expected `{needle}` in: {e}");
         }
         // Non-convex (bow-tie order) and degenerate lights.
@@ -628,32 +522,23 @@ two_sided = false
             "[[-1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]]",
             1,
         );
-        let e = load_scene(&write(dir.path(), &bow))
-            .unwrap_err()
-            .to_string();
+        let e = load_scene(&write(dir.path(), &bow)).unwrap_err().to_string();
         assert!(e.contains(":21:") && e.contains("light 1"), "{e}");
         let line = GOOD.replacen(
             "[[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]",
             "[[0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 0.0]]",
             1,
         );
-        let e = load_scene(&write(dir.path(), &line))
-            .unwrap_err()
-            .to_string();
+        let e = load_scene(&write(dir.path(), &line)).unwrap_err().to_string();
         assert!(e.contains("degenerate"), "{e}");
         // A corrupt mesh: the scene location plus the mesh's own error.
         let p = write(dir.path(), GOOD);
         std::fs::write(dir.path().join("floor.ply"), &PLY[..PLY.len() - 8]).unwrap();
         let e = load_scene(&p).unwrap_err();
         let chain = format!("{}: {}", e, std::error::Error::source(&e).unwrap());
-        assert!(
-            chain.contains(":14:") && chain.contains("floor.ply"),
-            "{chain}"
-        );
+        assert!(chain.contains(":14:") && chain.contains("floor.ply"), "{chain}");
         // Missing scene file.
-        let e = load_scene(&dir.path().join("none.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = load_scene(&dir.path().join("none.toml")).unwrap_err().to_string();
         assert!(e.contains("none.toml"), "{e}");
     }
 
@@ -667,18 +552,11 @@ two_sided = false
         assert_eq!(d.materials.len(), 4);
         assert_eq!(
             d.materials["b"].get_ref(),
-            &MaterialDesc::Ggx {
-                roughness: 0.3,
-                specular: Some([0.04; 3]),
-                eta: None,
-                k: None,
-            }
+            &MaterialDesc::Ggx { roughness: 0.3, specular: Some([0.04; 3]), eta: None, k: None }
         );
         assert_eq!(d.materials["c"].get_ref(), &MaterialDesc::Fruitwood {});
         let bad = text.replace("roughness = 0.3", "roughness = 0.3\nsheen = 1.0");
-        let e = parse_scene_desc(&bad, Path::new("s.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_scene_desc(&bad, Path::new("s.toml")).unwrap_err().to_string();
         assert!(e.contains("sheen"), "{e}");
     }
 
@@ -692,54 +570,21 @@ two_sided = false
         let resolve = |p: &Path| dir.path().join(p);
         let wo = DVec3::new(0.3, 0.0, 1.0).normalize();
         let wi = DVec3::new(-0.2, 0.4, 1.0).normalize();
-        let m = build_brdf(
-            &MaterialDesc::Merl {
-                file: "white.binary".into(),
-            },
-            "m",
-            &resolve,
-        )
-        .unwrap();
+        let m = build_brdf(&MaterialDesc::Merl { file: "white.binary".into() }, "m", &resolve).unwrap();
         let f = m.eval(wo, wi);
         assert!((f[0] - 0.5 / std::f64::consts::PI).abs() < 1e-3, "{f:?}");
         for d in [
             MaterialDesc::Fruitwood {},
-            MaterialDesc::Ggx {
-                roughness: 0.2,
-                specular: Some([0.04; 3]),
-                eta: None,
-                k: None,
-            },
-            MaterialDesc::Ggx {
-                roughness: 0.2,
-                specular: None,
-                eta: Some([0.2, 0.9, 1.1]),
-                k: Some([3.9, 2.4, 2.2]),
-            },
+            MaterialDesc::Ggx { roughness: 0.2, specular: Some([0.04; 3]), eta: None, k: None },
+            MaterialDesc::Ggx { roughness: 0.2, specular: None, eta: Some([0.2, 0.9, 1.1]), k: Some([3.9, 2.4, 2.2]) },
         ] {
             let b = build_brdf(&d, "x", &resolve).unwrap();
             assert!(b.eval(wo, wi).iter().all(|v| v.is_finite() && *v > 0.0));
         }
-        let e = build_brdf(
-            &MaterialDesc::Ggx {
-                roughness: 0.2,
-                specular: None,
-                eta: None,
-                k: None,
-            },
-            "x",
-            &resolve,
-        )
-        .unwrap_err();
+        let e = build_brdf(&MaterialDesc::Ggx { roughness: 0.2, specular: None, eta: None, k: None }, "x", &resolve)
+            .unwrap_err();
         assert!(e.contains("specular"), "{e}");
-        let e = build_brdf(
-            &MaterialDesc::Merl {
-                file: "missing.binary".into(),
-            },
-            "x",
-            &resolve,
-        )
-        .unwrap_err();
+        let e = build_brdf(&MaterialDesc::Merl { file: "missing.binary".into() }, "x", &resolve).unwrap_err();
         assert!(e.contains("missing.binary"), "{e}");
     }
 }

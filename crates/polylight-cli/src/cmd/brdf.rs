@@ -131,64 +131,31 @@ pub enum BrdfCommand {
 
 pub fn run(cmd: BrdfCommand) -> Result<()> {
     match cmd {
-        BrdfCommand::Tabulate {
-            model,
-            albedo,
-            alpha,
-            f0,
-            output,
-        } => {
+        BrdfCommand::Tabulate { model, albedo, alpha, f0, output } => {
             let brdf: Box<dyn Brdf> = match model {
-                Model::Lambert => Box::new(Lambert {
-                    albedo: parse_rgb(&albedo, "--albedo")?,
-                }),
+                Model::Lambert => Box::new(Lambert { albedo: parse_rgb(&albedo, "--albedo")? }),
                 Model::Ggx => {
                     if !(alpha > 0.0 && alpha.is_finite()) {
                         bail!("--alpha must be a positive number, got {alpha}");
                     }
-                    Box::new(Ggx {
-                        alpha,
-                        fresnel: Fresnel::Schlick {
-                            f0: parse_rgb(&f0, "--f0")?,
-                        },
-                    })
+                    Box::new(Ggx { alpha, fresnel: Fresnel::Schlick { f0: parse_rgb(&f0, "--f0")? } })
                 }
                 Model::NganFruitwood => Box::new(NganFit::fruitwood_241()),
             };
-            write_merl(&output, brdf.as_ref())
-                .with_context(|| format!("writing {}", output.display()))?;
+            write_merl(&output, brdf.as_ref()).with_context(|| format!("writing {}", output.display()))?;
             println!("wrote {}: {}", output.display(), brdf.describe());
             Ok(())
         }
-        BrdfCommand::Project {
-            file,
-            order,
-            bins,
-            n_theta,
-            n_phi,
-            lookup,
-            json,
-            cache,
-            threads,
-        } => {
-            let settings = ProjectionSettings {
-                order,
-                bins,
-                n_theta,
-                n_phi,
-            };
+        BrdfCommand::Project { file, order, bins, n_theta, n_phi, lookup, json, cache, threads } => {
+            let settings = ProjectionSettings { order, bins, n_theta, n_phi };
             settings.validate()?;
             let pool = thread_pool(threads)?;
             pool.install(|| project(file, settings, lookup.into(), &json, cache.as_deref()))
         }
         BrdfCommand::Info { file, lookup } => info(file, lookup.into()),
-        BrdfCommand::Plot {
-            file,
-            orders,
-            theta_o,
-            lookup,
-            output,
-        } => plot(file, &orders, &theta_o, lookup.into(), &output),
+        BrdfCommand::Plot { file, orders, theta_o, lookup, output } => {
+            plot(file, &orders, &theta_o, lookup.into(), &output)
+        }
     }
 }
 
@@ -237,22 +204,15 @@ fn load(file: Option<PathBuf>, lookup: MerlLookup) -> Result<Loaded> {
     match file {
         None => {
             println!("note: {STANDIN_NOTE}");
-            Ok(Loaded {
-                brdf: Box::new(NganFit::fruitwood_241()),
-                table: None,
-            })
+            Ok(Loaded { brdf: Box::new(NganFit::fruitwood_241()), table: None })
         }
         Some(p) => {
-            let t =
-                read_merl(&p, lookup).with_context(|| format!("loading BRDF {}", p.display()))?;
+            let t = read_merl(&p, lookup).with_context(|| format!("loading BRDF {}", p.display()))?;
             if let Some(note) = provenance_note(&p) {
                 println!("note: {}: {note}", p.display());
             }
             let inv = t.invalid_counts();
-            Ok(Loaded {
-                brdf: Box::new(t),
-                table: Some((p, inv)),
-            })
+            Ok(Loaded { brdf: Box::new(t), table: Some((p, inv)) })
         }
     }
 }
@@ -262,11 +222,7 @@ struct Bar(Option<indicatif::ProgressBar>);
 
 impl Bar {
     fn new(len: u64) -> Self {
-        Self(
-            std::io::stderr()
-                .is_terminal()
-                .then(|| indicatif::ProgressBar::new(len)),
-        )
+        Self(std::io::stderr().is_terminal().then(|| indicatif::ProgressBar::new(len)))
     }
     fn finish(&self) {
         if let Some(b) = &self.0 {
@@ -316,14 +272,8 @@ fn project(
     };
     bar.finish();
     let t_proj = t1.elapsed().as_secs_f64();
-    let theta_deg: Vec<f64> = table
-        .theta_o_bins()
-        .iter()
-        .map(|t| t.to_degrees())
-        .collect();
-    let coeffs: Vec<Vec<[f64; 3]>> = (0..table.bins())
-        .map(|t| table.bin_coeffs_full(t))
-        .collect();
+    let theta_deg: Vec<f64> = table.theta_o_bins().iter().map(|t| t.to_degrees()).collect();
+    let coeffs: Vec<Vec<[f64; 3]>> = (0..table.bins()).map(|t| table.bin_coeffs_full(t)).collect();
     let out = serde_json::json!({
         "order": table.order(),
         "theta_o_deg": theta_deg,
@@ -342,10 +292,7 @@ fn project(
         rayon::current_num_threads(),
         json.display()
     );
-    println!(
-        "time: load {t_load:.3} s, project (or cache read) {t_proj:.3} s, total {:.3} s",
-        t_load + t_proj
-    );
+    println!("time: load {t_load:.3} s, project (or cache read) {t_proj:.3} s, total {:.3} s", t_load + t_proj);
     Ok(())
 }
 
@@ -362,16 +309,11 @@ fn info(file: Option<PathBuf>, lookup: MerlLookup) -> Result<()> {
             MERL_DIMS[2],
             MERL_DIMS.iter().product::<usize>()
         );
-        println!(
-            "invalid (negative) samples: R {}, G {}, B {}",
-            inv[0], inv[1], inv[2]
-        );
+        println!("invalid (negative) samples: R {}, G {}, B {}", inv[0], inv[1], inv[2]);
     }
     println!("albedo ∫ f_r cos θi dωi (θ-Gauss–Legendre 128 × φ-midpoint 256):");
     println!("  θo[deg]        R        G        B");
-    for deg in [
-        0.5, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 85.0, 89.5,
-    ] {
+    for deg in [0.5, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 85.0, 89.5] {
         let a = albedo(loaded.brdf.as_ref(), f64::to_radians(deg), 128, 256);
         println!("  {deg:7.1} {:8.4} {:8.4} {:8.4}", a[0], a[1], a[2]);
     }
@@ -379,35 +321,14 @@ fn info(file: Option<PathBuf>, lookup: MerlLookup) -> Result<()> {
 }
 
 /// Colours of the SH reconstructions, one per order (cycled).
-const ORDER_COLOURS: [[u8; 3]; 6] = [
-    [220, 40, 40],
-    [40, 140, 40],
-    [40, 80, 220],
-    [200, 120, 0],
-    [150, 40, 180],
-    [0, 160, 170],
-];
+const ORDER_COLOURS: [[u8; 3]; 6] =
+    [[220, 40, 40], [40, 140, 40], [40, 80, 220], [200, 120, 0], [150, 40, 180], [0, 160, 170]];
 
-fn plot(
-    file: Option<PathBuf>,
-    orders: &str,
-    thetas: &str,
-    lookup: MerlLookup,
-    output: &Path,
-) -> Result<()> {
-    let orders: Vec<usize> = parse_list(orders, "--orders")?
-        .into_iter()
-        .map(|o| o as usize)
-        .collect();
+fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, output: &Path) -> Result<()> {
+    let orders: Vec<usize> = parse_list(orders, "--orders")?.into_iter().map(|o| o as usize).collect();
     let max_order = *orders.iter().max().context("--orders is empty")?;
-    if orders
-        .iter()
-        .any(|&o| o == 0 || o > polylight_math::sh::MAX_ORDER)
-    {
-        bail!(
-            "--orders must be between 1 and {}",
-            polylight_math::sh::MAX_ORDER
-        );
+    if orders.iter().any(|&o| o == 0 || o > polylight_math::sh::MAX_ORDER) {
+        bail!("--orders must be between 1 and {}", polylight_math::sh::MAX_ORDER);
     }
     let thetas = parse_list(thetas, "--theta-o")?;
     if thetas.is_empty() || thetas.iter().any(|t| !(0.0..90.0).contains(t)) {
@@ -418,11 +339,7 @@ fn plot(
     // One bin per requested θo, centred exactly there (bins = 1 projections).
     let panel = (360u32, 200u32);
     let legend_h = 16u32;
-    let mut img = RgbImage::from_pixel(
-        panel.0 * thetas.len() as u32,
-        panel.1 + legend_h,
-        Px([255, 255, 255]),
-    );
+    let mut img = RgbImage::from_pixel(panel.0 * thetas.len() as u32, panel.1 + legend_h, Px([255, 255, 255]));
     for (p, &deg) in thetas.iter().enumerate() {
         let theta_o = deg.to_radians();
         // Project at this θo only: a one-bin table has its centre at 45°, so
@@ -430,11 +347,7 @@ fn plot(
         let fixed = FixedView { brdf, theta_o };
         let table = BrdfShTable::project(
             &fixed,
-            ProjectionSettings {
-                order: max_order,
-                bins: 1,
-                ..ProjectionSettings::default()
-            },
+            ProjectionSettings { order: max_order, bins: 1, ..ProjectionSettings::default() },
             &NoProgress,
         )?;
         let wo = DVec3::new(theta_o.sin(), 0.0, theta_o.cos());
@@ -442,8 +355,7 @@ fn plot(
         let curve = |f: &dyn Fn(DVec3) -> f64| -> Vec<(f64, f64)> {
             (0..n)
                 .map(|s| {
-                    let a = -std::f64::consts::FRAC_PI_2
-                        + std::f64::consts::PI * s as f64 / (n - 1) as f64;
+                    let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * s as f64 / (n - 1) as f64;
                     let wi = DVec3::new(a.sin(), 0.0, a.cos());
                     (a, f(wi))
                 })
@@ -455,31 +367,17 @@ fn plot(
         let centre = (x0 as f64 + panel.0 as f64 / 2.0, panel.1 as f64 - 12.0);
         let radius = panel.1 as f64 - 24.0;
         // Axes: horizon line, normal, and the view direction.
-        draw_line(
-            &mut img,
-            (centre.0 - radius, centre.1),
-            (centre.0 + radius, centre.1),
-            [160; 3],
-        );
+        draw_line(&mut img, (centre.0 - radius, centre.1), (centre.0 + radius, centre.1), [160; 3]);
         draw_line(&mut img, centre, (centre.0, centre.1 - radius), [200; 3]);
         draw_line(
             &mut img,
             centre,
-            (
-                centre.0 + radius * theta_o.sin(),
-                centre.1 - radius * theta_o.cos(),
-            ),
+            (centre.0 + radius * theta_o.sin(), centre.1 - radius * theta_o.cos()),
             [120, 120, 200],
         );
         for (o_idx, &order) in orders.iter().enumerate() {
             let rec = curve(&|wi| luminance(table.reconstruct(0, order, wi)));
-            draw_polar(
-                &mut img,
-                &rec,
-                centre,
-                radius / scale,
-                ORDER_COLOURS[o_idx % 6],
-            );
+            draw_polar(&mut img, &rec, centre, radius / scale, ORDER_COLOURS[o_idx % 6]);
         }
         draw_polar(&mut img, &measured, centre, radius / scale, [0, 0, 0]);
         draw_text(&mut img, x0 + 6, 6, &format!("{deg}"), [0, 0, 0]);
@@ -496,10 +394,7 @@ fn plot(
     }
     let mut bytes = Vec::new();
     image::DynamicImage::ImageRgb8(img)
-        .write_to(
-            &mut std::io::Cursor::new(&mut bytes),
-            image::ImageFormat::Png,
-        )
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
         .context("encoding PNG")?;
     polylight_io::atomic::write_bytes_atomic(output, &bytes)
         .with_context(|| format!("writing {}", output.display()))?;
@@ -557,19 +452,10 @@ fn put(img: &mut RgbImage, x: i64, y: i64, col: [u8; 3]) {
 
 /// DDA line, one pixel wide.
 fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), col: [u8; 3]) {
-    let steps = (b.0 - a.0)
-        .abs()
-        .max((b.1 - a.1).abs())
-        .ceil()
-        .clamp(1.0, 10_000.0) as usize;
+    let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil().clamp(1.0, 10_000.0) as usize;
     for s in 0..=steps {
         let t = s as f64 / steps as f64;
-        put(
-            img,
-            (a.0 + t * (b.0 - a.0)).round() as i64,
-            (a.1 + t * (b.1 - a.1)).round() as i64,
-            col,
-        );
+        put(img, (a.0 + t * (b.0 - a.0)).round() as i64, (a.1 + t * (b.1 - a.1)).round() as i64, col);
     }
 }
 
@@ -625,19 +511,11 @@ mod tests {
         // A one-bin FixedView projection at θo equals bin t of a full table
         // whose centre is θo.
         let b = NganFit::fruitwood_241();
-        let s = ProjectionSettings {
-            order: 4,
-            bins: 9,
-            n_theta: 32,
-            n_phi: 32,
-        };
+        let s = ProjectionSettings { order: 4, bins: 9, n_theta: 32, n_phi: 32 };
         let full = BrdfShTable::project(&b, s, &NoProgress).unwrap();
         let theta = s.theta_o(3);
         let one = BrdfShTable::project(
-            &FixedView {
-                brdf: &b,
-                theta_o: theta,
-            },
+            &FixedView { brdf: &b, theta_o: theta },
             ProjectionSettings { bins: 1, ..s },
             &NoProgress,
         )

@@ -61,20 +61,13 @@ pub fn run(cmd: BspvtCommand) -> Result<()> {
     let settings = args.vis.settings(0);
     validate_settings(&settings).context("invalid visibility settings")?;
     if !(16..=2048).contains(&args.face_size) {
-        bail!(
-            "--face-size must be between 16 and 2048, got {}",
-            args.face_size
-        );
+        bail!("--face-size must be between 16 and 2048, got {}", args.face_size);
     }
-    let loaded = load_scene(&args.scene)
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let loaded = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let scene = &loaded.scene;
     let nv = scene.positions().len();
     if args.vertex >= nv {
-        bail!(
-            "--vertex {} is out of range: the scene has {nv} vertices",
-            args.vertex
-        );
+        bail!("--vertex {} is out of range: the scene has {nv} vertices", args.vertex);
     }
     let v = args.vertex;
     let origin = scene_ray_origins(scene)[v];
@@ -121,8 +114,7 @@ pub fn run(cmd: BspvtCommand) -> Result<()> {
             }
         }
     }
-    write_rgb8_png(&args.output, &img)
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    write_rgb8_png(&args.output, &img).with_context(|| format!("writing {}", args.output.display()))?;
     let st = trees.stats();
     println!(
         "vertex {v}: {} nodes, {} leaves ({} V=0, {} V=1, {} partial), max depth {}; {} rays; {}",

@@ -73,10 +73,7 @@ struct CompareJson {
 
 pub fn run(a: CompareArgs) -> Result<()> {
     if !a.exposure.is_finite() {
-        anyhow::bail!(
-            "--exposure must be a finite number of stops, got {}",
-            a.exposure
-        );
+        anyhow::bail!("--exposure must be a finite number of stops, got {}", a.exposure);
     }
     if let Some(m) = a.heatmap_max {
         if !(m.is_finite() && m > 0.0) {
@@ -85,16 +82,9 @@ pub fn run(a: CompareArgs) -> Result<()> {
     }
     let test = read_exr(&a.test).context("reading the test image")?;
     let reference = read_exr(&a.reference).context("reading the reference image")?;
-    let tone = ToneMap {
-        exposure: a.exposure,
-    };
-    let c = compare(&test, &reference, &tone).with_context(|| {
-        format!(
-            "comparing {} with {}",
-            a.test.display(),
-            a.reference.display()
-        )
-    })?;
+    let tone = ToneMap { exposure: a.exposure };
+    let c = compare(&test, &reference, &tone)
+        .with_context(|| format!("comparing {} with {}", a.test.display(), a.reference.display()))?;
     let mut heat_scale = None;
     if let Some(path) = &a.heatmap {
         let (img, scale) = error_heatmap(&test, &reference, a.heatmap_max)?;
@@ -135,10 +125,7 @@ fn print_table(a: &CompareArgs, c: &Comparison, w: usize, h: usize, heat: Option
     row("RMSE", c.linear.rmse, c.tone_mapped.rmse);
     row("rel. RMSE", c.linear.rel_rmse, c.tone_mapped.rel_rmse);
     row("max error", c.linear.max_error, c.tone_mapped.max_error);
-    println!(
-        "{:<12} {:>14.3} {:>14.3}",
-        "PSNR (dB)", c.linear.psnr, c.tone_mapped.psnr
-    );
+    println!("{:<12} {:>14.3} {:>14.3}", "PSNR (dB)", c.linear.psnr, c.tone_mapped.psnr);
     println!(
         "max error at pixel ({}, {}) linear, ({}, {}) tone-mapped; linear PSNR peak {:.6e}",
         c.linear.max_error_at.0,
@@ -148,9 +135,6 @@ fn print_table(a: &CompareArgs, c: &Comparison, w: usize, h: usize, heat: Option
         c.linear.peak
     );
     if let (Some(p), Some(s)) = (&a.heatmap, heat) {
-        println!(
-            "heatmap: {} (white = per-pixel RMS error {s:.6e})",
-            p.display()
-        );
+        println!("heatmap: {} (white = per-pixel RMS error {s:.6e})", p.display());
     }
 }

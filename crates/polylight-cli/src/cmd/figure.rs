@@ -51,68 +51,35 @@ pub fn parse_crop(s: &str, zoom: usize) -> Result<Crop> {
     }
     let mut v = [0usize; 4];
     for (i, p) in parts.iter().enumerate() {
-        v[i] = p
-            .parse()
-            .with_context(|| format!("--crop `{s}`: `{p}` is not a non-negative integer"))?;
+        v[i] = p.parse().with_context(|| format!("--crop `{s}`: `{p}` is not a non-negative integer"))?;
     }
-    Ok(Crop {
-        x: v[0],
-        y: v[1],
-        width: v[2],
-        height: v[3],
-        zoom,
-    })
+    Ok(Crop { x: v[0], y: v[1], width: v[2], height: v[3], zoom })
 }
 
 fn load(path: &Path, tone: &ToneMap) -> Result<polylight_core::tonemap::Rgb8Image> {
-    let is_exr = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    Ok(if is_exr {
-        tone.to_rgb8(&read_exr(path)?)
-    } else {
-        read_png_rgb8(path)?
-    })
+    let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    Ok(if is_exr { tone.to_rgb8(&read_exr(path)?) } else { read_png_rgb8(path)? })
 }
 
 pub fn run(a: FigureArgs) -> Result<()> {
     if !a.label.is_empty() && a.label.len() != a.images.len() {
-        bail!(
-            "{} --label flags for {} images: give one label per image, or none",
-            a.label.len(),
-            a.images.len()
-        );
+        bail!("{} --label flags for {} images: give one label per image, or none", a.label.len(), a.images.len());
     }
     if !a.exposure.is_finite() {
-        bail!(
-            "--exposure must be a finite number of stops, got {}",
-            a.exposure
-        );
+        bail!("--exposure must be a finite number of stops, got {}", a.exposure);
     }
-    let tone = ToneMap {
-        exposure: a.exposure,
-    };
+    let tone = ToneMap { exposure: a.exposure };
     let mut panels = Vec::new();
     for (i, path) in a.images.iter().enumerate() {
-        let label = a.label.get(i).cloned().unwrap_or_else(|| {
-            path.file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-        });
-        panels.push(Panel {
-            image: load(path, &tone)?,
-            label,
-        });
+        let label = a
+            .label
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
+        panels.push(Panel { image: load(path, &tone)?, label });
     }
-    let crop = a
-        .crop
-        .as_deref()
-        .map(|s| parse_crop(s, a.zoom))
-        .transpose()?;
-    let style = FigureStyle {
-        columns: a.columns,
-        text_scale: a.text_scale,
-        ..FigureStyle::default()
-    };
+    let crop = a.crop.as_deref().map(|s| parse_crop(s, a.zoom)).transpose()?;
+    let style = FigureStyle { columns: a.columns, text_scale: a.text_scale, ..FigureStyle::default() };
     let fig = compose(&panels, crop.as_ref(), &style)?;
     write_rgb8_png(&a.out, &fig)?;
     Ok(())

@@ -1,9 +1,10 @@
 //! One module per subcommand group.
 
 pub mod brdf;
+pub mod bspvt;
 pub mod compare;
 pub mod figure;
-pub mod render;
-pub mod bspvt;
+pub mod paper;
 pub mod precompute;
+pub mod render;
 pub mod sh;

@@ -7,8 +7,7 @@ use polylight_core::progress::Progress;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{
-    CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings, precompute, scene_ray_origins,
-    scene_vertex_input,
+    CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings, precompute, scene_ray_origins, scene_vertex_input,
 };
 use polylight_io::bspvt_cache::{describe_settings, geometry_hash, write_bspvt_cache};
 use polylight_io::scene_desc::load_scene;
@@ -47,10 +46,7 @@ impl VisibilityArgs {
         PrecomputeSettings {
             resolution: self.resolution,
             supersampling: self.supersampling,
-            tree: TreeSettings {
-                threshold: self.threshold,
-                ..TreeSettings::default()
-            },
+            tree: TreeSettings { threshold: self.threshold, ..TreeSettings::default() },
             mode: match self.mode {
                 Mode::Image => CandidateMode::Image,
                 Mode::Exact => CandidateMode::Exact,
@@ -87,9 +83,7 @@ pub fn default_cache_path(scene: &Path) -> PathBuf {
 fn parse_orders(s: &str) -> Result<Vec<usize>> {
     let mut v = Vec::new();
     for t in s.split(',').map(str::trim).filter(|t| !t.is_empty()) {
-        let n: usize = t
-            .parse()
-            .with_context(|| format!("--sh-orders: `{t}` is not an order"))?;
+        let n: usize = t.parse().with_context(|| format!("--sh-orders: `{t}` is not an order"))?;
         if !(1..=MAX_SH_VISIBILITY_ORDER).contains(&n) {
             bail!("--sh-orders: order {n} outside 1..={MAX_SH_VISIBILITY_ORDER}");
         }
@@ -109,13 +103,9 @@ impl Progress for Bar {
 pub fn run(args: PrecomputeArgs) -> Result<()> {
     let orders = parse_orders(&args.sh_orders)?;
     let settings = args.vis.settings(orders.iter().copied().max().unwrap_or(0));
-    let output = args
-        .output
-        .clone()
-        .unwrap_or_else(|| default_cache_path(&args.scene));
+    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&args.scene));
     let t_load = Instant::now();
-    let loaded = load_scene(&args.scene)
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let loaded = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let scene = &loaded.scene;
     let nv = scene.positions().len();
     eprintln!(
@@ -136,10 +126,8 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     let bar = if std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(nv as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} vertices  {elapsed_precise} (eta {eta})",
-            )
-            .expect("valid template"),
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} vertices  {elapsed_precise} (eta {eta})")
+                .expect("valid template"),
         );
         b
     } else {
@@ -149,20 +137,12 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     let origins = scene_ray_origins(scene);
     let t = Instant::now();
     let pre = pool
-        .install(|| {
-            precompute(
-                scene,
-                scene_vertex_input(scene, &origins),
-                &settings,
-                &progress,
-            )
-        })
+        .install(|| precompute(scene, scene_vertex_input(scene, &origins), &settings, &progress))
         .context("precomputing visibility")?;
     let secs = t.elapsed().as_secs_f64();
     progress.0.finish_and_clear();
     let g = geometry_hash(scene.positions(), scene.normals(), scene.triangles());
-    write_bspvt_cache(&output, &pre, &g)
-        .with_context(|| format!("writing {}", output.display()))?;
+    write_bspvt_cache(&output, &pre, &g).with_context(|| format!("writing {}", output.display()))?;
     let st = pre.trees.stats();
     let leaves = st.leaves_invisible + st.leaves_visible + st.leaves_partial;
     println!(
@@ -171,11 +151,7 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         secs * 1e3 / nv.max(1) as f64,
         pool.current_num_threads()
     );
-    println!(
-        "  rays        {} ({:.2} M rays/s)",
-        pre.stats.rays,
-        pre.stats.rays as f64 / secs / 1e6
-    );
+    println!("  rays        {} ({:.2} M rays/s)", pre.stats.rays, pre.stats.rays as f64 / secs / 1e6);
     println!(
         "  trees       {} nodes ({} internal), {leaves} leaves: {} V=0, {} V=1, {} partial",
         st.nodes, st.internal, st.leaves_invisible, st.leaves_visible, st.leaves_partial
@@ -184,17 +160,10 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         "  depth       max {}, mean leaf depth {:.2}; max leaves per face tree {}; {} non-uniform faces",
         st.max_depth, st.mean_leaf_depth, st.max_leaves_per_face, pre.stats.split_faces
     );
-    println!(
-        "  memory      trees {:.0} B/vertex ({:.1} MB)",
-        st.bytes_per_vertex(),
-        st.bytes as f64 / 1e6
-    );
+    println!("  memory      trees {:.0} B/vertex ({:.1} MB)", st.bytes_per_vertex(), st.bytes as f64 / 1e6);
     for n in &orders {
         let b = ShVisibility::bytes_per_vertex(*n);
-        println!(
-            "              SH visibility n={n}: {b} B/vertex ({:.1} MB)",
-            (b * nv) as f64 / 1e6
-        );
+        println!("              SH visibility n={n}: {b} B/vertex ({:.1} MB)", (b * nv) as f64 / 1e6);
     }
     println!("  cache       {}", output.display());
     Ok(())

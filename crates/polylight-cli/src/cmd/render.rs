@@ -132,18 +132,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if !args.exposure.is_finite() {
         bail!("--exposure must be finite");
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("building the thread pool")?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("building the thread pool")?;
     let threads = pool.current_num_threads();
     pool.install(|| render(&args, threads))
 }
 
 fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t0 = Instant::now();
-    let loaded = load_scene(&args.scene)
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let loaded = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let scene = &loaded.scene;
     let load_s = t0.elapsed().as_secs_f64();
     for note in &loaded.material_notes {
@@ -166,18 +162,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         Method::Bspvt | Method::Wang | Method::Unshadowed => unreachable!("handled above"),
         Method::Reference if args.per_vertex => {
             let hits = PrimaryHits::trace(scene);
-            let seen = hits
-                .visible_vertices(scene.triangles(), scene.positions().len())
-                .iter()
-                .filter(|s| **s)
-                .count();
+            let seen = hits.visible_vertices(scene.triangles(), scene.positions().len()).iter().filter(|s| **s).count();
             let b = bar(seen as u64, "vertices", args.quiet);
-            let r = render_per_vertex(
-                scene,
-                &hits,
-                &settings,
-                b.as_ref().map_or(&NoProgress as &dyn Progress, |b| b),
-            )?;
+            let r = render_per_vertex(scene, &hits, &settings, b.as_ref().map_or(&NoProgress as &dyn Progress, |b| b))?;
             if let Some(b) = b {
                 b.0.finish_and_clear();
             }
@@ -185,11 +172,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         }
         Method::Reference => {
             let b = bar((w * h) as u64, "pixels", args.quiet);
-            let r = render_per_pixel(
-                scene,
-                &settings,
-                b.as_ref().map_or(&NoProgress as &dyn Progress, |b| b),
-            )?;
+            let r = render_per_pixel(scene, &settings, b.as_ref().map_or(&NoProgress as &dyn Progress, |b| b))?;
             if let Some(b) = b {
                 b.0.finish_and_clear();
             }
@@ -197,21 +180,14 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         }
     };
     let render_s = t1.elapsed().as_secs_f64();
-    for p in [Some(&args.output), args.stats.as_ref()]
-        .into_iter()
-        .flatten()
-    {
+    for p in [Some(&args.output), args.stats.as_ref()].into_iter().flatten() {
         if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("creating the output folder {}", dir.display()))?;
+            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
         }
     }
-    write_exr(&args.output, &result.image)
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    write_exr(&args.output, &result.image).with_context(|| format!("writing {}", args.output.display()))?;
     let png = png_beside(&args.output);
-    let tone = ToneMap {
-        exposure: args.exposure,
-    };
+    let tone = ToneMap { exposure: args.exposure };
     write_png(&png, &result.image, &tone).with_context(|| format!("writing {}", png.display()))?;
     let s = result.stats;
     eprintln!(
@@ -250,8 +226,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             "png": png.display().to_string(),
         });
         let text = serde_json::to_string_pretty(&json)? + "\n";
-        write_bytes_atomic(path, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_bytes_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }
@@ -295,7 +270,8 @@ fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads:
     }
     write_exr(&args.output, &image).with_context(|| format!("writing {}", args.output.display()))?;
     let png = png_beside(&args.output);
-    write_png(&png, &image, &ToneMap { exposure: args.exposure }).with_context(|| format!("writing {}", png.display()))?;
+    write_png(&png, &image, &ToneMap { exposure: args.exposure })
+        .with_context(|| format!("writing {}", png.display()))?;
     eprintln!(
         "{} n={order}: {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
         method.name(),

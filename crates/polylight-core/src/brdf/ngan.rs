@@ -68,10 +68,7 @@ impl NganFit {
     /// docs, "Colour channels").
     #[must_use]
     pub fn fruitwood_241() -> Self {
-        Self {
-            channel_scale: MERL_SCALE.map(|s| s * 1500.0),
-            ..Self::fruitwood_241_published()
-        }
+        Self { channel_scale: MERL_SCALE.map(|s| s * 1500.0), ..Self::fruitwood_241_published() }
     }
 
     /// The published fit of MERL `fruitwood-241` unchanged (Ngan et al. 2005,

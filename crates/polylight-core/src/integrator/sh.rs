@@ -32,7 +32,7 @@ use polylight_math::cubemap;
 use polylight_math::frame::Frame;
 use polylight_math::sh::{GauntTable, LobeSet};
 use polylight_math::shint::{PolygonGeometry, ZonalScratch};
-use polylight_math::sphere::{PlaneTree, SphericalPolygon, TreeScratch, Verts, clip_by_plane, split_by_tree};
+use polylight_math::sphere::{PlaneTree, TreeScratch, Verts, clean_clipped, clip_by_plane, split_by_tree};
 
 /// Reusable per-thread buffers for the light step.
 #[derive(Debug)]
@@ -82,10 +82,10 @@ impl LightStepScratch {
     fn add_polygon(&mut self, frame: &Frame, world_dirs: &[DVec3], weight: f64) -> bool {
         let local: Verts = world_dirs.iter().map(|d| frame.to_local(*d)).collect();
         clip_by_plane(&local, DVec3::Z, &mut self.clip_a);
-        let Some(poly) = SphericalPolygon::from_clipped(&self.clip_a) else { return false };
+        let Some(omega) = clean_clipped(&mut self.clip_a) else { return false };
         let n = self.order;
         let lobes = &LobeSet::shared().directions()[..2 * n - 1];
-        self.geometry.set(poly.vertices());
+        self.geometry.set_with_solid_angle(&self.clip_a, omega);
         self.geometry.zonal_integrals_lobes(lobes, n, &mut self.zonal_scratch, &mut self.zonal_one);
         for (acc, z) in self.zonal_acc.iter_mut().zip(&self.zonal_one) {
             *acc += weight * z;
@@ -255,7 +255,7 @@ mod tests {
     use polylight_math::rng::Pcg32;
     use polylight_math::sh::{index, normalized_legendre};
     use polylight_math::shint::integrate_sh;
-    use polylight_math::sphere::PlaneNode;
+    use polylight_math::sphere::{PlaneNode, SphericalPolygon};
     use std::f64::consts::PI;
 
     const ORDER: usize = 8;

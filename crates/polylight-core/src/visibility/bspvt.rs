@@ -94,20 +94,14 @@ impl Node {
         } else {
             2
         };
-        Self {
-            data: [value.clamp(0.0, 1.0), 0.0, 0.0],
-            link: LEAF_FLAG | kind,
-        }
+        Self { data: [value.clamp(0.0, 1.0), 0.0, 0.0], link: LEAF_FLAG | kind }
     }
 
     /// An internal node.
     #[must_use]
     pub fn internal(normal: Vec3, child0: u32) -> Self {
         debug_assert!(child0 & LEAF_FLAG == 0);
-        Self {
-            data: normal.to_array(),
-            link: child0,
-        }
+        Self { data: normal.to_array(), link: child0 }
     }
 
     /// `true` for leaves.
@@ -126,15 +120,9 @@ impl Node {
                 1 => LeafKind::Visible,
                 _ => LeafKind::Partial,
             };
-            NodeRef::Leaf {
-                value: self.data[0],
-                kind,
-            }
+            NodeRef::Leaf { value: self.data[0], kind }
         } else {
-            NodeRef::Internal {
-                normal: Vec3::from_array(self.data),
-                children: [self.link, self.link + 1],
-            }
+            NodeRef::Internal { normal: Vec3::from_array(self.data), children: [self.link, self.link + 1] }
         }
     }
 
@@ -180,13 +168,7 @@ impl Default for TreeSettings {
     /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3`: inside §2.5's
     /// suggested ranges.
     fn default() -> Self {
-        Self {
-            threshold: 1e-3,
-            min_texels: 4,
-            max_depth: 24,
-            snap: 1e-3,
-            edges: EdgeSettings::default(),
-        }
+        Self { threshold: 1e-3, min_texels: 4, max_depth: 24, snap: 1e-3, edges: EdgeSettings::default() }
     }
 }
 
@@ -266,11 +248,7 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         nodes: vec![Node::leaf(0.0)],
     };
     let ids: Vec<u32> = (0..n as u32).collect();
-    let planes: Vec<Plane> = input
-        .candidates
-        .iter()
-        .map(|l| rounded_plane(l, input.face))
-        .collect();
+    let planes: Vec<Plane> = input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect();
     b.build(0, &ids, &planes, 0);
     out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
     root
@@ -286,22 +264,13 @@ struct Moments {
 
 impl Moments {
     fn sse(&self) -> f64 {
-        if self.w > 0.0 {
-            (self.q - self.s * self.s / self.w).max(0.0)
-        } else {
-            0.0
-        }
+        if self.w > 0.0 { (self.q - self.s * self.s / self.w).max(0.0) } else { 0.0 }
     }
 }
 
 impl Builder<'_> {
     fn moments(&self, ids: &[u32], plane: Option<DVec3>) -> Moments {
-        let mut m = Moments {
-            w: 0.0,
-            s: 0.0,
-            q: 0.0,
-            count: 0,
-        };
+        let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: 0 };
         for &t in ids {
             let t = t as usize;
             if let Some(p) = plane
@@ -336,12 +305,8 @@ impl Builder<'_> {
                 continue;
             }
             cutting.push((nf, nd));
-            let neg = Moments {
-                w: total.w - pos.w,
-                s: total.s - pos.s,
-                q: total.q - pos.q,
-                count: total.count - pos.count,
-            };
+            let neg =
+                Moments { w: total.w - pos.w, s: total.s - pos.s, q: total.q - pos.q, count: total.count - pos.count };
             let cost = pos.sse() + neg.sse();
             if best.is_none_or(|(bc, _)| cost < bc) {
                 best = Some((cost, (nf, nd)));
@@ -375,10 +340,7 @@ impl Builder<'_> {
                 })
                 .collect();
             let lines = self.detector.detect(&local);
-            let planes: Vec<_> = lines
-                .iter()
-                .map(|l| rounded_plane(l, self.input.face))
-                .collect();
+            let planes: Vec<_> = lines.iter().map(|l| rounded_plane(l, self.input.face)).collect();
             if let Some(b) = self.best_of(ids, &total, &planes, &mut cutting)
                 && best.is_none_or(|(c, _)| b.0 < c)
             {
@@ -391,10 +353,7 @@ impl Builder<'_> {
             let planes: Vec<_> = (1..r)
                 .flat_map(|k| {
                     let x = -1.0 + 2.0 * k as f64 / r as f64;
-                    [
-                        FaceLine::from_abc(1.0, 0.0, -x),
-                        FaceLine::from_abc(0.0, 1.0, -x),
-                    ]
+                    [FaceLine::from_abc(1.0, 0.0, -x), FaceLine::from_abc(0.0, 1.0, -x)]
                 })
                 .flatten()
                 .map(|l| rounded_plane(&l, self.input.face))
@@ -580,13 +539,7 @@ impl Bspvt {
     /// (including `V̄ = 0` pieces; callers skip them). This is the render-time
     /// traversal of §2.6, done in 3-D (§2.3): each internal node is one
     /// two-sided Sutherland–Hodgman split by its plane.
-    pub fn clip_polygon(
-        &self,
-        v: usize,
-        face: usize,
-        polygon: &[DVec3],
-        visit: &mut impl FnMut(&[DVec3], f32),
-    ) {
+    pub fn clip_polygon(&self, v: usize, face: usize, polygon: &[DVec3], visit: &mut impl FnMut(&[DVec3], f32)) {
         self.clip_rec(self.root(v, face), polygon, visit);
     }
 
@@ -610,10 +563,8 @@ impl Bspvt {
     /// the tree's planes. Cells of all leaves tile the face.
     #[must_use]
     pub fn leaf_cells(&self, v: usize, face: usize) -> Vec<LeafCell> {
-        let square: Verts = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-            .iter()
-            .map(|&(x, y)| omega(face, x, y))
-            .collect();
+        let square: Verts =
+            [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().map(|&(x, y)| omega(face, x, y)).collect();
         let mut out = Vec::new();
         self.cells_rec(self.root(v, face), &square, 0, &mut out);
         out
@@ -622,11 +573,7 @@ impl Bspvt {
     fn cells_rec(&self, k: u32, poly: &Verts, depth: usize, out: &mut Vec<LeafCell>) {
         let nd = &self.nodes[k as usize];
         if nd.is_leaf() {
-            out.push(LeafCell {
-                vertices: poly.clone(),
-                value: nd.data[0],
-                depth,
-            });
+            out.push(LeafCell { vertices: poly.clone(), value: nd.data[0], depth });
             return;
         }
         let (mut neg, mut pos) = (Verts::new(), Verts::new());

@@ -58,10 +58,7 @@ impl FaceLine {
         if theta < 0.0 {
             // θ + π flips (sin θ, −cos θ); negate the whole equation.
             let t = theta + PI;
-            Some(Self {
-                theta: if t >= PI { 0.0 } else { t },
-                c: -c,
-            })
+            Some(Self { theta: if t >= PI { 0.0 } else { t }, c: -c })
         } else if theta >= PI {
             Some(Self { theta: 0.0, c: -c })
         } else {
@@ -72,10 +69,7 @@ impl FaceLine {
     /// The line through `(px, py)` with angle `theta`.
     #[must_use]
     pub fn through(theta: f64, px: f64, py: f64) -> Self {
-        Self {
-            theta,
-            c: -(theta.sin() * px - theta.cos() * py),
-        }
+        Self { theta, c: -(theta.sin() * px - theta.cos() * py) }
     }
 
     /// `(a, b, c) = (sin θ, −cos θ, c)`.
@@ -114,12 +108,7 @@ pub struct EdgeSettings {
 
 impl Default for EdgeSettings {
     fn default() -> Self {
-        Self {
-            max_candidates: 24,
-            theta_bins: 180,
-            vote_spread: 2,
-            min_votes: 3,
-        }
+        Self { max_candidates: 24, theta_bins: 180, vote_spread: 2, min_votes: 3 }
     }
 }
 
@@ -140,11 +129,7 @@ pub struct BoundaryTexel {
 /// The boundary texels of one face (`values` = `R²` values, index `j·R + i`),
 /// with their Sobel angles, in storage order.
 #[must_use]
-pub fn boundary_texels(
-    values: &[f32],
-    r: usize,
-    coords: impl Fn(usize) -> f64,
-) -> Vec<BoundaryTexel> {
+pub fn boundary_texels(values: &[f32], r: usize, coords: impl Fn(usize) -> f64) -> Vec<BoundaryTexel> {
     let at = |i: isize, j: isize| -> f64 {
         let i = i.clamp(0, r as isize - 1) as usize;
         let j = j.clamp(0, r as isize - 1) as usize;
@@ -167,12 +152,7 @@ pub fn boundary_texels(
             let gy = (at(ii - 1, jj + 1) + 2.0 * at(ii, jj + 1) + at(ii + 1, jj + 1))
                 - (at(ii - 1, jj - 1) + 2.0 * at(ii, jj - 1) + at(ii + 1, jj - 1));
             let theta = (gx != 0.0 || gy != 0.0).then(|| wrap_pi(gy.atan2(gx) + 0.5 * PI));
-            out.push(BoundaryTexel {
-                id: (j * r + i) as u32,
-                x: coords(i),
-                y: coords(j),
-                theta,
-            });
+            out.push(BoundaryTexel { id: (j * r + i) as u32, x: coords(i), y: coords(j), theta });
         }
     }
     out
@@ -220,15 +200,7 @@ impl LineDetector {
                 (t, t.sin(), t.cos())
             })
             .collect();
-        Self {
-            settings: *settings,
-            r,
-            nc,
-            c_max,
-            trig,
-            acc: vec![0; nt * nc],
-            touched: Vec::new(),
-        }
+        Self { settings: *settings, r, nc, c_max, trig, acc: vec![0; nt * nc], touched: Vec::new() }
     }
 
     /// Candidate lines through `points` (module docs).
@@ -237,8 +209,7 @@ impl LineDetector {
         let nt = self.trig.len();
         let (nc, c_max) = (self.nc, self.c_max);
         let texel = 2.0 / self.r as f64;
-        let c_bin =
-            |c: f64| -> usize { (((c + c_max) / texel).floor().max(0.0) as usize).min(nc - 1) };
+        let c_bin = |c: f64| -> usize { (((c + c_max) / texel).floor().max(0.0) as usize).min(nc - 1) };
         self.touched.clear();
         for p in points {
             let Some(theta) = p.theta else { continue };
@@ -298,10 +269,7 @@ impl LineDetector {
                 break;
             }
             let (k, b) = (cell / nc, cell % nc);
-            let hough = FaceLine {
-                theta: self.trig[k].0,
-                c: -c_max + (b as f64 + 0.5) * texel,
-            };
+            let hough = FaceLine { theta: self.trig[k].0, c: -c_max + (b as f64 + 0.5) * texel };
             // TLS, iterated: each refit re-selects the support around the
             // better line (the Hough cell is only ±½ bin accurate).
             let Some(mut line) = refine_tls(points, hough, texel) else {
@@ -325,11 +293,7 @@ impl LineDetector {
 /// Two lines closer than ~1° and half a texel are the same candidate.
 fn same_line(a: &FaceLine, b: &FaceLine, texel: f64) -> bool {
     let dt = (a.theta - b.theta).abs();
-    let (dt, dc) = if dt > 0.5 * PI {
-        (PI - dt, (a.c + b.c).abs())
-    } else {
-        (dt, (a.c - b.c).abs())
-    };
+    let (dt, dc) = if dt > 0.5 * PI { (PI - dt, (a.c + b.c).abs()) } else { (dt, (a.c - b.c).abs()) };
     dt < PI / 180.0 && dc < 0.5 * texel
 }
 
@@ -384,20 +348,11 @@ mod tests {
 
     #[test]
     fn from_abc_round_trips_and_keeps_the_zero_set() {
-        for (a, b, c) in [
-            (1.0, 0.0, 0.3),
-            (0.0, -2.0, 0.1),
-            (-0.3, 0.4, -0.2),
-            (0.5, 0.5, 0.0),
-        ] {
+        for (a, b, c) in [(1.0, 0.0, 0.3), (0.0, -2.0, 0.1), (-0.3, 0.4, -0.2), (0.5, 0.5, 0.0)] {
             let l = FaceLine::from_abc(a, b, c).unwrap();
             assert!((0.0..PI).contains(&l.theta));
             // A point on the original line is on the normalised one.
-            let (px, py) = if b != 0.0 {
-                (0.2, -(a * 0.2 + c) / b)
-            } else {
-                (-c / a, 0.7)
-            };
+            let (px, py) = if b != 0.0 { (0.2, -(a * 0.2 + c) / b) } else { (-c / a, 0.7) };
             assert!(l.signed_distance(px, py).abs() < 1e-14);
             // Same direction of the normal up to sign.
             let [la, lb, _] = l.abc();
@@ -415,18 +370,9 @@ mod tests {
         let texel = 2.0 / r as f64;
         for truth in [
             FaceLine { theta: 0.3, c: 0.1 },
-            FaceLine {
-                theta: 1.2,
-                c: -0.4,
-            },
-            FaceLine {
-                theta: 2.9,
-                c: 0.25,
-            },
-            FaceLine {
-                theta: 0.5 * PI,
-                c: -0.3,
-            },
+            FaceLine { theta: 1.2, c: -0.4 },
+            FaceLine { theta: 2.9, c: 0.25 },
+            FaceLine { theta: 0.5 * PI, c: -0.3 },
         ] {
             let img = rasterise(r, &truth);
             let pts = boundary_texels(&img, r, |i| texel_center(i, r));

@@ -263,29 +263,14 @@ fn scene_occluder_matches_brute_force_triangles() {
         tris.push([base, base + 1, base + 2]);
     }
     let mesh = TriangleMesh::new(positions, None, tris).unwrap();
-    let camera = Camera::look_at(
-        DVec3::new(0.0, -3.0, 1.0),
-        DVec3::ZERO,
-        DVec3::Z,
-        45.0,
-        8,
-        8,
-    )
-    .unwrap();
+    let camera = Camera::look_at(DVec3::new(0.0, -3.0, 1.0), DVec3::ZERO, DVec3::Z, 45.0, 8, 8).unwrap();
     let light = PolygonLight::new(
-        vec![
-            DVec3::new(-1.0, -1.0, 5.0),
-            DVec3::new(1.0, -1.0, 5.0),
-            DVec3::new(1.0, 1.0, 5.0),
-        ],
+        vec![DVec3::new(-1.0, -1.0, 5.0), DVec3::new(1.0, -1.0, 5.0), DVec3::new(1.0, 1.0, 5.0)],
         [1.0; 3],
         true,
     )
     .unwrap();
-    let materials = vec![Material {
-        name: "m".into(),
-        brdf: Arc::new(Lambert { albedo: [0.5; 3] }),
-    }];
+    let materials = vec![Material { name: "m".into(), brdf: Arc::new(Lambert { albedo: [0.5; 3] }) }];
     let sc = Scene::new(camera, materials, vec![(mesh, 0)], vec![light]).unwrap();
     let (p, n) = vertices();
     let table = TexelTable::new(24);
@@ -294,12 +279,7 @@ fn scene_occluder_matches_brute_force_triangles() {
         let a = trace_cube_map(&sc, p[v], n[v], &table, 1);
         let b = trace_cube_map(&soup, p[v], n[v], &table, 1);
         assert_eq!(a.rays, b.rays);
-        differ += a
-            .values
-            .iter()
-            .zip(&b.values)
-            .filter(|(x, y)| x != y)
-            .count();
+        differ += a.values.iter().zip(&b.values).filter(|(x, y)| x != y).count();
         total += a.values.len();
     }
     assert!(differ * 1000 <= total, "{differ} of {total} texels differ");

@@ -69,6 +69,13 @@ pub struct PolygonGeometry {
 impl PolygonGeometry {
     /// Prepares unit vertices `w` (CCW-outside).
     pub fn set(&mut self, w: &[DVec3]) {
+        self.set_with_solid_angle(w, signed_solid_angle(w));
+    }
+
+    /// [`Self::set`] when the signed solid angle of `w` is already known.
+    /// No trigonometry beyond one `atan2` per edge: for unit vertices
+    /// `sin γ = |a×b|` and `cos γ = a·b`.
+    pub fn set_with_solid_angle(&mut self, w: &[DVec3], solid_angle: f64) {
         self.vertices.clear();
         self.vertices.extend_from_slice(w);
         self.edges.clear();
@@ -83,9 +90,12 @@ impl PolygonGeometry {
             }
             let normal = cross / s;
             let tangent = normal.cross(a);
-            self.edges.push((e, EdgeGeometry { normal, tangent, arc, sin_arc: arc.sin(), cos_arc: arc.cos() }));
+            let c = a.dot(b);
+            // Normalise (s, c) so that sin² + cos² = 1 exactly as for `arc`.
+            let r = 1.0 / s.hypot(c);
+            self.edges.push((e, EdgeGeometry { normal, tangent, arc, sin_arc: s * r, cos_arc: c * r }));
         }
-        self.solid_angle = signed_solid_angle(w);
+        self.solid_angle = solid_angle;
     }
 
     /// `S_l(ω_i)` for many axes at once, `out[l * lobes.len() + i]`

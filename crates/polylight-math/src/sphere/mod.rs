@@ -19,5 +19,5 @@ pub use plane_tree::{PlaneNode, PlaneTree, TreeScratch, split_by_tree};
 
 pub use polygon::{
     CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
-    clip_by_plane, signed_solid_angle, split_by_plane,
+    clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
 };

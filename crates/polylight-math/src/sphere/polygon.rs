@@ -114,21 +114,8 @@ impl SphericalPolygon {
     /// convexity check: clipping a convex polygon by planes keeps it convex.
     #[must_use]
     pub fn from_clipped(directions: &[DVec3]) -> Option<Self> {
-        let mut v: Verts = directions.iter().map(|d| d.normalize_or_zero()).collect();
-        if v.contains(&DVec3::ZERO) {
-            v.retain(|d| *d != DVec3::ZERO);
-        }
-        merge_near_duplicates(&mut v);
-        if v.len() < 3 {
-            return None;
-        }
-        let omega = signed_solid_angle(&v);
-        if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
-            return None;
-        }
-        if omega < 0.0 {
-            v.reverse();
-        }
+        let mut v: Verts = directions.iter().copied().collect();
+        clean_clipped(&mut v)?;
         Some(Self { vertices: v })
     }
 
@@ -172,6 +159,43 @@ impl SphericalPolygon {
     pub fn clip_to_horizon(&self) -> Option<Self> {
         self.clip(DVec3::Z)
     }
+}
+
+/// In place: normalises, drops zero vectors, merges consecutive vertices
+/// closer than [`MERGE_ANGLE`] (by chord length, `2 sin(θ/2) ≈ θ` there),
+/// orients CCW-outside, and returns the (positive) solid angle — or `None`
+/// when fewer than 3 vertices or less than [`MIN_SOLID_ANGLE`] remain. The
+/// allocation-free core of [`SphericalPolygon::from_clipped`], for hot loops.
+pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
+    for d in v.iter_mut() {
+        *d = d.normalize_or_zero();
+    }
+    if v.contains(&DVec3::ZERO) {
+        v.retain(|d| *d != DVec3::ZERO);
+    }
+    let mut i = 0;
+    while v.len() > 1 && i < v.len() {
+        let j = (i + 1) % v.len();
+        if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
+            v.remove(j);
+            if j < i {
+                i -= 1;
+            }
+        } else {
+            i += 1;
+        }
+    }
+    if v.len() < 3 {
+        return None;
+    }
+    let omega = signed_solid_angle(v);
+    if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
+        return None;
+    }
+    if omega < 0.0 {
+        v.reverse();
+    }
+    Some(omega.abs())
 }
 
 /// Removes consecutive (cyclically) vertices closer than [`MERGE_ANGLE`].
