@@ -86,7 +86,7 @@ impl LightStepScratch {
         let n = self.order;
         let lobes = &LobeSet::shared().directions()[..2 * n - 1];
         self.geometry.set_with_solid_angle(&self.clip_a, omega);
-        self.geometry.zonal_integrals_lobes(lobes, n, &mut self.zonal_scratch, &mut self.zonal_one);
+        self.geometry.zonal_integrals_auto(lobes, n, &mut self.zonal_scratch, &mut self.zonal_one);
         for (acc, z) in self.zonal_acc.iter_mut().zip(&self.zonal_one) {
             *acc += weight * z;
         }

@@ -30,6 +30,12 @@ pub fn integrate_sh(polygon: &SphericalPolygon, order: usize) -> Vec<f64> {
     out
 }
 
+/// Up to this order the per-axis recurrence is at least as fast as the
+/// batched one: with 2n − 1 ≤ 7 lobes and ≤ 2 recurrence steps there is too
+/// little to interleave (bench `zonal_lobes_quad`, quad at n = 4, three runs:
+/// per-axis 0.68–0.89 µs, batched 0.68–0.97 µs; at n = 16 batched is 2× faster).
+pub const PER_AXIS_MAX_ORDER: usize = 4;
+
 /// Reusable, allocation-free integrator for one order.
 #[derive(Debug, Clone)]
 pub struct ShPolygonIntegrator {
@@ -76,12 +82,8 @@ impl ShPolygonIntegrator {
     pub fn zonal_all_lobes(&mut self, polygon: &SphericalPolygon) -> &[f64] {
         let n = self.order;
         self.geometry.set(polygon.vertices());
-        self.geometry.zonal_integrals_lobes(
-            &self.lobes.directions()[..2 * n - 1],
-            n,
-            &mut self.scratch,
-            &mut self.zonal,
-        );
+        let lobes = &self.lobes.directions()[..2 * n - 1];
+        self.geometry.zonal_integrals_auto(lobes, n, &mut self.scratch, &mut self.zonal);
         &self.zonal
     }
 }

@@ -382,3 +382,20 @@ fn quadrature_reference_is_converged() {
         assert!(d < 1e-13, "{name}: reference moves by {d:e}");
     }
 }
+
+/// Both branches of the order-dependent dispatch agree with the batched form.
+#[test]
+fn auto_dispatch_equals_batched() {
+    let p = &test_polygons()[0].1;
+    let mut g = PolygonGeometry::default();
+    g.set(p.vertices());
+    for order in [1usize, 2, 3, 4, 5, 9] {
+        let lobes = &crate::sh::LobeSet::shared().directions()[..2 * order - 1];
+        let (mut a, mut b) = (vec![0.0; order * lobes.len()], vec![0.0; order * lobes.len()]);
+        g.zonal_integrals_auto(lobes, order, &mut ZonalScratch::default(), &mut a);
+        g.zonal_integrals_lobes(lobes, order, &mut ZonalScratch::default(), &mut b);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-15, "order {order}");
+        }
+    }
+}

@@ -203,6 +203,24 @@ impl PolygonGeometry {
         }
     }
 
+    /// [`Self::zonal_integrals_lobes`] output (band-major), choosing the
+    /// per-axis recurrence for `order ≤ PER_AXIS_MAX_ORDER` and the batched
+    /// one above.
+    pub fn zonal_integrals_auto(&self, lobes: &[DVec3], order: usize, scratch: &mut ZonalScratch, out: &mut [f64]) {
+        const SMALL: usize = super::PER_AXIS_MAX_ORDER;
+        if order <= SMALL {
+            let mut s = [0.0; SMALL];
+            for (i, w) in lobes.iter().enumerate() {
+                self.zonal_integrals(*w, order, &mut s[..order]);
+                for l in 0..order {
+                    out[l * lobes.len() + i] = s[l];
+                }
+            }
+        } else {
+            self.zonal_integrals_lobes(lobes, order, scratch, out);
+        }
+    }
+
     /// `S_l(ω) = ∫_P P_l(ω·x) dx` for `l < order` into `out[..order]`.
     ///
     /// # Panics
