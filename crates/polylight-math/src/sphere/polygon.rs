@@ -1,4 +1,3 @@
-use crate::robust::angle_between;
 use glam::DVec3;
 use smallvec::SmallVec;
 
@@ -173,18 +172,7 @@ pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
     if v.contains(&DVec3::ZERO) {
         v.retain(|d| *d != DVec3::ZERO);
     }
-    let mut i = 0;
-    while v.len() > 1 && i < v.len() {
-        let j = (i + 1) % v.len();
-        if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
-            v.remove(j);
-            if j < i {
-                i -= 1;
-            }
-        } else {
-            i += 1;
-        }
-    }
+    merge_near_duplicates(v);
     if v.len() < 3 {
         return None;
     }
@@ -198,12 +186,13 @@ pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
     Some(omega.abs())
 }
 
-/// Removes consecutive (cyclically) vertices closer than [`MERGE_ANGLE`].
+/// Removes consecutive (cyclically) unit vertices closer than
+/// [`MERGE_ANGLE`], measured by chord length (`2 sin(θ/2) ≈ θ` at that scale).
 fn merge_near_duplicates(v: &mut Verts) {
     let mut i = 0;
     while v.len() > 1 && i < v.len() {
         let j = (i + 1) % v.len();
-        if angle_between(v[i], v[j]) < MERGE_ANGLE {
+        if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
             v.remove(j);
             if j < i {
                 i -= 1;
