@@ -19,7 +19,7 @@
 
 use crate::brdf::sh_projection::BrdfShTable;
 use crate::integrator::sh::{
-    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, view_angles,
+    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, shade_view_with, view_angles,
 };
 use crate::scene::Scene;
 use crate::visibility::bspvt::{Bspvt, NodeRef};
@@ -329,35 +329,15 @@ pub fn view_step(inputs: &ShInputs<'_>, cache: &LightCache, eye: DVec3, radiance
     }
 }
 
-/// [`crate::integrator::sh::shade_view`] reading the BRDF table's
-/// triangular `m ≥ 0` layout and interpolating two θo bins on the fly:
-/// `f = (1−u) fa + u fb`.
+/// The view step reading the BRDF table's triangular `m ≥ 0` layout and
+/// interpolating two θo bins on the fly: `f = (1−u) fa + u fb`.
 #[inline]
 fn shade_view_interpolated(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: f64, phi_o: f64) -> [f64; 3] {
-    let mut out = [0.0; 3];
     let w0 = 1.0 - u;
-    let (s1, c1) = phi_o.sin_cos();
-    for l in 0..order {
-        let (k0, t) = (l * l + l, legendre_index(l, 0));
-        for c in 0..3 {
-            out[c] += (w0 * fa[t][c] + u * fb[t][c]) * s[k0];
-        }
-    }
-    let (mut cm, mut sm) = (1.0, 0.0);
-    for m in 1..order {
-        let cn = c1 * cm - s1 * sm;
-        sm = s1 * cm + c1 * sm;
-        cm = cn;
-        for l in m..order {
-            let k0 = l * l + l;
-            let t = legendre_index(l, m);
-            let rot = cm * s[k0 + m] + sm * s[k0 - m];
-            for c in 0..3 {
-                out[c] += (w0 * fa[t][c] + u * fb[t][c]) * rot;
-            }
-        }
-    }
-    out
+    shade_view_with(order, s, phi_o, |l, m| {
+        let t = legendre_index(l, m);
+        [0, 1, 2].map(|c| w0 * fa[t][c] + u * fb[t][c])
+    })
 }
 
 #[cfg(test)]

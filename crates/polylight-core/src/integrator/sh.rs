@@ -216,12 +216,27 @@ pub fn light_sh_wang<V: Copy + Into<f64>>(
 /// `light_sh` the light step's output in the fixed frame.
 #[must_use]
 pub fn shade_view(order: usize, light_sh: &[f64], brdf: &[[f64; 3]], phi_o: f64) -> [f64; 3] {
+    shade_view_with(order, light_sh, phi_o, |l, m| brdf[l * l + l + m])
+}
+
+/// [`shade_view`] with the BRDF coefficient of `(l, m ≥ 0)` supplied by
+/// `brdf(l, m)` (so callers can interpolate tables on the fly). With
+/// `f_{l,−m} = 0`, `∫ (R_z(φo) f)·s = Σ_l Σ_{m≥0} f_lm (cos mφo s_lm + sin mφo s_l,−m)`.
+#[inline]
+#[must_use]
+pub fn shade_view_with<F: Fn(usize, usize) -> [f64; 3]>(
+    order: usize,
+    light_sh: &[f64],
+    phi_o: f64,
+    brdf: F,
+) -> [f64; 3] {
     let mut out = [0.0; 3];
     let (s1, c1) = phi_o.sin_cos();
     for l in 0..order {
         let k0 = l * l + l;
+        let f = brdf(l, 0);
         for c in 0..3 {
-            out[c] += brdf[k0][c] * light_sh[k0];
+            out[c] += f[c] * light_sh[k0];
         }
     }
     let (mut cm, mut sm) = (1.0, 0.0);
@@ -231,10 +246,10 @@ pub fn shade_view(order: usize, light_sh: &[f64], brdf: &[[f64; 3]], phi_o: f64)
         cm = cn;
         for l in m..order {
             let k0 = l * l + l;
-            // ∫ g·s with g = R_z(+φo) f and f_{l,−m} = 0: f_lm (cos mφ s_lm + sin mφ s_l,−m).
             let t = cm * light_sh[k0 + m] + sm * light_sh[k0 - m];
+            let f = brdf(l, m);
             for c in 0..3 {
-                out[c] += brdf[k0 + m][c] * t;
+                out[c] += f[c] * t;
             }
         }
     }
