@@ -321,3 +321,28 @@ fn missing_inputs_are_clear_errors() {
     let e = light_step(&inputs, ShMethod::Unshadowed, 8, &[0]).unwrap_err();
     assert!(e.to_string().contains("order"), "{e}");
 }
+
+/// Frames are bit-identical for any thread count (chunks write disjoint
+/// outputs; no reductions depend on scheduling).
+#[test]
+fn frames_are_bit_identical_for_any_thread_count() {
+    let sc = scene(Some(0.1));
+    let pre = precomputed(&sc, CandidateMode::Image, 16, 4);
+    let gaunt = GauntTable::new(4);
+    let tables = vec![lambert_table(4)];
+    let inputs = ShInputs {
+        scene: &sc,
+        tables: &tables,
+        trees: Some(&pre.trees),
+        visibility_sh: pre.sh.as_ref(),
+        gaunt: Some(&gaunt),
+    };
+    for method in [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| radiance(&inputs, method, 4).1)
+        };
+        let (a, b) = (run(1), run(3));
+        assert!(a.iter().zip(&b).all(|(x, y)| x.map(f32::to_bits) == y.map(f32::to_bits)), "{method:?}");
+    }
+}
