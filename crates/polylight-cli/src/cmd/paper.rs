@@ -3,7 +3,7 @@
 //! proposed BSPVT method and the Wang et al. baseline at several SH orders,
 //! then `report.md`, `results.json`, figures and a plot in one folder.
 
-use crate::cmd::precompute::{Mode, VisibilityArgs};
+use crate::cmd::precompute::VisibilityArgs;
 use crate::pipeline::{brdf_tables, sh_frame, visible_vertices};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -11,7 +11,7 @@ use polylight_core::brdf::sh_projection::ProjectionSettings;
 use polylight_core::film::{Image, PrimaryHits};
 use polylight_core::integrator::reference::{ReferenceSettings, render_per_pixel, render_per_vertex};
 use polylight_core::metrics::{Comparison, compare, error_heatmap};
-use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::progress::Progress;
 use polylight_core::render::{ShInputs, ShMethod};
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_core::visibility::{Precomputed, precompute, scene_ray_origins, scene_vertex_input};
@@ -596,6 +596,3 @@ fn plot_vs_order(runs: &[Run], orders: &[usize]) -> Rgb8Image {
     }
     img
 }
-
-#[allow(dead_code)]
-fn _unused(_: Mode, _: NoProgress) {}

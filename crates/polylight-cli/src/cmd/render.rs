@@ -180,11 +180,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         }
     };
     let render_s = t1.elapsed().as_secs_f64();
-    for p in [Some(&args.output), args.stats.as_ref()].into_iter().flatten() {
-        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
-        }
-    }
+    create_output_dirs(args)?;
     write_exr(&args.output, &result.image).with_context(|| format!("writing {}", args.output.display()))?;
     let png = png_beside(&args.output);
     let tone = ToneMap { exposure: args.exposure };
@@ -231,6 +227,16 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     Ok(())
 }
 
+/// Creates the folders of `--output` and `--stats`.
+fn create_output_dirs(args: &RenderArgs) -> Result<()> {
+    for p in [Some(&args.output), args.stats.as_ref()].into_iter().flatten() {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// `--method bspvt|wang|unshadowed`: per-vertex SH shading of the vertices
 /// the camera sees, then the shared image formation.
 fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads: usize) -> Result<()> {
@@ -263,11 +269,7 @@ fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads:
     let primary_s = t.elapsed().as_secs_f64();
     let visible = visible_vertices(loaded, &hits);
     let (image, cache, times) = sh_frame(&inputs, method, order, &hits, &visible)?;
-    for p in [Some(&args.output), args.stats.as_ref()].into_iter().flatten() {
-        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
-        }
-    }
+    create_output_dirs(args)?;
     write_exr(&args.output, &image).with_context(|| format!("writing {}", args.output.display()))?;
     let png = png_beside(&args.output);
     write_png(&png, &image, &ToneMap { exposure: args.exposure })

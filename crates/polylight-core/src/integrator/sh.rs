@@ -141,8 +141,10 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     for (_, v) in pieces.drain(..) {
         scratch.piece_pool.push(v);
     }
+    // Reused face-clip buffer (taken out of the scratch so it can alternate
+    // with `clip_a` by swapping, and put back below).
+    let mut q = std::mem::take(&mut scratch.clip_b);
     for (face, &root) in roots.iter().enumerate() {
-        let mut q = scratch.clip_b.clone();
         q.clear();
         q.extend_from_slice(&dirs);
         for n in cubemap::frustum_normals(face) {
@@ -163,6 +165,7 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
             pieces.push((v, buf));
         });
     }
+    scratch.clip_b = q;
     let visible = pieces.iter().filter(|(v, _)| *v > 0.0).count();
     let partial = pieces.iter().filter(|(v, _)| *v < 1.0).count();
     let mut stats = LightStepStats { pieces: pieces.len() as u32, integrated: 0 };
