@@ -38,6 +38,9 @@ enum Command {
     /// The paper's experiment as one command: precompute, reference, proposed
     /// and Wang et al. at n = 4, 8, 16, then report.md, results.json and figures.
     Paper(Box<cmd::paper::PaperArgs>),
+    /// Time per frame of every SH method at each order (the paper's Table 1 and
+    /// the performance targets) on the paper's scene, without reference or report.
+    Bench(Box<cmd::paper::PaperArgs>),
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,6 +54,7 @@ fn main() -> std::process::ExitCode {
         Command::Precompute(a) => cmd::precompute::run(a),
         Command::Bspvt(c) => cmd::bspvt::run(c),
         Command::Paper(a) => cmd::paper::run(*a),
+        Command::Bench(a) => cmd::bench::run(*a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

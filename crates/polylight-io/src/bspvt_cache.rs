@@ -231,7 +231,9 @@ pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, geometry: &[u8; 32]) ->
 }
 
 /// Reads a cache, rejecting it unless kind, version and the geometry hash
-/// match and, if `expected` is given, the stored settings equal it.
+/// match and, if `expected` is given, the stored settings equal it — except
+/// that a stored SH visibility order above the expected one is accepted
+/// (lower orders are prefixes of the coefficient vector, `k = l² + l + m`).
 ///
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
@@ -243,7 +245,7 @@ pub fn read_bspvt_cache(
     let data = read_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry)?;
     let pre = decode(&data).map_err(|reason| BspvtCacheError::Malformed { path: path.to_path_buf(), reason })?;
     if let Some(e) = expected
-        && *e != pre.settings
+        && !settings_serve(&pre.settings, e)
     {
         return Err(BspvtCacheError::SettingsMismatch {
             path: path.to_path_buf(),
@@ -252,6 +254,13 @@ pub fn read_bspvt_cache(
         });
     }
     Ok(pre)
+}
+
+/// Whether a cache precomputed with `stored` serves a request for `expected`:
+/// identical settings, but any SH visibility order ≥ the expected one.
+#[must_use]
+pub fn settings_serve(stored: &PrecomputeSettings, expected: &PrecomputeSettings) -> bool {
+    stored.sh_order >= expected.sh_order && PrecomputeSettings { sh_order: expected.sh_order, ..*stored } == *expected
 }
 
 /// One-line human description of the settings.
@@ -320,6 +329,15 @@ mod tests {
         let e = read_bspvt_cache(&p, &h, Some(&s2)).unwrap_err();
         assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
         assert!(e.to_string().contains("recompute"), "{e}");
+        // A higher stored SH order serves a lower request, not the reverse.
+        let (pre8, h8) = sample(8);
+        write_bspvt_cache(&p, &pre8, &h8).unwrap();
+        let lower = PrecomputeSettings { sh_order: 4, ..pre8.settings };
+        assert_eq!(read_bspvt_cache(&p, &h8, Some(&lower)).unwrap(), pre8);
+        let higher = PrecomputeSettings { sh_order: 9, ..pre8.settings };
+        let e = read_bspvt_cache(&p, &h8, Some(&higher)).unwrap_err();
+        assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
+        write_bspvt_cache(&p, &pre, &h).unwrap();
         // Other geometry → stale.
         let g2 = geometry_hash(&[DVec3::ZERO, DVec3::Y], &[DVec3::Z, DVec3::new(0.0, 0.6, 0.8)], &[[0, 1, 0]]);
         assert!(matches!(read_bspvt_cache(&p, &g2, None), Err(BspvtCacheError::Cache(CacheError::Stale { .. }))));

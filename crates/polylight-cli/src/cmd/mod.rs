@@ -1,5 +1,6 @@
 //! One module per subcommand group.
 
+pub mod bench;
 pub mod brdf;
 pub mod bspvt;
 pub mod compare;

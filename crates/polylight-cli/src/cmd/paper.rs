@@ -96,7 +96,7 @@ fn absolutise(base: &Path, p: &str) -> String {
 
 /// Writes the scene actually rendered (with overrides, all paths absolute)
 /// into the output folder and returns its path and text.
-fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
+pub(crate) fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
     let text =
         std::fs::read_to_string(&args.scene).with_context(|| format!("reading scene {}", args.scene.display()))?;
     let mut doc: toml::Table = text.parse().with_context(|| format!("parsing {}", args.scene.display()))?;
@@ -144,7 +144,7 @@ fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
     Ok((path, out_text))
 }
 
-fn precomputed(
+pub(crate) fn precomputed(
     loaded: &LoadedScene,
     path: &Path,
     settings: &polylight_core::visibility::PrecomputeSettings,

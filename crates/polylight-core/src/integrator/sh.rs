@@ -32,77 +32,114 @@ use polylight_math::cubemap;
 use polylight_math::frame::Frame;
 use polylight_math::sh::{GauntTable, LobeSet};
 use polylight_math::shint::{PolygonGeometry, ZonalScratch};
-use polylight_math::sphere::{PlaneTree, TreeScratch, Verts, clean_clipped, clip_by_plane, split_by_tree};
+use polylight_math::sphere::{PlaneTree, TreeScratch, Verts, clean_clipped, clip_by_plane};
+
+/// Weighted zonal sums over world-space pieces (the integration half of the
+/// light step).
+///
+/// The zonal integrals are taken along the shared lobes **rotated into world
+/// space** (`F ω_i`): `∫_P P_l((Fω_i)·x) dx` over the world polygon equals
+/// `∫_{F⁻¹P} P_l(ω_i·y) dy` over the same polygon in the fixed frame, so
+/// pieces are integrated where the tree made them, without moving a vertex,
+/// and the result is still the SH vector in `F`.
+#[derive(Debug)]
+struct PieceIntegrator {
+    order: usize,
+    lobes: Vec<DVec3>,
+    geometry: PolygonGeometry,
+    zonal: ZonalScratch,
+    zonal_out: Vec<f64>,
+    unit: Verts,
+}
+
+impl PieceIntegrator {
+    fn new(order: usize) -> Self {
+        let nl = 2 * order - 1;
+        Self {
+            order,
+            lobes: vec![DVec3::ZERO; nl],
+            geometry: PolygonGeometry::default(),
+            zonal: ZonalScratch::default(),
+            zonal_out: vec![0.0; order * nl],
+            unit: Verts::new(),
+        }
+    }
+
+    /// Opens the sums for a vertex with fixed frame `frame`.
+    fn begin(&mut self, frame: &Frame) {
+        let shared = LobeSet::shared().directions();
+        for (w, l) in self.lobes.iter_mut().zip(shared) {
+            *w = frame.to_world(*l);
+        }
+        self.zonal.begin(self.order, self.lobes.len());
+    }
+
+    /// Adds `weight · S_l` of the world-space piece `piece` (unnormalised,
+    /// above the horizon). Returns whether it had any area.
+    fn add(&mut self, piece: &[DVec3], weight: f64) -> bool {
+        self.unit.clear();
+        self.unit.extend_from_slice(piece);
+        let Some(omega) = clean_clipped(&mut self.unit) else { return false };
+        self.geometry.set_with_solid_angle(&self.unit, omega);
+        self.geometry.accumulate(&self.lobes, weight, &mut self.zonal);
+        true
+    }
+
+    /// The SH vector (in the fixed frame) of everything added.
+    fn finish(&mut self, out: &mut [f64]) {
+        let n = self.order;
+        self.zonal.finish(&mut self.zonal_out);
+        LobeSet::shared().sh_from_zonal(n, &self.zonal_out, 2 * n - 1, out);
+    }
+}
 
 /// Reusable per-thread buffers for the light step.
 #[derive(Debug)]
 pub struct LightStepScratch {
-    order: usize,
-    geometry: PolygonGeometry,
-    zonal_scratch: ZonalScratch,
-    /// One polygon's zonal integrals, band-major `[l * nl + i]`.
-    zonal_one: Vec<f64>,
-    /// Weighted sum of zonal integrals over pieces.
-    zonal_acc: Vec<f64>,
+    integrator: PieceIntegrator,
     tree: TreeScratch,
-    pieces: Vec<(f32, Verts)>,
-    piece_pool: Vec<Verts>,
-    clip_a: Verts,
-    clip_b: Verts,
+    /// The light's directions from the vertex, clipped to the horizon.
+    light: Verts,
+    clip: [Verts; 2],
 }
 
 impl LightStepScratch {
     /// Buffers for SH order `order`.
     #[must_use]
     pub fn new(order: usize) -> Self {
-        let nl = 2 * order - 1;
         Self {
-            order,
-            geometry: PolygonGeometry::default(),
-            zonal_scratch: ZonalScratch::default(),
-            zonal_one: vec![0.0; order * nl],
-            zonal_acc: vec![0.0; order * nl],
+            integrator: PieceIntegrator::new(order),
             tree: TreeScratch::default(),
-            pieces: Vec::new(),
-            piece_pool: Vec::new(),
-            clip_a: Verts::new(),
-            clip_b: Verts::new(),
+            light: Verts::new(),
+            clip: [Verts::new(), Verts::new()],
         }
     }
 
     /// The order served.
     #[must_use]
     pub fn order(&self) -> usize {
-        self.order
+        self.integrator.order
     }
 
-    /// Adds `weight · S_l(ω_i)` of the world-space direction polygon
-    /// `world_dirs` (unnormalised, from the vertex) after moving it to `frame`
-    /// and clipping it to the horizon. Returns whether anything was added.
-    fn add_polygon(&mut self, frame: &Frame, world_dirs: &[DVec3], weight: f64) -> bool {
-        let local: Verts = world_dirs.iter().map(|d| frame.to_local(*d)).collect();
-        clip_by_plane(&local, DVec3::Z, &mut self.clip_a);
-        let Some(omega) = clean_clipped(&mut self.clip_a) else { return false };
-        let n = self.order;
-        let lobes = &LobeSet::shared().directions()[..2 * n - 1];
-        self.geometry.set_with_solid_angle(&self.clip_a, omega);
-        self.geometry.zonal_integrals_auto(lobes, n, &mut self.zonal_scratch, &mut self.zonal_one);
-        for (acc, z) in self.zonal_acc.iter_mut().zip(&self.zonal_one) {
-            *acc += weight * z;
-        }
-        true
-    }
-
-    fn finish(&mut self, out: &mut [f64]) {
-        let n = self.order;
-        LobeSet::shared().sh_from_zonal(n, &self.zonal_acc, 2 * n - 1, out);
+    /// Opens a light step at `x` with fixed frame `frame`: the light polygon
+    /// `light` (world positions) as directions from `x`, clipped to the
+    /// horizon (`n·d ≥ 0`) once, in world space — clipping commutes with the
+    /// tree splits, so every piece is then above the horizon. Returns whether
+    /// any of the light is above it.
+    fn begin(&mut self, x: DVec3, frame: &Frame, light: &[DVec3]) -> bool {
+        self.integrator.begin(frame);
+        let dirs = &mut self.clip[0];
+        dirs.clear();
+        dirs.extend(light.iter().map(|p| *p - x));
+        clip_by_plane(dirs, frame.n, &mut self.light);
+        self.light.len() >= 3
     }
 }
 
 /// Counts of the work one light step did (for statistics and benchmarks).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LightStepStats {
-    /// Leaf pieces the light was cut into (all faces, before horizon clipping).
+    /// Leaf pieces the (horizon-clipped) light was cut into, all faces.
     pub pieces: u32,
     /// Polygons actually integrated.
     pub integrated: u32,
@@ -111,20 +148,59 @@ pub struct LightStepStats {
 /// Light step of `unshadowed`: `out[k] = ∫_{P ∩ H} Y_k(F ω) dω` for the
 /// light polygon `light` (world positions) seen from `x`.
 pub fn light_sh_unshadowed(x: DVec3, frame: &Frame, light: &[DVec3], scratch: &mut LightStepScratch, out: &mut [f64]) {
-    scratch.zonal_acc.fill(0.0);
-    let dirs: Verts = light.iter().map(|p| *p - x).collect();
-    scratch.add_polygon(frame, &dirs, 1.0);
-    scratch.finish(out);
+    if scratch.begin(x, frame, light) {
+        scratch.integrator.add(&scratch.light, 1.0);
+    }
+    scratch.integrator.finish(out);
 }
 
-/// Light step of `bspvt` (eq. 5): the light seen from `x` is clipped to each
-/// cube-face frustum, split down that face's tree (`roots[f]`), and every
-/// piece with `V̄ > 0` is clipped to the horizon and integrated with weight
-/// `V̄` — or, when fewer polygons are needed, the whole light minus the
-/// pieces with `V̄ < 1` weighted by `1 − V̄` (module docs).
+/// `poly` clipped to the frustum of cube face `face` (in `bufs` if it had to
+/// be cut), or `None` when it misses the face. Planes that every vertex
+/// satisfies are skipped, and a plane that every vertex violates rejects the
+/// face without clipping, so a light inside one face costs 4·M dot products.
+fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) -> Option<&'a [DVec3]> {
+    let mut cur = None; // the buffer holding the clipped polygon so far (None: `poly` itself)
+    for n in cubemap::frustum_normals(face) {
+        let src: &[DVec3] = cur.map_or(poly, |i: usize| &bufs[i]);
+        let outside = src.iter().filter(|d| n.dot(**d) < 0.0).count();
+        if outside == src.len() {
+            return None;
+        }
+        if outside == 0 {
+            continue;
+        }
+        let (a, b) = bufs.split_at_mut(1);
+        let next = match cur {
+            None => {
+                clip_by_plane(poly, n, &mut a[0]);
+                0
+            }
+            Some(0) => {
+                clip_by_plane(&a[0], n, &mut b[0]);
+                1
+            }
+            Some(_) => {
+                clip_by_plane(&b[0], n, &mut a[0]);
+                0
+            }
+        };
+        if bufs[next].len() < 3 {
+            return None;
+        }
+        cur = Some(next);
+    }
+    Some(cur.map_or(poly, |i| &bufs[i]))
+}
+
+/// Light step of `bspvt` (eq. 5): the light seen from `x`, clipped to the
+/// horizon, is clipped to each cube-face frustum it reaches, split down that
+/// face's tree (`roots[f]`), and every piece with `V̄ > 0` is integrated with
+/// weight `V̄` — or, when fewer polygons are needed, the whole light minus the
+/// pieces with `V̄ < 1` weighted by `1 − V̄` (module docs). All pieces add
+/// into one set of zonal sums, finished once (`PolygonGeometry::accumulate`).
 ///
 /// Cube-map directions are **world** directions (the trees were built from
-/// world-space cube maps at the vertex).
+/// world-space cube maps at the vertex), and so is all the work here.
 pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     x: DVec3,
     frame: &Frame,
@@ -134,59 +210,39 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     scratch: &mut LightStepScratch,
     out: &mut [f64],
 ) -> LightStepStats {
-    scratch.zonal_acc.fill(0.0);
-    let dirs: Verts = light.iter().map(|p| *p - x).collect();
-    // Collect all leaf pieces (weight V̄) over the six faces.
-    let mut pieces = std::mem::take(&mut scratch.pieces);
-    for (_, v) in pieces.drain(..) {
-        scratch.piece_pool.push(v);
+    let mut stats = LightStepStats::default();
+    if !scratch.begin(x, frame, light) {
+        scratch.integrator.finish(out);
+        return stats;
     }
-    // Reused face-clip buffer (taken out of the scratch so it can alternate
-    // with `clip_a` by swapping, and put back below).
-    let mut q = std::mem::take(&mut scratch.clip_b);
+    let LightStepScratch { integrator, tree: pieces, light, clip } = scratch;
+    pieces.clear();
     for (face, &root) in roots.iter().enumerate() {
-        q.clear();
-        q.extend_from_slice(&dirs);
-        for n in cubemap::frustum_normals(face) {
-            clip_by_plane(&q, n, &mut scratch.clip_a);
-            std::mem::swap(&mut q, &mut scratch.clip_a);
-            if q.len() < 3 {
-                break;
-            }
+        if let Some(poly) = clip_to_face(light, face, clip) {
+            pieces.split(tree, root, poly);
         }
-        if q.len() < 3 {
-            continue;
-        }
-        let pool = &mut scratch.piece_pool;
-        split_by_tree(tree, root, &q, &mut scratch.tree, |v, piece| {
-            let mut buf = pool.pop().unwrap_or_default();
-            buf.clear();
-            buf.extend_from_slice(piece);
-            pieces.push((v, buf));
-        });
     }
-    scratch.clip_b = q;
-    let visible = pieces.iter().filter(|(v, _)| *v > 0.0).count();
-    let partial = pieces.iter().filter(|(v, _)| *v < 1.0).count();
-    let mut stats = LightStepStats { pieces: pieces.len() as u32, integrated: 0 };
+    let leaves = pieces.leaves();
+    let visible = leaves.iter().filter(|l| l.visibility > 0.0).count();
+    let partial = leaves.iter().filter(|l| l.visibility < 1.0).count();
+    stats.pieces = leaves.len() as u32;
     if partial + 1 < visible {
-        if scratch.add_polygon(frame, &dirs, 1.0) {
+        if integrator.add(light, 1.0) {
             stats.integrated += 1;
         }
-        for (v, piece) in &pieces {
-            if *v < 1.0 && scratch.add_polygon(frame, piece, -(1.0 - f64::from(*v))) {
+        for leaf in leaves.iter().filter(|l| l.visibility < 1.0) {
+            if integrator.add(pieces.piece(leaf), -(1.0 - f64::from(leaf.visibility))) {
                 stats.integrated += 1;
             }
         }
     } else {
-        for (v, piece) in &pieces {
-            if *v > 0.0 && scratch.add_polygon(frame, piece, f64::from(*v)) {
+        for leaf in leaves.iter().filter(|l| l.visibility > 0.0) {
+            if integrator.add(pieces.piece(leaf), f64::from(leaf.visibility)) {
                 stats.integrated += 1;
             }
         }
     }
-    scratch.pieces = pieces;
-    scratch.finish(out);
+    integrator.finish(out);
     stats
 }
 
@@ -206,7 +262,7 @@ pub fn light_sh_wang<V: Copy + Into<f64>>(
     vis: &mut [f64],
     out: &mut [f64],
 ) {
-    let n2 = scratch.order * scratch.order;
+    let n2 = scratch.order() * scratch.order();
     light_sh_unshadowed(x, frame, light, scratch, ell);
     for (d, s) in vis[..n2].iter_mut().zip(&visibility_sh[..n2]) {
         *d = (*s).into();
@@ -273,7 +329,7 @@ mod tests {
     use polylight_math::rng::Pcg32;
     use polylight_math::sh::{index, normalized_legendre};
     use polylight_math::shint::integrate_sh;
-    use polylight_math::sphere::{PlaneNode, SphericalPolygon};
+    use polylight_math::sphere::{PlaneNode, SphericalPolygon, TreeScratch, split_by_tree};
     use std::f64::consts::PI;
 
     const ORDER: usize = 8;

@@ -99,28 +99,103 @@ impl PolygonGeometry {
     }
 
     /// `S_l(ω_i)` for many axes at once, `out[l * lobes.len() + i]`
-    /// (band-major). The same recurrence as [`Self::zonal_integrals`], but
-    /// the inner loops run over the independent lobes, so the sequential
-    /// dependency chain of each recurrence is interleaved with the others
-    /// (and vectorised). `scratch` is reused across calls: no allocation and
-    /// no clearing beyond what the order needs.
+    /// (band-major): [`ZonalScratch::begin`], [`Self::accumulate`] with
+    /// weight 1, [`ZonalScratch::finish`]. `scratch` is reused across calls:
+    /// no allocation and no clearing beyond what the order needs.
     ///
     /// # Panics
     /// If `order > MAX_ORDER` or `lobes.len() > MAX_LOBES`.
     pub fn zonal_integrals_lobes(&self, lobes: &[DVec3], order: usize, scratch: &mut ZonalScratch, out: &mut [f64]) {
-        let nl = lobes.len();
-        assert!(order <= MAX_ORDER && nl <= MAX_LOBES);
-        if order == 0 {
+        scratch.begin(order, lobes.len());
+        self.accumulate_lobes(lobes, 1.0, scratch);
+        scratch.finish(out);
+    }
+
+    /// Adds `weight · S_l(ω_i)` of this polygon to the running sums of
+    /// `scratch` (opened by [`ZonalScratch::begin`] for `lobes.len()` axes).
+    ///
+    /// `S_l` is linear in the solid angle `S_0` and the edge sums
+    /// `Σ_e c_e B_{l,e}` (module docs), so a weighted sum of many polygons —
+    /// the BSPVT pieces of eq. 5 — costs one edge pass per polygon and a
+    /// single final recurrence ([`ZonalScratch::finish`]). Chooses the
+    /// per-axis loop for `order ≤ PER_AXIS_MAX_ORDER` and the batched one
+    /// above (equal results; bench `zonal_lobes_quad`).
+    pub fn accumulate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        if scratch.order <= super::PER_AXIS_MAX_ORDER {
+            self.accumulate_per_axis(lobes, weight, scratch);
+        } else {
+            self.accumulate_lobes(lobes, weight, scratch);
+        }
+    }
+
+    /// [`Self::accumulate`], one axis at a time (short recurrences, n ≤ 4).
+    fn accumulate_per_axis(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        let (order, nl) = (scratch.order, scratch.nl);
+        debug_assert_eq!(nl, lobes.len());
+        scratch.omega += weight * self.solid_angle;
+        if order <= 1 {
             return;
         }
-        out[..nl].fill(self.solid_angle);
-        if order == 1 {
+        let nb = order - 1;
+        let m = self.vertices.len();
+        let sum_cb = &mut scratch.sum_cb;
+        let mut p_first = [0.0f64; MAX_ORDER];
+        let mut p_next = [0.0f64; MAX_ORDER];
+        for (i, omega) in lobes.iter().enumerate() {
+            let mut acc = [0.0f64; MAX_ORDER];
+            for &(e, ref g) in &self.edges {
+                let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
+                let (a, b, c) = (omega.dot(w0), omega.dot(g.tangent), omega.dot(g.normal));
+                let gamma = g.arc;
+                acc[0] += c * gamma;
+                if nb == 1 {
+                    continue;
+                }
+                let end = a * g.sin_arc - b * g.cos_arc;
+                let b1 = end + b;
+                acc[1] += c * b1;
+                if nb == 2 {
+                    continue;
+                }
+                legendre_polynomials(a, &mut p_first[..nb]);
+                legendre_polynomials(omega.dot(w1), &mut p_next[..nb]);
+                let q = a * a + b * b - 1.0;
+                let (mut b_lm2, mut b_lm1) = (gamma, b1);
+                let (mut d_lm2, mut d_lm1) = (0.0, gamma);
+                for l in 2..nb {
+                    let il = INV[l];
+                    let lf = l as f64;
+                    let cl = (end * p_next[l - 1] + b * p_first[l - 1] + q * d_lm1 + (lf - 1.0) * b_lm2) * il;
+                    let bl = ((2.0 * lf - 1.0) * cl - (lf - 1.0) * b_lm2) * il;
+                    let dl = (2.0 * lf - 1.0) * b_lm1 + d_lm2;
+                    acc[l] += c * bl;
+                    b_lm2 = b_lm1;
+                    b_lm1 = bl;
+                    d_lm2 = d_lm1;
+                    d_lm1 = dl;
+                }
+            }
+            for l in 0..nb {
+                sum_cb[l * nl + i] += weight * acc[l];
+            }
+        }
+    }
+
+    /// [`Self::accumulate`] with the inner loops over the independent lobes,
+    /// so the sequential dependency chain of each recurrence is interleaved
+    /// with the others (and vectorised).
+    ///
+    /// # Panics
+    /// If `lobes.len()` differs from the count `scratch` was opened for.
+    fn accumulate_lobes(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        let (order, nl) = (scratch.order, scratch.nl);
+        assert_eq!(nl, lobes.len(), "ZonalScratch opened for {nl} lobes");
+        scratch.omega += weight * self.solid_angle;
+        if order <= 1 {
             return;
         }
         let nb = order - 1; // B bands needed: 0 … order−2
-        scratch.resize(nb, nl);
-        let ZonalScratch { sum_cb, p0, p1, lanes } = scratch;
-        sum_cb[..nb * nl].fill(0.0);
+        let ZonalScratch { sum_cb, p0, p1, lanes, .. } = scratch;
         let m = self.vertices.len();
         let mut p1_vertex = usize::MAX; // which vertex p1 currently holds
         // Legendre values P_k(ω_i·w), [k * nl + i], by Bonnet's recurrence.
@@ -147,7 +222,8 @@ impl PolygonGeometry {
             for i in 0..nl {
                 a[i] = lobes[i].dot(w0);
                 b[i] = lobes[i].dot(g.tangent);
-                c[i] = lobes[i].dot(g.normal);
+                // The weight rides on c_e: every edge sum is Σ_e c_e (…).
+                c[i] = weight * lobes[i].dot(g.normal);
                 end[i] = a[i] * g.sin_arc - b[i] * g.cos_arc;
                 q[i] = a[i] * a[i] + b[i] * b[i] - 1.0;
                 sum_cb[i] += c[i] * gamma;
@@ -190,35 +266,15 @@ impl PolygonGeometry {
                 }
             }
         }
-        for i in 0..nl {
-            out[nl + i] = 0.5 * sum_cb[i];
-        }
-        for l in 2..order {
-            let lf = l as f64;
-            let k = 1.0 / (lf * (lf + 1.0));
-            let (ka, kb) = ((2.0 * lf - 1.0) * k, (lf - 2.0) * (lf - 1.0) * k);
-            for i in 0..nl {
-                out[l * nl + i] = ka * sum_cb[(l - 1) * nl + i] + kb * out[(l - 2) * nl + i];
-            }
-        }
     }
 
     /// [`Self::zonal_integrals_lobes`] output (band-major), choosing the
     /// per-axis recurrence for `order ≤ PER_AXIS_MAX_ORDER` and the batched
     /// one above.
     pub fn zonal_integrals_auto(&self, lobes: &[DVec3], order: usize, scratch: &mut ZonalScratch, out: &mut [f64]) {
-        const SMALL: usize = super::PER_AXIS_MAX_ORDER;
-        if order <= SMALL {
-            let mut s = [0.0; SMALL];
-            for (i, w) in lobes.iter().enumerate() {
-                self.zonal_integrals(*w, order, &mut s[..order]);
-                for l in 0..order {
-                    out[l * lobes.len() + i] = s[l];
-                }
-            }
-        } else {
-            self.zonal_integrals_lobes(lobes, order, scratch, out);
-        }
+        scratch.begin(order, lobes.len());
+        self.accumulate(lobes, 1.0, scratch);
+        scratch.finish(out);
     }
 
     /// `S_l(ω) = ∫_P P_l(ω·x) dx` for `l < order` into `out[..order]`.
@@ -284,9 +340,14 @@ impl PolygonGeometry {
     }
 }
 
-/// Reusable buffers of [`PolygonGeometry::zonal_integrals_lobes`].
+/// Running weighted sums of the zonal recurrence over any number of
+/// polygons ([`PolygonGeometry::accumulate`]), and its reusable buffers:
+/// `Σ_j w_j S_0(P_j)` and `Σ_j w_j Σ_e c_e B_{l,e}` per lobe and band.
 #[derive(Debug, Clone, Default)]
 pub struct ZonalScratch {
+    order: usize,
+    nl: usize,
+    omega: f64,
     sum_cb: Vec<f64>,
     p0: Vec<f64>,
     p1: Vec<f64>,
@@ -294,8 +355,16 @@ pub struct ZonalScratch {
 }
 
 impl ZonalScratch {
-    fn resize(&mut self, nb: usize, nl: usize) {
-        let need = nb * nl;
+    /// Opens empty sums for bands `l < order` along `nl` axes.
+    ///
+    /// # Panics
+    /// If `order > MAX_ORDER` or `nl > MAX_LOBES`.
+    pub fn begin(&mut self, order: usize, nl: usize) {
+        assert!(order <= MAX_ORDER && nl <= MAX_LOBES, "order {order} / {nl} lobes out of range");
+        self.order = order;
+        self.nl = nl;
+        self.omega = 0.0;
+        let need = order.saturating_sub(1) * nl;
         for v in [&mut self.sum_cb, &mut self.p0, &mut self.p1] {
             if v.len() < need {
                 v.resize(need, 0.0);
@@ -304,6 +373,32 @@ impl ZonalScratch {
         for v in &mut self.lanes {
             if v.len() < nl {
                 v.resize(nl, 0.0);
+            }
+        }
+        self.sum_cb[..need].fill(0.0);
+    }
+
+    /// The accumulated `Σ_j w_j S_l(P_j; ω_i)` into `out[l * nl + i]`
+    /// (band-major, `order · nl` entries): the band recurrence of the module
+    /// docs applied once to the summed inputs.
+    pub fn finish(&self, out: &mut [f64]) {
+        let (order, nl) = (self.order, self.nl);
+        if order == 0 {
+            return;
+        }
+        out[..nl].fill(self.omega);
+        if order == 1 {
+            return;
+        }
+        for i in 0..nl {
+            out[nl + i] = 0.5 * self.sum_cb[i];
+        }
+        for l in 2..order {
+            let lf = l as f64;
+            let k = 1.0 / (lf * (lf + 1.0));
+            let (ka, kb) = ((2.0 * lf - 1.0) * k, (lf - 2.0) * (lf - 1.0) * k);
+            for i in 0..nl {
+                out[l * nl + i] = ka * self.sum_cb[(l - 1) * nl + i] + kb * out[(l - 2) * nl + i];
             }
         }
     }

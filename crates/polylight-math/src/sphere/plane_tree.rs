@@ -7,9 +7,7 @@
 //! (child 0) / `N·d ≥ 0` (child 1). Working in 3-D on unnormalised vertices
 //! avoids the gnomonic projection and its division entirely.
 
-use super::polygon::{Verts, split_by_plane};
 use glam::DVec3;
-use smallvec::SmallVec;
 
 /// One node as the traversal sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,19 +35,110 @@ impl PlaneTree for [PlaneNode] {
     }
 }
 
-/// Reusable buffers for [`split_by_tree`]; keeps the per-vertex loop free of
-/// allocation once warmed up.
-#[derive(Debug, Default)]
-pub struct TreeScratch {
-    stack: SmallVec<[(u32, Verts); 16]>,
-    pool: Vec<Verts>,
+/// One leaf piece of a [`TreeScratch::split`]: its `V̄` and where its
+/// vertices are in the scratch's arena ([`TreeScratch::piece`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leaf {
+    /// The leaf's mean visibility `V̄`.
+    pub visibility: f32,
+    start: u32,
+    len: u32,
 }
 
-/// Splits the convex polygon `polygon` (vertices of any length, either
-/// orientation) down the tree from `root`, calling `visit(V̄, piece)` for
-/// every leaf piece with at least 3 vertices. Pieces are *not* normalised,
-/// cleaned or re-oriented (the caller clips them further first). Leaves with
-/// `V̄ = 0` are reported too; the caller decides whether to skip them.
+/// The pieces of one or more tree splits, and the reusable buffers that make
+/// them: polygons live in one vertex arena addressed by ranges, so the
+/// traversal never moves a polygon (a piece that lies on one side of a node's
+/// plane is passed down by its range, uncopied) and allocates nothing once
+/// warmed up.
+#[derive(Debug, Default)]
+pub struct TreeScratch {
+    arena: Vec<DVec3>,
+    /// `(node, start, len)` still to visit.
+    stack: Vec<(u32, u32, u32)>,
+    leaves: Vec<Leaf>,
+    dots: Vec<f64>,
+}
+
+impl TreeScratch {
+    /// Forgets all pieces (keeps the buffers).
+    pub fn clear(&mut self) {
+        self.arena.clear();
+        self.leaves.clear();
+    }
+
+    /// The leaf pieces of all splits since the last [`Self::clear`].
+    #[must_use]
+    pub fn leaves(&self) -> &[Leaf] {
+        &self.leaves
+    }
+
+    /// The vertices of `leaf`.
+    #[must_use]
+    pub fn piece(&self, leaf: &Leaf) -> &[DVec3] {
+        &self.arena[leaf.start as usize..(leaf.start + leaf.len) as usize]
+    }
+
+    /// Splits the convex polygon `polygon` (vertices of any length, either
+    /// orientation) down the tree from `root`, appending every leaf piece
+    /// with at least 3 vertices to [`Self::leaves`] — in the same order and
+    /// with the same vertices as [`split_by_plane`](super::split_by_plane) applied node by node.
+    /// Pieces are *not* normalised, cleaned or re-oriented; leaves with
+    /// `V̄ = 0` are reported too.
+    pub fn split<T: PlaneTree + ?Sized>(&mut self, tree: &T, root: u32, polygon: &[DVec3]) {
+        let start = self.arena.len() as u32;
+        self.arena.extend_from_slice(polygon);
+        self.stack.push((root, start, polygon.len() as u32));
+        while let Some((id, start, len)) = self.stack.pop() {
+            match tree.node(id) {
+                PlaneNode::Leaf(visibility) => self.leaves.push(Leaf { visibility, start, len }),
+                PlaneNode::Split { normal, children } => {
+                    let (s, m) = (start as usize, len as usize);
+                    self.dots.clear();
+                    self.dots.extend(self.arena[s..s + m].iter().map(|d| normal.dot(*d)));
+                    let negatives = self.dots.iter().filter(|d| **d < 0.0).count();
+                    if negatives == 0 || negatives == m {
+                        // Wholly on one side: pass the range down as is.
+                        self.stack.push((children[usize::from(negatives == 0)], start, len));
+                        continue;
+                    }
+                    // Positive side first on the stack, so the negative child is visited first.
+                    let neg = self.side(s, m, false);
+                    let pos = self.side(s, m, true);
+                    for (child, (b, n)) in [(children[1], pos), (children[0], neg)] {
+                        if n >= 3 {
+                            self.stack.push((child, b, n));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Appends the side `n·d ≥ 0` (`positive`) or `n·d < 0` of the arena
+    /// polygon `[s, s + m)` (dot products in `self.dots`) to the arena: the
+    /// Sutherland–Hodgman pass of [`split_by_plane`](super::split_by_plane), bit for bit.
+    fn side(&mut self, s: usize, m: usize, positive: bool) -> (u32, u32) {
+        let begin = self.arena.len();
+        let (mut prev, mut dp) = (self.arena[s + m - 1], self.dots[m - 1]);
+        for i in 0..m {
+            let (cur, dc) = (self.arena[s + i], self.dots[i]);
+            if (dp >= 0.0) != (dc >= 0.0) {
+                let t = dp / (dp - dc);
+                self.arena.push(prev + t * (cur - prev));
+            }
+            if (dc >= 0.0) == positive {
+                self.arena.push(cur);
+            }
+            prev = cur;
+            dp = dc;
+        }
+        (begin as u32, (self.arena.len() - begin) as u32)
+    }
+}
+
+/// Splits the convex polygon `polygon` down the tree from `root`
+/// ([`TreeScratch::split`] after a [`TreeScratch::clear`]) and calls
+/// `visit(V̄, piece)` for every leaf piece with at least 3 vertices.
 pub fn split_by_tree<T: PlaneTree + ?Sized, F: FnMut(f32, &[DVec3])>(
     tree: &T,
     root: u32,
@@ -57,31 +146,10 @@ pub fn split_by_tree<T: PlaneTree + ?Sized, F: FnMut(f32, &[DVec3])>(
     scratch: &mut TreeScratch,
     mut visit: F,
 ) {
-    let TreeScratch { stack, pool } = scratch;
-    let mut first = pool.pop().unwrap_or_default();
-    first.clear();
-    first.extend_from_slice(polygon);
-    stack.push((root, first));
-    while let Some((id, verts)) = stack.pop() {
-        match tree.node(id) {
-            PlaneNode::Leaf(v) => {
-                visit(v, &verts);
-                pool.push(verts);
-            }
-            PlaneNode::Split { normal, children } => {
-                let mut neg = pool.pop().unwrap_or_default();
-                let mut pos = pool.pop().unwrap_or_default();
-                split_by_plane(&verts, normal, &mut neg, &mut pos);
-                pool.push(verts);
-                for (child, part) in [(children[1], pos), (children[0], neg)] {
-                    if part.len() >= 3 {
-                        stack.push((child, part));
-                    } else {
-                        pool.push(part);
-                    }
-                }
-            }
-        }
+    scratch.clear();
+    scratch.split(tree, root, polygon);
+    for leaf in &scratch.leaves {
+        visit(leaf.visibility, scratch.piece(leaf));
     }
 }
 
@@ -89,7 +157,7 @@ pub fn split_by_tree<T: PlaneTree + ?Sized, F: FnMut(f32, &[DVec3])>(
 mod tests {
     use super::*;
     use crate::rng::Pcg32;
-    use crate::sphere::SphericalPolygon;
+    use crate::sphere::{SphericalPolygon, split_by_plane};
 
     /// A random tree of depth `depth` over arbitrary planes.
     fn random_tree(rng: &mut Pcg32, depth: usize, nodes: &mut Vec<PlaneNode>) -> u32 {
@@ -171,10 +239,48 @@ mod tests {
         let tri = [DVec3::X, DVec3::Y, DVec3::Z];
         let mut scratch = TreeScratch::default();
         split_by_tree(nodes.as_slice(), root, &tri, &mut scratch, |_, _| {});
-        let pooled = scratch.pool.len();
+        let capacity = (scratch.arena.capacity(), scratch.stack.capacity(), scratch.leaves.capacity());
         for _ in 0..10 {
             split_by_tree(nodes.as_slice(), root, &tri, &mut scratch, |_, _| {});
         }
-        assert_eq!(scratch.pool.len(), pooled);
+        assert_eq!((scratch.arena.capacity(), scratch.stack.capacity(), scratch.leaves.capacity()), capacity);
+    }
+
+    /// The arena traversal yields exactly the pieces of a naive recursive
+    /// split by [`split_by_plane`](super::split_by_plane) at every node (same order, same bits).
+    #[test]
+    fn arena_split_equals_recursive_plane_splits() {
+        fn naive(nodes: &[PlaneNode], id: u32, poly: Vec<DVec3>, out: &mut Vec<(f32, Vec<DVec3>)>) {
+            match nodes[id as usize] {
+                PlaneNode::Leaf(v) => out.push((v, poly)),
+                PlaneNode::Split { normal, children } => {
+                    let (mut neg, mut pos) = (Default::default(), Default::default());
+                    split_by_plane(&poly, normal, &mut neg, &mut pos);
+                    for (child, part) in [(children[0], neg), (children[1], pos)] {
+                        if part.len() >= 3 {
+                            naive(nodes, child, part.to_vec(), out);
+                        }
+                    }
+                }
+            }
+        }
+        let mut rng = Pcg32::new(8, 1);
+        let mut scratch = TreeScratch::default();
+        for _ in 0..20 {
+            let mut nodes = Vec::new();
+            let root = random_tree(&mut rng, 6, &mut nodes);
+            let c = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 1.0);
+            let quad = [
+                c + DVec3::new(-0.4, -0.3, 0.0),
+                c + DVec3::new(0.5, -0.3, 0.1),
+                c + DVec3::new(0.4, 0.4, 0.0),
+                c + DVec3::new(-0.3, 0.3, -0.1),
+            ];
+            let mut want = Vec::new();
+            naive(&nodes, root, quad.to_vec(), &mut want);
+            let mut got = Vec::new();
+            split_by_tree(nodes.as_slice(), root, &quad, &mut scratch, |v, p| got.push((v, p.to_vec())));
+            assert_eq!(got, want);
+        }
     }
 }
