@@ -40,7 +40,7 @@ enum Command {
     Paper(Box<cmd::paper::PaperArgs>),
     /// Time per frame of every SH method at each order (the paper's Table 1 and
     /// the performance targets) on the paper's scene, without reference or report.
-    Bench(Box<cmd::paper::PaperArgs>),
+    Bench(Box<cmd::bench::BenchArgs>),
 }
 
 fn main() -> std::process::ExitCode {

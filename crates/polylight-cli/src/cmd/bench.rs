@@ -2,7 +2,8 @@
 //! the reference, images or report — the performance targets as one
 //! command. Same scene, caches and timing as `paper` (shading every vertex
 //! the camera sees; light step = new light, view step = new camera), each
-//! frame repeated and the median reported; all ratios come from this one run.
+//! frame repeated with the methods interleaved and the median reported; all
+//! ratios come from this one run.
 
 use crate::cmd::paper::{PaperArgs, effective_scene, precomputed};
 use crate::pipeline::{brdf_tables, sh_frame, visible_vertices};
@@ -29,11 +30,30 @@ struct Row {
     integrated: f64,
 }
 
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub paper: PaperArgs,
+    /// Methods to time (ratios to a method not timed print as NaN).
+    #[arg(long, value_delimiter = ',', default_value = "bspvt,wang,unshadowed")]
+    pub methods: Vec<String>,
+}
+
 /// Runs the benchmark with `paper`'s options (`--spp`, `--crop` are ignored).
 ///
 /// # Errors
-/// Scene, cache or rendering failures.
-pub fn run(mut args: PaperArgs) -> Result<()> {
+/// Scene, cache or rendering failures; an unknown method name.
+pub fn run(args: BenchArgs) -> Result<()> {
+    let mut methods = Vec::new();
+    for m in &args.methods {
+        methods.push(match m.as_str() {
+            "bspvt" => ShMethod::Bspvt,
+            "wang" => ShMethod::Wang,
+            "unshadowed" => ShMethod::Unshadowed,
+            other => bail!("--methods: unknown method {other:?} (expected bspvt, wang or unshadowed)"),
+        });
+    }
+    let mut args = args.paper;
     if args.quick && args.vis.resolution == polylight_core::visibility::precompute::DEFAULT_RESOLUTION {
         args.vis.resolution = 8;
     }
@@ -44,10 +64,10 @@ pub fn run(mut args: PaperArgs) -> Result<()> {
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
     let threads = pool.current_num_threads();
-    pool.install(|| bench(&args, threads))
+    pool.install(|| bench(&args, &methods, threads))
 }
 
-fn bench(args: &PaperArgs, threads: usize) -> Result<()> {
+fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let (scene_path, _) = effective_scene(args)?;
     let loaded = load_scene(&scene_path).with_context(|| {
@@ -75,25 +95,29 @@ fn bench(args: &PaperArgs, threads: usize) -> Result<()> {
             visibility_sh: pre.sh.as_ref(),
             gaunt: Some(&gaunt),
         };
-        for method in [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed] {
-            let (mut ls, mut vs, mut gs) = (Vec::new(), Vec::new(), Vec::new());
-            let mut stats = Default::default();
-            for _ in 0..frames {
+        // Frames interleave the methods (B W U B W U …), so a change of load on
+        // a shared machine hits all three alike and the ratios stay fair.
+        let mut times: Vec<[Vec<f64>; 3]> = vec![Default::default(); methods.len()];
+        let mut stats = vec![polylight_core::integrator::sh::LightStepStats::default(); methods.len()];
+        for _ in 0..frames {
+            for (k, &method) in methods.iter().enumerate() {
                 let (_, cache, t) = sh_frame(&inputs, method, order, &hits, &visible)?;
-                ls.push(t.light_s * 1e3);
-                vs.push(t.view_s * 1e3);
-                gs.push(t.gather_s * 1e3);
-                stats = cache.stats;
+                times[k][0].push(t.light_s * 1e3);
+                times[k][1].push(t.view_s * 1e3);
+                times[k][2].push(t.gather_s * 1e3);
+                stats[k] = cache.stats;
             }
-            let nv = visible.len().max(1) as f64;
+        }
+        let nv = visible.len().max(1) as f64;
+        for (k, [ls, vs, gs]) in times.into_iter().enumerate() {
             rows.push(Row {
-                method,
+                method: methods[k],
                 order,
                 light_ms: median(ls),
                 view_ms: median(vs),
                 gather_ms: median(gs),
-                pieces: f64::from(stats.pieces) / nv,
-                integrated: f64::from(stats.integrated) / nv,
+                pieces: f64::from(stats[k].pieces) / nv,
+                integrated: f64::from(stats[k].integrated) / nv,
             });
         }
     }

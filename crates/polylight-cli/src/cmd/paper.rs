@@ -316,17 +316,23 @@ fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
             visibility_sh: pre.sh.as_ref(),
             gaunt: Some(&gaunt),
         };
-        for method in [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed] {
-            let (mut ls, mut vs, mut gs) = (Vec::new(), Vec::new(), Vec::new());
-            let mut last = None;
-            for _ in 0..args.frames.max(1) {
+        // Timed frames interleave the methods (B W U B W U …), so a change of
+        // load on a shared machine hits all three alike and the ratios stay fair.
+        const METHODS: [ShMethod; 3] = [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed];
+        let mut times: [[Vec<f64>; 3]; 3] = Default::default();
+        let mut last = [None, None, None];
+        for _ in 0..args.frames.max(1) {
+            for (k, &method) in METHODS.iter().enumerate() {
                 let (img, cache, t) = sh_frame(&inputs, method, order, &hits, &visible)?;
-                ls.push(t.light_s);
-                vs.push(t.view_s);
-                gs.push(t.gather_s);
-                last = Some((img, cache));
+                times[k][0].push(t.light_s);
+                times[k][1].push(t.view_s);
+                times[k][2].push(t.gather_s);
+                last[k] = Some((img, cache));
             }
-            let (img, cache) = last.expect("at least one frame");
+        }
+        for (k, [ls, vs, gs]) in times.into_iter().enumerate() {
+            let method = METHODS[k];
+            let (img, cache) = last[k].take().expect("at least one frame");
             let cmp: Comparison = compare(&img, &reference_img, &tone)?;
             let cmp_pv = compare(&img, &pv_img, &tone)?;
             let name = format!("{}_n{order}.exr", method.name());

@@ -30,10 +30,9 @@ pub fn integrate_sh(polygon: &SphericalPolygon, order: usize) -> Vec<f64> {
     out
 }
 
-/// Up to this order the per-axis recurrence is at least as fast as the
-/// batched one: with 2n − 1 ≤ 7 lobes and ≤ 2 recurrence steps there is too
-/// little to interleave (bench `zonal_lobes_quad`, quad at n = 4, three runs:
-/// per-axis 0.68–0.89 µs, batched 0.68–0.97 µs; at n = 16 batched is 2× faster).
+/// Up to this order [`PolygonGeometry::accumulate`] uses a written-out kernel
+/// of the first recurrence steps on fixed 8-wide lobe lanes; above it, the
+/// batched recurrence over all lobes (bench `sh_polygon_integral`).
 pub const PER_AXIS_MAX_ORDER: usize = 4;
 
 /// Reusable, allocation-free integrator for one order.

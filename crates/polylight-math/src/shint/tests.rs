@@ -399,3 +399,34 @@ fn auto_dispatch_equals_batched() {
         }
     }
 }
+
+/// Accumulating weighted polygons into one set of sums equals the weighted
+/// sum of their separate zonal integrals (both dispatch branches, padded and
+/// full lane blocks).
+#[test]
+fn accumulated_weighted_sums_equal_sum_of_separate_integrals() {
+    let polys = test_polygons();
+    for order in [2usize, 4, 5, 8, 13] {
+        let lobes = &crate::sh::LobeSet::shared().directions()[..2 * order - 1];
+        let nl = lobes.len();
+        let mut acc = ZonalScratch::default();
+        acc.begin(order, nl);
+        let mut want = vec![0.0; order * nl];
+        let mut one = vec![0.0; order * nl];
+        let mut g = PolygonGeometry::default();
+        for (k, (_, p)) in polys.iter().enumerate().take(7) {
+            let w = [0.25, -1.0, 0.6, 1.0, -0.3, 0.9, 0.05][k];
+            g.set(p.vertices());
+            g.accumulate(lobes, w, &mut acc);
+            g.zonal_integrals_auto(lobes, order, &mut ZonalScratch::default(), &mut one);
+            for (a, b) in want.iter_mut().zip(&one) {
+                *a += w * b;
+            }
+        }
+        let mut got = vec![0.0; order * nl];
+        acc.finish(&mut got);
+        for (a, b) in got.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-13, "order {order}: {a} vs {b}");
+        }
+    }
+}

@@ -24,6 +24,13 @@ use crate::sh::MAX_ORDER;
 /// The most lobes a batched evaluation handles: the shared set's `2·MAX_ORDER − 1`.
 pub const MAX_LOBES: usize = 2 * MAX_ORDER - 1;
 
+/// Lobes per register block of the batched recurrence. With 4, the shared
+/// lobe counts `2n − 1` = 15 and 31 are 4 and 8 blocks with one padding lane;
+/// 2 and 8 lanes were slower (bench `sh_polygon_integral`, quad: n = 8
+/// 2.8 / 2.2 / 2.7 µs, n = 16 13.1 / 9.9 / 13.7 µs for 2 / 4 / 8 lanes, one
+/// session, noisy machine).
+pub const LANES: usize = 4;
+
 /// `1/l` for `l < MAX_ORDER` (index 0 unused): the recurrence divides by `l`
 /// twice per step, and divisions dominate its latency otherwise.
 const INV: [f64; MAX_ORDER] = {
@@ -92,7 +99,8 @@ impl PolygonGeometry {
             let tangent = normal.cross(a);
             let c = a.dot(b);
             // Normalise (s, c) so that sin² + cos² = 1 exactly as for `arc`.
-            let r = 1.0 / s.hypot(c);
+            let r = 1.0 / (s * s + c * c).sqrt(); // ≈ 1 for unit vertices: no overflow to guard
+
             self.edges.push((e, EdgeGeometry { normal, tangent, arc, sin_arc: s * r, cos_arc: c * r }));
         }
         self.solid_angle = solid_angle;
@@ -117,77 +125,89 @@ impl PolygonGeometry {
     /// `S_l` is linear in the solid angle `S_0` and the edge sums
     /// `Σ_e c_e B_{l,e}` (module docs), so a weighted sum of many polygons —
     /// the BSPVT pieces of eq. 5 — costs one edge pass per polygon and a
-    /// single final recurrence ([`ZonalScratch::finish`]). Chooses the
-    /// per-axis loop for `order ≤ PER_AXIS_MAX_ORDER` and the batched one
-    /// above (equal results; bench `zonal_lobes_quad`).
+    /// single final recurrence ([`ZonalScratch::finish`]). Uses the
+    /// written-out kernel for `order ≤ PER_AXIS_MAX_ORDER` and the batched
+    /// recurrence above (equal results to rounding; test
+    /// `auto_dispatch_equals_batched`).
     pub fn accumulate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         if scratch.order <= super::PER_AXIS_MAX_ORDER {
-            self.accumulate_per_axis(lobes, weight, scratch);
+            self.accumulate_small(lobes, weight, scratch);
         } else {
             self.accumulate_lobes(lobes, weight, scratch);
         }
     }
 
-    /// [`Self::accumulate`], one axis at a time (short recurrences, n ≤ 4).
-    fn accumulate_per_axis(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+    /// [`Self::accumulate`] for `order ≤ 4` (at most 7 lobes, at most the
+    /// `B_2` step): the recurrence written out to its first steps,
+    ///
+    /// ```text
+    /// B_1 = e + b,   e = a sin γ − b cos γ
+    /// B_2 = (3/2) C_1 − (1/2) γ,   C_1 = ½ (e·(ω·w_{e+1}) + b·a + (a² + b² − 1)·γ + γ)
+    /// ```
+    ///
+    /// on fixed 8-wide lanes of lobes (structure of arrays), so every step is
+    /// one vector operation and no Legendre table is needed (`P_1(t) = t`).
+    fn accumulate_small(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        const W: usize = 8;
         let (order, nl) = (scratch.order, scratch.nl);
-        debug_assert_eq!(nl, lobes.len());
+        debug_assert!(order <= 4 && nl <= W && nl == lobes.len());
         scratch.omega += weight * self.solid_angle;
         if order <= 1 {
             return;
         }
-        let nb = order - 1;
+        let (mut lx, mut ly, mut lz) = ([0.0f64; W], [0.0f64; W], [0.0f64; W]);
+        for (i, l) in lobes.iter().enumerate() {
+            (lx[i], ly[i], lz[i]) = (l.x, l.y, l.z);
+        }
+        let dot = |v: DVec3| -> [f64; W] { std::array::from_fn(|i| lx[i] * v.x + ly[i] * v.y + lz[i] * v.z) };
+        let (mut s0, mut s1, mut s2) = ([0.0f64; W], [0.0f64; W], [0.0f64; W]);
         let m = self.vertices.len();
-        let sum_cb = &mut scratch.sum_cb;
-        let mut p_first = [0.0f64; MAX_ORDER];
-        let mut p_next = [0.0f64; MAX_ORDER];
-        for (i, omega) in lobes.iter().enumerate() {
-            let mut acc = [0.0f64; MAX_ORDER];
-            for &(e, ref g) in &self.edges {
-                let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
-                let (a, b, c) = (omega.dot(w0), omega.dot(g.tangent), omega.dot(g.normal));
-                let gamma = g.arc;
-                acc[0] += c * gamma;
-                if nb == 1 {
-                    continue;
-                }
-                let end = a * g.sin_arc - b * g.cos_arc;
-                let b1 = end + b;
-                acc[1] += c * b1;
-                if nb == 2 {
-                    continue;
-                }
-                legendre_polynomials(a, &mut p_first[..nb]);
-                legendre_polynomials(omega.dot(w1), &mut p_next[..nb]);
-                let q = a * a + b * b - 1.0;
-                let (mut b_lm2, mut b_lm1) = (gamma, b1);
-                let (mut d_lm2, mut d_lm1) = (0.0, gamma);
-                for l in 2..nb {
-                    let il = INV[l];
-                    let lf = l as f64;
-                    let cl = (end * p_next[l - 1] + b * p_first[l - 1] + q * d_lm1 + (lf - 1.0) * b_lm2) * il;
-                    let bl = ((2.0 * lf - 1.0) * cl - (lf - 1.0) * b_lm2) * il;
-                    let dl = (2.0 * lf - 1.0) * b_lm1 + d_lm2;
-                    acc[l] += c * bl;
-                    b_lm2 = b_lm1;
-                    b_lm1 = bl;
-                    d_lm2 = d_lm1;
-                    d_lm1 = dl;
+        for &(e, ref g) in &self.edges {
+            let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
+            let gamma = g.arc;
+            let (a, b, c) = (dot(w0), dot(g.tangent), dot(g.normal));
+            for i in 0..W {
+                let c = weight * c[i];
+                let end = a[i] * g.sin_arc - b[i] * g.cos_arc;
+                s0[i] += c * gamma;
+                s1[i] += c * (end + b[i]);
+            }
+            if order == 4 {
+                let z1 = dot(w1);
+                for i in 0..W {
+                    let c = weight * c[i];
+                    let end = a[i] * g.sin_arc - b[i] * g.cos_arc;
+                    let q = a[i] * a[i] + b[i] * b[i] - 1.0;
+                    let c1 = 0.5 * (end * z1[i] + b[i] * a[i] + q * gamma + gamma);
+                    s2[i] += c * (1.5 * c1 - 0.5 * gamma);
                 }
             }
-            for l in 0..nb {
-                sum_cb[l * nl + i] += weight * acc[l];
+        }
+        let sum_cb = &mut scratch.sum_cb;
+        for i in 0..nl {
+            sum_cb[i] += s0[i];
+            if order >= 3 {
+                sum_cb[nl + i] += s1[i];
+            }
+            if order == 4 {
+                sum_cb[2 * nl + i] += s2[i];
             }
         }
     }
 
-    /// [`Self::accumulate`] with the inner loops over the independent lobes,
-    /// so the sequential dependency chain of each recurrence is interleaved
-    /// with the others (and vectorised).
+    /// [`Self::accumulate`] for any order, register-blocked: the lobes are
+    /// taken [`LANES`] at a time as fixed-width lanes (structure of arrays,
+    /// zero-padded), and for each edge the whole band recurrence runs with
+    /// its state — `B_{l−1}, B_{l−2}, D_{l−1}, D_{l−2}` and the Legendre
+    /// values `P_{l−1}(ω·w_e)`, `P_{l−1}(ω·w_{e+1})`, advanced by Bonnet's
+    /// recurrence in the same loop — held in lane arrays, so every step is a
+    /// few vector operations with no table traffic. The independent lanes
+    /// interleave the sequential dependency chain of each recurrence.
     ///
     /// # Panics
     /// If `lobes.len()` differs from the count `scratch` was opened for.
     fn accumulate_lobes(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        const L: usize = LANES;
         let (order, nl) = (scratch.order, scratch.nl);
         assert_eq!(nl, lobes.len(), "ZonalScratch opened for {nl} lobes");
         scratch.omega += weight * self.solid_angle;
@@ -195,82 +215,73 @@ impl PolygonGeometry {
             return;
         }
         let nb = order - 1; // B bands needed: 0 … order−2
-        let ZonalScratch { sum_cb, p0, p1, lanes, .. } = scratch;
         let m = self.vertices.len();
-        let mut p1_vertex = usize::MAX; // which vertex p1 currently holds
-        // Legendre values P_k(ω_i·w), [k * nl + i], by Bonnet's recurrence.
-        let fill = |p: &mut [f64], w: DVec3| {
-            for i in 0..nl {
-                p[i] = 1.0;
-                p[nl + i] = lobes[i].dot(w);
+        for first in (0..nl).step_by(L) {
+            let count = L.min(nl - first);
+            let (mut lx, mut ly, mut lz) = ([0.0f64; L], [0.0f64; L], [0.0f64; L]);
+            for (j, w) in lobes[first..first + count].iter().enumerate() {
+                (lx[j], ly[j], lz[j]) = (w.x, w.y, w.z);
             }
-            for k in 2..nb {
-                let (a, b) = ((2 * k - 1) as f64 * INV[k], (k - 1) as f64 * INV[k]);
-                let (head, tail) = p.split_at_mut(k * nl);
-                let (z, pm1, pm2) = (&head[nl..2 * nl], &head[(k - 1) * nl..k * nl], &head[(k - 2) * nl..(k - 1) * nl]);
-                for i in 0..nl {
-                    tail[i] = a * z[i] * pm1[i] - b * pm2[i];
+            let dot = |v: DVec3| -> [f64; L] { std::array::from_fn(|j| lx[j] * v.x + ly[j] * v.y + lz[j] * v.z) };
+            // Σ_e c_e B_{l,e} for this block of lanes.
+            let mut acc = [[0.0f64; L]; MAX_ORDER];
+            for &(e, ref g) in &self.edges {
+                let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
+                let gamma = g.arc;
+                let (a, b, mut c, z1) = (dot(w0), dot(g.tangent), dot(g.normal), dot(w1));
+                let (mut end, mut q) = ([0.0; L], [0.0; L]);
+                let (mut bm2, mut bm1, mut dm2, mut dm1) = ([gamma; L], [0.0; L], [0.0; L], [gamma; L]);
+                for j in 0..L {
+                    // The weight rides on c_e: every edge sum is Σ_e c_e (…).
+                    c[j] *= weight;
+                    end[j] = a[j] * g.sin_arc - b[j] * g.cos_arc;
+                    q[j] = a[j] * a[j] + b[j] * b[j] - 1.0;
+                    bm1[j] = end[j] + b[j];
+                    acc[0][j] += c[j] * gamma;
+                }
+                if nb == 1 {
+                    continue;
+                }
+                for j in 0..L {
+                    acc[1][j] += c[j] * bm1[j];
+                }
+                // P_{l−1} and P_{l−2} at ω·w_{e+1} (pa) and ω·w_e (pb), from l = 2.
+                let (mut pa, mut pa2, mut pb, mut pb2) = (z1, [1.0; L], a, [1.0; L]);
+                for l in 2..nb {
+                    let il = INV[l];
+                    let (k1, k2, k3) = ((l - 1) as f64, (2 * l - 1) as f64 * il, (l - 1) as f64 * il);
+                    let k4 = (2 * l - 1) as f64;
+                    let row = &mut acc[l];
+                    for j in 0..L {
+                        let cl = (end[j] * pa[j] + b[j] * pb[j] + q[j] * dm1[j] + k1 * bm2[j]) * il;
+                        let bl = k2 * cl - k3 * bm2[j];
+                        let dl = k4 * bm1[j] + dm2[j];
+                        row[j] += c[j] * bl;
+                        bm2[j] = bm1[j];
+                        bm1[j] = bl;
+                        dm2[j] = dm1[j];
+                        dm1[j] = dl;
+                        // Bonnet: P_l = ((2l−1) t P_{l−1} − (l−1) P_{l−2}) / l.
+                        let na = k2 * z1[j] * pa[j] - k3 * pa2[j];
+                        let nb_ = k2 * a[j] * pb[j] - k3 * pb2[j];
+                        pa2[j] = pa[j];
+                        pa[j] = na;
+                        pb2[j] = pb[j];
+                        pb[j] = nb_;
+                    }
                 }
             }
-        };
-        // Exact-length views let the compiler drop bounds checks and vectorise.
-        let [a, b, c, end, q, bm2, bm1, dm2, dm1] = lanes.each_mut().map(|v| &mut v[..nl]);
-        for &(e, ref g) in &self.edges {
-            let (v0, v1) = (e, (e + 1) % m);
-            let (w0, w1) = (self.vertices[v0], self.vertices[v1]);
-            let gamma = g.arc;
-            for i in 0..nl {
-                a[i] = lobes[i].dot(w0);
-                b[i] = lobes[i].dot(g.tangent);
-                // The weight rides on c_e: every edge sum is Σ_e c_e (…).
-                c[i] = weight * lobes[i].dot(g.normal);
-                end[i] = a[i] * g.sin_arc - b[i] * g.cos_arc;
-                q[i] = a[i] * a[i] + b[i] * b[i] - 1.0;
-                sum_cb[i] += c[i] * gamma;
-                bm2[i] = gamma;
-                bm1[i] = end[i] + b[i];
-                dm2[i] = 0.0;
-                dm1[i] = gamma;
-            }
-            if nb == 1 {
-                continue;
-            }
-            for i in 0..nl {
-                sum_cb[nl + i] += c[i] * bm1[i];
-            }
-            if nb == 2 {
-                continue;
-            }
-            if p1_vertex == v0 {
-                std::mem::swap(p0, p1);
-            } else {
-                fill(p0, w0);
-            }
-            fill(p1, w1);
-            p1_vertex = v1;
-            for l in 2..nb {
-                let il = INV[l];
-                let (k1, k2, k3) = ((l - 1) as f64, (2 * l - 1) as f64 * il, (l - 1) as f64 * il);
-                let k4 = (2 * l - 1) as f64;
-                let (pa, pb) = (&p1[(l - 1) * nl..l * nl], &p0[(l - 1) * nl..l * nl]);
-                let row = &mut sum_cb[l * nl..(l + 1) * nl];
-                for i in 0..nl {
-                    let cl = (end[i] * pa[i] + b[i] * pb[i] + q[i] * dm1[i] + k1 * bm2[i]) * il;
-                    let bl = k2 * cl - k3 * bm2[i];
-                    let dl = k4 * bm1[i] + dm2[i];
-                    row[i] += c[i] * bl;
-                    bm2[i] = bm1[i];
-                    bm1[i] = bl;
-                    dm2[i] = dm1[i];
-                    dm1[i] = dl;
+            for (l, row) in acc.iter().enumerate().take(nb) {
+                let out = &mut scratch.sum_cb[l * nl + first..l * nl + first + count];
+                for (o, v) in out.iter_mut().zip(row) {
+                    *o += v;
                 }
             }
         }
     }
 
-    /// [`Self::zonal_integrals_lobes`] output (band-major), choosing the
-    /// per-axis recurrence for `order ≤ PER_AXIS_MAX_ORDER` and the batched
-    /// one above.
+    /// [`Self::zonal_integrals_lobes`] output (band-major) through
+    /// [`Self::accumulate`]'s order-dependent dispatch.
     pub fn zonal_integrals_auto(&self, lobes: &[DVec3], order: usize, scratch: &mut ZonalScratch, out: &mut [f64]) {
         scratch.begin(order, lobes.len());
         self.accumulate(lobes, 1.0, scratch);
@@ -349,9 +360,6 @@ pub struct ZonalScratch {
     nl: usize,
     omega: f64,
     sum_cb: Vec<f64>,
-    p0: Vec<f64>,
-    p1: Vec<f64>,
-    lanes: [Vec<f64>; 9],
 }
 
 impl ZonalScratch {
@@ -365,15 +373,8 @@ impl ZonalScratch {
         self.nl = nl;
         self.omega = 0.0;
         let need = order.saturating_sub(1) * nl;
-        for v in [&mut self.sum_cb, &mut self.p0, &mut self.p1] {
-            if v.len() < need {
-                v.resize(need, 0.0);
-            }
-        }
-        for v in &mut self.lanes {
-            if v.len() < nl {
-                v.resize(nl, 0.0);
-            }
+        if self.sum_cb.len() < need {
+            self.sum_cb.resize(need, 0.0);
         }
         self.sum_cb[..need].fill(0.0);
     }

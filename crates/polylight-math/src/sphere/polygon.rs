@@ -208,20 +208,63 @@ fn merge_near_duplicates(v: &mut Verts) {
 /// `Ω = Σ_k 2 atan2(w_0·(w_k×w_{k+1}), 1 + w_0·w_k + w_k·w_{k+1} + w_{k+1}·w_0)`.
 /// Positive for CCW-outside. Accurate for tiny polygons, unlike the
 /// interior-angle sum.
+///
+/// The half-angles are summed as the argument of the product of the complex
+/// numbers `den_k + i·num_k`, so a fan costs one `atan2` instead of one per
+/// triangle. A factor with `den ≤ 0` (half-angle ≥ π/2) is taken on its own,
+/// and the running product is flushed into the sum whenever its argument
+/// leaves (−π/2, π/2) or after [`VOS_FLUSH`] factors (bounding its
+/// magnitude), so every `atan2` sees an argument in (−π, π) and the result
+/// is the plain sum. For a convex polygon the numerators share one sign, so
+/// the product's imaginary part is a sum of same-sign terms and keeps full
+/// relative precision for tiny polygons.
 #[must_use]
 pub fn signed_solid_angle(v: &[DVec3]) -> f64 {
     if v.len() < 3 {
         return 0.0;
     }
     let w0 = v[0];
-    let mut sum = 0.0;
+    let (mut sum, mut re, mut im, mut pending) = (0.0, 1.0, 0.0, 0usize);
     for k in 1..v.len() - 1 {
         let (a, b) = (v[k], v[k + 1]);
         let num = w0.dot(a.cross(b));
         let den = 1.0 + w0.dot(a) + a.dot(b) + b.dot(w0);
-        sum += 2.0 * num.atan2(den);
+        if den <= 0.0 {
+            sum += num.atan2(den);
+            continue;
+        }
+        (re, im) = (re * den - im * num, re * num + im * den);
+        pending += 1;
+        if re <= 0.0 || pending == VOS_FLUSH {
+            sum += im.atan2(re);
+            (re, im, pending) = (1.0, 0.0, 0);
+        }
     }
-    sum
+    if pending > 0 {
+        sum += im.atan2(re);
+    }
+    2.0 * sum
+}
+
+/// Factors multiplied into [`signed_solid_angle`]'s running product before it
+/// is flushed: each factor has modulus ≤ 4, so the product stays below
+/// 4¹⁶ ≈ 4·10⁹ — far from overflow and from any loss of relative precision.
+pub const VOS_FLUSH: usize = 16;
+
+/// The per-triangle form of [`signed_solid_angle`] (one `atan2` per fan
+/// triangle): the second computation its tests compare against.
+#[cfg(test)]
+pub(crate) fn signed_solid_angle_per_triangle(v: &[DVec3]) -> f64 {
+    if v.len() < 3 {
+        return 0.0;
+    }
+    let w0 = v[0];
+    (1..v.len() - 1)
+        .map(|k| {
+            let (a, b) = (v[k], v[k + 1]);
+            2.0 * w0.dot(a.cross(b)).atan2(1.0 + w0.dot(a) + a.dot(b) + b.dot(w0))
+        })
+        .sum()
 }
 
 /// Sutherland–Hodgman clip of a convex polygon (vertices of any length) by
@@ -398,5 +441,34 @@ mod tests {
         let v = [DVec3::new(0.0, 0.0, 1.0), DVec3::new(s, 0.0, 1.0), DVec3::new(s, s, 1.0), DVec3::new(0.0, s, 1.0)];
         let p = SphericalPolygon::from_clipped(&v).unwrap();
         assert!((p.solid_angle() / (s * s) - 1.0).abs() < 1e-8);
+    }
+
+    /// The one-`atan2` product form equals the per-triangle sum for random
+    /// convex polygons of 3 … 60 vertices (flushes included), from tiny to
+    /// nearly a hemisphere, in both orientations.
+    #[test]
+    fn product_form_solid_angle_equals_per_triangle_sum() {
+        let mut rng = Pcg32::new(4, 4);
+        for case in 0..400 {
+            let m = 3 + (case % 58);
+            let radius: f64 = [1e-7, 1e-3, 0.3, 1.2, 1.55][case % 5];
+            let centre = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
+            let frame = crate::frame::Frame::from_normal(centre);
+            // Sorted random angles on a circle of angular radius `radius`: convex, CCW.
+            let mut angles: Vec<f64> = (0..m).map(|_| 2.0 * std::f64::consts::PI * rng.next_f64()).collect();
+            angles.sort_by(f64::total_cmp);
+            let mut v: Vec<DVec3> = angles
+                .iter()
+                .map(|a| frame.to_world(DVec3::new(radius.sin() * a.cos(), radius.sin() * a.sin(), radius.cos())))
+                .collect();
+            for _ in 0..2 {
+                let (got, want) = (signed_solid_angle(&v), signed_solid_angle_per_triangle(&v));
+                assert!(
+                    (got - want).abs() <= 1e-14 * want.abs().max(1e-300) + 1e-15,
+                    "case {case}: {got:e} vs {want:e}"
+                );
+                v.reverse();
+            }
+        }
     }
 }
