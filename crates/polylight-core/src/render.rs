@@ -19,14 +19,14 @@
 
 use crate::brdf::sh_projection::BrdfShTable;
 use crate::integrator::sh::{
-    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, shade_view_with, view_angles,
+    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, view_angles,
 };
 use crate::scene::Scene;
 use crate::visibility::bspvt::{Bspvt, NodeRef};
 use crate::visibility::sh_visibility::ShVisibility;
 use glam::DVec3;
 use polylight_math::frame::Frame;
-use polylight_math::sh::{GauntTable, MAX_ORDER, legendre_index};
+use polylight_math::sh::{GauntTable, MAX_ORDER};
 use polylight_math::sphere::{PlaneNode, PlaneTree};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -330,14 +330,35 @@ pub fn view_step(inputs: &ShInputs<'_>, cache: &LightCache, eye: DVec3, radiance
 }
 
 /// The view step reading the BRDF table's triangular `m ≥ 0` layout and
-/// interpolating two θo bins on the fly: `f = (1−u) fa + u fb`.
+/// interpolating two θo bins: `Σ_k ((1−u) fa_k + u fb_k)·t_k`, computed as
+/// `(1−u) Σ fa_k t_k + u Σ fb_k t_k` with `t_lm = cos mφo s_lm + sin mφo s_l,−m`
+/// (the rotation of [`shade_view_with`](crate::integrator::sh::shade_view_with)) so both tables stream in storage
+/// order, band by band, with `cos mφo`, `sin mφo` tabulated once.
 #[inline]
 fn shade_view_interpolated(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: f64, phi_o: f64) -> [f64; 3] {
-    let w0 = 1.0 - u;
-    shade_view_with(order, s, phi_o, |l, m| {
-        let t = legendre_index(l, m);
-        [0, 1, 2].map(|c| w0 * fa[t][c] + u * fb[t][c])
-    })
+    let (mut cs, mut sn) = ([0.0f64; MAX_ORDER], [0.0f64; MAX_ORDER]);
+    let (s1, c1) = phi_o.sin_cos();
+    cs[0] = 1.0;
+    for m in 1..order {
+        // The same angle-addition recurrence as `shade_view_with`.
+        cs[m] = c1 * cs[m - 1] - s1 * sn[m - 1];
+        sn[m] = s1 * cs[m - 1] + c1 * sn[m - 1];
+    }
+    let (mut a, mut b) = ([0.0f64; 3], [0.0f64; 3]);
+    let mut t = 0;
+    for l in 0..order {
+        let k0 = l * l + l;
+        for m in 0..=l {
+            let x = if m == 0 { s[k0] } else { cs[m] * s[k0 + m] + sn[m] * s[k0 - m] };
+            let (p, q) = (fa[t], fb[t]);
+            for c in 0..3 {
+                a[c] += p[c] * x;
+                b[c] += q[c] * x;
+            }
+            t += 1;
+        }
+    }
+    [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])
 }
 
 #[cfg(test)]

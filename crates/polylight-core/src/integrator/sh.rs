@@ -23,9 +23,13 @@
 //! product per vertex.
 //!
 //! **Linearity shortcut (ours, exact).** The pieces tile the light, so
-//! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`. The light step integrates
-//! whichever side needs fewer polygons: a vertex that sees the whole light
-//! costs one polygon however many faces and leaves the light crosses.
+//! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`, and the same holds inside
+//! every face piece and tree node: any region `Q` whose pieces are known may
+//! be integrated once with a base weight `c`, leaving only its pieces with
+//! `V̄ ≠ c`. The light step integrates the fewest polygons this allows (a
+//! dynamic programme over the traversal, `TreeScratch::plan`): a vertex that
+//! sees the whole light costs one polygon however many faces and leaves the
+//! light crosses, and one in full shadow costs none.
 
 use glam::DVec3;
 use polylight_math::cubemap;
@@ -193,11 +197,13 @@ fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) ->
 }
 
 /// Light step of `bspvt` (eq. 5): the light seen from `x`, clipped to the
-/// horizon, is clipped to each cube-face frustum it reaches, split down that
-/// face's tree (`roots[f]`), and every piece with `V̄ > 0` is integrated with
-/// weight `V̄` — or, when fewer polygons are needed, the whole light minus the
-/// pieces with `V̄ < 1` weighted by `1 − V̄` (module docs). All pieces add
-/// into one set of zonal sums, finished once (`PolygonGeometry::accumulate`).
+/// horizon, is clipped to each cube-face frustum it reaches and split down
+/// that face's tree (`roots[f]`); `Σ V̄_j I(P_j)` over the leaf pieces is then
+/// integrated through the fewest polygons (`TreeScratch::plan`: the pieces
+/// with `V̄ > 0`, or the whole light minus the pieces with `V̄ < 1`, or any
+/// exact rebasing at a face or tree node in between — module docs). All of
+/// them add into one set of zonal sums, finished once
+/// (`PolygonGeometry::accumulate`).
 ///
 /// Cube-map directions are **world** directions (the trees were built from
 /// world-space cube maps at the vertex), and so is all the work here.
@@ -217,29 +223,23 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     }
     let LightStepScratch { integrator, tree: pieces, light, clip } = scratch;
     pieces.clear();
-    for (face, &root) in roots.iter().enumerate() {
-        if let Some(poly) = clip_to_face(light, face, clip) {
-            pieces.split(tree, root, poly);
+    // A light whose vertices share one face lies inside that face's (convex)
+    // frustum: no clipping, no other face.
+    let first = cubemap::face_of(light[0]);
+    if light.iter().all(|d| cubemap::face_of(*d) == first) {
+        pieces.split(tree, roots[first], light);
+    } else {
+        for (face, &root) in roots.iter().enumerate() {
+            if let Some(poly) = clip_to_face(light, face, clip) {
+                pieces.split(tree, root, poly);
+            }
         }
     }
-    let leaves = pieces.leaves();
-    let visible = leaves.iter().filter(|l| l.visibility > 0.0).count();
-    let partial = leaves.iter().filter(|l| l.visibility < 1.0).count();
-    stats.pieces = leaves.len() as u32;
-    if partial + 1 < visible {
-        if integrator.add(light, 1.0) {
+    stats.pieces = pieces.leaves().len() as u32;
+    pieces.plan(light);
+    for (weight, piece) in pieces.planned() {
+        if integrator.add(piece, weight) {
             stats.integrated += 1;
-        }
-        for leaf in leaves.iter().filter(|l| l.visibility < 1.0) {
-            if integrator.add(pieces.piece(leaf), -(1.0 - f64::from(leaf.visibility))) {
-                stats.integrated += 1;
-            }
-        }
-    } else {
-        for leaf in leaves.iter().filter(|l| l.visibility > 0.0) {
-            if integrator.add(pieces.piece(leaf), f64::from(leaf.visibility)) {
-                stats.integrated += 1;
-            }
         }
     }
     integrator.finish(out);

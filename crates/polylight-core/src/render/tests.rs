@@ -346,3 +346,33 @@ fn frames_are_bit_identical_for_any_thread_count() {
         assert!(a.iter().zip(&b).all(|(x, y)| x.map(f32::to_bits) == y.map(f32::to_bits)), "{method:?}");
     }
 }
+
+/// The streamed, interpolating view kernel equals `shade_view` on the
+/// interpolated full coefficient vector (a second computation: the generic
+/// m-outer loop over the expanded `n²` layout).
+#[test]
+fn interpolated_view_kernel_equals_generic_view_step() {
+    use crate::integrator::sh::shade_view;
+    use polylight_math::rng::Pcg32;
+    use polylight_math::sh::{index, legendre_index};
+    let mut rng = Pcg32::new(12, 3);
+    for order in [1usize, 2, 4, 7, 16] {
+        let tri = order * (order + 1) / 2;
+        let fa: Vec<[f64; 3]> = (0..tri).map(|_| [rng.next_f64(), rng.next_f64() - 0.5, rng.next_f64()]).collect();
+        let fb: Vec<[f64; 3]> = (0..tri).map(|_| [rng.next_f64(), rng.next_f64(), rng.next_f64() - 0.5]).collect();
+        let s: Vec<f64> = (0..order * order).map(|_| rng.next_f64() - 0.5).collect();
+        let (u, phi) = (rng.next_f64(), 6.0 * rng.next_f64() - 3.0);
+        let mut full = vec![[0.0; 3]; order * order];
+        for l in 0..order {
+            for m in 0..=l {
+                let t = legendre_index(l, m);
+                full[index(l, m as i32)] = [0, 1, 2].map(|c| (1.0 - u) * fa[t][c] + u * fb[t][c]);
+            }
+        }
+        let want = shade_view(order, &s, &full, phi);
+        let got = super::shade_view_interpolated(order, &s, &fa, &fb, u, phi);
+        for c in 0..3 {
+            assert!((got[c] - want[c]).abs() < 1e-12 * (1.0 + want[c].abs()), "order {order}: {got:?} vs {want:?}");
+        }
+    }
+}

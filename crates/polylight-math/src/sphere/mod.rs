@@ -15,7 +15,7 @@
 mod plane_tree;
 mod polygon;
 
-pub use plane_tree::{Leaf, PlaneNode, PlaneTree, TreeScratch, split_by_tree};
+pub use plane_tree::{Leaf, PlaneNode, PlaneTree, Term, TreeScratch, split_by_tree};
 
 pub use polygon::{
     CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,

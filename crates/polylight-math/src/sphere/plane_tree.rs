@@ -57,6 +57,26 @@ pub struct TreeScratch {
     stack: Vec<(u32, u32, u32)>,
     leaves: Vec<Leaf>,
     dots: Vec<f64>,
+    /// One entry per [`Self::split`] since the last clear.
+    tops: Vec<Top>,
+    terms: Vec<Term>,
+}
+
+/// The polygon one [`TreeScratch::split`] started from and its leaves.
+#[derive(Debug, Clone, Copy)]
+struct Top {
+    start: u32,
+    len: u32,
+    leaves: (u32, u32),
+}
+
+/// One polygon to integrate, with its weight, from [`TreeScratch::plan`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Term {
+    /// The weight of `∫_piece`.
+    pub weight: f64,
+    start: u32,
+    len: u32,
 }
 
 impl TreeScratch {
@@ -64,6 +84,86 @@ impl TreeScratch {
     pub fn clear(&mut self) {
         self.arena.clear();
         self.leaves.clear();
+        self.tops.clear();
+    }
+
+    /// The terms of the last [`Self::plan`] as `(weight, polygon)`.
+    pub fn planned(&self) -> impl Iterator<Item = (f64, &[DVec3])> {
+        self.terms.iter().map(|t| (t.weight, self.term_piece(t)))
+    }
+
+    /// The vertices of a planned term.
+    #[must_use]
+    pub fn term_piece(&self, term: &Term) -> &[DVec3] {
+        &self.arena[term.start as usize..(term.start + term.len) as usize]
+    }
+
+    /// Few polygons whose weighted integrals sum to `Σ V̄ ∫_leaf` over all
+    /// leaves of the splits since the last clear, where the splits' polygons
+    /// (the light's face pieces `Q_f`) tile `whole` (the light).
+    ///
+    /// **Rebasing (ours, exact).** The leaves of a face tile `Q_f`, so for a
+    /// constant `c`, `Σ_leaves V̄ I(leaf) = c·I(Q_f) + Σ_leaves (V̄ − c) I(leaf)`,
+    /// and the faces tile `whole` likewise. With base 0 a face costs its
+    /// leaves with `V̄ > 0`, or — rebased to 1 — `Q_f` plus its leaves with
+    /// `V̄ < 1`; with `whole` integrated once at base 1, a face costs its
+    /// leaves with `V̄ < 1`, or — rebased to 0 — `Q_f` plus its leaves with
+    /// `V̄ > 0`. The plan takes the cheaper global base and, per face, the
+    /// cheaper option: never more polygons than "the visible leaves" or
+    /// "the whole light minus the shadowed leaves", fewer when the light
+    /// spans a lit face and a shadowed one. O(leaves).
+    pub fn plan(&mut self, whole: &[DVec3]) -> &[Term] {
+        let whole_start = self.arena.len() as u32;
+        self.arena.extend_from_slice(whole);
+        let whole = Term { weight: 1.0, start: whole_start, len: whole.len() as u32 };
+        let (leaves, terms) = (&self.leaves, &mut self.terms);
+        terms.clear();
+        // Uniform visibility over the whole light (most vertices).
+        if let Some(first) = leaves.first().map(|l| l.visibility)
+            && leaves.iter().all(|l| l.visibility == first)
+        {
+            if first != 0.0 {
+                terms.push(Term { weight: f64::from(first), ..whole });
+            }
+            return terms;
+        }
+        let counts = |t: &Top| {
+            let ls = &leaves[t.leaves.0 as usize..t.leaves.1 as usize];
+            let lit = ls.iter().filter(|l| l.visibility > 0.0).count();
+            let shadowed = ls.iter().filter(|l| l.visibility < 1.0).count();
+            (lit, shadowed)
+        };
+        let (mut base0, mut base1) = (0, 1);
+        for t in &self.tops {
+            let (lit, shadowed) = counts(t);
+            base0 += lit.min(1 + shadowed);
+            base1 += shadowed.min(1 + lit);
+        }
+        let emit = |terms: &mut Vec<Term>, t: &Top, base: f64, keep: &dyn Fn(f32) -> bool| {
+            for l in &leaves[t.leaves.0 as usize..t.leaves.1 as usize] {
+                if keep(l.visibility) {
+                    terms.push(Term { weight: f64::from(l.visibility) - base, start: l.start, len: l.len });
+                }
+            }
+        };
+        let global_base = if base0 <= base1 { 0.0 } else { 1.0 };
+        if global_base == 1.0 {
+            terms.push(whole);
+        }
+        for t in &self.tops {
+            let (lit, shadowed) = counts(t);
+            let (here, rebased) = if global_base == 0.0 { (lit, 1 + shadowed) } else { (shadowed, 1 + lit) };
+            let face = Term { weight: 0.0, start: t.start, len: t.len };
+            let base = if here <= rebased {
+                global_base
+            } else {
+                let other = 1.0 - global_base;
+                terms.push(Term { weight: other - global_base, ..face });
+                other
+            };
+            emit(terms, t, base, &|v| f64::from(v) != base);
+        }
+        terms
     }
 
     /// The leaf pieces of all splits since the last [`Self::clear`].
@@ -87,6 +187,7 @@ impl TreeScratch {
     pub fn split<T: PlaneTree + ?Sized>(&mut self, tree: &T, root: u32, polygon: &[DVec3]) {
         let start = self.arena.len() as u32;
         self.arena.extend_from_slice(polygon);
+        let first_leaf = self.leaves.len() as u32;
         self.stack.push((root, start, polygon.len() as u32));
         while let Some((id, start, len)) = self.stack.pop() {
             match tree.node(id) {
@@ -112,6 +213,7 @@ impl TreeScratch {
                 }
             }
         }
+        self.tops.push(Top { start, len: polygon.len() as u32, leaves: (first_leaf, self.leaves.len() as u32) });
     }
 
     /// Appends the side `n·d ≥ 0` (`positive`) or `n·d < 0` of the arena
@@ -282,5 +384,114 @@ mod tests {
             split_by_tree(nodes.as_slice(), root, &quad, &mut scratch, |v, p| got.push((v, p.to_vec())));
             assert_eq!(got, want);
         }
+    }
+
+    /// A random tree whose leaves take values from `values`.
+    fn random_valued_tree(rng: &mut Pcg32, depth: usize, values: &[f32], nodes: &mut Vec<PlaneNode>) -> u32 {
+        let id = nodes.len() as u32;
+        if depth == 0 || rng.next_f64() < 0.15 {
+            nodes.push(PlaneNode::Leaf(values[(rng.next_f64() * values.len() as f64) as usize % values.len()]));
+            return id;
+        }
+        nodes.push(PlaneNode::Leaf(0.0));
+        let a = 2.0 * std::f64::consts::PI * rng.next_f64();
+        let normal = DVec3::new(a.cos(), a.sin(), 0.8 * (rng.next_f64() - 0.5));
+        let c0 = random_valued_tree(rng, depth - 1, values, nodes);
+        let c1 = random_valued_tree(rng, depth - 1, values, nodes);
+        nodes[id as usize] = PlaneNode::Split { normal, children: [c0, c1] };
+        id
+    }
+
+    /// The plan's weighted polygons integrate to the same as the weighted
+    /// leaves — checked with two linear functionals computed independently
+    /// per polygon (solid angle, and all order-4 SH integrals) — and it never
+    /// needs more polygons than either simple rule (leaves with V̄ > 0; whole
+    /// minus leaves with V̄ < 1). The whole light is first cut in two by a
+    /// plane (like two cube faces), each half split by its own tree.
+    #[test]
+    fn plan_preserves_the_weighted_sum_and_never_costs_more() {
+        let mut rng = Pcg32::new(21, 5);
+        let mut scratch = TreeScratch::default();
+        let quad = [
+            DVec3::new(-0.6, -0.5, 1.0),
+            DVec3::new(0.7, -0.4, 1.0),
+            DVec3::new(0.5, 0.6, 1.0),
+            DVec3::new(-0.5, 0.5, 1.0),
+        ];
+        let functional = |piece: &[DVec3]| -> Vec<f64> {
+            let Some(p) = SphericalPolygon::from_clipped(piece) else { return vec![0.0; 17] };
+            let mut v = vec![p.solid_angle()];
+            v.extend(crate::shint::integrate_sh(&p, 4));
+            v
+        };
+        let (mut saved, mut cases) = (0usize, 0usize);
+        for case in 0..60 {
+            let values: &[f32] = [&[0.0, 1.0][..], &[0.0, 0.25, 1.0][..], &[0.3, 0.7][..]][case % 3];
+            let mut nodes = Vec::new();
+            let roots = [
+                random_valued_tree(&mut rng, 5, values, &mut nodes),
+                random_valued_tree(&mut rng, 5, values, &mut nodes),
+            ];
+            let (mut neg, mut pos) = (Default::default(), Default::default());
+            split_by_plane(&quad, DVec3::new(1.0, 0.2, -0.1), &mut neg, &mut pos);
+            scratch.clear();
+            scratch.split(nodes.as_slice(), roots[0], &neg);
+            scratch.split(nodes.as_slice(), roots[1], &pos);
+            let mut want = vec![0.0; 17];
+            let leaves: Vec<Leaf> = scratch.leaves().to_vec();
+            for leaf in &leaves {
+                for (w, f) in want.iter_mut().zip(functional(scratch.piece(leaf))) {
+                    *w += f64::from(leaf.visibility) * f;
+                }
+            }
+            let direct = leaves.iter().filter(|l| l.visibility > 0.0).count();
+            let complement = 1 + leaves.iter().filter(|l| l.visibility < 1.0).count();
+            let terms = scratch.plan(&quad).to_vec();
+            assert!(terms.len() <= direct.min(complement), "case {case}: {} > {direct}/{complement}", terms.len());
+            saved += direct.min(complement) - terms.len();
+            cases += 1;
+            let mut got = vec![0.0; 17];
+            for t in &terms {
+                for (g, f) in got.iter_mut().zip(functional(scratch.term_piece(t))) {
+                    *g += t.weight * f;
+                }
+            }
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-12, "case {case}: {g} vs {w}");
+            }
+        }
+        assert!(saved > 0, "rebasing a face should beat the simple rules somewhere in {cases} cases");
+    }
+
+    /// A light across a fully lit and a fully shadowed face costs one polygon
+    /// (the lit face's piece), where both simple rules need two or more.
+    #[test]
+    fn plan_integrates_only_the_lit_face_piece() {
+        let nodes = [
+            PlaneNode::Split { normal: DVec3::new(0.0, 1.0, 0.1), children: [1, 2] },
+            PlaneNode::Leaf(1.0),
+            PlaneNode::Leaf(1.0),
+            PlaneNode::Split { normal: DVec3::new(0.0, 1.0, -0.1), children: [4, 5] },
+            PlaneNode::Leaf(0.0),
+            PlaneNode::Leaf(0.0),
+        ];
+        // Not a real BSPVT (equal siblings), but the plan must cope with any tree.
+        let quad = [
+            DVec3::new(-0.6, -0.5, 1.0),
+            DVec3::new(0.7, -0.4, 1.0),
+            DVec3::new(0.5, 0.6, 1.0),
+            DVec3::new(-0.5, 0.5, 1.0),
+        ];
+        let (mut neg, mut pos) = (Default::default(), Default::default());
+        split_by_plane(&quad, DVec3::X, &mut neg, &mut pos);
+        let mut scratch = TreeScratch::default();
+        scratch.clear();
+        scratch.split(nodes.as_slice(), 0, &neg);
+        scratch.split(nodes.as_slice(), 3, &pos);
+        assert_eq!(scratch.leaves().len(), 4);
+        let terms = scratch.plan(&quad).to_vec();
+        assert_eq!(terms.len(), 1);
+        assert_eq!(terms[0].weight, 1.0);
+        assert_eq!(scratch.term_piece(&terms[0]), &neg[..]);
     }
 }
