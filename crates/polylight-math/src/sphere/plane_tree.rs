@@ -450,7 +450,7 @@ mod tests {
             assert!(terms.len() <= direct.min(complement), "case {case}: {} > {direct}/{complement}", terms.len());
             saved += direct.min(complement) - terms.len();
             cases += 1;
-            let mut got = vec![0.0; 17];
+            let mut got = [0.0; 17];
             for t in &terms {
                 for (g, f) in got.iter_mut().zip(functional(scratch.term_piece(t))) {
                     *g += t.weight * f;
