@@ -96,8 +96,9 @@ pub fn input_hash(source: BrdfSource<'_>, settings: &ProjectionSettings) -> Resu
             h.bytes("analytic", b.describe().as_bytes());
         }
     }
-    h.u64("order", settings.order as u64)
-        .u64("bins", settings.bins as u64)
+    // The order is not hashed: a table of a higher order serves a lower one
+    // (coefficient prefixes, `load_or_project`); the payload records it.
+    h.u64("bins", settings.bins as u64)
         .u64("n_theta", settings.n_theta as u64)
         .u64("n_phi", settings.n_phi as u64)
         .u64("lobe_seed", polylight_math::sh::LOBE_SEED);
@@ -150,6 +151,9 @@ pub fn decode(path: &Path, payload: &[u8]) -> Result<BrdfShTable, BrdfCacheError
 /// Reads the table for `source` + `settings` from `cache`, or projects
 /// `brdf` and writes the cache (atomically) when the file is missing, stale,
 /// of another version or corrupt. `brdf` must be the BRDF `source` describes.
+/// A cached table of a **higher** order with otherwise equal settings is a
+/// hit and is returned as is: every coefficient `f_k` is its own quadrature,
+/// so lower orders are its prefixes (renderers read `k < n²` only).
 ///
 /// # Errors
 /// Input hashing, invalid settings, or a failure to write the cache.
@@ -164,7 +168,12 @@ pub fn load_or_project(
     let hash = input_hash(source, &settings)?;
     let outcome = match read_cache(cache, KIND, FORMAT_VERSION, &hash) {
         Ok(payload) => match decode(cache, &payload) {
-            Ok(t) if t.settings() == settings => return Ok((t, CacheOutcome::Hit)),
+            Ok(t)
+                if t.order() >= settings.order
+                    && ProjectionSettings { order: settings.order, ..t.settings() } == settings =>
+            {
+                return Ok((t, CacheOutcome::Hit));
+            }
             Ok(_) => CacheOutcome::Replaced("settings in payload differ".into()),
             Err(e) => CacheOutcome::Replaced(e.to_string()),
         },
@@ -210,6 +219,22 @@ mod tests {
         let (t4, o4) = load_or_project(&p, BrdfSource::Analytic(&l), &l, s2, &NoProgress).unwrap();
         assert!(matches!(o4, CacheOutcome::Replaced(_)));
         assert_ne!(t4.stored_coeffs(), fresh.stored_coeffs());
+
+        // A higher-order table serves a lower order (its prefix equals a fresh
+        // lower-order projection); a lower one does not serve a higher order.
+        let s8 = ProjectionSettings { order: 8, ..s2 };
+        let (t8, o8) = load_or_project(&p, BrdfSource::Analytic(&l), &l, s8, &NoProgress).unwrap();
+        assert!(matches!(o8, CacheOutcome::Replaced(_)), "{o8:?}");
+        let (t8b, o8b) = load_or_project(&p, BrdfSource::Analytic(&l), &l, s2, &NoProgress).unwrap();
+        assert_eq!((o8b, t8b.order()), (CacheOutcome::Hit, 8));
+        let low = BrdfShTable::project(&l, s2, &NoProgress).unwrap();
+        for bin in 0..s2.bins {
+            let (a, b) = (low.bin_coeffs_m_nonneg(bin), t8.bin_coeffs_m_nonneg(bin));
+            assert_eq!(a, &b[..a.len()], "bin {bin}");
+        }
+        let s12 = ProjectionSettings { order: 12, ..s2 };
+        let (_, o12) = load_or_project(&p, BrdfSource::Analytic(&l), &l, s12, &NoProgress).unwrap();
+        assert!(matches!(o12, CacheOutcome::Replaced(_)), "{o12:?}");
 
         // Corrupt file → replaced, not a panic.
         std::fs::write(&p, b"garbage").unwrap();
