@@ -177,15 +177,31 @@ impl LobeSet {
             let a = &self.blocks[l];
             let z = &zonal[l * stride..l * stride + w];
             for r in 0..w {
-                let row = &a[r * w..(r + 1) * w];
-                let mut acc = 0.0;
-                for i in 0..w {
-                    acc += row[i] * z[i];
-                }
-                out[l * l + r] = acc;
+                out[l * l + r] = dot4(&a[r * w..(r + 1) * w], z);
             }
         }
     }
+}
+
+/// `Σ_i a_i b_i` with four interleaved partial sums (vectorisable, and four
+/// independent dependency chains instead of one).
+#[inline]
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for j in 0..4 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// `Y^{(l)}_{i,m} = Y_lm(ω_i)` for the first `2l+1` directions, row-major.
