@@ -1,4 +1,4 @@
-//! Integrators: the Monte Carlo ground truth ([`reference`]) and the SH
+//! Integrators: the Monte Carlo ground truth ([`reference`](mod@reference)) and the SH
 //! methods ([`sh`]: BSPVT + SH, the Wang baseline, unshadowed), which share
 //! the per-vertex image formation of [`crate::film::PrimaryHits`].
 

@@ -8,8 +8,8 @@
 //!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F ω) dω` of the
 //!    *visible* light, in `F`, where `L̂` is
 //!    * `unshadowed`: the indicator of the light polygon above the horizon;
-//!    * `bspvt`: `Σ_j V̄_j · 1[P_j]` over the pieces `P_j` of the light cut
-//!      by the vertex's BSPVT, each clipped to the horizon — eq. 5 with the
+//!    * `bspvt`: `Σ_j V̄_j · 1[P_j]` over the pieces `P_j` of the light
+//!      (above the horizon) cut by the vertex's BSPVT — eq. 5 with the
 //!      integrals moved before the BRDF dot product (they are linear);
 //!    * `wang`: the SH product of the light's SH vector with the SH
 //!      visibility, `s_k = Σ_ij γ_ijk ℓ_i v_j` (the triple product, §4.2).
@@ -24,12 +24,16 @@
 //!
 //! **Linearity shortcut (ours, exact).** The pieces tile the light, so
 //! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`, and the same holds inside
-//! every face piece and tree node: any region `Q` whose pieces are known may
-//! be integrated once with a base weight `c`, leaving only its pieces with
-//! `V̄ ≠ c`. The light step integrates the fewest polygons this allows (a
-//! dynamic programme over the traversal, `TreeScratch::plan`): a vertex that
-//! sees the whole light costs one polygon however many faces and leaves the
-//! light crosses, and one in full shadow costs none.
+//! every face piece `Q_f`: it may be integrated once with a base weight `c`,
+//! leaving only its pieces with `V̄ ≠ c`. The light step picks the global base
+//! and per-face rebasings that integrate the fewest polygons
+//! (`TreeScratch::plan`): a vertex that sees the whole light costs one polygon
+//! however many faces and leaves the light crosses, one in full shadow none.
+//!
+//! **World space.** The light is clipped to the horizon once, in world space
+//! (clipping commutes with the tree splits, so every piece is above it), and
+//! the zonal integrals use the shared lobes rotated into world space, so no
+//! piece is ever moved into `F` (`PieceIntegrator`).
 
 use glam::DVec3;
 use polylight_math::cubemap;

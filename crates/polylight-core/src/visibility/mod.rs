@@ -21,7 +21,7 @@
 //!    `N·d ≥ 0` (`ARCHITECTURE.md` § Conventions, "Split-plane sides").
 //! 4. [`sh_visibility`] — the `n²` SH coefficients of `V` in the fixed tangent
 //!    frame `Frame::from_normal(n)` (§4.2), from the same cube map.
-//! 5. [`precompute`] — all of it for every vertex in parallel, deterministic
+//! 5. [`precompute`](fn@precompute) — all of it for every vertex in parallel, deterministic
 //!    for any thread count.
 //!
 //! Ray casting is abstracted by [`Occluder`], so everything here is tested

@@ -213,7 +213,7 @@ fn merge_near_duplicates(v: &mut Verts) {
 /// numbers `den_k + i·num_k`, so a fan costs one `atan2` instead of one per
 /// triangle. A factor with `den ≤ 0` (half-angle ≥ π/2) is taken on its own,
 /// and the running product is flushed into the sum whenever its argument
-/// leaves (−π/2, π/2) or after [`VOS_FLUSH`] factors (bounding its
+/// leaves (−π/2, π/2) or after `VOS_FLUSH` factors (bounding its
 /// magnitude), so every `atan2` sees an argument in (−π, π) and the result
 /// is the plain sum. For a convex polygon the numerators share one sign, so
 /// the product's imaginary part is a sum of same-sign terms and keeps full
@@ -249,7 +249,7 @@ pub fn signed_solid_angle(v: &[DVec3]) -> f64 {
 /// Factors multiplied into [`signed_solid_angle`]'s running product before it
 /// is flushed: each factor has modulus ≤ 4, so the product stays below
 /// 4¹⁶ ≈ 4·10⁹ — far from overflow and from any loss of relative precision.
-pub const VOS_FLUSH: usize = 16;
+const VOS_FLUSH: usize = 16;
 
 /// The per-triangle form of [`signed_solid_angle`] (one `atan2` per fan
 /// triangle): the second computation its tests compare against.
