@@ -18,9 +18,7 @@
 //! for any thread count.
 
 use crate::brdf::sh_projection::BrdfShTable;
-use crate::integrator::sh::{
-    LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, light_sh_wang, view_angles,
-};
+use crate::integrator::sh::{LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, view_angles};
 use crate::scene::Scene;
 use crate::visibility::bspvt::{Bspvt, NodeRef};
 use crate::visibility::sh_visibility::ShVisibility;
@@ -34,6 +32,12 @@ use std::sync::Arc;
 /// Vertices per parallel work item: large enough to amortise scheduling,
 /// small enough to balance the uneven per-vertex cost of BSPVT traversal.
 pub const VERTEX_CHUNK: usize = 256;
+
+/// Vertex–light pairs whose Wang triple products share one pass over the
+/// Gaunt table (`GauntTable::product_lanes`, bit-identical to one pair at a
+/// time): at n = 16 the table is ≈ 3.6 MB, so one pass per pair is bound by
+/// memory bandwidth; 8 pairs' coefficients (2 × 16 KiB) stay in L1/L2.
+pub const WANG_LANES: usize = 8;
 
 /// The per-vertex SH methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -237,7 +241,10 @@ pub fn light_step(
         .zip(vertices.par_chunks(VERTEX_CHUNK))
         .map(|((out, lit), verts)| {
             let mut scratch = LightStepScratch::new(order);
-            let (mut ell, mut vis) = (vec![0.0; n2], vec![0.0; n2]);
+            // `wang`: (slot, light, vertex) awaiting the Gaunt product, and its lane buffers.
+            let mut pending: Vec<(usize, usize, usize)> = Vec::new();
+            let (mut ell, mut vis, mut prod) =
+                (vec![[0.0; WANG_LANES]; n2], vec![[0.0; WANG_LANES]; n2], vec![[0.0; WANG_LANES]; n2]);
             let mut stats = LightStepStats::default();
             for (s, &v) in verts.iter().enumerate() {
                 let v = v as usize;
@@ -260,9 +267,33 @@ pub fn light_step(
                             stats.integrated += st.integrated;
                         }
                         ShMethod::Wang => {
-                            let vsh = inputs.visibility_sh.expect("checked").coefficients(v, order);
-                            let g = gaunt.expect("checked");
-                            light_sh_wang(x, &frame, light.vertices(), vsh, g, &mut scratch, &mut ell, &mut vis, o);
+                            // ℓ now; the Gaunt product for WANG_LANES pairs at once below.
+                            light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
+                            pending.push((s, j, v));
+                        }
+                    }
+                }
+            }
+            if method == ShMethod::Wang {
+                let (vsh, g) = (inputs.visibility_sh.expect("checked"), gaunt.expect("checked"));
+                for block in pending.chunks(WANG_LANES) {
+                    for (lane, &(s, j, v)) in block.iter().enumerate() {
+                        let o = &out[s * stride + j * n2..s * stride + (j + 1) * n2];
+                        for (k, c) in vsh.coefficients(v, order)[..n2].iter().enumerate() {
+                            ell[k][lane] = o[k];
+                            vis[k][lane] = f64::from(*c);
+                        }
+                    }
+                    for lane in block.len()..WANG_LANES {
+                        for k in 0..n2 {
+                            (ell[k][lane], vis[k][lane]) = (0.0, 0.0);
+                        }
+                    }
+                    g.product_lanes(&ell, &vis, &mut prod);
+                    for (lane, &(s, j, _)) in block.iter().enumerate() {
+                        let o = &mut out[s * stride + j * n2..s * stride + (j + 1) * n2];
+                        for (k, p) in prod[..n2].iter().enumerate() {
+                            o[k] = p[lane];
                         }
                     }
                 }

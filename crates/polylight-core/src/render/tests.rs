@@ -376,3 +376,45 @@ fn interpolated_view_kernel_equals_generic_view_step() {
         }
     }
 }
+
+/// The frame's Wang light step (triple products batched `WANG_LANES` pairs
+/// per pass over the Gaunt table) equals `light_sh_wang` one vertex at a
+/// time, bit for bit, over 81 vertices (full and partial blocks) of an
+/// occluded scene with real SH visibility.
+#[test]
+fn batched_wang_light_step_equals_per_vertex_products() {
+    use crate::integrator::sh::light_sh_wang;
+    let sc = scene(Some(0.1));
+    let order = 6;
+    let pre = precomputed(&sc, CandidateMode::Image, 8, order);
+    let vis = pre.sh.as_ref().unwrap();
+    let gaunt = GauntTable::new(order);
+    let tables = vec![lambert_table(order)];
+    let inputs = ShInputs {
+        scene: &sc,
+        tables: &tables,
+        trees: Some(&pre.trees),
+        visibility_sh: Some(vis),
+        gaunt: Some(&gaunt),
+    };
+    let all: Vec<u32> = (0..sc.positions().len() as u32).collect();
+    let cache = light_step(&inputs, ShMethod::Wang, order, &all).unwrap();
+    let n2 = order * order;
+    let mut scratch = LightStepScratch::new(order);
+    let (mut ell, mut v, mut want) = (vec![0.0; n2], vec![0.0; n2], vec![0.0; n2]);
+    let light = &sc.lights()[0];
+    let mut checked = 0;
+    for (s, &vert) in all.iter().enumerate() {
+        let x = sc.positions()[vert as usize];
+        if !light.illuminates(x) {
+            continue;
+        }
+        let frame = Frame::from_normal(sc.normals()[vert as usize]);
+        let vsh = vis.coefficients(vert as usize, order);
+        light_sh_wang(x, &frame, light.vertices(), vsh, &gaunt, &mut scratch, &mut ell, &mut v, &mut want);
+        let got = cache.coefficients(s, 0);
+        assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "vertex {s}");
+        checked += 1;
+    }
+    assert!(checked > WANG_LANES * 2, "{checked} lit vertices");
+}

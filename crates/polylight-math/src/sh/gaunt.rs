@@ -178,6 +178,27 @@ impl GauntTable {
         }
     }
 
+    /// [`Self::product`] for `B` independent pairs at once, coefficient-major:
+    /// `a[i][v]` is coefficient `i` of pair `v`. Every term is loaded once
+    /// for all `B` pairs — the table (≈ 3.6 MB at n = 16) streams through the
+    /// cache once per `B` vertices instead of once per vertex — and the lane
+    /// loop vectorises. Each lane does exactly the arithmetic of
+    /// [`Self::product`], in the same order, so results are bit-identical.
+    pub fn product_lanes<const B: usize>(&self, a: &[[f64; B]], b: &[[f64; B]], out: &mut [[f64; B]]) {
+        let n2 = self.order * self.order;
+        let (a, b) = (&a[..n2], &b[..n2]);
+        for k in 0..n2 {
+            let mut acc = [0.0; B];
+            for t in &self.terms[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
+                let (ai, aj, bi, bj) = (&a[t.i as usize], &a[t.j as usize], &b[t.i as usize], &b[t.j as usize]);
+                for v in 0..B {
+                    acc[v] += t.w * (ai[v] * bj[v] + aj[v] * bi[v]);
+                }
+            }
+            out[k] = acc;
+        }
+    }
+
     /// `∫ a b c = Σ γ_ijk a_i b_j c_k`.
     #[must_use]
     pub fn triple(&self, a: &[f64], b: &[f64], c: &[f64]) -> f64 {
@@ -246,6 +267,35 @@ mod tests {
         let t = GauntTable::new(5);
         for (i, j, k) in [(1, 3, 5), (4, 8, 12), (2, 6, 7), (5, 5, 6)] {
             assert_eq!(t.coefficient(i, j, k), t.coefficient(j, i, k));
+        }
+    }
+
+    /// The lane-batched product equals the one-pair product bit for bit.
+    #[test]
+    fn lane_product_is_bit_identical_to_single_products() {
+        let order = 6;
+        let g = GauntTable::new(order);
+        let n2 = order * order;
+        let mut rng = Pcg32::new(31, 7);
+        let pairs: Vec<(Vec<f64>, Vec<f64>)> = (0..5)
+            .map(|_| ((0..n2).map(|_| rng.next_f64() - 0.5).collect(), (0..n2).map(|_| rng.next_f64() - 0.5).collect()))
+            .collect();
+        let mut a = vec![[0.0; 5]; n2];
+        let mut b = vec![[0.0; 5]; n2];
+        for (v, (x, y)) in pairs.iter().enumerate() {
+            for k in 0..n2 {
+                a[k][v] = x[k];
+                b[k][v] = y[k];
+            }
+        }
+        let mut out = vec![[0.0; 5]; n2];
+        g.product_lanes(&a, &b, &mut out);
+        for (v, (x, y)) in pairs.iter().enumerate() {
+            let mut one = vec![0.0; n2];
+            g.product(x, y, &mut one);
+            for k in 0..n2 {
+                assert_eq!(out[k][v].to_bits(), one[k].to_bits(), "pair {v} k {k}");
+            }
         }
     }
 }
