@@ -5,15 +5,17 @@
 //!   Wüthrich 1998) and triangles, all in `f64`. Degenerate (zero-area)
 //!   triangles are kept for indexing but contribute nothing to normals and
 //!   are never hit by rays.
-//! * [`Accel`] — a compressed wide BVH8 built by the `obvhs` crate (PLOC +
-//!   reinsertion, Ylitie et al. 2017) over `f32` copies of the triangles, with
-//!   closest-hit ([`Accel::closest_hit`]) and any-hit occlusion
-//!   ([`Accel::occluded`]) queries.
+//! * [`Accel`] — a 4-wide BVH ([`bvh4`]: obvhs's PLOC + reinsertion binary
+//!   BVH collapsed to 4-wide nodes, triangles in 4-wide packets) over `f32`
+//!   copies of the triangles, with closest-hit ([`Accel::closest_hit`]) and
+//!   any-hit occlusion ([`Accel::occluded`]) queries. Both answer exactly
+//!   what a loop over all triangles with the watertight test would answer
+//!   (conservative box tests; `bvh4` module docs).
 //! * [`offset_ray_origin`] — the error-bounded origin offset for secondary
 //!   rays leaving a surface (the idea of pbrt-v4 `OffsetRayOrigin`).
 //!
 //! # Precision and the ray-origin offset
-//! Traversal and the Möller–Trumbore test run in `f32`. For a ray leaving a
+//! Traversal and the watertight triangle test run in `f32`. For a ray leaving a
 //! point `p` on a triangle of extent `e`, the computed distance to that same
 //! triangle's plane carries an absolute error of a few `ε_f32 · (|p|_∞ + e)`
 //! divided by `cos θ` (the cosine to the plane), while moving the origin by
@@ -23,29 +25,27 @@
 //! and the query's `t_min = 0` rejects it. Hits are then refined in `f64`.
 //!
 //! # Internal scaling
-//! obvhs's CWBVH node test clamps the entry distance to an *absolute*
-//! `1e-4` (`cwbvh::node::EPSILON`), so leaves lying entirely within `1e-4` of a
-//! ray origin would be skipped — contact shadows of a 20 cm dragon would
-//! lose geometry within 0.1 mm. The accelerator therefore stores the scene
-//! multiplied by a power of two [`Accel::scale`] that brings its bounding-box
-//! diagonal to ≈ 2²⁰, where `1e-4` is ~1e-10 of the scene, below `f32`
-//! resolution. Scaling by a power of two is exact in floating point, so
-//! it changes no rounding; distances are divided back on return.
+//! The accelerator stores the scene multiplied by a power of two
+//! [`Accel::scale`] that brings its bounding-box diagonal to ≈ 2²⁰. This was
+//! needed by obvhs's CWBVH traversal (an absolute `1e-4` entry clamp that
+//! skipped leaves near the origin); our own traversal has no absolute
+//! constant, but the scaling is kept: a power of two is exact in floating
+//! point, so it changes no rounding, and it keeps `f32` coordinates far from
+//! overflow and subnormals. Distances are divided back on return.
 //!
 //! Frames and conventions: `ARCHITECTURE.md` § Conventions.
 
-use std::time::Duration;
-
 use glam::{DVec3, Vec3A};
-use obvhs::BvhBuildParams;
-use obvhs::cwbvh::CwBvh;
-use obvhs::cwbvh::builder::build_cwbvh_from_tris;
-use obvhs::ray::{Ray, RayHit};
+use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 
+pub mod bvh4;
+
+use bvh4::{Bvh4, PreparedRay};
+
 /// Origin offset for secondary rays in units of `ε_f32 · (|p|_∞ + e)` (see the
-/// module docs). The `f32` Möller–Trumbore distance of a ray to its own
-/// triangle has error ≲ 8 such units (three rounded products of rounded
+/// module docs). The `f32` distance of a ray to its own triangle computed by
+/// the triangle test has error ≲ 8 such units (rounded products of rounded
 /// differences, plus the `f32` rounding of the stored vertices and of the
 /// origin); 64 leaves a factor 8 of safety while the offset stays ~1e-5 of the
 /// scene size, far below any visible shadow detail.
@@ -251,10 +251,11 @@ pub struct Hit {
 /// to [`Accel::build`]; degenerate ones are never hit.
 #[derive(Debug, Clone)]
 pub struct Accel {
-    bvh: CwBvh,
-    /// `f32` triangles in BVH primitive order.
+    bvh: Bvh4,
+    /// The non-degenerate triangles, scaled, in `f32`.
     tris: Vec<Triangle>,
-    /// Original triangle index of each BVH primitive.
+    /// Original triangle index of each BVH primitive (`4·packet + lane`;
+    /// `u32::MAX` for unused lanes).
     ids: Vec<u32>,
     /// `f64` positions for hit refinement.
     positions: Vec<DVec3>,
@@ -268,8 +269,8 @@ pub struct Accel {
 const SCALED_DIAGONAL: f64 = 1048576.0;
 
 impl Accel {
-    /// Builds the BVH (obvhs "medium" preset: PLOC with reinsertion, no
-    /// spatial splits so that each primitive has a single leaf).
+    /// Builds the BVH ([`Bvh4::build`]: obvhs "medium" PLOC preset, no
+    /// spatial splits, collapsed to 4-wide nodes).
     ///
     /// # Panics
     /// If an index is out of range (guaranteed not to happen for triangles
@@ -300,15 +301,8 @@ impl Accel {
             ids.push(i as u32);
             tris.push(Triangle { v0, v1, v2 });
         }
-        let params = BvhBuildParams { pre_split: false, ..BvhBuildParams::medium_build() };
-        let (bvh, tris, ids) = if tris.is_empty() {
-            (CwBvh::default(), tris, ids)
-        } else {
-            let bvh = build_cwbvh_from_tris(&tris, params, &mut Duration::default());
-            let ordered: Vec<Triangle> = bvh.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
-            let ordered_ids: Vec<u32> = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
-            (bvh, ordered, ordered_ids)
-        };
+        let bvh = Bvh4::build(&tris);
+        let ids = bvh.primitive_order().iter().map(|&p| if p == u32::MAX { p } else { ids[p as usize] }).collect();
         Self { bvh, tris, ids, positions: positions.to_vec(), triangles: triangles.to_vec(), scale }
     }
 
@@ -316,6 +310,12 @@ impl Accel {
     #[must_use]
     pub fn scale(&self) -> f64 {
         self.scale
+    }
+
+    /// Node and packet counts of the BVH.
+    #[must_use]
+    pub fn bvh_counts(&self) -> (usize, usize) {
+        self.bvh.counts()
     }
 
     /// Number of (non-degenerate) triangles in the BVH.
@@ -331,16 +331,12 @@ impl Accel {
         if self.tris.is_empty() {
             return None;
         }
-        let ray = Ray::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32);
-        let mut hit = RayHit::none();
-        let tris = &self.tris;
-        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| intersect_watertight(&tris[id], r)) {
-            return None;
-        }
-        let triangle = self.ids[hit.primitive_id as usize];
+        let ray = self.prepare(origin, dir, t_max);
+        let (primitive, t_hit) = self.bvh.closest(&ray, &self.tris)?;
+        let triangle = self.ids[primitive as usize];
         let [p0, p1, p2] = self.triangles[triangle as usize].map(|k| self.positions[k as usize]);
         let (b1, b2, t) = barycentric_f64(origin, dir, p0, p1, p2);
-        let t = if t.is_finite() { t } else { f64::from(hit.t) / self.scale };
+        let t = if t.is_finite() { t } else { f64::from(t_hit) / self.scale };
         Some(Hit { triangle, barycentric: [b1, b2], t })
     }
 
@@ -353,9 +349,13 @@ impl Accel {
         if self.tris.is_empty() {
             return false;
         }
-        let ray = Ray::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32);
-        let tris = &self.tris;
-        !self.bvh.ray_traverse_miss(ray, |r, id| intersect_watertight(&tris[id], r))
+        self.bvh.occluded(&self.prepare(origin, dir, t_max), &self.tris)
+    }
+
+    /// The scaled `f32` ray with `t ∈ [0, t_max]`.
+    #[inline]
+    fn prepare(&self, origin: DVec3, dir: DVec3, t_max: f64) -> PreparedRay {
+        PreparedRay::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32)
     }
 }
 
@@ -364,9 +364,9 @@ fn to_f32(v: DVec3) -> Vec3A {
     Vec3A::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
-/// A ray direction for obvhs. Adding `+0.0` turns `−0.0` components into
-/// `+0.0`: obvhs picks the slab order from `d < 0` but inverts `−0.0` to
-/// `−1/ε`, so a `−0.0` component would make every box test fail.
+/// A ray direction for the BVH. Adding `+0.0` turns `−0.0` components into
+/// `+0.0`: the slab test picks the near plane from `d < 0` but `1/−0.0 = −∞`,
+/// so a `−0.0` component would make every box test fail.
 #[inline]
 fn dir_to_f32(d: DVec3) -> Vec3A {
     Vec3A::new(d.x as f32 + 0.0, d.y as f32 + 0.0, d.z as f32 + 0.0)
@@ -598,6 +598,139 @@ mod tests {
             let o = offset_ray_origin(p, n, 1.0, -d);
             assert!(a.occluded(o, -d, f64::INFINITY), "inward {p} dir {d}");
         }
+    }
+
+    /// A test scene with every kind of trouble for a BVH: an axis-aligned
+    /// box (faces lying on slab planes), a bumpy closed sphere (shared edges
+    /// and vertices), and a soup of random thin and large triangles.
+    fn brute_force_scene() -> (Vec<DVec3>, Vec<[u32; 3]>) {
+        let mut rng = Pcg32::new(11, 7);
+        let cube = unit_cube();
+        let mut p: Vec<DVec3> = cube.positions().iter().map(|q| *q * 0.5 + DVec3::new(0.2, -0.3, 0.1)).collect();
+        let mut t: Vec<[u32; 3]> = cube.triangles().to_vec();
+        let (n_th, n_ph) = (24u32, 48u32);
+        let base = p.len() as u32;
+        for i in 0..=n_th {
+            for j in 0..n_ph {
+                let (th, ph) = (
+                    std::f64::consts::PI * f64::from(i) / f64::from(n_th),
+                    std::f64::consts::TAU * f64::from(j) / f64::from(n_ph),
+                );
+                let r = 0.6 + 0.05 * rng.next_f64();
+                p.push(
+                    DVec3::new(r * th.sin() * ph.cos(), r * th.cos(), r * th.sin() * ph.sin())
+                        + DVec3::new(-0.4, 0.2, 0.0),
+                );
+            }
+        }
+        for i in 0..n_th {
+            for j in 0..n_ph {
+                let (a, b) = (base + i * n_ph + j, base + i * n_ph + (j + 1) % n_ph);
+                let (c, d) = (a + n_ph, b + n_ph);
+                t.push([a, b, d]);
+                t.push([a, d, c]);
+            }
+        }
+        for k in 0..300 {
+            let centre = DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 3.0 - DVec3::splat(1.5);
+            let size = if k % 10 == 0 { 1.0 } else { 0.05 };
+            let b = p.len() as u32;
+            for _ in 0..3 {
+                p.push(
+                    centre + (DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - DVec3::splat(0.5)) * size,
+                );
+            }
+            t.push([b, b + 1, b + 2]);
+        }
+        (p, t)
+    }
+
+    /// Rays of every kind for [`brute_force_scene`]: random, from vertices,
+    /// grazing (in a triangle's plane through two of its edge points),
+    /// axis-aligned from vertices and from box-face points.
+    fn brute_force_rays(p: &[DVec3], t: &[[u32; 3]], rng: &mut Pcg32) -> Vec<(DVec3, DVec3, f64)> {
+        let mut rays = Vec::new();
+        let unit =
+            |rng: &mut Pcg32| DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
+        for k in 0..6000 {
+            let t_max = if k % 2 == 0 { f64::INFINITY } else { 0.1 + 2.0 * rng.next_f64() };
+            let kind = k % 5;
+            let (o, d) = match kind {
+                0 => (DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 6.0 - DVec3::splat(3.0), unit(rng)),
+                1 => (p[rng.next_u32() as usize % p.len()], unit(rng)),
+                2 => {
+                    let [a, b, c] = t[rng.next_u32() as usize % t.len()].map(|i| p[i as usize]);
+                    let (u, v) = (rng.next_f64(), rng.next_f64());
+                    let (q1, q2) = (a + (b - a) * u, a + (c - a) * v);
+                    let d = (q2 - q1).normalize();
+                    (q1 - d * (0.5 * rng.next_f64()), d)
+                }
+                3 => {
+                    let axes = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z];
+                    (p[rng.next_u32() as usize % p.len()], axes[rng.next_u32() as usize % 6])
+                }
+                _ => {
+                    // On a box face plane, moving within it or across it.
+                    let mut o =
+                        DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 0.5 + DVec3::new(0.2, -0.3, 0.1);
+                    let axis = rng.next_u32() as usize % 3;
+                    o[axis] = if rng.next_u32() % 2 == 0 { 0.2 - 0.3 * 0.0 } else { 0.7 };
+                    o[axis] = [0.2, -0.3, 0.1][axis] + 0.5 * f64::from(rng.next_u32() % 2);
+                    let mut d = unit(rng);
+                    if rng.next_u32() % 2 == 0 {
+                        d[axis] = 0.0;
+                        d = d.normalize();
+                    }
+                    (o - d * rng.next_f64(), d)
+                }
+            };
+            rays.push((o, d, t_max));
+        }
+        rays
+    }
+
+    /// The BVH answers exactly the question of a loop over all triangles
+    /// with the scalar watertight test, on the same `f32` ray: occlusion
+    /// equal for every ray, closest-hit distance equal (and the
+    /// reported triangle attains it).
+    #[test]
+    fn bvh_queries_equal_brute_force_over_all_triangles() {
+        let (p, t) = brute_force_scene();
+        let accel = Accel::build(&p, &t);
+        let mut rng = Pcg32::new(17, 3);
+        let rays = brute_force_rays(&p, &t, &mut rng);
+        let (mut hits, mut grazing_hits) = (0, 0);
+        for (i, &(o, d, t_max)) in rays.iter().enumerate() {
+            let pr = accel.prepare(o, d, t_max);
+            let r = Ray::new(pr.origin, pr.direction, pr.t_min, pr.t_max);
+            let brute = accel
+                .tris
+                .iter()
+                .enumerate()
+                .map(|(k, tri)| (intersect_watertight(tri, &r), k))
+                .filter(|(th, _)| th.is_finite())
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            assert_eq!(accel.occluded(o, d, t_max), brute.is_some(), "ray {i}: {o} {d} {t_max}");
+            let bvh = accel.bvh.closest(&pr, &accel.tris);
+            match (brute, bvh) {
+                (None, None) => {}
+                (Some((tb, _)), Some((prim, tv))) => {
+                    hits += 1;
+                    if i % 5 == 2 {
+                        grazing_hits += 1;
+                    }
+                    // Equal as numbers (ties at t = ±0 may pick either sign).
+                    assert!(tb == tv, "ray {i}: brute force t {tb}, bvh t {tv}");
+                    let id = accel.ids[prim as usize];
+                    let k = accel.bvh.primitive_order()[prim as usize] as usize;
+                    assert!(intersect_watertight(&accel.tris[k], &r) == tb, "ray {i} triangle {id}");
+                }
+                (b, v) => panic!("ray {i}: brute force {b:?}, bvh {v:?}"),
+            }
+        }
+        // The rays must exercise both outcomes, grazing ones included.
+        assert!(hits > 1000 && hits < rays.len() - 1000, "{hits} hits");
+        assert!(grazing_hits > 100, "{grazing_hits} grazing hits");
     }
 
     /// Rays through the shared diagonal of a split quad must hit (the
