@@ -1,11 +1,11 @@
 //! A flat 4-wide BVH with 4-wide triangle packets, traversed in `f32` with
 //! `glam::Vec4` (four SSE lanes on x86-64, scalar elsewhere).
 //!
-//! * **Build.** obvhs builds a binary BVH (PLOC + reinsertion + SAH leaf
-//!   collapse, leaves of ≤ [`LEAF_PRIMS`] triangles); [`Bvh4::build`] turns it
-//!   into 4-wide nodes by repeatedly opening the inner child of largest
-//!   surface area (the usual BVH2 → BVH4 collapse), and packs every leaf's
-//!   triangles into structure-of-arrays packets of four.
+//! * **Build.** obvhs builds a binary BVH with one triangle per leaf (PLOC +
+//!   reinsertion, "slow" preset); [`Bvh4::build`] turns it into 4-wide nodes
+//!   by repeatedly opening the inner child of largest surface area (the usual
+//!   BVH2 → BVH4 collapse), and every subtree of ≤ [`LEAF_PRIMS`] triangles
+//!   becomes one leaf: a structure-of-arrays packet of four triangles.
 //! * **Boxes** are recomputed from the stored `f32` vertices (exact min/max)
 //!   and then padded by [`Bvh4::pad`] (see "Conservativeness").
 //! * **Traversal** is stack based. The occlusion query stops at the first
@@ -43,9 +43,8 @@ use obvhs::bvh2::builder::build_bvh2_from_tris;
 use obvhs::triangle::Triangle;
 use smallvec::SmallVec;
 
-/// Largest number of triangles in a binary-BVH leaf (one packet). Measured
-/// on the dragon: four-wide packets make small leaves cheap, and larger ones
-/// only add wasted lane tests.
+/// Binary-BVH subtrees of at most this many triangles become one leaf packet
+/// (four SIMD lanes: a packet costs about one triangle test).
 pub const LEAF_PRIMS: u32 = 4;
 
 /// `1 + 2γ₃` with `γ₃ = 3u/(1 − 3u)`, `u = 2⁻²⁴` (rounded up): the factor
@@ -62,12 +61,16 @@ pub const BOX_PAD_REL: f32 = 1.0 / 65536.0;
 
 /// Child slot marker: no child.
 const EMPTY: u32 = u32::MAX;
-/// Child slot flag: a leaf; the low bits are `first_packet | (count−1) << 24`.
+/// Child slot flag: a leaf; the low bits are `first_packet | (count−1) << 28`.
+/// Every packet holds at least one triangle, so 28 index bits serve meshes
+/// of up to 2²⁸ triangles (the builder panics beyond; such a mesh would need
+/// more than 10 GB for its `f32` triangles alone). Leaves hold one packet (binary
+/// BVH leaves are single triangles); the count allows up to 8.
 const LEAF: u32 = 1 << 31;
-const LEAF_COUNT_SHIFT: u32 = 24;
+const LEAF_COUNT_SHIFT: u32 = 28;
 const LEAF_INDEX_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
-/// Most packets in one leaf (7 bits of count).
-const MAX_LEAF_PACKETS: usize = 1 << 7;
+/// Most packets in one leaf (3 bits of count).
+const MAX_LEAF_PACKETS: usize = 1 << 3;
 
 /// Inline traversal-stack capacity; deeper trees spill to the heap.
 const STACK: usize = 128;
@@ -122,6 +125,8 @@ pub struct PreparedRay {
     /// `1/d` per axis, and `1/d · SLAB_FAR_SCALE` for the far planes.
     inv_near: [f32; 3],
     inv_far: [f32; 3],
+    /// The origin as an array (runtime indexing of `Vec3A` is a jump table).
+    origin_a: [f32; 3],
     /// Index into [`Node::b`] of the near and the far plane per axis.
     near: [usize; 3],
     far: [usize; 3],
@@ -149,6 +154,7 @@ impl PreparedRay {
             kz,
             s,
             o: [origin[kx], origin[ky], origin[kz]],
+            origin_a: origin.to_array(),
             inv_near,
             inv_far: inv_near.map(|i| i * SLAB_FAR_SCALE),
             near: [0, 1, 2].map(|a| if neg[a] { 3 + a } else { a }),
@@ -177,24 +183,32 @@ pub fn axes(d: Vec3A) -> (usize, usize, usize) {
 impl Bvh4 {
     /// Builds the BVH over `tris` (all non-degenerate). The padding is
     /// [`BOX_PAD_REL`] times the largest coordinate magnitude.
+    ///
+    /// # Panics
+    /// With more than 2²⁸ triangles (see `LEAF`).
     #[must_use]
     pub fn build(tris: &[Triangle]) -> Self {
         if tris.is_empty() {
             return Self::default();
         }
-        let params =
-            BvhBuildParams { pre_split: false, max_prims_per_leaf: LEAF_PRIMS, ..BvhBuildParams::medium_build() };
+        // Single-triangle BVH2 leaves; `Builder` groups subtrees into packets.
+        // The "slow" preset (more PLOC search and reinsertion) measured 5–10 %
+        // faster traversal on the dragon than "medium" for ~2.5× the build
+        // time (0.65 s vs 0.25 s for 200k triangles); "very slow" took 2 s.
+        let params = BvhBuildParams { pre_split: false, max_prims_per_leaf: 1, ..BvhBuildParams::slow_build() };
         let bvh2 = build_bvh2_from_tris(tris, params, &mut std::time::Duration::default());
+        let mut count = vec![0u32; bvh2.nodes.len()];
+        subtree_counts(&bvh2, 0, &mut count);
+        let b = Builder { bvh2: &bvh2, count: &count, tris };
         let magnitude = tris.iter().flat_map(|t| [t.v0, t.v1, t.v2]).fold(0.0_f32, |m, v| m.max(v.abs().max_element()));
         let mut out = Self { nodes: Vec::new(), packets: Vec::new(), order: Vec::new(), pad: BOX_PAD_REL * magnitude };
-        let root = &bvh2.nodes[0];
-        if root.is_leaf() {
+        if b.is_leaf(0) {
             // A single leaf: wrap it in a node with one child.
             out.nodes.push(empty_node());
-            let (child, aabb) = out.leaf(&bvh2, 0, tris);
+            let (child, aabb) = out.leaf(&b, 0);
             out.set_child(0, 0, child, aabb);
         } else {
-            out.inner(&bvh2, 0, tris);
+            out.inner(&b, 0);
         }
         out
     }
@@ -220,7 +234,8 @@ impl Bvh4 {
 
     /// Emits the 4-wide node for inner BVH2 node `n`; returns its index and
     /// the exact bounds of its triangles.
-    fn inner(&mut self, bvh2: &Bvh2, n: usize, tris: &[Triangle]) -> (u32, Aabb) {
+    fn inner(&mut self, b: &Builder, n: usize) -> (u32, Aabb) {
+        let bvh2 = b.bvh2;
         let mut kids: SmallVec<[usize; 4]> = SmallVec::new();
         let first = bvh2.nodes[n].first_index as usize;
         kids.push(first);
@@ -230,7 +245,7 @@ impl Bvh4 {
             let best = kids
                 .iter()
                 .enumerate()
-                .filter(|(_, k)| !bvh2.nodes[**k].is_leaf())
+                .filter(|(_, k)| !b.is_leaf(**k))
                 .max_by(|a, b| {
                     let (sa, sb) = (bvh2.nodes[*a.1].aabb().half_area(), bvh2.nodes[*b.1].aabb().half_area());
                     sa.total_cmp(&sb)
@@ -245,20 +260,19 @@ impl Bvh4 {
         self.nodes.push(empty_node());
         let mut total = Aabb::INVALID;
         for (slot, &k) in kids.iter().enumerate() {
-            let (child, aabb) =
-                if bvh2.nodes[k].is_leaf() { self.leaf(bvh2, k, tris) } else { self.inner(bvh2, k, tris) };
+            let (child, aabb) = if b.is_leaf(k) { self.leaf(b, k) } else { self.inner(b, k) };
             self.set_child(index, slot, child, aabb);
             total = total.union(&aabb);
         }
         (index as u32, total)
     }
 
-    /// Packs the triangles of BVH2 leaf `n`; returns the leaf child word and
-    /// their exact bounds.
-    fn leaf(&mut self, bvh2: &Bvh2, n: usize, tris: &[Triangle]) -> (u32, Aabb) {
-        let node = &bvh2.nodes[n];
-        let (first, count) = (node.first_index as usize, node.prim_count as usize);
-        let prims = &bvh2.primitive_indices[first..first + count];
+    /// Packs the triangles of BVH2 subtree `n` (a leaf for [`Builder`]);
+    /// returns the leaf child word and their exact bounds.
+    fn leaf(&mut self, b: &Builder, n: usize) -> (u32, Aabb) {
+        let tris = b.tris;
+        let mut prims: SmallVec<[u32; 8]> = SmallVec::new();
+        b.primitives(n, &mut prims);
         let start = self.packets.len();
         let mut aabb = Aabb::INVALID;
         for chunk in prims.chunks(4) {
@@ -278,7 +292,7 @@ impl Bvh4 {
             }
         }
         let packets = self.packets.len() - start;
-        assert!(packets <= MAX_LEAF_PACKETS && start <= LEAF_INDEX_MASK as usize, "BVH leaf too large");
+        assert!(packets <= MAX_LEAF_PACKETS && start < LEAF_INDEX_MASK as usize, "BVH leaf too large");
         (LEAF | (start as u32) | (((packets - 1) as u32) << LEAF_COUNT_SHIFT), aabb)
     }
 
@@ -294,11 +308,11 @@ impl Bvh4 {
     /// Slab test of the ray against the four children of `node`: the mask
     /// of hit slots and their entry distances.
     #[inline(always)]
-    fn slab(&self, node: &Node, ray: &PreparedRay, t_max: f32) -> (u32, Vec4) {
+    fn slab(&self, node: &Node, ray: &PreparedRay, t_max: f32) -> (u32, [f32; 4]) {
         let mut t_near = Vec4::splat(ray.t_min);
         let mut t_far = Vec4::splat(t_max);
         for axis in 0..3 {
-            let o = Vec4::splat(ray.origin[axis]);
+            let o = Vec4::splat(ray.origin_a[axis]);
             let tn = (node.b[ray.near[axis]] - o) * Vec4::splat(ray.inv_near[axis]);
             let tf = (node.b[ray.far[axis]] - o) * Vec4::splat(ray.inv_far[axis]);
             // NaN-ignoring max/min (module docs, item 1): `maxps`/`minps`
@@ -308,7 +322,7 @@ impl Bvh4 {
             t_near = tn.max(t_near);
             t_far = tf.min(t_far);
         }
-        (t_near.cmple(t_far).bitmask(), t_near)
+        (t_near.cmple(t_far).bitmask(), t_near.to_array())
     }
 
     /// Whether any triangle is hit for `t ∈ [t_min, t_max]`.
@@ -437,7 +451,7 @@ impl Bvh4 {
     /// test's exact operations; returns the mask of lanes hit within
     /// `[t_min, t_max]` and their distances.
     #[inline(always)]
-    fn packet_test(&self, p: usize, ray: &PreparedRay, t_max: f32, tris: &[Triangle]) -> (u32, Vec4) {
+    fn packet_test(&self, p: usize, ray: &PreparedRay, t_max: f32, tris: &[Triangle]) -> (u32, [f32; 4]) {
         let v = &self.packets[p].v;
         let (kx, ky, kz) = (ray.kx, ray.ky, ray.kz);
         let [sx, sy, sz] = ray.s.map(Vec4::splat);
@@ -463,7 +477,7 @@ impl Bvh4 {
         let t = t_scaled / det;
         let ok: BVec4A = !(neg & pos) & det.cmpne(zero) & t.cmpge(Vec4::splat(ray.t_min)) & t.cmple(Vec4::splat(t_max));
         let mut mask = ok.bitmask();
-        let mut t = t;
+        let mut t = t.to_array();
         if any_zero != 0 {
             // Exact-zero edge functions: the scalar test (with its f64
             // recomputation) decides these lanes.
@@ -487,6 +501,46 @@ impl Bvh4 {
         }
         (mask, t)
     }
+}
+
+/// The binary BVH being converted, with its subtrees' primitive counts.
+struct Builder<'a> {
+    bvh2: &'a Bvh2,
+    count: &'a [u32],
+    tris: &'a [Triangle],
+}
+
+impl Builder<'_> {
+    /// Subtrees of at most [`LEAF_PRIMS`] triangles become one packet: a
+    /// packet tests four triangles for the price of one.
+    fn is_leaf(&self, n: usize) -> bool {
+        self.bvh2.nodes[n].is_leaf() || self.count[n] <= LEAF_PRIMS
+    }
+
+    /// The primitives of subtree `n`, in BVH order.
+    fn primitives(&self, n: usize, out: &mut SmallVec<[u32; 8]>) {
+        let node = &self.bvh2.nodes[n];
+        if node.is_leaf() {
+            let first = node.first_index as usize;
+            out.extend_from_slice(&self.bvh2.primitive_indices[first..first + node.prim_count as usize]);
+        } else {
+            self.primitives(node.first_index as usize, out);
+            self.primitives(node.first_index as usize + 1, out);
+        }
+    }
+}
+
+/// Primitive counts of every subtree of `bvh2` below `n`.
+fn subtree_counts(bvh2: &Bvh2, n: usize, count: &mut [u32]) -> u32 {
+    let node = &bvh2.nodes[n];
+    let c = if node.is_leaf() {
+        node.prim_count
+    } else {
+        let f = node.first_index as usize;
+        subtree_counts(bvh2, f, count) + subtree_counts(bvh2, f + 1, count)
+    };
+    count[n] = c;
+    c
 }
 
 #[inline(always)]
