@@ -5,12 +5,12 @@
 //!   Wüthrich 1998) and triangles, all in `f64`. Degenerate (zero-area)
 //!   triangles are kept for indexing but contribute nothing to normals and
 //!   are never hit by rays.
-//! * [`Accel`] — a 4-wide BVH ([`bvh4`]: obvhs's PLOC + reinsertion binary
-//!   BVH collapsed to 4-wide nodes, triangles in 4-wide packets) over `f32`
+//! * [`Accel`] — an 8-wide BVH ([`bvh`]: obvhs's PLOC + reinsertion binary
+//!   BVH collapsed to 8-wide nodes, triangles in 4-wide packets) over `f32`
 //!   copies of the triangles, with closest-hit ([`Accel::closest_hit`]) and
 //!   any-hit occlusion ([`Accel::occluded`]) queries. Both answer exactly
 //!   what a loop over all triangles with the watertight test would answer
-//!   (conservative box tests; `bvh4` module docs).
+//!   (conservative box tests; `bvh` module docs).
 //! * [`offset_ray_origin`] — the error-bounded origin offset for secondary
 //!   rays leaving a surface (the idea of pbrt-v4 `OffsetRayOrigin`).
 //!
@@ -39,9 +39,9 @@ use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 
-pub mod bvh4;
+pub mod bvh;
 
-use bvh4::{Bvh4, PreparedRay};
+use bvh::{Bvh, PreparedRay};
 
 /// Origin offset for secondary rays in units of `ε_f32 · (|p|_∞ + e)` (see the
 /// module docs). The `f32` distance of a ray to its own triangle computed by
@@ -251,7 +251,7 @@ pub struct Hit {
 /// to [`Accel::build`]; degenerate ones are never hit.
 #[derive(Debug, Clone)]
 pub struct Accel {
-    bvh: Bvh4,
+    bvh: Bvh,
     /// The non-degenerate triangles, scaled, in `f32`.
     tris: Vec<Triangle>,
     /// Original triangle index of each BVH primitive (`4·packet + lane`;
@@ -269,8 +269,8 @@ pub struct Accel {
 const SCALED_DIAGONAL: f64 = 1048576.0;
 
 impl Accel {
-    /// Builds the BVH ([`Bvh4::build`]: obvhs "medium" PLOC preset, no
-    /// spatial splits, collapsed to 4-wide nodes).
+    /// Builds the BVH ([`Bvh::build`]: obvhs "medium" PLOC preset, no
+    /// spatial splits, collapsed to 8-wide nodes).
     ///
     /// # Panics
     /// If an index is out of range (guaranteed not to happen for triangles
@@ -301,7 +301,7 @@ impl Accel {
             ids.push(i as u32);
             tris.push(Triangle { v0, v1, v2 });
         }
-        let bvh = Bvh4::build(&tris);
+        let bvh = Bvh::build(&tris);
         let ids = bvh.primitive_order().iter().map(|&p| if p == u32::MAX { p } else { ids[p as usize] }).collect();
         Self { bvh, tris, ids, positions: positions.to_vec(), triangles: triangles.to_vec(), scale }
     }
