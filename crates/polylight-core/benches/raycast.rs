@@ -2,8 +2,13 @@
 //! floor, as in the MC reference: rays from random surface vertices (offset
 //! origins) towards random points of a quad light, any-hit occlusion to
 //! infinity and to the light, on a 2-thread pool (issue target ≥ 4 Mrays/s);
-//! and the reference renderer's pattern — shadow rays from the camera's
-//! primary hits in pixel order — which is far more coherent.
+//! the same restricted to rays above the vertex's tangent plane (`d·n > 0`:
+//! the only ones the MC reference and the visibility precompute cast — the
+//! others start into the surface and run through the dragon's inside); and
+//! the reference renderer's pattern — shadow rays from the camera's primary
+//! hits in pixel order — which is far more coherent. The random orders are
+//! bound by memory latency (every ray touches ~20 cache lines of a ~15 MB
+//! BVH that no other ray nearby uses).
 //!
 //! Needs `../shared/data/meshes/dragon_vrip_res2.ply.gz`; prints a notice
 //! and does nothing without it. (A minimal ASCII-PLY reader lives here because
@@ -108,6 +113,18 @@ fn bench(c: &mut Criterion) {
             }
         }
     }
+    // Front-facing random rays (d·n > 0), as the callers cast them
+    // (drawn after the other sets, which stay as before).
+    let mut front = Vec::with_capacity(RAYS);
+    while front.len() < RAYS {
+        let i = (rng.next_u32() as usize) % dragon.positions().len();
+        let (p, n) = (dragon.positions()[i], dragon.normals()[i]);
+        let q = light(rng.next_f64(), rng.next_f64());
+        let d = (q - p).normalize();
+        if d.dot(n) > 0.0 {
+            front.push((offset_ray_origin(p, n, 0.01, d), d, (q - p).length()));
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(THREADS).build().unwrap();
     let blocked = rays.iter().filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY)).count();
     eprintln!(
@@ -130,6 +147,11 @@ fn bench(c: &mut Criterion) {
             pool.install(|| rays.par_iter().with_min_len(1024).filter(|(o, d, t)| accel.occluded(*o, *d, *t)).count())
         });
     });
+    g.bench_function("front_facing_occluded_to_light_2_threads", |bch| {
+        bch.iter(|| {
+            pool.install(|| front.par_iter().with_min_len(1024).filter(|(o, d, t)| accel.occluded(*o, *d, *t)).count())
+        });
+    });
     g.finish();
     let mut g = c.benchmark_group("shadow_rays_dragon_res2_pixel_order");
     g.throughput(Throughput::Elements(pixel_rays.len() as u64));
@@ -142,6 +164,13 @@ fn bench(c: &mut Criterion) {
                     .with_min_len(1024)
                     .filter(|(o, d, _)| accel.occluded(*o, *d, f64::INFINITY))
                     .count()
+            })
+        });
+    });
+    g.bench_function("occluded_to_light_2_threads", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                pixel_rays.par_iter().with_min_len(1024).filter(|(o, d, t)| accel.occluded(*o, *d, *t)).count()
             })
         });
     });
