@@ -312,12 +312,6 @@ impl Accel {
         self.scale
     }
 
-    /// Node and packet counts of the BVH.
-    #[must_use]
-    pub fn bvh_counts(&self) -> (usize, usize) {
-        self.bvh.counts()
-    }
-
     /// Number of (non-degenerate) triangles in the BVH.
     #[must_use]
     pub fn primitive_count(&self) -> usize {

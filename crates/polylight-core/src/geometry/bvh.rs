@@ -23,9 +23,10 @@
 //! A box must never be rejected when a triangle inside it passes the triangle
 //! test. Two rounding effects could cause that:
 //! 1. the `f32` slab test itself: the far distance is multiplied by
-//!    [`SLAB_FAR_SCALE`] ` = 1 + 2γ₃` (Ize 2013, "Robust BVH Ray Traversal",
+//!    [`SLAB_FAR_SCALE`] `≥ 1 + 2γ₃` (Ize 2013, "Robust BVH Ray Traversal",
 //!    JCGT 2(2); pbrt-v3 §3.9.2), which covers the three roundings of
-//!    `(b − o) · (1/d)`; NaN slab distances (a zero direction component with
+//!    `(b − o) · (1/d)` (signs are exact: a rounded difference keeps its
+//!    sign); NaN slab distances (a zero direction component with
 //!    the origin on the slab plane) are ignored, i.e. treated as no limit;
 //! 2. the triangle test accepts rays that pass outside the exact triangle by
 //!    its rounding error, a few `ε_f32` times the coordinates' magnitude.
@@ -48,9 +49,10 @@ use smallvec::SmallVec;
 /// (four SIMD lanes: a packet costs about one triangle test).
 pub const LEAF_PRIMS: u32 = 4;
 
-/// `1 + 2γ₃` with `γ₃ = 3u/(1 − 3u)`, `u = 2⁻²⁴` (rounded up): the factor
-/// on the far slab distance that makes the `f32` slab test conservative
-/// (module docs, item 1).
+/// The factor on the far slab distance that makes the `f32` slab test
+/// conservative (module docs, item 1): `1 + 16u` with `u = 2⁻²⁴`, above
+/// Ize's `1 + 2γ₃ ≈ 1 + 6u`; the margin also covers the extra rounding of
+/// the premultiplied `(1/d) · SLAB_FAR_SCALE` the traversal uses.
 pub const SLAB_FAR_SCALE: f32 = 1.0 + 8.0 * f32::EPSILON;
 
 /// Box padding relative to the scene's largest coordinate magnitude (module
@@ -219,12 +221,6 @@ impl Bvh {
             out.inner(&b, 0);
         }
         out
-    }
-
-    /// Node and packet counts.
-    #[must_use]
-    pub fn counts(&self) -> (usize, usize) {
-        (self.nodes.len(), self.packets.len())
     }
 
     /// The absolute box padding.
