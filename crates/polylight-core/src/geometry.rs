@@ -347,7 +347,7 @@ impl Accel {
     }
 
     /// The scaled `f32` ray with `t ∈ [0, t_max]`.
-    #[inline]
+    #[inline(always)]
     fn prepare(&self, origin: DVec3, dir: DVec3, t_max: f64) -> PreparedRay {
         PreparedRay::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32)
     }

@@ -151,8 +151,13 @@ impl PreparedRay {
     pub fn new(origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Self {
         let (kx, ky, kz) = axes(direction);
         let d = direction;
-        let s = [d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]];
-        let inv_near = [1.0 / d.x, 1.0 / d.y, 1.0 / d.z];
+        // Two vector divisions instead of six scalar ones; IEEE division is
+        // correctly rounded either way, so the values (and the triangle
+        // test's results) equal the scalar test's.
+        let dz = d[kz];
+        let s4 = Vec4::new(d[kx], d[ky], 1.0, 1.0) / Vec4::splat(dz);
+        let s = [s4.x, s4.y, s4.z];
+        let inv_near = (Vec3A::ONE / d).to_array();
         let neg = [d.x < 0.0, d.y < 0.0, d.z < 0.0];
         Self {
             origin,
