@@ -15,7 +15,7 @@
 //! * **Triangle test**: the watertight test of Woop, Benthin & Wald (JCGT
 //!   2(1), 2013), evaluated on four triangles at once with exactly the
 //!   operations (and operation order) of the scalar reference
-//!   [`super::intersect_watertight`], so every lane's answer equals the scalar
+//!   `geometry::intersect_watertight`, so every lane's answer equals the scalar
 //!   one bit for bit; lanes with an edge function of exactly 0 are recomputed
 //!   by the scalar code (its `f64` fallback).
 //!
