@@ -33,7 +33,7 @@ pub fn integrate_sh(polygon: &SphericalPolygon, order: usize) -> Vec<f64> {
 /// Up to this order [`PolygonGeometry::accumulate`] uses a written-out kernel
 /// of the first recurrence steps on fixed 8-wide lobe lanes; above it, the
 /// batched recurrence over all lobes (bench `sh_polygon_integral`).
-pub const PER_AXIS_MAX_ORDER: usize = 4;
+pub const SMALL_KERNEL_MAX_ORDER: usize = 4;
 
 /// Reusable, allocation-free integrator for one order.
 #[derive(Debug, Clone)]

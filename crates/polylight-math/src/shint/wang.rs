@@ -126,11 +126,11 @@ impl PolygonGeometry {
     /// `Σ_e c_e B_{l,e}` (module docs), so a weighted sum of many polygons —
     /// the BSPVT pieces of eq. 5 — costs one edge pass per polygon and a
     /// single final recurrence ([`ZonalScratch::finish`]). Uses the
-    /// written-out kernel for `order ≤ PER_AXIS_MAX_ORDER` and the batched
+    /// written-out kernel for `order ≤ SMALL_KERNEL_MAX_ORDER` and the batched
     /// recurrence above (equal results to rounding; test
     /// `auto_dispatch_equals_batched`).
     pub fn accumulate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
-        if scratch.order <= super::PER_AXIS_MAX_ORDER {
+        if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
             self.accumulate_small(lobes, weight, scratch);
         } else {
             self.accumulate_lobes(lobes, weight, scratch);
