@@ -101,6 +101,13 @@ impl PieceIntegrator {
     }
 }
 
+/// From this SH order on, the `bspvt` light step plans its integrals at
+/// every tree node (`TreeScratch::set_node_level_plan`) rather than per
+/// face: the programme costs about a quarter of a microsecond per vertex and
+/// saves a tenth of the integrals on the dragon, which pays once an integral
+/// costs a few microseconds (n ≥ 8; at n = 4 it cost more than it saved).
+pub const NODE_LEVEL_PLAN_MIN_ORDER: usize = 8;
+
 /// Reusable per-thread buffers for the light step.
 #[derive(Debug)]
 pub struct LightStepScratch {
@@ -115,12 +122,9 @@ impl LightStepScratch {
     /// Buffers for SH order `order`.
     #[must_use]
     pub fn new(order: usize) -> Self {
-        Self {
-            integrator: PieceIntegrator::new(order),
-            tree: TreeScratch::default(),
-            light: Verts::new(),
-            clip: [Verts::new(), Verts::new()],
-        }
+        let mut tree = TreeScratch::default();
+        tree.set_node_level_plan(order >= NODE_LEVEL_PLAN_MIN_ORDER);
+        Self { integrator: PieceIntegrator::new(order), tree, light: Verts::new(), clip: [Verts::new(), Verts::new()] }
     }
 
     /// The order served.
