@@ -24,11 +24,13 @@
 //!
 //! **Linearity shortcut (ours, exact).** The pieces tile the light, so
 //! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`, and the same holds inside
-//! every face piece `Q_f`: it may be integrated once with a base weight `c`,
-//! leaving only its pieces with `V̄ ≠ c`. The light step picks the global base
-//! and per-face rebasings that integrate the fewest polygons
-//! (`TreeScratch::plan`): a vertex that sees the whole light costs one polygon
-//! however many faces and leaves the light crosses, one in full shadow none.
+//! every face piece `Q_f` and every tree node's polygon: it may be integrated
+//! once with a base weight `c`, leaving only its pieces with `V̄ ≠ c`. The
+//! light step picks the rebasings that integrate the fewest polygons
+//! (`TreeScratch::plan`; per face below n = 8, at every node from
+//! [`NODE_LEVEL_PLAN_MIN_ORDER`] on): a vertex that sees the whole light costs
+//! one polygon however many faces and leaves the light crosses, one in full
+//! shadow none.
 //!
 //! **World space.** The light is clipped to the horizon once, in world space
 //! (clipping commutes with the tree splits, so every piece is above it), and
