@@ -105,9 +105,11 @@ impl PieceIntegrator {
 
 /// From this SH order on, the `bspvt` light step plans its integrals at
 /// every tree node (`TreeScratch::set_node_level_plan`) rather than per
-/// face: the programme costs about a quarter of a microsecond per vertex and
-/// saves a tenth of the integrals on the dragon, which pays once an integral
-/// costs a few microseconds (n ≥ 8; at n = 4 it cost more than it saved).
+/// face. On the dragon it cuts the integrals per vertex from 2.42 to 2.18;
+/// at n = 4 its bookkeeping cost more than that saved (perf: 9 % of the
+/// frame), at n = 16 one A/B run gave proposed / unshadowed 1.91–1.96 with it
+/// and 2.00–2.02 without (`polylight bench`); at n = 8 the difference was
+/// within the noise.
 pub const NODE_LEVEL_PLAN_MIN_ORDER: usize = 8;
 
 /// Reusable per-thread buffers for the light step.
