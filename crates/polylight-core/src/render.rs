@@ -24,7 +24,7 @@ use crate::visibility::bspvt::{Bspvt, NodeRef};
 use crate::visibility::sh_visibility::ShVisibility;
 use glam::DVec3;
 use polylight_math::frame::Frame;
-use polylight_math::sh::{GauntTable, MAX_ORDER};
+use polylight_math::sh::{GauntTable, MAX_ORDER, angle_multiples};
 use polylight_math::sphere::{PlaneNode, PlaneTree};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -369,11 +369,8 @@ pub fn view_step(inputs: &ShInputs<'_>, cache: &LightCache, eye: DVec3, radiance
 fn shade_view_interpolated(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: f64, phi_o: f64) -> [f64; 3] {
     let (mut cs, mut sn) = ([0.0f64; MAX_ORDER], [0.0f64; MAX_ORDER]);
     let (s1, c1) = phi_o.sin_cos();
-    cs[0] = 1.0;
-    for m in 1..order {
-        // The same angle-addition recurrence as `shade_view_with`.
-        cs[m] = c1 * cs[m - 1] - s1 * sn[m - 1];
-        sn[m] = s1 * cs[m - 1] + c1 * sn[m - 1];
+    for (m, (c, s)) in angle_multiples(c1, s1).enumerate().take(order) {
+        (cs[m], sn[m]) = (c, s);
     }
     let (mut a, mut b) = ([0.0f64; 3], [0.0f64; 3]);
     let mut t = 0;

@@ -40,7 +40,7 @@
 use glam::DVec3;
 use polylight_math::cubemap;
 use polylight_math::frame::Frame;
-use polylight_math::sh::{GauntTable, LobeSet};
+use polylight_math::sh::{GauntTable, LobeSet, angle_multiples};
 use polylight_math::shint::{PolygonGeometry, ZonalScratch};
 use polylight_math::sphere::{PlaneTree, TreeScratch, Verts, clean_clipped, clip_by_plane};
 
@@ -310,11 +310,7 @@ pub fn shade_view_with<F: Fn(usize, usize) -> [f64; 3]>(
             out[c] += f[c] * light_sh[k0];
         }
     }
-    let (mut cm, mut sm) = (1.0, 0.0);
-    for m in 1..order {
-        let cn = c1 * cm - s1 * sm;
-        sm = s1 * cm + c1 * sm;
-        cm = cn;
+    for (m, (cm, sm)) in angle_multiples(c1, s1).enumerate().take(order).skip(1) {
         for l in m..order {
             let k0 = l * l + l;
             let t = cm * light_sh[k0 + m] + sm * light_sh[k0 - m];

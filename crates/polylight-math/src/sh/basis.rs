@@ -101,12 +101,7 @@ impl ShEvaluator {
         for l in 0..n {
             out[l * l + l] = scratch[legendre_index(l, 0)];
         }
-        let (mut cm, mut sm) = (1.0, 0.0);
-        for m in 1..n {
-            // cos/sin(mφ) by the angle-addition recurrence (pbrt-v2 `sinCosIndexed`).
-            let c_next = c1 * cm - s1 * sm;
-            sm = s1 * cm + c1 * sm;
-            cm = c_next;
+        for (m, (cm, sm)) in super::angle_multiples(c1, s1).enumerate().take(n).skip(1) {
             for l in m..n {
                 let p = sqrt2 * scratch[legendre_index(l, m)];
                 out[l * l + l + m] = p * cm;

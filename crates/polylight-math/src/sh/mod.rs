@@ -20,7 +20,7 @@ mod rotation;
 pub use basis::{ShEvaluator, eval_basis, legendre_index, normalized_legendre};
 pub use gaunt::{GAUNT_ZERO, GauntTable, GauntTerm};
 pub use lobes::{LOBE_SEED, LobeSet};
-pub use rotation::{rotate_z, rotate_z_zonal_symmetric};
+pub use rotation::{angle_multiples, rotate_z, rotate_z_zonal_symmetric};
 
 /// The highest order (number of bands) the shared tables are built for.
 /// Evaluation itself works for any order; the lobe set is generated up to here.

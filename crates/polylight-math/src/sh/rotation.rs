@@ -1,5 +1,13 @@
 //! Rotation of SH coefficient vectors about the z axis (`algorithms.md` §5.3).
 
+/// `(cos mφ, sin mφ)` for `m = 0, 1, 2, …` from `(cos φ, sin φ)` by the
+/// angle-addition recurrence (pbrt-v2 `sinCosIndexed`): one `sin_cos` serves
+/// every `m`. The one implementation used by basis evaluation, z-rotation and
+/// the view steps, so they agree bit for bit.
+pub fn angle_multiples(cos1: f64, sin1: f64) -> impl Iterator<Item = (f64, f64)> {
+    std::iter::successors(Some((1.0, 0.0)), move |&(cm, sm)| Some((cos1 * cm - sin1 * sm, sin1 * cm + cos1 * sm)))
+}
+
 /// Rotates `f` by `+alpha` about z: if `g(θ, φ) = f(θ, φ − α)` then for each
 /// band and `m > 0`
 ///
@@ -14,11 +22,7 @@ pub fn rotate_z(order: usize, f: &[f64], alpha: f64, out: &mut [f64]) {
     for l in 0..order {
         out[l * l + l] = f[l * l + l];
     }
-    let (mut cm, mut sm) = (1.0, 0.0);
-    for m in 1..order {
-        let c_next = c1 * cm - s1 * sm;
-        sm = s1 * cm + c1 * sm;
-        cm = c_next;
+    for (m, (cm, sm)) in angle_multiples(c1, s1).enumerate().take(order).skip(1) {
         for l in m..order {
             let (p, n) = (l * l + l + m, l * l + l - m);
             let (fp, fn_) = (f[p], f[n]);
@@ -36,11 +40,7 @@ pub fn rotate_z_zonal_symmetric(order: usize, f: &[f64], alpha: f64, out: &mut [
     for l in 0..order {
         out[l * l + l] = f[l * l + l];
     }
-    let (mut cm, mut sm) = (1.0, 0.0);
-    for m in 1..order {
-        let c_next = c1 * cm - s1 * sm;
-        sm = s1 * cm + c1 * sm;
-        cm = c_next;
+    for (m, (cm, sm)) in angle_multiples(c1, s1).enumerate().take(order).skip(1) {
         for l in m..order {
             let fp = f[l * l + l + m];
             out[l * l + l + m] = cm * fp;
