@@ -5,20 +5,10 @@
 //! frame repeated with the methods interleaved and the median reported; all
 //! ratios come from this one run.
 
-use crate::cmd::paper::{PaperArgs, effective_scene, precomputed};
-use crate::pipeline::{brdf_tables, sh_frame, visible_vertices};
-use anyhow::{Context, Result, bail};
-use polylight_core::brdf::sh_projection::ProjectionSettings;
-use polylight_core::film::PrimaryHits;
+use crate::cmd::paper::{PaperArgs, check_common, median, prepare, time_interleaved};
+use anyhow::{Result, bail};
 use polylight_core::render::{ShInputs, ShMethod};
-use polylight_io::scene_desc::load_scene;
 use polylight_math::sh::GauntTable;
-
-/// Median of `v` (upper median for even lengths; `v` non-empty).
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 struct Row {
     method: ShMethod,
@@ -54,70 +44,37 @@ pub fn run(args: BenchArgs) -> Result<()> {
         });
     }
     let mut args = args.paper;
-    if args.quick && args.vis.resolution == polylight_core::visibility::precompute::DEFAULT_RESOLUTION {
-        args.vis.resolution = 8;
-    }
-    for &n in &args.orders {
-        if !(1..=16).contains(&n) {
-            bail!("--orders: {n} is outside 1..=16 (SH visibility of the baseline is stored up to 16)");
-        }
-    }
+    check_common(&mut args)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
     let threads = pool.current_num_threads();
     pool.install(|| bench(&args, &methods, threads))
 }
 
 fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let (scene_path, _) = effective_scene(args)?;
-    let loaded = load_scene(&scene_path).with_context(|| {
-        format!("loading {} (for the default dragon scene, run scripts/fetch_assets.sh first)", args.scene.display())
-    })?;
-    let scene = &loaded.scene;
-    let max_order = args.orders.iter().copied().max().unwrap_or(4);
-    let (pre, _, _) = precomputed(&loaded, &args.out.join("scene.bspvt"), &args.vis.settings(max_order))?;
-    let tables = brdf_tables(
-        &loaded,
-        &scene_path,
-        Some(&args.out),
-        ProjectionSettings { order: max_order, ..ProjectionSettings::default() },
-    )?;
-    let hits = PrimaryHits::trace(scene);
-    let visible = visible_vertices(&loaded, &hits);
+    let prepared = prepare(args, false)?;
+    let (scene, pre, visible) = (&prepared.loaded.scene, &prepared.pre, &prepared.visible);
     let frames = args.frames.max(1);
     let mut rows = Vec::new();
     for &order in &args.orders {
         let gaunt = GauntTable::new(order);
         let inputs = ShInputs {
             scene,
-            tables: &tables,
+            tables: &prepared.tables,
             trees: Some(&pre.trees),
             visibility_sh: pre.sh.as_ref(),
             gaunt: Some(&gaunt),
         };
-        // Frames interleave the methods (B W U B W U …), so a change of load on
-        // a shared machine hits all three alike and the ratios stay fair.
-        let mut times: Vec<[Vec<f64>; 3]> = vec![Default::default(); methods.len()];
-        let mut stats = vec![polylight_core::integrator::sh::LightStepStats::default(); methods.len()];
-        for _ in 0..frames {
-            for (k, &method) in methods.iter().enumerate() {
-                let (_, cache, t) = sh_frame(&inputs, method, order, &hits, &visible)?;
-                times[k][0].push(t.light_s * 1e3);
-                times[k][1].push(t.view_s * 1e3);
-                times[k][2].push(t.gather_s * 1e3);
-                stats[k] = cache.stats;
-            }
-        }
         let nv = visible.len().max(1) as f64;
-        for (k, [ls, vs, gs]) in times.into_iter().enumerate() {
+        for (&method, t) in methods.iter().zip(time_interleaved(&inputs, methods, order, frames, &prepared)?) {
+            let stats = t.last.1.stats;
             rows.push(Row {
-                method: methods[k],
+                method,
                 order,
-                light_ms: median(ls),
-                view_ms: median(vs),
-                gather_ms: median(gs),
-                pieces: f64::from(stats[k].pieces) / nv,
-                integrated: f64::from(stats[k].integrated) / nv,
+                light_ms: median(t.light_s) * 1e3,
+                view_ms: median(t.view_s) * 1e3,
+                gather_ms: median(t.gather_s) * 1e3,
+                pieces: f64::from(stats.pieces) / nv,
+                integrated: f64::from(stats.integrated) / nv,
             });
         }
     }

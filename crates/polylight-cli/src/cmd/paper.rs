@@ -12,7 +12,7 @@ use polylight_core::film::{Image, PrimaryHits};
 use polylight_core::integrator::reference::{ReferenceSettings, render_per_pixel, render_per_vertex};
 use polylight_core::metrics::{Comparison, compare, error_heatmap};
 use polylight_core::progress::Progress;
-use polylight_core::render::{ShInputs, ShMethod};
+use polylight_core::render::{LightCache, ShInputs, ShMethod};
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_core::visibility::{Precomputed, precompute, scene_ray_origins, scene_vertex_input};
 use polylight_io::atomic::write_bytes_atomic;
@@ -96,7 +96,7 @@ fn absolutise(base: &Path, p: &str) -> String {
 
 /// Writes the scene actually rendered (with overrides, all paths absolute)
 /// into the output folder and returns its path and text.
-pub(crate) fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
+fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
     let text =
         std::fs::read_to_string(&args.scene).with_context(|| format!("reading scene {}", args.scene.display()))?;
     let mut doc: toml::Table = text.parse().with_context(|| format!("parsing {}", args.scene.display()))?;
@@ -144,7 +144,7 @@ pub(crate) fn effective_scene(args: &PaperArgs) -> Result<(PathBuf, String)> {
     Ok((path, out_text))
 }
 
-pub(crate) fn precomputed(
+fn precomputed(
     loaded: &LoadedScene,
     path: &Path,
     settings: &polylight_core::visibility::PrecomputeSettings,
@@ -171,7 +171,7 @@ fn p_time(path: &Path) -> f64 {
     std::fs::read_to_string(path.with_extension("seconds")).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(f64::NAN)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
 }
@@ -247,49 +247,75 @@ pub fn run(args: PaperArgs) -> Result<()> {
     let mut args = args;
     if args.quick {
         args.spp = args.spp.min(16);
-        if args.vis.resolution == polylight_core::visibility::precompute::DEFAULT_RESOLUTION {
-            args.vis.resolution = 8;
-        }
         args.frames = args.frames.min(1);
+    }
+    check_common(&mut args)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
+    let threads = pool.current_num_threads();
+    pool.install(|| paper(&args, threads))
+}
+
+/// What `paper` and `bench` both do to their options: `--quick` lowers the
+/// cube-map resolution (unless set), and the orders must be 1 … 16.
+pub(crate) fn check_common(args: &mut PaperArgs) -> Result<()> {
+    if args.quick && args.vis.resolution == polylight_core::visibility::precompute::DEFAULT_RESOLUTION {
+        args.vis.resolution = 8;
     }
     for &n in &args.orders {
         if !(1..=16).contains(&n) {
             bail!("--orders: {n} is outside 1..=16 (SH visibility of the baseline is stored up to 16)");
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
-    let threads = pool.current_num_threads();
-    pool.install(|| paper(&args, threads))
+    Ok(())
 }
 
-fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
-    let t_all = Instant::now();
+/// The inputs `paper` and `bench` share: the effective scene, the (cached)
+/// precomputation and BRDF tables at the highest order, and the primary hits.
+pub(crate) struct Prepared {
+    pub scene_path: PathBuf,
+    pub scene_text: String,
+    pub loaded: LoadedScene,
+    pub settings: polylight_core::visibility::PrecomputeSettings,
+    pub pre: Precomputed,
+    pub pre_secs: f64,
+    pub pre_cached: bool,
+    pub tables: Vec<std::sync::Arc<polylight_core::brdf::sh_projection::BrdfShTable>>,
+    pub hits: PrimaryHits,
+    pub visible: Vec<u32>,
+}
+
+/// Loads and precomputes everything the timed frames need (`announce`:
+/// print the scene, materials and precomputation on stderr as they come).
+pub(crate) fn prepare(args: &PaperArgs, announce: bool) -> Result<Prepared> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let (scene_path, scene_text) = effective_scene(args)?;
     let loaded = load_scene(&scene_path).with_context(|| {
         format!("loading {} (for the default dragon scene, run scripts/fetch_assets.sh first)", args.scene.display())
     })?;
     let scene = &loaded.scene;
-    eprintln!(
-        "scene: {} vertices, {} triangles; {}×{}",
-        scene.positions().len(),
-        scene.triangles().len(),
-        scene.camera().width(),
-        scene.camera().height()
-    );
-    for n in &loaded.material_notes {
-        eprintln!("material {n}");
+    if announce {
+        eprintln!(
+            "scene: {} vertices, {} triangles; {}×{}",
+            scene.positions().len(),
+            scene.triangles().len(),
+            scene.camera().width(),
+            scene.camera().height()
+        );
+        for n in &loaded.material_notes {
+            eprintln!("material {n}");
+        }
     }
     let max_order = args.orders.iter().copied().max().unwrap_or(4);
     // Precompute: trees + SH visibility up to the highest order.
     let settings = args.vis.settings(max_order);
     let (pre, pre_secs, pre_cached) = precomputed(&loaded, &args.out.join("scene.bspvt"), &settings)?;
-    let tstats = pre.trees.stats();
-    eprintln!(
-        "precompute: {pre_secs:.1} s{}; trees {:.0} B/vertex",
-        if pre_cached { " (cached)" } else { "" },
-        tstats.bytes_per_vertex()
-    );
+    if announce {
+        eprintln!(
+            "precompute: {pre_secs:.1} s{}; trees {:.0} B/vertex",
+            if pre_cached { " (cached)" } else { "" },
+            pre.trees.stats().bytes_per_vertex()
+        );
+    }
     // BRDF tables at the highest order (lower orders are prefixes).
     let tables = brdf_tables(
         &loaded,
@@ -297,42 +323,79 @@ fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
         Some(&args.out),
         ProjectionSettings { order: max_order, ..ProjectionSettings::default() },
     )?;
-    // Primary hits once (shared image formation), then the references.
+    // Primary hits once (shared image formation).
     let hits = PrimaryHits::trace(scene);
     let visible = visible_vertices(&loaded, &hits);
-    let (reference_img, ref_secs, ref_cached) = reference(&loaded, &scene_text, args.spp, &args.out, None)?;
+    Ok(Prepared { scene_path, scene_text, loaded, settings, pre, pre_secs, pre_cached, tables, hits, visible })
+}
+
+/// Per method, the light-, view- and gather-step times (seconds) of every
+/// frame, and the last frame's image and light cache.
+pub(crate) struct Timed {
+    pub light_s: Vec<f64>,
+    pub view_s: Vec<f64>,
+    pub gather_s: Vec<f64>,
+    pub last: (Image, LightCache),
+}
+
+/// `frames` frames of each of `methods` at `order`. Frames interleave the
+/// methods (B W U B W U …), so a change of load on a shared machine hits all
+/// of them alike and the ratios stay fair.
+pub(crate) fn time_interleaved(
+    inputs: &ShInputs<'_>,
+    methods: &[ShMethod],
+    order: usize,
+    frames: usize,
+    prepared: &Prepared,
+) -> Result<Vec<Timed>> {
+    let mut times: Vec<[Vec<f64>; 3]> = vec![Default::default(); methods.len()];
+    let mut last: Vec<Option<(Image, LightCache)>> = methods.iter().map(|_| None).collect();
+    for _ in 0..frames.max(1) {
+        for (k, &method) in methods.iter().enumerate() {
+            let (img, cache, t) = sh_frame(inputs, method, order, &prepared.hits, &prepared.visible)?;
+            times[k][0].push(t.light_s);
+            times[k][1].push(t.view_s);
+            times[k][2].push(t.gather_s);
+            last[k] = Some((img, cache));
+        }
+    }
+    Ok(times
+        .into_iter()
+        .zip(last)
+        .map(|([light_s, view_s, gather_s], last)| Timed {
+            light_s,
+            view_s,
+            gather_s,
+            last: last.expect("at least one frame"),
+        })
+        .collect())
+}
+
+fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
+    let t_all = Instant::now();
+    let prepared = prepare(args, true)?;
+    let Prepared { scene_path, scene_text, loaded, settings, pre, pre_secs, pre_cached, tables, hits, visible } =
+        &prepared;
+    let (pre_secs, pre_cached) = (*pre_secs, *pre_cached);
+    let scene = &loaded.scene;
+    let tstats = pre.trees.stats();
+    // The references, then the methods.
+    let (reference_img, ref_secs, ref_cached) = reference(loaded, scene_text, args.spp, &args.out, None)?;
     eprintln!("reference: {} spp per pixel, {ref_secs:.1} s{}", args.spp, if ref_cached { " (cached)" } else { "" });
-    let (pv_img, pv_secs, _) = reference(&loaded, &scene_text, args.spp * 4, &args.out, Some(&hits))?;
+    let (pv_img, pv_secs, _) = reference(loaded, scene_text, args.spp * 4, &args.out, Some(hits))?;
     eprintln!("per-vertex reference: {} spp per vertex, {pv_secs:.1} s", args.spp * 4);
     let tone = ToneMap::default();
     let mut runs: Vec<Run> = Vec::new();
     let mut images: Vec<(ShMethod, usize, Image)> = Vec::new();
     for &order in &args.orders {
         let gaunt = GauntTable::new(order);
-        let inputs = ShInputs {
-            scene,
-            tables: &tables,
-            trees: Some(&pre.trees),
-            visibility_sh: pre.sh.as_ref(),
-            gaunt: Some(&gaunt),
-        };
-        // Timed frames interleave the methods (B W U B W U …), so a change of
-        // load on a shared machine hits all three alike and the ratios stay fair.
+        let inputs =
+            ShInputs { scene, tables, trees: Some(&pre.trees), visibility_sh: pre.sh.as_ref(), gaunt: Some(&gaunt) };
         const METHODS: [ShMethod; 3] = [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed];
-        let mut times: [[Vec<f64>; 3]; 3] = Default::default();
-        let mut last = [None, None, None];
-        for _ in 0..args.frames.max(1) {
-            for (k, &method) in METHODS.iter().enumerate() {
-                let (img, cache, t) = sh_frame(&inputs, method, order, &hits, &visible)?;
-                times[k][0].push(t.light_s);
-                times[k][1].push(t.view_s);
-                times[k][2].push(t.gather_s);
-                last[k] = Some((img, cache));
-            }
-        }
-        for (k, [ls, vs, gs]) in times.into_iter().enumerate() {
-            let method = METHODS[k];
-            let (img, cache) = last[k].take().expect("at least one frame");
+        let timed = time_interleaved(&inputs, &METHODS, order, args.frames, &prepared)?;
+        for (method, Timed { light_s: ls, view_s: vs, gather_s: gs, last: (img, cache) }) in
+            METHODS.into_iter().zip(timed)
+        {
             let cmp: Comparison = compare(&img, &reference_img, &tone)?;
             let cmp_pv = compare(&img, &pv_img, &tone)?;
             let name = format!("{}_n{order}.exr", method.name());
@@ -402,7 +465,7 @@ fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
         "width": w, "height": h, "threads": threads,
         "reference": { "spp": args.spp, "seconds": ref_secs, "per_vertex_spp": args.spp * 4, "per_vertex_seconds": pv_secs },
         "precompute": {
-            "settings": polylight_io::bspvt_cache::describe_settings(&settings),
+            "settings": polylight_io::bspvt_cache::describe_settings(settings),
             "seconds": pre_secs, "cached": pre_cached,
             "tree_bytes_per_vertex": tstats.bytes_per_vertex(),
             "sh_visibility_bytes_per_vertex": pre.sh.as_ref().map_or(0, |v| 4 * v.order() * v.order()),
@@ -414,7 +477,7 @@ fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
         "total_seconds": total,
     });
     write_bytes_atomic(&args.out.join("results.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
-    let report = report_md(args, &loaded, &runs, &json, threads);
+    let report = report_md(args, loaded, &runs, &json, threads);
     write_bytes_atomic(&args.out.join("report.md"), report.as_bytes())?;
     println!(
         "wrote {}/report.md, results.json, figure2.png, figure2_error.png, order_plot.png ({total:.0} s)",
