@@ -262,7 +262,12 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
 /// vector `ℓ` in the fixed frame, multiplied with the vertex's SH visibility
 /// `v` (same frame, at least `order²` coefficients; higher bands ignored)
 /// through the real Gaunt coefficients: `out_k = Σ_ij γ_ijk ℓ_i v_j` — the
-/// O(n⁵) triple product. `product` holds a scratch `ℓ` of `order²` entries.
+/// O(n⁵) triple product. `ell` and `vis` are `order²` scratch vectors.
+///
+/// One vertex at a time; the frame renderer (`render::light_step`) computes
+/// the same products for `WANG_LANES` vertices per pass over the Gaunt table,
+/// bit for bit equal to this function (test
+/// `batched_wang_light_step_equals_per_vertex_products`).
 pub fn light_sh_wang<V: Copy + Into<f64>>(
     x: DVec3,
     frame: &Frame,
