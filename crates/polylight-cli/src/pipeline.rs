@@ -7,7 +7,7 @@ use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::film::PrimaryHits;
 use polylight_core::progress::NoProgress;
-use polylight_core::render::{LightCache, ShInputs, ShMethod, light_step, view_step};
+use polylight_core::render::{LightCache, ShInputs, ShMethod, light_step_into, view_step};
 use polylight_core::visibility::Precomputed;
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{geometry_hash, read_bspvt_cache};
@@ -105,7 +105,8 @@ pub struct FrameTimes {
 }
 
 /// Renders one SH frame: light step + view step over the vertices `hits`
-/// sees, then the shared image formation.
+/// sees, then the shared image formation. The light step writes into
+/// `cache`, reusing its buffers (as an interactive light change would).
 ///
 /// # Errors
 /// Missing inputs for the method.
@@ -115,19 +116,20 @@ pub fn sh_frame(
     order: usize,
     hits: &PrimaryHits,
     visible: &[u32],
-) -> Result<(polylight_core::film::Image, LightCache, FrameTimes)> {
+    cache: &mut LightCache,
+) -> Result<(polylight_core::film::Image, FrameTimes)> {
     let scene = inputs.scene;
     let t = Instant::now();
-    let cache = light_step(inputs, method, order, visible)?;
+    light_step_into(inputs, method, order, visible, cache)?;
     let light_s = t.elapsed().as_secs_f64();
     let mut radiance = vec![[0.0f32; 3]; scene.positions().len()];
     let t = Instant::now();
-    view_step(inputs, &cache, scene.camera().eye(), &mut radiance);
+    view_step(inputs, cache, scene.camera().eye(), &mut radiance);
     let view_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let image = hits.gather(scene.triangles(), &radiance);
     let gather_s = t.elapsed().as_secs_f64();
-    Ok((image, cache, FrameTimes { light_s, view_s, gather_s }))
+    Ok((image, FrameTimes { light_s, view_s, gather_s }))
 }
 
 /// The vertices seen by some pixel, as ids.

@@ -112,6 +112,20 @@ pub struct LightCache {
 }
 
 impl LightCache {
+    /// A cache of nothing, to be filled by [`light_step_into`].
+    #[must_use]
+    pub fn empty() -> Self {
+        Self {
+            method: ShMethod::Unshadowed,
+            order: 0,
+            vertices: Vec::new(),
+            lights: 0,
+            coeffs: Vec::new(),
+            lit: Vec::new(),
+            stats: LightStepStats::default(),
+        }
+    }
+
     /// The method that made it.
     #[must_use]
     pub fn method(&self) -> ShMethod {
@@ -225,13 +239,38 @@ pub fn light_step(
     order: usize,
     vertices: &[u32],
 ) -> Result<LightCache, RenderError> {
+    let mut cache = LightCache::empty();
+    light_step_into(inputs, method, order, vertices, &mut cache)?;
+    Ok(cache)
+}
+
+/// [`light_step`] into an existing cache, reusing its buffers: an
+/// interactive light change then allocates nothing (a fresh n = 16 cache of
+/// the dragon frame is ≈ 89 MB, and touching new pages costs more than
+/// writing them). Every entry is overwritten; the result is bit-identical to
+/// [`light_step`]'s.
+///
+/// # Errors
+/// Missing or mismatched inputs ([`RenderError`]); `cache` is then left
+/// unchanged.
+pub fn light_step_into(
+    inputs: &ShInputs<'_>,
+    method: ShMethod,
+    order: usize,
+    vertices: &[u32],
+    cache: &mut LightCache,
+) -> Result<(), RenderError> {
     check_inputs(inputs, method, order)?;
     let scene = inputs.scene;
     let lights = scene.lights();
     let nl = lights.len();
     let n2 = order * order;
-    let mut coeffs = vec![0.0; vertices.len() * nl * n2];
-    let mut lit = vec![false; vertices.len() * nl];
+    let LightCache { coeffs, lit, vertices: cached_vertices, .. } = cache;
+    // Every entry is written below (zeros where a light does not reach).
+    coeffs.resize(vertices.len() * nl * n2, 0.0);
+    lit.resize(vertices.len() * nl, false);
+    cached_vertices.clear();
+    cached_vertices.extend_from_slice(vertices);
     let stride = nl * n2;
     let tree_view = inputs.trees.map(TreeView);
     let gaunt = inputs.gaunt;
@@ -251,11 +290,12 @@ pub fn light_step(
                 let x = scene.positions()[v];
                 let frame = Frame::from_normal(scene.normals()[v]);
                 for (j, light) in lights.iter().enumerate() {
-                    if !light.illuminates(x) {
+                    let o = &mut out[s * stride + j * n2..s * stride + (j + 1) * n2];
+                    lit[s * nl + j] = light.illuminates(x);
+                    if !lit[s * nl + j] {
+                        o.fill(0.0);
                         continue;
                     }
-                    lit[s * nl + j] = true;
-                    let o = &mut out[s * stride + j * n2..s * stride + (j + 1) * n2];
                     match method {
                         ShMethod::Unshadowed => light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o),
                         ShMethod::Bspvt => {
@@ -305,7 +345,8 @@ pub fn light_step(
         pieces: a.pieces + b.pieces,
         integrated: a.integrated + b.integrated,
     });
-    Ok(LightCache { method, order, vertices: vertices.to_vec(), lights: nl, coeffs, lit, stats })
+    (cache.method, cache.order, cache.lights, cache.stats) = (method, order, nl, stats);
+    Ok(())
 }
 
 /// The view step: radiance of every cached vertex seen from `eye`, written

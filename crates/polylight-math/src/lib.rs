@@ -12,6 +12,7 @@
 //!   Wang & Ramamoorthi zonal recurrence (§3.1) and, as an independent second
 //!   route, Arvo/Belcour axial moments (§3.3, §3.5).
 //! * [`cubemap`] — the OpenGL cube-map face tables used by the visibility trees (§0).
+//! * [`simd`] — runtime AVX2 + FMA dispatch of the hot kernels.
 //! * [`quadrature`], [`frame`], [`robust`], [`rng`] — the supporting toolkit.
 //!
 //! Conventions (frames, orientation, SH basis) are written down once in
@@ -24,6 +25,7 @@ pub mod rng;
 pub mod robust;
 pub mod sh;
 pub mod shint;
+pub mod simd;
 pub mod sphere;
 
 pub use glam::DVec3;

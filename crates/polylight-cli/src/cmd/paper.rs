@@ -52,7 +52,9 @@ pub struct PaperArgs {
     /// Output folder.
     #[arg(short, long, default_value = "out/paper")]
     pub out: PathBuf,
-    /// Timed repetitions of each frame (the median is reported).
+    /// Timed repetitions of each frame (the median is reported). Each method
+    /// reuses its light-cache buffers from frame to frame, so only its first
+    /// frame allocates them.
     #[arg(long, default_value_t = 3)]
     pub frames: usize,
     /// Small and fast: dragon res3 at 480×270, 16 spp, cube maps R = 8 (finishes in
@@ -349,24 +351,27 @@ pub(crate) fn time_interleaved(
     prepared: &Prepared,
 ) -> Result<Vec<Timed>> {
     let mut times: Vec<[Vec<f64>; 3]> = vec![Default::default(); methods.len()];
-    let mut last: Vec<Option<(Image, LightCache)>> = methods.iter().map(|_| None).collect();
+    // Each method keeps its light cache from frame to frame, as an
+    // interactive session would (its buffers are reused, not reallocated).
+    let mut caches: Vec<LightCache> = methods.iter().map(|_| LightCache::empty()).collect();
+    let mut images: Vec<Option<Image>> = methods.iter().map(|_| None).collect();
     for _ in 0..frames.max(1) {
         for (k, &method) in methods.iter().enumerate() {
-            let (img, cache, t) = sh_frame(inputs, method, order, &prepared.hits, &prepared.visible)?;
+            let (img, t) = sh_frame(inputs, method, order, &prepared.hits, &prepared.visible, &mut caches[k])?;
             times[k][0].push(t.light_s);
             times[k][1].push(t.view_s);
             times[k][2].push(t.gather_s);
-            last[k] = Some((img, cache));
+            images[k] = Some(img);
         }
     }
     Ok(times
         .into_iter()
-        .zip(last)
-        .map(|([light_s, view_s, gather_s], last)| Timed {
+        .zip(images.into_iter().zip(caches))
+        .map(|([light_s, view_s, gather_s], (img, cache))| Timed {
             light_s,
             view_s,
             gather_s,
-            last: last.expect("at least one frame"),
+            last: (img.expect("at least one frame"), cache),
         })
         .collect())
 }

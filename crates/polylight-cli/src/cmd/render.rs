@@ -21,7 +21,7 @@ use polylight_io::scene_desc::{LoadedScene, load_scene};
 
 use crate::pipeline::{brdf_tables, load_precomputed, sh_frame, visible_vertices};
 use polylight_core::brdf::sh_projection::ProjectionSettings;
-use polylight_core::render::{ShInputs, ShMethod};
+use polylight_core::render::{LightCache, ShInputs, ShMethod};
 use polylight_math::sh::GauntTable;
 
 /// Rendering method.
@@ -268,7 +268,8 @@ fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads:
     let hits = PrimaryHits::trace(scene);
     let primary_s = t.elapsed().as_secs_f64();
     let visible = visible_vertices(loaded, &hits);
-    let (image, cache, times) = sh_frame(&inputs, method, order, &hits, &visible)?;
+    let mut cache = LightCache::empty();
+    let (image, times) = sh_frame(&inputs, method, order, &hits, &visible, &mut cache)?;
     create_output_dirs(args)?;
     write_exr(&args.output, &image).with_context(|| format!("writing {}", args.output.display()))?;
     let png = png_beside(&args.output);

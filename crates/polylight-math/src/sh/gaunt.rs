@@ -16,6 +16,7 @@
 //! zeros are removed by [`GAUNT_ZERO`].
 
 use super::basis::{ShEvaluator, legendre_index};
+use crate::simd::{self, Kernel, Madd};
 use crate::quadrature::gauss_legendre;
 use std::f64::consts::PI;
 
@@ -166,16 +167,7 @@ impl GauntTable {
     /// `g_k = Σ_{ij} γ_ijk a_i b_j` (Snyder's "SH product"), truncated to
     /// `order²` coefficients. Then `∫ a b c = Σ_k g_k c_k`.
     pub fn product(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
-        let n2 = self.order * self.order;
-        let (a, b) = (&a[..n2], &b[..n2]);
-        for k in 0..n2 {
-            let mut acc = 0.0;
-            for t in &self.terms[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
-                let (i, j) = (t.i as usize, t.j as usize);
-                acc += t.w * (a[i] * b[j] + a[j] * b[i]);
-            }
-            out[k] = acc;
-        }
+        simd::dispatch(Product { table: self, a, b, out });
     }
 
     /// [`Self::product`] for `B` independent pairs at once, coefficient-major:
@@ -183,20 +175,10 @@ impl GauntTable {
     /// for all `B` pairs — the table (≈ 3.6 MB at n = 16) streams through the
     /// cache once per `B` vertices instead of once per vertex — and the lane
     /// loop vectorises. Each lane does exactly the arithmetic of
-    /// [`Self::product`], in the same order, so results are bit-identical.
+    /// [`Self::product`], in the same order and with the same `simd`
+    /// dispatch, so results are bit-identical.
     pub fn product_lanes<const B: usize>(&self, a: &[[f64; B]], b: &[[f64; B]], out: &mut [[f64; B]]) {
-        let n2 = self.order * self.order;
-        let (a, b) = (&a[..n2], &b[..n2]);
-        for k in 0..n2 {
-            let mut acc = [0.0; B];
-            for t in &self.terms[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
-                let (ai, aj, bi, bj) = (&a[t.i as usize], &a[t.j as usize], &b[t.i as usize], &b[t.j as usize]);
-                for v in 0..B {
-                    acc[v] += t.w * (ai[v] * bj[v] + aj[v] * bi[v]);
-                }
-            }
-            out[k] = acc;
-        }
+        simd::dispatch(ProductLanes { table: self, a, b, out });
     }
 
     /// `∫ a b c = Σ γ_ijk a_i b_j c_k`.
@@ -205,6 +187,61 @@ impl GauntTable {
         let mut g = vec![0.0; self.order * self.order];
         self.product(a, b, &mut g);
         g.iter().zip(c).map(|(g, c)| g * c).sum()
+    }
+}
+
+/// [`GauntTable::product`] as a [`Kernel`] (`acc += w·(a_i b_j + a_j b_i)`, fused where the CPU allows).
+struct Product<'a> {
+    table: &'a GauntTable,
+    a: &'a [f64],
+    b: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl Kernel for Product<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        let Product { table, a, b, out } = self;
+        let n2 = table.order * table.order;
+        let (a, b) = (&a[..n2], &b[..n2]);
+        for k in 0..n2 {
+            let mut acc = 0.0;
+            for t in &table.terms[table.offsets[k] as usize..table.offsets[k + 1] as usize] {
+                let (i, j) = (t.i as usize, t.j as usize);
+                acc = M::madd(t.w, M::madd(a[i], b[j], a[j] * b[i]), acc);
+            }
+            out[k] = acc;
+        }
+    }
+}
+
+/// [`GauntTable::product_lanes`] as a [`Kernel`]: lane `v` does exactly
+/// [`Product`]'s operations.
+struct ProductLanes<'a, const B: usize> {
+    table: &'a GauntTable,
+    a: &'a [[f64; B]],
+    b: &'a [[f64; B]],
+    out: &'a mut [[f64; B]],
+}
+
+impl<const B: usize> Kernel for ProductLanes<'_, B> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        let ProductLanes { table, a, b, out } = self;
+        let n2 = table.order * table.order;
+        let (a, b) = (&a[..n2], &b[..n2]);
+        for k in 0..n2 {
+            let mut acc = [0.0; B];
+            for t in &table.terms[table.offsets[k] as usize..table.offsets[k + 1] as usize] {
+                let (ai, aj, bi, bj) = (&a[t.i as usize], &a[t.j as usize], &b[t.i as usize], &b[t.j as usize]);
+                for v in 0..B {
+                    acc[v] = M::madd(t.w, M::madd(ai[v], bj[v], aj[v] * bi[v]), acc[v]);
+                }
+            }
+            out[k] = acc;
+        }
     }
 }
 

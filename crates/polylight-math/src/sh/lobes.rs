@@ -17,6 +17,7 @@
 //! (Fibonacci, antipodal pairs) are singular for odd bands and must not be used.
 
 use super::basis::ShEvaluator;
+use crate::simd::{self, Kernel, Madd};
 use crate::rng::Pcg32;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -55,6 +56,9 @@ pub struct LobeSet {
     blocks: Vec<Vec<f64>>,
     /// Band `l`: `‖Y^{(l)}‖_F ‖(Y^{(l)})^{−1}‖_F / (2l+1)` (1 for an orthogonal block).
     conditions: Vec<f64>,
+    /// `blocks` transposed (column-major, `[i][m+l]`), the layout
+    /// [`LobeSet::sh_from_zonal`] streams: one column per zonal input.
+    columns: Vec<Vec<f64>>,
 }
 
 impl LobeSet {
@@ -77,7 +81,7 @@ impl LobeSet {
             return None;
         }
         let eval = ShEvaluator::new(order);
-        let mut blocks = Vec::with_capacity(order);
+        let mut blocks: Vec<Vec<f64>> = Vec::with_capacity(order);
         let mut conditions = Vec::with_capacity(order);
         for l in 0..order {
             let y = band_matrix(&eval, l, &directions);
@@ -86,7 +90,15 @@ impl LobeSet {
             let scale = (2 * l + 1) as f64 / (4.0 * PI);
             blocks.push(inv.into_iter().map(|x| x * scale).collect());
         }
-        Some(Self { order, directions, blocks, conditions })
+        let columns = blocks
+            .iter()
+            .enumerate()
+            .map(|(l, a)| {
+                let w = 2 * l + 1;
+                (0..w * w).map(|k| a[(k % w) * w + k / w]).collect::<Vec<f64>>()
+            })
+            .collect();
+        Some(Self { order, directions, blocks, conditions, columns })
     }
 
     /// Greedy generation (see the module docs).
@@ -172,12 +184,57 @@ impl LobeSet {
     /// If `order` exceeds [`LobeSet::order`].
     pub fn sh_from_zonal(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
         assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
+        simd::dispatch(FromZonal { lobes: self, order, zonal, stride, out });
+    }
+
+    /// [`Self::sh_from_zonal`] by the row-major blocks, one dot product per
+    /// coefficient: the straightforward form, kept as the test reference for
+    /// the streamed column form.
+    ///
+    /// # Panics
+    /// If `order` exceeds [`LobeSet::order`].
+    pub fn sh_from_zonal_by_rows(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
+        assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
         for l in 0..order {
             let w = 2 * l + 1;
             let a = &self.blocks[l];
             let z = &zonal[l * stride..l * stride + w];
             for r in 0..w {
                 out[l * l + r] = dot4(&a[r * w..(r + 1) * w], z);
+            }
+        }
+    }
+}
+
+/// [`LobeSet::sh_from_zonal`] as a [`Kernel`]: per band, the output row is
+/// built as `Σ_i column_i · S_l(ω_i)`, a sequence of vectorised `axpy`s over
+/// contiguous columns (the row-dot form's short dot products vectorised
+/// poorly: 8 % of an n = 16 frame in perf).
+struct FromZonal<'a> {
+    lobes: &'a LobeSet,
+    order: usize,
+    zonal: &'a [f64],
+    stride: usize,
+    out: &'a mut [f64],
+}
+
+impl Kernel for FromZonal<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        let FromZonal { lobes, order, zonal, stride, out } = self;
+        for l in 0..order {
+            let w = 2 * l + 1;
+            let cols = &lobes.columns[l][..w * w];
+            let z = &zonal[l * stride..l * stride + w];
+            let o = &mut out[l * l..l * l + w];
+            for (o, c) in o.iter_mut().zip(&cols[..w]) {
+                *o = c * z[0];
+            }
+            for (i, &zi) in z.iter().enumerate().skip(1) {
+                for (o, c) in o.iter_mut().zip(&cols[i * w..(i + 1) * w]) {
+                    *o = M::madd(*c, zi, *o);
+                }
             }
         }
     }
@@ -334,6 +391,34 @@ mod tests {
         s.sh_from_zonal(order, &zonal, nl, &mut got);
         for k in 0..order * order {
             assert!((got[k] - y[k]).abs() < 1e-11, "k={k}: {} vs {}", got[k], y[k]);
+        }
+    }
+
+    /// Agreement of the streamed column form (dispatched, fused where the
+    /// CPU allows) and its separately rounded instantiation with the row-dot
+    /// reference, relative to the largest coefficient.
+    const FROM_ZONAL_TOLERANCE: f64 = 1e-14;
+
+    /// The streamed `sh_from_zonal` (both instantiations) against the
+    /// row-major dot products, for random zonal inputs at every order.
+    #[test]
+    fn streamed_sh_from_zonal_equals_row_dots() {
+        let s = LobeSet::shared();
+        let mut rng = crate::rng::Pcg32::new(31, 7);
+        let nl = 2 * MAX_ORDER - 1;
+        for order in 1..=MAX_ORDER {
+            let zonal: Vec<f64> = (0..order * nl).map(|_| rng.next_f64() - 0.5).collect();
+            let (mut want, mut fast, mut separate) =
+                (vec![0.0; order * order], vec![0.0; order * order], vec![0.0; order * order]);
+            s.sh_from_zonal_by_rows(order, &zonal, nl, &mut want);
+            s.sh_from_zonal(order, &zonal, nl, &mut fast);
+            simd::dispatch_separate(FromZonal { lobes: s, order, zonal: &zonal, stride: nl, out: &mut separate });
+            let scale = want.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for k in 0..order * order {
+                for got in [fast[k], separate[k]] {
+                    assert!((got - want[k]).abs() <= FROM_ZONAL_TOLERANCE * scale, "n={order} k={k}: {got} vs {}", want[k]);
+                }
+            }
         }
     }
 

@@ -430,3 +430,50 @@ fn accumulated_weighted_sums_equal_sum_of_separate_integrals() {
         }
     }
 }
+
+/// Agreement of the dispatched kernels (AVX2 + FMA where the CPU has them)
+/// and their separately rounded instantiation with the one-axis scalar
+/// recurrence, relative to `Ω + Σ_e γ_e`: the edge sums add terms of size
+/// `γ_e` that cancel down to `S_l` (a tiny polygon has `S_1 ~ Ω ≪ γ_e`).
+const KERNEL_AGREEMENT: f64 = 1e-13;
+
+/// Both instantiations of both kernels against `zonal_integrals` (the
+/// scalar one-axis recurrence, a separate implementation), for every test
+/// polygon at orders covering the small kernel, padded and full lane blocks,
+/// and the maximum order.
+#[test]
+fn fused_and_separate_kernels_equal_scalar_recurrence() {
+    if !crate::simd::fused_available() {
+        eprintln!("NOTICE: this CPU has no AVX2 + FMA (or POLYLIGHT_PORTABLE is set): the dispatched kernels are the separate ones");
+    }
+    let mut g = PolygonGeometry::default();
+    for (name, p) in test_polygons() {
+        g.set(p.vertices());
+        let scale = g.solid_angle.abs() + g.edges.iter().map(|(_, e)| e.arc).sum::<f64>();
+        for order in [2usize, 3, 4, 5, 8, 16, crate::sh::MAX_ORDER] {
+            let lobes = &crate::sh::LobeSet::shared().directions()[..2 * order - 1];
+            let nl = lobes.len();
+            let (mut fast, mut sep) = (vec![0.0; order * nl], vec![0.0; order * nl]);
+            let mut scratch = ZonalScratch::default();
+            scratch.begin(order, nl);
+            g.accumulate(lobes, 1.0, &mut scratch);
+            scratch.finish(&mut fast);
+            scratch.begin(order, nl);
+            g.accumulate_separate(lobes, 1.0, &mut scratch);
+            scratch.finish(&mut sep);
+            let mut one = vec![0.0; order];
+            for (i, w) in lobes.iter().enumerate() {
+                g.zonal_integrals(*w, order, &mut one);
+                for l in 0..order {
+                    let want = one[l];
+                    for got in [fast[l * nl + i], sep[l * nl + i]] {
+                        assert!(
+                            (got - want).abs() <= KERNEL_AGREEMENT * scale,
+                            "{name}, n={order}, l={l}, lobe {i}: {got} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

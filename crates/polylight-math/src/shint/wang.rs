@@ -20,6 +20,7 @@
 
 use crate::quadrature::legendre_polynomials;
 use crate::sh::MAX_ORDER;
+use crate::simd::{self, Kernel, Madd};
 
 /// The most lobes a batched evaluation handles: the shared set's `2·MAX_ORDER − 1`.
 pub const MAX_LOBES: usize = 2 * MAX_ORDER - 1;
@@ -137,6 +138,18 @@ impl PolygonGeometry {
         }
     }
 
+    /// [`Self::accumulate`] always in the baseline instantiation
+    /// (`simd::Separate`), whatever the CPU: the second route of the
+    /// fused-kernel tests.
+    #[cfg(test)]
+    pub(crate) fn accumulate_separate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
+            simd::dispatch_separate(Small { polygon: self, lobes, weight, scratch });
+        } else {
+            simd::dispatch_separate(Batched { polygon: self, lobes, weight, scratch });
+        }
+    }
+
     /// [`Self::accumulate`] for `order ≤ 4` (at most 7 lobes, at most the
     /// `B_2` step): the recurrence written out to its first steps,
     ///
@@ -148,6 +161,12 @@ impl PolygonGeometry {
     /// on fixed 8-wide lanes of lobes (structure of arrays), so every step is
     /// one vector operation and no Legendre table is needed (`P_1(t) = t`).
     fn accumulate_small(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        simd::dispatch(Small { polygon: self, lobes, weight, scratch });
+    }
+
+    /// The small kernel, generic over how `a·b + c` rounds (`crate::simd`).
+    #[inline(always)]
+    fn accumulate_small_with<M: Madd>(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         const W: usize = 8;
         let (order, nl) = (scratch.order, scratch.nl);
         debug_assert!(order <= 4 && nl <= W && nl == lobes.len());
@@ -159,7 +178,9 @@ impl PolygonGeometry {
         for (i, l) in lobes.iter().enumerate() {
             (lx[i], ly[i], lz[i]) = (l.x, l.y, l.z);
         }
-        let dot = |v: DVec3| -> [f64; W] { std::array::from_fn(|i| lx[i] * v.x + ly[i] * v.y + lz[i] * v.z) };
+        let dot = |v: DVec3| -> [f64; W] {
+            std::array::from_fn(|i| M::madd(lz[i], v.z, M::madd(ly[i], v.y, lx[i] * v.x)))
+        };
         let (mut s0, mut s1, mut s2) = ([0.0f64; W], [0.0f64; W], [0.0f64; W]);
         let m = self.vertices.len();
         for &(e, ref g) in &self.edges {
@@ -168,18 +189,18 @@ impl PolygonGeometry {
             let (a, b, c) = (dot(w0), dot(g.tangent), dot(g.normal));
             for i in 0..W {
                 let c = weight * c[i];
-                let end = a[i] * g.sin_arc - b[i] * g.cos_arc;
-                s0[i] += c * gamma;
-                s1[i] += c * (end + b[i]);
+                let end = M::madd(a[i], g.sin_arc, -(b[i] * g.cos_arc));
+                s0[i] = M::madd(c, gamma, s0[i]);
+                s1[i] = M::madd(c, end + b[i], s1[i]);
             }
             if order == 4 {
                 let z1 = dot(w1);
                 for i in 0..W {
                     let c = weight * c[i];
-                    let end = a[i] * g.sin_arc - b[i] * g.cos_arc;
-                    let q = a[i] * a[i] + b[i] * b[i] - 1.0;
-                    let c1 = 0.5 * (end * z1[i] + b[i] * a[i] + q * gamma + gamma);
-                    s2[i] += c * (1.5 * c1 - 0.5 * gamma);
+                    let end = M::madd(a[i], g.sin_arc, -(b[i] * g.cos_arc));
+                    let q = M::madd(b[i], b[i], a[i] * a[i]) - 1.0;
+                    let c1 = 0.5 * (M::madd(q, gamma, M::madd(b[i], a[i], end * z1[i])) + gamma);
+                    s2[i] = M::madd(c, M::madd(1.5, c1, -(0.5 * gamma)), s2[i]);
                 }
             }
         }
@@ -207,6 +228,12 @@ impl PolygonGeometry {
     /// # Panics
     /// If `lobes.len()` differs from the count `scratch` was opened for.
     fn accumulate_lobes(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        simd::dispatch(Batched { polygon: self, lobes, weight, scratch });
+    }
+
+    /// The batched kernel, generic over how `a·b + c` rounds (`crate::simd`).
+    #[inline(always)]
+    fn accumulate_lobes_with<M: Madd>(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         const L: usize = LANES;
         let (order, nl) = (scratch.order, scratch.nl);
         assert_eq!(nl, lobes.len(), "ZonalScratch opened for {nl} lobes");
@@ -222,7 +249,9 @@ impl PolygonGeometry {
             for (j, w) in lobes[first..first + count].iter().enumerate() {
                 (lx[j], ly[j], lz[j]) = (w.x, w.y, w.z);
             }
-            let dot = |v: DVec3| -> [f64; L] { std::array::from_fn(|j| lx[j] * v.x + ly[j] * v.y + lz[j] * v.z) };
+            let dot = |v: DVec3| -> [f64; L] {
+                std::array::from_fn(|j| M::madd(lz[j], v.z, M::madd(ly[j], v.y, lx[j] * v.x)))
+            };
             // Σ_e c_e B_{l,e} for this block of lanes.
             let mut acc = [[0.0f64; L]; MAX_ORDER];
             for &(e, ref g) in &self.edges {
@@ -234,16 +263,16 @@ impl PolygonGeometry {
                 for j in 0..L {
                     // The weight rides on c_e: every edge sum is Σ_e c_e (…).
                     c[j] *= weight;
-                    end[j] = a[j] * g.sin_arc - b[j] * g.cos_arc;
-                    q[j] = a[j] * a[j] + b[j] * b[j] - 1.0;
+                    end[j] = M::madd(a[j], g.sin_arc, -(b[j] * g.cos_arc));
+                    q[j] = M::madd(b[j], b[j], a[j] * a[j]) - 1.0;
                     bm1[j] = end[j] + b[j];
-                    acc[0][j] += c[j] * gamma;
+                    acc[0][j] = M::madd(c[j], gamma, acc[0][j]);
                 }
                 if nb == 1 {
                     continue;
                 }
                 for j in 0..L {
-                    acc[1][j] += c[j] * bm1[j];
+                    acc[1][j] = M::madd(c[j], bm1[j], acc[1][j]);
                 }
                 // P_{l−1} and P_{l−2} at ω·w_{e+1} (pa) and ω·w_e (pb), from l = 2.
                 let (mut pa, mut pa2, mut pb, mut pb2) = (z1, [1.0; L], a, [1.0; L]);
@@ -253,17 +282,17 @@ impl PolygonGeometry {
                     let k4 = (2 * l - 1) as f64;
                     let row = &mut acc[l];
                     for j in 0..L {
-                        let cl = (end[j] * pa[j] + b[j] * pb[j] + q[j] * dm1[j] + k1 * bm2[j]) * il;
-                        let bl = k2 * cl - k3 * bm2[j];
-                        let dl = k4 * bm1[j] + dm2[j];
-                        row[j] += c[j] * bl;
+                        let cl = M::madd(k1, bm2[j], M::madd(q[j], dm1[j], M::madd(b[j], pb[j], end[j] * pa[j]))) * il;
+                        let bl = M::madd(k2, cl, -(k3 * bm2[j]));
+                        let dl = M::madd(k4, bm1[j], dm2[j]);
+                        row[j] = M::madd(c[j], bl, row[j]);
                         bm2[j] = bm1[j];
                         bm1[j] = bl;
                         dm2[j] = dm1[j];
                         dm1[j] = dl;
                         // Bonnet: P_l = ((2l−1) t P_{l−1} − (l−1) P_{l−2}) / l.
-                        let na = k2 * z1[j] * pa[j] - k3 * pa2[j];
-                        let nb_ = k2 * a[j] * pb[j] - k3 * pb2[j];
+                        let na = M::madd(k2 * z1[j], pa[j], -(k3 * pa2[j]));
+                        let nb_ = M::madd(k2 * a[j], pb[j], -(k3 * pb2[j]));
                         pa2[j] = pa[j];
                         pa[j] = na;
                         pb2[j] = pb[j];
@@ -348,6 +377,38 @@ impl PolygonGeometry {
             let k = 1.0 / (lf * (lf + 1.0));
             out[l] = (2.0 * lf - 1.0) * k * sum_cb[l - 1] + (lf - 2.0) * (lf - 1.0) * k * out[l - 2];
         }
+    }
+}
+
+/// [`PolygonGeometry::accumulate_small`] as a [`Kernel`] for `simd::dispatch`.
+struct Small<'a> {
+    polygon: &'a PolygonGeometry,
+    lobes: &'a [DVec3],
+    weight: f64,
+    scratch: &'a mut ZonalScratch,
+}
+
+impl Kernel for Small<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        self.polygon.accumulate_small_with::<M>(self.lobes, self.weight, self.scratch);
+    }
+}
+
+/// [`PolygonGeometry::accumulate_lobes`] as a [`Kernel`] for `simd::dispatch`.
+struct Batched<'a> {
+    polygon: &'a PolygonGeometry,
+    lobes: &'a [DVec3],
+    weight: f64,
+    scratch: &'a mut ZonalScratch,
+}
+
+impl Kernel for Batched<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        self.polygon.accumulate_lobes_with::<M>(self.lobes, self.weight, self.scratch);
     }
 }
 
