@@ -56,8 +56,9 @@ pub struct LobeSet {
     blocks: Vec<Vec<f64>>,
     /// Band `l`: `‖Y^{(l)}‖_F ‖(Y^{(l)})^{−1}‖_F / (2l+1)` (1 for an orthogonal block).
     conditions: Vec<f64>,
-    /// `blocks` transposed (column-major, `[i][m+l]`), the layout
-    /// [`LobeSet::sh_from_zonal`] streams: one column per zonal input.
+    /// `blocks` transposed (column-major, `[i][m+l]`), each column padded
+    /// with zeros to [`column_stride`]`(l)` entries: the layout
+    /// [`LobeSet::sh_from_zonal`] streams, one column per zonal input.
     columns: Vec<Vec<f64>>,
 }
 
@@ -94,8 +95,14 @@ impl LobeSet {
             .iter()
             .enumerate()
             .map(|(l, a)| {
-                let w = 2 * l + 1;
-                (0..w * w).map(|k| a[(k % w) * w + k / w]).collect::<Vec<f64>>()
+                let (w, ws) = (2 * l + 1, column_stride(l));
+                let mut c = vec![0.0; w * ws];
+                for i in 0..w {
+                    for r in 0..w {
+                        c[i * ws + r] = a[r * w + i];
+                    }
+                }
+                c
             })
             .collect();
         Some(Self { order, directions, blocks, conditions, columns })
@@ -206,10 +213,27 @@ impl LobeSet {
     }
 }
 
+/// Padded column length of band `l`'s transposed block: `2l + 1` rounded
+/// up to a multiple of [`FROM_ZONAL_TAIL`], so every output chunk is a whole
+/// number of 4-wide vectors.
+fn column_stride(l: usize) -> usize {
+    (2 * l + 1).div_ceil(FROM_ZONAL_TAIL) * FROM_ZONAL_TAIL
+}
+
+/// Output coefficients held in registers per pass of
+/// [`LobeSet::sh_from_zonal`] (four 4-wide accumulators: enough independent
+/// chains to cover the FMA latency).
+const FROM_ZONAL_CHUNK: usize = 16;
+
+/// The last, narrower chunk of a band (and the column padding unit).
+const FROM_ZONAL_TAIL: usize = 8;
+
 /// [`LobeSet::sh_from_zonal`] as a [`Kernel`]: per band, the output row is
-/// built as `Σ_i column_i · S_l(ω_i)`, a sequence of vectorised `axpy`s over
-/// contiguous columns (the row-dot form's short dot products vectorised
-/// poorly: 8 % of an n = 16 frame in perf).
+/// `Σ_i column_i · S_l(ω_i)`, built [`FROM_ZONAL_CHUNK`] coefficients at a
+/// time in registers over all `i` (one load per multiply–add). Dot products
+/// along the short rows, or axpys over whole columns that reload and store
+/// the row each time, ran at under one multiply–add per cycle (perf: 8–17 %
+/// of an n = 16 frame).
 struct FromZonal<'a> {
     lobes: &'a LobeSet,
     order: usize,
@@ -224,20 +248,35 @@ impl Kernel for FromZonal<'_> {
     fn run<M: Madd>(self) {
         let FromZonal { lobes, order, zonal, stride, out } = self;
         for l in 0..order {
-            let w = 2 * l + 1;
-            let cols = &lobes.columns[l][..w * w];
+            let (w, ws) = (2 * l + 1, column_stride(l));
+            let cols = &lobes.columns[l][..w * ws];
             let z = &zonal[l * stride..l * stride + w];
             let o = &mut out[l * l..l * l + w];
-            for (o, c) in o.iter_mut().zip(&cols[..w]) {
-                *o = c * z[0];
+            let mut r0 = 0;
+            while r0 + FROM_ZONAL_CHUNK <= ws {
+                from_zonal_chunk::<FROM_ZONAL_CHUNK, M>(cols, ws, r0, z, o);
+                r0 += FROM_ZONAL_CHUNK;
             }
-            for (i, &zi) in z.iter().enumerate().skip(1) {
-                for (o, c) in o.iter_mut().zip(&cols[i * w..(i + 1) * w]) {
-                    *o = M::madd(*c, zi, *o);
-                }
+            if r0 < ws {
+                from_zonal_chunk::<FROM_ZONAL_TAIL, M>(cols, ws, r0, z, o);
             }
         }
     }
+}
+
+/// Output entries `r0 … r0 + C` (clipped to the row) of one band:
+/// `o[r] = Σ_i cols[i·ws + r] z_i`, accumulated in `C` registers.
+#[inline(always)]
+fn from_zonal_chunk<const C: usize, M: Madd>(cols: &[f64], ws: usize, r0: usize, z: &[f64], o: &mut [f64]) {
+    let mut acc = [0.0f64; C];
+    for (i, &zi) in z.iter().enumerate() {
+        let col: &[f64; C] = cols[i * ws + r0..i * ws + r0 + C].try_into().expect("padded column chunk");
+        for r in 0..C {
+            acc[r] = M::madd(col[r], zi, acc[r]);
+        }
+    }
+    let n = C.min(o.len() - r0);
+    o[r0..r0 + n].copy_from_slice(&acc[..n]);
 }
 
 /// `Σ_i a_i b_i` with four interleaved partial sums (vectorisable, and four
