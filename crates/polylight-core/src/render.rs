@@ -297,18 +297,18 @@ pub fn light_step_into(
                         continue;
                     }
                     match method {
-                        ShMethod::Unshadowed => light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o),
+                        ShMethod::Unshadowed => {
+                            stats = stats + light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
+                        }
                         ShMethod::Bspvt => {
                             let trees = inputs.trees.expect("checked");
                             let roots = std::array::from_fn(|f| trees.root(v, f));
                             let tv = tree_view.as_ref().expect("checked");
-                            let st = light_sh_bspvt(x, &frame, light.vertices(), tv, &roots, &mut scratch, o);
-                            stats.pieces += st.pieces;
-                            stats.integrated += st.integrated;
+                            stats = stats + light_sh_bspvt(x, &frame, light.vertices(), tv, &roots, &mut scratch, o);
                         }
                         ShMethod::Wang => {
                             // ℓ now; the Gaunt product for WANG_LANES pairs at once below.
-                            light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
+                            stats = stats + light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
                             pending.push((s, j, v));
                         }
                     }
@@ -341,10 +341,7 @@ pub fn light_step_into(
             stats
         })
         .collect();
-    let stats = per_chunk.iter().fold(LightStepStats::default(), |a, b| LightStepStats {
-        pieces: a.pieces + b.pieces,
-        integrated: a.integrated + b.integrated,
-    });
+    let stats = per_chunk.into_iter().fold(LightStepStats::default(), |a, b| a + b);
     (cache.method, cache.order, cache.lights, cache.stats) = (method, order, nl, stats);
     Ok(())
 }

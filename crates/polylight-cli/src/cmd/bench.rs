@@ -18,6 +18,7 @@ struct Row {
     gather_ms: f64,
     pieces: f64,
     integrated: f64,
+    edges: f64,
 }
 
 #[derive(Debug, clap::Args)]
@@ -75,6 +76,7 @@ fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
                 gather_ms: median(t.gather_s) * 1e3,
                 pieces: f64::from(stats.pieces) / nv,
                 integrated: f64::from(stats.integrated) / nv,
+                edges: f64::from(stats.edges) / nv,
             });
         }
     }
@@ -86,16 +88,16 @@ fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
         scene.camera().height()
     );
     println!(
-        "| method | n | light step | view step | frame | gather | frame / Wang | frame / unshadowed | pieces / vertex | integrated / vertex |"
+        "| method | n | light step | view step | frame | gather | frame / Wang | frame / unshadowed | pieces / vertex | integrated / vertex | edges / vertex |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let frame = |m: ShMethod, n: usize| {
         rows.iter().find(|r| r.method == m && r.order == n).map(|r| r.light_ms + r.view_ms).unwrap_or(f64::NAN)
     };
     for r in &rows {
         let f = r.light_ms + r.view_ms;
         println!(
-            "| {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {:.3} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |",
             r.method.name(),
             r.order,
             r.light_ms,
@@ -105,7 +107,8 @@ fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
             f / frame(ShMethod::Wang, r.order),
             f / frame(ShMethod::Unshadowed, r.order),
             r.pieces,
-            r.integrated
+            r.integrated,
+            r.edges
         );
     }
     Ok(())

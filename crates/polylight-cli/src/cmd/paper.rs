@@ -242,6 +242,7 @@ struct Run {
     rmse_vs_per_vertex_reference: f64,
     pieces: u64,
     integrated_polygons: u64,
+    integrated_edges: u64,
     image: String,
 }
 
@@ -427,6 +428,7 @@ fn paper(args: &PaperArgs, threads: usize) -> Result<()> {
                 rmse_vs_per_vertex_reference: cmp_pv.linear.rmse,
                 pieces: u64::from(cache.stats.pieces),
                 integrated_polygons: u64::from(cache.stats.integrated),
+                integrated_edges: u64::from(cache.stats.edges),
                 image: name,
             });
             images.push((method, order, img));

@@ -301,6 +301,7 @@ fn render_sh(args: &RenderArgs, loaded: &LoadedScene, method: ShMethod, threads:
             "gather_seconds": times.gather_s,
             "pieces": cache.stats.pieces,
             "integrated_polygons": cache.stats.integrated,
+            "integrated_edges": cache.stats.edges,
             "materials": loaded.material_notes,
             "output": args.output.display().to_string(),
         });

@@ -85,14 +85,15 @@ impl PieceIntegrator {
     }
 
     /// Adds `weight · S_l` of the world-space piece `piece` (unnormalised,
-    /// above the horizon). Returns whether it had any area.
-    fn add(&mut self, piece: &[DVec3], weight: f64) -> bool {
+    /// above the horizon) to the sums and its work to `stats`.
+    fn add(&mut self, piece: &[DVec3], weight: f64, stats: &mut LightStepStats) {
         self.unit.clear();
         self.unit.extend_from_slice(piece);
-        let Some(omega) = clean_clipped(&mut self.unit) else { return false };
+        let Some(omega) = clean_clipped(&mut self.unit) else { return };
         self.geometry.set_with_solid_angle(&self.unit, omega);
         self.geometry.accumulate(&self.lobes, weight, &mut self.zonal);
-        true
+        stats.integrated += 1;
+        stats.edges += self.geometry.edges.len() as u32;
     }
 
     /// The SH vector (in the fixed frame) of everything added.
@@ -159,15 +160,34 @@ pub struct LightStepStats {
     pub pieces: u32,
     /// Polygons actually integrated.
     pub integrated: u32,
+    /// Edges of those polygons: the zonal recurrence's work is linear in
+    /// them (`PolygonGeometry::accumulate`).
+    pub edges: u32,
+}
+
+impl std::ops::Add for LightStepStats {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self { pieces: self.pieces + o.pieces, integrated: self.integrated + o.integrated, edges: self.edges + o.edges }
+    }
 }
 
 /// Light step of `unshadowed`: `out[k] = ∫_{P ∩ H} Y_k(F ω) dω` for the
 /// light polygon `light` (world positions) seen from `x`.
-pub fn light_sh_unshadowed(x: DVec3, frame: &Frame, light: &[DVec3], scratch: &mut LightStepScratch, out: &mut [f64]) {
+pub fn light_sh_unshadowed(
+    x: DVec3,
+    frame: &Frame,
+    light: &[DVec3],
+    scratch: &mut LightStepScratch,
+    out: &mut [f64],
+) -> LightStepStats {
+    let mut stats = LightStepStats::default();
     if scratch.begin(x, frame, light) {
-        scratch.integrator.add(&scratch.light, 1.0);
+        stats.pieces = 1;
+        scratch.integrator.add(&scratch.light, 1.0, &mut stats);
     }
     scratch.integrator.finish(out);
+    stats
 }
 
 /// `poly` clipped to the frustum of cube face `face` (in `bufs` if it had to
@@ -250,9 +270,7 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     stats.pieces = pieces.leaves().len() as u32;
     pieces.plan(light);
     for (weight, piece) in pieces.planned() {
-        if integrator.add(piece, weight) {
-            stats.integrated += 1;
-        }
+        integrator.add(piece, weight, &mut stats);
     }
     integrator.finish(out);
     stats

@@ -16,8 +16,8 @@
 //! zeros are removed by [`GAUNT_ZERO`].
 
 use super::basis::{ShEvaluator, legendre_index};
-use crate::simd::{self, Kernel, Madd};
 use crate::quadrature::gauss_legendre;
+use crate::simd::{self, Kernel, Madd};
 use std::f64::consts::PI;
 
 /// Coefficients with `|γ|` below this are structural zeros that survived the

@@ -17,8 +17,8 @@
 //! (Fibonacci, antipodal pairs) are singular for odd bands and must not be used.
 
 use super::basis::ShEvaluator;
-use crate::simd::{self, Kernel, Madd};
 use crate::rng::Pcg32;
+use crate::simd::{self, Kernel, Madd};
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::sync::OnceLock;
@@ -455,7 +455,11 @@ mod tests {
             let scale = want.iter().fold(0.0f64, |m, x| m.max(x.abs()));
             for k in 0..order * order {
                 for got in [fast[k], separate[k]] {
-                    assert!((got - want[k]).abs() <= FROM_ZONAL_TOLERANCE * scale, "n={order} k={k}: {got} vs {}", want[k]);
+                    assert!(
+                        (got - want[k]).abs() <= FROM_ZONAL_TOLERANCE * scale,
+                        "n={order} k={k}: {got} vs {}",
+                        want[k]
+                    );
                 }
             }
         }

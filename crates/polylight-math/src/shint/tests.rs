@@ -444,7 +444,9 @@ const KERNEL_AGREEMENT: f64 = 1e-13;
 #[test]
 fn fused_and_separate_kernels_equal_scalar_recurrence() {
     if !crate::simd::fused_available() {
-        eprintln!("NOTICE: this CPU has no AVX2 + FMA (or POLYLIGHT_PORTABLE is set): the dispatched kernels are the separate ones");
+        eprintln!(
+            "NOTICE: this CPU has no AVX2 + FMA (or POLYLIGHT_PORTABLE is set): the dispatched kernels are the separate ones"
+        );
     }
     let mut g = PolygonGeometry::default();
     for (name, p) in test_polygons() {

@@ -178,9 +178,8 @@ impl PolygonGeometry {
         for (i, l) in lobes.iter().enumerate() {
             (lx[i], ly[i], lz[i]) = (l.x, l.y, l.z);
         }
-        let dot = |v: DVec3| -> [f64; W] {
-            std::array::from_fn(|i| M::madd(lz[i], v.z, M::madd(ly[i], v.y, lx[i] * v.x)))
-        };
+        let dot =
+            |v: DVec3| -> [f64; W] { std::array::from_fn(|i| M::madd(lz[i], v.z, M::madd(ly[i], v.y, lx[i] * v.x))) };
         let (mut s0, mut s1, mut s2) = ([0.0f64; W], [0.0f64; W], [0.0f64; W]);
         let m = self.vertices.len();
         for &(e, ref g) in &self.edges {
