@@ -32,6 +32,14 @@
 //! one polygon however many faces and leaves the light crosses, one in full
 //! shadow none.
 //!
+//! **Merged boundary (ours, exact), from [`EDGE_MERGE_MIN_ORDER`] on.** The
+//! zonal recurrence is linear in the solid angle and in the edges, and an
+//! edge's term depends only on its arc and direction; so the planned
+//! polygons' solid angles are added one by one, while their edges are first
+//! merged per great circle (`sphere::BoundaryMerger`, edges found by the
+//! label of the plane that made them): an edge between two pieces of equal
+//! weight cancels, consecutive arcs of one weight become one.
+//!
 //! **World space.** The light is clipped to the horizon once, in world space
 //! (clipping commutes with the tree splits, so every piece is above it), and
 //! the zonal integrals use the shared lobes rotated into world space, so no
@@ -41,8 +49,12 @@ use glam::DVec3;
 use polylight_math::cubemap;
 use polylight_math::frame::Frame;
 use polylight_math::sh::{GauntTable, LobeSet, angle_multiples};
-use polylight_math::shint::{PolygonGeometry, ZonalScratch};
-use polylight_math::sphere::{PlaneTree, TreeScratch, Verts, clean_clipped, clip_by_plane};
+use polylight_math::shint::{Edge, PolygonGeometry, ZonalScratch, accumulate_edges};
+use polylight_math::sphere::{
+    BoundaryMerger, Labels, NO_LABEL, PlaneTree, TreeScratch, Verts, clean_clipped, clean_clipped_labelled,
+    clip_by_plane_labelled,
+};
+use smallvec::SmallVec;
 
 /// Weighted zonal sums over world-space pieces (the integration half of the
 /// light step).
@@ -60,6 +72,9 @@ struct PieceIntegrator {
     zonal: ZonalScratch,
     zonal_out: Vec<f64>,
     unit: Verts,
+    unit_labels: Labels,
+    merger: BoundaryMerger,
+    merged: Vec<Edge>,
 }
 
 impl PieceIntegrator {
@@ -72,6 +87,9 @@ impl PieceIntegrator {
             zonal: ZonalScratch::default(),
             zonal_out: vec![0.0; order * nl],
             unit: Verts::new(),
+            unit_labels: Labels::new(),
+            merger: BoundaryMerger::default(),
+            merged: Vec::new(),
         }
     }
 
@@ -96,6 +114,33 @@ impl PieceIntegrator {
         stats.edges += self.geometry.edges.len() as u32;
     }
 
+    /// Like [`Self::add`] for a labelled piece, but only its solid angle goes
+    /// into the sums now; its edges go to the boundary merger, and
+    /// [`Self::add_merged_edges`] integrates the merged boundary once.
+    fn add_for_merging(&mut self, piece: &[DVec3], labels: &[u32], weight: f64, stats: &mut LightStepStats) {
+        self.unit.clear();
+        self.unit.extend_from_slice(piece);
+        self.unit_labels.clear();
+        self.unit_labels.extend_from_slice(labels);
+        let Some(omega) = clean_clipped_labelled(&mut self.unit, &mut self.unit_labels) else { return };
+        self.zonal.add_solid_angle(weight * omega.abs());
+        // A clockwise piece is the CCW one with its edges reversed.
+        let edge_weight = if omega < 0.0 { -weight } else { weight };
+        self.merger.push_polygon(&self.unit, &self.unit_labels, edge_weight);
+        stats.integrated += 1;
+    }
+
+    /// Integrates the merged boundary of everything given to
+    /// [`Self::add_for_merging`] since the last call.
+    fn add_merged_edges(&mut self, stats: &mut LightStepStats) {
+        let merged = &mut self.merged;
+        merged.clear();
+        self.merger.merge(|a, b, w| merged.extend(Edge::new(a, b, w)));
+        self.merger.clear();
+        accumulate_edges(merged, &self.lobes, 1.0, &mut self.zonal);
+        stats.edges += merged.len() as u32;
+    }
+
     /// The SH vector (in the fixed frame) of everything added.
     fn finish(&mut self, out: &mut [f64]) {
         let n = self.order;
@@ -113,6 +158,38 @@ impl PieceIntegrator {
 /// within the noise.
 pub const NODE_LEVEL_PLAN_MIN_ORDER: usize = 8;
 
+/// From this SH order on, the `bspvt` light step integrates the **merged
+/// boundary** of its weighted pieces (`sphere::BoundaryMerger`): edges of
+/// different pieces on one great circle are summed by weight, so an edge
+/// between two pieces of equal weight vanishes and consecutive arcs of one
+/// light edge become one. The pieces' solid angles are still added one by
+/// one. Exact (module docs of `sphere::boundary`); on the dragon it cuts the
+/// edges integrated per visible vertex from 8.85 to ≈ 7.2 (`polylight bench`).
+pub const EDGE_MERGE_MIN_ORDER: usize = 8;
+
+/// Edge labels of the light step (`TreeScratch::split_labelled`): light
+/// edge `i` is `i`; the horizon and the six planes that bound cube-face
+/// frusta (shared by two neighbouring faces) follow; tree nodes label their
+/// own splits from `NODE_LABEL_BASE` on.
+const HORIZON_LABEL: u32 = 1 << 30;
+
+/// The label of the cube-frustum plane with normal `n` (`±e_a ± e_b`, as
+/// `cubemap::frustum_normals` gives them): one per plane, whichever face's
+/// frustum it bounds and whichever way its normal points.
+fn frustum_plane_label(n: DVec3) -> u32 {
+    let c = n.to_array();
+    let axes: SmallVec<[usize; 3]> = (0..3).filter(|&i| c[i] != 0.0).collect();
+    if axes.len() != 2 {
+        return NO_LABEL; // not a cube-frustum normal: its edges are not merged
+    }
+    let pair = match (axes[0], axes[1]) {
+        (0, 1) => 0,
+        (0, 2) => 1,
+        _ => 2,
+    };
+    HORIZON_LABEL + 1 + 2 * pair + u32::from((c[axes[0]] > 0.0) == (c[axes[1]] > 0.0))
+}
+
 /// Reusable per-thread buffers for the light step.
 #[derive(Debug)]
 pub struct LightStepScratch {
@@ -120,7 +197,12 @@ pub struct LightStepScratch {
     tree: TreeScratch,
     /// The light's directions from the vertex, clipped to the horizon.
     light: Verts,
+    /// The planes of `light`'s edges.
+    light_labels: Labels,
     clip: [Verts; 2],
+    clip_labels: [Labels; 2],
+    /// Scratch of the light's edge labels before clipping.
+    input_labels: Labels,
 }
 
 impl LightStepScratch {
@@ -129,7 +211,15 @@ impl LightStepScratch {
     pub fn new(order: usize) -> Self {
         let mut tree = TreeScratch::default();
         tree.set_node_level_plan(order >= NODE_LEVEL_PLAN_MIN_ORDER);
-        Self { integrator: PieceIntegrator::new(order), tree, light: Verts::new(), clip: [Verts::new(), Verts::new()] }
+        Self {
+            integrator: PieceIntegrator::new(order),
+            tree,
+            light: Verts::new(),
+            light_labels: Labels::new(),
+            clip: [Verts::new(), Verts::new()],
+            clip_labels: [Labels::new(), Labels::new()],
+            input_labels: Labels::new(),
+        }
     }
 
     /// The order served.
@@ -148,7 +238,16 @@ impl LightStepScratch {
         let dirs = &mut self.clip[0];
         dirs.clear();
         dirs.extend(light.iter().map(|p| *p - x));
-        clip_by_plane(dirs, frame.n, &mut self.light);
+        self.input_labels.clear();
+        self.input_labels.extend(0..dirs.len() as u32);
+        clip_by_plane_labelled(
+            dirs,
+            &self.input_labels,
+            frame.n,
+            HORIZON_LABEL,
+            &mut self.light,
+            &mut self.light_labels,
+        );
         self.light.len() >= 3
     }
 }
@@ -190,11 +289,19 @@ pub fn light_sh_unshadowed(
     stats
 }
 
-/// `poly` clipped to the frustum of cube face `face` (in `bufs` if it had to
-/// be cut), or `None` when it misses the face. Planes that every vertex
-/// satisfies are skipped, and a plane that every vertex violates rejects the
-/// face without clipping, so a light inside one face costs 4·M dot products.
-fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) -> Option<&'a [DVec3]> {
+/// `poly` (edge labels `labels`) clipped to the frustum of cube face `face`
+/// (in `bufs` if it had to be cut), or `None` when it misses the face.
+/// Planes that every vertex satisfies are skipped, and a plane that every
+/// vertex violates rejects the face without clipping, so a light inside one
+/// face costs 4·M dot products. New edges are labelled by
+/// [`frustum_plane_label`].
+fn clip_to_face<'a>(
+    poly: &'a [DVec3],
+    labels: &'a [u32],
+    face: usize,
+    bufs: &'a mut [Verts; 2],
+    label_bufs: &'a mut [Labels; 2],
+) -> Option<(&'a [DVec3], &'a [u32])> {
     let mut cur = None; // the buffer holding the clipped polygon so far (None: `poly` itself)
     for n in cubemap::frustum_normals(face) {
         let src: &[DVec3] = cur.map_or(poly, |i: usize| &bufs[i]);
@@ -205,18 +312,20 @@ fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) ->
         if outside == 0 {
             continue;
         }
+        let label = frustum_plane_label(n);
         let (a, b) = bufs.split_at_mut(1);
+        let (la, lb) = label_bufs.split_at_mut(1);
         let next = match cur {
             None => {
-                clip_by_plane(poly, n, &mut a[0]);
+                clip_by_plane_labelled(poly, labels, n, label, &mut a[0], &mut la[0]);
                 0
             }
             Some(0) => {
-                clip_by_plane(&a[0], n, &mut b[0]);
+                clip_by_plane_labelled(&a[0], &la[0], n, label, &mut b[0], &mut lb[0]);
                 1
             }
             Some(_) => {
-                clip_by_plane(&b[0], n, &mut a[0]);
+                clip_by_plane_labelled(&b[0], &lb[0], n, label, &mut a[0], &mut la[0]);
                 0
             }
         };
@@ -225,7 +334,7 @@ fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) ->
         }
         cur = Some(next);
     }
-    Some(cur.map_or(poly, |i| &bufs[i]))
+    Some(cur.map_or((poly, labels), |i| (&bufs[i][..], &label_bufs[i][..])))
 }
 
 /// Light step of `bspvt` (eq. 5): the light seen from `x`, clipped to the
@@ -235,7 +344,8 @@ fn clip_to_face<'a>(poly: &'a [DVec3], face: usize, bufs: &'a mut [Verts; 2]) ->
 /// with `V̄ > 0`, or the whole light minus the pieces with `V̄ < 1`, or any
 /// exact rebasing at a face or tree node in between — module docs). All of
 /// them add into one set of zonal sums, finished once
-/// (`PolygonGeometry::accumulate`).
+/// (`PolygonGeometry::accumulate`; from [`EDGE_MERGE_MIN_ORDER`] on their
+/// edges are merged first and integrated as one boundary).
 ///
 /// Cube-map directions are **world** directions (the trees were built from
 /// world-space cube maps at the vertex), and so is all the work here.
@@ -253,24 +363,31 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
         scratch.integrator.finish(out);
         return stats;
     }
-    let LightStepScratch { integrator, tree: pieces, light, clip } = scratch;
+    let LightStepScratch { integrator, tree: pieces, light, light_labels, clip, clip_labels, .. } = scratch;
     pieces.clear();
     // A light whose vertices share one face lies inside that face's (convex)
     // frustum: no clipping, no other face.
     let first = cubemap::face_of(light[0]);
     if light.iter().all(|d| cubemap::face_of(*d) == first) {
-        pieces.split(tree, roots[first], light);
+        pieces.split_labelled(tree, roots[first], light, light_labels);
     } else {
         for (face, &root) in roots.iter().enumerate() {
-            if let Some(poly) = clip_to_face(light, face, clip) {
-                pieces.split(tree, root, poly);
+            if let Some((poly, labels)) = clip_to_face(light, light_labels, face, clip, clip_labels) {
+                pieces.split_labelled(tree, root, poly, labels);
             }
         }
     }
     stats.pieces = pieces.leaves().len() as u32;
-    pieces.plan(light);
-    for (weight, piece) in pieces.planned() {
-        integrator.add(piece, weight, &mut stats);
+    pieces.plan_labelled(light, light_labels);
+    if integrator.order >= EDGE_MERGE_MIN_ORDER {
+        for (weight, piece, labels) in pieces.planned_labelled() {
+            integrator.add_for_merging(piece, labels, weight, &mut stats);
+        }
+        integrator.add_merged_edges(&mut stats);
+    } else {
+        for (weight, piece) in pieces.planned() {
+            integrator.add(piece, weight, &mut stats);
+        }
     }
     integrator.finish(out);
     stats
@@ -360,7 +477,7 @@ mod tests {
     use polylight_math::rng::Pcg32;
     use polylight_math::sh::{index, normalized_legendre};
     use polylight_math::shint::integrate_sh;
-    use polylight_math::sphere::{PlaneNode, SphericalPolygon, TreeScratch, split_by_tree};
+    use polylight_math::sphere::{PlaneNode, SphericalPolygon, TreeScratch, clip_by_plane, split_by_tree};
     use std::f64::consts::PI;
 
     const ORDER: usize = 8;
@@ -436,7 +553,26 @@ mod tests {
             light_sh_bspvt(x, &frame, &light(), nodes.as_slice(), &roots, &mut s, &mut out);
             out
         };
-        let mut want = vec![0.0; ORDER * ORDER];
+        let (want, _) = piece_by_piece(x, &frame, &nodes, &roots, ORDER);
+        for (x, y) in got.iter().zip(&want) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    /// `Σ V̄ ∫ Y_k` over the leaf pieces, piece by piece: each face clip and
+    /// tree split done on its own (`clip_by_plane`, `split_by_tree`), each
+    /// piece moved into the fixed frame, horizon-clipped and integrated by
+    /// `integrate_sh` — none of the light step's rebasing, labelling or
+    /// merging. Also returns the number of (non-degenerate) piece edges.
+    fn piece_by_piece(
+        x: DVec3,
+        frame: &Frame,
+        nodes: &[PlaneNode],
+        roots: &[u32; 6],
+        order: usize,
+    ) -> (Vec<f64>, usize) {
+        let mut want = vec![0.0; order * order];
+        let mut edges = 0;
         let dirs: Vec<DVec3> = light().iter().map(|p| *p - x).collect();
         for (face, &root) in roots.iter().enumerate() {
             let mut q: Verts = dirs.iter().copied().collect();
@@ -448,18 +584,55 @@ mod tests {
             if q.len() < 3 {
                 continue;
             }
-            split_by_tree(nodes.as_slice(), root, &q, &mut TreeScratch::default(), |v, piece| {
+            split_by_tree(nodes, root, &q, &mut TreeScratch::default(), |v, piece| {
                 let local: Vec<DVec3> = piece.iter().map(|d| frame.to_local(*d)).collect();
                 if let Some(p) = SphericalPolygon::from_clipped(&local).and_then(|p| p.clip_to_horizon()) {
-                    for (w, c) in want.iter_mut().zip(integrate_sh(&p, ORDER)) {
+                    if v != 0.0 {
+                        edges += p.vertices().len();
+                    }
+                    for (w, c) in want.iter_mut().zip(integrate_sh(&p, order)) {
                         *w += f64::from(v) * c;
                     }
                 }
             });
         }
-        for (x, y) in got.iter().zip(&want) {
-            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        (want, edges)
+    }
+
+    /// Agreement of the light step (rebased, labelled, boundary-merged) with
+    /// the piece-by-piece sum, absolute (`|∫ Y_k| ≤ Ω·max|Y| ≲ 1` here).
+    const MERGED_AGREEMENT: f64 = 1e-11;
+
+    /// The merged-boundary light step (n ≥ `EDGE_MERGE_MIN_ORDER`) and the
+    /// per-piece one (n = 4) equal the piece-by-piece sum for random trees
+    /// with V̄ ∈ {0, ¼, ½, 1}, from viewpoints where the light crosses cube
+    /// faces and the horizon; and merging integrates fewer edges than the
+    /// pieces have.
+    #[test]
+    fn merged_boundary_equals_piece_by_piece_sum() {
+        let mut rng = Pcg32::new(41, 2);
+        let (mut merged_edges, mut piece_edges) = (0usize, 0usize);
+        for case in 0..12 {
+            let values = [0.0f32, 0.25, 0.5, 1.0];
+            let (nodes, roots) = random_trees(&mut rng, 4, |r| values[(r.next_f64() * 4.0) as usize % 4]);
+            let x = DVec3::new(0.6 * rng.next_f64() - 0.3, 0.4 * rng.next_f64() - 0.2, 0.6 * rng.next_f64() - 0.3);
+            let normal = DVec3::new(rng.next_f64() - 0.5, 0.3 + rng.next_f64(), rng.next_f64() - 0.5).normalize();
+            let frame = Frame::from_normal(normal);
+            for order in [4usize, EDGE_MERGE_MIN_ORDER, 16] {
+                let mut s = LightStepScratch::new(order);
+                let mut got = vec![0.0; order * order];
+                let stats = light_sh_bspvt(x, &frame, &light(), nodes.as_slice(), &roots, &mut s, &mut got);
+                let (want, edges) = piece_by_piece(x, &frame, &nodes, &roots, order);
+                for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+                    assert!((a - b).abs() < MERGED_AGREEMENT, "case {case}, n={order}, k={k}: {a} vs {b}");
+                }
+                if order >= EDGE_MERGE_MIN_ORDER {
+                    merged_edges += stats.edges as usize;
+                    piece_edges += edges;
+                }
+            }
         }
+        assert!(merged_edges < piece_edges, "merging saved nothing: {merged_edges} vs {piece_edges}");
     }
 
     /// With constant visibility V ≡ 1 (`v = √(4π) δ_k0`), the Wang product

@@ -20,12 +20,10 @@ use glam::DVec3;
 
 /// `M_k(ω)` for `k ≤ max_k` into `out[..=max_k]`.
 pub fn axial_moments(geometry: &PolygonGeometry, omega: DVec3, max_k: usize, out: &mut [f64]) {
-    let m = geometry.vertices.len();
     let mut r = vec![0.0; max_k + 1]; // Σ_e c_e R_{e,k}
     let mut f = vec![0.0; max_k + 1];
-    for &(e, ref g) in &geometry.edges {
-        let w0 = geometry.vertices[e];
-        let _ = m;
+    for edge in &geometry.edges {
+        let (w0, g) = (edge.start, &edge.geometry);
         let a = omega.dot(w0);
         let b = omega.dot(g.tangent);
         let c = omega.dot(g.normal);

@@ -16,7 +16,7 @@ pub mod wang;
 
 use crate::sh::{LobeSet, MAX_ORDER};
 use crate::sphere::SphericalPolygon;
-pub use wang::{EdgeGeometry, PolygonGeometry, ZonalScratch};
+pub use wang::{Edge, EdgeGeometry, PolygonGeometry, ZonalScratch, accumulate_edges};
 
 /// All `order²` coefficients `∫_P Y_k(ω) dω` (index `k = l² + l + m`) by the
 /// Wang recurrence along the shared lobe set.

@@ -208,7 +208,7 @@ fn zonal_integrals_match_quadrature_even_for_axes_along_edge_normals() {
     let p = random_polygon(&mut rng, DVec3::new(0.1, 0.9, 0.3).normalize(), 0.5, 5, 1.0);
     let mut g = PolygonGeometry::default();
     g.set(p.vertices());
-    let edge_normal = g.edges[0].1.normal;
+    let edge_normal = g.edges[0].geometry.normal;
     for w in [random_unit(&mut rng), (edge_normal + DVec3::new(1e-4, -2e-4, 1e-4)).normalize(), edge_normal] {
         let mut s = vec![0.0; order];
         g.zonal_integrals(w, order, &mut s);
@@ -451,7 +451,7 @@ fn fused_and_separate_kernels_equal_scalar_recurrence() {
     let mut g = PolygonGeometry::default();
     for (name, p) in test_polygons() {
         g.set(p.vertices());
-        let scale = g.solid_angle.abs() + g.edges.iter().map(|(_, e)| e.arc).sum::<f64>();
+        let scale = g.solid_angle.abs() + g.edges.iter().map(|e| e.geometry.arc).sum::<f64>();
         for order in [2usize, 3, 4, 5, 8, 16, crate::sh::MAX_ORDER] {
             let lobes = &crate::sh::LobeSet::shared().directions()[..2 * order - 1];
             let nl = lobes.len();

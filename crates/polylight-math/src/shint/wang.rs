@@ -62,14 +62,70 @@ pub struct EdgeGeometry {
     pub cos_arc: f64,
 }
 
+/// One prepared edge: its endpoints (unit), axis-independent geometry and
+/// the weight its terms carry. A polygon's edges have weight 1 (the polygon's
+/// weight is applied on accumulation); the merged boundary of many weighted
+/// pieces (`sphere::BoundaryMerger`) gives each arc its own weight.
+#[derive(Debug, Clone, Copy)]
+pub struct Edge {
+    /// First vertex `w_e`.
+    pub start: DVec3,
+    /// Second vertex `w_{e+1}`.
+    pub end: DVec3,
+    /// Quantities shared by all lobes.
+    pub geometry: EdgeGeometry,
+    /// Weight of the edge's terms.
+    pub weight: f64,
+}
+
+impl Edge {
+    /// The arc from unit `a` to unit `b` (shorter than π), or `None` when it
+    /// is shorter than [`MIN_EDGE_ANGLE`] (it contributes nothing). No
+    /// trigonometry beyond one `atan2`: for unit vertices `sin γ = |a×b|` and
+    /// `cos γ = a·b`.
+    #[must_use]
+    pub fn new(a: DVec3, b: DVec3, weight: f64) -> Option<Self> {
+        let cross = a.cross(b);
+        let s = cross.length();
+        let arc = s.atan2(a.dot(b));
+        if arc < MIN_EDGE_ANGLE {
+            return None;
+        }
+        let normal = cross / s;
+        let tangent = normal.cross(a);
+        let c = a.dot(b);
+        // Normalise (s, c) so that sin² + cos² = 1 exactly as for `arc`.
+        let r = 1.0 / (s * s + c * c).sqrt(); // ≈ 1 for unit vertices: no overflow to guard
+        let geometry = EdgeGeometry { normal, tangent, arc, sin_arc: s * r, cos_arc: c * r };
+        Some(Self { start: a, end: b, geometry, weight })
+    }
+}
+
+/// Adds `weight · Σ_e w_e c_e B_{l,e}` of arbitrary weighted `edges` to the
+/// edge sums of `scratch` (not the solid angle: add `Σ w Ω` with
+/// [`ZonalScratch::add_solid_angle`]). With the solid angles of a set of
+/// polygons and the edges of their merged boundary, this equals accumulating
+/// the polygons one by one (`S_l` is linear in both; module docs). Dispatches
+/// like [`PolygonGeometry::accumulate`].
+///
+/// # Panics
+/// If `lobes.len()` differs from the count `scratch` was opened for.
+pub fn accumulate_edges(edges: &[Edge], lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+    if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
+        simd::dispatch(Small { edges, lobes, weight, scratch });
+    } else {
+        simd::dispatch(Batched { edges, lobes, weight, scratch });
+    }
+}
+
 /// Axis-independent preparation of one polygon, shared by all lobes.
 #[derive(Debug, Clone, Default)]
 pub struct PolygonGeometry {
     /// Unit vertices.
     pub vertices: SmallVec<[DVec3; 12]>,
-    /// Edge `e` runs from vertex `e` to `e+1` (mod M). Degenerate edges
-    /// (arc < [`MIN_EDGE_ANGLE`]) are dropped: they contribute nothing.
-    pub edges: SmallVec<[(usize, EdgeGeometry); 12]>,
+    /// Edge `e` runs from vertex `e` to `e+1` (mod M), weight 1. Degenerate
+    /// edges (arc < [`MIN_EDGE_ANGLE`]) are dropped: they contribute nothing.
+    pub edges: SmallVec<[Edge; 12]>,
     /// Signed solid angle `S_0`.
     pub solid_angle: f64,
 }
@@ -88,22 +144,7 @@ impl PolygonGeometry {
         self.vertices.extend_from_slice(w);
         self.edges.clear();
         let m = w.len();
-        for e in 0..m {
-            let (a, b) = (w[e], w[(e + 1) % m]);
-            let cross = a.cross(b);
-            let s = cross.length();
-            let arc = s.atan2(a.dot(b));
-            if arc < MIN_EDGE_ANGLE {
-                continue;
-            }
-            let normal = cross / s;
-            let tangent = normal.cross(a);
-            let c = a.dot(b);
-            // Normalise (s, c) so that sin² + cos² = 1 exactly as for `arc`.
-            let r = 1.0 / (s * s + c * c).sqrt(); // ≈ 1 for unit vertices: no overflow to guard
-
-            self.edges.push((e, EdgeGeometry { normal, tangent, arc, sin_arc: s * r, cos_arc: c * r }));
-        }
+        self.edges.extend((0..m).filter_map(|e| Edge::new(w[e], w[(e + 1) % m], 1.0)));
         self.solid_angle = solid_angle;
     }
 
@@ -131,11 +172,8 @@ impl PolygonGeometry {
     /// recurrence above (equal results to rounding; test
     /// `auto_dispatch_equals_batched`).
     pub fn accumulate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
-        if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
-            self.accumulate_small(lobes, weight, scratch);
-        } else {
-            self.accumulate_lobes(lobes, weight, scratch);
-        }
+        scratch.omega += weight * self.solid_angle;
+        accumulate_edges(&self.edges, lobes, weight, scratch);
     }
 
     /// [`Self::accumulate`] always in the baseline instantiation
@@ -143,14 +181,16 @@ impl PolygonGeometry {
     /// fused-kernel tests.
     #[cfg(test)]
     pub(crate) fn accumulate_separate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+        scratch.omega += weight * self.solid_angle;
+        let edges = &self.edges;
         if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
-            simd::dispatch_separate(Small { polygon: self, lobes, weight, scratch });
+            simd::dispatch_separate(Small { edges, lobes, weight, scratch });
         } else {
-            simd::dispatch_separate(Batched { polygon: self, lobes, weight, scratch });
+            simd::dispatch_separate(Batched { edges, lobes, weight, scratch });
         }
     }
 
-    /// [`Self::accumulate`] for `order ≤ 4` (at most 7 lobes, at most the
+    /// The kernel of [`accumulate_edges`] for `order ≤ 4` (at most 7 lobes, at most the
     /// `B_2` step): the recurrence written out to its first steps,
     ///
     /// ```text
@@ -160,17 +200,12 @@ impl PolygonGeometry {
     ///
     /// on fixed 8-wide lanes of lobes (structure of arrays), so every step is
     /// one vector operation and no Legendre table is needed (`P_1(t) = t`).
-    fn accumulate_small(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
-        simd::dispatch(Small { polygon: self, lobes, weight, scratch });
-    }
-
-    /// The small kernel, generic over how `a·b + c` rounds (`crate::simd`).
+    /// Generic over how `a·b + c` rounds (`crate::simd`).
     #[inline(always)]
-    fn accumulate_small_with<M: Madd>(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+    fn small_kernel<M: Madd>(edges: &[Edge], lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         const W: usize = 8;
         let (order, nl) = (scratch.order, scratch.nl);
         debug_assert!(order <= 4 && nl <= W && nl == lobes.len());
-        scratch.omega += weight * self.solid_angle;
         if order <= 1 {
             return;
         }
@@ -181,9 +216,8 @@ impl PolygonGeometry {
         let dot =
             |v: DVec3| -> [f64; W] { std::array::from_fn(|i| M::madd(lz[i], v.z, M::madd(ly[i], v.y, lx[i] * v.x))) };
         let (mut s0, mut s1, mut s2) = ([0.0f64; W], [0.0f64; W], [0.0f64; W]);
-        let m = self.vertices.len();
-        for &(e, ref g) in &self.edges {
-            let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
+        for edge in edges {
+            let (w0, w1, g, weight) = (edge.start, edge.end, &edge.geometry, weight * edge.weight);
             let gamma = g.arc;
             let (a, b, c) = (dot(w0), dot(g.tangent), dot(g.normal));
             for i in 0..W {
@@ -227,21 +261,20 @@ impl PolygonGeometry {
     /// # Panics
     /// If `lobes.len()` differs from the count `scratch` was opened for.
     fn accumulate_lobes(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
-        simd::dispatch(Batched { polygon: self, lobes, weight, scratch });
+        scratch.omega += weight * self.solid_angle;
+        simd::dispatch(Batched { edges: &self.edges, lobes, weight, scratch });
     }
 
     /// The batched kernel, generic over how `a·b + c` rounds (`crate::simd`).
     #[inline(always)]
-    fn accumulate_lobes_with<M: Madd>(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
+    fn batched_kernel<M: Madd>(edges: &[Edge], lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         const L: usize = LANES;
         let (order, nl) = (scratch.order, scratch.nl);
         assert_eq!(nl, lobes.len(), "ZonalScratch opened for {nl} lobes");
-        scratch.omega += weight * self.solid_angle;
         if order <= 1 {
             return;
         }
         let nb = order - 1; // B bands needed: 0 … order−2
-        let m = self.vertices.len();
         for first in (0..nl).step_by(L) {
             let count = L.min(nl - first);
             let (mut lx, mut ly, mut lz) = ([0.0f64; L], [0.0f64; L], [0.0f64; L]);
@@ -253,8 +286,8 @@ impl PolygonGeometry {
             };
             // Σ_e c_e B_{l,e} for this block of lanes.
             let mut acc = [[0.0f64; L]; MAX_ORDER];
-            for &(e, ref g) in &self.edges {
-                let (w0, w1) = (self.vertices[e], self.vertices[(e + 1) % m]);
+            for edge in edges {
+                let (w0, w1, g, weight) = (edge.start, edge.end, &edge.geometry, weight * edge.weight);
                 let gamma = g.arc;
                 let (a, b, mut c, z1) = (dot(w0), dot(g.tangent), dot(g.normal), dot(w1));
                 let (mut end, mut q) = ([0.0; L], [0.0; L]);
@@ -332,12 +365,10 @@ impl PolygonGeometry {
         // Σ_e c_e B_{l,e} for l = 0 … order−2.
         let mut sum_cb = [0.0f64; MAX_ORDER];
         let nb = order - 1; // number of B bands needed: 0 … order−2
-        let m = self.vertices.len();
         let mut p_first = [0.0f64; MAX_ORDER];
         let mut p_next = [0.0f64; MAX_ORDER];
-        for &(e, ref g) in &self.edges {
-            let w0 = self.vertices[e];
-            let w1 = self.vertices[(e + 1) % m];
+        for edge in &self.edges {
+            let (w0, w1, g) = (edge.start, edge.end, &edge.geometry);
             let a = omega.dot(w0);
             let b = omega.dot(g.tangent);
             let c = omega.dot(g.normal);
@@ -379,9 +410,9 @@ impl PolygonGeometry {
     }
 }
 
-/// [`PolygonGeometry::accumulate_small`] as a [`Kernel`] for `simd::dispatch`.
+/// The small kernel as a [`Kernel`] for `simd::dispatch`.
 struct Small<'a> {
-    polygon: &'a PolygonGeometry,
+    edges: &'a [Edge],
     lobes: &'a [DVec3],
     weight: f64,
     scratch: &'a mut ZonalScratch,
@@ -391,13 +422,13 @@ impl Kernel for Small<'_> {
     type Output = ();
     #[inline(always)]
     fn run<M: Madd>(self) {
-        self.polygon.accumulate_small_with::<M>(self.lobes, self.weight, self.scratch);
+        PolygonGeometry::small_kernel::<M>(self.edges, self.lobes, self.weight, self.scratch);
     }
 }
 
-/// [`PolygonGeometry::accumulate_lobes`] as a [`Kernel`] for `simd::dispatch`.
+/// The batched kernel as a [`Kernel`] for `simd::dispatch`.
 struct Batched<'a> {
-    polygon: &'a PolygonGeometry,
+    edges: &'a [Edge],
     lobes: &'a [DVec3],
     weight: f64,
     scratch: &'a mut ZonalScratch,
@@ -407,7 +438,7 @@ impl Kernel for Batched<'_> {
     type Output = ();
     #[inline(always)]
     fn run<M: Madd>(self) {
-        self.polygon.accumulate_lobes_with::<M>(self.lobes, self.weight, self.scratch);
+        PolygonGeometry::batched_kernel::<M>(self.edges, self.lobes, self.weight, self.scratch);
     }
 }
 
@@ -437,6 +468,12 @@ impl ZonalScratch {
             self.sum_cb.resize(need, 0.0);
         }
         self.sum_cb[..need].fill(0.0);
+    }
+
+    /// Adds `w·Ω` to `S_0` (the solid-angle half of accumulating a polygon
+    /// whose edges go through [`accumulate_edges`]).
+    pub fn add_solid_angle(&mut self, weighted_solid_angle: f64) {
+        self.omega += weighted_solid_angle;
     }
 
     /// The accumulated `Σ_j w_j S_l(P_j; ω_i)` into `out[l * nl + i]`

@@ -12,12 +12,14 @@
 //! on unnormalised vertices too, since a direction's length does not change
 //! which side of such a plane it is on.
 
+mod boundary;
 mod plane_tree;
 mod polygon;
 
-pub use plane_tree::{Leaf, PlaneNode, PlaneTree, Term, TreeScratch, split_by_tree};
+pub use boundary::{BoundaryMerger, SNAP_PARAM, WEIGHT_TOLERANCE};
+pub use plane_tree::{Leaf, NO_LABEL, NODE_LABEL_BASE, PlaneNode, PlaneTree, Term, TreeScratch, split_by_tree};
 
 pub use polygon::{
-    CONVEXITY_TOLERANCE, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
-    clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
+    CONVEXITY_TOLERANCE, Labels, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
+    clean_clipped, clean_clipped_labelled, clip_by_plane, clip_by_plane_labelled, signed_solid_angle, split_by_plane,
 };

@@ -54,6 +54,9 @@ pub struct Leaf {
 #[derive(Debug, Default)]
 pub struct TreeScratch {
     arena: Vec<DVec3>,
+    /// `labels[i]`: the plane carrying the edge from `arena[i]` to the next
+    /// vertex of its polygon (see [`TreeScratch::split_labelled`]).
+    labels: Vec<u32>,
     /// `(node, start, len, parent visit, child slot)` still to visit.
     stack: Vec<(u32, u32, u32, u32, u8)>,
     leaves: Vec<Leaf>,
@@ -85,6 +88,15 @@ struct Visit {
 /// No visit (absent child / no parent).
 const NONE: u32 = u32::MAX;
 
+/// Edge label meaning "on no known plane": such edges are never merged with
+/// others (`sphere::boundary`). Given to the edges of unlabelled input.
+pub const NO_LABEL: u32 = u32::MAX;
+
+/// Labels from this value on name tree nodes: an edge made by the split at
+/// node `id` is labelled `NODE_LABEL_BASE + id`. Callers' own labels must be
+/// below it.
+pub const NODE_LABEL_BASE: u32 = 1 << 31;
+
 /// At most this many distinct base values are tried by the node-level plan
 /// (0, 1 and the first leaf values met); any set gives the exact sum, more
 /// only find rarer savings at a higher planning cost.
@@ -113,6 +125,7 @@ impl TreeScratch {
     /// Forgets all pieces (keeps the buffers).
     pub fn clear(&mut self) {
         self.arena.clear();
+        self.labels.clear();
         self.leaves.clear();
         self.tops.clear();
         self.visits.clear();
@@ -130,6 +143,15 @@ impl TreeScratch {
     /// The terms of the last [`Self::plan`] as `(weight, polygon)`.
     pub fn planned(&self) -> impl Iterator<Item = (f64, &[DVec3])> {
         self.terms.iter().map(|t| (t.weight, self.term_piece(t)))
+    }
+
+    /// The terms of the last [`Self::plan_labelled`] as `(weight, polygon,
+    /// edge labels)`.
+    pub fn planned_labelled(&self) -> impl Iterator<Item = (f64, &[DVec3], &[u32])> {
+        self.terms.iter().map(|t| {
+            let r = t.start as usize..(t.start + t.len) as usize;
+            (t.weight, &self.arena[r.clone()], &self.labels[r])
+        })
     }
 
     /// The vertices of a planned term.
@@ -153,6 +175,19 @@ impl TreeScratch {
     /// "the whole light minus the shadowed leaves", fewer when the light
     /// spans a lit face and a shadowed one. O(leaves).
     pub fn plan(&mut self, whole: &[DVec3]) -> &[Term] {
+        self.labels.extend(std::iter::repeat_n(NO_LABEL, whole.len()));
+        self.plan_after_labels(whole)
+    }
+
+    /// [`Self::plan`] with the edge labels of `whole` (as given to
+    /// [`Self::split_labelled`]), for [`Self::planned_labelled`].
+    pub fn plan_labelled(&mut self, whole: &[DVec3], labels: &[u32]) -> &[Term] {
+        assert_eq!(whole.len(), labels.len(), "one label per edge");
+        self.labels.extend_from_slice(labels);
+        self.plan_after_labels(whole)
+    }
+
+    fn plan_after_labels(&mut self, whole: &[DVec3]) -> &[Term] {
         let whole_start = self.arena.len() as u32;
         self.arena.extend_from_slice(whole);
         let whole = Term { weight: 1.0, start: whole_start, len: whole.len() as u32 };
@@ -303,6 +338,24 @@ impl TreeScratch {
     /// Pieces are *not* normalised, cleaned or re-oriented; leaves with
     /// `V̄ = 0` are reported too.
     pub fn split<T: PlaneTree + ?Sized>(&mut self, tree: &T, root: u32, polygon: &[DVec3]) {
+        self.labels.extend(std::iter::repeat_n(NO_LABEL, polygon.len()));
+        self.split_after_labels(tree, root, polygon);
+    }
+
+    /// [`Self::split`] carrying edge labels: `labels[i]` names the plane of
+    /// the edge from `polygon[i]` to `polygon[i+1]` (below
+    /// [`NODE_LABEL_BASE`]); every piece's edges are labelled in the arena —
+    /// a cut edge keeps its label, an edge made by the split at node `id` is
+    /// `NODE_LABEL_BASE + id` — so edges of different pieces on one great
+    /// circle are found exactly (`sphere::boundary`). Vertices are the same,
+    /// bit for bit, as [`Self::split`]'s.
+    pub fn split_labelled<T: PlaneTree + ?Sized>(&mut self, tree: &T, root: u32, polygon: &[DVec3], labels: &[u32]) {
+        assert_eq!(polygon.len(), labels.len(), "one label per edge");
+        self.labels.extend_from_slice(labels);
+        self.split_after_labels(tree, root, polygon);
+    }
+
+    fn split_after_labels<T: PlaneTree + ?Sized>(&mut self, tree: &T, root: u32, polygon: &[DVec3]) {
         let start = self.arena.len() as u32;
         self.arena.extend_from_slice(polygon);
         let first_leaf = self.leaves.len() as u32;
@@ -338,8 +391,8 @@ impl TreeScratch {
                     // `self.dots` still holds this node's dot products.
                     let (s, m) = (start as usize, len as usize);
                     // Positive side first on the stack, so the negative child is visited first.
-                    let neg = self.side(s, m, false);
-                    let pos = self.side(s, m, true);
+                    let neg = self.side(s, m, false, NODE_LABEL_BASE + id);
+                    let pos = self.side(s, m, true, NODE_LABEL_BASE + id);
                     for (c, (child, (b, n))) in [(1u8, (children[1], pos)), (0u8, (children[0], neg))] {
                         if n >= 3 {
                             self.stack.push((child, b, n, me, c));
@@ -355,20 +408,27 @@ impl TreeScratch {
     /// Appends the side `n·d ≥ 0` (`positive`) or `n·d < 0` of the arena
     /// polygon `[s, s + m)` (dot products in `self.dots`) to the arena: the
     /// Sutherland–Hodgman pass of [`split_by_plane`](super::split_by_plane), bit for bit.
-    fn side(&mut self, s: usize, m: usize, positive: bool) -> (u32, u32) {
+    /// Edge labels follow the rule of
+    /// [`clip_by_plane_labelled`](super::clip_by_plane_labelled), the new
+    /// edge along this node's plane getting `plane`.
+    fn side(&mut self, s: usize, m: usize, positive: bool, plane: u32) -> (u32, u32) {
         let begin = self.arena.len();
-        let (mut prev, mut dp) = (self.arena[s + m - 1], self.dots[m - 1]);
+        let (mut prev, mut dp, mut lp) = (self.arena[s + m - 1], self.dots[m - 1], self.labels[s + m - 1]);
         for i in 0..m {
-            let (cur, dc) = (self.arena[s + i], self.dots[i]);
+            let (cur, dc, lc) = (self.arena[s + i], self.dots[i], self.labels[s + i]);
+            let keep = (dc >= 0.0) == positive;
             if (dp >= 0.0) != (dc >= 0.0) {
                 let t = dp / (dp - dc);
                 self.arena.push(prev + t * (cur - prev));
+                self.labels.push(if keep { lp } else { plane });
             }
-            if (dc >= 0.0) == positive {
+            if keep {
                 self.arena.push(cur);
+                self.labels.push(lc);
             }
             prev = cur;
             dp = dc;
+            lp = lc;
         }
         (begin as u32, (self.arena.len() - begin) as u32)
     }
@@ -499,6 +559,17 @@ mod tests {
         assert_eq!((scratch.arena.capacity(), scratch.stack.capacity(), scratch.leaves.capacity()), capacity);
     }
 
+    /// A quad around a random direction near +z.
+    fn random_quad(rng: &mut Pcg32) -> [DVec3; 4] {
+        let c = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 1.0);
+        [
+            c + DVec3::new(-0.4, -0.3, 0.0),
+            c + DVec3::new(0.5, -0.3, 0.1),
+            c + DVec3::new(0.4, 0.4, 0.0),
+            c + DVec3::new(-0.3, 0.3, -0.1),
+        ]
+    }
+
     /// The arena traversal yields exactly the pieces of a naive recursive
     /// split by [`split_by_plane`](super::split_by_plane) at every node (same order, same bits).
     #[test]
@@ -522,18 +593,61 @@ mod tests {
         for _ in 0..20 {
             let mut nodes = Vec::new();
             let root = random_tree(&mut rng, 6, &mut nodes);
-            let c = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, 1.0);
-            let quad = [
-                c + DVec3::new(-0.4, -0.3, 0.0),
-                c + DVec3::new(0.5, -0.3, 0.1),
-                c + DVec3::new(0.4, 0.4, 0.0),
-                c + DVec3::new(-0.3, 0.3, -0.1),
-            ];
+            let quad = random_quad(&mut rng);
             let mut want = Vec::new();
             naive(&nodes, root, quad.to_vec(), &mut want);
             let mut got = Vec::new();
             split_by_tree(nodes.as_slice(), root, &quad, &mut scratch, |v, p| got.push((v, p.to_vec())));
             assert_eq!(got, want);
+        }
+    }
+
+    /// Distance (as `|n̂·x̂|`) within which an edge endpoint counts as on its
+    /// labelled plane: clip intersections are on the plane to rounding.
+    const ON_PLANE: f64 = 1e-12;
+
+    /// Labelled splitting leaves the vertices bit-identical, and every
+    /// piece's edge lies on the plane its label names: an input edge's plane
+    /// (through the origin and its two input vertices) or a node's plane —
+    /// checked geometrically, independently of the labelling rule.
+    #[test]
+    fn labelled_split_names_the_plane_of_every_edge() {
+        let mut rng = Pcg32::new(9, 3);
+        let (mut plain, mut labelled) = (TreeScratch::default(), TreeScratch::default());
+        for _ in 0..20 {
+            let mut nodes = Vec::new();
+            let root = random_tree(&mut rng, 6, &mut nodes);
+            let quad = random_quad(&mut rng);
+            plain.clear();
+            plain.split(nodes.as_slice(), root, &quad);
+            labelled.clear();
+            labelled.split_labelled(nodes.as_slice(), root, &quad, &[0, 1, 2, 3]);
+            assert_eq!(plain.leaves(), labelled.leaves());
+            let plane = |label: u32| -> DVec3 {
+                if label >= NODE_LABEL_BASE {
+                    match nodes[(label - NODE_LABEL_BASE) as usize] {
+                        PlaneNode::Split { normal, .. } => normal.normalize(),
+                        PlaneNode::Leaf(_) => panic!("label {label} names a leaf"),
+                    }
+                } else {
+                    let i = label as usize;
+                    quad[i].cross(quad[(i + 1) % 4]).normalize()
+                }
+            };
+            let mut edges = 0;
+            for leaf in labelled.leaves() {
+                assert_eq!(plain.piece(leaf), labelled.piece(leaf));
+                let r = leaf.start as usize..(leaf.start + leaf.len) as usize;
+                let (v, l) = (&labelled.arena[r.clone()], &labelled.labels[r]);
+                for i in 0..v.len() {
+                    let n = plane(l[i]);
+                    for p in [v[i], v[(i + 1) % v.len()]] {
+                        assert!(n.dot(p.normalize()).abs() < ON_PLANE, "edge {i} is off plane {}", l[i]);
+                    }
+                    edges += 1;
+                }
+            }
+            assert!(edges > 12);
         }
     }
 

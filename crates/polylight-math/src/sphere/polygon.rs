@@ -293,6 +293,91 @@ pub fn clip_by_plane(v: &[DVec3], n: DVec3, out: &mut Verts) {
     }
 }
 
+/// [`clip_by_plane`] carrying **edge labels**: `labels[i]` names the plane
+/// that carries the edge from `v[i]` to `v[i+1]` (any caller-chosen ids), and
+/// `out_labels` receives the labels of `out`'s edges — a cut edge keeps its
+/// label, the new edge along the clipping plane gets `plane`. Same vertices,
+/// bit for bit, as [`clip_by_plane`]. Labels let the light step find edges
+/// of different pieces that lie on one great circle without comparing
+/// rounded normals (`sphere::boundary`).
+pub fn clip_by_plane_labelled(
+    v: &[DVec3],
+    labels: &[u32],
+    n: DVec3,
+    plane: u32,
+    out: &mut Verts,
+    out_labels: &mut Labels,
+) {
+    out.clear();
+    out_labels.clear();
+    let m = v.len();
+    if m == 0 {
+        return;
+    }
+    let (mut prev, mut lp) = (v[m - 1], labels[m - 1]);
+    let mut dp = n.dot(prev);
+    for (&cur, &lc) in v.iter().zip(labels) {
+        let dc = n.dot(cur);
+        if (dp >= 0.0) != (dc >= 0.0) {
+            let t = dp / (dp - dc);
+            out.push(prev + t * (cur - prev));
+            // Entering: the rest of the cut edge; leaving: along the plane.
+            out_labels.push(if dc >= 0.0 { lp } else { plane });
+        }
+        if dc >= 0.0 {
+            out.push(cur);
+            out_labels.push(lc);
+        }
+        prev = cur;
+        lp = lc;
+        dp = dc;
+    }
+}
+
+/// Edge labels of a polygon, parallel to its [`Verts`].
+pub type Labels = SmallVec<[u32; 16]>;
+
+/// [`clean_clipped`] carrying edge labels (see [`clip_by_plane_labelled`]),
+/// **without re-orienting**: returns the *signed* solid angle (negative for
+/// a clockwise polygon) or `None` as [`clean_clipped`] does. A merged vertex
+/// hands its outgoing label to the vertex before it (the tiny edge between
+/// them vanishes; the edge that remains is the next one).
+pub fn clean_clipped_labelled(v: &mut Verts, labels: &mut Labels) -> Option<f64> {
+    debug_assert_eq!(v.len(), labels.len());
+    for d in v.iter_mut() {
+        *d = d.normalize_or_zero();
+    }
+    if v.contains(&DVec3::ZERO) {
+        // A vertex at the viewpoint: the edges around it are on no single
+        // plane any more, so none of this polygon's edges is merged.
+        v.retain(|d| *d != DVec3::ZERO);
+        labels.clear();
+        labels.extend(std::iter::repeat_n(super::NO_LABEL, v.len()));
+    }
+    let mut i = 0;
+    while v.len() > 1 && i < v.len() {
+        let j = (i + 1) % v.len();
+        if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
+            labels[i] = labels[j];
+            v.remove(j);
+            labels.remove(j);
+            if j < i {
+                i -= 1;
+            }
+        } else {
+            i += 1;
+        }
+    }
+    if v.len() < 3 {
+        return None;
+    }
+    let omega = signed_solid_angle(v);
+    if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
+        return None;
+    }
+    Some(omega)
+}
+
 /// One-pass two-sided Sutherland–Hodgman split (§2.4 step 4): vertices with
 /// `n·d < 0` go to `neg`, `n·d ≥ 0` to `pos`, and each crossing point to both.
 pub fn split_by_plane(v: &[DVec3], n: DVec3, neg: &mut Verts, pos: &mut Verts) {
