@@ -26,9 +26,8 @@
 //! `Σ_j V̄_j I(P_j) = I(P) − Σ_j (1 − V̄_j) I(P_j)`, and the same holds inside
 //! every face piece `Q_f` and every tree node's polygon: it may be integrated
 //! once with a base weight `c`, leaving only its pieces with `V̄ ≠ c`. The
-//! light step picks the rebasings that integrate the fewest polygons
-//! (`TreeScratch::plan`; per face below n = 8, at every node from
-//! [`NODE_LEVEL_PLAN_MIN_ORDER`] on): a vertex that sees the whole light costs
+//! light step picks, per face, the rebasings that integrate the fewest
+//! polygons (`TreeScratch::plan`): a vertex that sees the whole light costs
 //! one polygon however many faces and leaves the light crosses, one in full
 //! shadow none.
 //!
@@ -149,22 +148,21 @@ impl PieceIntegrator {
     }
 }
 
-/// From this SH order on, the `bspvt` light step plans its integrals at
-/// every tree node (`TreeScratch::set_node_level_plan`) rather than per
-/// face. On the dragon it cuts the integrals per vertex from 2.42 to 2.18;
-/// at n = 4 its bookkeeping cost more than that saved (perf: 9 % of the
-/// frame), at n = 16 one A/B run gave proposed / unshadowed 1.91–1.96 with it
-/// and 2.00–2.02 without (`polylight bench`); at n = 8 the difference was
-/// within the noise.
-pub const NODE_LEVEL_PLAN_MIN_ORDER: usize = 8;
-
 /// From this SH order on, the `bspvt` light step integrates the **merged
 /// boundary** of its weighted pieces (`sphere::BoundaryMerger`): edges of
 /// different pieces on one great circle are summed by weight, so an edge
 /// between two pieces of equal weight vanishes and consecutive arcs of one
 /// light edge become one. The pieces' solid angles are still added one by
 /// one. Exact (module docs of `sphere::boundary`); on the dragon it cuts the
-/// edges integrated per visible vertex from 8.85 to ≈ 7.2 (`polylight bench`).
+/// edges integrated per visible vertex from 9.76 to 7.22 (`polylight bench`).
+/// At n = 4 the merging cost more than the 2.5 edges it saved (four
+/// alternating runs: 52–55 ms with per-piece edges, 59–72 ms merged).
+///
+/// The merged boundary is the same whichever exact plan produced the
+/// polygons, so the light step keeps the cheap per-face plan and not
+/// `TreeScratch::set_node_level_plan` (2.18 instead of 2.42 polygons, but
+/// its dynamic programme cost more than the solid angles it saved: n = 8
+/// frames 98–108 ms without it, 106–126 ms with it, three alternating runs).
 pub const EDGE_MERGE_MIN_ORDER: usize = 8;
 
 /// Edge labels of the light step (`TreeScratch::split_labelled`): light
@@ -209,11 +207,9 @@ impl LightStepScratch {
     /// Buffers for SH order `order`.
     #[must_use]
     pub fn new(order: usize) -> Self {
-        let mut tree = TreeScratch::default();
-        tree.set_node_level_plan(order >= NODE_LEVEL_PLAN_MIN_ORDER);
         Self {
             integrator: PieceIntegrator::new(order),
-            tree,
+            tree: TreeScratch::default(),
             light: Verts::new(),
             light_labels: Labels::new(),
             clip: [Verts::new(), Verts::new()],
