@@ -374,8 +374,8 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
         }
     }
     stats.pieces = pieces.leaves().len() as u32;
-    pieces.plan_labelled(light, light_labels);
-    if integrator.order >= EDGE_MERGE_MIN_ORDER {
+    // One polygon (most vertices: the whole light) has nothing to merge.
+    if pieces.plan_labelled(light, light_labels).len() > 1 && integrator.order >= EDGE_MERGE_MIN_ORDER {
         for (weight, piece, labels) in pieces.planned_labelled() {
             integrator.add_for_merging(piece, labels, weight, &mut stats);
         }
