@@ -84,6 +84,7 @@ impl Edge {
     /// trigonometry beyond one `atan2`: for unit vertices `sin γ = |a×b|` and
     /// `cos γ = a·b`.
     #[must_use]
+    #[inline]
     pub fn new(a: DVec3, b: DVec3, weight: f64) -> Option<Self> {
         let cross = a.cross(b);
         let s = cross.length();
@@ -144,7 +145,11 @@ impl PolygonGeometry {
         self.vertices.extend_from_slice(w);
         self.edges.clear();
         let m = w.len();
-        self.edges.extend((0..m).filter_map(|e| Edge::new(w[e], w[(e + 1) % m], 1.0)));
+        for e in 0..m {
+            if let Some(edge) = Edge::new(w[e], w[(e + 1) % m], 1.0) {
+                self.edges.push(edge);
+            }
+        }
         self.solid_angle = solid_angle;
     }
 
