@@ -97,19 +97,25 @@ fn bench(args: &PaperArgs, methods: &[ShMethod], threads: usize) -> Result<()> {
     for r in &rows {
         let f = r.light_ms + r.view_ms;
         println!(
-            "| {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {} | {} | {:.2} | {:.2} | {:.2} |",
             r.method.name(),
             r.order,
             r.light_ms,
             r.view_ms,
             f,
             r.gather_ms,
-            f / frame(ShMethod::Wang, r.order),
-            f / frame(ShMethod::Unshadowed, r.order),
+            ratio(f, frame(ShMethod::Wang, r.order), 3),
+            ratio(f, frame(ShMethod::Unshadowed, r.order), 2),
             r.pieces,
             r.integrated,
             r.edges
         );
     }
     Ok(())
+}
+
+/// `a / b` with `digits` decimals, or "–" when `b` was not measured (its
+/// method not in `--methods`).
+fn ratio(a: f64, b: f64, digits: usize) -> String {
+    if b.is_finite() { format!("{:.digits$}", a / b) } else { "–".to_string() }
 }
