@@ -109,10 +109,15 @@ impl BoundaryMerger {
                 }
                 continue;
             }
-            // Parameter along the circle: θ about n from the first edge's
-            // midpoint c, as tan(θ/2) = (t·x)/(1 + c·x) — monotone for
-            // |θ| < π, i.e. over any set of arcs inside one light polygon.
-            let (a, b) = (group[0].start, group[0].end);
+            // Parameter along the circle: θ about n from the midpoint c of
+            // the group's longest edge (its normal is the most accurate), as
+            // tan(θ/2) = (t·x)/(1 + c·x) — monotone for |θ| < π, i.e. over
+            // any set of arcs inside one light polygon.
+            let longest = group
+                .iter()
+                .max_by(|x, y| x.start.cross(x.end).length_squared().total_cmp(&y.start.cross(y.end).length_squared()))
+                .expect("non-empty group");
+            let (a, b) = (longest.start, longest.end);
             let n = a.cross(b);
             let c = (a + b).normalize_or_zero();
             let t = n.normalize_or_zero().cross(c);
@@ -197,6 +202,27 @@ mod tests {
         let forward = s.distance(e) < 1e-15 && t.distance(f) < 1e-15;
         let backward = s.distance(f) < 1e-15 && t.distance(e) < 1e-15;
         assert!((forward && (*w - 0.75).abs() < 1e-15) || (backward && (*w + 0.75).abs() < 1e-15), "{middle:?}");
+    }
+
+    /// A tiny first edge (imprecise normal) does not spoil the ordering:
+    /// four consecutive arcs of one circle, the first 1e-11 rad long, merge
+    /// into one arc from the first start to the last end.
+    #[test]
+    fn consecutive_arcs_merge_whatever_their_order_and_length() {
+        let p = |t: f64| DVec3::new(t.cos(), t.sin(), 0.0);
+        let cuts = [0.3, 0.3 + 1e-11, 0.7, 1.1, 1.6];
+        let mut m = BoundaryMerger::default();
+        for k in [0usize, 3, 1, 2] {
+            m.push_polygon(&[p(cuts[k]), p(cuts[k + 1])], &[7, NO_LABEL], 0.5);
+        }
+        let mut out = Vec::new();
+        m.merge(|s, t, w| out.push((s, t, w)));
+        // The labelled arcs merge into one; the four unlabelled return arcs pass through.
+        let merged: Vec<_> =
+            out.iter().filter(|(s, t, _)| s.distance(p(0.3)) < 1e-15 && t.distance(p(1.6)) < 1e-15).collect();
+        assert_eq!(merged.len(), 1, "{out:?}");
+        assert_eq!(merged[0].2, 0.5);
+        assert_eq!(out.len(), 1 + 4);
     }
 
     #[test]
