@@ -18,13 +18,13 @@
 //! for any thread count.
 
 use crate::brdf::sh_projection::BrdfShTable;
-use crate::integrator::sh::{LightStepScratch, LightStepStats, light_sh_bspvt, light_sh_unshadowed, view_angles};
+use crate::integrator::sh::{LightStepScratch, LightStepStats, light_zonal_bspvt, light_zonal_unshadowed, view_angles};
 use crate::scene::Scene;
 use crate::visibility::bspvt::{Bspvt, NodeRef};
 use crate::visibility::sh_visibility::ShVisibility;
 use glam::DVec3;
 use polylight_math::frame::Frame;
-use polylight_math::sh::{GauntTable, MAX_ORDER, angle_multiples};
+use polylight_math::sh::{GauntTable, LobeSet, MAX_ORDER, angle_multiples};
 use polylight_math::sphere::{PlaneNode, PlaneTree};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -284,36 +284,41 @@ pub fn light_step_into(
             let mut pending: Vec<(usize, usize, usize)> = Vec::new();
             let (mut ell, mut vis, mut prod) =
                 (vec![[0.0; WANG_LANES]; n2], vec![[0.0; WANG_LANES]; n2], vec![[0.0; WANG_LANES]; n2]);
+            // Zonal integrals awaiting the lobe-to-SH transform, ZONAL_LANES at a time.
+            let nz = 2 * order - 1;
+            let mut zonal = ZonalLanes::new(order * nz, n2);
             let mut stats = LightStepStats::default();
             for (s, &v) in verts.iter().enumerate() {
                 let v = v as usize;
                 let x = scene.positions()[v];
                 let frame = Frame::from_normal(scene.normals()[v]);
                 for (j, light) in lights.iter().enumerate() {
-                    let o = &mut out[s * stride + j * n2..s * stride + (j + 1) * n2];
+                    let slot = s * stride + j * n2;
                     lit[s * nl + j] = light.illuminates(x);
                     if !lit[s * nl + j] {
-                        o.fill(0.0);
+                        out[slot..slot + n2].fill(0.0);
                         continue;
                     }
-                    match method {
-                        ShMethod::Unshadowed => {
-                            stats = stats + light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
-                        }
-                        ShMethod::Bspvt => {
-                            let trees = inputs.trees.expect("checked");
-                            let roots = std::array::from_fn(|f| trees.root(v, f));
-                            let tv = tree_view.as_ref().expect("checked");
-                            stats = stats + light_sh_bspvt(x, &frame, light.vertices(), tv, &roots, &mut scratch, o);
-                        }
-                        ShMethod::Wang => {
-                            // ℓ now; the Gaunt product for WANG_LANES pairs at once below.
-                            stats = stats + light_sh_unshadowed(x, &frame, light.vertices(), &mut scratch, o);
-                            pending.push((s, j, v));
-                        }
+                    stats = stats
+                        + match method {
+                            ShMethod::Unshadowed | ShMethod::Wang => {
+                                light_zonal_unshadowed(x, &frame, light.vertices(), &mut scratch)
+                            }
+                            ShMethod::Bspvt => {
+                                let trees = inputs.trees.expect("checked");
+                                let roots = std::array::from_fn(|f| trees.root(v, f));
+                                let tv = tree_view.as_ref().expect("checked");
+                                light_zonal_bspvt(x, &frame, light.vertices(), tv, &roots, &mut scratch)
+                            }
+                        };
+                    zonal.push(scratch.zonal(), slot, order, out);
+                    if method == ShMethod::Wang {
+                        // ℓ once transformed; the Gaunt product for WANG_LANES pairs at once below.
+                        pending.push((s, j, v));
                     }
                 }
             }
+            zonal.flush(order, out);
             if method == ShMethod::Wang {
                 let (vsh, g) = (inputs.visibility_sh.expect("checked"), gaunt.expect("checked"));
                 for block in pending.chunks(WANG_LANES) {
@@ -344,6 +349,53 @@ pub fn light_step_into(
     let stats = per_chunk.into_iter().fold(LightStepStats::default(), |a, b| a + b);
     (cache.method, cache.order, cache.lights, cache.stats) = (method, order, nl, stats);
     Ok(())
+}
+
+/// Light-step results whose lobe-to-SH transform is batched
+/// (`LobeSet::sh_from_zonal_lanes`, bit-identical to one at a time): at
+/// n = 16 the band blocks are ≈ 50 KB and one pass per vertex was bound by
+/// L2 bandwidth (perf: 10 % of an n = 16 frame).
+pub const ZONAL_LANES: usize = 4;
+
+/// Up to [`ZONAL_LANES`] zonal vectors and where their SH vectors go.
+struct ZonalLanes {
+    zonal: Vec<[f64; ZONAL_LANES]>,
+    sh: Vec<[f64; ZONAL_LANES]>,
+    slots: Vec<usize>,
+}
+
+impl ZonalLanes {
+    fn new(zonal_len: usize, n2: usize) -> Self {
+        Self { zonal: vec![[0.0; ZONAL_LANES]; zonal_len], sh: vec![[0.0; ZONAL_LANES]; n2], slots: Vec::new() }
+    }
+
+    /// Queues `zonal` for the SH vector at `out[slot..slot + order²]`.
+    fn push(&mut self, zonal: &[f64], slot: usize, order: usize, out: &mut [f64]) {
+        let lane = self.slots.len();
+        for (z, v) in self.zonal.iter_mut().zip(zonal) {
+            z[lane] = *v;
+        }
+        self.slots.push(slot);
+        if self.slots.len() == ZONAL_LANES {
+            self.flush(order, out);
+        }
+    }
+
+    /// Transforms and writes everything queued (unused lanes hold stale
+    /// values whose results are discarded).
+    fn flush(&mut self, order: usize, out: &mut [f64]) {
+        if self.slots.is_empty() {
+            return;
+        }
+        LobeSet::shared().sh_from_zonal_lanes(order, &self.zonal, 2 * order - 1, &mut self.sh);
+        let n2 = order * order;
+        for (lane, &slot) in self.slots.iter().enumerate() {
+            for (o, c) in out[slot..slot + n2].iter_mut().zip(&self.sh) {
+                *o = c[lane];
+            }
+        }
+        self.slots.clear();
+    }
 }
 
 /// The view step: radiance of every cached vertex seen from `eye`, written

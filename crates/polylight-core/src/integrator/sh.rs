@@ -140,11 +140,10 @@ impl PieceIntegrator {
         stats.edges += merged.len() as u32;
     }
 
-    /// The SH vector (in the fixed frame) of everything added.
-    fn finish(&mut self, out: &mut [f64]) {
-        let n = self.order;
+    /// The zonal integrals `S_l(F ω_i)` of everything added, into
+    /// `zonal_out` (band-major, `order × (2·order − 1)`).
+    fn finish_zonal(&mut self) {
         self.zonal.finish(&mut self.zonal_out);
-        LobeSet::shared().sh_from_zonal(n, &self.zonal_out, 2 * n - 1, out);
     }
 }
 
@@ -224,6 +223,20 @@ impl LightStepScratch {
         self.integrator.order
     }
 
+    /// The zonal integrals of the last `light_zonal_*` step: `S_l` along
+    /// the shared lobes (in the fixed frame) at `[l · (2·order − 1) + i]`,
+    /// the input of `LobeSet::sh_from_zonal`.
+    #[must_use]
+    pub fn zonal(&self) -> &[f64] {
+        &self.integrator.zonal_out
+    }
+
+    /// The SH vector of the last `light_zonal_*` step into `out` (`order²`).
+    fn sh_from_zonal(&self, out: &mut [f64]) {
+        let n = self.order();
+        LobeSet::shared().sh_from_zonal(n, self.zonal(), 2 * n - 1, out);
+    }
+
     /// Opens a light step at `x` with fixed frame `frame`: the light polygon
     /// `light` (world positions) as directions from `x`, clipped to the
     /// horizon (`n·d ≥ 0`) once, in world space — clipping commutes with the
@@ -276,12 +289,27 @@ pub fn light_sh_unshadowed(
     scratch: &mut LightStepScratch,
     out: &mut [f64],
 ) -> LightStepStats {
+    let stats = light_zonal_unshadowed(x, frame, light, scratch);
+    scratch.sh_from_zonal(out);
+    stats
+}
+
+/// [`light_sh_unshadowed`] stopped before the lobe-to-SH transform: the
+/// zonal integrals are left in [`LightStepScratch::zonal`] (the frame
+/// renderer transforms several vertices at once,
+/// `LobeSet::sh_from_zonal_lanes`).
+pub fn light_zonal_unshadowed(
+    x: DVec3,
+    frame: &Frame,
+    light: &[DVec3],
+    scratch: &mut LightStepScratch,
+) -> LightStepStats {
     let mut stats = LightStepStats::default();
     if scratch.begin(x, frame, light) {
         stats.pieces = 1;
         scratch.integrator.add(&scratch.light, 1.0, &mut stats);
     }
-    scratch.integrator.finish(out);
+    scratch.integrator.finish_zonal();
     stats
 }
 
@@ -354,9 +382,24 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
     scratch: &mut LightStepScratch,
     out: &mut [f64],
 ) -> LightStepStats {
+    let stats = light_zonal_bspvt(x, frame, light, tree, roots, scratch);
+    scratch.sh_from_zonal(out);
+    stats
+}
+
+/// [`light_sh_bspvt`] stopped before the lobe-to-SH transform (see
+/// [`light_zonal_unshadowed`]).
+pub fn light_zonal_bspvt<T: PlaneTree + ?Sized>(
+    x: DVec3,
+    frame: &Frame,
+    light: &[DVec3],
+    tree: &T,
+    roots: &[u32; 6],
+    scratch: &mut LightStepScratch,
+) -> LightStepStats {
     let mut stats = LightStepStats::default();
     if !scratch.begin(x, frame, light) {
-        scratch.integrator.finish(out);
+        scratch.integrator.finish_zonal();
         return stats;
     }
     let LightStepScratch { integrator, tree: pieces, light, light_labels, clip, clip_labels, .. } = scratch;
@@ -385,7 +428,7 @@ pub fn light_sh_bspvt<T: PlaneTree + ?Sized>(
             integrator.add(piece, weight, &mut stats);
         }
     }
-    integrator.finish(out);
+    integrator.finish_zonal();
     stats
 }
 

@@ -194,6 +194,26 @@ impl LobeSet {
         simd::dispatch(FromZonal { lobes: self, order, zonal, stride, out });
     }
 
+    /// [`Self::sh_from_zonal`] for `B` independent inputs at once,
+    /// coefficient-major: `zonal[l * stride + i][v]` → `out[k][v]`. Each
+    /// block entry is loaded once for all `B` inputs (the band blocks are
+    /// ≈ 50 KB at n = 16, so one pass per vertex is bound by L2 bandwidth),
+    /// and lane `v` does exactly [`Self::sh_from_zonal`]'s operations in the
+    /// same order: results are bit-identical.
+    ///
+    /// # Panics
+    /// If `order` exceeds [`LobeSet::order`].
+    pub fn sh_from_zonal_lanes<const B: usize>(
+        &self,
+        order: usize,
+        zonal: &[[f64; B]],
+        stride: usize,
+        out: &mut [[f64; B]],
+    ) {
+        assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
+        simd::dispatch(FromZonalLanes { lobes: self, order, zonal, stride, out });
+    }
+
     /// [`Self::sh_from_zonal`] by the row-major blocks, one dot product per
     /// coefficient: the straightforward form, kept as the test reference for
     /// the streamed column form.
@@ -259,6 +279,44 @@ impl Kernel for FromZonal<'_> {
             }
             if r0 < ws {
                 from_zonal_chunk::<FROM_ZONAL_TAIL, M>(cols, ws, r0, z, o);
+            }
+        }
+    }
+}
+
+/// [`LobeSet::sh_from_zonal_lanes`] as a [`Kernel`]: [`FROM_ZONAL_TAIL`]
+/// outputs × `B` lanes in registers per pass over a band's columns.
+struct FromZonalLanes<'a, const B: usize> {
+    lobes: &'a LobeSet,
+    order: usize,
+    zonal: &'a [[f64; B]],
+    stride: usize,
+    out: &'a mut [[f64; B]],
+}
+
+impl<const B: usize> Kernel for FromZonalLanes<'_, B> {
+    type Output = ();
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        const C: usize = FROM_ZONAL_TAIL;
+        let FromZonalLanes { lobes, order, zonal, stride, out } = self;
+        for l in 0..order {
+            let (w, ws) = (2 * l + 1, column_stride(l));
+            let cols = &lobes.columns[l][..w * ws];
+            let z = &zonal[l * stride..l * stride + w];
+            let o = &mut out[l * l..l * l + w];
+            for r0 in (0..ws).step_by(C) {
+                let mut acc = [[0.0f64; B]; C];
+                for (i, zi) in z.iter().enumerate() {
+                    let col: &[f64; C] = cols[i * ws + r0..i * ws + r0 + C].try_into().expect("padded column chunk");
+                    for r in 0..C {
+                        for v in 0..B {
+                            acc[r][v] = M::madd(col[r], zi[v], acc[r][v]);
+                        }
+                    }
+                }
+                let n = C.min(w - r0);
+                o[r0..r0 + n].copy_from_slice(&acc[..n]);
             }
         }
     }
@@ -460,6 +518,30 @@ mod tests {
                         "n={order} k={k}: {got} vs {}",
                         want[k]
                     );
+                }
+            }
+        }
+    }
+
+    /// The lane form is bit-identical to one input at a time, for a full
+    /// and a partly filled set of lanes, at every order.
+    #[test]
+    fn sh_from_zonal_lanes_is_bit_identical_per_lane() {
+        const B: usize = 4;
+        let s = LobeSet::shared();
+        let mut rng = crate::rng::Pcg32::new(32, 8);
+        let nl = 2 * MAX_ORDER - 1;
+        for order in 1..=MAX_ORDER {
+            let inputs: Vec<Vec<f64>> =
+                (0..B).map(|_| (0..order * nl).map(|_| rng.next_f64() - 0.5).collect()).collect();
+            let lanes: Vec<[f64; B]> = (0..order * nl).map(|k| std::array::from_fn(|v| inputs[v][k])).collect();
+            let mut got = vec![[0.0; B]; order * order];
+            s.sh_from_zonal_lanes(order, &lanes, nl, &mut got);
+            for (v, input) in inputs.iter().enumerate() {
+                let mut want = vec![0.0; order * order];
+                s.sh_from_zonal(order, input, nl, &mut want);
+                for k in 0..order * order {
+                    assert_eq!(got[k][v].to_bits(), want[k].to_bits(), "n={order} lane {v} k={k}");
                 }
             }
         }
