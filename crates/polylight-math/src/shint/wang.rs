@@ -112,11 +112,7 @@ impl Edge {
 /// # Panics
 /// If `lobes.len()` differs from the count `scratch` was opened for.
 pub fn accumulate_edges(edges: &[Edge], lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
-    if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
-        simd::dispatch(Small { edges, lobes, weight, scratch });
-    } else {
-        simd::dispatch(Batched { edges, lobes, weight, scratch });
-    }
+    simd::dispatch(EdgeSums { edges, lobes, weight, scratch, batched_only: false });
 }
 
 /// Axis-independent preparation of one polygon, shared by all lobes.
@@ -187,12 +183,7 @@ impl PolygonGeometry {
     #[cfg(test)]
     pub(crate) fn accumulate_separate(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         scratch.omega += weight * self.solid_angle;
-        let edges = &self.edges;
-        if scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
-            simd::dispatch_separate(Small { edges, lobes, weight, scratch });
-        } else {
-            simd::dispatch_separate(Batched { edges, lobes, weight, scratch });
-        }
+        simd::dispatch_separate(EdgeSums { edges: &self.edges, lobes, weight, scratch, batched_only: false });
     }
 
     /// The kernel of [`accumulate_edges`] for `order ≤ 4` (at most 7 lobes, at most the
@@ -267,7 +258,7 @@ impl PolygonGeometry {
     /// If `lobes.len()` differs from the count `scratch` was opened for.
     fn accumulate_lobes(&self, lobes: &[DVec3], weight: f64, scratch: &mut ZonalScratch) {
         scratch.omega += weight * self.solid_angle;
-        simd::dispatch(Batched { edges: &self.edges, lobes, weight, scratch });
+        simd::dispatch(EdgeSums { edges: &self.edges, lobes, weight, scratch, batched_only: true });
     }
 
     /// The batched kernel, generic over how `a·b + c` rounds (`crate::simd`).
@@ -415,35 +406,27 @@ impl PolygonGeometry {
     }
 }
 
-/// The small kernel as a [`Kernel`] for `simd::dispatch`.
-struct Small<'a> {
+/// The edge sums of [`accumulate_edges`] as a [`Kernel`] for
+/// `simd::dispatch`: the small kernel for `order ≤ SMALL_KERNEL_MAX_ORDER`
+/// unless `batched_only`, the batched one otherwise.
+struct EdgeSums<'a> {
     edges: &'a [Edge],
     lobes: &'a [DVec3],
     weight: f64,
     scratch: &'a mut ZonalScratch,
+    batched_only: bool,
 }
 
-impl Kernel for Small<'_> {
+impl Kernel for EdgeSums<'_> {
     type Output = ();
     #[inline(always)]
     fn run<M: Madd>(self) {
-        PolygonGeometry::small_kernel::<M>(self.edges, self.lobes, self.weight, self.scratch);
-    }
-}
-
-/// The batched kernel as a [`Kernel`] for `simd::dispatch`.
-struct Batched<'a> {
-    edges: &'a [Edge],
-    lobes: &'a [DVec3],
-    weight: f64,
-    scratch: &'a mut ZonalScratch,
-}
-
-impl Kernel for Batched<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn run<M: Madd>(self) {
-        PolygonGeometry::batched_kernel::<M>(self.edges, self.lobes, self.weight, self.scratch);
+        let EdgeSums { edges, lobes, weight, scratch, batched_only } = self;
+        if !batched_only && scratch.order <= super::SMALL_KERNEL_MAX_ORDER {
+            PolygonGeometry::small_kernel::<M>(edges, lobes, weight, scratch);
+        } else {
+            PolygonGeometry::batched_kernel::<M>(edges, lobes, weight, scratch);
+        }
     }
 }
 
