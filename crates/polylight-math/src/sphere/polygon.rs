@@ -72,7 +72,7 @@ impl SphericalPolygon {
             }
             v.push(*d / len);
         }
-        merge_near_duplicates(&mut v);
+        merge_near_duplicates(&mut v, None);
         if v.len() < 3 {
             return Err(PolygonError::TooFewVertices(v.len()));
         }
@@ -166,13 +166,40 @@ impl SphericalPolygon {
 /// when fewer than 3 vertices or less than [`MIN_SOLID_ANGLE`] remain. The
 /// allocation-free core of [`SphericalPolygon::from_clipped`], for hot loops.
 pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
+    let omega = clean(v, None)?;
+    if omega < 0.0 {
+        v.reverse();
+    }
+    Some(omega.abs())
+}
+
+/// [`clean_clipped`] carrying edge labels (see [`clip_by_plane_labelled`]),
+/// **without re-orienting**: returns the *signed* solid angle (negative for
+/// a clockwise polygon) or `None` as [`clean_clipped`] does. A merged vertex
+/// hands its outgoing label to the vertex before it (the tiny edge between
+/// them vanishes; the edge that remains is the next one).
+pub fn clean_clipped_labelled(v: &mut Verts, labels: &mut Labels) -> Option<f64> {
+    debug_assert_eq!(v.len(), labels.len());
+    clean(v, Some(labels))
+}
+
+/// The shared core of [`clean_clipped`] and [`clean_clipped_labelled`]:
+/// normalise, drop zero vectors, merge near-duplicates (keeping `labels`
+/// parallel), and return the signed solid angle.
+fn clean(v: &mut Verts, mut labels: Option<&mut Labels>) -> Option<f64> {
     for d in v.iter_mut() {
         *d = d.normalize_or_zero();
     }
     if v.contains(&DVec3::ZERO) {
         v.retain(|d| *d != DVec3::ZERO);
+        if let Some(labels) = labels.as_deref_mut() {
+            // A vertex at the viewpoint: the edges around it are on no single
+            // plane any more, so none of this polygon's edges is merged.
+            labels.clear();
+            labels.extend(std::iter::repeat_n(super::NO_LABEL, v.len()));
+        }
     }
-    merge_near_duplicates(v);
+    merge_near_duplicates(v, labels);
     if v.len() < 3 {
         return None;
     }
@@ -180,19 +207,21 @@ pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
     if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
         return None;
     }
-    if omega < 0.0 {
-        v.reverse();
-    }
-    Some(omega.abs())
+    Some(omega)
 }
 
 /// Removes consecutive (cyclically) unit vertices closer than
 /// [`MERGE_ANGLE`], measured by chord length (`2 sin(θ/2) ≈ θ` at that scale).
-fn merge_near_duplicates(v: &mut Verts) {
+/// With `labels`, a removed vertex's outgoing label passes to the one before.
+fn merge_near_duplicates(v: &mut Verts, mut labels: Option<&mut Labels>) {
     let mut i = 0;
     while v.len() > 1 && i < v.len() {
         let j = (i + 1) % v.len();
         if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
+            if let Some(labels) = labels.as_deref_mut() {
+                labels[i] = labels[j];
+                labels.remove(j);
+            }
             v.remove(j);
             if j < i {
                 i -= 1;
@@ -272,25 +301,7 @@ pub(crate) fn signed_solid_angle_per_triangle(v: &[DVec3]) -> f64 {
 /// Intersections `p0 + t (p1 − p0)`, `t = d0 / (d0 − d1)`, lie on the chord,
 /// hence on the great circle through `p0`, `p1`.
 pub fn clip_by_plane(v: &[DVec3], n: DVec3, out: &mut Verts) {
-    out.clear();
-    let m = v.len();
-    if m == 0 {
-        return;
-    }
-    let mut prev = v[m - 1];
-    let mut dp = n.dot(prev);
-    for &cur in v {
-        let dc = n.dot(cur);
-        if (dp >= 0.0) != (dc >= 0.0) {
-            let t = dp / (dp - dc);
-            out.push(prev + t * (cur - prev));
-        }
-        if dc >= 0.0 {
-            out.push(cur);
-        }
-        prev = cur;
-        dp = dc;
-    }
+    sutherland_hodgman(v, None, n, super::NO_LABEL, out);
 }
 
 /// [`clip_by_plane`] carrying **edge labels**: `labels[i]` names the plane
@@ -308,25 +319,40 @@ pub fn clip_by_plane_labelled(
     out: &mut Verts,
     out_labels: &mut Labels,
 ) {
+    debug_assert_eq!(v.len(), labels.len());
+    sutherland_hodgman(v, Some((labels, out_labels)), n, plane, out);
+}
+
+/// The shared Sutherland–Hodgman pass of [`clip_by_plane`] and
+/// [`clip_by_plane_labelled`] (labels only where given).
+fn sutherland_hodgman(v: &[DVec3], mut labels: Option<(&[u32], &mut Labels)>, n: DVec3, plane: u32, out: &mut Verts) {
     out.clear();
-    out_labels.clear();
+    if let Some((_, out_labels)) = labels.as_mut() {
+        out_labels.clear();
+    }
     let m = v.len();
     if m == 0 {
         return;
     }
-    let (mut prev, mut lp) = (v[m - 1], labels[m - 1]);
+    let label = |labels: &Option<(&[u32], &mut Labels)>, i: usize| labels.as_ref().map_or(plane, |(l, _)| l[i]);
+    let (mut prev, mut lp) = (v[m - 1], label(&labels, m - 1));
     let mut dp = n.dot(prev);
-    for (&cur, &lc) in v.iter().zip(labels) {
+    for (i, &cur) in v.iter().enumerate() {
+        let lc = label(&labels, i);
         let dc = n.dot(cur);
         if (dp >= 0.0) != (dc >= 0.0) {
             let t = dp / (dp - dc);
             out.push(prev + t * (cur - prev));
-            // Entering: the rest of the cut edge; leaving: along the plane.
-            out_labels.push(if dc >= 0.0 { lp } else { plane });
+            if let Some((_, out_labels)) = labels.as_mut() {
+                // Entering: the rest of the cut edge; leaving: along the plane.
+                out_labels.push(if dc >= 0.0 { lp } else { plane });
+            }
         }
         if dc >= 0.0 {
             out.push(cur);
-            out_labels.push(lc);
+            if let Some((_, out_labels)) = labels.as_mut() {
+                out_labels.push(lc);
+            }
         }
         prev = cur;
         lp = lc;
@@ -336,47 +362,6 @@ pub fn clip_by_plane_labelled(
 
 /// Edge labels of a polygon, parallel to its [`Verts`].
 pub type Labels = SmallVec<[u32; 16]>;
-
-/// [`clean_clipped`] carrying edge labels (see [`clip_by_plane_labelled`]),
-/// **without re-orienting**: returns the *signed* solid angle (negative for
-/// a clockwise polygon) or `None` as [`clean_clipped`] does. A merged vertex
-/// hands its outgoing label to the vertex before it (the tiny edge between
-/// them vanishes; the edge that remains is the next one).
-pub fn clean_clipped_labelled(v: &mut Verts, labels: &mut Labels) -> Option<f64> {
-    debug_assert_eq!(v.len(), labels.len());
-    for d in v.iter_mut() {
-        *d = d.normalize_or_zero();
-    }
-    if v.contains(&DVec3::ZERO) {
-        // A vertex at the viewpoint: the edges around it are on no single
-        // plane any more, so none of this polygon's edges is merged.
-        v.retain(|d| *d != DVec3::ZERO);
-        labels.clear();
-        labels.extend(std::iter::repeat_n(super::NO_LABEL, v.len()));
-    }
-    let mut i = 0;
-    while v.len() > 1 && i < v.len() {
-        let j = (i + 1) % v.len();
-        if v[i].distance_squared(v[j]) < MERGE_ANGLE * MERGE_ANGLE {
-            labels[i] = labels[j];
-            v.remove(j);
-            labels.remove(j);
-            if j < i {
-                i -= 1;
-            }
-        } else {
-            i += 1;
-        }
-    }
-    if v.len() < 3 {
-        return None;
-    }
-    let omega = signed_solid_angle(v);
-    if omega.is_nan() || omega.abs() < MIN_SOLID_ANGLE {
-        return None;
-    }
-    Some(omega)
-}
 
 /// One-pass two-sided Sutherland–Hodgman split (§2.4 step 4): vertices with
 /// `n·d < 0` go to `neg`, `n·d ≥ 0` to `pos`, and each crossing point to both.
