@@ -158,10 +158,11 @@ impl PieceIntegrator {
 /// alternating runs: 52–55 ms with per-piece edges, 59–72 ms merged).
 ///
 /// The merged boundary is the same whichever exact plan produced the
-/// polygons, so the light step keeps the cheap per-face plan and not
-/// `TreeScratch::set_node_level_plan` (2.18 instead of 2.42 polygons, but
-/// its dynamic programme cost more than the solid angles it saved: n = 8
-/// frames 98–108 ms without it, 106–126 ms with it, three alternating runs).
+/// polygons, so the light step keeps the cheap per-face plan. (A node-level
+/// plan — a dynamic programme rebasing at any tree node, 2.18 instead of
+/// 2.42 polygons — cost more than the solid angles it saved once edges were
+/// merged: n = 8 frames 98–108 ms without it, 106–126 ms with it, three
+/// alternating runs; it was removed, see git history before `7d5da64`.)
 pub const EDGE_MERGE_MIN_ORDER: usize = 8;
 
 /// Edge labels of the light step (`TreeScratch::split_labelled`): light

@@ -8,7 +8,6 @@
 //! avoids the gnomonic projection and its division entirely.
 
 use glam::DVec3;
-use smallvec::SmallVec;
 
 /// One node as the traversal sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,36 +56,14 @@ pub struct TreeScratch {
     /// `labels[i]`: the plane carrying the edge from `arena[i]` to the next
     /// vertex of its polygon (see [`TreeScratch::split_labelled`]).
     labels: Vec<u32>,
-    /// `(node, start, len, parent visit, child slot)` still to visit.
-    stack: Vec<(u32, u32, u32, u32, u8)>,
+    /// `(node, start, len)` still to visit.
+    stack: Vec<(u32, u32, u32)>,
     leaves: Vec<Leaf>,
     dots: Vec<f64>,
     /// One entry per [`Self::split`] since the last clear.
     tops: Vec<Top>,
     terms: Vec<Term>,
-    /// Whether splits record the traversal for the node-level plan.
-    fine: bool,
-    /// The traversal as a tree (when `fine`): every leaf reached and every
-    /// split node a polygon actually crossed, parents before children.
-    visits: Vec<Visit>,
-    /// `cost[visit * bases + c]` of the node-level plan.
-    cost: Vec<u32>,
-    bases: Vec<f32>,
-    walk: Vec<(u32, u8)>,
 }
-
-/// One node of the recorded traversal.
-#[derive(Debug, Clone, Copy)]
-struct Visit {
-    start: u32,
-    len: u32,
-    /// `V̄` of a leaf; `None` for a split node.
-    value: Option<f32>,
-    children: [u32; 2],
-}
-
-/// No visit (absent child / no parent).
-const NONE: u32 = u32::MAX;
 
 /// Edge label meaning "on no known plane": such edges are never merged with
 /// others (`sphere::boundary`). Given to the edges of unlabelled input.
@@ -97,16 +74,9 @@ pub const NO_LABEL: u32 = u32::MAX;
 /// below it.
 pub const NODE_LABEL_BASE: u32 = 1 << 31;
 
-/// At most this many distinct base values are tried by the node-level plan
-/// (0, 1 and the first leaf values met); any set gives the exact sum, more
-/// only find rarer savings at a higher planning cost.
-const MAX_BASES: usize = 4;
-
 /// The polygon one [`TreeScratch::split`] started from and its leaves.
 #[derive(Debug, Clone, Copy)]
 struct Top {
-    /// Its first recorded visit (`NONE` unless the traversal is recorded).
-    visit: u32,
     start: u32,
     len: u32,
     leaves: (u32, u32),
@@ -128,16 +98,6 @@ impl TreeScratch {
         self.labels.clear();
         self.leaves.clear();
         self.tops.clear();
-        self.visits.clear();
-    }
-
-    /// Chooses the plan of [`Self::plan`] for the next splits: per face
-    /// (`false`, the default: O(leaves)) or at every tree node (`true`:
-    /// records the traversal and solves a small dynamic programme — fewer
-    /// polygons, worth it when each integral is expensive, i.e. at high SH
-    /// orders). Applies to the splits made after it.
-    pub fn set_node_level_plan(&mut self, on: bool) {
-        self.fine = on;
     }
 
     /// The terms of the last [`Self::plan`] as `(weight, polygon)`.
@@ -201,10 +161,6 @@ impl TreeScratch {
             }
             return &self.terms;
         }
-        if self.fine && self.tops.iter().all(|t| t.visit != NONE) {
-            self.node_level_plan(whole);
-            return &self.terms;
-        }
         let (leaves, terms) = (&self.leaves, &mut self.terms);
         let counts = |t: &Top| {
             let ls = &leaves[t.leaves.0 as usize..t.leaves.1 as usize];
@@ -243,80 +199,6 @@ impl TreeScratch {
             emit(terms, t, base, &|v| f64::from(v) != base);
         }
         terms
-    }
-
-    /// The node-level plan (see [`Self::set_node_level_plan`]): any visited
-    /// node `v` may *rebase* — integrate its polygon `Q_v` with weight
-    /// `c' − c` — after which its leaves cost an integral only where
-    /// `V̄ ≠ c'`; the leaves under `v` tile `Q_v`, so every choice is exact. A
-    /// dynamic programme over the recorded traversal (`whole` as the root,
-    /// base 0; bases 0, 1 and the first leaf values) minimises the count; the
-    /// per-face choices are among its options, so it never needs more.
-    fn node_level_plan(&mut self, whole: Term) {
-        let Self { visits, tops, leaves, cost, bases, walk, terms, .. } = self;
-        bases.clear();
-        bases.extend_from_slice(&[0.0, 1.0]);
-        for leaf in leaves.iter() {
-            if bases.len() == MAX_BASES {
-                break;
-            }
-            if !bases.contains(&leaf.visibility) {
-                bases.push(leaf.visibility);
-            }
-        }
-        let k = bases.len();
-        cost.clear();
-        cost.resize(visits.len() * k, 0);
-        let mut skip = [0u32; MAX_BASES];
-        // Bottom-up: children were recorded after their parents.
-        for v in (0..visits.len()).rev() {
-            let visit = visits[v];
-            if let Some(value) = visit.value {
-                for c in 0..k {
-                    cost[v * k + c] = u32::from(value != bases[c]);
-                }
-                continue;
-            }
-            children_cost(&visit.children, cost, k, &mut skip);
-            let rebased = 1 + skip[..k].iter().min().copied().unwrap_or(0);
-            for c in 0..k {
-                cost[v * k + c] = skip[c].min(rebased);
-            }
-        }
-        let top_visits: SmallVec<[u32; 6]> = tops.iter().map(|t| t.visit).collect();
-        children_cost(&top_visits, cost, k, &mut skip);
-        let (best, best_c) = argmin(&skip[..k]);
-        let root_base = if 1 + best < skip[0] {
-            terms.push(Term { weight: f64::from(bases[best_c]), ..whole });
-            best_c
-        } else {
-            0
-        };
-        // Top-down: emit the chosen rebasings and the leaves that differ.
-        walk.clear();
-        walk.extend(top_visits.iter().rev().map(|&t| (t, root_base as u8)));
-        while let Some((v, c)) = walk.pop() {
-            let visit = visits[v as usize];
-            let base = bases[c as usize];
-            if let Some(value) = visit.value {
-                if value != base {
-                    terms.push(Term { weight: f64::from(value) - f64::from(base), start: visit.start, len: visit.len });
-                }
-                continue;
-            }
-            children_cost(&visit.children, cost, k, &mut skip);
-            let (best, best_c) = argmin(&skip[..k]);
-            let next = if 1 + best < skip[c as usize] {
-                let weight = f64::from(bases[best_c]) - f64::from(base);
-                terms.push(Term { weight, start: visit.start, len: visit.len });
-                best_c as u8
-            } else {
-                c
-            };
-            for &child in visit.children.iter().rev().filter(|&&ch| ch != NONE) {
-                walk.push((child, next));
-            }
-        }
     }
 
     /// The leaf pieces of all splits since the last [`Self::clear`].
@@ -359,9 +241,8 @@ impl TreeScratch {
         let start = self.arena.len() as u32;
         self.arena.extend_from_slice(polygon);
         let first_leaf = self.leaves.len() as u32;
-        let first_visit = if self.fine { self.visits.len() as u32 } else { NONE };
-        self.stack.push((root, start, polygon.len() as u32, NONE, 0));
-        while let Some((id, start, len, parent, slot)) = self.stack.pop() {
+        self.stack.push((root, start, polygon.len() as u32));
+        while let Some((id, start, len)) = self.stack.pop() {
             let node = tree.node(id);
             if let PlaneNode::Split { normal, children } = node {
                 let (s, m) = (start as usize, len as usize);
@@ -369,20 +250,9 @@ impl TreeScratch {
                 self.dots.extend(self.arena[s..s + m].iter().map(|d| normal.dot(*d)));
                 let negatives = self.dots.iter().filter(|d| **d < 0.0).count();
                 if negatives == 0 || negatives == m {
-                    // Wholly on one side: pass the range down as is (no visit recorded).
-                    self.stack.push((children[usize::from(negatives == 0)], start, len, parent, slot));
+                    // Wholly on one side: pass the range down as is.
+                    self.stack.push((children[usize::from(negatives == 0)], start, len));
                     continue;
-                }
-            }
-            let me = self.visits.len() as u32;
-            if self.fine {
-                let value = match node {
-                    PlaneNode::Leaf(v) => Some(v),
-                    PlaneNode::Split { .. } => None,
-                };
-                self.visits.push(Visit { start, len, value, children: [NONE; 2] });
-                if parent != NONE {
-                    self.visits[parent as usize].children[slot as usize] = me;
                 }
             }
             match node {
@@ -393,16 +263,15 @@ impl TreeScratch {
                     // Positive side first on the stack, so the negative child is visited first.
                     let neg = self.side(s, m, false, NODE_LABEL_BASE + id);
                     let pos = self.side(s, m, true, NODE_LABEL_BASE + id);
-                    for (c, (child, (b, n))) in [(1u8, (children[1], pos)), (0u8, (children[0], neg))] {
+                    for (child, (b, n)) in [(children[1], pos), (children[0], neg)] {
                         if n >= 3 {
-                            self.stack.push((child, b, n, me, c));
+                            self.stack.push((child, b, n));
                         }
                     }
                 }
             }
         }
-        let visit = if self.fine && (self.visits.len() as u32) > first_visit { first_visit } else { NONE };
-        self.tops.push(Top { visit, start, len: polygon.len() as u32, leaves: (first_leaf, self.leaves.len() as u32) });
+        self.tops.push(Top { start, len: polygon.len() as u32, leaves: (first_leaf, self.leaves.len() as u32) });
     }
 
     /// Appends the side `n·d ≥ 0` (`positive`) or `n·d < 0` of the arena
@@ -432,21 +301,6 @@ impl TreeScratch {
         }
         (begin as u32, (self.arena.len() - begin) as u32)
     }
-}
-
-/// `skip[c] = Σ_children cost[child][c]` (`NONE` children are absent).
-fn children_cost(children: &[u32], cost: &[u32], k: usize, skip: &mut [u32; MAX_BASES]) {
-    skip[..k].fill(0);
-    for &ch in children.iter().filter(|&&ch| ch != NONE) {
-        for c in 0..k {
-            skip[c] += cost[ch as usize * k + c];
-        }
-    }
-}
-
-/// The smallest entry and its first index.
-fn argmin(v: &[u32]) -> (u32, usize) {
-    v.iter().enumerate().fold((u32::MAX, 0), |(m, i), (j, &x)| if x < m { (x, j) } else { (m, i) })
 }
 
 /// Splits the convex polygon `polygon` down the tree from `root`
@@ -689,7 +543,7 @@ mod tests {
             v.extend(crate::shint::integrate_sh(&p, 4));
             v
         };
-        let (mut saved, mut saved_fine, mut cases) = (0usize, 0usize, 0usize);
+        let (mut saved, mut cases) = (0usize, 0usize);
         for case in 0..60 {
             let values: &[f32] = [&[0.0, 1.0][..], &[0.0, 0.25, 1.0][..], &[0.3, 0.7][..]][case % 3];
             let mut nodes = Vec::new();
@@ -699,49 +553,33 @@ mod tests {
             ];
             let (mut neg, mut pos) = (Default::default(), Default::default());
             split_by_plane(&quad, DVec3::new(1.0, 0.2, -0.1), &mut neg, &mut pos);
-            let mut counts = [0usize; 2];
-            for (mode, fine) in [false, true].into_iter().enumerate() {
-                scratch.set_node_level_plan(fine);
-                scratch.clear();
-                scratch.split(nodes.as_slice(), roots[0], &neg);
-                scratch.split(nodes.as_slice(), roots[1], &pos);
-                let mut want = vec![0.0; 17];
-                let leaves: Vec<Leaf> = scratch.leaves().to_vec();
-                for leaf in &leaves {
-                    for (w, f) in want.iter_mut().zip(functional(scratch.piece(leaf))) {
-                        *w += f64::from(leaf.visibility) * f;
-                    }
-                }
-                let direct = leaves.iter().filter(|l| l.visibility > 0.0).count();
-                let complement = 1 + leaves.iter().filter(|l| l.visibility < 1.0).count();
-                let terms = scratch.plan(&quad).to_vec();
-                assert!(
-                    terms.len() <= direct.min(complement),
-                    "case {case} fine={fine}: {} > {direct}/{complement}",
-                    terms.len()
-                );
-                counts[mode] = terms.len();
-                if fine {
-                    saved_fine += direct.min(complement) - terms.len();
-                } else {
-                    saved += direct.min(complement) - terms.len();
-                }
-                let mut got = [0.0; 17];
-                for t in &terms {
-                    for (g, f) in got.iter_mut().zip(functional(scratch.term_piece(t))) {
-                        *g += t.weight * f;
-                    }
-                }
-                for (g, w) in got.iter().zip(&want) {
-                    assert!((g - w).abs() < 1e-12, "case {case} fine={fine}: {g} vs {w}");
+            scratch.clear();
+            scratch.split(nodes.as_slice(), roots[0], &neg);
+            scratch.split(nodes.as_slice(), roots[1], &pos);
+            let mut want = vec![0.0; 17];
+            let leaves: Vec<Leaf> = scratch.leaves().to_vec();
+            for leaf in &leaves {
+                for (w, f) in want.iter_mut().zip(functional(scratch.piece(leaf))) {
+                    *w += f64::from(leaf.visibility) * f;
                 }
             }
-            // The node-level programme has the per-face choices among its options.
-            assert!(counts[1] <= counts[0], "case {case}: node-level {} > per-face {}", counts[1], counts[0]);
+            let direct = leaves.iter().filter(|l| l.visibility > 0.0).count();
+            let complement = 1 + leaves.iter().filter(|l| l.visibility < 1.0).count();
+            let terms = scratch.plan(&quad).to_vec();
+            assert!(terms.len() <= direct.min(complement), "case {case}: {} > {direct}/{complement}", terms.len());
+            saved += direct.min(complement) - terms.len();
+            let mut got = [0.0; 17];
+            for t in &terms {
+                for (g, f) in got.iter_mut().zip(functional(scratch.term_piece(t))) {
+                    *g += t.weight * f;
+                }
+            }
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-12, "case {case}: {g} vs {w}");
+            }
             cases += 1;
         }
         assert!(saved > 0, "rebasing a face should beat the simple rules somewhere in {cases} cases");
-        assert!(saved_fine > saved, "rebasing nodes should beat rebasing faces somewhere ({saved_fine} vs {saved})");
     }
 
     /// A light across a fully lit and a fully shadowed face costs one polygon
