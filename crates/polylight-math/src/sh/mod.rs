@@ -12,12 +12,14 @@
 //! `l = 0 … n−1`, i.e. `n²` coefficients, as in the seed paper.
 
 mod basis;
+mod full_rotation;
 mod gaunt;
 mod lobe_table;
 mod lobes;
 mod rotation;
 
 pub use basis::{ShEvaluator, eval_basis, legendre_index, normalized_legendre};
+pub use full_rotation::ShRotation;
 pub use gaunt::{GAUNT_ZERO, GauntTable, GauntTerm};
 pub use lobes::{LOBE_SEED, LobeSet};
 pub use rotation::{angle_multiples, rotate_z, rotate_z_zonal_symmetric};
