@@ -1,7 +1,8 @@
 //! The `polylight` command-line tool. The only crate that prints.
 
+mod choice;
 mod cmd;
-mod pipeline;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
@@ -41,6 +42,16 @@ enum Command {
     /// Time per frame of every SH method at each order (the paper's Table 1 and
     /// the performance targets) on the paper's scene, without reference or report.
     Bench(Box<cmd::bench::BenchArgs>),
+}
+
+/// A rayon pool of `threads` workers (0 = all cores); the one place the CLI
+/// builds a pool.
+///
+/// # Errors
+/// If the pool cannot be built.
+pub fn pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
+    use anyhow::Context;
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("building the thread pool")
 }
 
 fn main() -> std::process::ExitCode {

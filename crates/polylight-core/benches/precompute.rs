@@ -16,12 +16,9 @@
 //! mode and SH-visibility cost at the default R. Runs on a 2-thread pool (the
 //! target machine). Without the data it prints a notice and exits.
 
-use polylight_core::brdf::Lambert;
-use polylight_core::camera::Camera;
 use polylight_core::geometry::TriangleMesh;
-use polylight_core::light::PolygonLight;
 use polylight_core::progress::NoProgress;
-use polylight_core::scene::{Material, Scene};
+use polylight_core::scene::Geometry;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::{
     CandidateMode, Occluder, PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins,
@@ -29,7 +26,6 @@ use polylight_core::visibility::{
 use polylight_math::DVec3;
 use polylight_math::rng::Pcg32;
 use std::io::{BufRead, BufReader};
-use std::sync::Arc;
 use std::time::Instant;
 
 /// Minimal reader for the ASCII PLY files of the shared data (x y z vertices,
@@ -78,7 +74,7 @@ fn random_dir(rng: &mut Pcg32) -> DVec3 {
 }
 
 /// (misclassification rate, mean |V̄ − V|) over `k` random directions per vertex.
-fn accuracy(scene: &Scene, origins: &[DVec3], normals: &[DVec3], pre: &Precomputed, k: usize) -> (f64, f64) {
+fn accuracy(scene: &Geometry, origins: &[DVec3], normals: &[DVec3], pre: &Precomputed, k: usize) -> (f64, f64) {
     let (mut wrong, mut err, mut n) = (0usize, 0.0, 0usize);
     for v in 0..origins.len() {
         let mut rng = Pcg32::from_key(&[v as u64, 99]);
@@ -106,20 +102,7 @@ fn main() {
     let t0 = Instant::now();
     let (p, tris) = read_ply_gz(&path);
     let mesh = TriangleMesh::new(p, None, tris).expect("mesh");
-    let camera = Camera::look_at(DVec3::new(0.0, 0.1, 0.5), DVec3::ZERO, DVec3::Y, 45.0, 64, 64).unwrap();
-    let light = PolygonLight::new(
-        vec![
-            DVec3::new(-1.0, 0.9, 1.0),
-            DVec3::new(1.0, 0.9, 1.0),
-            DVec3::new(1.0, 0.9, -1.0),
-            DVec3::new(-1.0, 0.9, -1.0),
-        ],
-        [1.0; 3],
-        true,
-    )
-    .unwrap();
-    let materials = vec![Material { name: "white".into(), brdf: Arc::new(Lambert { albedo: [0.8; 3] }) }];
-    let scene = Scene::new(camera, materials, vec![(mesh, 0)], vec![light]).expect("scene");
+    let scene = Geometry::new(&[(mesh, 0)], 1).expect("geometry");
     let all_origins = scene_ray_origins(&scene);
     let nv = all_origins.len();
     println!(

@@ -12,7 +12,8 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::scene::Scene;
+use crate::camera::Camera;
+use crate::scene::Geometry;
 
 /// A linear-RGB image with a per-pixel coverage flag (a primary ray hit
 /// geometry). Comparisons are taken over covered pixels only; uncovered
@@ -62,19 +63,17 @@ pub struct PrimaryHits {
 }
 
 impl PrimaryHits {
-    /// Traces the primary ray through every pixel centre of the scene's
-    /// camera (in parallel on the current rayon pool; deterministic).
+    /// Traces the primary ray through every pixel centre of `camera` (in
+    /// parallel on the current rayon pool; deterministic).
     #[must_use]
-    pub fn trace(scene: &Scene) -> Self {
-        let cam = scene.camera();
-        let (w, h) = (cam.width(), cam.height());
+    pub fn trace(geometry: &Geometry, camera: &Camera) -> Self {
+        let (w, h) = (camera.width(), camera.height());
         let hits = (0..w * h)
             .into_par_iter()
             .map(|i| {
-                let d = cam.pixel_direction(i % w, i / w);
-                scene
-                    .accel()
-                    .closest_hit(cam.eye(), d, f64::INFINITY)
+                let d = camera.pixel_direction(i % w, i / w);
+                geometry
+                    .closest_hit(camera.eye(), d)
                     .map(|hit| PixelHit { triangle: hit.triangle, barycentric: hit.barycentric.map(|b| b as f32) })
             })
             .collect();

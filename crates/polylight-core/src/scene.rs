@@ -1,14 +1,21 @@
-//! The immutable, validated scene: meshes with materials, polygon lights, a
-//! camera, and the BVH (style guide §3.5: `SceneDesc` → [`Scene`]).
+//! The scene, split by how often its parts change (`ARCHITECTURE.md`
+//! § Live scenes):
 //!
-//! All meshes share **one global vertex and triangle index space**: mesh `k`
-//! owns vertices `vertex_range(k)` and triangles `triangle_range(k)`, and the
-//! global triangle list refers to global vertex indices. Per-vertex methods
-//! (BSPVT, SH shading, the per-vertex reference) compute one value per global
-//! vertex and hand the array to [`crate::film::PrimaryHits::gather`].
+//! * [`Geometry`] — the static part: meshes in one global vertex and
+//!   triangle index space, each vertex's and triangle's material index, and
+//!   the BVH. Built once, shared (`Arc`) by everything that renders it; a
+//!   light or camera move never rebuilds it.
+//! * [`Scene`] — a geometry plus what changes between frames: the materials
+//!   (BRDFs), the polygon lights and the camera, each replaceable on its own.
 //!
-//! Visibility follows `algorithms.md` §6/§10: lights are not in the BVH, so a
-//! ray "to infinity" is blocked only by scene geometry.
+//! Mesh `k` owns vertices `vertex_range(k)` and triangles
+//! `triangle_range(k)`; the global triangle list refers to global vertex
+//! indices. Per-vertex methods (BSPVT, SH shading, the per-vertex reference)
+//! compute one value per global vertex and hand the array to
+//! [`crate::film::PrimaryHits::gather`].
+//!
+//! Lights are not in the BVH, so a ray "to infinity" is blocked only by
+//! scene geometry (`docs/method.md` §7).
 
 use std::ops::Range;
 use std::sync::Arc;
@@ -29,7 +36,7 @@ pub struct Material {
     pub brdf: Arc<dyn Brdf>,
 }
 
-/// Why a scene cannot be built.
+/// Why a scene cannot be built or changed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
     /// A mesh names a material index that does not exist.
@@ -51,6 +58,22 @@ pub enum SceneError {
     /// More than `u32::MAX` vertices or triangles in total.
     #[error("the scene is too large for 32-bit indices ({0} elements)")]
     TooLarge(usize),
+    /// Replacement materials of another count than the geometry refers to.
+    #[error("the geometry uses {expected} materials, {found} were given")]
+    MaterialCount {
+        /// Materials the geometry indexes.
+        expected: usize,
+        /// Materials given.
+        found: usize,
+    },
+    /// A material index out of range.
+    #[error("material {index} does not exist ({count} materials)")]
+    NoSuchMaterial {
+        /// The index.
+        index: usize,
+        /// Number of materials.
+        count: usize,
+    },
 }
 
 /// A surface point hit by a ray, with everything shading needs.
@@ -72,12 +95,9 @@ pub struct SurfacePoint {
     pub material: u32,
 }
 
-/// The validated scene.
+/// The static part of a scene: meshes, material indices and the BVH.
 #[derive(Debug)]
-pub struct Scene {
-    camera: Camera,
-    materials: Vec<Material>,
-    lights: Vec<PolygonLight>,
+pub struct Geometry {
     positions: Vec<DVec3>,
     normals: Vec<DVec3>,
     triangles: Vec<[u32; 3]>,
@@ -85,28 +105,20 @@ pub struct Scene {
     vertex_material: Vec<u32>,
     vertex_extent: Vec<f64>,
     mesh_vertices: Vec<Range<usize>>,
-    mesh_triangles: Vec<Range<usize>>,
+    material_count: usize,
     accel: Accel,
-    bounds: [DVec3; 2],
 }
 
-impl Scene {
-    /// Builds the scene from world-space meshes (each with a material
-    /// index), materials, lights and a camera, and builds the BVH.
+impl Geometry {
+    /// Concatenates world-space meshes (each with a material index below
+    /// `material_count`) into one index space and builds the BVH.
     ///
     /// # Errors
-    /// Any [`SceneError`].
-    pub fn new(
-        camera: Camera,
-        materials: Vec<Material>,
-        meshes: Vec<(TriangleMesh, usize)>,
-        lights: Vec<PolygonLight>,
-    ) -> Result<Self, SceneError> {
+    /// [`SceneError::NoMeshes`], [`SceneError::UnknownMaterial`],
+    /// [`SceneError::TooLarge`].
+    pub fn new(meshes: &[(TriangleMesh, usize)], material_count: usize) -> Result<Self, SceneError> {
         if meshes.is_empty() {
             return Err(SceneError::NoMeshes);
-        }
-        if lights.is_empty() {
-            return Err(SceneError::NoLights);
         }
         let nv: usize = meshes.iter().map(|(m, _)| m.positions().len()).sum();
         let nt: usize = meshes.iter().map(|(m, _)| m.triangles().len()).sum();
@@ -119,14 +131,12 @@ impl Scene {
         let mut triangle_material = Vec::with_capacity(nt);
         let mut vertex_material = Vec::with_capacity(nv);
         let mut mesh_vertices = Vec::new();
-        let mut mesh_triangles = Vec::new();
         for (k, (mesh, material)) in meshes.iter().enumerate() {
-            if *material >= materials.len() {
-                return Err(SceneError::UnknownMaterial { mesh: k, material: *material, count: materials.len() });
+            if *material >= material_count {
+                return Err(SceneError::UnknownMaterial { mesh: k, material: *material, count: material_count });
             }
             let base = positions.len() as u32;
             mesh_vertices.push(positions.len()..positions.len() + mesh.positions().len());
-            mesh_triangles.push(triangles.len()..triangles.len() + mesh.triangles().len());
             positions.extend_from_slice(mesh.positions());
             normals.extend_from_slice(mesh.normals());
             vertex_material.extend(std::iter::repeat_n(*material as u32, mesh.positions().len()));
@@ -142,17 +152,8 @@ impl Scene {
                 vertex_extent[i as usize] = vertex_extent[i as usize].max(e);
             }
         }
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for p in &positions {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
         let accel = Accel::build(&positions, &triangles);
         Ok(Self {
-            camera,
-            materials,
-            lights,
             positions,
             normals,
             triangles,
@@ -160,28 +161,9 @@ impl Scene {
             vertex_material,
             vertex_extent,
             mesh_vertices,
-            mesh_triangles,
+            material_count,
             accel,
-            bounds: [lo, hi],
         })
-    }
-
-    /// The camera.
-    #[must_use]
-    pub fn camera(&self) -> &Camera {
-        &self.camera
-    }
-
-    /// The materials, indexed by [`SurfacePoint::material`].
-    #[must_use]
-    pub fn materials(&self) -> &[Material] {
-        &self.materials
-    }
-
-    /// The lights.
-    #[must_use]
-    pub fn lights(&self) -> &[PolygonLight] {
-        &self.lights
     }
 
     /// All vertex positions (global index space over all meshes).
@@ -208,60 +190,24 @@ impl Scene {
         &self.vertex_material
     }
 
-    /// Material index of each global triangle.
+    /// Number of materials the geometry refers to.
     #[must_use]
-    pub fn triangle_materials(&self) -> &[u32] {
-        &self.triangle_material
+    pub fn material_count(&self) -> usize {
+        self.material_count
     }
 
-    /// Number of meshes.
+    /// Global vertex indices of each mesh.
     #[must_use]
-    pub fn mesh_count(&self) -> usize {
-        self.mesh_vertices.len()
+    pub fn mesh_vertex_ranges(&self) -> &[Range<usize>] {
+        &self.mesh_vertices
     }
 
-    /// Global vertex indices of mesh `k`.
+    /// Whether the ray `origin + t·dir` (unit `dir`), `t ∈ [0, t_max]`, hits
+    /// any scene geometry (lights never occlude). No origin offset is
+    /// applied: use [`Self::vertex_ray_origin`] or
+    /// [`Self::surface_ray_origin`] for rays leaving the surface.
     #[must_use]
-    pub fn vertex_range(&self, k: usize) -> Range<usize> {
-        self.mesh_vertices[k].clone()
-    }
-
-    /// Global triangle indices of mesh `k`.
-    #[must_use]
-    pub fn triangle_range(&self, k: usize) -> Range<usize> {
-        self.mesh_triangles[k].clone()
-    }
-
-    /// Axis-aligned bounds `[min, max]` of all mesh vertices (lights excluded).
-    #[must_use]
-    pub fn bounds(&self) -> [DVec3; 2] {
-        self.bounds
-    }
-
-    /// Length of the bounds' diagonal.
-    #[must_use]
-    pub fn diagonal(&self) -> f64 {
-        (self.bounds[1] - self.bounds[0]).length()
-    }
-
-    /// The BVH, for callers needing raw queries.
-    #[must_use]
-    pub fn accel(&self) -> &Accel {
-        &self.accel
-    }
-
-    /// Whether the ray `origin + t·dir` (unit `dir`), `t ∈ [0, ∞)`, hits any
-    /// scene geometry (lights never occlude). No origin offset is applied:
-    /// for rays leaving a vertex use [`Self::vertex_occluded`], for rays
-    /// leaving a hit point [`Self::surface_occluded`].
-    #[must_use]
-    pub fn occluded(&self, origin: DVec3, dir: DVec3) -> bool {
-        self.accel.occluded(origin, dir, f64::INFINITY)
-    }
-
-    /// Like [`Self::occluded`] but only for `t ≤ t_max`.
-    #[must_use]
-    pub fn occluded_within(&self, origin: DVec3, dir: DVec3, t_max: f64) -> bool {
+    pub fn occluded(&self, origin: DVec3, dir: DVec3, t_max: f64) -> bool {
         self.accel.occluded(origin, dir, t_max)
     }
 
@@ -273,14 +219,6 @@ impl Scene {
         offset_ray_origin(self.positions[v], self.normals[v], self.vertex_extent[v], dir)
     }
 
-    /// Whether the ray from global vertex `v` (offset origin) in unit
-    /// direction `dir` to infinity is blocked by scene geometry — the
-    /// visibility definition of the BSPVT and of the reference (§6, §10).
-    #[must_use]
-    pub fn vertex_occluded(&self, v: usize, dir: DVec3) -> bool {
-        self.occluded(self.vertex_ray_origin(v, dir), dir)
-    }
-
     /// The offset origin for a ray leaving a surface point (along the
     /// geometric normal, towards `dir`).
     #[must_use]
@@ -288,19 +226,16 @@ impl Scene {
         offset_ray_origin(sp.position, sp.geometric_normal, sp.extent, dir)
     }
 
-    /// Whether the ray from a surface point (offset origin) in unit
-    /// direction `dir` is blocked within `t_max` (`f64::INFINITY` for a ray
-    /// to infinity).
+    /// The closest hit along a ray, `t ∈ [0, ∞)`.
     #[must_use]
-    pub fn surface_occluded(&self, sp: &SurfacePoint, dir: DVec3, t_max: f64) -> bool {
-        self.accel.occluded(self.surface_ray_origin(sp, dir), dir, t_max)
+    pub fn closest_hit(&self, origin: DVec3, dir: DVec3) -> Option<Hit> {
+        self.accel.closest_hit(origin, dir, f64::INFINITY)
     }
 
     /// The closest surface point along a ray, `t ∈ [0, ∞)`.
     #[must_use]
     pub fn intersect(&self, origin: DVec3, dir: DVec3) -> Option<SurfacePoint> {
-        let hit = self.accel.closest_hit(origin, dir, f64::INFINITY)?;
-        Some(self.surface_point(&hit))
+        self.closest_hit(origin, dir).map(|hit| self.surface_point(&hit))
     }
 
     /// Shading data of a hit.
@@ -325,7 +260,147 @@ impl Scene {
     }
 }
 
+/// A scene: shared static [`Geometry`] plus materials, lights and a camera
+/// that can each be replaced without touching the geometry.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    geometry: Arc<Geometry>,
+    materials: Vec<Material>,
+    lights: Vec<PolygonLight>,
+    camera: Camera,
+}
+
+impl Scene {
+    /// Builds the geometry (and its BVH) from world-space meshes, each with a
+    /// material index, and assembles the scene.
+    ///
+    /// # Errors
+    /// Any [`SceneError`].
+    pub fn new(
+        camera: Camera,
+        materials: Vec<Material>,
+        meshes: Vec<(TriangleMesh, usize)>,
+        lights: Vec<PolygonLight>,
+    ) -> Result<Self, SceneError> {
+        if lights.is_empty() {
+            return Err(SceneError::NoLights);
+        }
+        let geometry = Arc::new(Geometry::new(&meshes, materials.len())?);
+        Self::with_geometry(geometry, materials, lights, camera)
+    }
+
+    /// A scene over an existing geometry.
+    ///
+    /// # Errors
+    /// [`SceneError::MaterialCount`] or [`SceneError::NoLights`].
+    pub fn with_geometry(
+        geometry: Arc<Geometry>,
+        materials: Vec<Material>,
+        lights: Vec<PolygonLight>,
+        camera: Camera,
+    ) -> Result<Self, SceneError> {
+        if materials.len() != geometry.material_count() {
+            return Err(SceneError::MaterialCount { expected: geometry.material_count(), found: materials.len() });
+        }
+        if lights.is_empty() {
+            return Err(SceneError::NoLights);
+        }
+        Ok(Self { geometry, materials, lights, camera })
+    }
+
+    /// The static geometry.
+    #[must_use]
+    pub fn geometry(&self) -> &Arc<Geometry> {
+        &self.geometry
+    }
+
+    /// The camera.
+    #[must_use]
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Replaces the camera.
+    pub fn set_camera(&mut self, camera: Camera) {
+        self.camera = camera;
+    }
+
+    /// The materials, indexed by [`SurfacePoint::material`].
+    #[must_use]
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// Replaces the material at `index`.
+    ///
+    /// # Errors
+    /// [`SceneError::NoSuchMaterial`].
+    pub fn set_material(&mut self, index: usize, material: Material) -> Result<(), SceneError> {
+        let count = self.materials.len();
+        let slot = self.materials.get_mut(index).ok_or(SceneError::NoSuchMaterial { index, count })?;
+        *slot = material;
+        Ok(())
+    }
+
+    /// The lights.
+    #[must_use]
+    pub fn lights(&self) -> &[PolygonLight] {
+        &self.lights
+    }
+
+    /// Replaces the lights (the geometry and its BVH stay as they are).
+    ///
+    /// # Errors
+    /// [`SceneError::NoLights`] for an empty list.
+    pub fn set_lights(&mut self, lights: Vec<PolygonLight>) -> Result<(), SceneError> {
+        if lights.is_empty() {
+            return Err(SceneError::NoLights);
+        }
+        self.lights = lights;
+        Ok(())
+    }
+}
+
 fn triangle_extent(positions: &[DVec3], t: [u32; 3]) -> f64 {
     let [a, b, c] = t.map(|i| positions[i as usize]);
     a.distance(b).max(b.distance(c)).max(c.distance(a))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::brdf::Lambert;
+
+    fn quad_mesh() -> TriangleMesh {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 0.0, 1.0), DVec3::Z];
+        TriangleMesh::new(p, None, vec![[0, 2, 1], [0, 3, 2]]).unwrap()
+    }
+
+    fn light(y: f64) -> PolygonLight {
+        let v = [[0.2, y, 0.2], [0.8, y, 0.2], [0.8, y, 0.8], [0.2, y, 0.8]].map(DVec3::from_array).to_vec();
+        PolygonLight::new(v, [1.0; 3], true).unwrap()
+    }
+
+    /// Lights, camera and materials change without a new geometry (the BVH
+    /// is shared, not rebuilt), and invalid changes are refused.
+    #[test]
+    fn lights_camera_and_materials_change_on_a_shared_geometry() {
+        let cam = Camera::look_at(DVec3::new(0.5, 2.0, 2.0), DVec3::ZERO, DVec3::Y, 45.0, 8, 8).unwrap();
+        let white = Material { name: "w".into(), brdf: Arc::new(Lambert { albedo: [0.5; 3] }) };
+        let mut s = Scene::new(cam, vec![white.clone()], vec![(quad_mesh(), 0)], vec![light(1.0)]).unwrap();
+        let g = Arc::clone(s.geometry());
+        s.set_lights(vec![light(2.0), light(3.0)]).unwrap();
+        assert_eq!(s.lights().len(), 2);
+        assert!(s.set_lights(Vec::new()).is_err());
+        assert_eq!(s.lights().len(), 2);
+        let cam2 = Camera::look_at(DVec3::new(0.0, 3.0, 1.0), DVec3::ZERO, DVec3::Y, 30.0, 8, 8).unwrap();
+        s.set_camera(cam2);
+        assert_eq!(*s.camera(), cam2);
+        assert!(s.set_material(1, white.clone()).is_err());
+        s.set_material(0, Material { name: "grey".into(), ..white.clone() }).unwrap();
+        assert_eq!(s.materials()[0].name, "grey");
+        assert!(Arc::ptr_eq(&g, s.geometry()));
+        let other = Scene::with_geometry(g, vec![white.clone(), white], vec![light(1.0)], cam);
+        assert!(matches!(other, Err(SceneError::MaterialCount { expected: 1, found: 2 })));
+    }
 }

@@ -132,7 +132,7 @@ fn check_against_exact(with_occluder: bool) {
     for y in 0..16 {
         for x in 0..16 {
             let i = y * 16 + x;
-            let sp = s.intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
+            let sp = s.geometry().intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
             assert!(out.image.coverage[i]);
             if sp.position.y.abs() > 1e-9 {
                 continue; // the occluder itself (seen from behind: black)
@@ -215,7 +215,7 @@ fn results_are_bit_identical_for_any_thread_count() {
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let px = render_per_pixel(&s, &settings, &NoProgress).unwrap();
-            let hits = PrimaryHits::trace(&s);
+            let hits = PrimaryHits::trace(s.geometry(), s.camera());
             let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
             (px, pv)
         })
@@ -235,12 +235,12 @@ fn results_are_bit_identical_for_any_thread_count() {
 #[test]
 fn per_vertex_reference_and_image_formation() {
     let s = scene(false, 16);
-    let hits = PrimaryHits::trace(&s);
+    let hits = PrimaryHits::trace(s.geometry(), s.camera());
     let settings = ReferenceSettings { spp: 256, seed: 1, visibility: Visibility::ToInfinity };
     let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
-    let seen = hits.visible_vertices(s.triangles(), s.positions().len());
+    let seen = hits.visible_vertices(s.geometry().triangles(), s.geometry().positions().len());
     let mut checked = 0;
-    for (v, p) in s.positions().iter().enumerate() {
+    for (v, p) in s.geometry().positions().iter().enumerate() {
         if !seen[v] {
             assert_eq!(pv.vertex_radiance[v], [0.0; 3]);
             continue;
@@ -261,12 +261,12 @@ fn per_vertex_reference_and_image_formation() {
     // A linear function of position is reproduced exactly by barycentric
     // interpolation, so the gathered image must equal it at each pixel's hit.
     let f = |p: DVec3| [p.x + 2.0 * p.z + 3.0, 1.0 - p.x, 0.5 + p.z];
-    let lin: Vec<[f32; 3]> = s.positions().iter().map(|p| f(*p).map(|v| v as f32)).collect();
-    let img = hits.gather(s.triangles(), &lin);
+    let lin: Vec<[f32; 3]> = s.geometry().positions().iter().map(|p| f(*p).map(|v| v as f32)).collect();
+    let img = hits.gather(s.geometry().triangles(), &lin);
     let cam = s.camera();
     for y in 0..16 {
         for x in 0..16 {
-            let sp = s.intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
+            let sp = s.geometry().intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
             let want = f(sp.position);
             let got = img.pixels[y * 16 + x];
             for c in 0..3 {

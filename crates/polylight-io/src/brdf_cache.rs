@@ -4,13 +4,12 @@
 //! The input hash covers everything the table depends on: the BRDF (the
 //! SHA-256 of a measured file's bytes plus its lookup mode, or the full
 //! [`Brdf::describe`] string of an analytic model), every
-//! [`ProjectionSettings`] field, the lobe-set seed (the lobe weights depend
-//! on it) and [`FORMAT_VERSION`]. A cache made from anything else is
-//! rejected as stale and recomputed.
+//! [`ProjectionSettings`] field but the order (a table of a higher order
+//! serves a lower one) and [`FORMAT_VERSION`]. A cache made from anything
+//! else is rejected as stale and recomputed.
 //!
 //! Payload (little-endian): `order, bins, n_theta, n_phi` as `u64`, then the
-//! stored coefficients `[bin][legendre_index(l, m ≥ 0)][rgb]` as `f64`. Lobe
-//! weights are recomputed on load (cheap and exactly reproducible).
+//! stored coefficients `[bin][legendre_index(l, m ≥ 0)][rgb]` as `f64`.
 
 use crate::cache::{CacheError, InputHasher, read_cache, write_cache};
 use polylight_core::brdf::Brdf;
@@ -24,7 +23,7 @@ pub const KIND: &[u8; 8] = b"BRDFSH\0\0";
 
 /// Payload format version; bump when the payload layout or the projection
 /// algorithm changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// What a table was projected from, for the cache key.
 #[derive(Debug, Clone, Copy)]
@@ -98,10 +97,7 @@ pub fn input_hash(source: BrdfSource<'_>, settings: &ProjectionSettings) -> Resu
     }
     // The order is not hashed: a table of a higher order serves a lower one
     // (coefficient prefixes, `load_or_project`); the payload records it.
-    h.u64("bins", settings.bins as u64)
-        .u64("n_theta", settings.n_theta as u64)
-        .u64("n_phi", settings.n_phi as u64)
-        .u64("lobe_seed", polylight_math::sh::LOBE_SEED);
+    h.u64("bins", settings.bins as u64).u64("n_theta", settings.n_theta as u64).u64("n_phi", settings.n_phi as u64);
     Ok(h.finish())
 }
 
@@ -113,11 +109,7 @@ pub fn encode(table: &BrdfShTable) -> Vec<u8> {
     for v in [s.order, s.bins, s.n_theta, s.n_phi] {
         out.extend_from_slice(&(v as u64).to_le_bytes());
     }
-    for rgb in table.stored_coeffs() {
-        for c in rgb {
-            out.extend_from_slice(&c.to_le_bytes());
-        }
-    }
+    out.extend_from_slice(bytemuck::cast_slice(table.stored_coeffs()));
     out
 }
 
@@ -138,10 +130,7 @@ pub fn decode(path: &Path, payload: &[u8]) -> Result<BrdfShTable, BrdfCacheError
     if n.and_then(|n| n.checked_mul(24)) != Some(body.len()) {
         return Err(bad(format!("{} coefficient bytes do not match {settings:?}", body.len())));
     }
-    let coeffs: Vec<[f64; 3]> = body
-        .chunks_exact(24)
-        .map(|c| [0, 1, 2].map(|i| f64::from_le_bytes(c[8 * i..8 * i + 8].try_into().expect("8 bytes"))))
-        .collect();
+    let coeffs: Vec<[f64; 3]> = bytemuck::pod_collect_to_vec(body);
     if coeffs.iter().flatten().any(|v| !v.is_finite()) {
         return Err(bad("non-finite coefficient".into()));
     }

@@ -1,121 +1,217 @@
 //! Cache files of the visibility precomputation (BSPVTs + SH visibility),
-//! in the versioned, hash-keyed container of [`crate::cache`].
+//! in the versioned container of [`crate::cache`].
 //!
-//! The container's input hash is the hash of the occluding geometry
-//! ([`geometry_hash`]: positions, normals, triangles — lights are not
-//! occluders), so a cache made for other geometry is rejected as
-//! [`CacheError::Stale`]. The stage's settings are stored in the payload; a
-//! reader that requires particular settings passes them and gets
-//! [`BspvtCacheError::SettingsMismatch`] when they differ — stale by
-//! settings. A reader that takes whatever was precomputed (the renderer)
-//! passes `None` and reports the stored settings. Payload (little-endian,
-//! version [`BSPVT_CACHE_VERSION`]):
+//! A file covers the points `[start, end)` of a scene's `total` shading
+//! points, and is keyed by everything those trees depend on
+//! ([`VisibilityKey`]): the precomputation settings, a hash of the
+//! **occluding geometry** (every triangle; lights are not occluders), and
+//! hashes of the points' ray origins and normals **per chunk** of
+//! [`POINT_HASH_CHUNK`] points. So a file made for other settings, other
+//! geometry or other points is rejected with a message saying which of them
+//! differs; shards of one scene whose ranges start at chunk boundaries have
+//! keys that concatenate to the key of the whole range, which is what makes
+//! merged shards byte-identical to an unsharded run.
+//!
+//! Payload (little-endian, version [`BSPVT_CACHE_VERSION`]):
 //!
 //! ```text
-//! settings   resolution u32, supersampling u32, mode u8 (0 image, 1 exact), sh_order u32,
-//!            threshold f64, min_texels u32, max_depth u32, snap f64,
-//!            max_candidates u32, theta_bins u32, vote_spread u32, min_votes u32
-//! stats      rays u64, split_faces u64
-//! counts     vertices u64, nodes u64
-//! nodes      nodes × (data 3×f32, link u32)      — the in-memory `Node` layout
-//! roots      6·vertices × u32                   — roots[6·v + face]
-//! sh         order u32 (0 = none), then vertices·order² × f32
+//! header_len u64, header (JSON: key, node count, SH order, stats), zero padding to 16
+//! nodes      nodes × 16 bytes  — `PlaneNode` as in memory (3 × f32, u32 link)
+//! roots      6·(end − start) × u32, zero padding to 16
+//! sh         (end − start)·order² × f32 (absent when order = 0)
 //! ```
 //!
-//! Loading is one file read followed by bulk conversions.
+//! Arrays are stored exactly as in memory (`bytemuck`), so loading is one
+//! file read and bulk copies; every array is validated before use.
 
-use crate::cache::{CacheError, InputHasher, read_cache, write_cache};
+use crate::cache::{CacheError, InputHasher, hex, read_cache_any_inputs, write_cache};
 use glam::DVec3;
-use polylight_core::visibility::bspvt::{Bspvt, Node, TreeSettings};
-use polylight_core::visibility::edges::EdgeSettings;
-use polylight_core::visibility::{CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
+use polylight_core::visibility::bspvt::Bspvt;
+use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
+use polylight_math::sphere::PlaneNode;
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// Cache kind tag.
 pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
 /// Payload format version; bump on any layout or semantic change.
-pub const BSPVT_CACHE_VERSION: u32 = 1;
+pub const BSPVT_CACHE_VERSION: u32 = 2;
+
+/// Points per entry of [`VisibilityKey::points`]: shards start at multiples
+/// of it, so their keys concatenate to the key of the whole range.
+pub const POINT_HASH_CHUNK: usize = 4096;
 
 /// Why a BSPVT cache cannot be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum BspvtCacheError {
-    /// Container-level problem (missing, stale, wrong version, corrupted).
+    /// Container-level problem (missing, wrong version, corrupted).
     #[error(transparent)]
     Cache(#[from] CacheError),
     /// The payload does not decode.
     #[error("{path}: malformed BSPVT payload: {reason}")]
-    Malformed { path: PathBuf, reason: String },
-    /// Made with other settings than required.
-    #[error("{path} is stale: precomputed with {stored}, but {expected} is required; recompute it")]
-    SettingsMismatch { path: PathBuf, stored: String, expected: String },
+    Malformed {
+        /// The cache file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Made from other inputs than required.
+    #[error("{path} is stale: {reason}; recompute it")]
+    Stale {
+        /// The cache file.
+        path: PathBuf,
+        /// Which input differs, with the stored and the expected value.
+        reason: String,
+    },
 }
 
-/// SHA-256 of the occluding geometry.
+/// Everything a visibility cache depends on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisibilityKey {
+    /// The precomputation settings.
+    pub settings: PrecomputeSettings,
+    /// SHA-256 (hex) of the occluding geometry ([`occluder_hash`]).
+    pub occluders: String,
+    /// Number of shading points of the scene.
+    pub total: usize,
+    /// First point covered.
+    pub start: usize,
+    /// One past the last point covered.
+    pub end: usize,
+    /// SHA-256 (hex) of the ray origins and normals of each chunk of
+    /// [`POINT_HASH_CHUNK`] points of `[start, end)`, chunks counted from
+    /// `start`.
+    pub points: Vec<String>,
+}
+
+impl VisibilityKey {
+    /// The key of points `range` of the scene whose shading points have ray
+    /// origins `origins` and normals `normals` (all points, not only the
+    /// range), occluding geometry hash `occluders`, and `settings`.
+    ///
+    /// # Panics
+    /// If `range` is outside the points or the slices differ in length.
+    #[must_use]
+    pub fn new(
+        settings: PrecomputeSettings,
+        occluders: [u8; 32],
+        origins: &[DVec3],
+        normals: &[DVec3],
+        range: Range<usize>,
+    ) -> Self {
+        assert_eq!(origins.len(), normals.len(), "one normal per origin");
+        assert!(range.start <= range.end && range.end <= origins.len(), "range {range:?} of {}", origins.len());
+        let points = (range.start..range.end)
+            .step_by(POINT_HASH_CHUNK)
+            .map(|c| {
+                let r = c..(c + POINT_HASH_CHUNK).min(range.end);
+                let bytes = |v: &[DVec3]| -> Vec<u8> {
+                    v.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect()
+                };
+                let h = InputHasher::new()
+                    .bytes("origins", &bytes(&origins[r.clone()]))
+                    .bytes("normals", &bytes(&normals[r]))
+                    .finish();
+                hex(&h)
+            })
+            .collect();
+        Self { settings, occluders: hex(&occluders), total: origins.len(), start: range.start, end: range.end, points }
+    }
+
+    /// The points covered.
+    #[must_use]
+    pub fn range(&self) -> Range<usize> {
+        self.start..self.end
+    }
+
+    /// Whether a cache with this (stored) key serves a request for
+    /// `expected`; otherwise which input differs. A stored SH visibility
+    /// order above the expected one serves (lower orders are prefixes of the
+    /// coefficient vector, `k = l² + l + m`).
+    ///
+    /// # Errors
+    /// The reason, naming the stored and the expected value.
+    pub fn serves(&self, expected: &Self) -> Result<(), String> {
+        let (s, e) = (&self.settings, &expected.settings);
+        if s.sh_order < e.sh_order || (PrecomputeSettings { sh_order: e.sh_order, ..*s }) != *e {
+            return Err(format!("precomputed with {s}, but {e} is required"));
+        }
+        if self.occluders != expected.occluders {
+            return Err(format!(
+                "made for other occluding geometry (hash {}…, the scene's is {}…)",
+                &self.occluders[..12],
+                &expected.occluders[..12]
+            ));
+        }
+        if (self.total, self.start, self.end) != (expected.total, expected.start, expected.end) {
+            return Err(format!(
+                "covers points {}..{} of {}, but {}..{} of {} are required",
+                self.start, self.end, self.total, expected.start, expected.end, expected.total
+            ));
+        }
+        if let Some(c) = self.points.iter().zip(&expected.points).position(|(a, b)| a != b) {
+            let first = self.start + c * POINT_HASH_CHUNK;
+            return Err(format!(
+                "made for other shading points: points {first}..{} moved or turned",
+                (first + POINT_HASH_CHUNK).min(self.end)
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// SHA-256 of the occluding geometry: every vertex position and triangle
+/// (normals do not occlude).
 #[must_use]
-pub fn geometry_hash(positions: &[DVec3], normals: &[DVec3], triangles: &[[u32; 3]]) -> [u8; 32] {
-    let mut h = InputHasher::new();
-    let f64s = |v: &[DVec3]| -> Vec<u8> { v.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect() };
-    h.bytes("positions", &f64s(positions));
-    h.bytes("normals", &f64s(normals));
+pub fn occluder_hash(positions: &[DVec3], triangles: &[[u32; 3]]) -> [u8; 32] {
+    let p: Vec<u8> = positions.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect();
     let t: Vec<u8> = triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
-    h.bytes("triangles", &t);
-    h.finish()
+    InputHasher::new().bytes("positions", &p).bytes("triangles", &t).finish()
 }
 
-fn encode_settings(s: &PrecomputeSettings) -> Vec<u8> {
-    let mut b = Vec::new();
-    let u32le = |b: &mut Vec<u8>, x: usize| b.extend_from_slice(&(x as u32).to_le_bytes());
-    u32le(&mut b, s.resolution);
-    u32le(&mut b, s.supersampling);
-    b.push(match s.mode {
-        CandidateMode::Image => 0,
-        CandidateMode::Exact => 1,
-    });
-    u32le(&mut b, s.sh_order);
-    b.extend_from_slice(&s.tree.threshold.to_le_bytes());
-    u32le(&mut b, s.tree.min_texels);
-    u32le(&mut b, s.tree.max_depth);
-    b.extend_from_slice(&s.tree.snap.to_le_bytes());
-    let e = &s.tree.edges;
-    u32le(&mut b, e.max_candidates);
-    u32le(&mut b, e.theta_bins);
-    u32le(&mut b, e.vote_spread);
-    b.extend_from_slice(&e.min_votes.to_le_bytes());
-    b
+/// The JSON header of the payload.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    key: VisibilityKey,
+    nodes: usize,
+    sh_order: usize,
+    stats: PrecomputeStats,
 }
 
-/// Serialises `pre` (see module docs).
+fn pad16(b: &mut Vec<u8>) {
+    b.resize(b.len().next_multiple_of(16), 0);
+}
+
+/// Serialises `pre`, which covers `key`'s points (see module docs).
+///
+/// # Panics
+/// If `pre` does not cover exactly `key.range()`.
 #[must_use]
-pub fn encode(pre: &Precomputed) -> Vec<u8> {
-    let trees = &pre.trees;
-    let mut b = encode_settings(&pre.settings);
-    b.extend_from_slice(&pre.stats.rays.to_le_bytes());
-    b.extend_from_slice(&pre.stats.split_faces.to_le_bytes());
-    b.extend_from_slice(&(trees.num_vertices() as u64).to_le_bytes());
-    b.extend_from_slice(&(trees.nodes().len() as u64).to_le_bytes());
-    b.reserve(trees.nodes().len() * 16 + trees.roots().len() * 4);
-    for n in trees.nodes() {
-        for x in n.data {
-            b.extend_from_slice(&x.to_le_bytes());
-        }
-        b.extend_from_slice(&n.link.to_le_bytes());
-    }
-    for r in trees.roots() {
-        b.extend_from_slice(&r.to_le_bytes());
-    }
-    match &pre.sh {
-        None => b.extend_from_slice(&0u32.to_le_bytes()),
-        Some(sh) => {
-            b.extend_from_slice(&(sh.order() as u32).to_le_bytes());
-            for x in sh.raw() {
-                b.extend_from_slice(&x.to_le_bytes());
-            }
-        }
+pub fn encode(pre: &Precomputed, key: &VisibilityKey) -> Vec<u8> {
+    let count = key.end - key.start;
+    assert_eq!(pre.trees.num_vertices(), count, "trees for {} points, key for {count}", pre.trees.num_vertices());
+    let sh_order = pre.sh.as_ref().map_or(0, ShVisibility::order);
+    let header = Header { key: key.clone(), nodes: pre.trees.nodes().len(), sh_order, stats: pre.stats };
+    let json = serde_json::to_vec(&header).expect("the header serialises");
+    let mut b =
+        Vec::with_capacity(64 + json.len() + pre.trees.nodes().len() * 16 + count * (24 + 4 * sh_order * sh_order));
+    b.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    b.extend_from_slice(&json);
+    pad16(&mut b);
+    b.extend_from_slice(bytemuck::cast_slice(pre.trees.nodes()));
+    b.extend_from_slice(bytemuck::cast_slice(pre.trees.roots()));
+    pad16(&mut b);
+    if let Some(sh) = &pre.sh {
+        b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
     }
     b
 }
 
+/// A bounds-checked cursor over the payload.
 struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
@@ -123,161 +219,104 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.data.len())
-            .ok_or_else(|| format!("truncated while reading {what} ({n} bytes at offset {})", self.pos))?;
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.data.len()).ok_or_else(|| {
+            format!("truncated: {what} needs {n} bytes at offset {}, {} remain", self.pos, self.data.len() - self.pos)
+        })?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
     }
-    fn u8(&mut self, what: &str) -> Result<u8, String> {
-        Ok(self.take(1, what)?[0])
+
+    fn align16(&mut self) -> Result<(), String> {
+        let pad = self.pos.next_multiple_of(16) - self.pos;
+        self.take(pad, "padding").map(|_| ())
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().expect("4 bytes")))
-    }
-    fn u64(&mut self, what: &str) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
-    }
-    fn f64(&mut self, what: &str) -> Result<f64, String> {
-        Ok(f64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
-    }
-    fn len(&mut self, count: u64, size: usize, what: &str) -> Result<usize, String> {
-        let n = usize::try_from(count).map_err(|_| format!("{what}: count {count} too large"))?;
-        n.checked_mul(size)
-            .filter(|&b| b <= self.data.len() - self.pos)
-            .ok_or_else(|| format!("{what}: {count} entries do not fit in the remaining payload"))?;
-        Ok(n)
+
+    /// `n` plain-old-data values, copied into an aligned vector.
+    fn array<T: bytemuck::Pod>(&mut self, n: usize, what: &str) -> Result<Vec<T>, String> {
+        let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
+        Ok(bytemuck::pod_collect_to_vec(self.take(bytes, what)?))
     }
 }
 
-/// Decodes a payload made by [`encode`].
+fn decode_header(data: &[u8]) -> Result<(Header, usize), String> {
+    let mut r = Reader { data, pos: 0 };
+    let len = u64::from_le_bytes(r.take(8, "header length")?.try_into().expect("8 bytes"));
+    let len = usize::try_from(len).map_err(|_| format!("header length {len} is absurd"))?;
+    let header: Header = serde_json::from_slice(r.take(len, "header")?).map_err(|e| format!("header: {e}"))?;
+    r.align16()?;
+    let k = &header.key;
+    if !(k.start <= k.end && k.end <= k.total) || k.points.len() != (k.end - k.start).div_ceil(POINT_HASH_CHUNK) {
+        return Err(format!(
+            "inconsistent point range {}..{} of {} ({} chunk hashes)",
+            k.start,
+            k.end,
+            k.total,
+            k.points.len()
+        ));
+    }
+    Ok((header, r.pos))
+}
+
+/// Parses a payload (see module docs) into the precomputation and its key.
 ///
 /// # Errors
-/// A description of the first problem.
-pub fn decode(data: &[u8]) -> Result<Precomputed, String> {
-    let mut r = Reader { data, pos: 0 };
-    let resolution = r.u32("resolution")? as usize;
-    let supersampling = r.u32("supersampling")? as usize;
-    let mode = match r.u8("mode")? {
-        0 => CandidateMode::Image,
-        1 => CandidateMode::Exact,
-        m => return Err(format!("unknown candidate mode {m}")),
-    };
-    let sh_order = r.u32("sh_order")? as usize;
-    let threshold = r.f64("threshold")?;
-    let min_texels = r.u32("min_texels")? as usize;
-    let max_depth = r.u32("max_depth")? as usize;
-    let snap = r.f64("snap")?;
-    let edges = EdgeSettings {
-        max_candidates: r.u32("max_candidates")? as usize,
-        theta_bins: r.u32("theta_bins")? as usize,
-        vote_spread: r.u32("vote_spread")? as usize,
-        min_votes: r.u32("min_votes")?,
-    };
-    let settings = PrecomputeSettings {
-        resolution,
-        supersampling,
-        tree: TreeSettings { threshold, min_texels, max_depth, snap, edges },
-        mode,
-        sh_order,
-    };
-    let stats = PrecomputeStats { rays: r.u64("rays")?, split_faces: r.u64("split_faces")? };
-    let nv = r.u64("vertex count")?;
-    let nn = r.u64("node count")?;
-    let nn = r.len(nn, 16, "nodes")?;
-    let nodes: Vec<Node> = r
-        .take(nn * 16, "nodes")?
-        .chunks_exact(16)
-        .map(|c| {
-            let f = |k: usize| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4 bytes"));
-            Node { data: [f(0), f(1), f(2)], link: u32::from_le_bytes(c[12..16].try_into().expect("4 bytes")) }
-        })
-        .collect();
-    let nroots = r.len(nv.saturating_mul(6), 4, "roots")?;
-    let roots: Vec<u32> = r
-        .take(nroots * 4, "roots")?
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
-        .collect();
+/// A description of the first inconsistency: truncation, bad header, a
+/// tree link or root out of range, non-finite data, trailing bytes.
+pub fn decode(data: &[u8]) -> Result<(Precomputed, VisibilityKey), String> {
+    let (header, pos) = decode_header(data)?;
+    let mut r = Reader { data, pos };
+    let count = header.key.end - header.key.start;
+    // Never allocate more than the file holds.
+    let nodes: Vec<PlaneNode> = r.array(header.nodes, "nodes")?;
+    let roots: Vec<u32> = r.array(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
+    r.align16()?;
     let trees = Bspvt::from_parts(nodes, roots)?;
-    let stored = r.u32("SH order")? as usize;
-    let sh = if stored == 0 {
+    let sh = if header.sh_order == 0 {
         None
     } else {
-        let n = r.len(nv.saturating_mul((stored * stored) as u64), 4, "SH coefficients")?;
-        let c: Vec<f32> = r
-            .take(n * 4, "SH coefficients")?
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-            .collect();
-        Some(ShVisibility::from_parts(stored, c)?)
+        let n2 = header.sh_order.checked_mul(header.sh_order).ok_or("SH order overflows")?;
+        let c: Vec<f32> = r.array(count.checked_mul(n2).ok_or("SH size overflows")?, "SH visibility")?;
+        if let Some(k) = c.iter().position(|x| !x.is_finite()) {
+            return Err(format!("SH visibility coefficient {k} is not finite"));
+        }
+        Some(ShVisibility::from_parts(header.sh_order, c)?)
     };
     if r.pos != data.len() {
         return Err(format!("{} trailing bytes", data.len() - r.pos));
     }
-    Ok(Precomputed { settings, trees, sh, stats })
+    let pre = Precomputed { settings: header.key.settings, trees, sh, stats: header.stats };
+    Ok((pre, header.key))
 }
 
-/// Writes `pre` atomically to `path`, keyed by the geometry hash.
+/// Writes `pre` (covering `key`'s points) atomically to `path`.
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, geometry: &[u8; 32]) -> Result<(), BspvtCacheError> {
-    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry, &encode(pre))?;
+pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, key: &VisibilityKey) -> Result<(), BspvtCacheError> {
+    let hash = InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish();
+    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &hash, &encode(pre, key))?;
     Ok(())
 }
 
-/// Reads a cache, rejecting it unless kind, version and the geometry hash
-/// match and, if `expected` is given, the stored settings equal it — except
-/// that a stored SH visibility order above the expected one is accepted
-/// (lower orders are prefixes of the coefficient vector, `k = l² + l + m`).
+/// Reads a cache and its key, rejecting it unless kind, version and checksum
+/// are right and, if `expected` is given, the stored key serves it
+/// ([`VisibilityKey::serves`]).
 ///
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
 pub fn read_bspvt_cache(
     path: &Path,
-    geometry: &[u8; 32],
-    expected: Option<&PrecomputeSettings>,
-) -> Result<Precomputed, BspvtCacheError> {
-    let data = read_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, geometry)?;
-    let pre = decode(&data).map_err(|reason| BspvtCacheError::Malformed { path: path.to_path_buf(), reason })?;
-    if let Some(e) = expected
-        && !settings_serve(&pre.settings, e)
-    {
-        return Err(BspvtCacheError::SettingsMismatch {
-            path: path.to_path_buf(),
-            stored: describe_settings(&pre.settings),
-            expected: describe_settings(e),
-        });
+    expected: Option<&VisibilityKey>,
+) -> Result<(Precomputed, VisibilityKey), BspvtCacheError> {
+    let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
+    let malformed = |reason: String| BspvtCacheError::Malformed { path: path.to_path_buf(), reason };
+    // Judge staleness from the header before decoding (and allocating) the arrays.
+    let (header, _) = decode_header(&data).map_err(malformed)?;
+    if let Some(e) = expected {
+        header.key.serves(e).map_err(|reason| BspvtCacheError::Stale { path: path.to_path_buf(), reason })?;
     }
-    Ok(pre)
-}
-
-/// Whether a cache precomputed with `stored` serves a request for `expected`:
-/// identical settings, but any SH visibility order ≥ the expected one.
-#[must_use]
-pub fn settings_serve(stored: &PrecomputeSettings, expected: &PrecomputeSettings) -> bool {
-    stored.sh_order >= expected.sh_order && PrecomputeSettings { sh_order: expected.sh_order, ..*stored } == *expected
-}
-
-/// One-line human description of the settings.
-#[must_use]
-pub fn describe_settings(s: &PrecomputeSettings) -> String {
-    format!(
-        "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} sh_order={}",
-        s.resolution,
-        s.supersampling,
-        s.mode.name(),
-        s.tree.threshold,
-        s.tree.min_texels,
-        s.tree.max_depth,
-        s.tree.snap,
-        s.tree.edges.max_candidates,
-        s.sh_order
-    )
+    decode(&data).map_err(malformed)
 }
 
 #[cfg(test)]
@@ -294,61 +333,101 @@ mod tests {
         }
     }
 
-    fn sample(sh_order: usize) -> (Precomputed, [u8; 32]) {
-        let origins = vec![DVec3::ZERO, DVec3::X];
-        let normals = vec![DVec3::Z, DVec3::new(0.0, 0.6, 0.8)];
+    fn points() -> (Vec<DVec3>, Vec<DVec3>) {
+        (vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![DVec3::Z, DVec3::new(0.0, 0.6, 0.8), DVec3::Z])
+    }
+
+    fn sample(sh_order: usize) -> (Precomputed, VisibilityKey) {
+        let (origins, normals) = points();
         let settings = PrecomputeSettings { resolution: 12, sh_order, ..Default::default() };
         let pre =
             precompute(&Cone, VertexInput { origins: &origins, normals: &normals }, &settings, &NoProgress).unwrap();
-        (pre, geometry_hash(&origins, &normals, &[[0, 1, 0]]))
+        let key = VisibilityKey::new(settings, [7; 32], &origins, &normals, 0..3);
+        (pre, key)
     }
 
     #[test]
     fn round_trip_with_and_without_sh() {
         let dir = tempfile::tempdir().unwrap();
         for order in [0, 4] {
-            let (pre, h) = sample(order);
+            let (pre, key) = sample(order);
             assert!(pre.trees.nodes().len() > 12);
             let p = dir.path().join(format!("c{order}.bspvt"));
-            write_bspvt_cache(&p, &pre, &h).unwrap();
-            let back = read_bspvt_cache(&p, &h, Some(&pre.settings)).unwrap();
-            assert_eq!(read_bspvt_cache(&p, &h, None).unwrap(), pre);
-            assert_eq!(back, pre);
+            write_bspvt_cache(&p, &pre, &key).unwrap();
+            assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone()));
+            assert_eq!(read_bspvt_cache(&p, None).unwrap().0, pre);
         }
     }
 
+    /// Every input of the key, changed on its own, makes the file stale with
+    /// a message naming that input.
     #[test]
-    fn stale_and_malformed_caches_are_rejected() {
+    fn stale_caches_say_what_changed() {
         let dir = tempfile::tempdir().unwrap();
-        let (pre, h) = sample(0);
+        let (pre8, key8) = sample(8);
         let p = dir.path().join("c.bspvt");
-        write_bspvt_cache(&p, &pre, &h).unwrap();
-        // Required settings differ → stale by settings.
-        let mut s2 = pre.settings;
-        s2.tree.threshold *= 2.0;
-        let e = read_bspvt_cache(&p, &h, Some(&s2)).unwrap_err();
-        assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
-        assert!(e.to_string().contains("recompute"), "{e}");
+        write_bspvt_cache(&p, &pre8, &key8).unwrap();
+        let stale = |e: &VisibilityKey| match read_bspvt_cache(&p, Some(e)) {
+            Err(BspvtCacheError::Stale { reason, .. }) => reason,
+            other => panic!("{other:?}"),
+        };
         // A higher stored SH order serves a lower request, not the reverse.
-        let (pre8, h8) = sample(8);
-        write_bspvt_cache(&p, &pre8, &h8).unwrap();
-        let lower = PrecomputeSettings { sh_order: 4, ..pre8.settings };
-        assert_eq!(read_bspvt_cache(&p, &h8, Some(&lower)).unwrap(), pre8);
-        let higher = PrecomputeSettings { sh_order: 9, ..pre8.settings };
-        let e = read_bspvt_cache(&p, &h8, Some(&higher)).unwrap_err();
-        assert!(matches!(e, BspvtCacheError::SettingsMismatch { .. }), "{e}");
-        write_bspvt_cache(&p, &pre, &h).unwrap();
-        // Other geometry → stale.
-        let g2 = geometry_hash(&[DVec3::ZERO, DVec3::Y], &[DVec3::Z, DVec3::new(0.0, 0.6, 0.8)], &[[0, 1, 0]]);
-        assert!(matches!(read_bspvt_cache(&p, &g2, None), Err(BspvtCacheError::Cache(CacheError::Stale { .. }))));
-        // A payload with a dangling link decodes to an error, not a panic.
-        let mut bytes = encode(&pre);
-        bytes.truncate(bytes.len() - 3);
-        assert!(decode(&bytes).is_err());
-        let mut bad = encode(&pre);
-        let off = 4 + 4 + 1 + 4 + 8 + 4 + 4 + 8 + 16 + 16 + 16;
-        // First node's link → far out of range (node 0 is a root; make it internal with a bad link).
-        bad[off + 12..off + 16].copy_from_slice(&0x7fff_fff0u32.to_le_bytes());
+        let lower = VisibilityKey { settings: PrecomputeSettings { sh_order: 4, ..key8.settings }, ..key8.clone() };
+        assert!(read_bspvt_cache(&p, Some(&lower)).is_ok());
+        let higher = VisibilityKey { settings: PrecomputeSettings { sh_order: 9, ..key8.settings }, ..key8.clone() };
+        assert!(stale(&higher).contains("sh_order=9"));
+        let mut tau = key8.clone();
+        tau.settings.tree.threshold *= 2.0;
+        let why = stale(&tau);
+        assert!(why.contains("τ=0.001") && why.contains("τ=0.002"), "{why}");
+        let (origins, normals) = points();
+        let other_geometry = VisibilityKey::new(key8.settings, [8; 32], &origins, &normals, 0..3);
+        assert!(stale(&other_geometry).contains("occluding geometry"));
+        let mut moved = origins.clone();
+        moved[2].x += 1e-9;
+        let moved = VisibilityKey::new(key8.settings, [7; 32], &moved, &normals, 0..3);
+        assert!(stale(&moved).contains("points 0..3 moved"), "{}", stale(&moved));
+        let part = VisibilityKey::new(key8.settings, [7; 32], &origins, &normals, 1..3);
+        assert!(stale(&part).contains("covers points 0..3 of 3"));
+    }
+
+    #[test]
+    fn malformed_payloads_are_errors_not_panics() {
+        let (pre, key) = sample(4);
+        let bytes = encode(&pre, &key);
+        assert_eq!(decode(&bytes).unwrap(), (pre.clone(), key.clone()));
+        for cut in [0, 7, 20, bytes.len() / 2, bytes.len() - 3] {
+            assert!(decode(&bytes[..cut]).is_err(), "cut at {cut}");
+        }
+        let (_, start) = decode_header(&bytes).unwrap();
+        // First node's link → far out of range.
+        let mut bad = bytes.clone();
+        bad[start + 12..start + 16].copy_from_slice(&0x7fff_fff0u32.to_le_bytes());
         assert!(decode(&bad).unwrap_err().contains("links"), "{:?}", decode(&bad).err());
+        // A header claiming 2^40 nodes is refused before allocating them.
+        let mut json: serde_json::Value =
+            serde_json::from_slice(&bytes[8..8 + u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize]).unwrap();
+        json["nodes"] = serde_json::json!(1u64 << 40);
+        let j = serde_json::to_vec(&json).unwrap();
+        let mut huge = (j.len() as u64).to_le_bytes().to_vec();
+        huge.extend_from_slice(&j);
+        pad16(&mut huge);
+        huge.extend_from_slice(&bytes[start..]);
+        assert!(decode(&huge).unwrap_err().contains("truncated"), "{:?}", decode(&huge).err());
+    }
+
+    /// Chunk hashes of two ranges that meet at a chunk boundary concatenate
+    /// to the hashes of the union.
+    #[test]
+    fn chunk_hashes_concatenate() {
+        let n = 2 * POINT_HASH_CHUNK + 17;
+        let origins: Vec<DVec3> = (0..n).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect();
+        let normals = vec![DVec3::Z; n];
+        let s = PrecomputeSettings::default();
+        let whole = VisibilityKey::new(s, [1; 32], &origins, &normals, 0..n);
+        let a = VisibilityKey::new(s, [1; 32], &origins, &normals, 0..POINT_HASH_CHUNK);
+        let b = VisibilityKey::new(s, [1; 32], &origins, &normals, POINT_HASH_CHUNK..n);
+        assert_eq!(whole.points.len(), 3);
+        assert_eq!([a.points, b.points].concat(), whole.points);
     }
 }

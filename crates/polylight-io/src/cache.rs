@@ -6,15 +6,18 @@
 //! magic     8 bytes  b"PLYLIGHT"
 //! kind      8 bytes  what the payload is, e.g. b"BRDFSH\0\0", b"BSPVT\0\0\0"
 //! version   u32      the payload format version of that kind
+//! reserved  u32      0 (keeps the payload 16-byte aligned)
 //! hash     32 bytes  SHA-256 of the inputs (files, settings) the payload was made from
 //! length    u64      payload bytes
-//! payload   length bytes
+//! payload   length bytes (starts at byte 64)
 //! checksum 32 bytes  SHA-256 of the payload
 //! ```
 //!
 //! A reader states what it expects (kind, version, input hash); anything else
 //! is a [`CacheError`], never a panic and never a silently wrong result.
-//! Writes are atomic ([`crate::atomic`]).
+//! Readers that explain *which* input changed use [`read_cache_any_inputs`]
+//! and compare the key their payload records. Writes are atomic
+//! ([`crate::atomic`]).
 
 use crate::atomic::{AtomicWriteError, write_atomic};
 use sha2::{Digest, Sha256};
@@ -22,7 +25,9 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"PLYLIGHT";
-const HEADER_LEN: usize = 8 + 8 + 4 + 32 + 8;
+/// Bytes before the payload (a multiple of 16, so arrays in the payload
+/// can be aligned).
+pub const HEADER_LEN: usize = 8 + 8 + 4 + 4 + 32 + 8;
 
 /// Why a cache file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -81,12 +86,6 @@ impl InputHasher {
         self.bytes(label, &v.to_bits().to_le_bytes())
     }
 
-    /// Adds a labelled slice of `f32`s.
-    pub fn f32s(&mut self, label: &str, v: &[f32]) -> &mut Self {
-        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        self.bytes(label, &bytes)
-    }
-
     /// Adds the contents of a file.
     ///
     /// # Errors
@@ -113,7 +112,9 @@ impl InputHasher {
     }
 }
 
-fn hex(b: &[u8]) -> String {
+/// Lower-case hexadecimal of `b`.
+#[must_use]
+pub fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
@@ -137,6 +138,7 @@ pub fn write_cache(
         w.write_all(MAGIC)?;
         w.write_all(kind)?;
         w.write_all(&version.to_le_bytes())?;
+        w.write_all(&0u32.to_le_bytes())?;
         w.write_all(input_hash)?;
         w.write_all(&(payload.len() as u64).to_le_bytes())?;
         w.write_all(payload)?;
@@ -149,8 +151,21 @@ pub fn write_cache(
 ///
 /// # Errors
 /// Any [`CacheError`].
-pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 32]) -> Result<Vec<u8>, CacheError> {
-    let data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
+pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 32]) -> Result<Payload, CacheError> {
+    let (hash, payload) = read_cache_any_inputs(path, kind, version)?;
+    if &hash != input_hash {
+        return Err(CacheError::Stale { path: path.to_path_buf(), expected: hex(input_hash), found: hex(&hash) });
+    }
+    Ok(payload)
+}
+
+/// Reads a cache file and checks kind, version and checksum, returning the
+/// stored input hash and the payload; the caller judges staleness.
+///
+/// # Errors
+/// Any [`CacheError`] but [`CacheError::Stale`].
+pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Result<([u8; 32], Payload), CacheError> {
+    let mut data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
     let corrupt = |reason: &str| CacheError::Corrupt { path: path.to_path_buf(), reason: reason.to_string() };
     if data.len() < HEADER_LEN + 32 {
         return Err(corrupt(&format!("{} bytes is shorter than a header", data.len())));
@@ -169,24 +184,32 @@ pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 3
     if found_version != version {
         return Err(CacheError::Version { path: path.to_path_buf(), expected: version, found: found_version });
     }
-    if &data[20..52] != input_hash {
-        return Err(CacheError::Stale {
-            path: path.to_path_buf(),
-            expected: hex(input_hash),
-            found: hex(&data[20..52]),
-        });
-    }
-    let len = u64::from_le_bytes(data[52..60].try_into().expect("8 bytes"));
+    let hash: [u8; 32] = data[24..56].try_into().expect("32 bytes");
+    let len = u64::from_le_bytes(data[56..64].try_into().expect("8 bytes"));
     let expected_total = (HEADER_LEN as u64).checked_add(len).and_then(|x| x.checked_add(32));
     if expected_total != Some(data.len() as u64) {
         return Err(corrupt(&format!("payload length {len} does not match the file size {} (truncated?)", data.len())));
     }
-    let payload = &data[HEADER_LEN..HEADER_LEN + len as usize];
-    let checksum: [u8; 32] = Sha256::digest(payload).into();
-    if checksum[..] != data[HEADER_LEN + len as usize..] {
+    let end = HEADER_LEN + len as usize;
+    let checksum: [u8; 32] = Sha256::digest(&data[HEADER_LEN..end]).into();
+    if checksum[..] != data[end..] {
         return Err(corrupt("payload checksum mismatch (corrupted file)"));
     }
-    Ok(payload.to_vec())
+    data.truncate(end);
+    Ok((hash, Payload { file: data }))
+}
+
+/// A checked payload, held in the buffer the file was read into (no copy).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Payload {
+    file: Vec<u8>,
+}
+
+impl std::ops::Deref for Payload {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.file[HEADER_LEN..]
+    }
 }
 
 #[cfg(test)]
@@ -205,7 +228,7 @@ mod tests {
         let p = dir.path().join("c.bin");
         let payload: Vec<u8> = (0..1000u32).flat_map(|x| x.to_le_bytes()).collect();
         write_cache(&p, KIND, 3, &hash("a"), &payload).unwrap();
-        assert_eq!(read_cache(&p, KIND, 3, &hash("a")).unwrap(), payload);
+        assert_eq!(&read_cache(&p, KIND, 3, &hash("a")).unwrap()[..], &payload[..]);
         assert!(matches!(read_cache(&p, KIND, 3, &hash("b")), Err(CacheError::Stale { .. })));
         assert!(matches!(read_cache(&p, KIND, 4, &hash("a")), Err(CacheError::Version { expected: 4, found: 3, .. })));
         assert!(matches!(read_cache(&p, b"OTHER\0\0\0", 3, &hash("a")), Err(CacheError::WrongKind { .. })));

@@ -46,7 +46,7 @@ use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MerlLookup, NganFit};
 use polylight_core::camera::Camera;
 use polylight_core::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use crate::merl::{provenance_note, read_merl};
@@ -91,8 +91,11 @@ pub enum SceneFileError {
     },
 }
 
-/// The scene file as written (all fields after serde's checks).
-#[derive(Debug, Clone, Deserialize)]
+/// The scene file as written (all fields after serde's checks). It reads
+/// ([`parse_scene_desc`]) and writes ([`SceneDesc::to_toml`]); a written
+/// description reads back equal. Spans locate errors in the text it was read
+/// from (programmatic edits keep the span of the field they replace).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneDesc {
     /// The camera.
@@ -107,7 +110,7 @@ pub struct SceneDesc {
 }
 
 /// `[camera]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraDesc {
     /// Eye position.
@@ -125,7 +128,7 @@ pub struct CameraDesc {
 }
 
 /// `[materials.NAME]`, tagged by `type`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum MaterialDesc {
     /// A MERL binary file (optionally `.gz`), relative to the scene file.
@@ -144,13 +147,13 @@ pub enum MaterialDesc {
         /// GGX α (roughness), in `(0, 1]`.
         roughness: f64,
         /// Normal-incidence Fresnel reflectance F0 per channel (Schlick).
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         specular: Option<[f64; 3]>,
         /// Conductor index of refraction, real part, per channel.
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         eta: Option<[f64; 3]>,
         /// Conductor extinction coefficient per channel.
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         k: Option<[f64; 3]>,
     },
     /// The built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 fit).
@@ -158,7 +161,7 @@ pub enum MaterialDesc {
 }
 
 /// `[[meshes]]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshDesc {
     /// Mesh file, relative to the scene file.
@@ -166,18 +169,18 @@ pub struct MeshDesc {
     /// Material name.
     pub material: Spanned<String>,
     /// Uniform scale (> 0), default 1.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<Spanned<f64>>,
     /// Euler angles in degrees about x, then y, then z.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotate_deg: Option<Spanned<[f64; 3]>>,
     /// Translation.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub translate: Option<Spanned<[f64; 3]>>,
 }
 
 /// `[[lights]]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LightDesc {
     /// Polygon vertices, in order (planar, convex).
@@ -187,6 +190,33 @@ pub struct LightDesc {
     /// Emit to both sides (default false).
     #[serde(default)]
     pub two_sided: bool,
+}
+
+impl SceneDesc {
+    /// The description as TOML text (reads back equal with
+    /// [`parse_scene_desc`]).
+    ///
+    /// # Errors
+    /// Only if a value cannot be represented in TOML (non-finite floats are).
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
+    }
+
+    /// Makes every relative file path (meshes, MERL materials) absolute,
+    /// relative to `base` (the folder of the scene file it was read from),
+    /// so the description can be written anywhere.
+    pub fn absolutize_paths(&mut self, base: &Path) {
+        let abs = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+        for m in &mut self.meshes {
+            let f = m.get_mut().file.get_mut();
+            *f = abs(f);
+        }
+        for m in self.materials.values_mut() {
+            if let MaterialDesc::Merl { file } = m.get_mut() {
+                *file = abs(file);
+            }
+        }
+    }
 }
 
 /// A loaded scene plus what the user should be told about it.
@@ -237,15 +267,34 @@ pub fn parse_scene_desc(text: &str, path: &Path) -> Result<SceneDesc, SceneFileE
     })
 }
 
+/// Reads and parses a scene file: its description and text.
+///
+/// # Errors
+/// [`SceneFileError::Io`] or [`SceneFileError::At`].
+pub fn read_scene_desc(path: &Path) -> Result<(SceneDesc, String), SceneFileError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SceneFileError::Io { path: path.to_path_buf(), source })?;
+    let desc = parse_scene_desc(&text, path)?;
+    Ok((desc, text))
+}
+
 /// Reads, validates and builds a scene file (meshes, materials, BVH).
 ///
 /// # Errors
 /// Any [`SceneFileError`].
 pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| SceneFileError::Io { path: path.to_path_buf(), source })?;
-    let desc = parse_scene_desc(&text, path)?;
-    let ctx = Ctx { path, text: &text };
+    let (desc, text) = read_scene_desc(path)?;
+    build_scene(desc, path, &text)
+}
+
+/// Validates and builds a description read from `path` (relative files are
+/// resolved against its folder) whose text was `text` (for the line and
+/// column of errors).
+///
+/// # Errors
+/// Any [`SceneFileError`].
+pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedScene, SceneFileError> {
+    let ctx = Ctx { path, text };
 
     let c = desc.camera.get_ref();
     let cspan = desc.camera.span();
@@ -270,19 +319,7 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
     for (name, m) in &desc.materials {
         let brdf = build_brdf(m.get_ref(), name, &|p| ctx.resolve(p))
             .map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?;
-        let mut note = format!("{name}: {}", brdf.describe());
-        match m.get_ref() {
-            MaterialDesc::Merl { file } => {
-                if let Some(p) = provenance_note(file) {
-                    note.push_str(&format!(" — {p}"));
-                }
-            }
-            MaterialDesc::Fruitwood {} => {
-                note.push_str(" — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement")
-            }
-            _ => {}
-        }
-        notes.push(note);
+        notes.push(material_note(name, m.get_ref(), brdf.as_ref()));
         index.insert(name.clone(), materials.len());
         materials.push(Material { name: name.clone(), brdf });
     }
@@ -304,7 +341,7 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
             return Err(ctx.at(fspan, format!("mesh {}: file {} does not exist", k + 1, file.display())));
         }
         let mesh = read_mesh(&file).map_err(|source| {
-            let (line, col) = line_col(&text, fspan.start);
+            let (line, col) = line_col(text, fspan.start);
             SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
         })?;
         let scale = match &md.scale {
@@ -365,6 +402,25 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
 
     let scene = Scene::new(camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
     Ok(LoadedScene { scene, desc, material_notes: notes })
+}
+
+/// The line that tells a user what material `name` is: the BRDF's
+/// description and, for stand-ins and reconstructions, what it is not.
+#[must_use]
+pub fn material_note(name: &str, desc: &MaterialDesc, brdf: &dyn Brdf) -> String {
+    let mut note = format!("{name}: {}", brdf.describe());
+    match desc {
+        MaterialDesc::Merl { file } => {
+            if let Some(p) = provenance_note(file) {
+                note.push_str(&format!(" — {p}"));
+            }
+        }
+        MaterialDesc::Fruitwood {} => {
+            note.push_str(" — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement")
+        }
+        _ => {}
+    }
+    note
 }
 
 /// Builds the BRDF of a material description — the one place where
@@ -474,17 +530,38 @@ two_sided = false
         let dir = tempfile::tempdir().unwrap();
         let p = write(dir.path(), GOOD);
         let s = load_scene(&p).unwrap().scene;
-        let b = s.bounds();
+        let g = s.geometry();
+        let lo = g.positions().iter().fold(DVec3::INFINITY, |a, p| a.min(*p));
+        let hi = g.positions().iter().fold(DVec3::NEG_INFINITY, |a, p| a.max(*p));
+        let b = [lo, hi];
         // scale 2, rotated about y (square stays a square), moved down by 1.
         assert!((b[0] - DVec3::new(-2.0, -1.0, -2.0)).length() < 1e-12, "{b:?}");
         assert!((b[1] - DVec3::new(2.0, -1.0, 2.0)).length() < 1e-12);
         // One-sided light facing −y: (v1−v0)×(v2−v0) = (2,0,0)×(2,0,2) = (0,−4,0).
         assert!((s.lights()[0].normal() + DVec3::Y).length() < 1e-15);
-        assert!((s.normals()[0] - DVec3::Y).length() < 1e-12);
+        assert!((g.normals()[0] - DVec3::Y).length() < 1e-12);
     }
 
     /// Each broken variant: the error names the file, the line and column of
     /// the offending field, and what is wrong.
+    /// A description written out reads back equal, and with absolute paths
+    /// it loads from anywhere to the same scene.
+    #[test]
+    fn descriptions_write_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), GOOD);
+        let (mut desc, _) = read_scene_desc(&p).unwrap();
+        let text = desc.to_toml().unwrap();
+        assert_eq!(parse_scene_desc(&text, Path::new("x.toml")).unwrap(), desc);
+        desc.absolutize_paths(dir.path());
+        let elsewhere = tempfile::tempdir().unwrap();
+        let q = elsewhere.path().join("copy.toml");
+        std::fs::write(&q, desc.to_toml().unwrap()).unwrap();
+        let (a, b) = (load_scene(&p).unwrap(), load_scene(&q).unwrap());
+        assert_eq!(a.scene.geometry().positions(), b.scene.geometry().positions());
+        assert_eq!(a.scene.lights(), b.scene.lights());
+    }
+
     #[test]
     fn scene_errors_name_file_line_and_column() {
         let dir = tempfile::tempdir().unwrap();

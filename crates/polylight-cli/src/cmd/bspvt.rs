@@ -20,7 +20,6 @@ use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::cubemap::trace_cube_map;
 use polylight_core::visibility::precompute::{build_vertex_trees, validate_settings};
 use polylight_core::visibility::{TexelTable, scene_ray_origins};
-use polylight_io::bspvt_cache::describe_settings;
 use polylight_io::image::write_rgb8_png;
 use polylight_io::scene_desc::load_scene;
 use polylight_math::cubemap::omega;
@@ -58,13 +57,13 @@ fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
 
 pub fn run(cmd: BspvtCommand) -> Result<()> {
     let BspvtCommand::Show(args) = cmd;
-    let settings = args.vis.settings(0);
+    let settings = args.vis.settings(polylight_core::visibility::precompute::DEFAULT_RESOLUTION, 0);
     validate_settings(&settings).context("invalid visibility settings")?;
     if !(16..=2048).contains(&args.face_size) {
         bail!("--face-size must be between 16 and 2048, got {}", args.face_size);
     }
     let loaded = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
-    let scene = &loaded.scene;
+    let scene = loaded.scene.geometry().as_ref();
     let nv = scene.positions().len();
     if args.vertex >= nv {
         bail!("--vertex {} is out of range: the scene has {nv} vertices", args.vertex);
@@ -88,7 +87,7 @@ pub fn run(cmd: BspvtCommand) -> Result<()> {
                 let y = -1.0 + 2.0 * (py as f64 + 0.5) / s as f64;
                 let d = omega(f, x, y);
                 let leaf = trees.leaf_index_on_face(0, f, d);
-                let vbar = f64::from(trees.node(leaf).data[0]);
+                let vbar = f64::from(trees.node(leaf).value());
                 let (i, j) = ((px * r) / s, (py * r) / s);
                 let vt = f64::from(map.face(f)[j * r + i]);
                 let tree = lerp([40.0, 50.0, 150.0], [250.0, 225.0, 90.0], vbar);
@@ -125,7 +124,7 @@ pub fn run(cmd: BspvtCommand) -> Result<()> {
         st.leaves_partial,
         st.max_depth,
         map.rays,
-        describe_settings(&settings)
+        settings
     );
     println!("wrote {}", args.output.display());
     Ok(())

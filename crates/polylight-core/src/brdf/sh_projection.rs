@@ -1,6 +1,5 @@
 //! SH tables of the cosine-weighted BRDF for discretised view directions
-//! (seed paper eqs. 3–4; `algorithms.md` §5.4) and the lobe weights that turn
-//! eq. 5 into one dot product per vertex (§5.5).
+//! (paper eqs. 3–4; `docs/method.md` §4).
 //!
 //! For view bin `t` (`θo^t = (t + ½) · 90° / N_t`, `ωo = (sin θo, 0, cos θo)`
 //! in the view-aligned frame) and `F_t(ωi) = f_r(ωo, ωi) · max(0, cos θi)`:
@@ -19,13 +18,7 @@
 //! in cos θ: on the hemisphere odd-m terms carry `sin θ = √(1−μ²)`, which a
 //! μ-rule integrates only algebraically (§5.4).
 //!
-//! Lobe weights (§5.5), with the shared lobe set whose band block already
-//! contains `(2l+1)/(4π)`:
-//! `W_{t,c}[l][i] = Σ_{m ≥ 0} f_{t,c,(l,m)} · block(l)[(m+l)(2l+1) + i]`, stored
-//! flat at `l² + i` (`i < 2l+1`, `n²` per channel), so that
-//! `Σ_k f_k ∫_P Y_k = Σ_l Σ_i W[l][i] S_l(ω_i)`.
-//!
-//! **Interpolation in θo** (coefficients and W alike; W is linear in f):
+//! **Interpolation in θo**:
 //! linear between neighbouring bin centres; clamped to the first / last bin
 //! outside `[θo^0, θo^{N_t−1}]` (with the default 90 bins, `[0.5°, 89.5°]`,
 //! where MERL data is unreliable anyway, §5.4).
@@ -38,12 +31,13 @@ use super::{Brdf, Rgb};
 use crate::progress::Progress;
 use glam::DVec3;
 use polylight_math::quadrature::gauss_legendre;
-use polylight_math::sh::{LobeSet, MAX_ORDER, ShEvaluator, legendre_index};
+use polylight_math::sh::{MAX_ORDER, ShEvaluator, legendre_index};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
 
 /// Quadrature and discretisation settings of a projection (§5.4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProjectionSettings {
     /// SH order `n` (bands `0 … n−1`), `1 ≤ n ≤ MAX_ORDER`.
     pub order: usize,
@@ -106,15 +100,13 @@ impl ProjectionSettings {
     }
 }
 
-/// The projected table: `f_{t,(l,m≥0)}` (RGB) per view bin, and the lobe
-/// weights `W_t` (see the module docs).
+/// The projected table: `f_{t,(l,m≥0)}` (RGB) per view bin (see the module
+/// docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BrdfShTable {
     settings: ProjectionSettings,
     /// `[bin][legendre_index(l, m)]`, RGB.
     coeffs: Vec<Rgb>,
-    /// `[bin][l² + i]`, RGB.
-    weights: Vec<Rgb>,
 }
 
 impl BrdfShTable {
@@ -185,38 +177,15 @@ impl BrdfShTable {
     }
 
     /// A table from stored coefficients `[bin][legendre_index(l,m)]` (RGB),
-    /// e.g. read from a cache; computes the lobe weights. `None` if the
-    /// settings are invalid or the length does not match.
+    /// e.g. read from a cache. `None` if the settings are invalid or the
+    /// length does not match.
     #[must_use]
     pub fn from_coeffs(settings: ProjectionSettings, coeffs: Vec<Rgb>) -> Option<Self> {
         settings.validate().ok()?;
-        let tri = settings.stored_per_bin();
-        if coeffs.len() != settings.bins * tri {
+        if coeffs.len() != settings.bins * settings.stored_per_bin() {
             return None;
         }
-        let n = settings.order;
-        let lobes = LobeSet::shared();
-        let mut weights = vec![[0.0; 3]; settings.bins * n * n];
-        for t in 0..settings.bins {
-            let f = &coeffs[t * tri..(t + 1) * tri];
-            let out = &mut weights[t * n * n..(t + 1) * n * n];
-            for l in 0..n {
-                let w = 2 * l + 1;
-                let block = lobes.block(l);
-                for i in 0..w {
-                    let mut acc = [0.0; 3];
-                    for m in 0..=l {
-                        let a = block[(m + l) * w + i];
-                        let fm = f[legendre_index(l, m)];
-                        for c in 0..3 {
-                            acc[c] += fm[c] * a;
-                        }
-                    }
-                    out[l * l + i] = acc;
-                }
-            }
-        }
-        Some(Self { settings, coeffs, weights })
+        Some(Self { settings, coeffs })
     }
 
     /// The settings the table was made with.
@@ -268,16 +237,6 @@ impl BrdfShTable {
         expand_full(self.order(), self.bin_coeffs_m_nonneg(t))
     }
 
-    /// Bin `t`'s lobe weights, flat `[l² + i]`, RGB.
-    ///
-    /// # Panics
-    /// If `t ≥ bins`.
-    #[must_use]
-    pub fn bin_lobe_weights(&self, t: usize) -> &[Rgb] {
-        let nn = self.order() * self.order();
-        &self.weights[t * nn..(t + 1) * nn]
-    }
-
     /// Neighbouring bins and the weight of the upper one for θo (radians):
     /// linear between bin centres, clamped outside them.
     #[must_use]
@@ -303,32 +262,6 @@ impl BrdfShTable {
         let b = self.bin_coeffs_m_nonneg(t1);
         let mixed: Vec<Rgb> = a.iter().zip(b).map(|(a, b)| [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])).collect();
         expand_full(self.order(), &mixed)
-    }
-
-    /// Interpolated lobe weights at θo (radians) as one flat `[l² + i]` array
-    /// per RGB channel, written into `out` (each of length `n²`).
-    ///
-    /// # Panics
-    /// If an output slice is shorter than `n²`.
-    pub fn lobe_weights_at_into(&self, theta_o: f64, out: &mut [Vec<f64>; 3]) {
-        let (t0, t1, u) = self.interpolation(theta_o);
-        let a = self.bin_lobe_weights(t0);
-        let b = self.bin_lobe_weights(t1);
-        for c in 0..3 {
-            let o = &mut out[c];
-            for j in 0..a.len() {
-                o[j] = (1.0 - u) * a[j][c] + u * b[j][c];
-            }
-        }
-    }
-
-    /// Allocating form of [`BrdfShTable::lobe_weights_at_into`].
-    #[must_use]
-    pub fn lobe_weights_at(&self, theta_o: f64) -> [Vec<f64>; 3] {
-        let nn = self.order() * self.order();
-        let mut out = [vec![0.0; nn], vec![0.0; nn], vec![0.0; nn]];
-        self.lobe_weights_at_into(theta_o, &mut out);
-        out
     }
 
     /// The SH reconstruction `Σ_k f_{t,k} Y_k(ωi)` of `f_r cos θi` for bin `t`,
@@ -368,8 +301,6 @@ mod tests {
     use super::*;
     use crate::brdf::{Fresnel, Ggx, Lambert, MerlLookup, MerlTable, NganFit};
     use crate::progress::NoProgress;
-    use polylight_math::shint::integrate_sh;
-    use polylight_math::sphere::SphericalPolygon;
 
     /// The θ-rule is spectrally accurate for the smooth Lambert integrand;
     /// the target of the issue is 1e-10.
@@ -562,40 +493,6 @@ mod tests {
         assert!(acc.abs() < 1e-12, "{acc}");
     }
 
-    /// The lobe weights reproduce `Σ_k f_k ∫_P Y_k` from zonal integrals
-    /// `S_l(ω_i)`, computed independently by integrating the polygon with the
-    /// SH kernel and projecting onto each lobe axis.
-    #[test]
-    fn lobe_weights_reproduce_coefficient_dot_product() {
-        let brdf = NganFit::fruitwood_241();
-        let s = small(6);
-        let t = BrdfShTable::project(&brdf, s, &NoProgress).unwrap();
-        let poly =
-            SphericalPolygon::new(&[DVec3::new(0.3, -0.2, 1.0), DVec3::new(0.6, 0.1, 0.8), DVec3::new(0.1, 0.5, 0.9)])
-                .unwrap();
-        let n = s.order;
-        let ints = integrate_sh(&poly, n);
-        let lobes = LobeSet::shared();
-        for theta in [0.1, 0.6, 1.0, 1.5] {
-            let f = t.coeffs_at(theta);
-            let w = t.lobe_weights_at(theta);
-            for c in 0..3 {
-                let direct: f64 = (0..n * n).map(|k| f[k][c] * ints[k]).sum();
-                // S_l(ω_i) = 4π/(2l+1) Σ_m Y_lm(ω_i) ∫_P Y_lm (addition theorem).
-                let mut via = 0.0;
-                for l in 0..n {
-                    for i in 0..2 * l + 1 {
-                        let y = polylight_math::sh::eval_basis(n, lobes.directions()[i]);
-                        let sl: f64 = (0..2 * l + 1).map(|j| y[l * l + j] * ints[l * l + j]).sum::<f64>() * 4.0 * PI
-                            / (2 * l + 1) as f64;
-                        via += w[c][l * l + i] * sl;
-                    }
-                }
-                assert!((direct - via).abs() < 1e-10 * direct.abs().max(1e-3), "θ={theta} c={c}: {direct} vs {via}");
-            }
-        }
-    }
-
     #[test]
     fn interpolation_is_linear_between_centres_and_clamped() {
         let t = BrdfShTable::project(&NganFit::fruitwood_241(), small(4), &NoProgress).unwrap();
@@ -609,11 +506,6 @@ mod tests {
             for c in 0..3 {
                 assert!((m[k][c] - 0.5 * (a[k][c] + b[k][c])).abs() < 1e-15);
             }
-        }
-        let w = t.lobe_weights_at(mid);
-        let (wa, wb) = (t.bin_lobe_weights(1), t.bin_lobe_weights(2));
-        for j in 0..16 {
-            assert!((w[1][j] - 0.5 * (wa[j][1] + wb[j][1])).abs() < 1e-15);
         }
     }
 

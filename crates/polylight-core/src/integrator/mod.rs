@@ -1,6 +1,8 @@
-//! Integrators: the Monte Carlo ground truth ([`reference`](mod@reference)) and the SH
-//! methods ([`sh`]: BSPVT + SH, the Wang baseline, unshadowed), which share
-//! the per-vertex image formation of [`crate::film::PrimaryHits`].
+//! Integrators: the Monte Carlo ground truth ([`reference`](mod@reference)),
+//! the per-point SH kernels ([`sh`]: BSPVT + SH, the Wang baseline,
+//! unshadowed) and the `bspvt` integration plan ([`plan`]). Whole frames
+//! over many points: [`crate::render`].
 
+pub mod plan;
 pub mod reference;
 pub mod sh;

@@ -41,6 +41,10 @@ use crate::progress::Progress;
 use crate::sampling::SphericalPolygonSampler;
 use crate::scene::Scene;
 
+/// Version of the estimator's results: bump whenever a change makes the
+/// same settings give other pixels (caches of reference images key on it).
+pub const REFERENCE_VERSION: u32 = 1;
+
 /// Which geometry blocks a shadow ray.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Visibility {
@@ -49,6 +53,32 @@ pub enum Visibility {
     ToInfinity,
     /// Rays stop at the sampled light point (physically exact).
     ToLight,
+}
+
+impl Visibility {
+    /// Every definition.
+    pub const ALL: [Self; 2] = [Self::ToInfinity, Self::ToLight];
+
+    /// `"infinity"` / `"light"` (the CLI's names).
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::ToInfinity => "infinity",
+            Self::ToLight => "light",
+        }
+    }
+}
+
+/// An unknown visibility name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown visibility `{0}` (expected infinity or light)")]
+pub struct UnknownVisibility(pub String);
+
+impl std::str::FromStr for Visibility {
+    type Err = UnknownVisibility;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownVisibility(s.to_string()))
+    }
 }
 
 /// Settings of the reference renderer.
@@ -196,7 +226,7 @@ pub fn estimate(
                 Visibility::ToLight => ls.distance,
             };
             est.shadow_rays += 1;
-            if scene.occluded_within(origin_for(ls.direction), ls.direction, t_max) {
+            if scene.geometry().occluded(origin_for(ls.direction), ls.direction, t_max) {
                 continue;
             }
             let w = wi_local.z / ls.pdf_sa;
@@ -239,9 +269,9 @@ pub fn render_per_pixel(
             let row = (0..w)
                 .map(|x| {
                     let d = cam.pixel_direction(x, y);
-                    let sp = scene.intersect(cam.eye(), d)?;
+                    let sp = scene.geometry().intersect(cam.eye(), d)?;
                     let brdf = scene.materials()[sp.material as usize].brdf.as_ref();
-                    let origin_for = |dir: DVec3| scene.surface_ray_origin(&sp, dir);
+                    let origin_for = |dir: DVec3| scene.geometry().surface_ray_origin(&sp, dir);
                     Some(estimate(
                         scene,
                         sp.position,
@@ -289,29 +319,21 @@ pub fn render_per_vertex(
 ) -> Result<PerVertexReference, ReferenceError> {
     let k = strata(settings.spp)?;
     let eye = scene.camera().eye();
-    let seen = hits.visible_vertices(scene.triangles(), scene.positions().len());
-    let estimates: Vec<Estimate> = (0..scene.positions().len())
+    let g = scene.geometry();
+    let seen = hits.visible_vertices(g.triangles(), g.positions().len());
+    let estimates: Vec<Estimate> = (0..g.positions().len())
         .into_par_iter()
         .with_min_len(64)
         .map(|v| {
             if !seen[v] {
                 return Estimate::default();
             }
-            let p = scene.positions()[v];
-            let material = scene.vertex_materials()[v] as usize;
+            let p = g.positions()[v];
+            let material = g.vertex_materials()[v] as usize;
             let brdf = scene.materials()[material].brdf.as_ref();
-            let origin_for = |dir: DVec3| scene.vertex_ray_origin(v, dir);
-            let e = estimate(
-                scene,
-                p,
-                scene.normals()[v],
-                view_direction(eye, p),
-                brdf,
-                &origin_for,
-                v as u64,
-                k,
-                settings,
-            );
+            let origin_for = |dir: DVec3| g.vertex_ray_origin(v, dir);
+            let e =
+                estimate(scene, p, g.normals()[v], view_direction(eye, p), brdf, &origin_for, v as u64, k, settings);
             progress.inc(1);
             e
         })
@@ -319,7 +341,7 @@ pub fn render_per_vertex(
     let vertex_radiance: Vec<[f64; 3]> = estimates.iter().map(|e| e.mean).collect();
     let vertex_variance: Vec<[f64; 3]> = estimates.iter().map(|e| e.variance_of_mean).collect();
     let radiance_f32: Vec<[f32; 3]> = vertex_radiance.iter().map(|l| l.map(|v| v as f32)).collect();
-    let image = hits.gather(scene.triangles(), &radiance_f32);
+    let image = hits.gather(g.triangles(), &radiance_f32);
     let stats = ReferenceStats {
         primary_rays: (hits.width() * hits.height()) as u64,
         shaded_points: seen.iter().filter(|s| **s).count() as u64,

@@ -9,12 +9,16 @@ use crate::camera::Camera;
 use crate::film::PrimaryHits;
 use crate::geometry::TriangleMesh;
 use crate::integrator::reference::{ReferenceSettings, render_per_vertex};
+use crate::integrator::sh::WANG_LANES;
 use crate::light::PolygonLight;
 use crate::progress::NoProgress;
 use crate::scene::Material;
+use crate::scene::Scene;
+use crate::visibility::ShVisibility;
 use crate::visibility::precompute::{CandidateMode, PrecomputeSettings, precompute};
 use crate::visibility::scene_occluder::{scene_ray_origins, scene_vertex_input};
-use polylight_math::sphere::{SphericalPolygon, Verts, clip_by_plane};
+use polylight_math::sh::GauntTable;
+use polylight_math::sphere::{Labels, NO_LABEL, SphericalPolygon, Verts, clip_by_plane};
 use std::f64::consts::PI;
 
 const ALBEDO: f64 = 0.7;
@@ -100,7 +104,8 @@ fn exact_lambert(scene: &Scene, x: DVec3, occluder_x_min: Option<f64>) -> f64 {
         if nrm.dot(DVec3::new(x0 - 1.0, 0.75, 0.0) - x) < 0.0 {
             nrm = -nrm;
         }
-        clip_by_plane(&dirs, nrm, &mut visible);
+        let labels: Labels = std::iter::repeat_n(NO_LABEL, dirs.len()).collect();
+        clip_by_plane(&dirs, &labels, nrm, NO_LABEL, &mut visible, &mut Labels::new());
     }
     let Some(p) = SphericalPolygon::from_clipped(&visible) else { return 0.0 };
     let frame = Frame::from_normal(DVec3::Y);
@@ -116,10 +121,33 @@ fn exact_lambert(scene: &Scene, x: DVec3, occluder_x_min: Option<f64>) -> f64 {
     ALBEDO / PI * e
 }
 
-fn radiance(inputs: &ShInputs<'_>, method: ShMethod, order: usize) -> (LightCache, Vec<[f32; 3]>) {
-    let cache = light_step(inputs, method, order, &floor_vertices()).unwrap();
-    let mut r = vec![[0.0f32; 3]; inputs.scene.positions().len()];
-    view_step(inputs, &cache, inputs.scene.camera().eye(), &mut r);
+/// Light step and view step of every floor vertex; the radiance indexed by
+/// vertex.
+fn radiance(
+    sc: &Scene,
+    tables: &[Arc<BrdfShTable>],
+    kernel: LightKernel<'_>,
+    order: usize,
+) -> (LightCache, Vec<[f32; 3]>) {
+    radiance_of(sc, tables, kernel, order, &floor_vertices())
+}
+
+fn radiance_of(
+    sc: &Scene,
+    tables: &[Arc<BrdfShTable>],
+    kernel: LightKernel<'_>,
+    order: usize,
+    ids: &[u32],
+) -> (LightCache, Vec<[f32; 3]>) {
+    let points = ShadingPoints::vertices(sc.geometry());
+    let mut cache = LightCache::new();
+    light_step(points, sc.lights(), kernel, order, ids, &mut cache, &ScratchPool::new()).unwrap();
+    let mut shaded = vec![[0.0f32; 3]; ids.len()];
+    view_step(points, tables, sc.lights(), &cache, sc.camera().eye(), ids, &mut shaded).unwrap();
+    let mut r = vec![[0.0f32; 3]; points.len()];
+    for (&v, s) in ids.iter().zip(&shaded) {
+        r[v as usize] = *s;
+    }
     (cache, r)
 }
 
@@ -129,9 +157,10 @@ fn precomputed(
     resolution: usize,
     sh_order: usize,
 ) -> crate::visibility::precompute::Precomputed {
-    let origins = scene_ray_origins(scene);
+    let g = scene.geometry().as_ref();
+    let origins = scene_ray_origins(g);
     let settings = PrecomputeSettings { resolution, mode, sh_order, ..PrecomputeSettings::default() };
-    precompute(scene, scene_vertex_input(scene, &origins), &settings, &NoProgress).unwrap()
+    precompute(g, scene_vertex_input(g, &origins), &settings, &NoProgress).unwrap()
 }
 
 /// V ≡ 1 (no occluder): bspvt equals unshadowed to 1e-9 in the light SH,
@@ -143,32 +172,28 @@ fn unoccluded_scene_all_methods_agree() {
     let order = 8;
     let pre = precomputed(&sc, CandidateMode::Image, 16, 0);
     let n2 = order * order;
-    let mut ones = vec![0.0f32; sc.positions().len() * n2];
-    for v in 0..sc.positions().len() {
+    let nv = sc.geometry().positions().len();
+    let mut ones = vec![0.0f32; nv * n2];
+    for v in 0..nv {
         ones[v * n2] = (4.0 * PI).sqrt() as f32;
     }
     let vis = ShVisibility::from_parts(order, ones).unwrap();
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
-    let inputs = ShInputs {
-        scene: &sc,
-        tables: &tables,
-        trees: Some(&pre.trees),
-        visibility_sh: Some(&vis),
-        gaunt: Some(&gaunt),
-    };
-    let (cu, ru) = radiance(&inputs, ShMethod::Unshadowed, order);
-    let (cb, rb) = radiance(&inputs, ShMethod::Bspvt, order);
-    let (cw, rw) = radiance(&inputs, ShMethod::Wang, order);
-    for s in 0..81 {
-        for ((u, b), w) in cu.coefficients(s, 0).iter().zip(cb.coefficients(s, 0)).zip(cw.coefficients(s, 0)) {
+    let (cu, ru) = radiance(&sc, &tables, LightKernel::Unshadowed, order);
+    let (cb, rb) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
+    let (cw, rw) = radiance(&sc, &tables, LightKernel::Wang { visibility: &vis, gaunt: &gaunt }, order);
+    for s in 0..81u32 {
+        let s_ = s as usize;
+        let c = |cache: &LightCache| cache.coefficients(s, 0).unwrap().to_vec();
+        for ((u, b), w) in c(&cu).iter().zip(&c(&cb)).zip(&c(&cw)) {
             assert!((u - b).abs() < 1e-9, "vertex {s}: bspvt {b} vs unshadowed {u}");
             assert!((u - w).abs() < 1e-7 * u.abs().max(1.0), "vertex {s}: wang {w} vs unshadowed {u}");
         }
         assert!(
-            ru[s][0] > 0.0
-                && (ru[s][0] - rb[s][0]).abs() <= 1e-6 * ru[s][0]
-                && (ru[s][0] - rw[s][0]).abs() <= 1e-5 * ru[s][0]
+            ru[s_][0] > 0.0
+                && (ru[s_][0] - rb[s_][0]).abs() <= 1e-6 * ru[s_][0]
+                && (ru[s_][0] - rw[s_][0]).abs() <= 1e-5 * ru[s_][0]
         );
     }
 }
@@ -181,11 +206,10 @@ fn lambert_floor_converges_to_exact() {
     let mut worst = Vec::new();
     for order in [2usize, 4, 8, 16] {
         let tables = vec![lambert_table(order)];
-        let inputs = ShInputs { scene: &sc, tables: &tables, trees: None, visibility_sh: None, gaunt: None };
-        let (_, r) = radiance(&inputs, ShMethod::Unshadowed, order);
+        let (_, r) = radiance(&sc, &tables, LightKernel::Unshadowed, order);
         let err = (0..81usize)
             .map(|v| {
-                let e = exact_lambert(&sc, sc.positions()[v], None);
+                let e = exact_lambert(&sc, sc.geometry().positions()[v], None);
                 (f64::from(r[v][0]) - e).abs() / e
             })
             .fold(0.0, f64::max);
@@ -201,12 +225,11 @@ fn fully_blocked_light_is_black() {
     let sc = scene(Some(-3.0));
     let pre = precomputed(&sc, CandidateMode::Image, 16, 0);
     let tables = vec![lambert_table(4)];
-    let inputs = ShInputs { scene: &sc, tables: &tables, trees: Some(&pre.trees), visibility_sh: None, gaunt: None };
-    let (cache, r) = radiance(&inputs, ShMethod::Bspvt, 4);
+    let (cache, r) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), 4);
     for v in 0..81 {
         assert_eq!(r[v], [0.0; 3], "vertex {v}");
     }
-    assert_eq!(cache.stats.integrated, 0, "V̄ = 0 leaves are skipped without integrating");
+    assert_eq!(cache.stats().integrated, 0, "V̄ = 0 leaves are skipped without integrating");
 }
 
 /// Relative error allowed against the exact half-blocked value in exact
@@ -233,12 +256,10 @@ fn half_blocked_light_matches_exact_clipped_polygon() {
     let tables = vec![lambert_table(order)];
     for (mode, tol) in [(CandidateMode::Exact, EXACT_MODE_TOLERANCE), (CandidateMode::Image, IMAGE_MODE_TOLERANCE)] {
         let pre = precomputed(&sc, mode, 32, 0);
-        let inputs =
-            ShInputs { scene: &sc, tables: &tables, trees: Some(&pre.trees), visibility_sh: None, gaunt: None };
-        let (_, r) = radiance(&inputs, ShMethod::Bspvt, order);
+        let (_, r) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
         let mut partial = 0;
         for v in 0..81usize {
-            let x = sc.positions()[v];
+            let x = sc.geometry().positions()[v];
             let exact = exact_lambert(&sc, x, Some(x0));
             let full = exact_lambert(&sc, x, None);
             if exact > 0.02 * full && exact < 0.98 * full {
@@ -261,18 +282,15 @@ fn bspvt_matches_per_vertex_monte_carlo() {
     let order = 16;
     let tables = vec![lambert_table(order)];
     let pre = precomputed(&sc, CandidateMode::Exact, 32, 0);
-    let inputs = ShInputs { scene: &sc, tables: &tables, trees: Some(&pre.trees), visibility_sh: None, gaunt: None };
-    let hits = PrimaryHits::trace(&sc);
+    let hits = PrimaryHits::trace(sc.geometry(), sc.camera());
     let settings = ReferenceSettings { spp: 4096, ..ReferenceSettings::default() };
     let mc = render_per_vertex(&sc, &hits, &settings, &NoProgress).unwrap();
     let vertices: Vec<u32> = (0..81u32).filter(|&v| mc.vertex_radiance[v as usize][0] > 0.0).collect();
     assert!(vertices.len() > 20);
-    let cache = light_step(&inputs, ShMethod::Bspvt, order, &vertices).unwrap();
-    let mut r = vec![[0.0f32; 3]; sc.positions().len()];
-    view_step(&inputs, &cache, sc.camera().eye(), &mut r);
+    let (_, r) = radiance_of(&sc, &tables, LightKernel::Bspvt(&pre.trees), order, &vertices);
     for &v in &vertices {
         let v = v as usize;
-        let full = exact_lambert(&sc, sc.positions()[v], None);
+        let full = exact_lambert(&sc, sc.geometry().positions()[v], None);
         let sigma = mc.vertex_variance[v][0].sqrt();
         let diff = (f64::from(r[v][0]) - mc.vertex_radiance[v][0]).abs();
         assert!(
@@ -294,32 +312,97 @@ fn wang_and_bspvt_agree_where_visibility_is_smooth() {
     let pre = precomputed(&sc, CandidateMode::Image, 32, order);
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
-    let inputs = ShInputs {
-        scene: &sc,
-        tables: &tables,
-        trees: Some(&pre.trees),
-        visibility_sh: pre.sh.as_ref(),
-        gaunt: Some(&gaunt),
-    };
-    let (_, rb) = radiance(&inputs, ShMethod::Bspvt, order);
-    let (_, rw) = radiance(&inputs, ShMethod::Wang, order);
+    let vis = pre.sh.as_ref().unwrap();
+    let (_, rb) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
+    let (_, rw) = radiance(&sc, &tables, LightKernel::Wang { visibility: vis, gaunt: &gaunt }, order);
     for v in 0..81 {
         let rel = (rb[v][0] - rw[v][0]).abs() / rb[v][0];
         assert!(rel < 0.03, "vertex {v}: bspvt {} vs wang {}", rb[v][0], rw[v][0]);
     }
 }
 
+/// Visibility data for other points, too low an order, unknown points and
+/// uncached points are errors naming what is wrong, and leave the cache as
+/// it was.
 #[test]
-fn missing_inputs_are_clear_errors() {
+fn mismatched_inputs_are_clear_errors() {
     let sc = scene(None);
+    let points = ShadingPoints::vertices(sc.geometry());
+    let pool = ScratchPool::new();
+    let mut cache = LightCache::new();
+    let lights = sc.lights();
+    let other = precomputed(&scene(Some(0.1)), CandidateMode::Image, 8, 4);
+    let e = light_step(points, lights, LightKernel::Bspvt(&other.trees), 4, &[0], &mut cache, &pool).unwrap_err();
+    assert!(matches!(e, RenderError::PointCount { .. }), "{e}");
+    let pre = precomputed(&sc, CandidateMode::Image, 8, 4);
+    let vis = pre.sh.as_ref().unwrap();
+    let gaunt = GauntTable::new(8);
+    let wang = LightKernel::Wang { visibility: vis, gaunt: &gaunt };
+    let e = light_step(points, lights, wang, 8, &[0], &mut cache, &pool).unwrap_err();
+    assert!(e.to_string().contains("SH visibility of at least"), "{e}");
+    let e = light_step(points, lights, LightKernel::Unshadowed, 0, &[0], &mut cache, &pool).unwrap_err();
+    assert_eq!(e, RenderError::Order(0));
+    let e = light_step(points, lights, LightKernel::Unshadowed, 4, &[9999], &mut cache, &pool).unwrap_err();
+    assert!(matches!(e, RenderError::NoSuchPoint { point: 9999, .. }), "{e}");
+    assert!(cache.is_empty());
+    light_step(points, lights, LightKernel::Unshadowed, 4, &[0, 1], &mut cache, &pool).unwrap();
+    let mut out = [[0.0f32; 3]; 3];
     let tables = vec![lambert_table(4)];
-    let inputs = ShInputs { scene: &sc, tables: &tables, trees: None, visibility_sh: None, gaunt: None };
-    let e = light_step(&inputs, ShMethod::Bspvt, 4, &[0]).unwrap_err();
-    assert!(e.to_string().contains("precompute"), "{e}");
-    let e = light_step(&inputs, ShMethod::Wang, 4, &[0]).unwrap_err();
-    assert!(e.to_string().contains("SH visibility"), "{e}");
-    let e = light_step(&inputs, ShMethod::Unshadowed, 8, &[0]).unwrap_err();
-    assert!(e.to_string().contains("order"), "{e}");
+    let e = view_step(points, &tables, lights, &cache, sc.camera().eye(), &[0, 1, 2], &mut out).unwrap_err();
+    assert_eq!(e, RenderError::NotCached(2));
+    let low = vec![lambert_table(2)];
+    let e = view_step(points, &low, lights, &cache, sc.camera().eye(), &[0], &mut out).unwrap_err();
+    assert!(e.to_string().contains("table order 2 < render order 4"), "{e}");
+}
+
+/// The incremental cache: a second light step over more points computes
+/// only the new ones, bit-identical to computing all at once; a changed
+/// light polygon or order recomputes everything; a changed radiance does
+/// not (it only enters the view step).
+#[test]
+fn light_cache_is_incremental_and_keyed_by_the_light_step_inputs() {
+    let mut sc = scene(Some(0.1));
+    let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
+    let kernel = LightKernel::Bspvt(&pre.trees);
+    let points = ShadingPoints::vertices(sc.geometry());
+    let pool = ScratchPool::new();
+    let all = floor_vertices();
+    let mut once = LightCache::new();
+    let full = light_step(points, sc.lights(), kernel, 4, &all, &mut once, &pool).unwrap();
+    let mut twice = LightCache::new();
+    let a = light_step(points, sc.lights(), kernel, 4, &all[..30], &mut twice, &pool).unwrap();
+    let b = light_step(points, sc.lights(), kernel, 4, &all, &mut twice, &pool).unwrap();
+    assert_eq!(a + b, full);
+    assert_eq!(twice.len(), all.len());
+    let again = light_step(points, sc.lights(), kernel, 4, &all, &mut twice, &pool).unwrap();
+    assert_eq!(again, LightStepStats::default(), "nothing new to compute");
+    for &v in &all {
+        let (x, y) = (once.coefficients(v, 0).unwrap(), twice.coefficients(v, 0).unwrap());
+        assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()), "vertex {v}");
+    }
+    // Radiance only: the cache stays valid.
+    let brighter: Vec<PolygonLight> = sc
+        .lights()
+        .iter()
+        .map(|l| PolygonLight::new(l.vertices().to_vec(), [2.0; 3], l.two_sided()).unwrap())
+        .collect();
+    sc.set_lights(brighter).unwrap();
+    let points = ShadingPoints::vertices(sc.geometry());
+    assert_eq!(light_step(points, sc.lights(), kernel, 4, &all, &mut twice, &pool).unwrap(), LightStepStats::default());
+    // Moved light or another order: everything again.
+    let moved: Vec<PolygonLight> = sc
+        .lights()
+        .iter()
+        .map(|l| {
+            let v = l.vertices().iter().map(|p| *p + DVec3::new(0.05, 0.0, 0.0)).collect();
+            PolygonLight::new(v, l.radiance(), l.two_sided()).unwrap()
+        })
+        .collect();
+    let fresh = light_step(points, &moved, kernel, 4, &all, &mut LightCache::new(), &pool).unwrap();
+    assert_eq!(light_step(points, &moved, kernel, 4, &all, &mut twice, &pool).unwrap(), fresh);
+    assert_eq!(twice.stats(), fresh);
+    let n8 = light_step(points, &moved, kernel, 8, &all, &mut twice, &pool).unwrap();
+    assert!(n8.pieces > 0 && twice.order() == 8);
 }
 
 /// Frames are bit-identical for any thread count (chunks write disjoint
@@ -330,90 +413,47 @@ fn frames_are_bit_identical_for_any_thread_count() {
     let pre = precomputed(&sc, CandidateMode::Image, 16, 4);
     let gaunt = GauntTable::new(4);
     let tables = vec![lambert_table(4)];
-    let inputs = ShInputs {
-        scene: &sc,
-        tables: &tables,
-        trees: Some(&pre.trees),
-        visibility_sh: pre.sh.as_ref(),
-        gaunt: Some(&gaunt),
-    };
-    for method in [ShMethod::Bspvt, ShMethod::Wang, ShMethod::Unshadowed] {
+    let vis = pre.sh.as_ref().unwrap();
+    for kernel in
+        [LightKernel::Bspvt(&pre.trees), LightKernel::Wang { visibility: vis, gaunt: &gaunt }, LightKernel::Unshadowed]
+    {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| radiance(&inputs, method, 4).1)
+            pool.install(|| radiance(&sc, &tables, kernel, 4).1)
         };
         let (a, b) = (run(1), run(3));
-        assert!(a.iter().zip(&b).all(|(x, y)| x.map(f32::to_bits) == y.map(f32::to_bits)), "{method:?}");
-    }
-}
-
-/// The streamed, interpolating view kernel equals `shade_view` on the
-/// interpolated full coefficient vector (a second computation: the generic
-/// m-outer loop over the expanded `n²` layout).
-#[test]
-fn interpolated_view_kernel_equals_generic_view_step() {
-    use crate::integrator::sh::shade_view;
-    use polylight_math::rng::Pcg32;
-    use polylight_math::sh::{index, legendre_index};
-    let mut rng = Pcg32::new(12, 3);
-    for order in [1usize, 2, 4, 7, 16] {
-        let tri = order * (order + 1) / 2;
-        let fa: Vec<[f64; 3]> = (0..tri).map(|_| [rng.next_f64(), rng.next_f64() - 0.5, rng.next_f64()]).collect();
-        let fb: Vec<[f64; 3]> = (0..tri).map(|_| [rng.next_f64(), rng.next_f64(), rng.next_f64() - 0.5]).collect();
-        let s: Vec<f64> = (0..order * order).map(|_| rng.next_f64() - 0.5).collect();
-        let (u, phi) = (rng.next_f64(), 6.0 * rng.next_f64() - 3.0);
-        let mut full = vec![[0.0; 3]; order * order];
-        for l in 0..order {
-            for m in 0..=l {
-                let t = legendre_index(l, m);
-                full[index(l, m as i32)] = [0, 1, 2].map(|c| (1.0 - u) * fa[t][c] + u * fb[t][c]);
-            }
-        }
-        let want = shade_view(order, &s, &full, phi);
-        let got = super::shade_view_interpolated(order, &s, &fa, &fb, u, phi);
-        for c in 0..3 {
-            assert!((got[c] - want[c]).abs() < 1e-12 * (1.0 + want[c].abs()), "order {order}: {got:?} vs {want:?}");
-        }
+        assert!(a.iter().zip(&b).all(|(x, y)| x.map(f32::to_bits) == y.map(f32::to_bits)), "{:?}", kernel.method());
     }
 }
 
 /// The frame's Wang light step (triple products batched `WANG_LANES` pairs
-/// per pass over the Gaunt table) equals `light_sh_wang` one vertex at a
-/// time, bit for bit, over 81 vertices (full and partial blocks) of an
-/// occluded scene with real SH visibility.
+/// per pass over the Gaunt table, chunked over points) equals the Gaunt
+/// product of the unshadowed light step with each vertex's SH visibility,
+/// one vertex at a time, bit for bit, over 81 vertices (full and partial
+/// blocks) of an occluded scene with real SH visibility.
 #[test]
 fn batched_wang_light_step_equals_per_vertex_products() {
-    use crate::integrator::sh::light_sh_wang;
     let sc = scene(Some(0.1));
     let order = 6;
     let pre = precomputed(&sc, CandidateMode::Image, 8, order);
     let vis = pre.sh.as_ref().unwrap();
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
-    let inputs = ShInputs {
-        scene: &sc,
-        tables: &tables,
-        trees: Some(&pre.trees),
-        visibility_sh: Some(vis),
-        gaunt: Some(&gaunt),
-    };
-    let all: Vec<u32> = (0..sc.positions().len() as u32).collect();
-    let cache = light_step(&inputs, ShMethod::Wang, order, &all).unwrap();
+    let all: Vec<u32> = (0..sc.geometry().positions().len() as u32).collect();
+    let (wang, _) = radiance_of(&sc, &tables, LightKernel::Wang { visibility: vis, gaunt: &gaunt }, order, &all);
+    let (plain, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed, order, &all);
     let n2 = order * order;
-    let mut scratch = LightStepScratch::new(order);
-    let (mut ell, mut v, mut want) = (vec![0.0; n2], vec![0.0; n2], vec![0.0; n2]);
-    let light = &sc.lights()[0];
+    let mut want = vec![0.0; n2];
     let mut checked = 0;
-    for (s, &vert) in all.iter().enumerate() {
-        let x = sc.positions()[vert as usize];
-        if !light.illuminates(x) {
+    for &v in &all {
+        if !sc.lights()[0].illuminates(sc.geometry().positions()[v as usize]) {
             continue;
         }
-        let frame = Frame::from_normal(sc.normals()[vert as usize]);
-        let vsh = vis.coefficients(vert as usize, order);
-        light_sh_wang(x, &frame, light.vertices(), vsh, &gaunt, &mut scratch, &mut ell, &mut v, &mut want);
-        let got = cache.coefficients(s, 0);
-        assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "vertex {s}");
+        let ell = plain.coefficients(v, 0).unwrap();
+        let vsh: Vec<f64> = vis.coefficients(v as usize, order).iter().map(|c| f64::from(*c)).collect();
+        gaunt.product(ell, &vsh, &mut want);
+        let got = wang.coefficients(v, 0).unwrap();
+        assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "vertex {v}");
         checked += 1;
     }
     assert!(checked > WANG_LANES * 2, "{checked} lit vertices");

@@ -22,18 +22,21 @@
 //!
 //! # Storage
 //!
-//! One `Vec<Node>` for all vertices plus `roots[6·v + face]`. A [`Node`] is
-//! 16 bytes: three `f32` and one `u32` link. Internal nodes hold the plane
-//! normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (§2.3) and the index of child 0;
-//! child 1 is the next node. Child 0 ↔ `N·d < 0`, child 1 ↔ `N·d ≥ 0`
-//! (`ARCHITECTURE.md` § Conventions). Leaves set the top bit of the link, keep
-//! their [`LeafKind`] in the low bits and `V̄` in the first float.
+//! One `Vec<PlaneNode>` for all vertices plus `roots[6·v + face]`. A
+//! [`PlaneNode`] is 16 bytes: three `f32` and one `u32` link. Internal nodes
+//! hold the plane normal `N = sin θ·U_f − cos θ·V_f + c·W_f` and the index of
+//! child 0; child 1 is the next node. Child 0 ↔ `N·d < 0`, child 1 ↔
+//! `N·d ≥ 0` (`ARCHITECTURE.md` § Conventions). Leaves hold `V̄` in the
+//! first float. The render-time traversal reads the same nodes
+//! (`polylight_math::sphere::TreeScratch::split`).
 
 use super::cubemap::TexelTable;
 use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
-use polylight_math::sphere::{SphericalPolygon, Verts, split_by_plane};
+use polylight_math::sphere::{
+    NodeKind, PlaneNode, SphericalPolygon, Verts, leaf_index, split_by_plane, validate_nodes,
+};
 
 /// If the best global candidate removes less than this fraction of a
 /// region's weighted SSE, lines are re-detected from the region's own
@@ -41,9 +44,8 @@ use polylight_math::sphere::{SphericalPolygon, Verts, split_by_plane};
 /// boundaries and can miss short ones).
 pub const LOCAL_REDETECT_FRACTION: f64 = 0.5;
 
-const LEAF_FLAG: u32 = 1 << 31;
-
-/// The three leaf types of the original file format (§2.2).
+/// The three kinds of leaf of the original file format (counted in
+/// [`BspvtStats`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LeafKind {
     /// `V̄ = 0`.
@@ -54,102 +56,28 @@ pub enum LeafKind {
     Partial,
 }
 
-/// A 16-byte tree node (see module docs for the encoding).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[repr(C)]
-pub struct Node {
-    /// Internal: plane normal `N`. Leaf: `[V̄, 0, 0]`.
-    pub data: [f32; 3],
-    /// Internal: index of child 0 (child 1 = link + 1). Leaf: `LEAF_FLAG | kind`.
-    pub link: u32,
-}
-
-/// A decoded node.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum NodeRef {
-    /// Split by the plane through the origin with normal `normal`.
-    Internal {
-        /// `N` (unnormalised, `|N| = √(1 + c²)`).
-        normal: Vec3,
-        /// `[child for N·d < 0, child for N·d ≥ 0]`.
-        children: [u32; 2],
-    },
-    /// A region of mean visibility `value`.
-    Leaf {
-        /// `V̄ ∈ [0, 1]`.
-        value: f32,
-        /// Its type.
-        kind: LeafKind,
-    },
-}
-
-impl Node {
-    /// A leaf of mean visibility `value` (already snapped).
+impl LeafKind {
+    /// The kind of a leaf of mean visibility `value`.
     #[must_use]
-    pub fn leaf(value: f32) -> Self {
-        let kind = if value <= 0.0 {
-            0
+    pub fn of(value: f32) -> Self {
+        if value <= 0.0 {
+            Self::Invisible
         } else if value >= 1.0 {
-            1
+            Self::Visible
         } else {
-            2
-        };
-        Self { data: [value.clamp(0.0, 1.0), 0.0, 0.0], link: LEAF_FLAG | kind }
-    }
-
-    /// An internal node.
-    #[must_use]
-    pub fn internal(normal: Vec3, child0: u32) -> Self {
-        debug_assert!(child0 & LEAF_FLAG == 0);
-        Self { data: normal.to_array(), link: child0 }
-    }
-
-    /// `true` for leaves.
-    #[inline]
-    #[must_use]
-    pub fn is_leaf(&self) -> bool {
-        self.link & LEAF_FLAG != 0
-    }
-
-    /// Decodes the node.
-    #[must_use]
-    pub fn get(&self) -> NodeRef {
-        if self.is_leaf() {
-            let kind = match self.link & 3 {
-                0 => LeafKind::Invisible,
-                1 => LeafKind::Visible,
-                _ => LeafKind::Partial,
-            };
-            NodeRef::Leaf { value: self.data[0], kind }
-        } else {
-            NodeRef::Internal { normal: Vec3::from_array(self.data), children: [self.link, self.link + 1] }
+            Self::Partial
         }
     }
+}
 
-    /// The plane normal in f64 (internal nodes).
-    #[inline]
-    #[must_use]
-    pub fn normal_f64(&self) -> DVec3 {
-        Vec3::from_array(self.data).as_dvec3()
-    }
-
-    /// The child on the side of direction `d`: `link + (N·d ≥ 0)`.
-    #[inline]
-    #[must_use]
-    pub fn child_for(&self, d: DVec3) -> u32 {
-        self.link + u32::from(self.normal_f64().dot(d) >= 0.0)
-    }
-
-    fn shifted(mut self, base: u32) -> Self {
-        if !self.is_leaf() {
-            self.link += base;
-        }
-        self
-    }
+/// A leaf of mean visibility `value`, clamped to `[0, 1]`.
+fn leaf(value: f32) -> PlaneNode {
+    PlaneNode::leaf(value.clamp(0.0, 1.0))
 }
 
 /// Construction parameters (§2.5 C).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TreeSettings {
     /// Variance threshold `τ`: a region with `σ² < τ` becomes a leaf. For binary
     /// `V`, `σ² = μ(1 − μ)`, so the minority share of a leaf is ≲ τ.
@@ -209,7 +137,7 @@ struct Builder<'a> {
     /// Index into `input.boundary` per texel, `u32::MAX` if none.
     boundary_index: Vec<u32>,
     detector: LineDetector,
-    nodes: Vec<Node>,
+    nodes: Vec<PlaneNode>,
 }
 
 type Plane = (Vec3, DVec3);
@@ -222,7 +150,7 @@ fn rounded_plane(line: &FaceLine, face: usize) -> (Vec3, DVec3) {
 
 /// Builds the tree of one face and appends its nodes to `out`; returns the
 /// root's index in `out`. Node links are indices into `out`.
-pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut Vec<Node>) -> u32 {
+pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut Vec<PlaneNode>) -> u32 {
     let r = input.table.resolution();
     let n = r * r;
     let base = input.face * n;
@@ -230,7 +158,7 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
     // Uniform faces (the common case) need no texel tables.
     let first = input.values[0];
     if input.values.iter().all(|&v| v == first) {
-        out.push(Node::leaf(snap_mean(f64::from(first), settings.snap)));
+        out.push(leaf(snap_mean(f64::from(first), settings.snap)));
         return root;
     }
     let mut boundary_index = vec![u32::MAX; n];
@@ -245,7 +173,7 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         values: input.values.iter().map(|&v| f64::from(v)).collect(),
         boundary_index,
         detector: LineDetector::new(r, &settings.edges),
-        nodes: vec![Node::leaf(0.0)],
+        nodes: vec![leaf(0.0)],
     };
     let ids: Vec<u32> = (0..n as u32).collect();
     let planes: Vec<Plane> = input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect();
@@ -326,7 +254,7 @@ impl Builder<'_> {
         let var = sse / total.w;
         let st = self.settings;
         if var < st.threshold || ids.len() < st.min_texels || depth >= st.max_depth {
-            self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
+            self.nodes[slot] = leaf(snap_mean(mu, st.snap));
             return;
         }
         let mut cutting = Vec::with_capacity(planes.len());
@@ -361,7 +289,7 @@ impl Builder<'_> {
             best = self.best_of(ids, &total, &planes, &mut cutting);
         }
         let Some((_, (nf, nd))) = best else {
-            self.nodes[slot] = Node::leaf(snap_mean(mu, st.snap));
+            self.nodes[slot] = leaf(snap_mean(mu, st.snap));
             return;
         };
         let (mut left, mut right) = (Vec::new(), Vec::new());
@@ -373,9 +301,9 @@ impl Builder<'_> {
             }
         }
         let child = self.nodes.len();
-        self.nodes.push(Node::leaf(0.0));
-        self.nodes.push(Node::leaf(0.0));
-        self.nodes[slot] = Node::internal(nf, child as u32);
+        self.nodes.push(leaf(0.0));
+        self.nodes.push(leaf(0.0));
+        self.nodes[slot] = PlaneNode::split(nf, child as u32);
         self.build(child, &left, &cutting, depth + 1);
         self.build(child + 1, &right, &cutting, depth + 1);
     }
@@ -384,7 +312,7 @@ impl Builder<'_> {
 /// All vertices' trees: one flat node array plus `roots[6·v + face]`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Bspvt {
-    nodes: Vec<Node>,
+    nodes: Vec<PlaneNode>,
     roots: Vec<u32>,
 }
 
@@ -440,23 +368,15 @@ impl Bspvt {
     /// # Errors
     /// A description of the first inconsistency (link or root out of range,
     /// a node reachable twice, a non-finite value).
-    pub fn from_parts(nodes: Vec<Node>, roots: Vec<u32>) -> Result<Self, String> {
+    pub fn from_parts(nodes: Vec<PlaneNode>, roots: Vec<u32>) -> Result<Self, String> {
         if roots.len() % 6 != 0 {
             return Err(format!("{} roots is not a multiple of 6", roots.len()));
         }
-        let n = nodes.len() as u64;
-        for (k, nd) in nodes.iter().enumerate() {
-            if nd.data.iter().any(|x| !x.is_finite()) {
-                return Err(format!("node {k} has a non-finite value"));
-            }
-            if nd.is_leaf() {
-                if nd.link & !LEAF_FLAG > 2 || !(0.0..=1.0).contains(&nd.data[0]) {
-                    return Err(format!("leaf {k} is malformed"));
-                }
-            } else if u64::from(nd.link) + 1 >= n || nd.link as usize <= k {
-                return Err(format!("node {k} links to {} outside (k, {n})", nd.link));
-            }
+        validate_nodes(&nodes).map_err(|e| e.to_string())?;
+        if let Some(k) = nodes.iter().position(|nd| nd.is_leaf() && !(0.0..=1.0).contains(&nd.value())) {
+            return Err(format!("leaf {k} has V̄ = {} outside [0, 1]", nodes[k].value()));
         }
+        let n = nodes.len() as u64;
         if let Some((k, r)) = roots.iter().enumerate().find(|(_, r)| u64::from(**r) >= n) {
             return Err(format!("root {k} = {r} is outside the {n} nodes"));
         }
@@ -465,7 +385,7 @@ impl Bspvt {
 
     /// Appends one vertex's six face trees given in local indices (links and
     /// roots relative to the start of `nodes`).
-    pub fn push_vertex(&mut self, nodes: &[Node], roots: [u32; 6]) {
+    pub fn push_vertex(&mut self, nodes: &[PlaneNode], roots: [u32; 6]) {
         let base = self.nodes.len() as u32;
         self.nodes.extend(nodes.iter().map(|n| n.shifted(base)));
         self.roots.extend(roots.iter().map(|r| r + base));
@@ -479,7 +399,7 @@ impl Bspvt {
 
     /// The flat node array.
     #[must_use]
-    pub fn nodes(&self) -> &[Node] {
+    pub fn nodes(&self) -> &[PlaneNode] {
         &self.nodes
     }
 
@@ -499,64 +419,22 @@ impl Bspvt {
     /// Node `i`.
     #[inline]
     #[must_use]
-    pub fn node(&self, i: u32) -> &Node {
+    pub fn node(&self, i: u32) -> &PlaneNode {
         &self.nodes[i as usize]
     }
 
-    /// The leaf reached by direction `d` (any length) on face `face` — `d`
-    /// must be in that face's frustum for the answer to mean anything.
-    #[must_use]
-    pub fn leaf_on_face(&self, v: usize, face: usize, d: DVec3) -> &Node {
-        let mut k = self.root(v, face);
-        loop {
-            let nd = &self.nodes[k as usize];
-            if nd.is_leaf() {
-                return nd;
-            }
-            k = nd.child_for(d);
-        }
-    }
-
-    /// Index of the leaf reached by `d` on face `face` (see [`Self::leaf_on_face`]).
+    /// Index of the leaf reached by direction `d` (any length) on face
+    /// `face` — `d` must be in that face's frustum for the answer to mean
+    /// anything.
     #[must_use]
     pub fn leaf_index_on_face(&self, v: usize, face: usize, d: DVec3) -> u32 {
-        let mut k = self.root(v, face);
-        while !self.nodes[k as usize].is_leaf() {
-            k = self.nodes[k as usize].child_for(d);
-        }
-        k
+        leaf_index(&self.nodes, self.root(v, face), d)
     }
 
     /// `V̄` of the leaf containing direction `d` at vertex `v`.
     #[must_use]
     pub fn visibility(&self, v: usize, d: DVec3) -> f32 {
-        self.leaf_on_face(v, face_of(d), d).data[0]
-    }
-
-    /// Clips the convex polygon `polygon` (3-D directions of any length,
-    /// already inside face `face`'s frustum — §2.4 step 2) through the tree
-    /// and calls `visit(piece, V̄)` for every leaf piece with ≥ 3 vertices
-    /// (including `V̄ = 0` pieces; callers skip them). This is the render-time
-    /// traversal of §2.6, done in 3-D (§2.3): each internal node is one
-    /// two-sided Sutherland–Hodgman split by its plane.
-    pub fn clip_polygon(&self, v: usize, face: usize, polygon: &[DVec3], visit: &mut impl FnMut(&[DVec3], f32)) {
-        self.clip_rec(self.root(v, face), polygon, visit);
-    }
-
-    fn clip_rec(&self, k: u32, poly: &[DVec3], visit: &mut impl FnMut(&[DVec3], f32)) {
-        let nd = &self.nodes[k as usize];
-        if nd.is_leaf() {
-            visit(poly, nd.data[0]);
-            return;
-        }
-        let (mut neg, mut pos) = (Verts::new(), Verts::new());
-        split_by_plane(poly, nd.normal_f64(), &mut neg, &mut pos);
-        if neg.len() >= 3 {
-            self.clip_rec(nd.link, &neg, visit);
-        }
-        if pos.len() >= 3 {
-            self.clip_rec(nd.link + 1, &pos, visit);
-        }
+        self.nodes[self.leaf_index_on_face(v, face_of(d), d) as usize].value()
     }
 
     /// Every leaf cell of face `face` of vertex `v`: the face square split by
@@ -571,18 +449,17 @@ impl Bspvt {
     }
 
     fn cells_rec(&self, k: u32, poly: &Verts, depth: usize, out: &mut Vec<LeafCell>) {
-        let nd = &self.nodes[k as usize];
-        if nd.is_leaf() {
-            out.push(LeafCell { vertices: poly.clone(), value: nd.data[0], depth });
+        let NodeKind::Split { normal, children } = self.nodes[k as usize].kind() else {
+            out.push(LeafCell { vertices: poly.clone(), value: self.nodes[k as usize].value(), depth });
             return;
-        }
+        };
         let (mut neg, mut pos) = (Verts::new(), Verts::new());
-        split_by_plane(poly, nd.normal_f64(), &mut neg, &mut pos);
+        split_by_plane(poly, normal, &mut neg, &mut pos);
         if neg.len() >= 3 {
-            self.cells_rec(nd.link, &neg, depth + 1, out);
+            self.cells_rec(children[0], &neg, depth + 1, out);
         }
         if pos.len() >= 3 {
-            self.cells_rec(nd.link + 1, &pos, depth + 1, out);
+            self.cells_rec(children[1], &pos, depth + 1, out);
         }
     }
 
@@ -592,7 +469,7 @@ impl Bspvt {
         let mut s = BspvtStats {
             vertices: self.num_vertices(),
             nodes: self.nodes.len(),
-            bytes: self.nodes.len() * size_of::<Node>() + self.roots.len() * 4,
+            bytes: self.nodes.len() * size_of::<PlaneNode>() + self.roots.len() * 4,
             ..Default::default()
         };
         let mut depth_sum = 0usize;
@@ -601,17 +478,17 @@ impl Bspvt {
             let mut leaves = 0;
             stack.push((root, 0usize));
             while let Some((k, d)) = stack.pop() {
-                match self.nodes[k as usize].get() {
-                    NodeRef::Internal { children, .. } => {
+                match self.nodes[k as usize].kind() {
+                    NodeKind::Split { children, .. } => {
                         s.internal += 1;
                         stack.push((children[1], d + 1));
                         stack.push((children[0], d + 1));
                     }
-                    NodeRef::Leaf { kind, .. } => {
+                    NodeKind::Leaf(value) => {
                         leaves += 1;
                         depth_sum += d;
                         s.max_depth = s.max_depth.max(d);
-                        match kind {
+                        match LeafKind::of(value) {
                             LeafKind::Invisible => s.leaves_invisible += 1,
                             LeafKind::Visible => s.leaves_visible += 1,
                             LeafKind::Partial => s.leaves_partial += 1,

@@ -94,7 +94,8 @@ impl FaceLine {
 }
 
 /// Parameters of the image-mode line detector.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EdgeSettings {
     /// Lines kept per call (§2.5 B.4 suggests 16–64).
     pub max_candidates: usize,

@@ -42,7 +42,7 @@ pub(crate) mod testutil;
 
 use glam::DVec3;
 
-pub use bspvt::{Bspvt, BspvtStats, LeafKind, Node, NodeRef, TreeSettings};
+pub use bspvt::{Bspvt, BspvtStats, LeafKind, TreeSettings};
 pub use cubemap::{TexelTable, VisibilityCubeMap};
 pub use precompute::{CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, VertexInput, precompute};
 pub use scene_occluder::{scene_ray_origins, scene_vertex_input};

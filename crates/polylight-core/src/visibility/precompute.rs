@@ -9,7 +9,7 @@
 //! (libraries never build the global pool).
 
 use super::Occluder;
-use super::bspvt::{Bspvt, FaceInput, Node, TreeSettings, build_face_tree};
+use super::bspvt::{Bspvt, FaceInput, TreeSettings, build_face_tree};
 use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
 use super::edges::{FaceLine, boundary_texels, detect_lines};
 use super::exact::silhouette_lines;
@@ -17,6 +17,7 @@ use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_m
 use crate::progress::Progress;
 use glam::DVec3;
 use polylight_math::sh::ShEvaluator;
+use polylight_math::sphere::PlaneNode;
 use rayon::prelude::*;
 
 /// Vertices per parallel work item (and per progress increment).
@@ -26,7 +27,8 @@ pub const VERTEX_CHUNK: usize = 64;
 pub const MAX_RESOLUTION: usize = 1024;
 
 /// Where candidate split lines come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum CandidateMode {
     /// Edge detection on the cube-map faces (the paper's method, §2.5 B.1–4).
     Image,
@@ -35,6 +37,9 @@ pub enum CandidateMode {
 }
 
 impl CandidateMode {
+    /// Every mode.
+    pub const ALL: [Self; 2] = [Self::Image, Self::Exact];
+
     /// `"image"` / `"exact"`.
     #[must_use]
     pub fn name(&self) -> &'static str {
@@ -45,8 +50,21 @@ impl CandidateMode {
     }
 }
 
+/// An unknown candidate mode name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown candidate mode `{0}` (expected image or exact)")]
+pub struct UnknownMode(pub String);
+
+impl std::str::FromStr for CandidateMode {
+    type Err = UnknownMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownMode(s.to_string()))
+    }
+}
+
 /// Settings of the stage.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PrecomputeSettings {
     /// Cube-map resolution `R`.
     pub resolution: usize,
@@ -82,6 +100,29 @@ impl Default for PrecomputeSettings {
     }
 }
 
+impl std::fmt::Display for PrecomputeSettings {
+    /// Every setting on one line, e.g. for cache mismatch messages.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (t, e) = (&self.tree, &self.tree.edges);
+        write!(
+            f,
+            "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} θ_bins={} vote_spread={} min_votes={} sh_order={}",
+            self.resolution,
+            self.supersampling,
+            self.mode.name(),
+            t.threshold,
+            t.min_texels,
+            t.max_depth,
+            t.snap,
+            e.max_candidates,
+            e.theta_bins,
+            e.vote_spread,
+            e.min_votes,
+            self.sh_order
+        )
+    }
+}
+
 /// Per vertex: the ray origin (the vertex position already offset off the
 /// surface towards `+n`, e.g. by `Scene::vertex_ray_origin`, §2.5 A) and the
 /// unit normal that defines the horizon.
@@ -105,10 +146,13 @@ pub enum PrecomputeError {
     /// A setting out of range.
     #[error("setting `{name}` = {value}: {expected}")]
     BadSetting { name: &'static str, value: String, expected: String },
+    /// Stopped on request ([`Progress::cancelled`]).
+    #[error("precomputation cancelled")]
+    Cancelled,
 }
 
 /// Counters of one run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PrecomputeStats {
     /// Rays cast (cube maps plus exact-mode first-hit queries).
     pub rays: u64,
@@ -162,7 +206,7 @@ pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VertexTrees {
     /// Nodes; links index into this vector.
-    pub nodes: Vec<Node>,
+    pub nodes: Vec<PlaneNode>,
     /// Root per face.
     pub roots: [u32; 6],
     /// Exact-mode first-hit rays.
@@ -299,9 +343,12 @@ pub fn precompute<O: Occluder + ?Sized>(
     }
     let table = TexelTable::new(settings.resolution);
     let eval = (settings.sh_order > 0).then(|| ShEvaluator::new(settings.sh_order));
-    let chunks: Vec<Vec<VertexResult>> = (0..nv.div_ceil(VERTEX_CHUNK))
+    let chunks: Vec<Option<Vec<VertexResult>>> = (0..nv.div_ceil(VERTEX_CHUNK))
         .into_par_iter()
         .map(|c| {
+            if progress.cancelled() {
+                return None;
+            }
             let range = c * VERTEX_CHUNK..((c + 1) * VERTEX_CHUNK).min(nv);
             let n = range.len();
             let res: Vec<VertexResult> = range
@@ -310,9 +357,12 @@ pub fn precompute<O: Occluder + ?Sized>(
                 })
                 .collect();
             progress.inc(n as u64);
-            res
+            Some(res)
         })
         .collect();
+    let Some(chunks) = chunks.into_iter().collect::<Option<Vec<_>>>() else {
+        return Err(PrecomputeError::Cancelled);
+    };
     let mut trees = Bspvt::default();
     let mut sh = Vec::new();
     let mut stats = PrecomputeStats::default();

@@ -11,6 +11,7 @@ use crate::progress::NoProgress;
 use glam::DVec3;
 use polylight_math::cubemap::{FACE_AXES, omega, rect_solid_angle};
 use polylight_math::rng::Pcg32;
+use polylight_math::sphere::NodeKind;
 use std::f64::consts::PI;
 
 /// Leaf cells must tile each face to this (spherical-polygon solid angles).
@@ -114,10 +115,9 @@ fn leaf_weighted_means_match_the_cube_map() {
             let mut planes = Vec::new();
             let mut stack = vec![pre.trees.root(v, f)];
             while let Some(k) = stack.pop() {
-                let nd = pre.trees.node(k);
-                if !nd.is_leaf() {
-                    planes.push(nd.normal_f64());
-                    stack.extend([nd.link, nd.link + 1]);
+                if let NodeKind::Split { normal, children } = pre.trees.node(k).kind() {
+                    planes.push(normal);
+                    stack.extend(children);
                 }
             }
             let h = 1.0 / r as f64;
@@ -204,7 +204,7 @@ fn output_is_identical_for_any_thread_count() {
 }
 
 #[test]
-fn clip_polygon_pieces_partition_a_light_polygon() {
+fn tree_split_pieces_partition_a_light_polygon() {
     let pre = run(24, CandidateMode::Image, 0);
     // A quad light overhead, frustum-clipped to face PZ, pushed through tree 0.
     let light = [
@@ -214,13 +214,17 @@ fn clip_polygon_pieces_partition_a_light_polygon() {
         DVec3::new(-0.5, 0.6, 1.0),
     ];
     let whole = polylight_math::sphere::SphericalPolygon::from_clipped(&light).unwrap().solid_angle();
+    let mut scratch = polylight_math::sphere::TreeScratch::default();
     for v in 0..pre.trees.num_vertices() {
         let (mut sum, mut vis) = (0.0, 0.0);
-        pre.trees.clip_polygon(v, 5, &light, &mut |piece, value| {
+        scratch.clear();
+        scratch.split(pre.trees.nodes(), pre.trees.root(v, 5), &light, &[polylight_math::sphere::NO_LABEL; 4]);
+        for leaf in scratch.leaves() {
+            let piece = scratch.vertices(leaf.piece);
             let w = polylight_math::sphere::SphericalPolygon::from_clipped(piece).map_or(0.0, |p| p.solid_angle());
             sum += w;
-            vis += f64::from(value) * w;
-        });
+            vis += f64::from(leaf.visibility) * w;
+        }
         assert!((sum - whole).abs() < TILING_TOLERANCE, "v{v}: {sum} vs {whole}");
         // Cross-check the visible part by point queries on a fine grid of the light.
         let mut mc = 0.0;
@@ -243,17 +247,13 @@ fn clip_polygon_pieces_partition_a_light_polygon() {
     }
 }
 
-/// The BVH-backed [`crate::scene::Scene`] occluder against the brute-force
+/// The BVH-backed [`crate::scene::Geometry`] occluder against the brute-force
 /// triangle list on the same geometry and origins: the cube maps agree
 /// except for rays grazing triangle edges (f32 BVH vs f64 Möller–Trumbore).
 #[test]
 fn scene_occluder_matches_brute_force_triangles() {
-    use crate::brdf::Lambert;
-    use crate::camera::Camera;
     use crate::geometry::TriangleMesh;
-    use crate::light::PolygonLight;
-    use crate::scene::{Material, Scene};
-    use std::sync::Arc;
+    use crate::scene::Geometry;
     let soup = scene();
     let mut positions = Vec::new();
     let mut tris = Vec::new();
@@ -263,15 +263,7 @@ fn scene_occluder_matches_brute_force_triangles() {
         tris.push([base, base + 1, base + 2]);
     }
     let mesh = TriangleMesh::new(positions, None, tris).unwrap();
-    let camera = Camera::look_at(DVec3::new(0.0, -3.0, 1.0), DVec3::ZERO, DVec3::Z, 45.0, 8, 8).unwrap();
-    let light = PolygonLight::new(
-        vec![DVec3::new(-1.0, -1.0, 5.0), DVec3::new(1.0, -1.0, 5.0), DVec3::new(1.0, 1.0, 5.0)],
-        [1.0; 3],
-        true,
-    )
-    .unwrap();
-    let materials = vec![Material { name: "m".into(), brdf: Arc::new(Lambert { albedo: [0.5; 3] }) }];
-    let sc = Scene::new(camera, materials, vec![(mesh, 0)], vec![light]).unwrap();
+    let sc = Geometry::new(&[(mesh, 0)], 1).unwrap();
     let (p, n) = vertices();
     let table = TexelTable::new(24);
     let (mut differ, mut total) = (0usize, 0usize);

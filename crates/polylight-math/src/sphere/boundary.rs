@@ -13,7 +13,7 @@
 //! pieces of one light edge with one weight become one arc.
 //!
 //! Edges are grouped by **label** — the plane that made them
-//! (`TreeScratch::split_labelled`, `clip_by_plane_labelled`) — never by
+//! (`TreeScratch::split`, `clip_by_plane`) — never by
 //! comparing rounded normals.
 
 use super::NO_LABEL;

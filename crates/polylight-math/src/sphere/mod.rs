@@ -17,9 +17,12 @@ mod plane_tree;
 mod polygon;
 
 pub use boundary::{BoundaryMerger, SNAP_PARAM, WEIGHT_TOLERANCE};
-pub use plane_tree::{Leaf, NO_LABEL, NODE_LABEL_BASE, PlaneNode, PlaneTree, Term, TreeScratch, split_by_tree};
+pub use plane_tree::{
+    Leaf, NO_LABEL, NODE_LABEL_BASE, NodeKind, Piece, PlaneNode, PlaneTreeError, SplitRecord, TreeScratch, leaf_index,
+    validate_nodes,
+};
 
 pub use polygon::{
     CONVEXITY_TOLERANCE, Labels, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
-    clean_clipped, clean_clipped_labelled, clip_by_plane, clip_by_plane_labelled, signed_solid_angle, split_by_plane,
+    clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
 };

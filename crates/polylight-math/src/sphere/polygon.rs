@@ -1,3 +1,4 @@
+use super::NO_LABEL;
 use glam::DVec3;
 use smallvec::SmallVec;
 
@@ -114,7 +115,11 @@ impl SphericalPolygon {
     #[must_use]
     pub fn from_clipped(directions: &[DVec3]) -> Option<Self> {
         let mut v: Verts = directions.iter().copied().collect();
-        clean_clipped(&mut v)?;
+        let mut labels: Labels = std::iter::repeat_n(NO_LABEL, v.len()).collect();
+        let omega = clean_clipped(&mut v, &mut labels)?;
+        if omega < 0.0 {
+            v.reverse();
+        }
         Some(Self { vertices: v })
     }
 
@@ -140,8 +145,9 @@ impl SphericalPolygon {
     /// The part with `normal · d ≥ 0`, or `None` if it has no measure.
     #[must_use]
     pub fn clip(&self, normal: DVec3) -> Option<Self> {
-        let mut out = Verts::new();
-        clip_by_plane(&self.vertices, normal, &mut out);
+        let (mut out, mut out_labels) = (Verts::new(), Labels::new());
+        let labels: Labels = std::iter::repeat_n(NO_LABEL, self.vertices.len()).collect();
+        clip_by_plane(&self.vertices, &labels, normal, NO_LABEL, &mut out, &mut out_labels);
         Self::from_clipped(&out)
     }
 
@@ -162,44 +168,26 @@ impl SphericalPolygon {
 
 /// In place: normalises, drops zero vectors, merges consecutive vertices
 /// closer than [`MERGE_ANGLE`] (by chord length, `2 sin(θ/2) ≈ θ` there),
-/// orients CCW-outside, and returns the (positive) solid angle — or `None`
-/// when fewer than 3 vertices or less than [`MIN_SOLID_ANGLE`] remain. The
-/// allocation-free core of [`SphericalPolygon::from_clipped`], for hot loops.
-pub fn clean_clipped(v: &mut Verts) -> Option<f64> {
-    let omega = clean(v, None)?;
-    if omega < 0.0 {
-        v.reverse();
-    }
-    Some(omega.abs())
-}
-
-/// [`clean_clipped`] carrying edge labels (see [`clip_by_plane_labelled`]),
-/// **without re-orienting**: returns the *signed* solid angle (negative for
-/// a clockwise polygon) or `None` as [`clean_clipped`] does. A merged vertex
-/// hands its outgoing label to the vertex before it (the tiny edge between
-/// them vanishes; the edge that remains is the next one).
-pub fn clean_clipped_labelled(v: &mut Verts, labels: &mut Labels) -> Option<f64> {
+/// keeping the edge `labels` parallel (see [`clip_by_plane`]), and returns
+/// the **signed** solid angle (negative for a clockwise-outside polygon; the
+/// order is not changed) — or `None` when fewer than 3 vertices or less than
+/// [`MIN_SOLID_ANGLE`] remain. A merged vertex hands its outgoing label to
+/// the vertex before it (the tiny edge between them vanishes; the edge that
+/// remains is the next one). The allocation-free core of
+/// [`SphericalPolygon::from_clipped`], for hot loops.
+pub fn clean_clipped(v: &mut Verts, labels: &mut Labels) -> Option<f64> {
     debug_assert_eq!(v.len(), labels.len());
-    clean(v, Some(labels))
-}
-
-/// The shared core of [`clean_clipped`] and [`clean_clipped_labelled`]:
-/// normalise, drop zero vectors, merge near-duplicates (keeping `labels`
-/// parallel), and return the signed solid angle.
-fn clean(v: &mut Verts, mut labels: Option<&mut Labels>) -> Option<f64> {
     for d in v.iter_mut() {
         *d = d.normalize_or_zero();
     }
     if v.contains(&DVec3::ZERO) {
         v.retain(|d| *d != DVec3::ZERO);
-        if let Some(labels) = labels.as_deref_mut() {
-            // A vertex at the viewpoint: the edges around it are on no single
-            // plane any more, so none of this polygon's edges is merged.
-            labels.clear();
-            labels.extend(std::iter::repeat_n(super::NO_LABEL, v.len()));
-        }
+        // A vertex at the viewpoint: the edges around it are on no single
+        // plane any more, so none of this polygon's edges is merged.
+        labels.clear();
+        labels.extend(std::iter::repeat_n(NO_LABEL, v.len()));
     }
-    merge_near_duplicates(v, labels);
+    merge_near_duplicates(v, Some(labels));
     if v.len() < 3 {
         return None;
     }
@@ -300,59 +288,35 @@ pub(crate) fn signed_solid_angle_per_triangle(v: &[DVec3]) -> f64 {
 /// the plane through the origin with normal `n`, keeping `n·d ≥ 0`.
 /// Intersections `p0 + t (p1 − p0)`, `t = d0 / (d0 − d1)`, lie on the chord,
 /// hence on the great circle through `p0`, `p1`.
-pub fn clip_by_plane(v: &[DVec3], n: DVec3, out: &mut Verts) {
-    sutherland_hodgman(v, None, n, super::NO_LABEL, out);
-}
-
-/// [`clip_by_plane`] carrying **edge labels**: `labels[i]` names the plane
-/// that carries the edge from `v[i]` to `v[i+1]` (any caller-chosen ids), and
+///
+/// **Edge labels**: `labels[i]` names the plane that carries the edge from
+/// `v[i]` to `v[i+1]` (any caller-chosen ids, [`NO_LABEL`] for none), and
 /// `out_labels` receives the labels of `out`'s edges — a cut edge keeps its
-/// label, the new edge along the clipping plane gets `plane`. Same vertices,
-/// bit for bit, as [`clip_by_plane`]. Labels let the light step find edges
-/// of different pieces that lie on one great circle without comparing
-/// rounded normals (`sphere::boundary`).
-pub fn clip_by_plane_labelled(
-    v: &[DVec3],
-    labels: &[u32],
-    n: DVec3,
-    plane: u32,
-    out: &mut Verts,
-    out_labels: &mut Labels,
-) {
+/// label, the new edge along the clipping plane gets `plane`. Labels let the
+/// light step find edges of different pieces that lie on one great circle
+/// without comparing rounded normals (`sphere::boundary`).
+pub fn clip_by_plane(v: &[DVec3], labels: &[u32], n: DVec3, plane: u32, out: &mut Verts, out_labels: &mut Labels) {
     debug_assert_eq!(v.len(), labels.len());
-    sutherland_hodgman(v, Some((labels, out_labels)), n, plane, out);
-}
-
-/// The shared Sutherland–Hodgman pass of [`clip_by_plane`] and
-/// [`clip_by_plane_labelled`] (labels only where given).
-fn sutherland_hodgman(v: &[DVec3], mut labels: Option<(&[u32], &mut Labels)>, n: DVec3, plane: u32, out: &mut Verts) {
     out.clear();
-    if let Some((_, out_labels)) = labels.as_mut() {
-        out_labels.clear();
-    }
+    out_labels.clear();
     let m = v.len();
     if m == 0 {
         return;
     }
-    let label = |labels: &Option<(&[u32], &mut Labels)>, i: usize| labels.as_ref().map_or(plane, |(l, _)| l[i]);
-    let (mut prev, mut lp) = (v[m - 1], label(&labels, m - 1));
+    let (mut prev, mut lp) = (v[m - 1], labels[m - 1]);
     let mut dp = n.dot(prev);
     for (i, &cur) in v.iter().enumerate() {
-        let lc = label(&labels, i);
+        let lc = labels[i];
         let dc = n.dot(cur);
         if (dp >= 0.0) != (dc >= 0.0) {
             let t = dp / (dp - dc);
             out.push(prev + t * (cur - prev));
-            if let Some((_, out_labels)) = labels.as_mut() {
-                // Entering: the rest of the cut edge; leaving: along the plane.
-                out_labels.push(if dc >= 0.0 { lp } else { plane });
-            }
+            // Entering: the rest of the cut edge; leaving: along the plane.
+            out_labels.push(if dc >= 0.0 { lp } else { plane });
         }
         if dc >= 0.0 {
             out.push(cur);
-            if let Some((_, out_labels)) = labels.as_mut() {
-                out_labels.push(lc);
-            }
+            out_labels.push(lc);
         }
         prev = cur;
         lp = lc;

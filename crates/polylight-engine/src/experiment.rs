@@ -1,0 +1,572 @@
+//! The paper's experiment (paper §4, Fig. 2 and Table 1) as a library: the
+//! proposed BSPVT method and the Wang et al. baseline at several SH orders
+//! against a Monte Carlo reference, with the frame times of every method.
+//!
+//! [`prepare`] builds the effective scene (the scene file with overrides,
+//! written next to the results), precomputes or loads the visibility and the
+//! BRDF tables, and traces the primary hits; [`time_frames`] times frames of
+//! several methods interleaved (B W U B W U …, so a change of load on a
+//! shared machine hits all alike and ratios stay fair); [`run`] does the
+//! whole experiment and returns typed [`PaperResults`] (written as
+//! `results.json`), and [`report`] turns them into `report.md` and figures.
+
+pub mod report;
+
+use crate::{EngineError, FrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_core::film::Image;
+use polylight_core::integrator::reference::{
+    REFERENCE_VERSION, ReferenceSettings, render_per_pixel, render_per_vertex,
+};
+use polylight_core::integrator::sh::{LightStepStats, ShMethod};
+use polylight_core::metrics::compare;
+use polylight_core::progress::Progress;
+use polylight_core::tonemap::ToneMap;
+use polylight_core::visibility::PrecomputeSettings;
+use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
+use polylight_io::atomic::write_bytes_atomic;
+use polylight_io::cache::{InputHasher, hex};
+use polylight_io::image::{write_exr, write_png};
+use polylight_io::image_cache::{read_image_cache, write_image_cache};
+use polylight_io::scene_desc::{MaterialDesc, SceneDesc, read_scene_desc};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's own numbers (paper §4): RMSE at n = 4.
+pub const PAPER_RMSE: PaperRmse = PaperRmse { proposed: 1.676e-2, wang: 1.894e-2 };
+
+/// The paper's Table 1: per order, the proposed and the Wang et al. frame
+/// times as printed.
+pub const PAPER_TABLE1: [(usize, &str, &str); 3] =
+    [(4, "1.4–2.0 s", "400–500 ms"), (8, "4.6–5.2 s", "4.5–5.1 s"), (16, "18 s", "92 s")];
+
+/// Samples per vertex of the per-vertex reference, per sample per pixel of
+/// the per-pixel one (vertices are far fewer than pixels).
+pub const PER_VERTEX_SPP_FACTOR: u32 = 4;
+
+/// How to report progress and messages (the CLI draws bars on a terminal).
+pub trait Reporter: Sync {
+    /// A progress sink for a phase of `total` units.
+    fn progress(&self, what: &str, total: u64) -> Box<dyn Progress + '_>;
+    /// A line for the user.
+    fn note(&self, line: &str);
+}
+
+/// Reports nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+impl Reporter for Silent {
+    fn progress(&self, _what: &str, _total: u64) -> Box<dyn Progress + '_> {
+        Box::new(polylight_core::progress::NoProgress)
+    }
+    fn note(&self, _line: &str) {}
+}
+
+/// The experiment's inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperSettings {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// A MERL file replacing the material of the scene's first mesh.
+    pub brdf: Option<PathBuf>,
+    /// A mesh file replacing the scene's first mesh.
+    pub mesh: Option<PathBuf>,
+    /// SH orders to compare (each in `1 ..= MAX_SH_VISIBILITY_ORDER`).
+    pub orders: Vec<usize>,
+    /// Samples per pixel of the reference (a perfect square).
+    pub spp: u32,
+    /// Timed frames per method and order (the median is reported).
+    pub frames: usize,
+    /// The visibility precomputation (its `sh_order` is set to the highest
+    /// order compared).
+    pub visibility: PrecomputeSettings,
+    /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
+    pub crop: Option<[usize; 4]>,
+    /// Output folder.
+    pub out: PathBuf,
+    /// The command line, for the report.
+    pub command: String,
+}
+
+impl PaperSettings {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// No orders, an order outside `1 ..= MAX_SH_VISIBILITY_ORDER`, zero frames.
+    pub fn validate(&self) -> Result<(), EngineError> {
+        if self.orders.is_empty() {
+            return Err(EngineError::Settings("at least one SH order is needed".into()));
+        }
+        if let Some(n) = self.orders.iter().find(|n| !(1..=MAX_SH_VISIBILITY_ORDER).contains(n)) {
+            return Err(EngineError::Settings(format!(
+                "order {n} is outside 1..={MAX_SH_VISIBILITY_ORDER} (the baseline's SH visibility is stored up to {MAX_SH_VISIBILITY_ORDER})"
+            )));
+        }
+        if self.frames == 0 {
+            return Err(EngineError::Settings("at least one timed frame is needed".into()));
+        }
+        polylight_core::integrator::reference::strata(self.spp)?;
+        Ok(())
+    }
+
+    /// The highest order compared.
+    #[must_use]
+    pub fn max_order(&self) -> usize {
+        self.orders.iter().copied().max().unwrap_or(1)
+    }
+}
+
+/// The paper's RMSE at n = 4.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PaperRmse {
+    /// The proposed method.
+    pub proposed: f64,
+    /// Wang et al.
+    pub wang: f64,
+}
+
+/// One method at one order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// The method.
+    pub method: ShMethod,
+    /// SH order.
+    pub order: usize,
+    /// Median light step over the visible points, ms.
+    pub light_step_ms: f64,
+    /// Median view step, ms.
+    pub view_step_ms: f64,
+    /// `light_step_ms + view_step_ms`.
+    pub frame_ms: f64,
+    /// Median image formation (gather from cached primary hits), ms.
+    pub gather_ms: f64,
+    /// RMSE against the per-pixel reference, linear RGB over covered pixels.
+    pub rmse_linear: f64,
+    /// The same after the PNG tone map.
+    pub rmse_tonemapped: f64,
+    /// Relative RMSE, linear.
+    pub rel_rmse_linear: f64,
+    /// RMSE against the per-vertex reference (the method's own error,
+    /// without interpolation error).
+    pub rmse_vs_per_vertex_reference: f64,
+    /// Light-step work of the last frame.
+    pub work: LightStepStats,
+    /// The image file (EXR; a PNG beside it).
+    pub image: String,
+}
+
+/// The references.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceInfo {
+    /// Samples per pixel.
+    pub spp: u32,
+    /// Seconds it took (when it was made).
+    pub seconds: f64,
+    /// Loaded from its cache.
+    pub cached: bool,
+    /// Samples per vertex of the per-vertex reference.
+    pub per_vertex_spp: u32,
+    /// Its seconds.
+    pub per_vertex_seconds: f64,
+}
+
+/// The visibility precomputation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PrecomputeInfo {
+    /// Its settings.
+    pub settings: PrecomputeSettings,
+    /// SHA-256 of its cache key.
+    pub key: String,
+    /// Seconds it took, if known (from this run, or carried over from the
+    /// results of the run that made the cache).
+    pub seconds: Option<f64>,
+    /// Loaded from its cache.
+    pub cached: bool,
+    /// Tree storage per vertex, bytes.
+    pub tree_bytes_per_vertex: f64,
+    /// SH visibility storage per vertex, bytes.
+    pub sh_visibility_bytes_per_vertex: usize,
+    /// Tree nodes.
+    pub nodes: usize,
+    /// Deepest leaf.
+    pub max_depth: usize,
+    /// Leaves with V̄ = 0, V̄ = 1, partial.
+    pub leaves: [usize; 3],
+}
+
+/// Everything the experiment measured (`results.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PaperResults {
+    /// The command line.
+    pub command: String,
+    /// The scene file given.
+    pub scene: String,
+    /// The effective scene written to the output folder.
+    pub effective_scene: String,
+    /// One line per material (stand-ins say so).
+    pub materials: Vec<String>,
+    /// Vertices of the scene.
+    pub vertices: usize,
+    /// Vertices the camera sees (the per-vertex methods shade these).
+    pub visible_vertices: usize,
+    /// Triangles.
+    pub triangles: usize,
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Timed frames per method and order.
+    pub frames: usize,
+    /// The orders compared.
+    pub orders: Vec<usize>,
+    /// The references.
+    pub reference: ReferenceInfo,
+    /// The precomputation.
+    pub precompute: PrecomputeInfo,
+    /// Every method at every order.
+    pub runs: Vec<Run>,
+    /// The paper's RMSE at n = 4.
+    pub paper: PaperRmse,
+    /// Seconds of the whole run.
+    pub total_seconds: f64,
+}
+
+impl PaperResults {
+    /// The run of `method` at `order`.
+    #[must_use]
+    pub fn run(&self, method: ShMethod, order: usize) -> Option<&Run> {
+        self.runs.iter().find(|r| r.method == method && r.order == order)
+    }
+}
+
+/// The effective scene: `settings.scene` with paths made absolute and the
+/// overrides applied.
+///
+/// # Errors
+/// An unreadable scene file, or a scene without meshes.
+pub fn effective_scene(settings: &PaperSettings) -> Result<SceneDesc, EngineError> {
+    let (mut desc, _) = read_scene_desc(&settings.scene)?;
+    let base = settings.scene.parent().unwrap_or(Path::new("."));
+    let base = base.canonicalize().map_err(|source| EngineError::Io { path: base.to_path_buf(), source })?;
+    desc.absolutize_paths(&base);
+    let absolute =
+        |p: &Path| std::path::absolute(p).map_err(|source| EngineError::Io { path: p.to_path_buf(), source });
+    let first = desc.meshes.first_mut().ok_or_else(|| EngineError::Settings("the scene has no meshes".into()))?;
+    if let Some(mesh) = &settings.mesh {
+        *first.get_mut().file.get_mut() = absolute(mesh)?;
+    }
+    if let Some(brdf) = &settings.brdf {
+        let name = first.get_ref().material.get_ref().clone();
+        let file = absolute(brdf)?;
+        match desc.materials.get_mut(&name) {
+            Some(m) => *m.get_mut() = MaterialDesc::Merl { file },
+            None => return Err(EngineError::NoSuchMaterial(name)),
+        }
+    }
+    Ok(desc)
+}
+
+/// The set-up the timed frames share.
+#[derive(Debug)]
+pub struct Prepared {
+    /// The renderer, with visibility, BRDF tables and primary hits ready.
+    pub renderer: Renderer,
+    /// The effective scene file.
+    pub scene_path: PathBuf,
+    /// Its text.
+    pub scene_text: String,
+    /// The precomputation as recorded.
+    pub precompute: PrecomputeInfo,
+}
+
+/// Builds the effective scene (written to `out/scene.toml`), loads or
+/// precomputes its visibility (`out/scene.bspvt`), loads or projects the
+/// BRDF tables at the highest order, and traces the primary hits.
+///
+/// # Errors
+/// Scene, cache, precomputation or write failures.
+pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prepared, EngineError> {
+    settings.validate()?;
+    std::fs::create_dir_all(&settings.out).map_err(|source| EngineError::Io { path: settings.out.clone(), source })?;
+    let desc = effective_scene(settings)?;
+    let toml = desc.to_toml().map_err(|e| EngineError::Settings(format!("cannot write the effective scene: {e}")))?;
+    let scene_text = format!("# Scene rendered by `polylight paper` (from {}).\n{toml}", settings.scene.display());
+    let scene_path = settings.out.join("scene.toml");
+    write_bytes_atomic(&scene_path, scene_text.as_bytes())?;
+    let options = RendererOptions { cache_dir: Some(settings.out.clone()), ..RendererOptions::default() };
+    let mut renderer = Renderer::from_desc(desc, &scene_path, &scene_text, options)?;
+    let g = renderer.geometry();
+    reporter.note(&format!(
+        "scene: {} vertices, {} triangles; {}×{}",
+        g.positions().len(),
+        g.triangles().len(),
+        renderer.scene().camera().width(),
+        renderer.scene().camera().height()
+    ));
+    for n in renderer.material_notes() {
+        reporter.note(&format!("material {n}"));
+    }
+    let vis = PrecomputeSettings { sh_order: settings.max_order(), ..settings.visibility };
+    let bspvt = settings.out.join("scene.bspvt");
+    let bar = reporter.progress("precompute", g.positions().len() as u64);
+    let outcome = renderer.ensure_visibility(&bspvt, &vis, bar.as_ref())?;
+    drop(bar);
+    let key = renderer.visibility_key(vis, 0..renderer.geometry().positions().len());
+    let key = hex(&InputHasher::new().bytes("key", &serde_json::to_vec(&key).expect("serialises")).finish());
+    let (seconds, cached) = match &outcome {
+        VisibilityOutcome::Cached => (previous_precompute_seconds(&settings.out, &key), true),
+        VisibilityOutcome::Computed { seconds, replaced } => {
+            if let Some(why) = replaced {
+                reporter.note(&format!("precompute cache not usable ({why}); recomputed"));
+            }
+            (Some(*seconds), false)
+        }
+    };
+    let pre = renderer.visibility().expect("ensured").clone();
+    let st = pre.trees.stats();
+    reporter.note(&format!(
+        "precompute: {}{}; trees {:.0} B/vertex",
+        seconds.map_or("time unknown".to_string(), |s| format!("{s:.1} s")),
+        if cached { " (cached)" } else { "" },
+        st.bytes_per_vertex()
+    ));
+    let precompute = PrecomputeInfo {
+        settings: vis,
+        key,
+        seconds,
+        cached,
+        tree_bytes_per_vertex: st.bytes_per_vertex(),
+        sh_visibility_bytes_per_vertex: pre.sh.as_ref().map_or(0, |v| 4 * v.order() * v.order()),
+        nodes: st.nodes,
+        max_depth: st.max_depth,
+        leaves: [st.leaves_invisible, st.leaves_visible, st.leaves_partial],
+    };
+    let bar = reporter.progress("BRDF projection", 0);
+    renderer.ensure_brdf_tables(settings.max_order(), bar.as_ref())?;
+    drop(bar);
+    for t in renderer.take_table_notes() {
+        reporter.note(&t.to_string());
+    }
+    renderer.ensure_view();
+    Ok(Prepared { renderer, scene_path, scene_text, precompute })
+}
+
+/// The precompute seconds recorded by an earlier run in `out` whose
+/// visibility cache had key hash `key`.
+fn previous_precompute_seconds(out: &Path, key: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(out.join("results.json")).ok()?;
+    let previous: PaperResults = serde_json::from_str(&text).ok()?;
+    (previous.precompute.key == key).then_some(previous.precompute.seconds).flatten()
+}
+
+/// Per method, the times of every timed frame and the last frame's image.
+#[derive(Debug, Clone)]
+pub struct MethodFrames {
+    /// The method.
+    pub method: ShMethod,
+    /// Light step of each frame, seconds.
+    pub light_s: Vec<f64>,
+    /// View step of each frame, seconds.
+    pub view_s: Vec<f64>,
+    /// Image formation of each frame, seconds.
+    pub gather_s: Vec<f64>,
+    /// The last frame's statistics.
+    pub last: FrameStats,
+    /// The last frame's image.
+    pub image: Image,
+}
+
+/// `frames` frames of each of `methods` at `order`, interleaved
+/// (B W U B W U …). Every frame is a light change: the light cache is
+/// invalidated first, so each frame runs the light step of every visible
+/// point (into the same buffers, as an interactive light drag would).
+///
+/// # Errors
+/// A method whose data is missing, an order out of range.
+pub fn time_frames(
+    renderer: &mut Renderer,
+    methods: &[ShMethod],
+    order: usize,
+    frames: usize,
+) -> Result<Vec<MethodFrames>, EngineError> {
+    let mut out: Vec<Option<MethodFrames>> = methods.iter().map(|_| None).collect();
+    for _ in 0..frames.max(1) {
+        for (k, &method) in methods.iter().enumerate() {
+            renderer.invalidate_light_cache();
+            let stats = renderer.frame(method, order)?;
+            let t = Instant::now();
+            let image = renderer.image();
+            let gather = t.elapsed().as_secs_f64();
+            let m = out[k].get_or_insert_with(|| MethodFrames {
+                method,
+                light_s: Vec::new(),
+                view_s: Vec::new(),
+                gather_s: Vec::new(),
+                last: stats,
+                image: Image::new(0, 0),
+            });
+            m.light_s.push(stats.light_s);
+            m.view_s.push(stats.view_s);
+            m.gather_s.push(gather);
+            m.last = stats;
+            m.image = image;
+        }
+    }
+    Ok(out.into_iter().map(|m| m.expect("at least one frame")).collect())
+}
+
+/// The median (the upper one of an even count); NaN for none.
+#[must_use]
+pub fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+}
+
+/// A reference image, from its cache when it was made from the same scene
+/// (text and every referenced file), settings and estimator version.
+fn reference(
+    prepared: &Prepared,
+    settings: &ReferenceSettings,
+    per_vertex: bool,
+    out: &Path,
+    reporter: &dyn Reporter,
+) -> Result<(Image, f64, bool), EngineError> {
+    let kind = if per_vertex { "reference_per_vertex" } else { "reference" };
+    let mut h = InputHasher::new();
+    h.bytes("scene", prepared.scene_text.as_bytes())
+        .u64("spp", u64::from(settings.spp))
+        .u64("seed", settings.seed)
+        .bytes("visibility", format!("{:?}", settings.visibility).as_bytes())
+        .bytes("kind", kind.as_bytes())
+        .u64("estimator", u64::from(REFERENCE_VERSION));
+    for file in referenced_files(prepared.renderer.desc()) {
+        h.file("file", &file).map_err(|source| EngineError::Io { path: file.clone(), source })?;
+    }
+    let key = h.finish();
+    let cache = out.join(format!("{kind}.cache"));
+    if let Ok((img, secs)) = read_image_cache(&cache, &key) {
+        return Ok((img, secs, true));
+    }
+    let r = &prepared.renderer;
+    let t = Instant::now();
+    let img = if per_vertex {
+        let hits = r.primary_hits().expect("prepared traces the primary hits");
+        let bar = reporter.progress("per-vertex reference", r.geometry().positions().len() as u64);
+        render_per_vertex(r.scene(), hits, settings, bar.as_ref())?.image.image
+    } else {
+        let cam = r.scene().camera();
+        let bar = reporter.progress("reference", (cam.width() * cam.height()) as u64);
+        render_per_pixel(r.scene(), settings, bar.as_ref())?.image
+    };
+    let secs = t.elapsed().as_secs_f64();
+    let exr = out.join(format!("{kind}.exr"));
+    write_exr(&exr, &img)?;
+    write_png(&exr.with_extension("png"), &img, &ToneMap::default())?;
+    write_image_cache(&cache, &key, &img, secs)?;
+    Ok((img, secs, false))
+}
+
+/// The mesh and MERL files a description refers to (absolute paths).
+fn referenced_files(desc: &SceneDesc) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = desc.meshes.iter().map(|m| m.get_ref().file.get_ref().clone()).collect();
+    for m in desc.materials.values() {
+        if let MaterialDesc::Merl { file } = m.get_ref() {
+            files.push(file.clone());
+        }
+    }
+    files
+}
+
+/// The whole experiment: prepare, references, every method at every order,
+/// images (EXR + PNG) and `results.json` in `settings.out`. `threads` is
+/// recorded, not set (run inside the pool you want).
+///
+/// # Errors
+/// Any failure of the steps.
+pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) -> Result<PaperResults, EngineError> {
+    let t_all = Instant::now();
+    let mut prepared = prepare(settings, reporter)?;
+    let out = &settings.out;
+    let ref_settings = ReferenceSettings { spp: settings.spp, ..ReferenceSettings::default() };
+    let (reference_img, ref_secs, ref_cached) = reference(&prepared, &ref_settings, false, out, reporter)?;
+    reporter.note(&format!(
+        "reference: {} spp per pixel, {ref_secs:.1} s{}",
+        settings.spp,
+        if ref_cached { " (cached)" } else { "" }
+    ));
+    let pv_spp = settings.spp * PER_VERTEX_SPP_FACTOR;
+    let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
+    let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, true, out, reporter)?;
+    reporter.note(&format!("per-vertex reference: {pv_spp} spp per vertex, {pv_secs:.1} s"));
+    let tone = ToneMap::default();
+    let mut runs = Vec::new();
+    for &order in &settings.orders {
+        for m in time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames)? {
+            let cmp = compare(&m.image, &reference_img, &tone)?;
+            let cmp_pv = compare(&m.image, &pv_img, &tone)?;
+            let name = format!("{}_n{order}.exr", m.method.name());
+            write_exr(&out.join(&name), &m.image)?;
+            write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;
+            let (l, v) = (median(&m.light_s) * 1e3, median(&m.view_s) * 1e3);
+            reporter.note(&format!(
+                "{:>10} n={order:>2}: frame {:.1} ms (light {l:.1} + view {v:.1}), RMSE {:.4e} (tone-mapped {:.4e})",
+                m.method.name(),
+                l + v,
+                cmp.linear.rmse,
+                cmp.tone_mapped.rmse
+            ));
+            runs.push(Run {
+                method: m.method,
+                order,
+                light_step_ms: l,
+                view_step_ms: v,
+                frame_ms: l + v,
+                gather_ms: median(&m.gather_s) * 1e3,
+                rmse_linear: cmp.linear.rmse,
+                rmse_tonemapped: cmp.tone_mapped.rmse,
+                rel_rmse_linear: cmp.linear.rel_rmse,
+                rmse_vs_per_vertex_reference: cmp_pv.linear.rmse,
+                work: m.last.light,
+                image: name,
+            });
+        }
+    }
+    let r = &prepared.renderer;
+    let g = r.geometry();
+    let cam = r.scene().camera();
+    let results = PaperResults {
+        command: settings.command.clone(),
+        scene: settings.scene.display().to_string(),
+        effective_scene: prepared.scene_path.display().to_string(),
+        materials: r.material_notes(),
+        vertices: g.positions().len(),
+        visible_vertices: r
+            .primary_hits()
+            .map_or(0, |h| h.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count()),
+        triangles: g.triangles().len(),
+        width: cam.width(),
+        height: cam.height(),
+        threads,
+        frames: settings.frames,
+        orders: settings.orders.clone(),
+        reference: ReferenceInfo {
+            spp: settings.spp,
+            seconds: ref_secs,
+            cached: ref_cached,
+            per_vertex_spp: pv_spp,
+            per_vertex_seconds: pv_secs,
+        },
+        precompute: prepared.precompute.clone(),
+        runs,
+        paper: PAPER_RMSE,
+        total_seconds: t_all.elapsed().as_secs_f64(),
+    };
+    report::write(settings, &results, &reference_img, out)?;
+    let json = serde_json::to_string_pretty(&results).expect("results serialise") + "\n";
+    write_bytes_atomic(&out.join("results.json"), json.as_bytes())?;
+    Ok(results)
+}

@@ -1,0 +1,23 @@
+//! # polylight-engine
+//!
+//! The application layer every shell stands on — the `polylight` CLI, the
+//! browser viewer's server and the Python bindings:
+//!
+//! * [`Renderer`] — a live scene (static geometry and BVH; replaceable
+//!   lights, camera and materials), its precomputed visibility, BRDF tables
+//!   by material, Gaunt tables by order, primary hits and an incremental
+//!   light cache; frames by method and order; precomputation by point range
+//!   with progress and cancellation; all caches versioned and keyed.
+//! * [`experiment`] — the paper's experiment (Fig. 2, Table 1) as typed
+//!   settings and results.
+//!
+//! The engine never prints and never creates threads: it reports through
+//! [`polylight_core::progress::Progress`] and runs on the caller's rayon
+//! pool.
+
+mod error;
+pub mod experiment;
+pub mod renderer;
+
+pub use error::EngineError;
+pub use renderer::{FrameStats, Renderer, RendererOptions, TableNote, VisibilityOutcome};

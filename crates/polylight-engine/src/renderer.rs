@@ -1,0 +1,609 @@
+//! [`Renderer`]: a live scene and everything its frames need, owned in one
+//! place.
+//!
+//! What changes, and what each change invalidates (`ARCHITECTURE.md`
+//! § Live scenes):
+//!
+//! | change | invalidates | next frame costs |
+//! |---|---|---|
+//! | [`Renderer::set_lights`] (polygons) | the light cache | light step + view step |
+//! | [`Renderer::set_lights`] (radiance only) | nothing | view step |
+//! | [`Renderer::set_camera`] | the primary hits | primary rays, the light step of newly seen points, view step |
+//! | [`Renderer::set_material`] | that material's BRDF table | its projection (cached on disk) + view step |
+//! | [`Renderer::set_visibility`] | the light cache | light step + view step |
+//!
+//! The geometry and its BVH are built once, when the renderer is opened.
+//! Scratch buffers (light cache, lane buffers, radiance) live here, so a
+//! light change allocates nothing once warm.
+//!
+//! The renderer never creates threads: it runs on the caller's rayon pool.
+
+use crate::EngineError;
+use polylight_core::brdf::MerlLookup;
+use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
+use polylight_core::camera::Camera;
+use polylight_core::film::{Image, PrimaryHits};
+use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
+use polylight_core::light::PolygonLight;
+use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::render::{LightCache, ScratchPool, ShadingPoints, light_step, view_step};
+use polylight_core::scene::{Geometry, Material, Scene};
+use polylight_core::visibility::{PrecomputeSettings, Precomputed, precompute, scene_ray_origins, scene_vertex_input};
+use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
+use polylight_io::bspvt_cache::{VisibilityKey, occluder_hash, read_bspvt_cache, write_bspvt_cache};
+use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
+use polylight_math::sh::GauntTable;
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Where the renderer keeps its caches and how it projects BRDFs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RendererOptions {
+    /// Folder of the BRDF table caches (default: the scene file's folder).
+    pub cache_dir: Option<PathBuf>,
+    /// θo bins of the BRDF tables.
+    pub brdf_bins: usize,
+}
+
+impl Default for RendererOptions {
+    fn default() -> Self {
+        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins }
+    }
+}
+
+/// Where a material's BRDF came from (for the table cache key).
+#[derive(Debug, Clone)]
+enum BrdfOrigin {
+    /// A MERL file (its bytes key the cache).
+    File(PathBuf),
+    /// An analytic model (its description keys the cache).
+    Analytic,
+}
+
+/// One material's state.
+#[derive(Debug, Clone)]
+struct MaterialSlot {
+    origin: BrdfOrigin,
+    note: String,
+    /// The projected table, of at least the highest order asked so far.
+    table: Option<Arc<BrdfShTable>>,
+}
+
+/// What happened to a BRDF table the renderer needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableNote {
+    /// The material.
+    pub material: String,
+    /// SH order of the table.
+    pub order: usize,
+    /// View bins.
+    pub bins: usize,
+    /// Loaded from the cache, projected, or re-projected (and why).
+    pub outcome: CacheOutcome,
+    /// Seconds it took.
+    pub seconds: f64,
+    /// The cache file.
+    pub cache: PathBuf,
+}
+
+impl std::fmt::Display for TableNote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match &self.outcome {
+            CacheOutcome::Hit => "cached".to_string(),
+            CacheOutcome::Created => format!("projected in {:.1} s", self.seconds),
+            CacheOutcome::Replaced(why) => format!("re-projected in {:.1} s ({why})", self.seconds),
+        };
+        write!(
+            f,
+            "BRDF `{}`: SH order {} × {} view bins, {what} ({})",
+            self.material,
+            self.order,
+            self.bins,
+            self.cache.display()
+        )
+    }
+}
+
+/// Timings and counters of one frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameStats {
+    /// Primary rays (only when the camera changed), seconds.
+    pub primary_s: f64,
+    /// Light step of the points not yet in the light cache, seconds.
+    pub light_s: f64,
+    /// View step of every visible point, seconds.
+    pub view_s: f64,
+    /// Points the camera sees.
+    pub visible_points: usize,
+    /// Points whose light step this frame computed.
+    pub light_points: usize,
+    /// Work of this frame's light step.
+    pub light: LightStepStats,
+}
+
+/// The primary hits of the current camera and the points they see.
+#[derive(Debug, Clone)]
+struct View {
+    hits: PrimaryHits,
+    visible: Vec<u32>,
+}
+
+/// A live scene with its precomputed data, BRDF tables and caches.
+#[derive(Debug)]
+pub struct Renderer {
+    scene: Scene,
+    desc: SceneDesc,
+    scene_path: PathBuf,
+    options: RendererOptions,
+    materials: Vec<MaterialSlot>,
+    visibility: Option<Arc<Precomputed>>,
+    gaunt: BTreeMap<usize, Arc<GauntTable>>,
+    view: Option<View>,
+    cache: LightCache,
+    pool: ScratchPool,
+    /// Per point (vertex) radiance of the last frame.
+    radiance: Vec<[f32; 3]>,
+    /// Radiance of the visible points, parallel to `view.visible`.
+    shaded: Vec<[f32; 3]>,
+    table_notes: Vec<TableNote>,
+}
+
+impl Renderer {
+    /// Opens a scene file: reads and validates it and builds the geometry
+    /// and its BVH. Nothing is projected or precomputed yet.
+    ///
+    /// # Errors
+    /// Any scene file error, with file, line and column.
+    pub fn open(scene_path: &Path, options: RendererOptions) -> Result<Self, EngineError> {
+        let (desc, text) = polylight_io::scene_desc::read_scene_desc(scene_path)?;
+        Self::from_desc(desc, scene_path, &text, options)
+    }
+
+    /// A renderer of a description read from (or to be resolved against)
+    /// `scene_path`, whose text was `text` (for error locations).
+    ///
+    /// # Errors
+    /// Any scene file error.
+    pub fn from_desc(
+        desc: SceneDesc,
+        scene_path: &Path,
+        text: &str,
+        options: RendererOptions,
+    ) -> Result<Self, EngineError> {
+        let LoadedScene { scene, desc, material_notes } = build_scene(desc, scene_path, text)?;
+        let base = scene_path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let materials = desc
+            .materials
+            .values()
+            .zip(material_notes)
+            .map(|(m, note)| MaterialSlot {
+                origin: match m.get_ref() {
+                    MaterialDesc::Merl { file } => BrdfOrigin::File(resolve(&base, file)),
+                    _ => BrdfOrigin::Analytic,
+                },
+                note,
+                table: None,
+            })
+            .collect();
+        let n = scene.geometry().positions().len();
+        Ok(Self {
+            scene,
+            desc,
+            scene_path: scene_path.to_path_buf(),
+            options,
+            materials,
+            visibility: None,
+            gaunt: BTreeMap::new(),
+            view: None,
+            cache: LightCache::new(),
+            pool: ScratchPool::new(),
+            radiance: vec![[0.0; 3]; n],
+            shaded: Vec::new(),
+            table_notes: Vec::new(),
+        })
+    }
+
+    /// The scene (geometry, materials, lights, camera).
+    #[must_use]
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The static geometry.
+    #[must_use]
+    pub fn geometry(&self) -> &Arc<Geometry> {
+        self.scene.geometry()
+    }
+
+    /// The description the scene was built from.
+    #[must_use]
+    pub fn desc(&self) -> &SceneDesc {
+        &self.desc
+    }
+
+    /// The scene file.
+    #[must_use]
+    pub fn scene_path(&self) -> &Path {
+        &self.scene_path
+    }
+
+    /// One line per material saying what it is (stand-ins say so).
+    #[must_use]
+    pub fn material_notes(&self) -> Vec<String> {
+        self.materials.iter().map(|m| m.note.clone()).collect()
+    }
+
+    /// What happened to the BRDF tables loaded since the last call.
+    pub fn take_table_notes(&mut self) -> Vec<TableNote> {
+        std::mem::take(&mut self.table_notes)
+    }
+
+    /// Replaces the lights. A change of polygons recomputes the light step at
+    /// the next frame; a change of radiance only the view step.
+    ///
+    /// # Errors
+    /// An empty list.
+    pub fn set_lights(&mut self, lights: Vec<PolygonLight>) -> Result<(), EngineError> {
+        self.scene.set_lights(lights)?;
+        Ok(())
+    }
+
+    /// Replaces the camera: the next frame traces new primary hits and
+    /// computes the light step only of points it did not see before.
+    pub fn set_camera(&mut self, camera: Camera) {
+        if *self.scene.camera() != camera {
+            self.scene.set_camera(camera);
+            self.view = None;
+        }
+    }
+
+    /// Replaces material `name` by the description `desc` (paths relative
+    /// to the scene file's folder). Its BRDF table is projected (or loaded
+    /// from the cache) at the next frame; the light cache stays valid.
+    ///
+    /// # Errors
+    /// An unknown material name or an invalid description.
+    pub fn set_material(&mut self, name: &str, desc: MaterialDesc) -> Result<(), EngineError> {
+        let index = self
+            .desc
+            .materials
+            .keys()
+            .position(|k| k == name)
+            .ok_or_else(|| EngineError::NoSuchMaterial(name.to_string()))?;
+        let base = self.scene_path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let brdf = build_brdf(&desc, name, &|p| resolve(&base, p))
+            .map_err(|reason| EngineError::Material { material: name.to_string(), reason })?;
+        let origin = match &desc {
+            MaterialDesc::Merl { file } => BrdfOrigin::File(resolve(&base, file)),
+            _ => BrdfOrigin::Analytic,
+        };
+        let note = material_note(name, &desc, brdf.as_ref());
+        self.scene.set_material(index, Material { name: name.to_string(), brdf })?;
+        self.materials[index] = MaterialSlot { origin, note, table: None };
+        if let Some(m) = self.desc.materials.get_mut(name) {
+            *m.get_mut() = desc;
+        }
+        Ok(())
+    }
+
+    /// Where the BRDF table cache of material `name` lives.
+    #[must_use]
+    pub fn brdf_cache_path(&self, name: &str) -> PathBuf {
+        let stem = self.scene_path.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+        let file = format!("{stem}.{name}.brdfsh");
+        match &self.options.cache_dir {
+            Some(d) => d.join(file),
+            None => self.scene_path.with_file_name(file),
+        }
+    }
+
+    /// Makes sure every material has a BRDF table of at least `order`
+    /// (loaded from its cache file, or projected and cached), reporting
+    /// projection progress (one unit per view bin).
+    ///
+    /// # Errors
+    /// An unreadable MERL file, invalid settings, or an unwritable cache.
+    pub fn ensure_brdf_tables(&mut self, order: usize, progress: &dyn Progress) -> Result<(), EngineError> {
+        let settings = ProjectionSettings { order, bins: self.options.brdf_bins, ..ProjectionSettings::default() };
+        for (k, material) in self.scene.materials().iter().enumerate() {
+            if self.materials[k].table.as_ref().is_some_and(|t| t.order() >= order) {
+                continue;
+            }
+            let cache = self.brdf_cache_path(&material.name);
+            let source = match &self.materials[k].origin {
+                BrdfOrigin::File(path) => BrdfSource::File { path, lookup: MerlLookup::Nearest },
+                BrdfOrigin::Analytic => BrdfSource::Analytic(material.brdf.as_ref()),
+            };
+            let t = Instant::now();
+            let (table, outcome) = load_or_project(&cache, source, material.brdf.as_ref(), settings, progress)
+                .map_err(|source| EngineError::Brdf { material: material.name.clone(), source })?;
+            self.table_notes.push(TableNote {
+                material: material.name.clone(),
+                order: table.order(),
+                bins: table.bins(),
+                outcome,
+                seconds: t.elapsed().as_secs_f64(),
+                cache,
+            });
+            self.materials[k].table = Some(Arc::new(table));
+        }
+        Ok(())
+    }
+
+    /// The BRDF tables of the materials, if all are loaded.
+    #[must_use]
+    pub fn brdf_tables(&self) -> Option<Vec<Arc<BrdfShTable>>> {
+        self.materials.iter().map(|m| m.table.clone()).collect()
+    }
+
+    // ---- visibility ----
+
+    /// The key of a precomputation of points `range` with `settings` of this
+    /// scene: a cache made from anything else is stale.
+    #[must_use]
+    pub fn visibility_key(&self, settings: PrecomputeSettings, range: Range<usize>) -> VisibilityKey {
+        let g = self.geometry();
+        let origins = scene_ray_origins(g);
+        VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range)
+    }
+
+    /// The loaded visibility, if any.
+    #[must_use]
+    pub fn visibility(&self) -> Option<&Arc<Precomputed>> {
+        self.visibility.as_ref()
+    }
+
+    /// Uses `pre` (which must cover every point) for the next frames.
+    ///
+    /// # Errors
+    /// Visibility for another number of points.
+    pub fn set_visibility(&mut self, pre: Arc<Precomputed>) -> Result<(), EngineError> {
+        let n = self.geometry().positions().len();
+        if pre.trees.num_vertices() != n {
+            return Err(polylight_core::render::RenderError::PointCount {
+                what: "the precomputed visibility",
+                expected: n,
+                found: pre.trees.num_vertices(),
+            }
+            .into());
+        }
+        self.visibility = Some(pre);
+        self.cache.invalidate();
+        Ok(())
+    }
+
+    /// Loads precomputed visibility from `path`, rejecting it unless it was
+    /// made for this scene's geometry and points — with `settings`, if given
+    /// (else with whatever settings it records). Never computes it.
+    ///
+    /// # Errors
+    /// A missing, stale, foreign or corrupt cache.
+    pub fn load_visibility(
+        &mut self,
+        path: &Path,
+        settings: Option<PrecomputeSettings>,
+    ) -> Result<VisibilityKey, EngineError> {
+        if !path.exists() {
+            return Err(EngineError::NoVisibilityCache { path: path.to_path_buf(), scene: self.scene_path.clone() });
+        }
+        let n = self.geometry().positions().len();
+        let expected = match settings {
+            Some(s) => self.visibility_key(s, 0..n),
+            None => {
+                // Take the stored settings, but still check geometry and points.
+                let (_, stored) = read_bspvt_cache(path, None)?;
+                self.visibility_key(stored.settings, 0..n)
+            }
+        };
+        let (pre, key) = read_bspvt_cache(path, Some(&expected))?;
+        self.set_visibility(Arc::new(pre))?;
+        Ok(key)
+    }
+
+    /// Precomputes the visibility of points `range` (cube maps, trees, SH
+    /// visibility), reporting one progress unit per point; cancellable
+    /// through `progress`. Does not install it (see
+    /// [`Self::set_visibility`]).
+    ///
+    /// # Errors
+    /// Invalid settings or a range outside the points; cancellation.
+    pub fn precompute(
+        &self,
+        settings: &PrecomputeSettings,
+        range: Range<usize>,
+        progress: &dyn Progress,
+    ) -> Result<(Precomputed, VisibilityKey), EngineError> {
+        let g = self.geometry();
+        let n = g.positions().len();
+        if range.start > range.end || range.end > n {
+            return Err(EngineError::Settings(format!("point range {range:?} is outside the {n} points")));
+        }
+        let origins = scene_ray_origins(g);
+        let input = scene_vertex_input(g, &origins);
+        let input = polylight_core::visibility::VertexInput {
+            origins: &input.origins[range.clone()],
+            normals: &input.normals[range.clone()],
+        };
+        let pre = precompute(g.as_ref(), input, settings, progress)?;
+        let key =
+            VisibilityKey::new(*settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
+        Ok((pre, key))
+    }
+
+    /// Loads the visibility of `settings` from `path`, or — when the file is
+    /// missing or stale — precomputes it, writes it atomically and uses it.
+    /// Returns whether the cache was used and, if not, why and how long the
+    /// precomputation took.
+    ///
+    /// # Errors
+    /// Precomputation or write failures (an unusable cache is replaced, not an error).
+    pub fn ensure_visibility(
+        &mut self,
+        path: &Path,
+        settings: &PrecomputeSettings,
+        progress: &dyn Progress,
+    ) -> Result<VisibilityOutcome, EngineError> {
+        let stale = match self.load_visibility(path, Some(*settings)) {
+            Ok(_) => return Ok(VisibilityOutcome::Cached),
+            Err(EngineError::NoVisibilityCache { .. }) => None,
+            Err(e) => Some(e.to_string()),
+        };
+        let n = self.geometry().positions().len();
+        let t = Instant::now();
+        let (pre, key) = self.precompute(settings, 0..n, progress)?;
+        let seconds = t.elapsed().as_secs_f64();
+        write_bspvt_cache(path, &pre, &key)?;
+        self.set_visibility(Arc::new(pre))?;
+        Ok(VisibilityOutcome::Computed { seconds, replaced: stale })
+    }
+
+    // ---- frames ----
+
+    /// The Gaunt table of `order` (built once per order).
+    fn gaunt(&mut self, order: usize) -> Arc<GauntTable> {
+        Arc::clone(self.gaunt.entry(order).or_insert_with(|| Arc::new(GauntTable::new(order))))
+    }
+
+    /// The light-step kernel of `method` at `order`, with its data.
+    fn kernel<'a>(
+        visibility: Option<&'a Precomputed>,
+        gaunt: &'a GauntTable,
+        method: ShMethod,
+        order: usize,
+    ) -> Result<LightKernel<'a>, EngineError> {
+        match method {
+            ShMethod::Unshadowed => Ok(LightKernel::Unshadowed),
+            ShMethod::Bspvt => {
+                visibility.map(|v| LightKernel::Bspvt(&v.trees)).ok_or(EngineError::NoVisibility { method })
+            }
+            ShMethod::Wang => {
+                let v = visibility.ok_or(EngineError::NoVisibility { method })?;
+                let have = v.sh.as_ref().map_or(0, |s| s.order());
+                let sh =
+                    v.sh.as_ref().filter(|s| s.order() >= order).ok_or(EngineError::NoShVisibility { order, have })?;
+                Ok(LightKernel::Wang { visibility: sh, gaunt })
+            }
+        }
+    }
+
+    /// Traces the primary hits of the current camera if they are not cached.
+    /// Returns the seconds it took (0 when cached).
+    pub fn ensure_view(&mut self) -> f64 {
+        if self.view.is_some() {
+            return 0.0;
+        }
+        let t = Instant::now();
+        let g = self.scene.geometry();
+        let hits = PrimaryHits::trace(g, self.scene.camera());
+        let visible = hits
+            .visible_vertices(g.triangles(), g.positions().len())
+            .iter()
+            .enumerate()
+            .filter_map(|(v, &seen)| seen.then_some(v as u32))
+            .collect();
+        self.view = Some(View { hits, visible });
+        t.elapsed().as_secs_f64()
+    }
+
+    /// The points (vertices) the current camera sees, in increasing order.
+    pub fn visible_points(&mut self) -> &[u32] {
+        self.ensure_view();
+        &self.view.as_ref().expect("just traced").visible
+    }
+
+    /// Forgets the light cache, so the next frame runs the light step of
+    /// every visible point (as after a light move; benchmarks time it).
+    pub fn invalidate_light_cache(&mut self) {
+        self.cache.invalidate();
+    }
+
+    /// Renders a frame of `method` at SH order `order`: primary hits (if the
+    /// camera changed), BRDF tables (if missing), the light step of the
+    /// visible points not in the light cache, and the view step of every
+    /// visible point. The result is read with [`Self::radiance`] and
+    /// [`Self::image`].
+    ///
+    /// # Errors
+    /// Missing precomputed data for the method, an order out of range, or
+    /// BRDF table failures.
+    pub fn frame(&mut self, method: ShMethod, order: usize) -> Result<FrameStats, EngineError> {
+        let primary_s = self.ensure_view();
+        self.ensure_brdf_tables(order, &NoProgress)?;
+        let gaunt = self.gaunt(order);
+        let tables = self.brdf_tables().expect("just ensured");
+        let Self { scene, visibility, view, cache, pool, radiance, shaded, .. } = self;
+        let view = view.as_ref().expect("just traced");
+        let points = ShadingPoints::vertices(scene.geometry());
+        let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
+        let before = cache.len();
+        let t = Instant::now();
+        let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
+        let light_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        shaded.resize(view.visible.len(), [0.0; 3]);
+        view_step(points, &tables, scene.lights(), cache, scene.camera().eye(), &view.visible, shaded)?;
+        let view_s = t.elapsed().as_secs_f64();
+        for (&v, s) in view.visible.iter().zip(shaded.iter()) {
+            radiance[v as usize] = *s;
+        }
+        Ok(FrameStats {
+            primary_s,
+            light_s,
+            view_s,
+            visible_points: view.visible.len(),
+            light_points: cache.len() - before,
+            light,
+        })
+    }
+
+    /// Per-point (vertex) radiance of the last frame; entries of points the
+    /// camera does not see are stale.
+    #[must_use]
+    pub fn radiance(&self) -> &[[f32; 3]] {
+        &self.radiance
+    }
+
+    /// The light cache (for statistics).
+    #[must_use]
+    pub fn light_cache(&self) -> &LightCache {
+        &self.cache
+    }
+
+    /// The image of the last frame: per-vertex radiance interpolated over
+    /// the triangles each pixel sees.
+    ///
+    /// # Panics
+    /// If no frame was rendered since the camera was set.
+    #[must_use]
+    pub fn image(&self) -> Image {
+        let view = self.view.as_ref().expect("render a frame first");
+        view.hits.gather(self.scene.geometry().triangles(), &self.radiance)
+    }
+
+    /// The primary hits of the current camera, if traced.
+    #[must_use]
+    pub fn primary_hits(&self) -> Option<&PrimaryHits> {
+        self.view.as_ref().map(|v| &v.hits)
+    }
+}
+
+/// What [`Renderer::ensure_visibility`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VisibilityOutcome {
+    /// A valid cache was loaded.
+    Cached,
+    /// Precomputed (the cache was missing, or replaced for `replaced`).
+    Computed {
+        /// Seconds of the precomputation.
+        seconds: f64,
+        /// Why the old cache was not used, if there was one.
+        replaced: Option<String>,
+    },
+}
+
+fn resolve(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
+}
