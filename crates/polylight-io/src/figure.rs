@@ -8,17 +8,18 @@
 //! row. Every cell has the same size:
 //!
 //! * width `W = max(image widths, crop width · zoom, label widths)`,
-//! * height: label (`8 · text_scale` px) + `padding` + tallest image, plus,
-//!   with a crop, `padding` + `crop height · zoom`,
+//! * height: label line ([`label_height`]`(text_scale)` px) + `padding` +
+//!   tallest image, plus, with a crop, `padding` + `crop height · zoom`,
 //!
 //! with `padding` pixels between cells and around the figure. Each image is
 //! drawn at the cell's top-left under its label. With a crop, the region is
 //! outlined on every image (1-px frame just outside it, in `crop_colour`) and
 //! shown below, upscaled by nearest neighbour (each source pixel becomes a
-//! `zoom × zoom` block), also framed. Labels use the hand-made 5×7 font of
-//! [`font`].
+//! `zoom × zoom` block), also framed. Labels are set in the embedded font of
+//! [`text`] (any Unicode the font covers: θ, ×, accents, …) at
+//! [`TEXT_PX_PER_SCALE`]` · text_scale` pixels.
 
-pub mod font;
+pub mod text;
 
 use polylight_core::tonemap::Rgb8Image;
 
@@ -30,7 +31,7 @@ pub const MAX_FIGURE_SIDE: usize = 1 << 15;
 pub struct Panel {
     /// The image (PNG-ready sRGB).
     pub image: Rgb8Image,
-    /// Text above the image (printable ASCII; other characters show as a box).
+    /// Text above the image (one line; see [`text`] for the characters covered).
     pub label: String,
 }
 
@@ -56,7 +57,7 @@ pub struct FigureStyle {
     pub columns: usize,
     /// Pixels between cells and around the figure.
     pub padding: usize,
-    /// Each font pixel becomes a `text_scale × text_scale` block.
+    /// Label size: [`TEXT_PX_PER_SCALE`]` · text_scale` pixels of line height.
     pub text_scale: usize,
     /// Background colour.
     pub background: [u8; 3],
@@ -133,31 +134,31 @@ pub enum FigureError {
     },
 }
 
-/// Width in pixels of `text` drawn at `scale`.
-#[must_use]
-pub fn text_width(text: &str, scale: usize) -> usize {
-    let n = text.chars().count();
-    if n == 0 { 0 } else { (n * font::ADVANCE - 1) * scale }
+/// Line height in pixels of text at `scale` 1 (labels use
+/// `TEXT_PX_PER_SCALE · text_scale`); at the default scale 2 the capitals are
+/// about 11 px tall.
+pub const TEXT_PX_PER_SCALE: f32 = 9.0;
+
+fn scale_px(scale: usize) -> f32 {
+    TEXT_PX_PER_SCALE * scale.max(1) as f32
 }
 
-/// Draws `text` with its top-left corner at `(x, y)`; pixels outside the
-/// image are skipped.
+/// Height in pixels of a label line at `scale` (the line box).
+#[must_use]
+pub fn label_height(scale: usize) -> usize {
+    text::measure("", scale_px(scale)).height_px()
+}
+
+/// Width in pixels of `text` drawn at `scale` (advance width, rounded up).
+#[must_use]
+pub fn text_width(text: &str, scale: usize) -> usize {
+    text::measure(text, scale_px(scale)).width_px()
+}
+
+/// Draws `text` with the top-left corner of its line box at `(x, y)`;
+/// pixels outside the image are skipped.
 pub fn draw_text(img: &mut Rgb8Image, x: usize, y: usize, text: &str, scale: usize, colour: [u8; 3]) {
-    for (k, c) in text.chars().enumerate() {
-        let g = font::glyph(c);
-        let x0 = x + k * font::ADVANCE * scale;
-        for (gy, row) in g.iter().enumerate() {
-            for gx in 0..font::GLYPH_WIDTH {
-                if row & (1 << (font::GLYPH_WIDTH - 1 - gx)) != 0 {
-                    for sy in 0..scale {
-                        for sx in 0..scale {
-                            img.put(x0 + gx * scale + sx, y + gy * scale + sy, colour);
-                        }
-                    }
-                }
-            }
-        }
-    }
+    text::draw(img, x as f32, y as f32, text, &text::TextStyle::new(scale_px(scale)).colour(colour));
 }
 
 /// Copies `src` into `dst` with its top-left at `(x, y)`.
@@ -239,7 +240,7 @@ pub fn compose(panels: &[Panel], crop: Option<&Crop>, style: &FigureStyle) -> Re
     }
     let pad = style.padding;
     let scale = style.text_scale.max(1);
-    let label_h = font::GLYPH_HEIGHT * scale;
+    let label_h = label_height(scale);
     let big = |v: usize| v.min(MAX_FIGURE_SIDE + 1);
     let (crop_w, crop_h) =
         crop.map_or((0, 0), |c| (big(c.width.saturating_mul(c.zoom)), big(c.height.saturating_mul(c.zoom))));
@@ -287,23 +288,29 @@ mod tests {
     }
 
     #[test]
-    fn text_is_drawn_from_the_glyph_bits() {
-        let mut img = Rgb8Image::filled(40, 20, [255; 3]);
-        draw_text(&mut img, 1, 2, "Hi", 2, [0; 3]);
-        for (k, c) in ['H', 'i'].into_iter().enumerate() {
-            let g = font::glyph(c);
-            for gy in 0..font::GLYPH_HEIGHT {
-                for gx in 0..font::GLYPH_WIDTH {
-                    let ink = g[gy] & (1 << (4 - gx)) != 0;
-                    for (sx, sy) in [(0, 0), (1, 1)] {
-                        let px = img.get(1 + k * 12 + gx * 2 + sx, 2 + gy * 2 + sy);
-                        assert_eq!(px == [0; 3], ink, "{c} ({gx},{gy})");
-                    }
+    fn labels_are_drawn_in_the_line_box_with_unicode() {
+        let label = "θ = 30°, 4×4 — é";
+        assert_eq!(text::missing_glyphs(label), Vec::<char>::new());
+        let panels = vec![Panel { image: gradient(20, 10, 0), label: label.into() }];
+        let style = FigureStyle::default();
+        let fig = compose(&panels, None, &style).unwrap();
+        let (lw, lh) = (text_width(label, 2), label_height(2));
+        assert_eq!(lh, 18);
+        assert!(lw > 100, "{lw}");
+        assert_eq!(fig.width, 8 + lw + 8);
+        // Ink only inside the label's line box (8, 8, lw, lh) above the image.
+        let mut ink = 0;
+        for y in 0..8 + lh + 8 {
+            for x in 0..fig.width {
+                if fig.get(x, y) != style.background {
+                    assert!((7..=8 + lw).contains(&x) && (7..=8 + lh).contains(&y), "ink at ({x},{y})");
+                    ink += 1;
                 }
             }
         }
-        assert_eq!(text_width("Hi", 2), 22);
+        assert!(ink > 150, "{ink}");
         assert_eq!(text_width("", 3), 0);
+        assert!(text_width("Hi", 3) > text_width("Hi", 2));
     }
 
     #[test]
@@ -312,13 +319,15 @@ mod tests {
             (0..3).map(|k| Panel { image: gradient(20, 10, k), label: char::from(b'A' + k).to_string() }).collect();
         let style = FigureStyle { columns: 2, ..FigureStyle::default() };
         let fig = compose(&panels, None, &style).unwrap();
-        // cell 20 × (16 + 8 + 10) = 20 × 34; 2 columns, 2 rows, padding 8.
-        assert_eq!((fig.width, fig.height), (8 + 2 * 28, 8 + 2 * 42));
-        // Panel 2 (second row, first column) image top-left at (8, 8+42+24).
-        assert_eq!(fig.get(8 + 3, 8 + 42 + 24 + 4), panels[2].image.get(3, 4));
-        assert_eq!(fig.get(8 + 28 + 19, 8 + 24 + 9), panels[1].image.get(19, 9));
+        // cell 20 × (18 + 8 + 10) = 20 × 36; 2 columns, 2 rows, padding 8.
+        let lh = label_height(2);
+        assert_eq!(lh, 18);
+        assert_eq!((fig.width, fig.height), (8 + 2 * 28, 8 + 2 * 44));
+        // Panel 2 (second row, first column) image top-left at (8, 8+44+26).
+        assert_eq!(fig.get(8 + 3, 8 + 44 + 26 + 4), panels[2].image.get(3, 4));
+        assert_eq!(fig.get(8 + 28 + 19, 8 + 26 + 9), panels[1].image.get(19, 9));
         // Empty fourth cell stays background.
-        assert_eq!(fig.get(8 + 28 + 5, 8 + 42 + 30), [255; 3]);
+        assert_eq!(fig.get(8 + 28 + 5, 8 + 44 + 30), [255; 3]);
     }
 
     #[test]
@@ -339,8 +348,8 @@ mod tests {
         let fig = compose(&panels, Some(&crop), &style).unwrap();
         let cell_w = text_width("Reference", 2).max(30);
         assert_eq!(fig.width, 8 + 2 * (cell_w + 8));
-        assert_eq!(fig.height, 8 + 16 + 8 + 20 + 8 + 12 + 8);
-        let (cx, iy) = (8 + cell_w + 8, 8 + 16 + 8);
+        assert_eq!(fig.height, 8 + 18 + 8 + 20 + 8 + 12 + 8);
+        let (cx, iy) = (8 + cell_w + 8, 8 + 18 + 8);
         // Frame just outside the crop on the image; inside untouched.
         assert_eq!(fig.get(cx + 4, iy + 5), style.crop_colour);
         assert_eq!(fig.get(cx + 5, iy + 6), panels[1].image.get(5, 6));

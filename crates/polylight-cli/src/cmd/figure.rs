@@ -35,7 +35,8 @@ pub struct FigureArgs {
     /// Images per row (0 = all in one row).
     #[arg(long, default_value_t = 0)]
     pub columns: usize,
-    /// Label size: each font pixel becomes an N×N block.
+    /// Label size: text of line height 9·N pixels (the embedded DejaVu Sans;
+    /// labels may use any character it covers, e.g. θ, ×, φ, ², ≤, —, é).
     #[arg(long, default_value_t = 2)]
     pub text_scale: usize,
     /// Exposure in stops for EXR inputs.
