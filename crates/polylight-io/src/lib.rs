@@ -12,4 +12,5 @@ pub mod figure;
 pub mod image;
 pub mod merl;
 pub mod mesh;
+pub mod plot;
 pub mod scene_desc;
