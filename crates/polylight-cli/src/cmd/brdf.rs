@@ -8,12 +8,13 @@
 use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
 use glam::DVec3;
-use image::{Rgb as Px, RgbImage};
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MERL_DIMS, MerlLookup, NganFit, albedo};
 use polylight_core::progress::{NoProgress, Progress};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
+use polylight_io::image::write_rgb8_png;
 use polylight_io::merl::{provenance_note, read_merl, write_merl};
+use polylight_io::plot::{self, LegendEntry, PALETTE, PolarPlot, Ray, Series};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -109,8 +110,9 @@ pub enum BrdfCommand {
         #[arg(long, value_enum, default_value = "nearest")]
         lookup: Lookup,
     },
-    /// Polar plots in the incidence plane of f_r·cos θi for a few θo:
-    /// the BRDF (black) against its SH reconstruction at each order.
+    /// Polar plots in the incidence plane of f_r·cos θi (luminance) for a
+    /// few θo: the BRDF (black) against its SH reconstruction at each order,
+    /// with the view and mirror directions; one panel per θo, shared legend.
     Plot {
         /// MERL file; default: the fruitwood stand-in.
         file: Option<PathBuf>,
@@ -320,9 +322,18 @@ fn info(file: Option<PathBuf>, lookup: MerlLookup) -> Result<()> {
     Ok(())
 }
 
-/// Colours of the SH reconstructions, one per order (cycled).
-const ORDER_COLOURS: [[u8; 3]; 6] =
-    [[220, 40, 40], [40, 140, 40], [40, 80, 220], [200, 120, 0], [150, 40, 180], [0, 160, 170]];
+/// Colours of the SH reconstructions, one per order (cycled): red, green,
+/// blue, orange, purple, cyan.
+const ORDER_COLOURS: [[u8; 3]; 6] = [PALETTE[1], PALETTE[2], PALETTE[0], PALETTE[3], PALETTE[4], PALETTE[5]];
+/// Colour of the measured (or analytic) BRDF curve.
+const BRDF_COLOUR: [u8; 3] = [0, 0, 0];
+/// Colours of the view and mirror-direction rays.
+const VIEW_COLOUR: [u8; 3] = [90, 90, 220];
+const MIRROR_COLOUR: [u8; 3] = [150, 150, 150];
+/// Size of one polar panel (pixels).
+const PANEL_SIZE: (usize, usize) = (340, 250);
+/// Samples of each curve over θi ∈ [−90°, 90°] (every 0.25°).
+const CURVE_SAMPLES: usize = 721;
 
 fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, output: &Path) -> Result<()> {
     let orders: Vec<usize> = parse_list(orders, "--orders")?.into_iter().map(|o| o as usize).collect();
@@ -334,13 +345,14 @@ fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, o
     if thetas.is_empty() || thetas.iter().any(|t| !(0.0..90.0).contains(t)) {
         bail!("--theta-o must list angles in [0, 90) degrees");
     }
+    let source = match &file {
+        None => "built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 Cook–Torrance fit)".to_string(),
+        Some(p) => p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()),
+    };
     let loaded = load(file, lookup)?;
     let brdf = loaded.brdf.as_ref();
-    // One bin per requested θo, centred exactly there (bins = 1 projections).
-    let panel = (360u32, 200u32);
-    let legend_h = 16u32;
-    let mut img = RgbImage::from_pixel(panel.0 * thetas.len() as u32, panel.1 + legend_h, Px([255, 255, 255]));
-    for (p, &deg) in thetas.iter().enumerate() {
+    let mut panels = Vec::new();
+    for &deg in &thetas {
         let theta_o = deg.to_radians();
         // Project at this θo only: a one-bin table has its centre at 45°, so
         // evaluate through a wrapper that rotates the bin to θo.
@@ -351,57 +363,65 @@ fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, o
             &NoProgress,
         )?;
         let wo = DVec3::new(theta_o.sin(), 0.0, theta_o.cos());
-        let n = 721;
+        // Angle a from the normal, positive towards +x (the view side).
         let curve = |f: &dyn Fn(DVec3) -> f64| -> Vec<(f64, f64)> {
-            (0..n)
+            (0..CURVE_SAMPLES)
                 .map(|s| {
-                    let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * s as f64 / (n - 1) as f64;
+                    let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * s as f64 / (CURVE_SAMPLES - 1) as f64;
                     let wi = DVec3::new(a.sin(), 0.0, a.cos());
                     (a, f(wi))
                 })
                 .collect()
         };
-        let measured = curve(&|wi| luminance(brdf.eval(wo, wi)) * wi.z);
-        let scale = measured.iter().map(|x| x.1).fold(0.0, f64::max).max(1e-12);
-        let x0 = p as u32 * panel.0;
-        let centre = (x0 as f64 + panel.0 as f64 / 2.0, panel.1 as f64 - 12.0);
-        let radius = panel.1 as f64 - 24.0;
-        // Axes: horizon line, normal, and the view direction.
-        draw_line(&mut img, (centre.0 - radius, centre.1), (centre.0 + radius, centre.1), [160; 3]);
-        draw_line(&mut img, centre, (centre.0, centre.1 - radius), [200; 3]);
-        draw_line(
-            &mut img,
-            centre,
-            (centre.0 + radius * theta_o.sin(), centre.1 - radius * theta_o.cos()),
-            [120, 120, 200],
-        );
-        for (o_idx, &order) in orders.iter().enumerate() {
-            let rec = curve(&|wi| luminance(table.reconstruct(0, order, wi)));
-            draw_polar(&mut img, &rec, centre, radius / scale, ORDER_COLOURS[o_idx % 6]);
-        }
-        draw_polar(&mut img, &measured, centre, radius / scale, [0, 0, 0]);
-        draw_text(&mut img, x0 + 6, 6, &format!("{deg}"), [0, 0, 0]);
+        let mut curves: Vec<Series> = orders
+            .iter()
+            .enumerate()
+            .map(|(k, &order)| Series {
+                marker: false,
+                ..Series::new(
+                    &format!("SH n = {order}"),
+                    ORDER_COLOURS[k % ORDER_COLOURS.len()],
+                    curve(&|wi| luminance(table.reconstruct(0, order, wi))),
+                )
+            })
+            .collect();
+        // The BRDF last, on top.
+        curves.push(Series {
+            marker: false,
+            ..Series::new("BRDF", BRDF_COLOUR, curve(&|wi| luminance(brdf.eval(wo, wi)) * wi.z))
+        });
+        let p = PolarPlot {
+            title: format!("θo = {deg}°"),
+            radius_label: "radius: f_r·cos θi (sr⁻¹)".into(),
+            curves,
+            rays: vec![
+                Ray { name: "view direction ωo".into(), angle: theta_o, colour: VIEW_COLOUR },
+                Ray { name: "mirror direction".into(), angle: -theta_o, colour: MIRROR_COLOUR },
+            ],
+            r_max: None,
+            legend: false,
+            size: PANEL_SIZE,
+        };
+        panels.push(p);
     }
-    // Legend: black = BRDF, colours = orders.
-    let y = panel.1 + 4;
-    let mut x = 6;
-    fill_rect(&mut img, x, y, 8, 8, [0, 0, 0]);
-    x += 14;
-    for (o_idx, &order) in orders.iter().enumerate() {
-        fill_rect(&mut img, x, y, 8, 8, ORDER_COLOURS[o_idx % 6]);
-        draw_text(&mut img, x + 11, y + 1, &format!("{order}"), [0, 0, 0]);
-        x += 40;
-    }
-    let mut bytes = Vec::new();
-    image::DynamicImage::ImageRgb8(img)
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    polylight_io::atomic::write_bytes_atomic(output, &bytes)
-        .with_context(|| format!("writing {}", output.display()))?;
+    let legend_entries: Vec<LegendEntry> = panels[0].legend_entries();
+    let row = plot::hstack(&panels.iter().map(PolarPlot::render).collect::<Result<Vec<_>, _>>()?, 0, [255, 255, 255])?;
+    let caption = plot::caption(
+        &format!(
+            "{source}: f_r·cos θi (luminance) in the plane of incidence and its SH reconstructions \
+             (negative SH values drawn at 0)"
+        ),
+        row.width,
+        plot::LABEL_PX,
+    )?;
+    let legend = plot::legend(&legend_entries, row.width)?;
+    let img = plot::vstack(&[caption, row, legend], 0, [255, 255, 255])?;
+    write_rgb8_png(output, &img).with_context(|| format!("writing {}", output.display()))?;
     println!("brdf: {}", brdf.describe());
     println!(
         "wrote {}: incidence-plane polar plots of f_r·cos θi (luminance) for θo = {:?}°; \
-black = BRDF, colours = SH orders {:?} (red, green, blue, …); panel label = θo in degrees",
+black = BRDF, colours = SH orders {:?} (red, green, blue, …); dashed = view (blue) and mirror (grey) \
+directions; one panel per θo, each scaled to its own largest value (rings labelled in sr⁻¹)",
         output.display(),
         thetas,
         orders
@@ -432,76 +452,6 @@ fn luminance(c: [f64; 3]) -> f64 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
 
-/// Polar curve: angle `a` from the normal (positive towards +x), radius
-/// `max(0, v)·scale`; negative values (SH ringing) are drawn at radius 0.
-fn draw_polar(img: &mut RgbImage, pts: &[(f64, f64)], c: (f64, f64), scale: f64, col: [u8; 3]) {
-    let xy = |(a, v): (f64, f64)| {
-        let r = v.max(0.0) * scale;
-        (c.0 + r * a.sin(), c.1 - r * a.cos())
-    };
-    for w in pts.windows(2) {
-        draw_line(img, xy(w[0]), xy(w[1]), col);
-    }
-}
-
-fn put(img: &mut RgbImage, x: i64, y: i64, col: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, Px(col));
-    }
-}
-
-/// DDA line, one pixel wide.
-fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), col: [u8; 3]) {
-    let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil().clamp(1.0, 10_000.0) as usize;
-    for s in 0..=steps {
-        let t = s as f64 / steps as f64;
-        put(img, (a.0 + t * (b.0 - a.0)).round() as i64, (a.1 + t * (b.1 - a.1)).round() as i64, col);
-    }
-}
-
-fn fill_rect(img: &mut RgbImage, x: u32, y: u32, w: u32, h: u32, col: [u8; 3]) {
-    for j in y..y + h {
-        for i in x..x + w {
-            put(img, i as i64, j as i64, col);
-        }
-    }
-}
-
-/// 3×5 bitmap glyphs for digits and `.`; other characters are skipped.
-fn glyph(ch: char) -> Option<[u8; 5]> {
-    Some(match ch {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        _ => return None,
-    })
-}
-
-/// Draws digits at 2× scale.
-fn draw_text(img: &mut RgbImage, x: u32, y: u32, s: &str, col: [u8; 3]) {
-    let mut cx = x;
-    for ch in s.chars() {
-        if let Some(g) = glyph(ch) {
-            for (row, bits) in g.iter().enumerate() {
-                for c in 0..3 {
-                    if bits & (4 >> c) != 0 {
-                        fill_rect(img, cx + 2 * c as u32, y + 2 * row as u32, 2, 2, col);
-                    }
-                }
-            }
-        }
-        cx += 8;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -521,6 +471,22 @@ mod tests {
         )
         .unwrap();
         assert_eq!(one.bin_coeffs_m_nonneg(0), full.bin_coeffs_m_nonneg(3));
+    }
+
+    #[test]
+    fn plot_writes_a_png_with_one_panel_per_view_angle() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("lobes.png");
+        plot(None, "2,4", "20,60", MerlLookup::Nearest, &out).unwrap();
+        let img = polylight_io::image::read_png_rgb8(&out).unwrap();
+        assert_eq!(img.width, 2 * PANEL_SIZE.0);
+        assert!(img.height > PANEL_SIZE.1);
+        // Each order's colour appears in the picture (its curve is drawn).
+        for c in [ORDER_COLOURS[0], ORDER_COLOURS[1], BRDF_COLOUR] {
+            assert!(img.pixels.iter().filter(|p| **p == c).count() > 50, "{c:?}");
+        }
+        assert!(plot(None, "0", "20", MerlLookup::Nearest, &out).is_err());
+        assert!(plot(None, "4", "95", MerlLookup::Nearest, &out).is_err());
     }
 
     #[test]
