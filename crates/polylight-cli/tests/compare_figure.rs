@@ -3,6 +3,7 @@
 
 use polylight_core::film::Image;
 use polylight_core::tonemap::ToneMap;
+use polylight_io::figure::{label_height, text_width};
 use polylight_io::image::{read_png_rgb8, write_exr, write_png};
 use std::path::Path;
 use std::process::Command;
@@ -92,12 +93,12 @@ fn figure_composes_labelled_panels_with_a_crop() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let img = read_png_rgb8(&fig).unwrap();
-    // Default style: padding 8, text scale 2; cell width = max(30, label "Reference" = 106).
-    let cell_w = (9 * 6 - 1) * 2;
+    // Default style: padding 8, text scale 2; cell width = max(30, width of the label "Reference").
+    let (cell_w, label_h) = (text_width("Reference", 2).max(30), label_height(2));
     assert_eq!(img.width, 8 + 2 * (cell_w + 8));
-    assert_eq!(img.height, 8 + 16 + 8 + 20 + 8 + 12 + 8);
+    assert_eq!(img.height, 8 + label_h + 8 + 20 + 8 + 12 + 8);
     let v = ToneMap::default().apply_u8(0.8);
-    assert_eq!(img.get(8 + cell_w + 8 + 20, 8 + 16 + 8 + 15), [v; 3]);
+    assert_eq!(img.get(8 + cell_w + 8 + 20, 8 + label_h + 8 + 15), [v; 3]);
     // Errors: label count, bad crop, crop outside.
     let out = polylight(&["figure", "-o", s(&fig), "--label", "A", s(&p1), s(&p2)]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("one label per image"));
