@@ -29,6 +29,40 @@
 //! label are left out (the tick mark stays). A log axis says "log scale" in
 //! its title; very large or small linear values move a factor `×10ᵏ` into
 //! the title.
+//!
+//! # Example: time and RMSE vs SH order, side by side
+//!
+//! ```
+//! use polylight_io::plot::{Axis, LinePlot, PALETTE, Series, render_row};
+//! let orders = [4.0, 8.0, 16.0];
+//! let ms = [("proposed", [3.1, 12.0, 45.0]), ("Wang et al.", [9.0, 140.0, 1300.0])];
+//! let rmse = [("proposed", [0.0042, 0.0021, 0.0012]), ("Wang et al.", [0.0061, 0.0035, 0.0019])];
+//! let series = |data: &[(&str, [f64; 3])]| -> Vec<Series> {
+//!     data.iter()
+//!         .enumerate()
+//!         .map(|(k, (name, v))| Series::new(name, PALETTE[k], orders.iter().copied().zip(v.iter().copied()).collect()))
+//!         .collect()
+//! };
+//! let n_axis = Axis::linear("SH order n", "").with_ticks_at(&orders);
+//! let time = LinePlot {
+//!     title: "time per frame".into(),
+//!     x: n_axis.clone(),
+//!     y: Axis::log10("frame time", "ms"),
+//!     series: series(&ms),
+//!     size: (480, 340),
+//! };
+//! let error = LinePlot {
+//!     title: "error".into(),
+//!     x: n_axis,
+//!     y: Axis::linear("RMSE", ""),
+//!     series: series(&rmse),
+//!     size: (480, 340),
+//! };
+//! let img = render_row(&[time, error], 16)?; // an Rgb8Image, 976 × 340
+//! assert_eq!((img.width, img.height), (976, 340));
+//! // polylight_io::image::write_rgb8_png(path, &img)?;
+//! # Ok::<(), polylight_io::plot::PlotError>(())
+//! ```
 
 use crate::figure::MAX_FIGURE_SIDE;
 use crate::figure::text::{self, HAlign, PixelRect, Rotation, TextStyle, VAlign};
@@ -1748,6 +1782,17 @@ mod tests {
             size: (480, 340),
         };
         crate::image::write_rgb8_png(&dir.join("lineplot_log_y.png"), &time.render().unwrap()).unwrap();
+        let small = LinePlot {
+            title: "RMSE vs SH order".into(),
+            size: (360, 240),
+            y: Axis::linear("RMSE", ""),
+            series: vec![
+                Series::new("proposed", PALETTE[1], vec![(4.0, 0.00042), (8.0, 0.00021), (16.0, 0.00012)]),
+                Series::new("Wang et al.", PALETTE[0], vec![(4.0, 0.00061), (8.0, 0.00035), (16.0, 0.00019)]),
+            ],
+            ..time.clone()
+        };
+        crate::image::write_rgb8_png(&dir.join("lineplot_small_factor.png"), &small.render().unwrap()).unwrap();
         crate::image::write_rgb8_png(&dir.join("lineplot_row.png"), &render_row(&[time, rmse], 16).unwrap()).unwrap();
     }
 }
