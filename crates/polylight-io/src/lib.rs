@@ -16,4 +16,5 @@ pub mod image;
 pub mod image_cache;
 pub mod merl;
 pub mod mesh;
+pub mod plot;
 pub mod scene_desc;
