@@ -220,7 +220,8 @@ impl LobeSet {
     ///
     /// # Panics
     /// If `order` exceeds [`LobeSet::order`].
-    pub fn sh_from_zonal_by_rows(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
+    #[cfg(test)]
+    pub(crate) fn sh_from_zonal_by_rows(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
         assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
         for l in 0..order {
             let w = 2 * l + 1;

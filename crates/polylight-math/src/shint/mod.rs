@@ -75,9 +75,8 @@ impl ShPolygonIntegrator {
     }
 
     /// The zonal integrals `S_l(ω_i)` for every shared lobe `i < 2·order − 1`
-    /// and band `l < order`, laid out band-major `[l * (2·order − 1) + i]`.
-    /// Adding these over sub-polygons and applying precomputed lobe weights
-    /// is the render-time form of eq. 5 (§5.5).
+    /// and band `l < order`, laid out band-major `[l * (2·order − 1) + i]`,
+    /// the input of `LobeSet::sh_from_zonal`.
     pub fn zonal_all_lobes(&mut self, polygon: &SphericalPolygon) -> &[f64] {
         let n = self.order;
         self.geometry.set(polygon.vertices());

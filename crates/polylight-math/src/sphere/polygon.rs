@@ -137,8 +137,9 @@ impl SphericalPolygon {
 
     /// The same region with the opposite vertex order (clockwise-outside).
     /// Only for tests of orientation handling.
+    #[cfg(test)]
     #[must_use]
-    pub fn reversed_vertices(&self) -> Verts {
+    pub(crate) fn reversed_vertices(&self) -> Verts {
         self.vertices.iter().rev().copied().collect()
     }
 
