@@ -338,6 +338,7 @@ fn from_zonal_chunk<const C: usize, M: Madd>(cols: &[f64], ws: usize, r0: usize,
     o[r0..r0 + n].copy_from_slice(&acc[..n]);
 }
 
+#[cfg(test)]
 /// `Σ_i a_i b_i` with four interleaved partial sums (vectorisable, and four
 /// independent dependency chains instead of one).
 #[inline]
