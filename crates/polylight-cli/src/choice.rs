@@ -3,6 +3,7 @@
 //! `FromStr`.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use polylight_core::brdf::MerlLookup;
 use polylight_core::integrator::reference::Visibility;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::visibility::CandidateMode;
@@ -34,6 +35,12 @@ impl Choice for CandidateMode {
 impl Choice for Visibility {
     fn names() -> Vec<&'static str> {
         Visibility::ALL.iter().map(Visibility::name).collect()
+    }
+}
+
+impl Choice for MerlLookup {
+    fn names() -> Vec<&'static str> {
+        MerlLookup::ALL.iter().map(|l| l.name()).collect()
     }
 }
 

@@ -6,39 +6,23 @@
 //! are labelled as fits, not measurements.
 
 use anyhow::{Context, Result, bail};
+use crate::choice;
+use crate::progress::Bar;
 use clap::{Subcommand, ValueEnum};
 use glam::DVec3;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MERL_DIMS, MerlLookup, NganFit, albedo};
-use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::progress::NoProgress;
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::image::write_rgb8_png;
 use polylight_io::merl::{provenance_note, read_merl, write_merl};
 use polylight_io::plot::{self, LegendEntry, PALETTE, PolarPlot, Ray, Series};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The message printed whenever the built-in stand-in replaces a file.
 const STANDIN_NOTE: &str = "no BRDF file given: using the built-in stand-in for MERL fruitwood-241, \
 the Ngan et al. 2005 Cook-Torrance fit (analytic, not the measured data)";
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum Lookup {
-    /// Nearest-lower sample, exactly as the MERL reference reader.
-    Nearest,
-    /// Trilinear interpolation in index space.
-    Trilinear,
-}
-
-impl From<Lookup> for MerlLookup {
-    fn from(l: Lookup) -> Self {
-        match l {
-            Lookup::Nearest => MerlLookup::Nearest,
-            Lookup::Trilinear => MerlLookup::Trilinear,
-        }
-    }
-}
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum Model {
@@ -58,15 +42,15 @@ pub enum BrdfCommand {
         /// Which model.
         #[arg(long, value_enum)]
         model: Model,
-        /// Lambert albedo "r,g,b".
-        #[arg(long, default_value = "0.5,0.5,0.5")]
-        albedo: String,
+        /// Lambert albedo `r,g,b`.
+        #[arg(long, value_delimiter = ',', default_value = "0.5,0.5,0.5")]
+        albedo: Vec<f64>,
         /// GGX roughness α.
         #[arg(long, default_value_t = 0.2)]
         alpha: f64,
-        /// GGX Schlick F0 "r,g,b".
-        #[arg(long, default_value = "0.9,0.6,0.3")]
-        f0: String,
+        /// GGX Schlick F0 `r,g,b`.
+        #[arg(long, value_delimiter = ',', default_value = "0.9,0.6,0.3")]
+        f0: Vec<f64>,
         /// Output file.
         #[arg(short, long)]
         output: PathBuf,
@@ -90,25 +74,25 @@ pub enum BrdfCommand {
         #[arg(long, default_value_t = 512)]
         n_phi: usize,
         /// MERL lookup.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
         /// Output JSON.
         #[arg(long)]
         json: PathBuf,
         /// Optional cache file for the projected table (reused when inputs match).
         #[arg(long)]
         cache: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
     },
     /// Prints the header, invalid-sample counts and albedo vs θo.
     Info {
         /// MERL file; default: the fruitwood stand-in.
         file: Option<PathBuf>,
         /// MERL lookup used for the albedo.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
     },
     /// Polar plots in the incidence plane of f_r·cos θi (luminance) for a
     /// few θo: the BRDF (black) against its SH reconstruction at each order,
@@ -116,15 +100,15 @@ pub enum BrdfCommand {
     Plot {
         /// MERL file; default: the fruitwood stand-in.
         file: Option<PathBuf>,
-        /// SH orders, comma-separated.
-        #[arg(long, default_value = "4,8,16")]
-        orders: String,
-        /// View angles θo in degrees, comma-separated.
-        #[arg(long, default_value = "10,30,50,70")]
-        theta_o: String,
+        /// SH orders.
+        #[arg(long, value_delimiter = ',', default_value = "4,8,16")]
+        orders: Vec<usize>,
+        /// View angles θo in degrees.
+        #[arg(long, value_delimiter = ',', default_value = "10,30,50,70")]
+        theta_o: Vec<f64>,
         /// MERL lookup.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
         /// Output PNG.
         #[arg(short, long)]
         output: PathBuf,
@@ -151,49 +135,21 @@ pub fn run(cmd: BrdfCommand) -> Result<()> {
         BrdfCommand::Project { file, order, bins, n_theta, n_phi, lookup, json, cache, threads } => {
             let settings = ProjectionSettings { order, bins, n_theta, n_phi };
             settings.validate()?;
-            let pool = thread_pool(threads)?;
-            pool.install(|| project(file, settings, lookup.into(), &json, cache.as_deref()))
+            let pool = crate::pool(threads)?;
+            pool.install(|| project(file, settings, lookup, &json, cache.as_deref()))
         }
-        BrdfCommand::Info { file, lookup } => info(file, lookup.into()),
+        BrdfCommand::Info { file, lookup } => info(file, lookup),
         BrdfCommand::Plot { file, orders, theta_o, lookup, output } => {
-            plot(file, &orders, &theta_o, lookup.into(), &output)
+            plot(file, &orders, &theta_o, lookup, &output)
         }
     }
 }
 
-fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        if n == 0 {
-            bail!("--threads must be at least 1");
-        }
-        b = b.num_threads(n);
+fn parse_rgb(v: &[f64], what: &str) -> Result<[f64; 3]> {
+    match v {
+        &[r, g, b] if v.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) => Ok([r, g, b]),
+        _ => bail!("{what}: expected three numbers in [0, 1] as r,g,b, got {v:?}"),
     }
-    b.build().context("building the thread pool")
-}
-
-fn parse_rgb(s: &str, what: &str) -> Result<[f64; 3]> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|t| t.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("{what}: `{s}` is not three comma-separated numbers"))?;
-    if v.len() != 3 || v.iter().any(|x| !x.is_finite() || *x < 0.0 || *x > 1.0) {
-        bail!("{what}: expected three numbers in [0, 1] as r,g,b, got `{s}`");
-    }
-    Ok([v[0], v[1], v[2]])
-}
-
-fn parse_list(s: &str, what: &str) -> Result<Vec<f64>> {
-    s.split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .with_context(|| format!("{what}: `{t}` is not a number"))
-        })
-        .collect()
 }
 
 /// A loaded BRDF and where it came from.
@@ -219,28 +175,6 @@ fn load(file: Option<PathBuf>, lookup: MerlLookup) -> Result<Loaded> {
     }
 }
 
-/// indicatif bar on a TTY, nothing otherwise.
-struct Bar(Option<indicatif::ProgressBar>);
-
-impl Bar {
-    fn new(len: u64) -> Self {
-        Self(std::io::stderr().is_terminal().then(|| indicatif::ProgressBar::new(len)))
-    }
-    fn finish(&self) {
-        if let Some(b) = &self.0 {
-            b.finish_and_clear();
-        }
-    }
-}
-
-impl Progress for Bar {
-    fn inc(&self, n: u64) {
-        if let Some(b) = &self.0 {
-            b.inc(n);
-        }
-    }
-}
-
 fn project(
     file: Option<PathBuf>,
     settings: ProjectionSettings,
@@ -251,7 +185,7 @@ fn project(
     let t0 = Instant::now();
     let loaded = load(file, lookup)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let bar = Bar::new(settings.bins as u64);
+    let bar = Bar::new("view bins", settings.bins as u64, false);
     let t1 = Instant::now();
     let table = match cache {
         None => BrdfShTable::project(loaded.brdf.as_ref(), settings, &bar)?,
@@ -272,7 +206,7 @@ fn project(
             t
         }
     };
-    bar.finish();
+    drop(bar);
     let t_proj = t1.elapsed().as_secs_f64();
     let theta_deg: Vec<f64> = table.theta_o_bins().iter().map(|t| t.to_degrees()).collect();
     let coeffs: Vec<Vec<[f64; 3]>> = (0..table.bins()).map(|t| table.bin_coeffs_full(t)).collect();
@@ -335,13 +269,14 @@ const PANEL_SIZE: (usize, usize) = (340, 250);
 /// Samples of each curve over θi ∈ [−90°, 90°] (every 0.25°).
 const CURVE_SAMPLES: usize = 721;
 
-fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, output: &Path) -> Result<()> {
-    let orders: Vec<usize> = parse_list(orders, "--orders")?.into_iter().map(|o| o as usize).collect();
+fn plot(file: Option<PathBuf>, orders: &[usize], thetas: &[f64], lookup: MerlLookup, output: &Path) -> Result<()> {
     let max_order = *orders.iter().max().context("--orders is empty")?;
     if orders.iter().any(|&o| o == 0 || o > polylight_math::sh::MAX_ORDER) {
         bail!("--orders must be between 1 and {}", polylight_math::sh::MAX_ORDER);
     }
-    let thetas = parse_list(thetas, "--theta-o")?;
+    if thetas.iter().any(|t| !t.is_finite()) {
+        bail!("--theta-o: every angle must be a finite number of degrees");
+    }
     if thetas.is_empty() || thetas.iter().any(|t| !(0.0..90.0).contains(t)) {
         bail!("--theta-o must list angles in [0, 90) degrees");
     }
@@ -352,7 +287,7 @@ fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, o
     let loaded = load(file, lookup)?;
     let brdf = loaded.brdf.as_ref();
     let mut panels = Vec::new();
-    for &deg in &thetas {
+    for &deg in thetas {
         let theta_o = deg.to_radians();
         // Project at this θo only: a one-bin table has its centre at 45°, so
         // evaluate through a wrapper that rotates the bin to θo.
@@ -477,7 +412,7 @@ mod tests {
     fn plot_writes_a_png_with_one_panel_per_view_angle() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("lobes.png");
-        plot(None, "2,4", "20,60", MerlLookup::Nearest, &out).unwrap();
+        plot(None, &[2, 4], &[20.0, 60.0], MerlLookup::Nearest, &out).unwrap();
         let img = polylight_io::image::read_png_rgb8(&out).unwrap();
         assert_eq!(img.width, 2 * PANEL_SIZE.0);
         assert!(img.height > PANEL_SIZE.1);
@@ -485,15 +420,15 @@ mod tests {
         for c in [ORDER_COLOURS[0], ORDER_COLOURS[1], BRDF_COLOUR] {
             assert!(img.pixels.iter().filter(|p| **p == c).count() > 50, "{c:?}");
         }
-        assert!(plot(None, "0", "20", MerlLookup::Nearest, &out).is_err());
-        assert!(plot(None, "4", "95", MerlLookup::Nearest, &out).is_err());
+        assert!(plot(None, &[0], &[20.0], MerlLookup::Nearest, &out).is_err());
+        assert!(plot(None, &[4], &[95.0], MerlLookup::Nearest, &out).is_err());
     }
 
     #[test]
     fn rgb_parsing() {
-        assert_eq!(parse_rgb("0.1, 0.2,0.3", "x").unwrap(), [0.1, 0.2, 0.3]);
-        assert!(parse_rgb("0.1,0.2", "x").is_err());
-        assert!(parse_rgb("a,b,c", "x").is_err());
-        assert!(parse_rgb("2,0,0", "x").is_err());
+        assert_eq!(parse_rgb(&[0.1, 0.2, 0.3], "x").unwrap(), [0.1, 0.2, 0.3]);
+        assert!(parse_rgb(&[0.1, 0.2], "x").is_err());
+        assert!(parse_rgb(&[f64::NAN, 0.0, 0.0], "x").is_err());
+        assert!(parse_rgb(&[2.0, 0.0, 0.0], "x").is_err());
     }
 }

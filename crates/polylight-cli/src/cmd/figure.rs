@@ -8,7 +8,7 @@
 //! Images are PNG, or EXR (tone-mapped like every polylight PNG). The i-th
 //! `--label` names the i-th image; without labels the file names are used.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use polylight_core::tonemap::ToneMap;
 use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
@@ -27,8 +27,8 @@ pub struct FigureArgs {
     #[arg(long, value_name = "TEXT")]
     pub label: Vec<String>,
     /// Region to magnify under every image: `x,y,w,h` in pixels.
-    #[arg(long, value_name = "X,Y,W,H")]
-    pub crop: Option<String>,
+    #[arg(long, value_name = "X,Y,W,H", value_delimiter = ',', num_args = 1)]
+    pub crop: Option<Vec<usize>>,
     /// Magnification of the crop (nearest neighbour).
     #[arg(long, default_value_t = 4)]
     pub zoom: usize,
@@ -44,17 +44,12 @@ pub struct FigureArgs {
     pub exposure: f64,
 }
 
-/// Parses `x,y,w,h`.
-pub fn parse_crop(s: &str, zoom: usize) -> Result<Crop> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 4 {
-        bail!("--crop `{s}`: expected four comma-separated integers x,y,w,h");
+/// The crop `x,y,w,h`.
+fn crop(v: &[usize], zoom: usize) -> Result<Crop> {
+    match *v {
+        [x, y, width, height] => Ok(Crop { x, y, width, height, zoom }),
+        _ => bail!("--crop: expected four non-negative integers x,y,w,h, got {}", v.len()),
     }
-    let mut v = [0usize; 4];
-    for (i, p) in parts.iter().enumerate() {
-        v[i] = p.parse().with_context(|| format!("--crop `{s}`: `{p}` is not a non-negative integer"))?;
-    }
-    Ok(Crop { x: v[0], y: v[1], width: v[2], height: v[3], zoom })
 }
 
 fn load(path: &Path, tone: &ToneMap) -> Result<polylight_core::tonemap::Rgb8Image> {
@@ -79,7 +74,7 @@ pub fn run(a: FigureArgs) -> Result<()> {
             .unwrap_or_else(|| path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
         panels.push(Panel { image: load(path, &tone)?, label });
     }
-    let crop = a.crop.as_deref().map(|s| parse_crop(s, a.zoom)).transpose()?;
+    let crop = a.crop.as_deref().map(|v| crop(v, a.zoom)).transpose()?;
     let style = FigureStyle { columns: a.columns, text_scale: a.text_scale, ..FigureStyle::default() };
     let fig = compose(&panels, crop.as_ref(), &style)?;
     write_rgb8_png(&a.out, &fig)?;

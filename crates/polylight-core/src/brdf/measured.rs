@@ -41,6 +41,9 @@ pub enum MerlLookup {
 }
 
 impl MerlLookup {
+    /// Every lookup.
+    pub const ALL: [Self; 2] = [Self::Nearest, Self::Trilinear];
+
     /// A stable name (`"nearest"` / `"trilinear"`) for files and cache keys.
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -48,6 +51,18 @@ impl MerlLookup {
             MerlLookup::Nearest => "nearest",
             MerlLookup::Trilinear => "trilinear",
         }
+    }
+}
+
+/// An unknown lookup name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown MERL lookup `{0}` (expected nearest or trilinear)")]
+pub struct UnknownLookup(pub String);
+
+impl std::str::FromStr for MerlLookup {
+    type Err = UnknownLookup;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownLookup(s.to_string()))
     }
 }
 

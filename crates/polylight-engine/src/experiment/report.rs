@@ -4,14 +4,15 @@
 //! Table 1 with the paper's numbers beside ours, and a plot of frame time
 //! and RMSE against the order.
 
-use super::{PAPER_TABLE1, PaperResults, PaperSettings};
+use super::{PAPER_TABLE1, PaperResults, PaperSettings, Run};
 use crate::EngineError;
 use polylight_core::film::Image;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::metrics::error_heatmap;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_io::atomic::write_bytes_atomic;
-use polylight_io::figure::{Crop, FigureStyle, Panel, compose, draw_text};
+use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
+use polylight_io::plot::{Axis, LinePlot, PALETTE, PlotError, Series, render_row};
 use polylight_io::image::{read_exr, write_rgb8_png};
 use std::fmt::Write;
 use std::path::Path;
@@ -56,7 +57,8 @@ pub fn write(
         Panel { image: hw, label: format!("|error| Wang et al., n={n0} (same scale)") },
     ];
     write_rgb8_png(&out.join("figure2_error.png"), &figure(&heat, 2)?)?;
-    write_rgb8_png(&out.join("order_plot.png"), &plot_vs_order(results))?;
+    let plot = plot_vs_order(results).map_err(|e| EngineError::Settings(format!("order plot: {e}")))?;
+    write_rgb8_png(&out.join("order_plot.png"), &plot)?;
     write_bytes_atomic(&out.join("report.md"), markdown(results).as_bytes())?;
     Ok(())
 }
@@ -169,61 +171,143 @@ pub fn markdown(results: &PaperResults) -> String {
     r
 }
 
-/// Two small line plots side by side: frame time (log scale) and RMSE vs n.
-fn plot_vs_order(results: &PaperResults) -> Rgb8Image {
-    let (pw, ph, pad) = (360usize, 240usize, 40usize);
-    let mut img = Rgb8Image::filled(2 * pw + 3 * pad, ph + 2 * pad, [255, 255, 255]);
-    let colours =
-        [(ShMethod::Bspvt, [200u8, 40, 40]), (ShMethod::Wang, [40, 80, 200]), (ShMethod::Unshadowed, [120, 120, 120])];
-    let mut orders = results.orders.clone();
-    orders.sort_unstable();
-    type Value = fn(&super::Run) -> f64;
-    let panels: [(&str, Value); 2] =
-        [("frame time (log)", |r| r.frame_ms.max(1e-3).log10()), ("RMSE (linear)", |r| r.rmse_linear)];
-    for (panel, (title, f)) in panels.into_iter().enumerate() {
-        let x0 = pad + panel * (pw + pad);
-        let vals: Vec<f64> = results.runs.iter().map(f).filter(|v| v.is_finite()).collect();
-        let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-        let span = if hi > lo { hi - lo } else { 1.0 };
-        for x in 0..pw {
-            img.put(x0 + x, pad + ph, [0, 0, 0]);
-        }
-        for y in 0..ph {
-            img.put(x0, pad + y, [0, 0, 0]);
-        }
-        draw_text(&mut img, x0, 8, title, 2, [0, 0, 0]);
-        let xpos = |k: usize| x0 + 20 + k * (pw - 40) / orders.len().saturating_sub(1).max(1);
-        for (k, n) in orders.iter().enumerate() {
-            draw_text(&mut img, xpos(k), pad + ph + 6, &format!("n={n}"), 1, [0, 0, 0]);
-        }
-        for (li, (m, c)) in colours.iter().enumerate() {
-            draw_text(&mut img, x0 + 10, pad + 6 + 12 * li, m.name(), 1, *c);
-            let pts: Vec<(usize, usize)> = orders
-                .iter()
-                .enumerate()
-                .filter_map(|(k, &n)| {
-                    results
-                        .run(*m, n)
-                        .map(|r| (xpos(k), pad + ph - 10 - (((f(r) - lo) / span) * (ph - 30) as f64) as usize))
-                })
-                .collect();
-            for p in pts.windows(2) {
-                let steps = 200;
-                for s in 0..=steps {
-                    let t = s as f64 / steps as f64;
-                    let x = (p[0].0 as f64 + t * (p[1].0 as f64 - p[0].0 as f64)) as usize;
-                    let y = (p[0].1 as f64 + t * (p[1].1 as f64 - p[0].1 as f64)) as usize;
-                    img.put(x, y, *c);
-                }
+/// Frame time (log scale) and RMSE against the order, side by side, one
+/// series per method.
+///
+/// # Errors
+/// Nothing to plot (no finite values).
+fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
+    let mut orders: Vec<f64> = results.orders.iter().map(|&n| n as f64).collect();
+    orders.sort_by(f64::total_cmp);
+    let n_axis = Axis::linear("SH order n", "").with_ticks_at(&orders);
+    let colours = [(ShMethod::Bspvt, PALETTE[1]), (ShMethod::Wang, PALETTE[0]), (ShMethod::Unshadowed, PALETTE[7])];
+    let series = |value: fn(&Run) -> f64| -> Vec<Series> {
+        colours
+            .iter()
+            .map(|&(m, c)| {
+                let mut points: Vec<(f64, f64)> = results
+                    .runs
+                    .iter()
+                    .filter(|r| r.method == m)
+                    .map(|r| (r.order as f64, value(r)))
+                    .filter(|(_, v)| v.is_finite() && *v > 0.0)
+                    .collect();
+                points.sort_by(|a, b| a.0.total_cmp(&b.0));
+                Series::new(method_label(m), c, points)
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect()
+    };
+    let time = LinePlot {
+        title: "time per frame (light + view step)".into(),
+        x: n_axis.clone(),
+        y: Axis::log10("frame time", "ms"),
+        series: series(|r| r.frame_ms),
+        size: (520, 360),
+    };
+    let error = LinePlot {
+        title: "error against the Monte Carlo reference".into(),
+        x: n_axis,
+        y: Axis::linear("RMSE", "linear RGB"),
+        series: series(|r| r.rmse_linear),
+        size: (520, 360),
+    };
+    render_row(&[time, error], 16)
+}
+
+/// A method's name in figures.
+fn method_label(m: ShMethod) -> &'static str {
+    match m {
+        ShMethod::Bspvt => "proposed (BSPVT)",
+        ShMethod::Wang => "Wang et al.",
+        ShMethod::Unshadowed => "unshadowed",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{PAPER_RMSE, PrecomputeInfo, ReferenceInfo};
+    use polylight_core::integrator::sh::LightStepStats;
+    use polylight_core::visibility::PrecomputeSettings;
+
+    /// Results with plausible numbers at n = 4, 8, 16 for every method.
+    fn results() -> PaperResults {
+        let mut runs = Vec::new();
+        for (k, &n) in [4usize, 8, 16].iter().enumerate() {
+            for (m, ms, rmse) in [
+                (ShMethod::Bspvt, [44.0, 90.0, 220.0][k], [1.5e-2, 9.1e-3, 9.0e-3][k]),
+                (ShMethod::Wang, [16.0, 85.0, 1780.0][k], [3.5e-2, 1.4e-2, 9.0e-3][k]),
+                (ShMethod::Unshadowed, [12.0, 34.0, 135.0][k], [8.8e-2, 8.3e-2, 8.3e-2][k]),
+            ] {
+                runs.push(Run {
+                    method: m,
+                    order: n,
+                    light_step_ms: ms - 3.0,
+                    view_step_ms: 3.0,
+                    frame_ms: ms,
+                    gather_ms: 4.0,
+                    rmse_linear: rmse,
+                    rmse_tonemapped: 2.0 * rmse,
+                    rel_rmse_linear: 3.0 * rmse,
+                    rmse_vs_per_vertex_reference: 0.5 * rmse,
+                    work: LightStepStats::default(),
+                    image: format!("{m}_n{n}.exr"),
+                });
             }
-            for &(x, y) in &pts {
-                for dx in 0..5 {
-                    for dy in 0..5 {
-                        img.put(x + dx - 2, y + dy - 2, *c);
-                    }
-                }
-            }
+        }
+        PaperResults {
+            command: "polylight paper".into(),
+            scene: "scenes/dragon.toml".into(),
+            effective_scene: "out/paper/scene.toml".into(),
+            materials: vec!["wood: a stand-in".into()],
+            vertices: 100,
+            visible_vertices: 40,
+            triangles: 180,
+            width: 64,
+            height: 36,
+            threads: 2,
+            frames: 3,
+            orders: vec![4, 8, 16],
+            reference: ReferenceInfo { spp: 256, seconds: 20.0, cached: false, per_vertex_spp: 1024, per_vertex_seconds: 8.0 },
+            precompute: PrecomputeInfo {
+                settings: PrecomputeSettings::default(),
+                key: "00".into(),
+                seconds: None,
+                cached: true,
+                tree_bytes_per_vertex: 846.0,
+                sh_visibility_bytes_per_vertex: 1024,
+                nodes: 10,
+                max_depth: 3,
+                leaves: [1, 2, 3],
+            },
+            runs,
+            paper: PAPER_RMSE,
+            total_seconds: 80.0,
         }
     }
-    img
+
+    /// The plot renders every method in both panels; the markdown has one
+    /// table row per order in both tables, the ratios computed from the
+    /// runs, and says when the precompute time is unknown. Set
+    /// `POLYLIGHT_PLOT_SAMPLES=DIR` to keep the plot for a look.
+    #[test]
+    fn report_tables_and_plot_come_from_the_results() {
+        let r = results();
+        let plot = plot_vs_order(&r).unwrap();
+        assert!(plot.width > 1000 && plot.height >= 360);
+        for c in [PALETTE[0], PALETTE[1], PALETTE[7]] {
+            assert!(plot.pixels.contains(&c), "series colour {c:?} missing");
+        }
+        if let Ok(dir) = std::env::var("POLYLIGHT_PLOT_SAMPLES") {
+            polylight_io::image::write_rgb8_png(&Path::new(&dir).join("order_plot.png"), &plot).unwrap();
+        }
+        let md = markdown(&r);
+        for n in [4, 8, 16] {
+            assert_eq!(md.matches(&format!("\n| {n} |")).count(), 2, "{md}");
+        }
+        assert!(md.contains("| 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
+        assert!(md.contains("| 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 |"), "{md}");
+        assert!(md.contains("time was not recorded"), "{md}");
+    }
 }
