@@ -266,6 +266,12 @@ impl LightCache {
         self.coeffs.get(base..base + n2)
     }
 
+    /// Points the last [`light_step`] computed (the others it kept).
+    #[must_use]
+    pub fn last_computed(&self) -> usize {
+        self.added.len()
+    }
+
     /// Bytes held.
     #[must_use]
     pub fn bytes(&self) -> usize {

@@ -538,7 +538,6 @@ impl Renderer {
         let view = view.as_ref().expect("just traced");
         let points = ShadingPoints::vertices(scene.geometry());
         let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
-        let before = cache.len();
         let t = Instant::now();
         let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
         let light_s = t.elapsed().as_secs_f64();
@@ -554,7 +553,7 @@ impl Renderer {
             light_s,
             view_s,
             visible_points: view.visible.len(),
-            light_points: cache.len() - before,
+            light_points: cache.last_computed(),
             light,
         })
     }

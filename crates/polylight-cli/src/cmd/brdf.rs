@@ -5,9 +5,9 @@
 //! the output says so. Files recognised as the shared NBRDF reconstructions
 //! are labelled as fits, not measurements.
 
-use anyhow::{Context, Result, bail};
 use crate::choice;
 use crate::progress::Bar;
+use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
 use glam::DVec3;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
@@ -139,9 +139,7 @@ pub fn run(cmd: BrdfCommand) -> Result<()> {
             pool.install(|| project(file, settings, lookup, &json, cache.as_deref()))
         }
         BrdfCommand::Info { file, lookup } => info(file, lookup),
-        BrdfCommand::Plot { file, orders, theta_o, lookup, output } => {
-            plot(file, &orders, &theta_o, lookup, &output)
-        }
+        BrdfCommand::Plot { file, orders, theta_o, lookup, output } => plot(file, &orders, &theta_o, lookup, &output),
     }
 }
 

@@ -12,8 +12,8 @@ use polylight_core::metrics::error_heatmap;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
-use polylight_io::plot::{Axis, LinePlot, PALETTE, PlotError, Series, render_row};
 use polylight_io::image::{read_exr, write_rgb8_png};
+use polylight_io::plot::{Axis, LinePlot, PALETTE, PlotError, Series, render_row};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -269,7 +269,13 @@ mod tests {
             threads: 2,
             frames: 3,
             orders: vec![4, 8, 16],
-            reference: ReferenceInfo { spp: 256, seconds: 20.0, cached: false, per_vertex_spp: 1024, per_vertex_seconds: 8.0 },
+            reference: ReferenceInfo {
+                spp: 256,
+                seconds: 20.0,
+                cached: false,
+                per_vertex_spp: 1024,
+                per_vertex_seconds: 8.0,
+            },
             precompute: PrecomputeInfo {
                 settings: PrecomputeSettings::default(),
                 key: "00".into(),

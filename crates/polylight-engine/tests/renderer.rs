@@ -1,0 +1,161 @@
+//! The live renderer on the committed blocker scene: what each change
+//! invalidates, that undoing a change restores the frame bit for bit, the
+//! caches, cancellation, and clear errors for missing data.
+
+use glam::DVec3;
+use polylight_core::camera::Camera;
+use polylight_core::integrator::sh::ShMethod;
+use polylight_core::light::PolygonLight;
+use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::visibility::PrecomputeSettings;
+use polylight_engine::{EngineError, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_io::scene_desc::MaterialDesc;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+fn scene() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/blocker.toml")
+}
+
+fn settings() -> PrecomputeSettings {
+    PrecomputeSettings { resolution: 8, sh_order: 4, ..PrecomputeSettings::default() }
+}
+
+fn options(dir: &Path) -> RendererOptions {
+    RendererOptions { cache_dir: Some(dir.to_path_buf()), ..RendererOptions::default() }
+}
+
+/// A renderer with visibility, its caches in `dir`.
+fn renderer(dir: &Path) -> Renderer {
+    let mut r = Renderer::open(&scene(), options(dir)).unwrap();
+    let outcome = r.ensure_visibility(&dir.join("b.bspvt"), &settings(), &NoProgress).unwrap();
+    assert!(matches!(outcome, VisibilityOutcome::Computed { replaced: None, .. }), "{outcome:?}");
+    r
+}
+
+fn bits(r: &Renderer) -> Vec<u32> {
+    r.image().pixels.iter().flatten().map(|v| v.to_bits()).collect()
+}
+
+fn moved(lights: &[PolygonLight], dx: f64) -> Vec<PolygonLight> {
+    lights
+        .iter()
+        .map(|l| {
+            let v = l.vertices().iter().map(|p| *p + DVec3::new(dx, 0.0, 0.0)).collect();
+            PolygonLight::new(v, l.radiance(), l.two_sided()).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn each_change_invalidates_what_it_must_and_no_more() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = renderer(dir.path());
+    let first = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(first.light_points, first.visible_points, "the first frame computes every visible point");
+    assert!(first.primary_s > 0.0);
+    let image = bits(&r);
+    // Same state: no light step, no primary rays, same image.
+    let again = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!((again.light_points, again.primary_s), (0, 0.0));
+    assert_eq!(bits(&r), image);
+    // A light move recomputes every point; moving back restores the frame exactly.
+    let original = r.scene().lights().to_vec();
+    r.set_lights(moved(&original, 0.2)).unwrap();
+    let m = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(m.light_points, m.visible_points);
+    assert_ne!(bits(&r), image);
+    r.set_lights(original.clone()).unwrap();
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&r), image, "moving the light back returns the first frame");
+    // Radiance only: no light step, and the radiance scales exactly.
+    let brighter: Vec<PolygonLight> = original
+        .iter()
+        .map(|l| PolygonLight::new(l.vertices().to_vec(), l.radiance().map(|c| 2.0 * c), l.two_sided()).unwrap())
+        .collect();
+    let before: Vec<[f32; 3]> = r.radiance().to_vec();
+    r.set_lights(brighter).unwrap();
+    let b = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(b.light_points, 0, "a colour change is a view step");
+    for (x, y) in before.iter().zip(r.radiance()) {
+        assert_eq!(x.map(|c| 2.0 * c), *y);
+    }
+    r.set_lights(original).unwrap();
+    // A material change re-projects its table and reruns only the view step.
+    r.set_material("white", MaterialDesc::Lambert { albedo: [0.4; 3] }).unwrap();
+    let mat = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(mat.light_points, 0);
+    let notes = r.take_table_notes();
+    assert!(notes.iter().any(|n| n.material == "white"), "{notes:?}");
+    assert!(r.material_notes().iter().any(|n| n.starts_with("white") && n.contains("0.4")), "{:?}", r.material_notes());
+    // A camera move traces new primary hits and computes only newly seen points.
+    let cam = *r.scene().camera();
+    let closer =
+        Camera::look_at(DVec3::new(0.6, 1.6, 1.6), DVec3::ZERO, DVec3::Y, 45.0, cam.width(), cam.height()).unwrap();
+    r.set_camera(closer);
+    let c = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert!(c.primary_s > 0.0);
+    assert!(c.light_points < c.visible_points, "{c:?}");
+    // Another method recomputes.
+    let w = r.frame(ShMethod::Wang, 4).unwrap();
+    assert_eq!(w.light_points, w.visible_points);
+    // Unknown material names are errors.
+    assert!(matches!(r.set_material("nope", MaterialDesc::Fruitwood {}), Err(EngineError::NoSuchMaterial(_))));
+}
+
+#[test]
+fn visibility_is_cached_keyed_and_never_computed_inside_a_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut plain = Renderer::open(&scene(), options(dir.path())).unwrap();
+    let e = plain.frame(ShMethod::Bspvt, 4).unwrap_err();
+    assert!(e.to_string().contains("polylight precompute"), "{e}");
+    plain.frame(ShMethod::Unshadowed, 4).unwrap();
+    let mut r = renderer(dir.path());
+    let path = dir.path().join("b.bspvt");
+    // Second time: from the cache.
+    assert_eq!(r.ensure_visibility(&path, &settings(), &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    // Other settings: recomputed, saying why.
+    let finer = PrecomputeSettings { resolution: 12, ..settings() };
+    match r.ensure_visibility(&path, &finer, &NoProgress).unwrap() {
+        VisibilityOutcome::Computed { replaced: Some(why), .. } => {
+            assert!(why.contains("R=8") && why.contains("R=12"), "{why}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // Wang beyond the stored SH order names the fix.
+    let e = r.frame(ShMethod::Wang, 6).unwrap_err();
+    assert!(e.to_string().contains("--sh-orders 6"), "{e}");
+    // A range precomputation equals the matching part of the whole.
+    let n = r.geometry().positions().len();
+    let (whole, _) = r.precompute(&settings(), 0..n, &NoProgress).unwrap();
+    let (part, key) = r.precompute(&settings(), 10..20, &NoProgress).unwrap();
+    assert_eq!(key.range(), 10..20);
+    for v in 0..10 {
+        for f in 0..6 {
+            assert_eq!(part.trees.leaf_cells(v, f).len(), whole.trees.leaf_cells(v + 10, f).len(), "vertex {v}");
+        }
+    }
+}
+
+/// Cancels after the first progress report.
+struct CancelSoon(AtomicU64);
+
+impl Progress for CancelSoon {
+    fn inc(&self, n: u64) {
+        self.0.fetch_add(n, Ordering::Relaxed);
+    }
+    fn cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed) > 0
+    }
+}
+
+#[test]
+fn precomputation_can_be_cancelled() {
+    let r = Renderer::open(&scene(), RendererOptions::default()).unwrap();
+    let n = r.geometry().positions().len();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let progress = CancelSoon(AtomicU64::new(0));
+    let e = pool.install(|| r.precompute(&settings(), 0..n, &progress)).unwrap_err();
+    assert!(e.to_string().contains("cancelled"), "{e}");
+    assert!(progress.0.load(Ordering::Relaxed) < n as u64, "stopped early");
+}
