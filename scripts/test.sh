@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Every test suite of the repository, in one command (the README's test
+# command; .ci/run calls it after the format, lint and doc checks).
+#
+#   scripts/test.sh            all suites
+#
+# Rust: the whole workspace (unit, integration and doc tests). Tests that need
+# the data in ../shared/data print a notice and skip when it is absent.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+echo "== Rust: cargo test --workspace"
+cargo test --workspace --locked
