@@ -4,6 +4,7 @@
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use polylight_core::brdf::MerlLookup;
+use polylight_core::film::PixelFilter;
 use polylight_core::integrator::reference::Visibility;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::visibility::CandidateMode;
@@ -41,6 +42,40 @@ impl Choice for Visibility {
 impl Choice for MerlLookup {
     fn names() -> Vec<&'static str> {
         MerlLookup::ALL.iter().map(|l| l.name()).collect()
+    }
+}
+
+impl Choice for PixelFilter {
+    fn names() -> Vec<&'static str> {
+        PixelFilter::ALL.iter().map(PixelFilter::name).collect()
+    }
+}
+
+/// `--pixel-filter` and `--pixel-samples`, shared by `render`, `paper` and `bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FilmArgs {
+    /// Pixel filter: `box` (the average over the pixel; Mitsuba 3's and
+    /// pbrt-v4's box), `gaussian` (pbrt-v4's, radius 1.5 px, σ 0.5 px) or
+    /// `point` (one sample at the pixel centre).
+    #[arg(long, value_parser = parser::<PixelFilter>(), default_value = "box")]
+    pub pixel_filter: PixelFilter,
+    /// Samples per pixel of the per-vertex image formation, a perfect square
+    /// (stratified); the reference places each of its `--spp` samples at its
+    /// own sub-pixel position instead [default: 4; 1 with `point`].
+    #[arg(long)]
+    pub pixel_samples: Option<u32>,
+}
+
+impl FilmArgs {
+    /// The film settings.
+    #[must_use]
+    pub fn film(&self) -> polylight_core::film::FilmSettings {
+        let default = if self.pixel_filter == PixelFilter::Point { 1 } else { 4 };
+        polylight_core::film::FilmSettings {
+            filter: self.pixel_filter,
+            samples: self.pixel_samples.unwrap_or(default),
+            seed: 0,
+        }
     }
 }
 

@@ -15,7 +15,7 @@ fn polylight(args: &[&str]) -> std::process::Output {
 fn constant(w: usize, h: usize, v: f32) -> Image {
     let mut img = Image::new(w, h);
     img.pixels.fill([v; 3]);
-    img.coverage.fill(true);
+    img.alpha.fill(1.0);
     img
 }
 

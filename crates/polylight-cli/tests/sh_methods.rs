@@ -37,15 +37,15 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// SHA-256 of the decoded pixels (RGB and coverage).
+/// SHA-256 of the decoded pixels (RGB and alpha).
 fn pixel_hash(exr: &Path) -> String {
     let img = read_exr(exr).unwrap();
     let mut h = Sha256::new();
-    for (p, c) in img.pixels.iter().zip(&img.coverage) {
+    for (p, a) in img.pixels.iter().zip(&img.alpha) {
         for v in p {
             h.update(v.to_bits().to_le_bytes());
         }
-        h.update([u8::from(*c)]);
+        h.update(a.to_bits().to_le_bytes());
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -55,7 +55,7 @@ fn rmse(a: &Path, b: &Path) -> (f64, f64) {
     let (a, b) = (read_exr(a).unwrap(), read_exr(b).unwrap());
     let (mut e, mut r, mut n) = (0.0, 0.0, 0usize);
     for i in 0..a.pixels.len() {
-        if a.coverage[i] && b.coverage[i] {
+        if a.covered(i) && b.covered(i) {
             for c in 0..3 {
                 e += (f64::from(a.pixels[i][c]) - f64::from(b.pixels[i][c])).powi(2);
                 r += f64::from(b.pixels[i][c]).powi(2);

@@ -1,23 +1,56 @@
-//! Images (linear RGB with a coverage mask) and the per-vertex image
-//! formation shared by all per-vertex methods (BSPVT + SH, the Wang baseline,
-//! the per-vertex reference).
+//! Images, pixel filters, and the per-vertex image formation shared by all
+//! per-vertex methods (BSPVT + SH, the Wang baseline, the per-vertex
+//! reference).
 //!
-//! Per-vertex image formation: the primary ray through each pixel centre
-//! finds a triangle and barycentrics `(b1, b2)`; the pixel value is the
-//! barycentric (Gouraud) interpolation `(1−b1−b2)·L_0 + b1·L_1 + b2·L_2` of the
-//! per-vertex radiance. The primary hits do not depend on the lighting, so
-//! [`PrimaryHits::trace`] runs once per camera and [`PrimaryHits::gather`] is a
-//! cheap, allocation-light gather per frame.
+//! # Pixel filters (`ARCHITECTURE.md` § Sampling)
+//!
+//! A pixel's value is the filter-weighted average of the radiance of its
+//! samples, `I = Σ_s w(o_s) L_s / Σ_s w(o_s)`, where `o_s` is sample `s`'s
+//! offset from the pixel centre (in pixels), and its **alpha** is the same
+//! average of "the sample hit geometry" (background is black, so radiance is
+//! premultiplied by coverage). [`PixelFilter`]:
+//!
+//! * `Box` (default) — `w = 1` over the pixel (`|o| ≤ ½` per axis): the
+//!   average over the pixel's footprint, as Mitsuba 3's `box` and pbrt-v4's
+//!   `BoxFilter` with radius ½.
+//! * `Gaussian` — pbrt-v4's `GaussianFilter` with its defaults, radius
+//!   [`GAUSSIAN_RADIUS`] = 1.5 px and σ = [`GAUSSIAN_SIGMA`] = 0.5 px,
+//!   separable, `w(x) = max(0, g(x) − g(r))` with `g` the normal density.
+//! * `Point` — every sample at the pixel centre (one sample suffices): the
+//!   behaviour before filters existed, kept as an option.
+//!
+//! Samples are stratified: for `S = k²` samples, sample `s` lies in stratum
+//! `(s mod k, s div k)` of a `k × k` grid over the filter's support, jittered
+//! by a [`Pcg32`] keyed by `(pixel, sample, seed)`, so a film is a pure
+//! function of its settings and any thread count gives the same bits.
+//!
+//! # Per-vertex image formation
+//!
+//! The primary ray of each sample finds a triangle and barycentrics
+//! `(b1, b2)`; its radiance is the barycentric (Gouraud) interpolation
+//! `(1−b1−b2)·L_0 + b1·L_1 + b2·L_2` of the per-vertex radiance. The primary
+//! hits do not depend on the lighting, so [`PrimaryHits::trace`] runs once
+//! per camera and [`PrimaryHits::gather`] is a cheap gather per frame.
 
 use glam::DVec3;
+use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::scene::Geometry;
 
-/// A linear-RGB image with a per-pixel coverage flag (a primary ray hit
-/// geometry). Comparisons are taken over covered pixels only; uncovered
-/// pixels are black background. Row-major, row 0 at the top.
+/// Radius (pixels) of the Gaussian pixel filter (pbrt-v4's default).
+pub const GAUSSIAN_RADIUS: f64 = 1.5;
+
+/// Standard deviation (pixels) of the Gaussian pixel filter (pbrt-v4's default).
+pub const GAUSSIAN_SIGMA: f64 = 0.5;
+
+/// Largest number of samples per pixel a film accepts.
+pub const MAX_PIXEL_SAMPLES: u32 = 1 << 16;
+
+/// A linear-RGB image with per-pixel alpha (the filter-weighted fraction of
+/// its samples that hit geometry). Comparisons are taken over pixels with
+/// `alpha > 0`; background is black. Row-major, row 0 at the top.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
     /// Width in pixels.
@@ -26,15 +59,15 @@ pub struct Image {
     pub height: usize,
     /// `width · height` linear RGB values.
     pub pixels: Vec<[f32; 3]>,
-    /// `width · height` coverage flags.
-    pub coverage: Vec<bool>,
+    /// `width · height` alpha values in `[0, 1]`.
+    pub alpha: Vec<f32>,
 }
 
 impl Image {
-    /// A black, uncovered image.
+    /// A black, transparent image.
     #[must_use]
     pub fn new(width: usize, height: usize) -> Self {
-        Self { width, height, pixels: vec![[0.0; 3]; width * height], coverage: vec![false; width * height] }
+        Self { width, height, pixels: vec![[0.0; 3]; width * height], alpha: vec![0.0; width * height] }
     }
 
     /// Flat index of pixel `(x, y)`.
@@ -43,41 +76,210 @@ impl Image {
     pub fn index(&self, x: usize, y: usize) -> usize {
         y * self.width + x
     }
+
+    /// Whether pixel `i` shows any geometry.
+    #[inline]
+    #[must_use]
+    pub fn covered(&self, i: usize) -> bool {
+        self.alpha[i] > 0.0
+    }
 }
 
-/// The surface seen through one pixel centre.
+/// How samples are placed in and weighted over a pixel (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelFilter {
+    /// Everything at the pixel centre.
+    Point,
+    /// Uniform over the pixel.
+    #[default]
+    Box,
+    /// pbrt-v4's truncated Gaussian, radius 1.5 px, σ = 0.5 px.
+    Gaussian,
+}
+
+impl PixelFilter {
+    /// Every filter.
+    pub const ALL: [Self; 3] = [Self::Box, Self::Gaussian, Self::Point];
+
+    /// The CLI's name.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Point => "point",
+            Self::Box => "box",
+            Self::Gaussian => "gaussian",
+        }
+    }
+
+    /// Half-width of the support (pixels).
+    #[must_use]
+    pub fn radius(&self) -> f64 {
+        match self {
+            Self::Point => 0.0,
+            Self::Box => 0.5,
+            Self::Gaussian => GAUSSIAN_RADIUS,
+        }
+    }
+
+    /// The weight of a sample at offset `(dx, dy)` from the pixel centre.
+    #[must_use]
+    pub fn weight(&self, dx: f64, dy: f64) -> f64 {
+        match self {
+            Self::Point | Self::Box => 1.0,
+            Self::Gaussian => {
+                let g = |x: f64| {
+                    let s2 = GAUSSIAN_SIGMA * GAUSSIAN_SIGMA;
+                    (-x * x / (2.0 * s2)).exp() / (2.0 * std::f64::consts::PI * s2).sqrt()
+                };
+                let edge = g(GAUSSIAN_RADIUS);
+                (g(dx) - edge).max(0.0) * (g(dy) - edge).max(0.0)
+            }
+        }
+    }
+}
+
+/// An unknown filter name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown pixel filter `{0}` (expected box, gaussian or point)")]
+pub struct UnknownFilter(pub String);
+
+impl std::str::FromStr for PixelFilter {
+    type Err = UnknownFilter;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| UnknownFilter(s.to_string()))
+    }
+}
+
+/// How an image is sampled: the filter, samples per pixel, and a seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilmSettings {
+    /// The pixel filter.
+    pub filter: PixelFilter,
+    /// Samples per pixel, a perfect square (`k × k` strata); 1 for `Point`
+    /// suffices.
+    pub samples: u32,
+    /// Seed of the sub-pixel jitter.
+    pub seed: u64,
+}
+
+impl Default for FilmSettings {
+    /// Box filter, 4 samples per pixel.
+    fn default() -> Self {
+        Self { filter: PixelFilter::Box, samples: 4, seed: 0 }
+    }
+}
+
+/// Invalid film settings.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FilmError {
+    /// Not a positive perfect square, or too many.
+    #[error("pixel samples must be a perfect square between 1 and {MAX_PIXEL_SAMPLES} (stratified k × k), got {0}")]
+    Samples(u32),
+}
+
+impl FilmSettings {
+    /// The settings of the original point-sampled images: one sample at
+    /// each pixel centre.
+    #[must_use]
+    pub fn point() -> Self {
+        Self { filter: PixelFilter::Point, samples: 1, seed: 0 }
+    }
+
+    /// `k = √samples`.
+    ///
+    /// # Errors
+    /// [`FilmError::Samples`].
+    pub fn strata(&self) -> Result<u32, FilmError> {
+        let k = f64::from(self.samples).sqrt().round() as u32;
+        if self.samples == 0 || self.samples > MAX_PIXEL_SAMPLES || k * k != self.samples {
+            return Err(FilmError::Samples(self.samples));
+        }
+        Ok(k)
+    }
+
+    /// Sample `s` (of `k²`) of pixel `pixel`: its offset from the pixel
+    /// centre and its filter weight. Strata follow `order` (a permutation
+    /// of `0..k²` or the identity), so callers can decorrelate the pixel
+    /// strata from other stratified dimensions.
+    #[must_use]
+    pub fn sample(&self, k: u32, pixel: u64, s: u32, stratum: u32) -> ([f64; 2], f64) {
+        if self.filter == PixelFilter::Point {
+            return ([0.0, 0.0], 1.0);
+        }
+        let r = self.filter.radius();
+        let mut rng = Pcg32::from_key(&[pixel, u64::from(s), self.seed, FILM_STREAM]);
+        let (i, j) = (f64::from(stratum % k), f64::from(stratum / k));
+        let dx = -r + 2.0 * r * (i + rng.next_f64()) / f64::from(k);
+        let dy = -r + 2.0 * r * (j + rng.next_f64()) / f64::from(k);
+        ([dx, dy], self.filter.weight(dx, dy))
+    }
+}
+
+/// Key component that keeps the film's jitter stream apart from the
+/// reference's light-sample streams (which use the same pixel and sample ids).
+const FILM_STREAM: u64 = 0x46494c4d; // "FILM"
+
+/// The surface seen by one sample: a global triangle (or none) and
+/// barycentrics `(b1, b2)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PixelHit {
-    /// Global triangle index.
+pub struct SampleHit {
+    /// Global triangle index, [`SampleHit::MISS`] for background.
     pub triangle: u32,
     /// Barycentrics `(b1, b2)`.
     pub barycentric: [f32; 2],
+    /// The sample's normalised filter weight (weights of a pixel sum to 1).
+    pub weight: f32,
 }
 
-/// Cached primary hits of a camera: one optional [`PixelHit`] per pixel.
+impl SampleHit {
+    /// The triangle id of a sample that sees background.
+    pub const MISS: u32 = u32::MAX;
+}
+
+/// Cached primary hits of a camera: `S` samples per pixel, row-major, the
+/// samples of a pixel consecutive.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrimaryHits {
     width: usize,
     height: usize,
-    hits: Vec<Option<PixelHit>>,
+    samples: usize,
+    hits: Vec<SampleHit>,
 }
 
 impl PrimaryHits {
-    /// Traces the primary ray through every pixel centre of `camera` (in
-    /// parallel on the current rayon pool; deterministic).
-    #[must_use]
-    pub fn trace(geometry: &Geometry, camera: &Camera) -> Self {
+    /// Traces the primary rays of every sample of every pixel of `camera`
+    /// (in parallel on the current rayon pool; deterministic).
+    ///
+    /// # Errors
+    /// Invalid film settings.
+    pub fn trace(geometry: &Geometry, camera: &Camera, film: &FilmSettings) -> Result<Self, FilmError> {
+        let k = film.strata()?;
         let (w, h) = (camera.width(), camera.height());
-        let hits = (0..w * h)
-            .into_par_iter()
-            .map(|i| {
-                let d = camera.pixel_direction(i % w, i / w);
-                geometry
-                    .closest_hit(camera.eye(), d)
-                    .map(|hit| PixelHit { triangle: hit.triangle, barycentric: hit.barycentric.map(|b| b as f32) })
-            })
-            .collect();
-        Self { width: w, height: h, hits }
+        let n = film.samples as usize;
+        let mut hits = vec![SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: 0.0 }; w * h * n];
+        hits.par_chunks_mut(n).enumerate().for_each(|(i, px)| {
+            let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+            let mut total = 0.0;
+            for (s, out) in px.iter_mut().enumerate() {
+                let ([dx, dy], weight) = film.sample(k, i as u64, s as u32, s as u32);
+                let d = camera.direction(x + dx, y + dy);
+                let hit = geometry.closest_hit(camera.eye(), d);
+                *out = SampleHit {
+                    triangle: hit.map_or(SampleHit::MISS, |h| h.triangle),
+                    barycentric: hit.map_or([0.0; 2], |h| h.barycentric.map(|b| b as f32)),
+                    weight: weight as f32,
+                };
+                total += weight;
+            }
+            if total > 0.0 {
+                for out in px.iter_mut() {
+                    out.weight = (f64::from(out.weight) / total) as f32;
+                }
+            }
+        });
+        Ok(Self { width: w, height: h, samples: n, hits })
     }
 
     /// Image width.
@@ -92,18 +294,24 @@ impl PrimaryHits {
         self.height
     }
 
-    /// The hit of each pixel, row-major.
+    /// Samples per pixel.
     #[must_use]
-    pub fn hits(&self) -> &[Option<PixelHit>] {
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The samples of every pixel, row-major, a pixel's samples consecutive.
+    #[must_use]
+    pub fn hits(&self) -> &[SampleHit] {
         &self.hits
     }
 
     /// Marks which global vertices are seen (are corners of a triangle hit
-    /// by some pixel): per-vertex methods need shade only those.
+    /// by some sample): per-vertex methods need shade only those.
     #[must_use]
     pub fn visible_vertices(&self, triangles: &[[u32; 3]], vertex_count: usize) -> Vec<bool> {
         let mut seen = vec![false; vertex_count];
-        for h in self.hits.iter().flatten() {
+        for h in self.hits.iter().filter(|h| h.triangle != SampleHit::MISS) {
             for &v in &triangles[h.triangle as usize] {
                 seen[v as usize] = true;
             }
@@ -112,26 +320,31 @@ impl PrimaryHits {
     }
 
     /// Forms the image from per-vertex linear RGB radiance (indexed by the
-    /// global vertex indices of `triangles`) by barycentric interpolation.
+    /// global vertex indices of `triangles`): per sample the barycentric
+    /// interpolation, per pixel the filter-weighted sum.
     ///
     /// # Panics
     /// If `vertex_radiance` is shorter than the largest vertex index used.
     #[must_use]
     pub fn gather(&self, triangles: &[[u32; 3]], vertex_radiance: &[[f32; 3]]) -> Image {
         let mut img = Image::new(self.width, self.height);
-        img.pixels.par_iter_mut().zip(img.coverage.par_iter_mut()).zip(self.hits.par_iter()).for_each(
-            |((px, cov), hit)| {
-                if let Some(h) = hit {
+        let n = self.samples;
+        img.pixels.par_iter_mut().zip(img.alpha.par_iter_mut()).zip(self.hits.par_chunks(n)).for_each(
+            |((px, alpha), samples)| {
+                let (mut acc, mut a) = ([0.0f32; 3], 0.0f32);
+                for h in samples.iter().filter(|h| h.triangle != SampleHit::MISS) {
                     let [i0, i1, i2] = triangles[h.triangle as usize];
                     let [b1, b2] = h.barycentric;
                     let b0 = 1.0 - b1 - b2;
                     let (l0, l1, l2) =
                         (vertex_radiance[i0 as usize], vertex_radiance[i1 as usize], vertex_radiance[i2 as usize]);
                     for c in 0..3 {
-                        px[c] = b0 * l0[c] + b1 * l1[c] + b2 * l2[c];
+                        acc[c] += h.weight * (b0 * l0[c] + b1 * l1[c] + b2 * l2[c]);
                     }
-                    *cov = true;
+                    a += h.weight;
                 }
+                *px = acc;
+                *alpha = a;
             },
         );
         img
@@ -142,4 +355,52 @@ impl PrimaryHits {
 #[must_use]
 pub fn view_direction(eye: DVec3, p: DVec3) -> DVec3 {
     (eye - p).normalize_or(DVec3::Z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Gaussian's weights integrate (by a fine midpoint rule over its
+    /// support) to the closed form `(Φ-difference − 2r·g(r))²`, and vanish
+    /// at the radius; the box is flat.
+    #[test]
+    fn filter_weights() {
+        let f = PixelFilter::Gaussian;
+        assert_eq!(f.weight(GAUSSIAN_RADIUS, 0.0), 0.0);
+        assert!(f.weight(0.0, 0.0) > f.weight(0.5, 0.0));
+        let m = 2000;
+        let h = 2.0 * GAUSSIAN_RADIUS / m as f64;
+        let one_d: f64 = (0..m).map(|i| f.weight(-GAUSSIAN_RADIUS + (i as f64 + 0.5) * h, 0.0)).sum::<f64>() * h;
+        // weight(x, 0) = (g(x) − g(r)) (g(0) − g(r)), and ∫_{−r}^{r} (g − g(r)) dx =
+        // erf(r / (σ√2)) − 2r g(r), with erf(3/√2) = 0.99730020393674 for r = 3σ.
+        let g0 = f.weight(0.0, 0.0).sqrt();
+        let s = GAUSSIAN_SIGMA;
+        let g = |x: f64| (-x * x / (2.0 * s * s)).exp() / (2.0 * std::f64::consts::PI * s * s).sqrt();
+        let exact = (0.997_300_203_936_74 - 2.0 * GAUSSIAN_RADIUS * g(GAUSSIAN_RADIUS)) * g0;
+        assert!((one_d - exact).abs() < 1e-6, "{one_d} vs {exact}");
+        assert_eq!(PixelFilter::Box.weight(0.4, -0.3), 1.0);
+        assert_eq!("gaussian".parse::<PixelFilter>(), Ok(PixelFilter::Gaussian));
+    }
+
+    /// Strata: `k²` samples put one sample in each cell of the `k × k` grid
+    /// over the support, deterministically; the point filter centres all.
+    #[test]
+    fn samples_are_stratified_and_deterministic() {
+        let film = FilmSettings { filter: PixelFilter::Box, samples: 9, seed: 3 };
+        let k = film.strata().unwrap();
+        let mut cells = vec![0; 9];
+        for s in 0..9 {
+            let ([dx, dy], w) = film.sample(k, 17, s, s);
+            assert_eq!(w, 1.0);
+            let (i, j) = (((dx + 0.5) * 3.0) as usize, ((dy + 0.5) * 3.0) as usize);
+            cells[j * 3 + i] += 1;
+            assert_eq!(film.sample(k, 17, s, s), ([dx, dy], w));
+        }
+        assert_eq!(cells, vec![1; 9]);
+        assert_eq!(FilmSettings::point().sample(1, 5, 0, 0), ([0.0, 0.0], 1.0));
+        for bad in [0, 2, 5, MAX_PIXEL_SAMPLES + 1] {
+            assert!(FilmSettings { samples: bad, ..film }.strata().is_err(), "{bad}");
+        }
+    }
 }

@@ -555,11 +555,11 @@ mod tests {
                     assert!(margin < 1e-4, "expected {e:?}, got {g:?}");
                 }
             }
-            if let Some(t) = expected {
-                if (t1 - t0).abs() > 1e-4 {
-                    assert!(a.occluded(o, d, f64::INFINITY));
-                    assert!(!a.occluded(o, d, t * 0.99) || inside);
-                }
+            if let Some(t) = expected
+                && (t1 - t0).abs() > 1e-4
+            {
+                assert!(a.occluded(o, d, f64::INFINITY));
+                assert!(!a.occluded(o, d, t * 0.99) || inside);
             }
         }
     }
@@ -668,10 +668,10 @@ mod tests {
                     let mut o =
                         DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 0.5 + DVec3::new(0.2, -0.3, 0.1);
                     let axis = rng.next_u32() as usize % 3;
-                    o[axis] = if rng.next_u32() % 2 == 0 { 0.2 - 0.3 * 0.0 } else { 0.7 };
+                    o[axis] = if rng.next_u32().is_multiple_of(2) { 0.2 - 0.3 * 0.0 } else { 0.7 };
                     o[axis] = [0.2, -0.3, 0.1][axis] + 0.5 * f64::from(rng.next_u32() % 2);
                     let mut d = unit(rng);
-                    if rng.next_u32() % 2 == 0 {
+                    if rng.next_u32().is_multiple_of(2) {
                         d[axis] = 0.0;
                         d = d.normalize();
                     }

@@ -92,13 +92,13 @@ pub struct Comparison {
 fn check_same_size(a: &Image, b: &Image) -> Result<(), MetricsError> {
     for (name, img) in [("test", a), ("reference", b)] {
         let n = img.width * img.height;
-        if img.pixels.len() != n || img.coverage.len() != n {
+        if img.pixels.len() != n || img.alpha.len() != n {
             return Err(MetricsError::Inconsistent(format!(
-                "{name} image is {}×{} with {} pixels and {} coverage flags",
+                "{name} image is {}×{} with {} pixels and {} alpha values",
                 img.width,
                 img.height,
                 img.pixels.len(),
-                img.coverage.len()
+                img.alpha.len()
             )));
         }
     }
@@ -154,11 +154,11 @@ fn stats(
 /// Different sizes, inconsistent buffers, or no covered pixel.
 pub fn compare(test: &Image, reference: &Image, tone: &ToneMap) -> Result<Comparison, MetricsError> {
     check_same_size(test, reference)?;
-    let covered: Vec<usize> = (0..test.pixels.len()).filter(|&i| test.coverage[i] || reference.coverage[i]).collect();
+    let covered: Vec<usize> = (0..test.pixels.len()).filter(|&i| test.covered(i) || reference.covered(i)).collect();
     if covered.is_empty() {
         return Err(MetricsError::NoCoveredPixels);
     }
-    let coverage_mismatches = (0..test.pixels.len()).filter(|&i| test.coverage[i] != reference.coverage[i]).count();
+    let coverage_mismatches = (0..test.pixels.len()).filter(|&i| test.covered(i) != reference.covered(i)).count();
     let lin = |i: usize| (test.pixels[i].map(f64::from), reference.pixels[i].map(f64::from));
     let tm = |i: usize| {
         (test.pixels[i].map(|v| tone.apply(f64::from(v))), reference.pixels[i].map(|v| tone.apply(f64::from(v))))
@@ -202,7 +202,7 @@ pub fn error_heatmap(test: &Image, reference: &Image, scale: Option<f64>) -> Res
     let n = test.pixels.len();
     let err: Vec<Option<f64>> = (0..n)
         .map(|i| {
-            (test.coverage[i] || reference.coverage[i]).then(|| {
+            (test.covered(i) || reference.covered(i)).then(|| {
                 let s: f64 = (0..3)
                     .map(|c| {
                         let d = f64::from(test.pixels[i][c]) - f64::from(reference.pixels[i][c]);
@@ -224,7 +224,7 @@ pub fn error_heatmap(test: &Image, reference: &Image, scale: Option<f64>) -> Res
             let c = match err[i] {
                 Some(e) => cubehelix(e / scale).map(|v| (v * 255.0).round() as u8),
                 None => {
-                    let g = if (x / HEATMAP_CHECKER + y / HEATMAP_CHECKER) % 2 == 0 { 40 } else { 64 };
+                    let g = if (x / HEATMAP_CHECKER + y / HEATMAP_CHECKER).is_multiple_of(2) { 40 } else { 64 };
                     [g; 3]
                 }
             };
@@ -241,7 +241,7 @@ mod tests {
     fn constant(w: usize, h: usize, v: [f32; 3]) -> Image {
         let mut img = Image::new(w, h);
         img.pixels.fill(v);
-        img.coverage.fill(true);
+        img.alpha.fill(1.0);
         img
     }
 
@@ -290,8 +290,8 @@ mod tests {
         let mut a = b.clone();
         let mut b2 = b.clone();
         // Garbage where neither is covered.
-        a.coverage[5] = false;
-        b2.coverage[5] = false;
+        a.alpha[5] = 0.0;
+        b2.alpha[5] = 0.0;
         a.pixels[5] = [1e9; 3];
         let c = compare(&a, &b2, &ToneMap::default()).unwrap();
         assert_eq!(c.covered_pixels, 15);
@@ -312,8 +312,8 @@ mod tests {
             let f = i as f32;
             a.pixels[i] = [0.1 * f, 0.02 * f * f, 1.0 / (1.0 + f)];
             b.pixels[i] = [0.11 * f, 0.019 * f * f, 1.1 / (1.0 + f)];
-            a.coverage[i] = i % 4 != 1;
-            b.coverage[i] = i % 4 != 1;
+            a.alpha[i] = f32::from(u8::from(i % 4 != 1));
+            b.alpha[i] = f32::from(u8::from(i % 4 != 1));
         }
         let t = ToneMap::default();
         let ab = compare(&a, &b, &t).unwrap();
@@ -388,9 +388,9 @@ mod tests {
         let mut a = b.clone();
         a.pixels[b.index(3, 4)] = [1.5, 0.5, 0.5]; // e = 1/√3, the maximum
         a.pixels[b.index(5, 4)] = [1.0, 0.5, 0.5]; // e = 0.5/√3, half of it
-        a.coverage[b.index(15, 15)] = false;
+        a.alpha[b.index(15, 15)] = 0.0;
         let mut b2 = b.clone();
-        b2.coverage[b.index(15, 15)] = false;
+        b2.alpha[b.index(15, 15)] = 0.0;
         let (h, scale) = error_heatmap(&a, &b2, None).unwrap();
         assert!((scale - 1.0 / 3f64.sqrt()).abs() < 1e-7);
         assert_eq!(h.get(3, 4), [255; 3]);

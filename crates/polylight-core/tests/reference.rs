@@ -8,7 +8,7 @@ use std::sync::Arc;
 use glam::DVec3;
 use polylight_core::brdf::{Brdf, Lambert};
 use polylight_core::camera::Camera;
-use polylight_core::film::PrimaryHits;
+use polylight_core::film::{FilmSettings, PixelFilter, PrimaryHits};
 use polylight_core::geometry::TriangleMesh;
 use polylight_core::integrator::reference::{ReferenceSettings, Visibility, render_per_pixel, render_per_vertex};
 use polylight_core::light::PolygonLight;
@@ -125,7 +125,7 @@ fn exact(x: DVec3, occluder: Option<&[DVec3]>) -> [f64; 3] {
 fn check_against_exact(with_occluder: bool) {
     let s = scene(with_occluder, 16);
     let settings = ReferenceSettings { spp: 256, seed: 7, visibility: Visibility::ToInfinity };
-    let out = render_per_pixel(&s, &settings, &NoProgress).unwrap();
+    let out = render_per_pixel(&s, &settings, &FilmSettings::point(), &NoProgress).unwrap();
     let occ = square_facing_down(0.3, 0.5);
     let cam = s.camera();
     let (mut lit, mut umbra, mut penumbra) = (0, 0, 0);
@@ -133,7 +133,7 @@ fn check_against_exact(with_occluder: bool) {
         for x in 0..16 {
             let i = y * 16 + x;
             let sp = s.geometry().intersect(cam.eye(), cam.pixel_direction(x, y)).unwrap();
-            assert!(out.image.coverage[i]);
+            assert_eq!(out.image.alpha[i], 1.0);
             if sp.position.y.abs() > 1e-9 {
                 continue; // the occluder itself (seen from behind: black)
             }
@@ -214,8 +214,8 @@ fn results_are_bit_identical_for_any_thread_count() {
     let settings = ReferenceSettings { spp: 16, seed: 3, visibility: Visibility::ToLight };
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
-            let px = render_per_pixel(&s, &settings, &NoProgress).unwrap();
-            let hits = PrimaryHits::trace(s.geometry(), s.camera());
+            let px = render_per_pixel(&s, &settings, &FilmSettings::point(), &NoProgress).unwrap();
+            let hits = PrimaryHits::trace(s.geometry(), s.camera(), &FilmSettings::point()).unwrap();
             let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
             (px, pv)
         })
@@ -226,7 +226,7 @@ fn results_are_bit_identical_for_any_thread_count() {
     assert_eq!(bits(&a.0.variance), bits(&b.0.variance));
     assert_eq!(a.1, b.1);
     // A different seed does change the result (the test can fail).
-    let other = render_per_pixel(&s, &ReferenceSettings { seed: 4, ..settings }, &NoProgress).unwrap();
+    let other = render_per_pixel(&s, &ReferenceSettings { seed: 4, ..settings }, &FilmSettings::point(), &NoProgress).unwrap();
     assert_ne!(bits(&a.0.image.pixels), bits(&other.image.pixels));
 }
 
@@ -235,7 +235,7 @@ fn results_are_bit_identical_for_any_thread_count() {
 #[test]
 fn per_vertex_reference_and_image_formation() {
     let s = scene(false, 16);
-    let hits = PrimaryHits::trace(s.geometry(), s.camera());
+    let hits = PrimaryHits::trace(s.geometry(), s.camera(), &FilmSettings::point()).unwrap();
     let settings = ReferenceSettings { spp: 256, seed: 1, visibility: Visibility::ToInfinity };
     let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
     let seen = hits.visible_vertices(s.geometry().triangles(), s.geometry().positions().len());
@@ -274,5 +274,78 @@ fn per_vertex_reference_and_image_formation() {
             }
         }
     }
-    assert_eq!(pv.image.image.coverage.iter().filter(|c| **c).count(), 256);
+    assert_eq!(pv.image.image.alpha.iter().filter(|a| **a == 1.0).count(), 256);
+}
+
+/// Sub-pixel grid of the footprint quadrature: `FOOTPRINT_GRID²` exact
+/// evaluations per pixel (midpoint rule; the exact radiance is continuous,
+/// so its error is far below the MC noise).
+const FOOTPRINT_GRID: usize = 24;
+
+/// With the box filter, the reference converges to the exact integral of
+/// the radiance over each pixel's footprint, not to its value at the pixel
+/// centre: every estimate is within 4σ of the footprint integral, and on
+/// pixels straddling the shadow edge (where centre and footprint differ by
+/// more than the noise) it is closer to the footprint than to the centre
+/// value. Bit-identical for any thread count.
+#[test]
+fn box_filtered_reference_converges_to_the_pixel_footprint_integral() {
+    let width = 16;
+    let s = scene(true, width);
+    let settings = ReferenceSettings { spp: 1024, seed: 11, visibility: Visibility::ToInfinity };
+    let film = FilmSettings { filter: PixelFilter::Box, samples: 1, seed: 0 };
+    let out = render_per_pixel(&s, &settings, &film, &NoProgress).unwrap();
+    let occ = square_facing_down(0.3, 0.5);
+    let cam = s.camera();
+    let at = |x: f64, y: f64| {
+        let sp = s.geometry().intersect(cam.eye(), cam.direction(x, y)).unwrap();
+        if sp.position.y.abs() > 1e-9 { [0.0; 3] } else { exact(sp.position, Some(&occ[..])) }
+    };
+    let (mut edge, mut closer) = (0, 0);
+    for py in 0..width {
+        for px in 0..width {
+            let i = py * width + px;
+            let g = FOOTPRINT_GRID as f64;
+            let mut footprint = [0.0; 3];
+            for b in 0..FOOTPRINT_GRID {
+                for a in 0..FOOTPRINT_GRID {
+                    let v = at(px as f64 + (a as f64 + 0.5) / g, py as f64 + (b as f64 + 0.5) / g);
+                    for c in 0..3 {
+                        footprint[c] += v[c] / (g * g);
+                    }
+                }
+            }
+            let centre = at(px as f64 + 0.5, py as f64 + 0.5);
+            let got = out.image.pixels[i];
+            for c in 0..3 {
+                let sigma = f64::from(out.variance[i][c]).sqrt();
+                let diff = (f64::from(got[c]) - footprint[c]).abs();
+                assert!(
+                    diff <= SIGMAS * sigma + ABS_SLACK + 1e-4 * footprint[c],
+                    "pixel ({px},{py}) channel {c}: {} vs footprint {} ± {sigma} (centre {})",
+                    got[c],
+                    footprint[c],
+                    centre[c]
+                );
+            }
+            // Edge pixels: centre and footprint differ clearly.
+            let sigma = f64::from(out.variance[i][2]).sqrt();
+            if (centre[2] - footprint[2]).abs() > 6.0 * sigma + ABS_SLACK {
+                edge += 1;
+                let g = f64::from(got[2]);
+                if (g - footprint[2]).abs() < (g - centre[2]).abs() {
+                    closer += 1;
+                }
+            }
+        }
+    }
+    assert!(edge >= 6, "the test needs pixels across the shadow edge ({edge})");
+    assert_eq!(closer, edge, "box-filtered pixels must follow the footprint, not the centre");
+    // Deterministic for any thread count.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| render_per_pixel(&s, &settings, &film, &NoProgress).unwrap());
+    assert_eq!(one, out);
 }

@@ -107,6 +107,9 @@ pub enum EngineError {
         #[source]
         source: std::io::Error,
     },
+    /// Invalid film settings.
+    #[error(transparent)]
+    Film(#[from] polylight_core::film::FilmError),
     /// Invalid settings of an engine operation.
     #[error("{0}")]
     Settings(String),

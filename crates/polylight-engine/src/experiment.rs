@@ -13,7 +13,7 @@
 pub mod report;
 
 use crate::{EngineError, FrameStats, Renderer, RendererOptions, VisibilityOutcome};
-use polylight_core::film::Image;
+use polylight_core::film::{FilmSettings, Image};
 use polylight_core::integrator::reference::{
     REFERENCE_VERSION, ReferenceSettings, render_per_pixel, render_per_vertex,
 };
@@ -81,6 +81,9 @@ pub struct PaperSettings {
     /// The visibility precomputation (its `sh_order` is set to the highest
     /// order compared).
     pub visibility: PrecomputeSettings,
+    /// Pixel filter and samples per pixel: the methods' image formation uses
+    /// both, the reference its filter (its samples are its positions).
+    pub film: FilmSettings,
     /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
     pub crop: Option<[usize; 4]>,
     /// Output folder.
@@ -222,6 +225,8 @@ pub struct PaperResults {
     pub frames: usize,
     /// The orders compared.
     pub orders: Vec<usize>,
+    /// Pixel filter and samples per pixel of every image.
+    pub film: FilmSettings,
     /// The references.
     pub reference: ReferenceInfo,
     /// The precomputation.
@@ -296,7 +301,8 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     let scene_text = format!("# Scene rendered by `polylight paper` (from {}).\n{toml}", settings.scene.display());
     let scene_path = settings.out.join("scene.toml");
     write_bytes_atomic(&scene_path, scene_text.as_bytes())?;
-    let options = RendererOptions { cache_dir: Some(settings.out.clone()), ..RendererOptions::default() };
+    let options =
+        RendererOptions { cache_dir: Some(settings.out.clone()), film: settings.film, ..RendererOptions::default() };
     let mut renderer = Renderer::from_desc(desc, &scene_path, &scene_text, options)?;
     let g = renderer.geometry();
     reporter.note(&format!(
@@ -350,7 +356,7 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     for t in renderer.take_table_notes() {
         reporter.note(&t.to_string());
     }
-    renderer.ensure_view();
+    renderer.ensure_view()?;
     Ok(Prepared { renderer, scene_path, scene_text, precompute })
 }
 
@@ -431,6 +437,7 @@ pub fn median(v: &[f64]) -> f64 {
 fn reference(
     prepared: &Prepared,
     settings: &ReferenceSettings,
+    film: &FilmSettings,
     per_vertex: bool,
     out: &Path,
     reporter: &dyn Reporter,
@@ -442,6 +449,7 @@ fn reference(
         .u64("seed", settings.seed)
         .bytes("visibility", format!("{:?}", settings.visibility).as_bytes())
         .bytes("kind", kind.as_bytes())
+        .bytes("film", &serde_json::to_vec(film).expect("serialises"))
         .u64("estimator", u64::from(REFERENCE_VERSION));
     for file in referenced_files(prepared.renderer.desc()) {
         h.file("file", &file).map_err(|source| EngineError::Io { path: file.clone(), source })?;
@@ -460,7 +468,7 @@ fn reference(
     } else {
         let cam = r.scene().camera();
         let bar = reporter.progress("reference", (cam.width() * cam.height()) as u64);
-        render_per_pixel(r.scene(), settings, bar.as_ref())?.image
+        render_per_pixel(r.scene(), settings, film, bar.as_ref())?.image
     };
     let secs = t.elapsed().as_secs_f64();
     let exr = out.join(format!("{kind}.exr"));
@@ -492,7 +500,8 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let mut prepared = prepare(settings, reporter)?;
     let out = &settings.out;
     let ref_settings = ReferenceSettings { spp: settings.spp, ..ReferenceSettings::default() };
-    let (reference_img, ref_secs, ref_cached) = reference(&prepared, &ref_settings, false, out, reporter)?;
+    let (reference_img, ref_secs, ref_cached) =
+        reference(&prepared, &ref_settings, &settings.film, false, out, reporter)?;
     reporter.note(&format!(
         "reference: {} spp per pixel, {ref_secs:.1} s{}",
         settings.spp,
@@ -500,7 +509,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     ));
     let pv_spp = settings.spp * PER_VERTEX_SPP_FACTOR;
     let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
-    let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, true, out, reporter)?;
+    let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, &settings.film, true, out, reporter)?;
     reporter.note(&format!("per-vertex reference: {pv_spp} spp per vertex, {pv_secs:.1} s"));
     let tone = ToneMap::default();
     let mut runs = Vec::new();
@@ -553,6 +562,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         threads,
         frames: settings.frames,
         orders: settings.orders.clone(),
+        film: settings.film,
         reference: ReferenceInfo {
             spp: settings.spp,
             seconds: ref_secs,

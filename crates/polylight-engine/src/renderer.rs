@@ -22,7 +22,7 @@ use crate::EngineError;
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::camera::Camera;
-use polylight_core::film::{Image, PrimaryHits};
+use polylight_core::film::{FilmSettings, Image, PrimaryHits};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
@@ -39,18 +39,21 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Where the renderer keeps its caches and how it projects BRDFs.
+/// Where the renderer keeps its caches, how it projects BRDFs and how it
+/// forms images.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RendererOptions {
     /// Folder of the BRDF table caches (default: the scene file's folder).
     pub cache_dir: Option<PathBuf>,
     /// θo bins of the BRDF tables.
     pub brdf_bins: usize,
+    /// Pixel filter and samples per pixel of the image formation.
+    pub film: FilmSettings,
 }
 
 impl Default for RendererOptions {
     fn default() -> Self {
-        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins }
+        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins, film: FilmSettings::default() }
     }
 }
 
@@ -248,6 +251,26 @@ impl Renderer {
     /// An empty list.
     pub fn set_lights(&mut self, lights: Vec<PolygonLight>) -> Result<(), EngineError> {
         self.scene.set_lights(lights)?;
+        Ok(())
+    }
+
+    /// The image formation's pixel filter and samples.
+    #[must_use]
+    pub fn film(&self) -> &FilmSettings {
+        &self.options.film
+    }
+
+    /// Replaces the pixel filter or samples per pixel: the next frame traces
+    /// new primary hits (the light cache stays valid).
+    ///
+    /// # Errors
+    /// Invalid film settings.
+    pub fn set_film(&mut self, film: FilmSettings) -> Result<(), EngineError> {
+        film.strata()?;
+        if self.options.film != film {
+            self.options.film = film;
+            self.view = None;
+        }
         Ok(())
     }
 
@@ -491,13 +514,16 @@ impl Renderer {
 
     /// Traces the primary hits of the current camera if they are not cached.
     /// Returns the seconds it took (0 when cached).
-    pub fn ensure_view(&mut self) -> f64 {
+    ///
+    /// # Errors
+    /// Invalid film settings.
+    pub fn ensure_view(&mut self) -> Result<f64, EngineError> {
         if self.view.is_some() {
-            return 0.0;
+            return Ok(0.0);
         }
         let t = Instant::now();
         let g = self.scene.geometry();
-        let hits = PrimaryHits::trace(g, self.scene.camera());
+        let hits = PrimaryHits::trace(g, self.scene.camera(), &self.options.film)?;
         let visible = hits
             .visible_vertices(g.triangles(), g.positions().len())
             .iter()
@@ -505,13 +531,16 @@ impl Renderer {
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
             .collect();
         self.view = Some(View { hits, visible });
-        t.elapsed().as_secs_f64()
+        Ok(t.elapsed().as_secs_f64())
     }
 
     /// The points (vertices) the current camera sees, in increasing order.
-    pub fn visible_points(&mut self) -> &[u32] {
-        self.ensure_view();
-        &self.view.as_ref().expect("just traced").visible
+    ///
+    /// # Errors
+    /// Invalid film settings.
+    pub fn visible_points(&mut self) -> Result<&[u32], EngineError> {
+        self.ensure_view()?;
+        Ok(&self.view.as_ref().expect("just traced").visible)
     }
 
     /// Forgets the light cache, so the next frame runs the light step of
@@ -530,7 +559,7 @@ impl Renderer {
     /// Missing precomputed data for the method, an order out of range, or
     /// BRDF table failures.
     pub fn frame(&mut self, method: ShMethod, order: usize) -> Result<FrameStats, EngineError> {
-        let primary_s = self.ensure_view();
+        let primary_s = self.ensure_view()?;
         self.ensure_brdf_tables(order, &NoProgress)?;
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");

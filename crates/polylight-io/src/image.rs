@@ -1,11 +1,11 @@
-//! Image files: linear float RGB OpenEXR with a coverage channel, and
+//! Image files: linear float RGB OpenEXR with an alpha channel, and
 //! tone-mapped sRGB PNG.
 //!
 //! * **EXR** ([`write_exr`], [`read_exr`]): one layer, channels `R G B A` as
 //!   32-bit floats, ZIP-compressed (lossless, so a round trip is
-//!   bit-exact). `A` is the coverage mask: 1 where a primary ray hit
-//!   geometry, 0 on background. Reading accepts any RGB(A) EXR (f16/f32/u32
-//!   samples); without `A` every pixel counts as covered; `A > 0.5` is covered.
+//!   bit-exact). `A` is the alpha: the filter-weighted fraction of a pixel's
+//!   samples that hit geometry (0 on background). Reading accepts any
+//!   RGB(A) EXR (f16/f32/u32 samples); without `A` every pixel has alpha 1.
 //! * **PNG** ([`write_png`], [`write_rgb8_png`], [`read_png_rgb8`]): 8-bit
 //!   sRGB, no alpha. [`write_png`] applies
 //!   [`polylight_core::tonemap::ToneMap`] (exposure scale, clamp, sRGB OETF —
@@ -71,22 +71,22 @@ pub enum ImageError {
 
 fn check_image(path: &Path, img: &Image) -> Result<(), ImageError> {
     let n = img.width * img.height;
-    if img.width == 0 || img.height == 0 || img.pixels.len() != n || img.coverage.len() != n {
+    if img.width == 0 || img.height == 0 || img.pixels.len() != n || img.alpha.len() != n {
         return Err(ImageError::Invalid {
             path: path.to_path_buf(),
             msg: format!(
-                "image is {}×{} but has {} pixels and {} coverage flags",
+                "image is {}×{} but has {} pixels and {} alpha values",
                 img.width,
                 img.height,
                 img.pixels.len(),
-                img.coverage.len()
+                img.alpha.len()
             ),
         });
     }
     Ok(())
 }
 
-/// Writes `img` as a linear float RGBA OpenEXR (`A` = coverage), atomically.
+/// Writes `img` as a linear float RGBA OpenEXR (`A` = alpha), atomically.
 ///
 /// # Errors
 /// An empty or inconsistent image, an encoder failure, or an I/O failure.
@@ -102,7 +102,7 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
         SpecificChannels::rgba(|p: Vec2<usize>| {
             let i = p.y() * w + p.x();
             let [r, g, b] = img.pixels[i];
-            (r, g, b, if img.coverage[i] { 1.0f32 } else { 0.0f32 })
+            (r, g, b, img.alpha[i])
         }),
     );
     let mut buf = std::io::Cursor::new(Vec::new());
@@ -115,7 +115,8 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
 }
 
 /// Reads an RGB(A) OpenEXR (first valid layer, largest resolution level).
-/// Coverage is `A > 0.5`, or everywhere when there is no `A` channel.
+/// Alpha is `A` clamped to `[0, 1]` (0 where it is not a number), or 1
+/// everywhere when there is no `A` channel.
 ///
 /// # Errors
 /// A missing or unreadable file, or one that is not an RGB EXR.
@@ -129,13 +130,13 @@ pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         .rgba_channels(
             |res: Vec2<usize>, _: &RgbaChannels| {
                 let mut img = Image::new(res.width(), res.height());
-                img.coverage.fill(true);
+                img.alpha.fill(1.0);
                 img
             },
             |img: &mut Image, p: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
                 let i = p.y() * img.width + p.x();
                 img.pixels[i] = [r, g, b];
-                img.coverage[i] = a > 0.5;
+                img.alpha[i] = if a.is_nan() { 0.0 } else { a.clamp(0.0, 1.0) };
             },
         )
         .first_valid_layer()
@@ -218,13 +219,13 @@ mod tests {
             // Values spanning many orders of magnitude, plus exact zeros.
             let s = (10.0f64).powf(8.0 * rng.next_f64() - 4.0) as f32;
             img.pixels[i] = [s, s * 0.5, if i % 7 == 0 { 0.0 } else { s * 3.0 }];
-            img.coverage[i] = i % 5 != 0;
+            img.alpha[i] = [0.0, 0.25, 1.0, 1.0, 0.5][i % 5];
         }
         img
     }
 
     #[test]
-    fn exr_round_trip_is_bit_exact_with_coverage() {
+    fn exr_round_trip_is_bit_exact_with_alpha() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.exr");
         let img = test_image(37, 23);
@@ -248,7 +249,7 @@ mod tests {
         exr::prelude::Image::from_layer(layer).write().to_file(&p).unwrap();
         let img = read_exr(&p).unwrap();
         assert_eq!((img.width, img.height), (4, 3));
-        assert!(img.coverage.iter().all(|&c| c));
+        assert!(img.alpha.iter().all(|&a| a == 1.0));
         assert_eq!(img.pixels[img.index(3, 2)], [3.0, 2.0, 0.25]);
     }
 

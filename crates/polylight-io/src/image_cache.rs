@@ -5,7 +5,7 @@
 //!
 //! Payload (little-endian, version [`IMAGE_CACHE_VERSION`]): `width u64,
 //! height u64, seconds f64`, then `width·height` RGB `f32` triples, then
-//! `width·height` coverage bytes (0 or 1).
+//! `width·height` alpha `f32` values.
 
 use crate::cache::{CacheError, read_cache, write_cache};
 use polylight_core::film::Image;
@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub const IMAGE_CACHE_KIND: &[u8; 8] = b"IMAGE\0\0\0";
 
 /// Payload format version.
-pub const IMAGE_CACHE_VERSION: u32 = 1;
+pub const IMAGE_CACHE_VERSION: u32 = 2;
 
 /// Largest image side accepted from a cache file.
 pub const MAX_CACHED_SIDE: usize = 1 << 16;
@@ -41,12 +41,12 @@ pub enum ImageCacheError {
 /// # Errors
 /// If the file cannot be written.
 pub fn write_image_cache(path: &Path, input_hash: &[u8; 32], image: &Image, seconds: f64) -> Result<(), CacheError> {
-    let mut b = Vec::with_capacity(24 + image.pixels.len() * 13);
+    let mut b = Vec::with_capacity(24 + image.pixels.len() * 16);
     b.extend_from_slice(&(image.width as u64).to_le_bytes());
     b.extend_from_slice(&(image.height as u64).to_le_bytes());
     b.extend_from_slice(&seconds.to_le_bytes());
     b.extend_from_slice(bytemuck::cast_slice(&image.pixels));
-    b.extend(image.coverage.iter().map(|&c| u8::from(c)));
+    b.extend_from_slice(bytemuck::cast_slice(&image.alpha));
     write_cache(path, IMAGE_CACHE_KIND, IMAGE_CACHE_VERSION, input_hash, &b)
 }
 
@@ -69,12 +69,15 @@ pub fn read_image_cache(path: &Path, input_hash: &[u8; 32]) -> Result<(Image, f6
     let (w, h) = (w as usize, h as usize);
     let seconds = f64::from_bits(u(2));
     let n = w * h;
-    if data.len() != 24 + n * 13 {
-        return Err(bad(format!("{} bytes for a {w} × {h} image (expected {})", data.len(), 24 + n * 13)));
+    if data.len() != 24 + n * 16 {
+        return Err(bad(format!("{} bytes for a {w} × {h} image (expected {})", data.len(), 24 + n * 16)));
     }
     let pixels: Vec<[f32; 3]> = bytemuck::pod_collect_to_vec(&data[24..24 + 12 * n]);
-    let coverage = data[24 + 12 * n..].iter().map(|&c| c != 0).collect();
-    Ok((Image { width: w, height: h, pixels, coverage }, seconds))
+    let alpha: Vec<f32> = bytemuck::pod_collect_to_vec(&data[24 + 12 * n..]);
+    if let Some(i) = alpha.iter().position(|a| !(0.0..=1.0).contains(a)) {
+        return Err(bad(format!("alpha {} of pixel {i} is outside [0, 1]", alpha[i])));
+    }
+    Ok((Image { width: w, height: h, pixels, alpha }, seconds))
 }
 
 #[cfg(test)]
@@ -87,7 +90,7 @@ mod tests {
         let p = dir.path().join("r.cache");
         let mut img = Image::new(3, 2);
         img.pixels[4] = [1.0, -2.5, 3.25];
-        img.coverage[4] = true;
+        img.alpha[4] = 0.75;
         write_image_cache(&p, &[1; 32], &img, 12.5).unwrap();
         assert_eq!(read_image_cache(&p, &[1; 32]).unwrap(), (img, 12.5));
         assert!(matches!(read_image_cache(&p, &[2; 32]), Err(ImageCacheError::Cache(CacheError::Stale { .. }))));

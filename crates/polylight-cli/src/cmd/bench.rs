@@ -47,7 +47,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let r = &mut prepared.renderer;
         let cam = *r.scene().camera();
         let vertices = r.geometry().positions().len();
-        Ok((rows, r.visible_points().len(), vertices, (cam.width(), cam.height())))
+        Ok((rows, r.visible_points()?.len(), vertices, (cam.width(), cam.height())))
     })?;
     println!("{visible} vertices seen of {vertices}, {w}×{h}, {threads} threads, median of {} frames", settings.frames);
     println!(

@@ -75,10 +75,10 @@ pub fn run(a: CompareArgs) -> Result<()> {
     if !a.exposure.is_finite() {
         anyhow::bail!("--exposure must be a finite number of stops, got {}", a.exposure);
     }
-    if let Some(m) = a.heatmap_max {
-        if !(m.is_finite() && m > 0.0) {
-            anyhow::bail!("--heatmap-max must be a positive number, got {m}");
-        }
+    if let Some(m) = a.heatmap_max
+        && !(m.is_finite() && m > 0.0)
+    {
+        anyhow::bail!("--heatmap-max must be a positive number, got {m}");
     }
     let test = read_exr(&a.test).context("reading the test image")?;
     let reference = read_exr(&a.reference).context("reading the reference image")?;

@@ -1,6 +1,7 @@
 //! `polylight paper`: the paper's experiment as one command (paper §4,
 //! Fig. 2 and Table 1) — a thin shell over `polylight_engine::experiment`.
 
+use crate::choice::FilmArgs;
 use crate::cmd::precompute::VisibilityArgs;
 use crate::progress::Stderr;
 use anyhow::{Result, bail};
@@ -50,6 +51,8 @@ pub struct PaperArgs {
     pub crop: Option<Vec<usize>>,
     #[command(flatten)]
     pub vis: VisibilityArgs,
+    #[command(flatten)]
+    pub film: FilmArgs,
     /// No progress bars.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -77,6 +80,7 @@ impl PaperArgs {
             spp: self.spp.unwrap_or(if q { 16 } else { 256 }),
             frames: self.frames.unwrap_or(if q { 1 } else { 3 }),
             visibility: self.vis.settings(if q { 8 } else { DEFAULT_RESOLUTION }, 0),
+            film: self.film.film(),
             crop,
             out: self.out.clone(),
             command: command.join(" "),

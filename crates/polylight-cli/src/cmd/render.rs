@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::choice::{self, RenderMethod};
+use crate::choice::{self, FilmArgs, RenderMethod};
 use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -33,7 +33,7 @@ pub struct RenderArgs {
     /// Samples per pixel (or per vertex) and per light of the reference: a perfect square.
     #[arg(long, default_value_t = 1024)]
     pub spp: u32,
-    /// Output OpenEXR (linear RGB, alpha = coverage); a PNG is written beside it.
+    /// Output OpenEXR (linear RGB, alpha = filter-weighted coverage); a PNG is written beside it.
     #[arg(short = 'o', long)]
     pub output: PathBuf,
     /// Also write timings and counts as JSON here.
@@ -69,6 +69,8 @@ pub struct RenderArgs {
     /// View bins N_t of the BRDF SH tables (θo discretisation).
     #[arg(long, default_value_t = 90)]
     pub bins: usize,
+    #[command(flatten)]
+    pub film: FilmArgs,
 }
 
 /// `--stats` of a reference render.
@@ -128,7 +130,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
 
 fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t0 = Instant::now();
-    let options = RendererOptions { brdf_bins: args.bins, ..RendererOptions::default() };
+    let film = args.film.film();
+    film.strata().map_err(|e| anyhow::anyhow!("--pixel-samples: {e}"))?;
+    let options = RendererOptions { brdf_bins: args.bins, film, ..RendererOptions::default() };
     let mut renderer =
         Renderer::open(&args.scene, options).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let load_s = t0.elapsed().as_secs_f64();
@@ -211,14 +215,14 @@ fn render_reference(
     let (w, h) = (scene.camera().width(), scene.camera().height());
     let t1 = Instant::now();
     let (image, s): (Image, ReferenceStats) = if args.per_vertex {
-        let hits = PrimaryHits::trace(g, scene.camera());
+        let hits = PrimaryHits::trace(g, scene.camera(), renderer.film())?;
         let seen = hits.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count();
         let bar = Bar::new("vertices", seen as u64, args.quiet);
         let r = render_per_vertex(scene, &hits, &settings, &bar)?;
         (r.image.image, r.image.stats)
     } else {
         let bar = Bar::new("pixels", (w * h) as u64, args.quiet);
-        let r = render_per_pixel(scene, &settings, &bar)?;
+        let r = render_per_pixel(scene, &settings, renderer.film(), &bar)?;
         (r.image, r.stats)
     };
     let render_s = t1.elapsed().as_secs_f64();

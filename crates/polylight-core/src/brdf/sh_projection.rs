@@ -317,7 +317,7 @@ mod tests {
             _ => {
                 let fact = |n: usize| (1..=n).map(|i| i as f64).product::<f64>();
                 let h = l / 2;
-                let sign = if (h - 1) % 2 == 0 { 1.0 } else { -1.0 };
+                let sign = if (h - 1).is_multiple_of(2) { 1.0 } else { -1.0 };
                 sign * fact(l - 2) / (2f64.powi(l as i32) * fact(h - 1) * fact(h + 1))
             }
         }

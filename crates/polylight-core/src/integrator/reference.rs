@@ -36,14 +36,14 @@ use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
 use crate::brdf::Brdf;
-use crate::film::{Image, PrimaryHits, view_direction};
+use crate::film::{FilmSettings, Image, PixelFilter, PrimaryHits, view_direction};
 use crate::progress::Progress;
 use crate::sampling::SphericalPolygonSampler;
 use crate::scene::Scene;
 
 /// Version of the estimator's results: bump whenever a change makes the
 /// same settings give other pixels (caches of reference images key on it).
-pub const REFERENCE_VERSION: u32 = 1;
+pub const REFERENCE_VERSION: u32 = 2;
 
 /// Which geometry blocks a shadow ray.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -167,8 +167,89 @@ pub fn strata(spp: u32) -> Result<u32, ReferenceError> {
     Ok(k)
 }
 
-/// Estimates `L_o` at a point. `origin_for(dir)` gives the (offset) shadow
-/// ray origin for a direction; `key` is the pixel or vertex index.
+/// A surface point ready for light samples: its frame, the view direction
+/// in it, and a sampler per light that reaches it.
+struct Shading<'a> {
+    frame: Frame,
+    wo_local: DVec3,
+    samplers: Vec<Option<SphericalPolygonSampler>>,
+    brdf: &'a dyn Brdf,
+    origin_for: &'a dyn Fn(DVec3) -> DVec3,
+}
+
+impl<'a> Shading<'a> {
+    /// `None` when the point faces away from the viewer or no light reaches it.
+    fn new(
+        scene: &Scene,
+        position: DVec3,
+        normal: DVec3,
+        wo: DVec3,
+        brdf: &'a dyn Brdf,
+        origin_for: &'a dyn Fn(DVec3) -> DVec3,
+    ) -> Option<Self> {
+        let frame = Frame::from_normal(normal);
+        let wo_local = frame.to_local(wo);
+        if wo_local.z <= 0.0 {
+            return None;
+        }
+        let samplers: Vec<Option<SphericalPolygonSampler>> = scene
+            .lights()
+            .iter()
+            .map(|l| if l.illuminates(position) { SphericalPolygonSampler::new(l.vertices(), position) } else { None })
+            .collect();
+        if samplers.iter().all(Option::is_none) {
+            return None;
+        }
+        Some(Self { frame, wo_local, samplers, brdf, origin_for })
+    }
+
+    /// Sample `s` of `strata²` (stratum `(s mod k, s div k)` of the light
+    /// samples): one direction per light, jittered by the stream of
+    /// `(key, s, seed)`; the radiance estimate and the shadow rays cast.
+    fn sample(&self, scene: &Scene, key: u64, s: u32, strata: u32, settings: &ReferenceSettings) -> ([f64; 3], u64) {
+        let mut rng = Pcg32::from_key(&[key, u64::from(s), settings.seed]);
+        let inv_k = 1.0 / f64::from(strata);
+        let (i, j) = (f64::from(s % strata), f64::from(s / strata));
+        let mut x = [0.0_f64; 3];
+        let mut rays = 0;
+        for (light, sampler) in scene.lights().iter().zip(&self.samplers) {
+            let u = [(i + rng.next_f64()) * inv_k, (j + rng.next_f64()) * inv_k];
+            let Some(sampler) = sampler else { continue };
+            let Some(ls) = sampler.sample(u) else {
+                continue;
+            };
+            if ls.pdf_sa.is_nan() || ls.pdf_sa <= 0.0 {
+                continue;
+            }
+            let wi_local = self.frame.to_local(ls.direction);
+            if wi_local.z <= 0.0 {
+                continue;
+            }
+            let f = self.brdf.eval(self.wo_local, wi_local);
+            if f.iter().all(|c| *c == 0.0) {
+                continue;
+            }
+            let t_max = match settings.visibility {
+                Visibility::ToInfinity => f64::INFINITY,
+                Visibility::ToLight => ls.distance,
+            };
+            rays += 1;
+            if scene.geometry().occluded((self.origin_for)(ls.direction), ls.direction, t_max) {
+                continue;
+            }
+            let w = wi_local.z / ls.pdf_sa;
+            let le = light.radiance();
+            for c in 0..3 {
+                x[c] += le[c] * f[c] * w;
+            }
+        }
+        (x, rays)
+    }
+}
+
+/// Estimates `L_o` at a point with `strata²` stratified light samples.
+/// `origin_for(dir)` gives the (offset) shadow ray origin for a direction;
+/// `key` is the pixel or vertex index.
 #[must_use]
 pub fn estimate(
     scene: &Scene,
@@ -181,60 +262,15 @@ pub fn estimate(
     strata: u32,
     settings: &ReferenceSettings,
 ) -> Estimate {
-    let frame = Frame::from_normal(normal);
-    let wo_local = frame.to_local(wo);
     let mut est = Estimate::default();
-    if wo_local.z <= 0.0 {
-        return est;
-    }
-    let samplers: Vec<Option<SphericalPolygonSampler>> = scene
-        .lights()
-        .iter()
-        .map(|l| if l.illuminates(position) { SphericalPolygonSampler::new(l.vertices(), position) } else { None })
-        .collect();
-    if samplers.iter().all(Option::is_none) {
-        return est;
-    }
+    let Some(point) = Shading::new(scene, position, normal, wo, brdf, origin_for) else { return est };
     let n = strata * strata;
-    let inv_k = 1.0 / f64::from(strata);
     // Welford's online mean and M2 (sum of squared deviations).
     let mut mean = [0.0_f64; 3];
     let mut m2 = [0.0_f64; 3];
     for s in 0..n {
-        let mut rng = Pcg32::from_key(&[key, u64::from(s), settings.seed]);
-        let (i, j) = (f64::from(s % strata), f64::from(s / strata));
-        let mut x = [0.0_f64; 3];
-        for (light, sampler) in scene.lights().iter().zip(&samplers) {
-            let u = [(i + rng.next_f64()) * inv_k, (j + rng.next_f64()) * inv_k];
-            let Some(sampler) = sampler else { continue };
-            let Some(ls) = sampler.sample(u) else {
-                continue;
-            };
-            if ls.pdf_sa.is_nan() || ls.pdf_sa <= 0.0 {
-                continue;
-            }
-            let wi_local = frame.to_local(ls.direction);
-            if wi_local.z <= 0.0 {
-                continue;
-            }
-            let f = brdf.eval(wo_local, wi_local);
-            if f.iter().all(|c| *c == 0.0) {
-                continue;
-            }
-            let t_max = match settings.visibility {
-                Visibility::ToInfinity => f64::INFINITY,
-                Visibility::ToLight => ls.distance,
-            };
-            est.shadow_rays += 1;
-            if scene.geometry().occluded(origin_for(ls.direction), ls.direction, t_max) {
-                continue;
-            }
-            let w = wi_local.z / ls.pdf_sa;
-            let le = light.radiance();
-            for c in 0..3 {
-                x[c] += le[c] * f[c] * w;
-            }
-        }
+        let (x, rays) = point.sample(scene, key, s, strata, settings);
+        est.shadow_rays += rays;
         let count = f64::from(s + 1);
         for c in 0..3 {
             let d = x[c] - mean[c];
@@ -250,39 +286,99 @@ pub fn estimate(
     est
 }
 
-/// Per-pixel reference: the primary ray through each pixel centre, then
-/// [`estimate`] at the hit. Runs on the current rayon pool.
+/// One pixel of the filtered reference: `k²` samples, sample `s` in light
+/// stratum `s` and in pixel stratum `perm[s]` (a per-pixel shuffle, so the
+/// two stratifications are independent), each with its own primary ray; the
+/// filter-weighted mean, its variance (delta method), the alpha and the
+/// shadow rays.
+fn filtered_pixel(
+    scene: &Scene,
+    film: &FilmSettings,
+    pixel: (usize, usize),
+    k: u32,
+    settings: &ReferenceSettings,
+) -> (Estimate, f32) {
+    let cam = scene.camera();
+    let g = scene.geometry();
+    let i = (pixel.1 * cam.width() + pixel.0) as u64;
+    let n = k * k;
+    let mut perm: Vec<u32> = (0..n).collect();
+    let mut rng = Pcg32::from_key(&[i, settings.seed, PIXEL_PERMUTATION_STREAM]);
+    for a in (1..perm.len()).rev() {
+        let b = (rng.next_f64() * (a + 1) as f64) as usize;
+        perm.swap(a, b.min(a));
+    }
+    let mut values = Vec::with_capacity(n as usize);
+    let (mut wsum, mut hit_w, mut rays) = (0.0, 0.0, 0u64);
+    for s in 0..n {
+        let ([dx, dy], w) = film.sample(k, i, s, perm[s as usize]);
+        wsum += w;
+        let d = cam.direction(pixel.0 as f64 + 0.5 + dx, pixel.1 as f64 + 0.5 + dy);
+        let Some(sp) = g.intersect(cam.eye(), d) else {
+            values.push((w, [0.0; 3]));
+            continue;
+        };
+        hit_w += w;
+        let brdf = scene.materials()[sp.material as usize].brdf.as_ref();
+        let origin_for = |dir: DVec3| g.surface_ray_origin(&sp, dir);
+        let x = Shading::new(scene, sp.position, sp.normal, -d, brdf, &origin_for).map_or([0.0; 3], |p| {
+            let (x, r) = p.sample(scene, i, s, k, settings);
+            rays += r;
+            x
+        });
+        values.push((w, x));
+    }
+    let mut est = Estimate { shadow_rays: rays, ..Estimate::default() };
+    if wsum > 0.0 {
+        for c in 0..3 {
+            let mean = values.iter().map(|(w, x)| w * x[c]).sum::<f64>() / wsum;
+            est.mean[c] = mean;
+            est.variance_of_mean[c] =
+                values.iter().map(|(w, x)| (w * (x[c] - mean)).powi(2)).sum::<f64>() / (wsum * wsum);
+        }
+    }
+    (est, if wsum > 0.0 { (hit_w / wsum) as f32 } else { 0.0 })
+}
+
+/// Key component of the per-pixel shuffle of pixel strata.
+const PIXEL_PERMUTATION_STREAM: u64 = 0x5045_524d; // "PERM"
+
+/// Per-pixel reference over the film's pixel filter: with
+/// [`PixelFilter::Point`] the primary ray through each pixel centre and
+/// [`estimate`] at the hit; otherwise every sample of `settings.spp` has its
+/// own sub-pixel position (stratified over the filter's support jointly with
+/// the light samples) and primary ray, and the pixel is their filter-weighted
+/// mean (`film.samples` is not used: the reference's samples are its
+/// positions). Runs on the current rayon pool; bit-identical for any thread
+/// count.
 ///
 /// # Errors
 /// Invalid settings.
 pub fn render_per_pixel(
     scene: &Scene,
     settings: &ReferenceSettings,
+    film: &FilmSettings,
     progress: &dyn Progress,
 ) -> Result<ReferenceImage, ReferenceError> {
     let k = strata(settings.spp)?;
     let cam = scene.camera();
     let (w, h) = (cam.width(), cam.height());
-    let rows: Vec<Vec<Option<Estimate>>> = (0..h)
+    let rows: Vec<Vec<Option<(Estimate, f32)>>> = (0..h)
         .into_par_iter()
         .map(|y| {
             let row = (0..w)
                 .map(|x| {
+                    if film.filter != PixelFilter::Point {
+                        return Some(filtered_pixel(scene, film, (x, y), k, settings));
+                    }
                     let d = cam.pixel_direction(x, y);
-                    let sp = scene.geometry().intersect(cam.eye(), d)?;
+                    let g = scene.geometry();
+                    let sp = g.intersect(cam.eye(), d)?;
                     let brdf = scene.materials()[sp.material as usize].brdf.as_ref();
-                    let origin_for = |dir: DVec3| scene.geometry().surface_ray_origin(&sp, dir);
-                    Some(estimate(
-                        scene,
-                        sp.position,
-                        sp.normal,
-                        -d,
-                        brdf,
-                        &origin_for,
-                        (y * w + x) as u64,
-                        k,
-                        settings,
-                    ))
+                    let origin_for = |dir: DVec3| g.surface_ray_origin(&sp, dir);
+                    let e =
+                        estimate(scene, sp.position, sp.normal, -d, brdf, &origin_for, (y * w + x) as u64, k, settings);
+                    Some((e, 1.0))
                 })
                 .collect();
             progress.inc(w as u64);
@@ -291,13 +387,14 @@ pub fn render_per_pixel(
         .collect();
     let mut image = Image::new(w, h);
     let mut variance = vec![[0.0_f32; 3]; w * h];
-    let mut stats = ReferenceStats { primary_rays: (w * h) as u64, ..ReferenceStats::default() };
+    let primary = if film.filter == PixelFilter::Point { 1 } else { u64::from(settings.spp) };
+    let mut stats = ReferenceStats { primary_rays: (w * h) as u64 * primary, ..ReferenceStats::default() };
     for (i, e) in rows.into_iter().flatten().enumerate() {
-        if let Some(e) = e {
+        if let Some((e, alpha)) = e {
             image.pixels[i] = e.mean.map(|v| v as f32);
-            image.coverage[i] = true;
+            image.alpha[i] = alpha;
             variance[i] = e.variance_of_mean.map(|v| v as f32);
-            stats.shaded_points += 1;
+            stats.shaded_points += u64::from(alpha > 0.0);
             stats.shadow_rays += e.shadow_rays;
         }
     }
@@ -343,7 +440,7 @@ pub fn render_per_vertex(
     let radiance_f32: Vec<[f32; 3]> = vertex_radiance.iter().map(|l| l.map(|v| v as f32)).collect();
     let image = hits.gather(g.triangles(), &radiance_f32);
     let stats = ReferenceStats {
-        primary_rays: (hits.width() * hits.height()) as u64,
+        primary_rays: hits.hits().len() as u64,
         shaded_points: seen.iter().filter(|s| **s).count() as u64,
         shadow_rays: estimates.iter().map(|e| e.shadow_rays).sum(),
     };

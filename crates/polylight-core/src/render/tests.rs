@@ -282,7 +282,7 @@ fn bspvt_matches_per_vertex_monte_carlo() {
     let order = 16;
     let tables = vec![lambert_table(order)];
     let pre = precomputed(&sc, CandidateMode::Exact, 32, 0);
-    let hits = PrimaryHits::trace(sc.geometry(), sc.camera());
+    let hits = PrimaryHits::trace(sc.geometry(), sc.camera(), &crate::film::FilmSettings::point()).unwrap();
     let settings = ReferenceSettings { spp: 4096, ..ReferenceSettings::default() };
     let mc = render_per_vertex(&sc, &hits, &settings, &NoProgress).unwrap();
     let vertices: Vec<u32> = (0..81u32).filter(|&v| mc.vertex_radiance[v as usize][0] > 0.0).collect();

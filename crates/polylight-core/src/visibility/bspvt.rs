@@ -369,7 +369,7 @@ impl Bspvt {
     /// A description of the first inconsistency (link or root out of range,
     /// a node reachable twice, a non-finite value).
     pub fn from_parts(nodes: Vec<PlaneNode>, roots: Vec<u32>) -> Result<Self, String> {
-        if roots.len() % 6 != 0 {
+        if !roots.len().is_multiple_of(6) {
             return Err(format!("{} roots is not a multiple of 6", roots.len()));
         }
         validate_nodes(&nodes).map_err(|e| e.to_string())?;

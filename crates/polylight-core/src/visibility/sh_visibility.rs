@@ -30,7 +30,7 @@ impl ShVisibility {
         if !(1..=MAX_SH_VISIBILITY_ORDER).contains(&order) {
             return Err(format!("SH visibility order {order} outside 1..={MAX_SH_VISIBILITY_ORDER}"));
         }
-        if coeffs.len() % (order * order) != 0 {
+        if !coeffs.len().is_multiple_of(order * order) {
             return Err(format!("{} coefficients is not a multiple of {}", coeffs.len(), order * order));
         }
         Ok(Self { order, coeffs })

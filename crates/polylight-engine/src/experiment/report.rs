@@ -72,8 +72,15 @@ pub fn markdown(results: &PaperResults) -> String {
     let _ = writeln!(r, "Command: `{}`; {} threads.\n", results.command, results.threads);
     let _ = writeln!(
         r,
-        "Scene `{}`: {} vertices ({} seen by the camera), {} triangles, {}×{} pixels.\n",
-        results.scene, results.vertices, results.visible_vertices, results.triangles, results.width, results.height
+        "Scene `{}`: {} vertices ({} seen by the camera), {} triangles, {}×{} pixels; pixel filter `{}`, {} samples per pixel for the per-vertex methods' image formation (the reference places each of its samples at its own sub-pixel position).\n",
+        results.scene,
+        results.vertices,
+        results.visible_vertices,
+        results.triangles,
+        results.width,
+        results.height,
+        results.film.filter.name(),
+        results.film.samples
     );
     let _ = writeln!(r, "**BRDFs:**");
     for n in &results.materials {
@@ -269,6 +276,7 @@ mod tests {
             threads: 2,
             frames: 3,
             orders: vec![4, 8, 16],
+            film: polylight_core::film::FilmSettings::default(),
             reference: ReferenceInfo {
                 spp: 256,
                 seconds: 20.0,
