@@ -27,5 +27,6 @@ pub mod progress;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod shading;
 pub mod tonemap;
 pub mod visibility;

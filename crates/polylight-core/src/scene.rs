@@ -190,6 +190,18 @@ impl Geometry {
         &self.vertex_material
     }
 
+    /// Longest edge of the triangles around vertex `v` (its ray offset).
+    #[must_use]
+    pub fn vertex_extent(&self, v: usize) -> f64 {
+        self.vertex_extent[v]
+    }
+
+    /// Longest edge of triangle `t`.
+    #[must_use]
+    pub fn triangle_extent(&self, t: usize) -> f64 {
+        triangle_extent(&self.positions, self.triangles[t])
+    }
+
     /// Number of materials the geometry refers to.
     #[must_use]
     pub fn material_count(&self) -> usize {

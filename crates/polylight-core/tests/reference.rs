@@ -226,7 +226,8 @@ fn results_are_bit_identical_for_any_thread_count() {
     assert_eq!(bits(&a.0.variance), bits(&b.0.variance));
     assert_eq!(a.1, b.1);
     // A different seed does change the result (the test can fail).
-    let other = render_per_pixel(&s, &ReferenceSettings { seed: 4, ..settings }, &FilmSettings::point(), &NoProgress).unwrap();
+    let other =
+        render_per_pixel(&s, &ReferenceSettings { seed: 4, ..settings }, &FilmSettings::point(), &NoProgress).unwrap();
     assert_ne!(bits(&a.0.image.pixels), bits(&other.image.pixels));
 }
 
