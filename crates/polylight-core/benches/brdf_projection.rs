@@ -1,6 +1,6 @@
-//! Criterion benchmark of the BRDF SH projection (issue 3): a MERL-layout
+//! Criterion benchmark of the BRDF SH projection (`docs/method.md` §4): a MERL-layout
 //! table (tabulated from the fruitwood-241 Ngan fit, so no data file is
-//! needed) projected at n = 16 with 90 view bins and the default §5.4 grid
+//! needed) projected at n = 16 with 90 view bins and the default grid of `docs/method.md` §4.2
 //! (N_θ = 256, N_φ = 512), nearest and trilinear lookups.
 //! `cargo bench -p polylight-core --bench brdf_projection`
 //! The end-to-end load + project time of a real file is printed by

@@ -1,7 +1,7 @@
 //! Shadow-ray throughput on the Stanford dragon (res2, 202k triangles) on a
 //! floor, as in the MC reference: rays from random surface vertices (offset
 //! origins) towards random points of a quad light, any-hit occlusion to
-//! infinity and to the light, on a 2-thread pool (issue target ≥ 4 Mrays/s);
+//! infinity and to the light, on a 2-thread pool (target ≥ 4 Mrays/s; results in `README.md`);
 //! the same restricted to rays above the vertex's tangent plane (`d·n > 0`:
 //! the only ones the MC reference and the visibility precompute cast — the
 //! others start into the surface and run through the dragon's inside); and

@@ -269,7 +269,7 @@ pub struct Accel {
 const SCALED_DIAGONAL: f64 = 1048576.0;
 
 impl Accel {
-    /// Builds the BVH ([`Bvh::build`]: obvhs "medium" PLOC preset, no
+    /// Builds the BVH ([`Bvh::build`]: obvhs "slow" PLOC preset, no
     /// spatial splits, collapsed to 8-wide nodes).
     ///
     /// # Panics

@@ -1,7 +1,7 @@
 //! # polylight-core
 //!
-//! The renderer's domain layer, free of file formats. Stages are types
-//! (style guide §3.5): `SceneDesc` (in `polylight-io`) → [`scene::Scene`] →
+//! The renderer's domain layer, free of file formats. Stages are types:
+//! `SceneDesc` (in `polylight-io`) → [`scene::Scene`] →
 //! precomputed visibility and BRDF tables → film.
 //!
 //! * [`brdf`] — the `Brdf` trait, analytic and measured models, SH projection.

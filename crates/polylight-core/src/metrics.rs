@@ -7,8 +7,8 @@
 //! method covers and the other does not is a genuine difference; for images
 //! of the same camera and geometry both masks agree), `N = |P|`, and
 //! `a_{p,c}`, `b_{p,c}` the test and reference values of channel `c ∈ {R,G,B}`.
-//! Sums run over the `3N` values (`algorithms.md` §6: "linear RGB over
-//! covered pixels, and report both" linear and tone-mapped):
+//! Sums run over the `3N` values, in linear RGB and again after the tone map
+//! (the paper does not say which it used; `docs/method.md` §7.6):
 //!
 //! * `MSE = Σ (a − b)² / (3N)`, `RMSE = √MSE`;
 //! * relative RMSE `= √(Σ (a − b)²) / √(Σ b²)` (= RMSE / RMS of the

@@ -1,5 +1,5 @@
 //! Solid-angle sampling of planar convex polygons seen from a point, for the
-//! Monte Carlo reference (`algorithms.md` §6): spherical rectangles
+//! Monte Carlo reference (`docs/method.md` §7): spherical rectangles
 //! [Ureña et al. 2013], spherical triangles [Arvo 1995].
 //!
 //! # Algorithm
@@ -10,16 +10,16 @@
 //!
 //! * **Rectangle** — four vertices with a right angle at every corner (within
 //!   [`RECTANGLE_TOLERANCE`]): the area-preserving parametrisation of Ureña,
-//!   Fajardo & King (CGF 32(4), 2013; §6 listing). Exactly uniform in solid
+//!   Fajardo & King (CGF 32(4), 2013; `docs/method.md` §7.2). Exactly uniform in solid
 //!   angle, pdf `1/Ω`.
 //! * **Triangles** — any other convex polygon: the fan `(w_0, w_k, w_{k+1})`,
 //!   a triangle chosen with probability `Ω_k/Ω` by `u_0` (which is then
 //!   rescaled to `[0,1)` and reused), sampled by Arvo's (SIGGRAPH 1995)
-//!   stratified spherical-triangle map (§6 listing, Arvo's original form with
+//!   stratified spherical-triangle map (`docs/method.md` §7.3, Arvo's original form with
 //!   the sub-area `Â = u_0 Ω_k` taken from the accurate Van Oosterom–Strackee
 //!   area). Overall pdf `1/Ω`.
 //! * **Area** — uniform sampling of the planar polygon by area, converted to
-//!   solid angle: pdf `r²/(|cos θ_l| A)` (§6, last paragraph). Used when the
+//!   solid angle: pdf `r²/(|cos θ_l| A)` (`docs/method.md` §7.4). Used when the
 //!   solid angle is below [`MIN_SOLID_ANGLE_SAMPLING`] (the spherical maps
 //!   lose relative accuracy like `ε/Ω`, while the area pdf is then almost
 //!   constant over the light) or above [`MAX_SOLID_ANGLE_SAMPLING`] (a fan
@@ -98,7 +98,7 @@ pub enum SamplingStrategy {
     Area,
 }
 
-/// Ureña et al. 2013 precomputation (§6 listing), in the local frame
+/// Ureña et al. 2013 precomputation (`docs/method.md` §7.2), in the local frame
 /// `(x̂, ŷ, ẑ)` with the origin at the shading point and the rectangle in the
 /// plane `z = z0 < 0`.
 #[derive(Debug, Clone, Copy)]
@@ -298,7 +298,7 @@ impl SphericalPolygonSampler {
     }
 
     /// Total solid angle subtended (sr), by the Van Oosterom–Strackee fan
-    /// (`algorithms.md` §3.1.1).
+    /// (`docs/method.md` §3.2).
     #[must_use]
     pub fn solid_angle(&self) -> f64 {
         self.omega
@@ -460,7 +460,7 @@ fn is_rectangle(v: &[DVec3]) -> bool {
 }
 
 impl SphRect {
-    /// Ureña et al. 2013, §6 listing: corner `s`, edges `ex ⟂ ey`, origin `o`.
+    /// Ureña et al. 2013 (`docs/method.md` §7.2): corner `s`, edges `ex ⟂ ey`, origin `o`.
     fn new(s: DVec3, ex: DVec3, ey: DVec3, o: DVec3) -> Option<Self> {
         let (ex_len, ey_len) = (ex.length(), ey.length());
         let x_hat = ex / ex_len;
@@ -551,12 +551,12 @@ impl SphTri {
         if !positive_finite(area) || n_ab == DVec3::ZERO || n_ca == DVec3::ZERO || c_perp == DVec3::ZERO {
             return None;
         }
-        // Interior angle at a: between the planes (a,b) and (a,c), §6: α = ∠(n_ab, −n_ca).
+        // Interior angle at a: between the planes (a,b) and (a,c), α = ∠(n_ab, −n_ca).
         let alpha = polylight_math::robust::angle_between(n_ab, -n_ca);
         Some(Self { a, b, c, area, cos_alpha: alpha.cos(), sin_alpha: alpha.sin(), cos_c: a.dot(b), c_perp })
     }
 
-    /// Arvo 1995 (§6, Arvo's original form): `Â = u0·A; s = sin(Â−α);
+    /// Arvo 1995 (Arvo's original form, `docs/method.md` §7.3): `Â = u0·A; s = sin(Â−α);
     /// t = cos(Â−α); u = t − cos α; v = s + sin α cos c;
     /// q = ((v t − u s) cos α − v)/((v s + u t) sin α)`; then
     /// `Ĉ = q a + √(1−q²) c⊥` and the point at `z = 1 − u1(1 − Ĉ·b)` on the arc `b → Ĉ`.

@@ -1,4 +1,4 @@
-//! The Monte Carlo reference against exact values (`algorithms.md` §3.5, §6):
+//! The Monte Carlo reference against exact values (`docs/method.md` §3.4, §7):
 //! a Lambertian plane under a quad light, with and without a planar
 //! occluder, computed independently by polygon clipping and Lambert's edge
 //! formula; thread-count determinism; the per-vertex image formation.
@@ -75,7 +75,7 @@ fn scene(with_occluder: bool, width: usize) -> Scene {
 
 /// `E = ∫_Q max(0, n·ω) dω` for a spherical polygon `Q`: clip to the horizon
 /// of `n`, then Lambert's edge formula `½ Σ_e (u_e·n) γ_e` with inward edge
-/// normals `u_e` of the CCW-outside polygon (§3.5).
+/// normals `u_e` of the CCW-outside polygon (`docs/method.md` §3.4).
 fn irradiance_factor(q: &SphericalPolygon, n: DVec3) -> f64 {
     let Some(c) = q.clip(n) else { return 0.0 };
     let v = c.vertices();

@@ -194,7 +194,7 @@ mod tests {
         let (t2, o2) = load_or_project(&p, BrdfSource::Analytic(&a), &a, settings(), &NoProgress).unwrap();
         assert_eq!(o2, CacheOutcome::Hit);
         assert_eq!(t1, t2);
-        // A decoded table equals a fresh projection (lobe weights included).
+        // A decoded table equals a fresh projection.
         let fresh = BrdfShTable::project(&a, settings(), &NoProgress).unwrap();
         assert_eq!(t2, fresh);
 

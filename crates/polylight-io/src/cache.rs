@@ -1,4 +1,4 @@
-//! Versioned, hash-keyed cache files (style guide §3.5 item 11).
+//! Versioned, hash-keyed cache files: a stale or foreign cache is rejected, never silently used.
 //!
 //! Layout (little-endian):
 //!

@@ -1,4 +1,4 @@
-//! MERL BRDF files (`algorithms.md` §7; Matusik et al. 2003, reader
+//! MERL BRDF files (`docs/method.md` §8.1; Matusik et al. 2003, reader
 //! `BRDFRead.cpp`): `.binary`, or gzip-compressed `.binary.gz` (detected by
 //! the gzip magic bytes, whatever the name).
 //!

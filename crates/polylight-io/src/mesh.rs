@@ -599,7 +599,8 @@ mod tests {
         assert!(e.contains("x.stl"), "{e}");
     }
 
-    /// The shared dragon, if present: counts from `../shared/data/README.md`.
+    /// The Stanford dragon res4 from the optional data folder `../shared/data`
+    /// (skipped when absent): 5,205 vertices and 11,102 triangles.
     #[test]
     fn dragon_res4_if_available() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/meshes/dragon_vrip_res4.ply.gz");

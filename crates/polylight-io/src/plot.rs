@@ -40,7 +40,9 @@
 //! let series = |data: &[(&str, [f64; 3])]| -> Vec<Series> {
 //!     data.iter()
 //!         .enumerate()
-//!         .map(|(k, (name, v))| Series::new(name, PALETTE[k], orders.iter().copied().zip(v.iter().copied()).collect()))
+//!         .map(|(k, (name, v))| {
+//!             Series::new(name, PALETTE[k], orders.iter().copied().zip(v.iter().copied()).collect())
+//!         })
 //!         .collect()
 //! };
 //! let n_axis = Axis::linear("SH order n", "").with_ticks_at(&orders);

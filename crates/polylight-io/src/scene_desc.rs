@@ -1,5 +1,5 @@
 //! The TOML scene description (`SceneDesc`) and its validation into a
-//! [`Scene`] (style guide §3.5/§3.6: description → scene).
+//! [`Scene`] (the first stage: description → scene).
 //!
 //! ```toml
 //! [camera]                      # pinhole, look-at

@@ -1,4 +1,4 @@
-//! Criterion benchmark of the analytic SH polygon integral (issue: foundation).
+//! Criterion benchmark of the analytic SH polygon integral (`docs/method.md` §3; targets and results in `README.md`).
 //! `cargo bench -p polylight-math --bench sh_polygon`
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};

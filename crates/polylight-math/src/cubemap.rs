@@ -1,5 +1,5 @@
 //! Cube-map faces in the OpenGL convention, exactly as kiwasaki/bspvt uses
-//! them (`algorithms.md` §0): a face point `(x, y) ∈ [−1, 1]²` maps to the
+//! them (`docs/method.md` §1.4): a face point `(x, y) ∈ [−1, 1]²` maps to the
 //! unnormalised direction `d = x·U_f + y·V_f + W_f`.
 //!
 //! Every face is left-handed (`U × V = −W`), so a polygon that is CCW in face
@@ -69,7 +69,7 @@ pub fn texel_center(i: usize, r: usize) -> f64 {
 }
 
 /// Solid angle of the texel centred at `(x, y)` at resolution `r` by the
-/// midpoint rule, `(2/r)² (1 + x² + y²)^{−3/2}` (§0).
+/// midpoint rule, `(2/r)² (1 + x² + y²)^{−3/2}` (`docs/method.md` §1.4).
 #[inline]
 #[must_use]
 pub fn texel_solid_angle_midpoint(x: f64, y: f64, r: usize) -> f64 {
@@ -98,7 +98,7 @@ mod tests {
 
     #[test]
     fn face_tables_match_the_spec() {
-        // omega(x, y) column of §0.
+        // omega(x, y) of each face, written out from the table of `docs/method.md` §1.4.
         let (x, y) = (0.3, -0.7);
         let want = [
             DVec3::new(-1.0, -y, x),

@@ -1,10 +1,10 @@
 //! Orthonormal frames. Local frames have `z` = the surface normal; `to_local`
-//! maps world directions to `(t·ω, b·ω, n·ω)` (`algorithms.md` §0).
+//! maps world directions to `(t·ω, b·ω, n·ω)` (`docs/method.md` §1.1).
 
 use glam::DVec3;
 
 /// Below this length of `ωo − n(n·ωo)` the view-aligned tangent is undefined
-/// (normal viewing, §0 / §10 "ωo ≈ n"); the fixed ONB of `n` is used instead,
+/// (normal viewing, `docs/method.md` §1.1); the fixed ONB of `n` is used instead,
 /// which an isotropic BRDF cannot tell apart.
 pub const VIEW_TANGENT_EPSILON: f64 = 1e-7;
 
@@ -32,7 +32,7 @@ impl Frame {
         Self { t, b: bt, n }
     }
 
-    /// The view-aligned frame of §0: `t = normalize(ωo − n(n·ωo))`, so that
+    /// The view-aligned frame (`docs/method.md` §1.1): `t = normalize(ωo − n(n·ωo))`, so that
     /// `ωo` has local coordinates `(sin θo, 0, cos θo)` (φo = 0).
     #[must_use]
     pub fn view_aligned(n: DVec3, wo: DVec3) -> Self {

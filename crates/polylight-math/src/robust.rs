@@ -1,5 +1,5 @@
 //! Robust scalar and vector helpers, used everywhere instead of re-deriving
-//! clamps inline (style guide §3.4 item 9).
+//! clamps inline.
 
 use glam::DVec3;
 

@@ -86,7 +86,7 @@ impl Complex {
 
 /// Unpolarised Fresnel reflectance `(|r_s|² + |r_p|²)/2` of an interface to
 /// the complex index `eta` for the incidence cosine `c` (Snell's law with a
-/// complex refraction cosine; Born & Wolf §13.2).
+/// complex refraction cosine; Born & Wolf sec. 13.2).
 fn conductor_reflectance(c: f64, eta: Complex) -> f64 {
     let sin2 = 1.0 - c * c;
     let eta2 = eta.mul(eta);

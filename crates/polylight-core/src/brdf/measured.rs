@@ -1,4 +1,4 @@
-//! Tabulated MERL BRDFs (`algorithms.md` §7; Matusik et al. 2003, reference
+//! Tabulated MERL BRDFs (`docs/method.md` §8; Matusik et al. 2003, reference
 //! reader `BRDFRead.cpp`).
 //!
 //! The table holds `90 × 90 × 180` samples per channel over the Rusinkiewicz
@@ -76,7 +76,7 @@ pub enum MerlTableError {
 
 /// Rusinkiewicz half/difference angles `(θh, θd, φd)` of a direction pair in
 /// the local frame, exactly as `std_coords_to_half_diff_coords` of the
-/// reference reader (§7): `h = normalize(wi + wo)`, and the difference vector
+/// reference reader (`docs/method.md` §8.3): `h = normalize(wi + wo)`, and the difference vector
 /// is `wi` rotated by `−φh` about z, then by `−θh` about y. φd ∈ (−π, π].
 #[must_use]
 pub fn half_diff_angles(wi: DVec3, wo: DVec3) -> (f64, f64, f64) {
@@ -341,7 +341,7 @@ mod tests {
             let (a, b) = half_diff_to_directions(th, td, pd);
             assert!((a.dot(b) - wi.dot(wo)).abs() < 1e-12);
             assert!((a.z - wi.z).abs() < 1e-12 && (b.z - wo.z).abs() < 1e-12);
-            // θd from ωo gives the same value (dj_brdf issue #1).
+            // θd from ωo gives the same value (noted in github.com/jdupuy/dj_brdf, issue #1).
             let (th2, td2, pd2) = half_diff_angles(wo, wi);
             assert!((th - th2).abs() < 1e-12 && (td - td2).abs() < 1e-12);
             let dp = (pd - pd2).rem_euclid(PI);

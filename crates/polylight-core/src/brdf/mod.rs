@@ -7,12 +7,11 @@
 //!   Smith shadowing and a Schlick or conductor Fresnel term.
 //! * [`NganFit`] — the Cook–Torrance model exactly as fitted by Ngan, Durand
 //!   & Matusik 2005; [`NganFit::fruitwood_241`] is the built-in stand-in for
-//!   the MERL material the seed paper renders.
-//! * [`MerlTable`] — a tabulated MERL BRDF (`algorithms.md` §7), with the
+//!   the MERL material the paper renders.
+//! * [`MerlTable`] — a tabulated MERL BRDF (`docs/method.md` §8), with the
 //!   nearest-sample lookup of the reference reader or a trilinear lookup
 //!   ([`MerlLookup`]).
-//! * [`sh_projection`] — the per-view SH tables of eq. 4 and the lobe weights
-//!   of §5.5.
+//! * [`sh_projection`] — the per-view SH tables of eq. 4 (`docs/method.md` §4).
 
 mod ggx;
 mod measured;
@@ -64,7 +63,7 @@ impl Brdf for Lambert {
 
 /// Directional albedo `∫_{H²} f_r(wo, wi) cos θi dωi` of any BRDF for the view
 /// `wo = (sin θo, 0, cos θo)`, by the separable θ-Gauss–Legendre × midpoint-φ
-/// rule of §5.4 (`n_theta` × `n_phi` nodes; φ on `[0, π]`, doubled by the
+/// rule of `docs/method.md` §4.2 (`n_theta` × `n_phi` nodes; φ on `[0, π]`, doubled by the
 /// mirror symmetry of isotropic BRDFs).
 #[must_use]
 pub fn albedo(brdf: &dyn Brdf, theta_o: f64, n_theta: usize, n_phi: usize) -> Rgb {

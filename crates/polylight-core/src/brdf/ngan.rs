@@ -31,7 +31,7 @@
 //! **Colour channels.** The published ρd, ρs reproduce the red channel of the
 //! reconstruction but not green and blue: the fit's albedo ratios are
 //! R:G:B ≈ 1 : 0.67 : 0.32, the reconstruction's (read with the MERL channel
-//! scales 1, 1.15, 1.66 of §7) 1 : 0.76 : 0.52. Multiplying G and B by 1.15
+//! scales 1, 1.15, 1.66 of `docs/method.md` §8.2) 1 : 0.76 : 0.52. Multiplying G and B by 1.15
 //! and 1.66 brings the albedo at θo = 15° to within 1.6 %, 3 % and 5 % (R, G,
 //! B), so the published values are expressed without the MERL reader's
 //! per-channel scale. [`NganFit::channel_scale`] restores it:

@@ -16,12 +16,12 @@
 //! coefficients vanish and only `m ≥ 0` is stored (`n(n+1)/2` per channel,
 //! triangular index [`legendre_index`]). The rule is Gauss–Legendre in θ, not
 //! in cos θ: on the hemisphere odd-m terms carry `sin θ = √(1−μ²)`, which a
-//! μ-rule integrates only algebraically (§5.4).
+//! μ-rule integrates only algebraically (`docs/method.md` §4.2).
 //!
 //! **Interpolation in θo**:
 //! linear between neighbouring bin centres; clamped to the first / last bin
 //! outside `[θo^0, θo^{N_t−1}]` (with the default 90 bins, `[0.5°, 89.5°]`,
-//! where MERL data is unreliable anyway, §5.4).
+//! where MERL data is unreliable anyway; `docs/method.md` §4.4).
 //!
 //! **Determinism.** Bins are computed in parallel (rayon), each by a fixed
 //! sequential loop into its own output, so results are bit-identical for any
@@ -35,7 +35,7 @@ use polylight_math::sh::{MAX_ORDER, ShEvaluator, legendre_index};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
 
-/// Quadrature and discretisation settings of a projection (§5.4).
+/// Quadrature and discretisation settings of a projection (`docs/method.md` §4.1–§4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProjectionSettings {
@@ -50,7 +50,7 @@ pub struct ProjectionSettings {
 }
 
 impl Default for ProjectionSettings {
-    /// `n = 16`, `N_t = 90`, `N_θ = 256`, `N_φ = 512` (§5.4).
+    /// `n = 16`, `N_t = 90`, `N_θ = 256`, `N_φ = 512` (`docs/method.md` §4.2).
     fn default() -> Self {
         Self { order: 16, bins: 90, n_theta: 256, n_phi: 512 }
     }
@@ -110,7 +110,7 @@ pub struct BrdfShTable {
 }
 
 impl BrdfShTable {
-    /// Projects `brdf` (eq. 4, §5.4 quadrature). Reports one progress unit per bin.
+    /// Projects `brdf` (eq. 4, quadrature of `docs/method.md` §4.2). Reports one progress unit per bin.
     ///
     /// # Errors
     /// Invalid settings.
@@ -303,7 +303,7 @@ mod tests {
     use crate::progress::NoProgress;
 
     /// The θ-rule is spectrally accurate for the smooth Lambert integrand;
-    /// the target of the issue is 1e-10.
+    /// we require 1e-10.
     const LAMBERT_TOLERANCE: f64 = 1e-10;
 
     /// `∫_0^1 x P_l(x) dx` in closed form: 1/2, 1/3, 0 for odd l ≥ 3, and

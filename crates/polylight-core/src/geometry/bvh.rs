@@ -24,7 +24,7 @@
 //! test. Two rounding effects could cause that:
 //! 1. the `f32` slab test itself: the far distance is multiplied by
 //!    [`SLAB_FAR_SCALE`] `≥ 1 + 2γ₃` (Ize 2013, "Robust BVH Ray Traversal",
-//!    JCGT 2(2); pbrt-v3 §3.9.2), which covers the three roundings of
+//!    JCGT 2(2); pbrt-v3 sec. 3.9.2), which covers the three roundings of
 //!    `(b − o) · (1/d)` (signs are exact: a rounded difference keeps its
 //!    sign); NaN slab distances (a zero direction component with
 //!    the origin on the slab plane) are ignored, i.e. treated as no limit;
@@ -75,8 +75,8 @@ const LEAF_INDEX_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
 /// Most packets in one leaf (3 bits of count).
 const MAX_LEAF_PACKETS: usize = 1 << 3;
 
-/// Children per node. Eight measured 5–15 % faster than four on the dragon
-/// (fewer, wider steps whose two halves run in parallel).
+/// Children per node. Eight measured faster than four on the dragon (fewer,
+/// wider steps whose two halves run in parallel; `docs/perf.md`).
 const WIDTH: usize = 8;
 /// `Vec4` groups per node box coordinate.
 const HALVES: usize = WIDTH / 4;
@@ -207,9 +207,8 @@ impl Bvh {
             return Self::default();
         }
         // Single-triangle BVH2 leaves; `Builder` groups subtrees into packets.
-        // The "slow" preset (more PLOC search and reinsertion) measured 5–10 %
-        // faster traversal on the dragon than "medium" for ~2.5× the build
-        // time (0.65 s vs 0.25 s for 200k triangles); "very slow" took 2 s.
+        // The "slow" preset (more PLOC search and reinsertion): faster traversal
+        // than "medium" for a longer build (`docs/perf.md`).
         let params = BvhBuildParams { pre_split: false, max_prims_per_leaf: 1, ..BvhBuildParams::slow_build() };
         let bvh2 = build_bvh2_from_tris(tris, params, &mut std::time::Duration::default());
         let mut count = vec![0u32; bvh2.nodes.len()];

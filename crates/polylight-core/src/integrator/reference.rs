@@ -1,5 +1,5 @@
 //! The Monte Carlo reference for direct lighting from polygon lights
-//! (`algorithms.md` §6).
+//! (`docs/method.md` §7).
 //!
 //! At a surface point `x` with normal `n`, viewed from `ωo`:
 //!
@@ -14,7 +14,7 @@
 //!
 //! * Visibility ([`Visibility`]): by default rays go to infinity with the
 //!   emitters excluded from the occluders, the definition shared with the
-//!   BSPVT and the SH visibility (§6, §10 "Visibility definition"); the
+//!   BSPVT and the SH visibility (`docs/method.md` §7.1); the
 //!   physically exact variant stops at the light plane.
 //! * One-sided lights contribute nothing at points behind them.
 //! * Determinism: sample `s` of pixel (or vertex) `i` draws its jitter from
@@ -304,7 +304,7 @@ pub fn render_per_pixel(
     Ok(ReferenceImage { image, variance, stats })
 }
 
-/// Per-vertex reference (§6 "per-vertex MC"): [`estimate`] at every vertex
+/// Per-vertex reference (`docs/method.md` §7.6): [`estimate`] at every vertex
 /// seen by some pixel, with `ωo` towards the eye and the vertex normal, then
 /// the shared image formation [`PrimaryHits::gather`]. Progress counts
 /// vertices.

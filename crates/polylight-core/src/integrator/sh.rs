@@ -7,8 +7,8 @@
 //! § Conventions):
 //!
 //! 1. **Light step** (view-independent, recomputed only when the light or
-//!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F ω) dω` of the
-//!    *visible* light, in `F`, where `L̂` is
+//!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F⁻¹ω) dω` of the
+//!    *visible* light, in `F` (`F⁻¹ω`: the local coordinates of `ω`), where `L̂` is
 //!    * `unshadowed`: the indicator of the light polygon above the horizon;
 //!    * `bspvt`: `Σ_j V̄_j · 1[P_j]` over the pieces `P_j` of the light
 //!      (above the horizon) cut by the point's BSPVT — eq. 5 with the
@@ -243,10 +243,10 @@ impl PieceIntegrator {
 /// different pieces on one great circle are summed by weight, so an edge
 /// between two pieces of equal weight vanishes and consecutive arcs of one
 /// light edge become one. The pieces' solid angles are still added one by
-/// one. Exact (module docs of `sphere::boundary`); on the dragon it cuts the
-/// edges integrated per visible vertex from 9.76 to 7.22 (`polylight bench`).
-/// At n = 4 the merging cost more than the 2.5 edges it saved (four
-/// alternating runs: 52–55 ms with per-piece edges, 59–72 ms merged).
+/// one. Exact (module docs of `sphere::boundary`; `docs/method.md` §5.4). On
+/// the dragon it cuts the edges integrated per visible vertex by about a
+/// quarter; at n = 4 the merging cost more time than the edges it saved
+/// (measurements: `docs/perf.md`).
 ///
 /// The merged boundary is the same whichever exact plan produced the
 /// polygons, so the light step keeps the cheap per-face plan

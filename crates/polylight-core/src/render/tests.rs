@@ -272,7 +272,7 @@ fn half_blocked_light_matches_exact_clipped_polygon() {
     }
 }
 
-/// Per-vertex MC (the reference of the scenes issue) vs bspvt at n = 16 on
+/// Per-vertex MC (the reference of `docs/method.md` §7.6) vs bspvt at n = 16 on
 /// the half-blocked scene. Tolerance: 4σ of the MC estimate plus the exact
 /// mode bound above (both relative to the unoccluded value).
 #[test]

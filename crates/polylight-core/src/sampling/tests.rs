@@ -21,7 +21,7 @@ const CHI2_Z: f64 = 3.719_016;
 /// the usual validity condition of the χ² approximation.
 const CHI2_MIN_EXPECTED: f64 = 5.0;
 
-/// Samples per χ² test (2-core CI sizing, style guide §3.7).
+/// Samples per χ² test (sized for a 2-core CI machine).
 const CHI2_SAMPLES: usize = 200_000;
 
 /// Grid cells per side of the χ² histogram over the polygon's bounding box.

@@ -1,7 +1,7 @@
 //! Binary Space Partitioning Visibility Trees (Okuno & Iwasaki; paper §3.2;
-//! `algorithms.md` §2.2–2.5 C): construction and flat storage.
+//! `docs/method.md` §2.1–§2.4): construction and flat storage.
 //!
-//! # Construction (§2.5 C, best-gain variant)
+//! # Construction (ours: best-gain splits, `docs/method.md` §2.4.5)
 //!
 //! Per face, the texels `{(d_i, w_i = dω_i, V_i)}` and candidate lines `L`.
 //! `build(Q, depth)` over the texels whose centres lie in the region `Q`:
@@ -12,8 +12,8 @@
 //! * otherwise the candidate with the smallest weighted SSE after the split,
 //!   `W_L σ_L² + W_R σ_R²`, among those that leave texels on both sides. If
 //!   the best gain is below [`LOCAL_REDETECT_FRACTION`] of `W σ²` the
-//!   boundary texels inside `Q` are re-run through the line detector (the
-//!   optional step of §2.5 C) and those lines join the contest; if still no
+//!   boundary texels inside `Q` are re-run through the line detector (local
+//!   re-detection) and those lines join the contest; if still no
 //!   line cuts `Q`, axis-aligned lines on texel borders are the fallback.
 //!
 //! Candidate lines are rounded to the stored `f32` plane normal **before**
@@ -75,7 +75,7 @@ fn leaf(value: f32) -> PlaneNode {
     PlaneNode::leaf(value.clamp(0.0, 1.0))
 }
 
-/// Construction parameters (§2.5 C).
+/// Construction parameters (`docs/method.md` §2.4.5).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TreeSettings {
@@ -93,14 +93,14 @@ pub struct TreeSettings {
 }
 
 impl Default for TreeSettings {
-    /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3`: inside §2.5's
-    /// suggested ranges.
+    /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3` (ours; the paper gives
+    /// no values): with binary `V` a leaf's minority share is then at most ~0.1 %.
     fn default() -> Self {
         Self { threshold: 1e-3, min_texels: 4, max_depth: 24, snap: 1e-3, edges: EdgeSettings::default() }
     }
 }
 
-/// Snaps a mean to the leaf value (§2.5 C).
+/// Snaps a mean to the leaf value (`docs/method.md` §2.4.5).
 #[must_use]
 pub fn snap_mean(mu: f64, eps0: f64) -> f32 {
     if mu <= eps0 {
@@ -329,7 +329,7 @@ pub struct LeafCell {
     pub depth: usize,
 }
 
-/// Tree statistics (the counters of the original loader, §2.2).
+/// Tree statistics (the counters of the original loader, `docs/method.md` §2.1).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BspvtStats {
     /// Vertices.

@@ -1,4 +1,4 @@
-//! Per-vertex visibility cube maps (`algorithms.md` §0, §2.5 A).
+//! Per-vertex visibility cube maps (`docs/method.md` §1.4, §2.4.1).
 //!
 //! Texel `(i, j)` of face `f` at resolution `R` is centred at
 //! `(x_i, y_j) = (−1 + (2i+1)/R, −1 + (2j+1)/R)` with direction
@@ -7,7 +7,7 @@
 //!
 //! Texel solid angles are the **exact** solid angles of the texel squares
 //! ([`polylight_math::cubemap::rect_solid_angle`]) rather than the midpoint
-//! rule of §0: they sum to the face's `4π/6` to rounding, so the tree's leaf
+//! rule: they sum to the face's `4π/6` to rounding, so the tree's leaf
 //! means and the SH projection carry no O(h²) quadrature bias.
 //!
 //! `V = 0` where `d·n ≤ 0` without tracing (the tangent plane blocks, which also

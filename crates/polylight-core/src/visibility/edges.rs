@@ -1,5 +1,5 @@
 //! Image-mode candidate split lines: edge detection on one cube-map face
-//! (`algorithms.md` §2.5 B.1–4; paper §3.2, eq. 2).
+//! (`docs/method.md` §2.4.2–§2.4.3; paper §3.2, eq. 2).
 //!
 //! 1. **Boundary texels**: `V` differs from a 4-neighbour on the same face by
 //!    more than [`BOUNDARY_CONTRAST`] (seams between faces are ignored).
@@ -19,7 +19,7 @@
 //!
 //! Visibility boundaries are projected occluder silhouette edges, which are
 //! great circles, hence exactly straight on every face; straight-line
-//! candidates therefore fit them (§2.5 B.4).
+//! candidates therefore fit them (`docs/method.md` §2.4.3).
 
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -85,7 +85,7 @@ impl FaceLine {
         a * x + b * y + c
     }
 
-    /// The 3-D plane normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (§2.3).
+    /// The 3-D plane normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (`docs/method.md` §2.2).
     #[must_use]
     pub fn plane(&self, face: usize) -> DVec3 {
         let [a, b, c] = self.abc();
@@ -97,7 +97,7 @@ impl FaceLine {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EdgeSettings {
-    /// Lines kept per call (§2.5 B.4 suggests 16–64).
+    /// Lines kept per call (`K`, `docs/method.md` §2.4.3).
     pub max_candidates: usize,
     /// Hough `θ` bins over `[0, π)` (180 → 1° bins).
     pub theta_bins: usize,
@@ -360,7 +360,7 @@ mod tests {
             let cross = la * b - lb * a;
             assert!(cross.abs() < 1e-14 * a.hypot(b).max(1.0));
         }
-        // Vertical edge x = x0: θ = π/2, c = −x0 (§2.2).
+        // Vertical edge x = x0: θ = π/2, c = −x0 (`docs/method.md` §2.2).
         let v = FaceLine::from_abc(1.0, 0.0, -0.4).unwrap();
         assert!((v.theta - 0.5 * PI).abs() < 1e-15 && (v.c - (-0.4)).abs() < 1e-15);
     }

@@ -1,9 +1,9 @@
-//! Exact-mode candidate split lines (`algorithms.md` §2.5 B.5).
+//! Exact-mode candidate split lines (ours; `docs/method.md` §2.4.4).
 //!
 //! Visibility boundaries seen from a vertex `x` are projections of occluder
 //! silhouette edges. The edge `(q_a, q_b)` spans the plane through `x` with
 //! normal `N = (q_a − x) × (q_b − x)`; on face `f` it is the straight line
-//! `a x + b y + c = 0` with `(a, b, c) = (N·U_f, N·V_f, N·W_f)` (§2.3), which
+//! `a x + b y + c = 0` with `(a, b, c) = (N·U_f, N·V_f, N·W_f)` (`docs/method.md` §2.2), which
 //! is normalised to the `(θ, c)` form of eq. 2.
 //!
 //! Which triangles: the first-hit triangles of the rays through the occluded
@@ -12,8 +12,8 @@
 //! triangles are large compared with a texel; on dense meshes the hit triangle
 //! is near, but not always at, the silhouette, and the builder's local
 //! re-detection covers the rest. Lines are kept when at least
-//! [`MIN_SUPPORT`] boundary texels lie within one texel of them ("filter to the
-//! silhouette edges that actually bound V"), best supported first.
+//! [`MIN_SUPPORT`] boundary texels lie within one texel of them (so only
+//! edges that actually bound `V` survive), best supported first.
 
 use super::edges::{BoundaryTexel, FaceLine};
 use glam::DVec3;
@@ -87,7 +87,7 @@ mod tests {
         for p in &pts {
             assert!(l.signed_distance(p.x, p.y).abs() < 1e-12, "{l:?} {p:?}");
         }
-        // The plane agrees in sign with the line on the face (§2.3).
+        // The plane agrees in sign with the line on the face (`docs/method.md` §2.2).
         let n = l.plane(face);
         for (x2, y2) in [(0.3, 0.1), (-0.7, 0.9), (0.9, -0.9)] {
             assert_eq!(l.signed_distance(x2, y2) >= 0.0, n.dot(omega(face, x2, y2)) >= 0.0);

@@ -1,26 +1,26 @@
 //! Per-vertex visibility: cube maps, BSPVTs (paper §3.2) and SH visibility
-//! for the Wang et al. baseline (`algorithms.md` §2, §4.2).
+//! for the Wang et al. baseline (`docs/method.md` §2, §6.1).
 //!
 //! The stage, for every mesh vertex `x` with normal `n`:
 //!
 //! 1. [`cubemap`] — ray-cast a visibility cube map of resolution `R` from
-//!    `x + ε n` (`algorithms.md` §2.5 A). Directions with `d·n ≤ 0` are
+//!    `x + ε n` (`docs/method.md` §2.4.1). Directions with `d·n ≤ 0` are
 //!    invisible without tracing. Rays go to infinity; lights are not occluders.
 //! 2. Candidate split lines per face, `sin θ·x − cos θ·y + c = 0` (paper eq. 2):
 //!    * [`edges`] — image mode: boundary texels, Sobel orientation, Hough
 //!      accumulator, non-maximum suppression, total-least-squares refinement
-//!      (§2.5 B.1–4);
+//!      (`docs/method.md` §2.4.2–§2.4.3);
 //!    * [`exact`] — exact mode: the lines of occluder triangle edges projected
-//!      from the vertex (§2.5 B.5).
+//!      from the vertex (`docs/method.md` §2.4.4).
 //!
 //!    Both modes also get the horizon great circle `n·d = 0` (known exactly).
 //! 3. [`bspvt`] — recursive best-gain splits with solid-angle-weighted variance
-//!    (§2.5 C) into a flat, compact tree whose internal nodes store the 3-D
-//!    plane normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (§2.3), so that
+//!    (`docs/method.md` §2.4.5) into a flat, compact tree whose internal nodes store the 3-D
+//!    plane normal `N = sin θ·U_f − cos θ·V_f + c·W_f` (`docs/method.md` §2.2), so that
 //!    render-time clipping is one dot product: child 0 ↔ `N·d < 0`, child 1 ↔
 //!    `N·d ≥ 0` (`ARCHITECTURE.md` § Conventions, "Split-plane sides").
 //! 4. [`sh_visibility`] — the `n²` SH coefficients of `V` in the fixed tangent
-//!    frame `Frame::from_normal(n)` (§4.2), from the same cube map.
+//!    frame `Frame::from_normal(n)` (`docs/method.md` §6.1), from the same cube map.
 //! 5. [`precompute`](fn@precompute) — all of it for every vertex in parallel, deterministic
 //!    for any thread count.
 //!
@@ -49,8 +49,8 @@ pub use scene_occluder::{scene_ray_origins, scene_vertex_input};
 pub use sh_visibility::ShVisibility;
 
 /// Answers "does anything block the ray from `origin` towards `dir`?" for
-/// rays to infinity. Lights are not occluders (`algorithms.md` §2.5 A, §10
-/// "Visibility definition"). The caller offsets `origin` off the surface.
+/// rays to infinity. Lights are not occluders (`docs/method.md` §7.1). The
+/// caller offsets `origin` off the surface.
 pub trait Occluder: Sync {
     /// `true` if the ray `origin + t·dir`, `t > 0`, hits an occluder.
     /// `dir` need not be normalised.
@@ -76,7 +76,7 @@ impl<T: Occluder + ?Sized> Occluder for &T {
 }
 
 /// The plane normal `N = a·U_f + b·V_f + c·W_f` of the face line
-/// `a x + b y + c = 0` on face `face` (§2.3): `sign(a x + b y + c) = sign(N·d)`
+/// `a x + b y + c = 0` on face `face` (`docs/method.md` §2.2): `sign(a x + b y + c) = sign(N·d)`
 /// for every direction `d` of that face.
 #[must_use]
 pub fn face_line_plane(face: usize, a: f64, b: f64, c: f64) -> DVec3 {

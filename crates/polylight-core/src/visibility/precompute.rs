@@ -1,4 +1,4 @@
-//! The precomputation stage (paper §3.1 step ①; `algorithms.md` §2.5, §4.2):
+//! The precomputation stage (paper §3.1 step ①; `docs/method.md` §2.4, §6.1):
 //! for every vertex, the visibility cube map, six face BSPVTs and optionally
 //! the SH visibility of the baseline.
 //!
@@ -30,9 +30,9 @@ pub const MAX_RESOLUTION: usize = 1024;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CandidateMode {
-    /// Edge detection on the cube-map faces (the paper's method, §2.5 B.1–4).
+    /// Edge detection on the cube-map faces (the paper's method; `docs/method.md` §2.4.2–§2.4.3).
     Image,
-    /// Projected occluder triangle edges (§2.5 B.5).
+    /// Projected occluder triangle edges (`docs/method.md` §2.4.4).
     Exact,
 }
 
@@ -79,13 +79,11 @@ pub struct PrecomputeSettings {
 }
 
 /// Default cube-map resolution `R = 16`, chosen by measurement
-/// (`benches/precompute.rs`, dragon res2, 300–1000-vertex subsets, image mode):
-/// misclassification against fresh ray casts 2.3 % (R = 8), 1.1 % (16),
-/// 0.8 % (24), 0.4–0.6 % (32), 0.38 % (48), 0.27 % (64), while cost grows
-/// ∝ R² (≈ 1, 3, 6, 9.5, 20, 39 ms per vertex on a contended 2-core
-/// machine). R = 16 halves the error of R = 8 and is the largest resolution
-/// that keeps the 100k-vertex dragon near the 3-minute budget; ray casting
-/// dominates the cost.
+/// (`benches/precompute.rs`; numbers in `docs/perf.md`): misclassification
+/// against fresh ray casts falls slowly with `R` while the cost, dominated by
+/// ray casting, grows ∝ R². R = 16 halves the error of R = 8 and is the
+/// largest resolution that keeps the 100k-vertex dragon near the 3-minute
+/// budget.
 pub const DEFAULT_RESOLUTION: usize = 16;
 
 impl Default for PrecomputeSettings {
@@ -124,7 +122,7 @@ impl std::fmt::Display for PrecomputeSettings {
 }
 
 /// Per vertex: the ray origin (the vertex position already offset off the
-/// surface towards `+n`, e.g. by `Scene::vertex_ray_origin`, §2.5 A) and the
+/// surface towards `+n`, e.g. by `Geometry::vertex_ray_origin`, `docs/method.md` §2.4.1) and the
 /// unit normal that defines the horizon.
 #[derive(Debug, Clone, Copy)]
 pub struct VertexInput<'a> {

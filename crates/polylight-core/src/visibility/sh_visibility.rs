@@ -1,5 +1,5 @@
-//! SH visibility for the Wang et al. baseline (`algorithms.md` §4.2):
-//! `v_j = Σ_faces Σ_texels V_t · Y_j(F_v · d_t) · dω_t`, `j < n²`, in the fixed
+//! SH visibility for the Wang et al. baseline (`docs/method.md` §6.1):
+//! `v_j = Σ_faces Σ_texels V_t · Y_j(F_v⁻¹ d_t) · dω_t`, `j < n²`, in the fixed
 //! tangent frame `F_v = Frame::from_normal(n)` (Duff et al. ONB of the vertex
 //! normal; `ARCHITECTURE.md` § Conventions), from the same cube map as the
 //! BSPVT, with the exact texel solid angles of [`super::cubemap`]. Computed

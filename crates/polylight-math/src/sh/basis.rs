@@ -1,5 +1,5 @@
 //! Stable evaluation of the real SH basis by fully normalised associated
-//! Legendre recurrences (`algorithms.md` §5.2; Limpanuparb & Milthorpe 2014,
+//! Legendre recurrences (`docs/method.md` §1.2; Limpanuparb & Milthorpe 2014,
 //! arXiv:1410.1748).
 
 use glam::DVec3;
@@ -136,7 +136,7 @@ mod tests {
     use crate::quadrature::gauss_legendre;
     use crate::sh::index;
 
-    /// Agreement with the closed-form low-order constants (§5.1).
+    /// Agreement with the closed-form low-order constants (`docs/method.md` §1.2).
     const CLOSED_FORM_TOLERANCE: f64 = 1e-14;
 
     #[test]
@@ -163,7 +163,7 @@ mod tests {
     }
 
     /// Orthonormality by a product rule that is exact for band-limited
-    /// products (Gauss–Legendre in z, equispaced in φ) — §9 item 5.
+    /// products (Gauss–Legendre in z, equispaced in φ).
     #[test]
     fn basis_is_orthonormal_up_to_order_21() {
         let order = 21;

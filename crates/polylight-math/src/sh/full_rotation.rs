@@ -3,8 +3,8 @@
 //! 1998), built by recursion over the bands from the 3×3 rotation matrix.
 //!
 //! The recursion is stated for the real basis *without* the Condon–Shortley
-//! phase; ours includes it (`Y_{l,±m}` differ by `(−1)^m`, `docs/method.md`
-//! §1), so every matrix is conjugated by `S = diag((−1)^m)`:
+//! phase; ours includes it (`Y_{l,±m}` differ by `(−1)^m`;
+//! `docs/method.md` §1.2), so every matrix is conjugated by `S = diag((−1)^m)`:
 //! `D_ours = S D S`. For band 1 the basis functions are proportional to
 //! `(−y, z, −x)`.
 //!

@@ -1,5 +1,5 @@
 //! Real Gaunt coefficients `γ_ijk = ∫_{S²} Y_i Y_j Y_k dω` and the sparse
-//! SH product they define (`algorithms.md` §4.3) — the triple product at the
+//! SH product they define (`docs/method.md` §6.2) — the triple product at the
 //! heart of the Wang et al. baseline.
 //!
 //! The basis separates, `Y_lm(θ, φ) = P̄_l^{|m|}(cos θ) Φ_m(φ)` with
@@ -7,7 +7,7 @@
 //! `γ = [∫_{−1}^{1} P̄ P̄ P̄ dz] · [∫_0^{2π} Φ Φ Φ dφ]`. Both factors are
 //! computed by rules that are exact for the integrands: the φ factor is a
 //! trigonometric polynomial of degree ≤ 3(n−1), integrated exactly by
-//! `3n` equispaced points; the z factor is a polynomial of degree ≤ 3(n−1)
+//! `3(n−1) + 1` equispaced points; the z factor is a polynomial of degree ≤ 3(n−1)
 //! (the `(1 − z²)^{m/2}` factors pair up because the selection rule makes
 //! `|m_1| + |m_2| + |m_3|` even), integrated exactly by Gauss–Legendre.
 //!
@@ -252,8 +252,8 @@ mod tests {
     use crate::sh::eval_basis;
     use glam::DVec3;
 
-    /// Ordered non-zero counts from `algorithms.md` §4.3 (computed there by
-    /// exact quadrature independently of this code).
+    /// Ordered non-zero counts (`docs/method.md` §6.2), counted independently
+    /// of this code by exact quadrature.
     #[test]
     fn nonzero_counts_match_the_spec() {
         assert_eq!(GauntTable::new(4).ordered_count(), 353);

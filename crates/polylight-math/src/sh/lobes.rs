@@ -1,5 +1,5 @@
 //! The shared zonal lobe set of the sparse ZH factorisation
-//! (`algorithms.md` §3.2; Nowrouzezahrai et al. 2012; Wang & Ramamoorthi 2018).
+//! (`docs/method.md` §3.3; Nowrouzezahrai et al. 2012; Wang & Ramamoorthi 2018).
 //!
 //! By the addition theorem `P_l(ω·x) = 4π/(2l+1) Σ_m Y_lm(ω) Y_lm(x)`, any
 //! `2l+1` directions `ω_{1..2l+1}` whose matrix `Y^{(l)}_{i,m} = Y_lm(ω_i)` is
@@ -27,9 +27,9 @@ use std::sync::OnceLock;
 /// integral by rounding only, but it is part of cache keys downstream.
 pub const LOBE_SEED: u64 = 0x5048_4c49_4748_5400; // "PLIGHT\0"
 
-/// Random candidate pairs tried per band. 48 gives condition numbers ≤ 6 up
-/// to band 23; more buys little (measured: 200 candidates lower the worst band
-/// from ~5.5 to ~5.0).
+/// Random candidate pairs tried per band before refinement ([`REFINE_STEPS`]);
+/// more buys little. With these settings the worst band of the stored set has
+/// condition 7.1 (band 18; printed by the conditioning test).
 const CANDIDATES_PER_BAND: usize = 64;
 
 /// Hill-climbing steps that perturb the chosen pair (step size shrinking from
@@ -425,8 +425,8 @@ mod tests {
     use super::*;
     use crate::sh::{MAX_ORDER, eval_basis};
 
-    /// Conditioning bound checked for every band of the shared set
-    /// (the spec measured ≤ 7 up to band 15 for a similar greedy set).
+    /// Conditioning bound checked for every band of the shared set (its worst
+    /// band, 18, has 7.1; `docs/method.md` §3.3).
     const MAX_CONDITION: f64 = 8.0;
 
     #[test]

@@ -1,7 +1,7 @@
-//! Real spherical harmonics (`algorithms.md` §5).
+//! Real spherical harmonics (`docs/method.md` §1.2).
 //!
 //! The basis is the "graphics" real basis with the Condon–Shortley phase
-//! (§5.1), matching Sloan, pbrt and google/spherical-harmonics:
+//! (`docs/method.md` §1.2), matching Sloan, pbrt and google/spherical-harmonics:
 //!
 //! * `Y_{l,0} = K_l^0 P_l(cos θ)`
 //! * `Y_{l,m} = √2 K_l^m P_l^m(cos θ) cos(mφ)` for `m > 0`
@@ -9,7 +9,7 @@
 //!
 //! with `P_l^m` including the factor `(−1)^m`. Coefficients are stored flat
 //! with the index `k = l² + l + m` ([`index`]). "Order n" means the bands
-//! `l = 0 … n−1`, i.e. `n²` coefficients, as in the seed paper.
+//! `l = 0 … n−1`, i.e. `n²` coefficients, as in the paper.
 
 mod basis;
 mod full_rotation;

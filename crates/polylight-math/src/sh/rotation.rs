@@ -1,4 +1,4 @@
-//! Rotation of SH coefficient vectors about the z axis (`algorithms.md` §5.3).
+//! Rotation of SH coefficient vectors about the z axis (`docs/method.md` §1.2).
 
 /// `(cos mφ, sin mφ)` for `m = 0, 1, 2, …` from `(cos φ, sin φ)` by the
 /// angle-addition recurrence (pbrt-v2 `sinCosIndexed`): one `sin_cos` serves
@@ -33,7 +33,7 @@ pub fn rotate_z(order: usize, f: &[f64], alpha: f64, out: &mut [f64]) {
 }
 
 /// [`rotate_z`] for a vector whose `m < 0` entries are zero (an isotropic
-/// BRDF in its view-aligned frame, §5.3): `g_{l,m} = cos(mα) f_{l,m}`,
+/// BRDF in its view-aligned frame, `docs/method.md` §5.1): `g_{l,m} = cos(mα) f_{l,m}`,
 /// `g_{l,−m} = sin(mα) f_{l,m}`. `f` holds `order²` coefficients.
 pub fn rotate_z_zonal_symmetric(order: usize, f: &[f64], alpha: f64, out: &mut [f64]) {
     let (s1, c1) = alpha.sin_cos();
@@ -60,7 +60,7 @@ mod tests {
         a.iter().zip(b).map(|(a, b)| a * b).sum()
     }
 
-    /// The point-evaluation identity of §5.3, §9 item 8.
+    /// The point-evaluation identity `Σ g_k Y_k(ω) = Σ f_k Y_k(R_z(−α) ω)` (`docs/method.md` §1.2).
     #[test]
     fn rotation_matches_point_evaluation() {
         let order = 12;

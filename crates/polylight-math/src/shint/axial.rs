@@ -1,7 +1,7 @@
 //! Axial moments of a spherical polygon — Arvo 1995 ("Applications of
 //! Irradiance Tensors to the Simulation of Non-Lambertian Phenomena",
 //! SIGGRAPH 95) in the form of Belcour et al. 2018 ("Integrating Clipped
-//! Spherical Harmonics Expansions", ACM TOG 37(2):19); `algorithms.md` §3.3.
+//! Spherical Harmonics Expansions", ACM TOG 37(2):19); `docs/method.md` §3.4.
 //!
 //! With inward edge normals (CCW-outside polygons):
 //!
@@ -12,7 +12,7 @@
 //! ```
 //!
 //! This route works with monomials, whose Legendre combinations cancel
-//! heavily at high order (§3.4: Σ|p_{l,k}| ≈ 1.7e5 at l = 16), so it is kept
+//! heavily at high order (Σ|p_{l,k}| ≈ 1.7e5 at l = 16, `docs/method.md` §3.4), so it is kept
 //! for cross-checking, not for production.
 
 use super::wang::PolygonGeometry;

@@ -1,11 +1,11 @@
 //! Analytic integrals of real SH over convex spherical polygons.
 //!
-//! * [`wang`] — the Wang & Ramamoorthi 2018 zonal recurrence (§3.1): all
+//! * [`wang`] — the Wang & Ramamoorthi 2018 zonal recurrence (`docs/method.md` §3.1): all
 //!   Legendre integrals `S_l(ω) = ∫_P P_l(ω·x) dx`, `l < n`, in O(nM) per axis.
-//!   With the shared lobe set (§3.2) this gives all `n²` coefficients
+//!   With the shared lobe set (`docs/method.md` §3.3) this gives all `n²` coefficients
 //!   `∫_P Y_k` in O(n²M) — the production route ([`integrate_sh`]).
 //! * [`axial`] — Arvo 1995 / Belcour et al. 2018 axial moments
-//!   `M_k(ω) = ∫_P (ω·x)^k dx` (§3.3, §3.5), an independent second route used
+//!   `M_k(ω) = ∫_P (ω·x)^k dx` (`docs/method.md` §3.4), an independent second route used
 //!   to cross-check the first.
 //!
 //! Polygons are [`SphericalPolygon`]s (unit vertices, CCW-outside). Both

@@ -10,7 +10,7 @@ use crate::sphere::SphericalPolygon;
 use glam::{DMat3, DVec3};
 use std::f64::consts::PI;
 
-/// The issue's acceptance bound for analytic vs quadrature, n = 1 … 16.
+/// Required agreement of the analytic integrals with quadrature, n = 1 … 16.
 const QUADRATURE_AGREEMENT: f64 = 1e-10;
 
 /// Gauss–Legendre points per direction of each collapsed-square sub-triangle.
@@ -105,8 +105,8 @@ fn random_polygon(rng: &mut Pcg32, center: DVec3, radius: f64, m: usize, squash:
     SphericalPolygon::from_clipped(&pts).expect("random polygon has area")
 }
 
-/// The families the issue names: tiny, straddling the horizon, with
-/// near-degenerate edges, close to a hemisphere, and generic.
+/// The hard families: tiny, straddling the horizon, with near-degenerate
+/// edges, close to a hemisphere, and generic.
 fn test_polygons() -> Vec<(String, SphericalPolygon)> {
     let mut rng = Pcg32::new(2024, 5);
     let mut out = Vec::new();
@@ -169,7 +169,7 @@ fn wang_zonal_matches_axial_moments() {
             let (mut a, mut b) = (vec![0.0; order], vec![0.0; order]);
             g.zonal_integrals(w, order, &mut a);
             zonal_integrals_axial(&g, w, order, &mut b);
-            // The monomial route amplifies rounding by Σ|p_lk| ≈ 1e5 at l = 15 (§3.4).
+            // The monomial route amplifies rounding by Σ|p_lk| ≈ 7e4 at l = 15 (`docs/method.md` §3.4).
             for l in 0..order {
                 assert!((a[l] - b[l]).abs() < 1e-9, "{name} l={l}: wang {} vs axial {}", a[l], b[l]);
             }
@@ -200,7 +200,7 @@ fn axial_moments_match_quadrature() {
 }
 
 /// Zonal integrals vs quadrature of P_l(ω·x), including axes nearly parallel
-/// to an edge normal (a² + b² ≈ 0, the delicate case of §3.4).
+/// to an edge normal (a² + b² ≈ 0: `ω·x` nearly vanishes along the whole arc).
 #[test]
 fn zonal_integrals_match_quadrature_even_for_axes_along_edge_normals() {
     let order = 24;
@@ -227,7 +227,7 @@ fn zonal_integrals_match_quadrature_even_for_axes_along_edge_normals() {
 }
 
 /// The six cube faces tile the sphere, so their integrals sum to
-/// ∫_{S²} Y_k = √(4π) δ_{k0} (§9).
+/// ∫_{S²} Y_k = √(4π) δ_{k0}.
 #[test]
 fn cube_faces_sum_to_the_sphere_integral() {
     let order = 16;
@@ -241,7 +241,7 @@ fn cube_faces_sum_to_the_sphere_integral() {
     for (k, t) in total.iter().enumerate().skip(1) {
         assert!(t.abs() < 1e-13, "k={k}: {t:e}");
     }
-    // And the +Z face alone equals its quadrature (§9 item 4).
+    // And the +Z face alone equals its quadrature.
     let pz = cubemap::face_polygon(5);
     let q = quadrature_sh(&pz, order);
     for (a, b) in integrate_sh(&pz, order).iter().zip(&q) {
@@ -269,7 +269,7 @@ fn orientation_reversal_negates_higher_bands() {
     assert_eq!(integrate_sh(&again, 8), integrate_sh(&p, 8));
 }
 
-/// Rotating the polygon about z rotates its SH vector by §5.3:
+/// Rotating the polygon about z rotates its SH vector (`docs/method.md` §1.2):
 /// coeffs(R_z(α) P) = rotate_z(coeffs(P), α).
 #[test]
 fn z_rotation_identity() {
@@ -287,7 +287,7 @@ fn z_rotation_identity() {
     }
 }
 
-/// Lambert's formula (§3.5): ∫_P cos θ = ½ Σ_e γ_e (u_e·z), and band 1 of the
+/// Lambert's formula (`docs/method.md` §3.4): ∫_P cos θ = ½ Σ_e γ_e (u_e·z), and band 1 of the
 /// SH vector is √(3/4π) times it.
 #[test]
 fn band_one_is_lambert_formula() {

@@ -1,6 +1,7 @@
 //! The Wang & Ramamoorthi 2018 zonal recurrence ("Analytic Spherical Harmonic
 //! Coefficients for Polygonal Area Lights", ACM TOG 37(4):54), as written out
-//! and verified in `algorithms.md` §3.1.
+//! in `docs/method.md` §3.1 and verified by this crate's tests against quadrature
+//! and the axial moments.
 //!
 //! For a CCW-outside polygon with unit vertices `w_e`, edge normals
 //! `u_e = normalize(w_e × w_{e+1})` (inward), tangents `λ_e = u_e × w_e` and
@@ -27,9 +28,7 @@ pub const MAX_LOBES: usize = 2 * MAX_ORDER - 1;
 
 /// Lobes per register block of the batched recurrence. With 4, the shared
 /// lobe counts `2n − 1` = 15 and 31 are 4 and 8 blocks with one padding lane;
-/// 2 and 8 lanes were slower (bench `sh_polygon_integral`, quad: n = 8
-/// 2.8 / 2.2 / 2.7 µs, n = 16 13.1 / 9.9 / 13.7 µs for 2 / 4 / 8 lanes, one
-/// session, noisy machine).
+/// 2 and 8 lanes were slower (bench `sh_polygon_integral`; `docs/perf.md`).
 pub const LANES: usize = 4;
 
 /// `1/l` for `l < MAX_ORDER` (index 0 unused): the recurrence divides by `l`

@@ -1,4 +1,4 @@
-//! Convex spherical polygons (`algorithms.md` §0, §2.3, §3.1.1, §3.4).
+//! Convex spherical polygons (`docs/method.md` §1.3, §2.2, §3.2, §3.5).
 //!
 //! A spherical polygon is a list of directions whose consecutive pairs are
 //! joined by great-circle arcs shorter than π. polylight's orientation is
@@ -7,7 +7,7 @@
 //! points *into* the polygon, equivalently the signed solid angle is positive.
 //!
 //! Every plane through the origin cuts a spherical polygon along a great
-//! circle, so clipping by such planes (the BSPVT's split lines, §2.3, the
+//! circle, so clipping by such planes (the BSPVT's split lines, `docs/method.md` §2.2, the
 //! horizon, cube-face frusta) keeps polygons spherical; the routines here work
 //! on unnormalised vertices too, since a direction's length does not change
 //! which side of such a plane it is on.

@@ -7,17 +7,17 @@ use smallvec::SmallVec;
 /// touching the heap.
 pub type Verts = SmallVec<[DVec3; 12]>;
 
-/// Consecutive vertices closer than this angle (radians) are merged (§2.6
-/// step 4). Two rounding-level duplicates from a clip differ by ~1e-16; a
+/// Consecutive vertices closer than this angle (radians) are merged
+/// (`docs/method.md` §3.5). Two rounding-level duplicates from a clip differ by ~1e-16; a
 /// genuine BSPVT cell edge at cube resolution 4096 still spans ≥ 1e-4.
 pub const MERGE_ANGLE: f64 = 1e-9;
 
 /// Edges shorter than this arc are dropped before integrating: their normal
-/// `normalize(w_e × w_{e+1})` would be NaN (§3.4). Kept below [`MERGE_ANGLE`]
+/// `normalize(w_e × w_{e+1})` would be NaN (`docs/method.md` §3.5). Kept below [`MERGE_ANGLE`]
 /// so that it is never reached after merging; it guards direct callers.
 pub const MIN_EDGE_ANGLE: f64 = 1e-12;
 
-/// Pieces with `|Ω|` below this (steradians) vanish (§3.4): their SH integral
+/// Pieces with `|Ω|` below this (steradians) vanish (`docs/method.md` §3.5): their SH integral
 /// is below `Ω · max|Y_k| < 1e-13` for every band used here.
 pub const MIN_SOLID_ANGLE: f64 = 1e-14;
 
@@ -222,7 +222,7 @@ fn merge_near_duplicates(v: &mut Verts, mut labels: Option<&mut Labels>) {
 }
 
 /// Signed solid angle of a convex spherical polygon with unit vertices by the
-/// Van Oosterom–Strackee fan (§3.1.1):
+/// Van Oosterom–Strackee fan (`docs/method.md` §3.2):
 /// `Ω = Σ_k 2 atan2(w_0·(w_k×w_{k+1}), 1 + w_0·w_k + w_k·w_{k+1} + w_{k+1}·w_0)`.
 /// Positive for CCW-outside. Accurate for tiny polygons, unlike the
 /// interior-angle sum.
@@ -328,7 +328,7 @@ pub fn clip_by_plane(v: &[DVec3], labels: &[u32], n: DVec3, plane: u32, out: &mu
 /// Edge labels of a polygon, parallel to its [`Verts`].
 pub type Labels = SmallVec<[u32; 16]>;
 
-/// One-pass two-sided Sutherland–Hodgman split (§2.4 step 4): vertices with
+/// One-pass two-sided Sutherland–Hodgman split (`docs/method.md` §1.3, §2.3): vertices with
 /// `n·d < 0` go to `neg`, `n·d ≥ 0` to `pos`, and each crossing point to both.
 pub fn split_by_plane(v: &[DVec3], n: DVec3, neg: &mut Verts, pos: &mut Verts) {
     neg.clear();
@@ -428,8 +428,8 @@ mod tests {
         }
     }
 
-    /// All 2⁴ sign patterns of a quad against a plane (style guide §4: test
-    /// the general clip exhaustively): the clipped area equals the area of
+    /// All 2⁴ sign patterns of a quad against a plane (the general clip,
+    /// tested exhaustively): the clipped area equals the area of
     /// the polygon intersected with the half-space, computed independently as
     /// Ω(P) − Ω(P ∩ other side).
     #[test]

@@ -92,7 +92,7 @@ fn random_trees(rng: &mut Pcg32, depth: usize, vbar: impl Fn(&mut Pcg32) -> f32)
     (nodes, roots)
 }
 
-/// V ≡ 1: bspvt equals unshadowed to 1e-9 (issue acceptance), for trees
+/// V ≡ 1: bspvt equals unshadowed to 1e-9 (required agreement), for trees
 /// that cut the light into many pieces; and with the shortcut disabled by
 /// construction (all pieces integrated) as well.
 #[test]
