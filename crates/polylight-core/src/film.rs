@@ -36,8 +36,7 @@ use glam::DVec3;
 use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
-use crate::camera::Camera;
-use crate::scene::Geometry;
+use crate::scene::Scene;
 
 /// Radius (pixels) of the Gaussian pixel filter (pbrt-v4's default).
 pub const GAUSSIAN_RADIUS: f64 = 1.5;
@@ -221,11 +220,11 @@ impl FilmSettings {
 /// reference's light-sample streams (which use the same pixel and sample ids).
 const FILM_STREAM: u64 = 0x46494c4d; // "FILM"
 
-/// The surface seen by one sample: a global triangle (or none) and
-/// barycentrics `(b1, b2)`.
+/// The surface seen by one sample: a shading triangle (or none) and
+/// barycentrics `(b1, b2)` in it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampleHit {
-    /// Global triangle index, [`SampleHit::MISS`] for background.
+    /// Shading triangle index, [`SampleHit::MISS`] for background.
     pub triangle: u32,
     /// Barycentrics `(b1, b2)`.
     pub barycentric: [f32; 2],
@@ -249,12 +248,14 @@ pub struct PrimaryHits {
 }
 
 impl PrimaryHits {
-    /// Traces the primary rays of every sample of every pixel of `camera`
-    /// (in parallel on the current rayon pool; deterministic).
+    /// Traces the primary rays of every sample of every pixel of the scene's
+    /// camera and locates each hit in the shading mesh (in parallel on the
+    /// current rayon pool; deterministic).
     ///
     /// # Errors
     /// Invalid film settings.
-    pub fn trace(geometry: &Geometry, camera: &Camera, film: &FilmSettings) -> Result<Self, FilmError> {
+    pub fn trace(scene: &Scene, film: &FilmSettings) -> Result<Self, FilmError> {
+        let (geometry, shading, camera) = (scene.geometry(), scene.shading(), scene.camera());
         let k = film.strata()?;
         let (w, h) = (camera.width(), camera.height());
         let n = film.samples as usize;
@@ -265,11 +266,12 @@ impl PrimaryHits {
             for (s, out) in px.iter_mut().enumerate() {
                 let ([dx, dy], weight) = film.sample(k, i as u64, s as u32, s as u32);
                 let d = camera.direction(x + dx, y + dy);
-                let hit = geometry.closest_hit(camera.eye(), d);
-                *out = SampleHit {
-                    triangle: hit.map_or(SampleHit::MISS, |h| h.triangle),
-                    barycentric: hit.map_or([0.0; 2], |h| h.barycentric.map(|b| b as f32)),
-                    weight: weight as f32,
+                *out = match geometry.closest_hit(camera.eye(), d) {
+                    Some(h) => {
+                        let (t, b) = shading.locate(h.triangle, h.barycentric);
+                        SampleHit { triangle: t, barycentric: b.map(|b| b as f32), weight: weight as f32 }
+                    }
+                    None => SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: weight as f32 },
                 };
                 total += weight;
             }

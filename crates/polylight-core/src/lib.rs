@@ -24,6 +24,7 @@ pub mod integrator;
 pub mod light;
 pub mod metrics;
 pub mod progress;
+pub mod refine;
 pub mod render;
 pub mod sampling;
 pub mod scene;

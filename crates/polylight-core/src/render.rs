@@ -12,9 +12,10 @@
 //! * [`view_step`] (per camera) turns cached SH vectors into radiance with
 //!   one z-rotation and one n²-dot product per point.
 //!
-//! Shading points ([`ShadingPoints`]) are mesh vertices today: the light
-//! step knows only their positions, normals and materials, and the
-//! visibility data ([`LightKernel`]) is indexed by the same point ids.
+//! Shading points ([`ShadingPoints`]) are the points of the scene's shading
+//! mesh (the input vertices, plus refined points): the light step knows only
+//! their positions, normals and materials, and the visibility data
+//! ([`LightKernel`]) is indexed by the same point ids.
 //!
 //! Parallelism: rayon over fixed-size chunks of points, each writing its own
 //! slice of the output with scratch from a [`ScratchPool`]; every point's
@@ -27,7 +28,7 @@ use crate::integrator::sh::{
     light_zonal_unshadowed, shade_view, view_angles,
 };
 use crate::light::PolygonLight;
-use crate::scene::Geometry;
+use crate::scene::Scene;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::MAX_ORDER;
@@ -52,14 +53,15 @@ pub struct ShadingPoints<'a> {
 }
 
 impl<'a> ShadingPoints<'a> {
-    /// The vertices of `geometry`.
+    /// The points of a scene's shading mesh.
     #[must_use]
-    pub fn vertices(geometry: &'a Geometry) -> Self {
+    pub fn of(scene: &'a Scene) -> Self {
+        let s = scene.shading();
         Self {
-            positions: geometry.positions(),
-            normals: geometry.normals(),
-            materials: geometry.vertex_materials(),
-            material_count: geometry.material_count(),
+            positions: s.positions(),
+            normals: s.normals(),
+            materials: s.materials(),
+            material_count: scene.geometry().material_count(),
         }
     }
 

@@ -26,6 +26,7 @@ use crate::brdf::Brdf;
 use crate::camera::Camera;
 use crate::geometry::{Accel, Hit, TriangleMesh, offset_ray_origin};
 use crate::light::PolygonLight;
+use crate::shading::ShadingMesh;
 
 /// A named material.
 #[derive(Debug, Clone)]
@@ -66,6 +67,9 @@ pub enum SceneError {
         /// Materials given.
         found: usize,
     },
+    /// A shading mesh made for other geometry.
+    #[error("the shading mesh was made for other geometry")]
+    ShadingMesh,
     /// A material index out of range.
     #[error("material {index} does not exist ({count} materials)")]
     NoSuchMaterial {
@@ -277,6 +281,7 @@ impl Geometry {
 #[derive(Debug, Clone)]
 pub struct Scene {
     geometry: Arc<Geometry>,
+    shading: Arc<ShadingMesh>,
     materials: Vec<Material>,
     lights: Vec<PolygonLight>,
     camera: Camera,
@@ -317,13 +322,34 @@ impl Scene {
         if lights.is_empty() {
             return Err(SceneError::NoLights);
         }
-        Ok(Self { geometry, materials, lights, camera })
+        let shading = Arc::new(ShadingMesh::identity(&geometry));
+        Ok(Self { geometry, shading, materials, lights, camera })
     }
 
     /// The static geometry.
     #[must_use]
     pub fn geometry(&self) -> &Arc<Geometry> {
         &self.geometry
+    }
+
+    /// The shading mesh (the input mesh unless refined).
+    #[must_use]
+    pub fn shading(&self) -> &Arc<ShadingMesh> {
+        &self.shading
+    }
+
+    /// Replaces the shading mesh (a refinement of this scene's geometry).
+    ///
+    /// # Errors
+    /// [`SceneError::ShadingMesh`] if it was made for other geometry.
+    pub fn set_shading(&mut self, shading: Arc<ShadingMesh>) -> Result<(), SceneError> {
+        if shading.input_points() != self.geometry.positions().len()
+            || shading.parents().iter().any(|&p| p as usize >= self.geometry.triangles().len())
+        {
+            return Err(SceneError::ShadingMesh);
+        }
+        self.shading = shading;
+        Ok(())
     }
 
     /// The camera.

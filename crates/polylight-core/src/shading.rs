@@ -64,6 +64,27 @@ pub struct ShadingMesh {
     children: Vec<u32>,
 }
 
+/// What a refinement adds to the input mesh ([`ShadingMesh::parts`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadingParts {
+    /// Positions of the refined points.
+    pub positions: Vec<DVec3>,
+    /// Their unit normals.
+    pub normals: Vec<DVec3>,
+    /// Their materials.
+    pub materials: Vec<u32>,
+    /// Their ray-offset extents.
+    pub extents: Vec<f64>,
+    /// Where they lie on the input.
+    pub refined: Vec<RefinedPoint>,
+    /// Every shading triangle.
+    pub triangles: Vec<[u32; 3]>,
+    /// The input triangle of each.
+    pub parents: Vec<u32>,
+    /// Its corners in its parent's barycentrics.
+    pub corners: Vec<[[f64; 2]; 3]>,
+}
+
 /// Barycentrics `(b1, b2)` of the input triangle's own corners.
 const UNIT_CORNERS: [[f64; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
 
@@ -156,6 +177,12 @@ impl ShadingMesh {
         offset_ray_origin(self.positions[p], self.normals[p], self.extents[p], self.normals[p])
     }
 
+    /// The offset origin for a ray leaving point `p` in direction `dir`.
+    #[must_use]
+    pub fn ray_origin_towards(&self, p: usize, dir: DVec3) -> DVec3 {
+        offset_ray_origin(self.positions[p], self.normals[p], self.extents[p], dir)
+    }
+
     /// The ray origins of every point.
     #[must_use]
     pub fn ray_origins(&self) -> Vec<DVec3> {
@@ -192,6 +219,93 @@ impl ShadingMesh {
             }
         }
         (best.0, best.1)
+    }
+
+    /// What refinement added, for storage: the refined points and every
+    /// shading triangle (see [`Self::from_parts`]).
+    #[must_use]
+    pub fn parts(&self) -> ShadingParts {
+        let n = self.input_points;
+        ShadingParts {
+            positions: self.positions[n..].to_vec(),
+            normals: self.normals[n..].to_vec(),
+            materials: self.materials[n..].to_vec(),
+            extents: self.extents[n..].to_vec(),
+            refined: self.refined.clone(),
+            triangles: self.triangles.clone(),
+            parents: self.parents.clone(),
+            corners: self.corners.clone(),
+        }
+    }
+
+    /// A refined mesh of `geometry` from stored parts, checked.
+    ///
+    /// # Errors
+    /// Inconsistent lengths, indices out of range, non-finite values.
+    pub fn from_parts(geometry: &Geometry, parts: ShadingParts) -> Result<Self, String> {
+        let base = Self::identity(geometry);
+        let m = parts.refined.len();
+        if [parts.positions.len(), parts.normals.len(), parts.materials.len(), parts.extents.len()] != [m; 4] {
+            return Err(format!("{m} refined points with inconsistent attribute counts"));
+        }
+        let nt = parts.triangles.len();
+        if parts.parents.len() != nt || parts.corners.len() != nt {
+            return Err(format!("{nt} triangles with inconsistent parent or corner counts"));
+        }
+        let points = base.input_points + m;
+        let inputs = geometry.triangles().len();
+        if let Some(t) = parts.triangles.iter().position(|t| t.iter().any(|&v| v as usize >= points)) {
+            return Err(format!("triangle {t} refers to a point beyond the {points} points"));
+        }
+        if parts.parents.iter().chain(parts.refined.iter().map(|r| &r.triangle)).any(|&p| p as usize >= inputs) {
+            return Err(format!("a parent triangle beyond the {inputs} input triangles"));
+        }
+        let finite = |v: &DVec3| v.is_finite();
+        if !parts.positions.iter().all(finite)
+            || !parts.normals.iter().all(finite)
+            || !parts.extents.iter().all(|e| e.is_finite())
+            || !parts.corners.iter().flatten().flatten().all(|c| c.is_finite())
+            || parts.materials.iter().any(|&mat| mat as usize >= geometry.material_count())
+        {
+            return Err("a refined point or corner is not finite, or has an unknown material".into());
+        }
+        let mut mesh = Self {
+            positions: [base.positions, parts.positions].concat(),
+            normals: [base.normals, parts.normals].concat(),
+            materials: [base.materials, parts.materials].concat(),
+            extents: [base.extents, parts.extents].concat(),
+            refined: parts.refined,
+            triangles: parts.triangles,
+            parents: parts.parents,
+            corners: parts.corners,
+            ..base
+        };
+        mesh.rebuild_children();
+        if (0..inputs).any(|t| mesh.first[t] == mesh.first[t + 1]) {
+            return Err("an input triangle has no shading triangle".into());
+        }
+        Ok(mesh)
+    }
+
+    /// Rebuilds the per-parent lists of shading triangles.
+    fn rebuild_children(&mut self) {
+        let nt = self.first.len() - 1;
+        let mut count = vec![0u32; nt];
+        for &p in &self.parents {
+            count[p as usize] += 1;
+        }
+        self.first = std::iter::once(0)
+            .chain(count.iter().scan(0u32, |acc, c| {
+                *acc += c;
+                Some(*acc)
+            }))
+            .collect();
+        let mut fill = self.first[..nt].to_vec();
+        self.children = vec![0; self.triangles.len()];
+        for (t, &p) in self.parents.iter().enumerate() {
+            self.children[fill[p as usize] as usize] = t as u32;
+            fill[p as usize] += 1;
+        }
     }
 
     /// The unique edges of the shading triangles, as `(low, high)` point ids
@@ -364,23 +478,7 @@ impl<'a> Refiner<'a> {
         mesh.triangles = keep.iter().map(|&t| mesh.triangles[t]).collect();
         mesh.corners = keep.iter().map(|&t| mesh.corners[t]).collect();
         mesh.parents = keep.iter().map(|&t| mesh.parents[t]).collect();
-        let nt = mesh.first.len() - 1;
-        let mut count = vec![0u32; nt];
-        for &p in &mesh.parents {
-            count[p as usize] += 1;
-        }
-        mesh.first = std::iter::once(0)
-            .chain(count.iter().scan(0u32, |acc, c| {
-                *acc += c;
-                Some(*acc)
-            }))
-            .collect();
-        let mut fill = mesh.first[..nt].to_vec();
-        mesh.children = vec![0; mesh.triangles.len()];
-        for (t, &p) in mesh.parents.iter().enumerate() {
-            mesh.children[fill[p as usize] as usize] = t as u32;
-            fill[p as usize] += 1;
-        }
+        mesh.rebuild_children();
         mesh
     }
 }
@@ -488,6 +586,23 @@ mod tests {
                 assert!(x.distance(y) < 1e-12, "triangle {t}: {x} vs {y}");
             }
         }
+    }
+
+    /// Parts round-trip, and bad parts are errors.
+    #[test]
+    fn parts_round_trip() {
+        let g = octahedron();
+        let (m, _) = ShadingMesh::identity(&g).refine(&g, &[1, 2, 7], usize::MAX);
+        assert_eq!(ShadingMesh::from_parts(&g, m.parts()).unwrap(), m);
+        let mut bad = m.parts();
+        bad.triangles[0][1] = 999;
+        assert!(ShadingMesh::from_parts(&g, bad).unwrap_err().contains("beyond"));
+        let mut bad = m.parts();
+        bad.parents[0] = 8;
+        assert!(ShadingMesh::from_parts(&g, bad).is_err());
+        let mut bad = m.parts();
+        bad.normals[0].x = f64::NAN;
+        assert!(ShadingMesh::from_parts(&g, bad).is_err());
     }
 
     /// The point budget is respected, and refining nothing changes nothing.

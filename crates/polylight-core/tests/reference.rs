@@ -215,7 +215,7 @@ fn results_are_bit_identical_for_any_thread_count() {
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let px = render_per_pixel(&s, &settings, &FilmSettings::point(), &NoProgress).unwrap();
-            let hits = PrimaryHits::trace(s.geometry(), s.camera(), &FilmSettings::point()).unwrap();
+            let hits = PrimaryHits::trace(&s, &FilmSettings::point()).unwrap();
             let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
             (px, pv)
         })
@@ -236,7 +236,7 @@ fn results_are_bit_identical_for_any_thread_count() {
 #[test]
 fn per_vertex_reference_and_image_formation() {
     let s = scene(false, 16);
-    let hits = PrimaryHits::trace(s.geometry(), s.camera(), &FilmSettings::point()).unwrap();
+    let hits = PrimaryHits::trace(&s, &FilmSettings::point()).unwrap();
     let settings = ReferenceSettings { spp: 256, seed: 1, visibility: Visibility::ToInfinity };
     let pv = render_per_vertex(&s, &hits, &settings, &NoProgress).unwrap();
     let seen = hits.visible_vertices(s.geometry().triangles(), s.geometry().positions().len());

@@ -20,6 +20,8 @@ use polylight_core::integrator::reference::{
 use polylight_core::integrator::sh::{LightStepStats, ShMethod};
 use polylight_core::metrics::compare;
 use polylight_core::progress::Progress;
+use polylight_core::refine::RefineSettings;
+use polylight_core::shading::ShadingMesh;
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
@@ -30,6 +32,7 @@ use polylight_io::image_cache::{read_image_cache, write_image_cache};
 use polylight_io::scene_desc::{MaterialDesc, SceneDesc, read_scene_desc};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The paper's own numbers (paper §4): RMSE at n = 4.
@@ -84,6 +87,14 @@ pub struct PaperSettings {
     /// Pixel filter and samples per pixel: the methods' image formation uses
     /// both, the reference its filter (its samples are its positions).
     pub film: FilmSettings,
+    /// Also refine the shading mesh (`polylight_core::refine`) and run every
+    /// method on the refined mesh too. `max_points = 0` means the input's
+    /// points plus as many as the camera sees (at most twice the shaded
+    /// points).
+    pub refine: Option<RefineSettings>,
+    /// With `refine`: also subdivide uniformly to the refined point count and
+    /// run every method on that mesh (the comparison at equal points).
+    pub uniform: bool,
     /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
     pub crop: Option<[usize; 4]>,
     /// Output folder.
@@ -129,9 +140,57 @@ pub struct PaperRmse {
     pub wang: f64,
 }
 
+/// Which shading mesh a run used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshVariant {
+    /// The input meshes (the paper's set-up).
+    Input,
+    /// Refined where per-vertex shading cannot be interpolated.
+    Refined,
+    /// Subdivided uniformly to the refined mesh's point count.
+    Uniform,
+}
+
+impl MeshVariant {
+    /// The name in files and reports.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Input => "input",
+            Self::Refined => "refined",
+            Self::Uniform => "uniform",
+        }
+    }
+}
+
+/// One shading mesh of the experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshInfo {
+    /// Which.
+    pub variant: MeshVariant,
+    /// Its refinement, if any.
+    pub refine: Option<RefineSettings>,
+    /// Shading points.
+    pub points: usize,
+    /// Shading points the camera sees.
+    pub visible_points: usize,
+    /// Shading triangles.
+    pub triangles: usize,
+    /// Its precomputation (and refinement).
+    pub precompute: PrecomputeInfo,
+    /// Seconds of its per-vertex reference.
+    pub per_vertex_reference_seconds: f64,
+    /// RMSE of its per-vertex reference against the per-pixel one: the error
+    /// of interpolating exact vertex values over its triangles.
+    pub interpolation_rmse: f64,
+}
+
 /// One method at one order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Run {
+    /// The shading mesh.
+    pub mesh: MeshVariant,
     /// The method.
     pub method: ShMethod,
     /// SH order.
@@ -168,10 +227,8 @@ pub struct ReferenceInfo {
     pub seconds: f64,
     /// Loaded from its cache.
     pub cached: bool,
-    /// Samples per vertex of the per-vertex reference.
+    /// Samples per vertex of the per-vertex references.
     pub per_vertex_spp: u32,
-    /// Its seconds.
-    pub per_vertex_seconds: f64,
 }
 
 /// The visibility precomputation.
@@ -229,9 +286,9 @@ pub struct PaperResults {
     pub film: FilmSettings,
     /// The references.
     pub reference: ReferenceInfo,
-    /// The precomputation.
-    pub precompute: PrecomputeInfo,
-    /// Every method at every order.
+    /// The shading meshes (the input first).
+    pub meshes: Vec<MeshInfo>,
+    /// Every method at every order on every mesh.
     pub runs: Vec<Run>,
     /// The paper's RMSE at n = 4.
     pub paper: PaperRmse,
@@ -240,10 +297,22 @@ pub struct PaperResults {
 }
 
 impl PaperResults {
-    /// The run of `method` at `order`.
+    /// The run of `method` at `order` on the input mesh.
     #[must_use]
     pub fn run(&self, method: ShMethod, order: usize) -> Option<&Run> {
-        self.runs.iter().find(|r| r.method == method && r.order == order)
+        self.run_on(MeshVariant::Input, method, order)
+    }
+
+    /// The run of `method` at `order` on mesh `mesh`.
+    #[must_use]
+    pub fn run_on(&self, mesh: MeshVariant, method: ShMethod, order: usize) -> Option<&Run> {
+        self.runs.iter().find(|r| r.mesh == mesh && r.method == method && r.order == order)
+    }
+
+    /// The mesh `variant`, if it was run.
+    #[must_use]
+    pub fn mesh(&self, variant: MeshVariant) -> Option<&MeshInfo> {
+        self.meshes.iter().find(|m| m.variant == variant)
     }
 }
 
@@ -283,7 +352,7 @@ pub struct Prepared {
     pub scene_path: PathBuf,
     /// Its text.
     pub scene_text: String,
-    /// The precomputation as recorded.
+    /// The precomputation of the input mesh.
     pub precompute: PrecomputeInfo,
 }
 
@@ -315,12 +384,44 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     for n in renderer.material_notes() {
         reporter.note(&format!("material {n}"));
     }
-    let vis = PrecomputeSettings { sh_order: settings.max_order(), ..settings.visibility };
-    let bspvt = settings.out.join("scene.bspvt");
-    let bar = reporter.progress("precompute", g.positions().len() as u64);
-    let outcome = renderer.ensure_visibility(&bspvt, &vis, bar.as_ref())?;
+    let precompute = use_mesh(&mut renderer, settings, MeshVariant::Input, None, reporter)?;
+    let bar = reporter.progress("BRDF projection", 0);
+    renderer.ensure_brdf_tables(settings.max_order(), bar.as_ref())?;
     drop(bar);
-    let key = renderer.visibility_key(vis, 0..renderer.geometry().positions().len());
+    for t in renderer.take_table_notes() {
+        reporter.note(&t.to_string());
+    }
+    renderer.ensure_view()?;
+    Ok(Prepared { renderer, scene_path, scene_text, precompute })
+}
+
+/// The visibility cache of a mesh variant in `out`.
+fn cache_path(out: &Path, variant: MeshVariant) -> PathBuf {
+    match variant {
+        MeshVariant::Input => out.join("scene.bspvt"),
+        v => out.join(format!("scene.{}.bspvt", v.name())),
+    }
+}
+
+/// Makes `renderer` use shading mesh `variant` (refined with `refine`):
+/// loads its visibility cache, or precomputes (and refines) and writes it.
+fn use_mesh(
+    renderer: &mut Renderer,
+    settings: &PaperSettings,
+    variant: MeshVariant,
+    refine: Option<RefineSettings>,
+    reporter: &dyn Reporter,
+) -> Result<PrecomputeInfo, EngineError> {
+    let vis = PrecomputeSettings { sh_order: settings.max_order(), ..settings.visibility };
+    if variant != MeshVariant::Input && renderer.scene().shading().is_refined() {
+        // Refine from the input trees, not from another refinement.
+        renderer.load_visibility(&cache_path(&settings.out, MeshVariant::Input), Some((vis, None)))?;
+    }
+    let n = renderer.geometry().positions().len();
+    let bar = reporter.progress(&format!("precompute ({})", variant.name()), n as u64);
+    let outcome = renderer.ensure_visibility(&cache_path(&settings.out, variant), &vis, refine, bar.as_ref())?;
+    drop(bar);
+    let key = renderer.visibility_key(vis, refine, 0..n);
     let key = hex(&InputHasher::new().bytes("key", &serde_json::to_vec(&key).expect("serialises")).finish());
     let (seconds, cached) = match &outcome {
         VisibilityOutcome::Cached => (previous_precompute_seconds(&settings.out, &key), true),
@@ -334,12 +435,14 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     let pre = renderer.visibility().expect("ensured").clone();
     let st = pre.trees.stats();
     reporter.note(&format!(
-        "precompute: {}{}; trees {:.0} B/vertex",
+        "precompute ({}): {} points, {}{}; trees {:.0} B/point",
+        variant.name(),
+        renderer.scene().shading().len(),
         seconds.map_or("time unknown".to_string(), |s| format!("{s:.1} s")),
         if cached { " (cached)" } else { "" },
         st.bytes_per_vertex()
     ));
-    let precompute = PrecomputeInfo {
+    Ok(PrecomputeInfo {
         settings: vis,
         key,
         seconds,
@@ -349,15 +452,7 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
         nodes: st.nodes,
         max_depth: st.max_depth,
         leaves: [st.leaves_invisible, st.leaves_visible, st.leaves_partial],
-    };
-    let bar = reporter.progress("BRDF projection", 0);
-    renderer.ensure_brdf_tables(settings.max_order(), bar.as_ref())?;
-    drop(bar);
-    for t in renderer.take_table_notes() {
-        reporter.note(&t.to_string());
-    }
-    renderer.ensure_view()?;
-    Ok(Prepared { renderer, scene_path, scene_text, precompute })
+    })
 }
 
 /// The precompute seconds recorded by an earlier run in `out` whose
@@ -365,7 +460,7 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
 fn previous_precompute_seconds(out: &Path, key: &str) -> Option<f64> {
     let text = std::fs::read_to_string(out.join("results.json")).ok()?;
     let previous: PaperResults = serde_json::from_str(&text).ok()?;
-    (previous.precompute.key == key).then_some(previous.precompute.seconds).flatten()
+    previous.meshes.iter().find(|m| m.precompute.key == key).and_then(|m| m.precompute.seconds)
 }
 
 /// Per method, the times of every timed frame and the last frame's image.
@@ -438,17 +533,22 @@ fn reference(
     prepared: &Prepared,
     settings: &ReferenceSettings,
     film: &FilmSettings,
-    per_vertex: bool,
+    per_vertex: Option<MeshVariant>,
     out: &Path,
     reporter: &dyn Reporter,
 ) -> Result<(Image, f64, bool), EngineError> {
-    let kind = if per_vertex { "reference_per_vertex" } else { "reference" };
+    let kind = match per_vertex {
+        None => "reference".to_string(),
+        Some(MeshVariant::Input) => "reference_per_vertex".to_string(),
+        Some(v) => format!("reference_per_vertex_{}", v.name()),
+    };
     let mut h = InputHasher::new();
     h.bytes("scene", prepared.scene_text.as_bytes())
         .u64("spp", u64::from(settings.spp))
         .u64("seed", settings.seed)
         .bytes("visibility", format!("{:?}", settings.visibility).as_bytes())
         .bytes("kind", kind.as_bytes())
+        .bytes("mesh", &shading_mesh_bytes(prepared.renderer.scene().shading()))
         .bytes("film", &serde_json::to_vec(film).expect("serialises"))
         .u64("estimator", u64::from(REFERENCE_VERSION));
     for file in referenced_files(prepared.renderer.desc()) {
@@ -461,7 +561,7 @@ fn reference(
     }
     let r = &prepared.renderer;
     let t = Instant::now();
-    let img = if per_vertex {
+    let img = if per_vertex.is_some() {
         let hits = r.primary_hits().expect("prepared traces the primary hits");
         let bar = reporter.progress("per-vertex reference", r.geometry().positions().len() as u64);
         render_per_vertex(r.scene(), hits, settings, bar.as_ref())?.image.image
@@ -478,6 +578,22 @@ fn reference(
     Ok((img, secs, false))
 }
 
+/// What identifies a shading mesh in a cache key (its refined points and
+/// triangles; nothing for the input mesh).
+fn shading_mesh_bytes(mesh: &ShadingMesh) -> Vec<u8> {
+    if !mesh.is_refined() {
+        return Vec::new();
+    }
+    let p = mesh.parts();
+    let mut b: Vec<u8> = bytemuck_f64(&p.positions.iter().flat_map(|v| v.to_array()).collect::<Vec<_>>());
+    b.extend(p.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()));
+    b
+}
+
+fn bytemuck_f64(v: &[f64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
 /// The mesh and MERL files a description refers to (absolute paths).
 fn referenced_files(desc: &SceneDesc) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = desc.meshes.iter().map(|m| m.get_ref().file.get_ref().clone()).collect();
@@ -489,8 +605,10 @@ fn referenced_files(desc: &SceneDesc) -> Vec<PathBuf> {
     files
 }
 
-/// The whole experiment: prepare, references, every method at every order,
-/// images (EXR + PNG) and `results.json` in `settings.out`. `threads` is
+/// The whole experiment: prepare, references, every method at every order
+/// on the input mesh and, with `settings.refine`, on the refined (and, with
+/// `settings.uniform`, a uniformly subdivided) mesh; images (EXR + PNG),
+/// figures, `report.md` and `results.json` in `settings.out`. `threads` is
 /// recorded, not set (run inside the pool you want).
 ///
 /// # Errors
@@ -501,47 +619,87 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let out = &settings.out;
     let ref_settings = ReferenceSettings { spp: settings.spp, ..ReferenceSettings::default() };
     let (reference_img, ref_secs, ref_cached) =
-        reference(&prepared, &ref_settings, &settings.film, false, out, reporter)?;
+        reference(&prepared, &ref_settings, &settings.film, None, out, reporter)?;
     reporter.note(&format!(
         "reference: {} spp per pixel, {ref_secs:.1} s{}",
         settings.spp,
         if ref_cached { " (cached)" } else { "" }
     ));
     let pv_spp = settings.spp * PER_VERTEX_SPP_FACTOR;
-    let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
-    let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, &settings.film, true, out, reporter)?;
-    reporter.note(&format!("per-vertex reference: {pv_spp} spp per vertex, {pv_secs:.1} s"));
     let tone = ToneMap::default();
     let mut runs = Vec::new();
-    for &order in &settings.orders {
-        for m in time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames)? {
-            let cmp = compare(&m.image, &reference_img, &tone)?;
-            let cmp_pv = compare(&m.image, &pv_img, &tone)?;
-            let name = format!("{}_n{order}.exr", m.method.name());
-            write_exr(&out.join(&name), &m.image)?;
-            write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;
-            let (l, v) = (median(&m.light_s) * 1e3, median(&m.view_s) * 1e3);
-            reporter.note(&format!(
-                "{:>10} n={order:>2}: frame {:.1} ms (light {l:.1} + view {v:.1}), RMSE {:.4e} (tone-mapped {:.4e})",
-                m.method.name(),
-                l + v,
-                cmp.linear.rmse,
-                cmp.tone_mapped.rmse
-            ));
-            runs.push(Run {
-                method: m.method,
-                order,
-                light_step_ms: l,
-                view_step_ms: v,
-                frame_ms: l + v,
-                gather_ms: median(&m.gather_s) * 1e3,
-                rmse_linear: cmp.linear.rmse,
-                rmse_tonemapped: cmp.tone_mapped.rmse,
-                rel_rmse_linear: cmp.linear.rel_rmse,
-                rmse_vs_per_vertex_reference: cmp_pv.linear.rmse,
-                work: m.last.light,
-                image: name,
-            });
+    let mut meshes = Vec::new();
+    let mut variants = vec![(MeshVariant::Input, None)];
+    if let Some(mut r) = settings.refine {
+        if r.max_points == 0 {
+            r.max_points = prepared.renderer.geometry().positions().len() + prepared.renderer.visible_points()?.len();
+        }
+        variants.push((MeshVariant::Refined, Some(r)));
+    }
+    for k in 0..variants.len() {
+        let (variant, refine) = variants[k];
+        let precompute = if variant == MeshVariant::Input {
+            prepared.precompute.clone()
+        } else {
+            use_mesh(&mut prepared.renderer, settings, variant, refine, reporter)?
+        };
+        if variant == MeshVariant::Refined && settings.uniform {
+            let points = prepared.renderer.scene().shading().len();
+            variants.push((MeshVariant::Uniform, Some(RefineSettings::uniform(points))));
+        }
+        prepared.renderer.ensure_view()?;
+        let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
+        let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, &settings.film, Some(variant), out, reporter)?;
+        let interpolation = compare(&pv_img, &reference_img, &tone)?.linear.rmse;
+        reporter.note(&format!(
+            "per-vertex reference ({}): {pv_spp} spp per point, {pv_secs:.1} s; interpolation RMSE {interpolation:.4e}",
+            variant.name()
+        ));
+        let r = &mut prepared.renderer;
+        let sm = Arc::clone(r.scene().shading());
+        meshes.push(MeshInfo {
+            variant,
+            refine,
+            points: sm.len(),
+            visible_points: r.visible_points()?.len(),
+            triangles: sm.triangles().len(),
+            precompute,
+            per_vertex_reference_seconds: pv_secs,
+            interpolation_rmse: interpolation,
+        });
+        let suffix = if variant == MeshVariant::Input { String::new() } else { format!("_{}", variant.name()) };
+        for &order in &settings.orders {
+            for m in time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames)? {
+                let cmp = compare(&m.image, &reference_img, &tone)?;
+                let cmp_pv = compare(&m.image, &pv_img, &tone)?;
+                let name = format!("{}_n{order}{suffix}.exr", m.method.name());
+                write_exr(&out.join(&name), &m.image)?;
+                write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;
+                let (l, v) = (median(&m.light_s) * 1e3, median(&m.view_s) * 1e3);
+                reporter.note(&format!(
+                    "{:>10} n={order:>2} {:>7}: frame {:.1} ms (light {l:.1} + view {v:.1}), RMSE {:.4e} (tone-mapped {:.4e})",
+                    m.method.name(),
+                    variant.name(),
+                    l + v,
+                    cmp.linear.rmse,
+                    cmp.tone_mapped.rmse
+                ));
+                runs.push(Run {
+                    mesh: variant,
+                    method: m.method,
+                    order,
+                    light_step_ms: l,
+                    view_step_ms: v,
+                    frame_ms: l + v,
+                    gather_ms: median(&m.gather_s) * 1e3,
+                    rmse_linear: cmp.linear.rmse,
+                    rmse_tonemapped: cmp.tone_mapped.rmse,
+                    rel_rmse_linear: cmp.linear.rel_rmse,
+                    rmse_vs_per_vertex_reference: cmp_pv.linear.rmse,
+                    work: m.last.light,
+                    image: name,
+                });
+            }
         }
     }
     let r = &prepared.renderer;
@@ -553,9 +711,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         effective_scene: prepared.scene_path.display().to_string(),
         materials: r.material_notes(),
         vertices: g.positions().len(),
-        visible_vertices: r
-            .primary_hits()
-            .map_or(0, |h| h.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count()),
+        visible_vertices: meshes[0].visible_points,
         triangles: g.triangles().len(),
         width: cam.width(),
         height: cam.height(),
@@ -563,14 +719,8 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         frames: settings.frames,
         orders: settings.orders.clone(),
         film: settings.film,
-        reference: ReferenceInfo {
-            spp: settings.spp,
-            seconds: ref_secs,
-            cached: ref_cached,
-            per_vertex_spp: pv_spp,
-            per_vertex_seconds: pv_secs,
-        },
-        precompute: prepared.precompute.clone(),
+        reference: ReferenceInfo { spp: settings.spp, seconds: ref_secs, cached: ref_cached, per_vertex_spp: pv_spp },
+        meshes,
         runs,
         paper: PAPER_RMSE,
         total_seconds: t_all.elapsed().as_secs_f64(),

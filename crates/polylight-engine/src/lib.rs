@@ -20,4 +20,4 @@ pub mod experiment;
 pub mod renderer;
 
 pub use error::EngineError;
-pub use renderer::{FrameStats, Renderer, RendererOptions, TableNote, VisibilityOutcome};
+pub use renderer::{FrameStats, RefineReport, Renderer, RendererOptions, TableNote, VisibilityOutcome};

@@ -26,11 +26,13 @@ use polylight_core::film::{FilmSettings, Image, PrimaryHits};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::refine::{RefineMode, RefineSettings, Signatures, triangles_by_size, triangles_to_refine};
 use polylight_core::render::{LightCache, ScratchPool, ShadingPoints, light_step, view_step};
 use polylight_core::scene::{Geometry, Material, Scene};
-use polylight_core::visibility::{PrecomputeSettings, Precomputed, precompute, scene_ray_origins, scene_vertex_input};
+use polylight_core::shading::ShadingMesh;
+use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
-use polylight_io::bspvt_cache::{VisibilityKey, occluder_hash, read_bspvt_cache, write_bspvt_cache};
+use polylight_io::bspvt_cache::{BspvtCacheError, VisibilityKey, occluder_hash, read_bspvt_cache, write_bspvt_cache};
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
 use std::collections::BTreeMap;
@@ -364,13 +366,21 @@ impl Renderer {
 
     // ---- visibility ----
 
-    /// The key of a precomputation of points `range` with `settings` of this
-    /// scene: a cache made from anything else is stale.
+    /// The key of a precomputation of input points `range` with `settings`
+    /// (and, for a whole-scene cache, `refine`) of this scene: a cache made
+    /// from anything else is stale.
     #[must_use]
-    pub fn visibility_key(&self, settings: PrecomputeSettings, range: Range<usize>) -> VisibilityKey {
+    pub fn visibility_key(
+        &self,
+        settings: PrecomputeSettings,
+        refine: Option<RefineSettings>,
+        range: Range<usize>,
+    ) -> VisibilityKey {
         let g = self.geometry();
         let origins = scene_ray_origins(g);
-        VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range)
+        let key =
+            VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
+        VisibilityKey { refine, ..key }
     }
 
     /// The loaded visibility, if any.
@@ -379,12 +389,12 @@ impl Renderer {
         self.visibility.as_ref()
     }
 
-    /// Uses `pre` (which must cover every point) for the next frames.
+    /// Uses `pre` (which must cover every shading point) for the next frames.
     ///
     /// # Errors
     /// Visibility for another number of points.
     pub fn set_visibility(&mut self, pre: Arc<Precomputed>) -> Result<(), EngineError> {
-        let n = self.geometry().positions().len();
+        let n = self.scene.shading().len();
         if pre.trees.num_vertices() != n {
             return Err(polylight_core::render::RenderError::PointCount {
                 what: "the precomputed visibility",
@@ -398,41 +408,84 @@ impl Renderer {
         Ok(())
     }
 
-    /// Loads precomputed visibility from `path`, rejecting it unless it was
-    /// made for this scene's geometry and points — with `settings`, if given
-    /// (else with whatever settings it records). Never computes it.
+    /// Replaces the shading mesh and its visibility together (a refinement
+    /// of this scene's geometry).
+    ///
+    /// # Errors
+    /// A mesh of other geometry, or visibility of another number of points.
+    pub fn set_shading(&mut self, shading: Arc<ShadingMesh>, pre: Arc<Precomputed>) -> Result<(), EngineError> {
+        if pre.trees.num_vertices() != shading.len() {
+            return Err(EngineError::Settings(format!(
+                "{} trees for {} shading points",
+                pre.trees.num_vertices(),
+                shading.len()
+            )));
+        }
+        self.scene.set_shading(shading)?;
+        self.radiance = vec![[0.0; 3]; self.scene.shading().len()];
+        self.view = None;
+        self.visibility = None;
+        self.set_visibility(pre)
+    }
+
+    /// Loads precomputed visibility (and, for a refined cache, the shading
+    /// mesh) from `path`, rejecting it unless it was made for this scene's
+    /// geometry and points — with `settings` and `refine`, if given (else
+    /// with whatever it records). Never computes it.
     ///
     /// # Errors
     /// A missing, stale, foreign or corrupt cache.
     pub fn load_visibility(
         &mut self,
         path: &Path,
-        settings: Option<PrecomputeSettings>,
+        settings: Option<(PrecomputeSettings, Option<RefineSettings>)>,
     ) -> Result<VisibilityKey, EngineError> {
         if !path.exists() {
             return Err(EngineError::NoVisibilityCache { path: path.to_path_buf(), scene: self.scene_path.clone() });
         }
         let n = self.geometry().positions().len();
-        let expected = match settings {
-            Some(s) => self.visibility_key(s, 0..n),
+        let (settings, refine) = match settings {
+            Some(s) => s,
             None => {
                 // Take the stored settings, but still check geometry and points.
-                let (_, stored) = read_bspvt_cache(path, None)?;
-                self.visibility_key(stored.settings, 0..n)
+                let (_, stored, _) = read_bspvt_cache(path, None)?;
+                (stored.settings, stored.refine)
             }
         };
-        let (pre, key) = read_bspvt_cache(path, Some(&expected))?;
-        self.set_visibility(Arc::new(pre))?;
+        let expected = self.visibility_key(settings, refine, 0..n);
+        let (pre, key, parts) = read_bspvt_cache(path, Some(&expected))?;
+        let shading = match parts {
+            Some(parts) => ShadingMesh::from_parts(self.geometry(), parts).map_err(|reason| {
+                EngineError::VisibilityCache(BspvtCacheError::Malformed { path: path.to_path_buf(), reason })
+            })?,
+            None => ShadingMesh::identity(self.geometry()),
+        };
+        self.set_shading(Arc::new(shading), Arc::new(pre))?;
         Ok(key)
     }
 
-    /// Precomputes the visibility of points `range` (cube maps, trees, SH
-    /// visibility), reporting one progress unit per point; cancellable
+    /// Writes the current visibility (and shading mesh, when refined) to
+    /// `path` under its key, atomically.
+    ///
+    /// # Errors
+    /// No visibility loaded, or a write failure.
+    pub fn write_visibility(&self, path: &Path, refine: Option<RefineSettings>) -> Result<(), EngineError> {
+        let pre = self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?;
+        let n = self.geometry().positions().len();
+        let key = self.visibility_key(pre.settings, refine.filter(|_| self.scene.shading().is_refined()), 0..n);
+        let shading = self.scene.shading();
+        let parts = shading.is_refined().then(|| shading.parts());
+        write_bspvt_cache(path, pre, &key, parts.as_ref())?;
+        Ok(())
+    }
+
+    /// Precomputes the visibility of input points `range` (cube maps, trees,
+    /// SH visibility), reporting one progress unit per point; cancellable
     /// through `progress`. Does not install it (see
     /// [`Self::set_visibility`]).
     ///
     /// # Errors
-    /// Invalid settings or a range outside the points; cancellation.
+    /// Invalid settings or a range outside the input points; cancellation.
     pub fn precompute(
         &self,
         settings: &PrecomputeSettings,
@@ -445,21 +498,14 @@ impl Renderer {
             return Err(EngineError::Settings(format!("point range {range:?} is outside the {n} points")));
         }
         let origins = scene_ray_origins(g);
-        let input = scene_vertex_input(g, &origins);
-        let input = polylight_core::visibility::VertexInput {
-            origins: &input.origins[range.clone()],
-            normals: &input.normals[range.clone()],
-        };
-        let pre = precompute(g.as_ref(), input, settings, progress)?;
-        let key =
-            VisibilityKey::new(*settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
-        Ok((pre, key))
+        let pre = precompute_points(g, &origins, g.normals(), range.clone(), settings, progress)?;
+        Ok((pre, self.visibility_key(*settings, None, range)))
     }
 
-    /// Loads the visibility of `settings` from `path`, or — when the file is
-    /// missing or stale — precomputes it, writes it atomically and uses it.
-    /// Returns whether the cache was used and, if not, why and how long the
-    /// precomputation took.
+    /// Loads the visibility of `settings` (and `refine`) from `path`, or —
+    /// when the file is missing or stale — precomputes it (and refines the
+    /// shading mesh), writes it atomically and uses it. Returns whether the
+    /// cache was used and, if not, why and how long it took.
     ///
     /// # Errors
     /// Precomputation or write failures (an unusable cache is replaced, not an error).
@@ -467,20 +513,71 @@ impl Renderer {
         &mut self,
         path: &Path,
         settings: &PrecomputeSettings,
+        refine: Option<RefineSettings>,
         progress: &dyn Progress,
     ) -> Result<VisibilityOutcome, EngineError> {
-        let stale = match self.load_visibility(path, Some(*settings)) {
+        let stale = match self.load_visibility(path, Some((*settings, refine))) {
             Ok(_) => return Ok(VisibilityOutcome::Cached),
             Err(EngineError::NoVisibilityCache { .. }) => None,
             Err(e) => Some(e.to_string()),
         };
         let n = self.geometry().positions().len();
         let t = Instant::now();
-        let (pre, key) = self.precompute(settings, 0..n, progress)?;
+        let unrefined = match &self.visibility {
+            // Reuse loaded input trees of the same settings.
+            Some(v) if !self.scene.shading().is_refined() && v.settings == *settings => Arc::clone(v),
+            _ => Arc::new(self.precompute(settings, 0..n, progress)?.0),
+        };
+        self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), unrefined)?;
+        if let Some(r) = refine {
+            self.refine(&r, progress)?;
+        }
         let seconds = t.elapsed().as_secs_f64();
-        write_bspvt_cache(path, &pre, &key)?;
-        self.set_visibility(Arc::new(pre))?;
+        self.write_visibility(path, refine)?;
         Ok(VisibilityOutcome::Computed { seconds, replaced: stale })
+    }
+
+    /// Refines the shading mesh where per-vertex shading cannot be
+    /// interpolated (`polylight_core::refine`): rounds of the criterion on
+    /// every edge, longest-edge bisection of the triangles it marks, and
+    /// trees for the new points, until no edge exceeds the threshold, the
+    /// point budget is spent or `settings.max_rounds` rounds ran. Needs the
+    /// visibility of the current points; installs the refined mesh and its
+    /// visibility.
+    ///
+    /// # Errors
+    /// No visibility loaded; precomputation failures or cancellation.
+    pub fn refine(&mut self, settings: &RefineSettings, progress: &dyn Progress) -> Result<RefineReport, EngineError> {
+        let mut pre =
+            (**self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?).clone();
+        let g = Arc::clone(self.geometry());
+        let mut mesh = (**self.scene.shading()).clone();
+        let mut signatures = Signatures::new();
+        signatures.extend_from(&pre.trees, 0);
+        let mut report = RefineReport { points_before: mesh.len(), ..RefineReport::default() };
+        for _ in 0..settings.max_rounds {
+            let marked = match settings.mode {
+                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, settings),
+                RefineMode::Uniform => triangles_by_size(&mesh),
+            };
+            if marked.is_empty() || mesh.len() >= settings.max_points {
+                break;
+            }
+            let (next, _) = mesh.refine(&g, &marked, settings.max_points);
+            if next.len() == mesh.len() {
+                break;
+            }
+            let range = mesh.len()..next.len();
+            let origins = next.ray_origins();
+            let new = precompute_points(&g, &origins, next.normals(), range, &pre.settings, progress)?;
+            pre.append(&new).map_err(EngineError::Settings)?;
+            signatures.extend_from(&pre.trees, mesh.len());
+            mesh = next;
+            report.rounds += 1;
+        }
+        report.points_after = mesh.len();
+        self.set_shading(Arc::new(mesh), Arc::new(pre))?;
+        Ok(report)
     }
 
     // ---- frames ----
@@ -522,10 +619,10 @@ impl Renderer {
             return Ok(0.0);
         }
         let t = Instant::now();
-        let g = self.scene.geometry();
-        let hits = PrimaryHits::trace(g, self.scene.camera(), &self.options.film)?;
+        let hits = PrimaryHits::trace(&self.scene, &self.options.film)?;
+        let sm = self.scene.shading();
         let visible = hits
-            .visible_vertices(g.triangles(), g.positions().len())
+            .visible_vertices(sm.triangles(), sm.len())
             .iter()
             .enumerate()
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
@@ -565,7 +662,7 @@ impl Renderer {
         let tables = self.brdf_tables().expect("just ensured");
         let Self { scene, visibility, view, cache, pool, radiance, shaded, .. } = self;
         let view = view.as_ref().expect("just traced");
-        let points = ShadingPoints::vertices(scene.geometry());
+        let points = ShadingPoints::of(scene);
         let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
         let t = Instant::now();
         let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
@@ -608,7 +705,7 @@ impl Renderer {
     #[must_use]
     pub fn image(&self) -> Image {
         let view = self.view.as_ref().expect("render a frame first");
-        view.hits.gather(self.scene.geometry().triangles(), &self.radiance)
+        view.hits.gather(self.scene.shading().triangles(), &self.radiance)
     }
 
     /// The primary hits of the current camera, if traced.
@@ -616,6 +713,30 @@ impl Renderer {
     pub fn primary_hits(&self) -> Option<&PrimaryHits> {
         self.view.as_ref().map(|v| &v.hits)
     }
+}
+
+/// What [`Renderer::refine`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RefineReport {
+    /// Shading points before.
+    pub points_before: usize,
+    /// Shading points after.
+    pub points_after: usize,
+    /// Rounds that added points.
+    pub rounds: usize,
+}
+
+/// The precomputation of points `range` of a point list.
+fn precompute_points(
+    g: &Geometry,
+    origins: &[glam::DVec3],
+    normals: &[glam::DVec3],
+    range: Range<usize>,
+    settings: &PrecomputeSettings,
+    progress: &dyn Progress,
+) -> Result<Precomputed, EngineError> {
+    let input = VertexInput { origins: &origins[range.clone()], normals: &normals[range] };
+    Ok(precompute(g, input, settings, progress)?)
 }
 
 /// What [`Renderer::ensure_visibility`] did.

@@ -28,7 +28,7 @@ fn options(dir: &Path) -> RendererOptions {
 /// A renderer with visibility, its caches in `dir`.
 fn renderer(dir: &Path) -> Renderer {
     let mut r = Renderer::open(&scene(), options(dir)).unwrap();
-    let outcome = r.ensure_visibility(&dir.join("b.bspvt"), &settings(), &NoProgress).unwrap();
+    let outcome = r.ensure_visibility(&dir.join("b.bspvt"), &settings(), None, &NoProgress).unwrap();
     assert!(matches!(outcome, VisibilityOutcome::Computed { replaced: None, .. }), "{outcome:?}");
     r
 }
@@ -113,10 +113,10 @@ fn visibility_is_cached_keyed_and_never_computed_inside_a_frame() {
     let mut r = renderer(dir.path());
     let path = dir.path().join("b.bspvt");
     // Second time: from the cache.
-    assert_eq!(r.ensure_visibility(&path, &settings(), &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    assert_eq!(r.ensure_visibility(&path, &settings(), None, &NoProgress).unwrap(), VisibilityOutcome::Cached);
     // Other settings: recomputed, saying why.
     let finer = PrecomputeSettings { resolution: 12, ..settings() };
-    match r.ensure_visibility(&path, &finer, &NoProgress).unwrap() {
+    match r.ensure_visibility(&path, &finer, None, &NoProgress).unwrap() {
         VisibilityOutcome::Computed { replaced: Some(why), .. } => {
             assert!(why.contains("R=8") && why.contains("R=12"), "{why}");
         }
@@ -158,4 +158,49 @@ fn precomputation_can_be_cancelled() {
     let e = pool.install(|| r.precompute(&settings(), 0..n, &progress)).unwrap_err();
     assert!(e.to_string().contains("cancelled"), "{e}");
     assert!(progress.0.load(Ordering::Relaxed) < n as u64, "stopped early");
+}
+
+/// Refinement where the visibility changes: the per-vertex MC image (exact
+/// vertex values, interpolated over the shading mesh) comes closer to a
+/// converged per-pixel reference as the point budget grows, the refined
+/// mesh round-trips through its cache, and frames render on it.
+#[test]
+fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
+    use polylight_core::film::{FilmSettings, PixelFilter};
+    use polylight_core::integrator::reference::{ReferenceSettings, render_per_pixel, render_per_vertex};
+    use polylight_core::metrics::compare;
+    use polylight_core::refine::RefineSettings;
+    use polylight_core::tonemap::ToneMap;
+    let dir = tempfile::tempdir().unwrap();
+    let film = FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 };
+    let mut r = Renderer::open(&scene(), RendererOptions { film, ..options(dir.path()) }).unwrap();
+    let reference =
+        render_per_pixel(r.scene(), &ReferenceSettings { spp: 4096, ..Default::default() }, &film, &NoProgress)
+            .unwrap()
+            .image;
+    let n = r.geometry().positions().len();
+    let mut errors = Vec::new();
+    for budget in [n, 2 * n, 4 * n] {
+        let path = dir.path().join(format!("r{budget}.bspvt"));
+        let refine = (budget > n).then(|| RefineSettings { threshold: 0.02, ..RefineSettings::with_budget(budget) });
+        r.ensure_visibility(&path, &settings(), refine, &NoProgress).unwrap();
+        let points = r.scene().shading().len();
+        assert!(points <= budget.max(n) && (budget == n || points > n), "{points} points for budget {budget}");
+        r.ensure_view().unwrap();
+        let pv = render_per_vertex(
+            r.scene(),
+            r.primary_hits().unwrap(),
+            &ReferenceSettings { spp: 1024, ..Default::default() },
+            &NoProgress,
+        )
+        .unwrap();
+        errors.push((points, compare(&pv.image.image, &reference, &ToneMap::default()).unwrap().linear.rmse));
+        // The refined mesh comes back from its cache, with its trees.
+        let mut again = Renderer::open(&scene(), options(dir.path())).unwrap();
+        again.load_visibility(&path, None).unwrap();
+        assert_eq!(again.scene().shading().as_ref(), r.scene().shading().as_ref());
+        again.frame(ShMethod::Bspvt, 4).unwrap();
+    }
+    eprintln!("(points, per-vertex MC RMSE): {errors:?}");
+    assert!(errors.windows(2).all(|w| w[1].1 < w[0].1), "{errors:?}");
 }

@@ -18,14 +18,26 @@
 //! header_len u64, header (JSON: key, node count, SH order, stats), zero padding to 16
 //! nodes      nodes × 16 bytes  — `PlaneNode` as in memory (3 × f32, u32 link)
 //! roots      6·(end − start) × u32, zero padding to 16
-//! sh         (end − start)·order² × f32 (absent when order = 0)
+//! sh         points·order² × f32 (absent when order = 0)
+//! shading    (refined caches only) refined points: positions, normals
+//!            (3 × f64 each), extents (f64), barycentrics (2 × f64),
+//!            triangles, materials (u32 each); then every shading triangle:
+//!            corners (3 × u32), parent (u32), corner barycentrics (6 × f64)
 //! ```
+//!
+//! `points` is `end − start` plus, for a refined cache, the refined points
+//! (their trees follow the input points'). A refined cache covers the whole
+//! scene; its key records the refinement settings, and its point hashes are
+//! those of the input points (the refined points follow from them, the
+//! settings and the trees).
 //!
 //! Arrays are stored exactly as in memory (`bytemuck`), so loading is one
 //! file read and bulk copies; every array is validated before use.
 
 use crate::cache::{CacheError, InputHasher, hex, read_cache_any_inputs, write_cache};
 use glam::DVec3;
+use polylight_core::refine::RefineSettings;
+use polylight_core::shading::{RefinedPoint, ShadingParts};
 use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
 use polylight_math::sphere::PlaneNode;
@@ -37,7 +49,7 @@ use std::path::{Path, PathBuf};
 pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
 /// Payload format version; bump on any layout or semantic change.
-pub const BSPVT_CACHE_VERSION: u32 = 2;
+pub const BSPVT_CACHE_VERSION: u32 = 3;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it, so their keys concatenate to the key of the whole range.
@@ -73,6 +85,8 @@ pub enum BspvtCacheError {
 pub struct VisibilityKey {
     /// The precomputation settings.
     pub settings: PrecomputeSettings,
+    /// The refinement of the shading mesh, if any.
+    pub refine: Option<RefineSettings>,
     /// SHA-256 (hex) of the occluding geometry ([`occluder_hash`]).
     pub occluders: String,
     /// Number of shading points of the scene.
@@ -118,7 +132,15 @@ impl VisibilityKey {
                 hex(&h)
             })
             .collect();
-        Self { settings, occluders: hex(&occluders), total: origins.len(), start: range.start, end: range.end, points }
+        Self {
+            settings,
+            refine: None,
+            occluders: hex(&occluders),
+            total: origins.len(),
+            start: range.start,
+            end: range.end,
+            points,
+        }
     }
 
     /// The points covered.
@@ -138,6 +160,14 @@ impl VisibilityKey {
         let (s, e) = (&self.settings, &expected.settings);
         if s.sh_order < e.sh_order || (PrecomputeSettings { sh_order: e.sh_order, ..*s }) != *e {
             return Err(format!("precomputed with {s}, but {e} is required"));
+        }
+        if self.refine != expected.refine {
+            let show = |r: &Option<RefineSettings>| {
+                r.map_or("no refinement".to_string(), |r| {
+                    format!("refinement to {} points at D > {} sr", r.max_points, r.threshold)
+                })
+            };
+            return Err(format!("made with {}, but {} is required", show(&self.refine), show(&expected.refine)));
         }
         if self.occluders != expected.occluders {
             return Err(format!(
@@ -180,22 +210,35 @@ struct Header {
     nodes: usize,
     sh_order: usize,
     stats: PrecomputeStats,
+    /// Refined points (their trees follow the input points').
+    refined_points: usize,
+    /// Shading triangles stored (0 for an unrefined cache).
+    shading_triangles: usize,
 }
 
 fn pad16(b: &mut Vec<u8>) {
     b.resize(b.len().next_multiple_of(16), 0);
 }
 
-/// Serialises `pre`, which covers `key`'s points (see module docs).
+/// Serialises `pre`, which covers `key`'s points and, with `shading`, the
+/// refined points after them (see module docs).
 ///
 /// # Panics
-/// If `pre` does not cover exactly `key.range()`.
+/// If `pre` does not cover exactly those points.
 #[must_use]
-pub fn encode(pre: &Precomputed, key: &VisibilityKey) -> Vec<u8> {
-    let count = key.end - key.start;
+pub fn encode(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingParts>) -> Vec<u8> {
+    let refined = shading.map_or(0, |s| s.refined.len());
+    let count = key.end - key.start + refined;
     assert_eq!(pre.trees.num_vertices(), count, "trees for {} points, key for {count}", pre.trees.num_vertices());
     let sh_order = pre.sh.as_ref().map_or(0, ShVisibility::order);
-    let header = Header { key: key.clone(), nodes: pre.trees.nodes().len(), sh_order, stats: pre.stats };
+    let header = Header {
+        key: key.clone(),
+        nodes: pre.trees.nodes().len(),
+        sh_order,
+        stats: pre.stats,
+        refined_points: refined,
+        shading_triangles: shading.map_or(0, |s| s.triangles.len()),
+    };
     let json = serde_json::to_vec(&header).expect("the header serialises");
     let mut b =
         Vec::with_capacity(64 + json.len() + pre.trees.nodes().len() * 16 + count * (24 + 4 * sh_order * sh_order));
@@ -207,6 +250,20 @@ pub fn encode(pre: &Precomputed, key: &VisibilityKey) -> Vec<u8> {
     pad16(&mut b);
     if let Some(sh) = &pre.sh {
         b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
+    }
+    if let Some(s) = shading {
+        let vecs = |v: &[DVec3]| -> Vec<f64> { v.iter().flat_map(|p| p.to_array()).collect() };
+        b.extend_from_slice(bytemuck::cast_slice(&vecs(&s.positions)));
+        b.extend_from_slice(bytemuck::cast_slice(&vecs(&s.normals)));
+        b.extend_from_slice(bytemuck::cast_slice(&s.extents));
+        let bary: Vec<[f64; 2]> = s.refined.iter().map(|r| r.barycentric).collect();
+        b.extend_from_slice(bytemuck::cast_slice(&bary));
+        let tris: Vec<u32> = s.refined.iter().map(|r| r.triangle).collect();
+        b.extend_from_slice(bytemuck::cast_slice(&tris));
+        b.extend_from_slice(bytemuck::cast_slice(&s.materials));
+        b.extend_from_slice(bytemuck::cast_slice(&s.triangles));
+        b.extend_from_slice(bytemuck::cast_slice(&s.parents));
+        b.extend_from_slice(bytemuck::cast_slice(&s.corners));
     }
     b
 }
@@ -258,15 +315,23 @@ fn decode_header(data: &[u8]) -> Result<(Header, usize), String> {
     Ok((header, r.pos))
 }
 
-/// Parses a payload (see module docs) into the precomputation and its key.
+/// A decoded cache: the precomputation, its key, and (refined caches) the
+/// shading mesh's parts.
+pub type Decoded = (Precomputed, VisibilityKey, Option<ShadingParts>);
+
+/// Parses a payload (see module docs).
 ///
 /// # Errors
 /// A description of the first inconsistency: truncation, bad header, a
 /// tree link or root out of range, non-finite data, trailing bytes.
-pub fn decode(data: &[u8]) -> Result<(Precomputed, VisibilityKey), String> {
+pub fn decode(data: &[u8]) -> Result<Decoded, String> {
     let (header, pos) = decode_header(data)?;
     let mut r = Reader { data, pos };
-    let count = header.key.end - header.key.start;
+    let refined = header.refined_points;
+    if (refined > 0) != header.key.refine.is_some() || (refined > 0) != (header.shading_triangles > 0) {
+        return Err(format!("{refined} refined points but refinement {:?}", header.key.refine));
+    }
+    let count = (header.key.end - header.key.start).checked_add(refined).ok_or("point count overflows")?;
     // Never allocate more than the file holds.
     let nodes: Vec<PlaneNode> = r.array(header.nodes, "nodes")?;
     let roots: Vec<u32> = r.array(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
@@ -282,20 +347,53 @@ pub fn decode(data: &[u8]) -> Result<(Precomputed, VisibilityKey), String> {
         }
         Some(ShVisibility::from_parts(header.sh_order, c)?)
     };
+    let shading = if refined == 0 {
+        None
+    } else {
+        let vecs = |v: Vec<f64>| -> Vec<DVec3> { v.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect() };
+        let n3 = refined.checked_mul(3).ok_or("refined point count overflows")?;
+        let positions = vecs(r.array(n3, "refined positions")?);
+        let normals = vecs(r.array(n3, "refined normals")?);
+        let extents: Vec<f64> = r.array(refined, "refined extents")?;
+        let bary: Vec<[f64; 2]> = r.array(refined, "refined barycentrics")?;
+        let tris: Vec<u32> = r.array(refined, "refined parents")?;
+        let materials: Vec<u32> = r.array(refined, "refined materials")?;
+        let nt = header.shading_triangles;
+        let triangles: Vec<[u32; 3]> = r.array(nt, "shading triangles")?;
+        let parents: Vec<u32> = r.array(nt, "shading parents")?;
+        let corners: Vec<[[f64; 2]; 3]> = r.array(nt, "shading corners")?;
+        let refined = tris.into_iter().zip(bary).map(|(triangle, barycentric)| RefinedPoint { triangle, barycentric });
+        Some(ShadingParts {
+            positions,
+            normals,
+            materials,
+            extents,
+            refined: refined.collect(),
+            triangles,
+            parents,
+            corners,
+        })
+    };
     if r.pos != data.len() {
         return Err(format!("{} trailing bytes", data.len() - r.pos));
     }
     let pre = Precomputed { settings: header.key.settings, trees, sh, stats: header.stats };
-    Ok((pre, header.key))
+    Ok((pre, header.key, shading))
 }
 
-/// Writes `pre` (covering `key`'s points) atomically to `path`.
+/// Writes `pre` (covering `key`'s points, and the refined points of
+/// `shading`) atomically to `path`.
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, key: &VisibilityKey) -> Result<(), BspvtCacheError> {
+pub fn write_bspvt_cache(
+    path: &Path,
+    pre: &Precomputed,
+    key: &VisibilityKey,
+    shading: Option<&ShadingParts>,
+) -> Result<(), BspvtCacheError> {
     let hash = InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish();
-    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &hash, &encode(pre, key))?;
+    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &hash, &encode(pre, key, shading))?;
     Ok(())
 }
 
@@ -305,10 +403,7 @@ pub fn write_bspvt_cache(path: &Path, pre: &Precomputed, key: &VisibilityKey) ->
 ///
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
-pub fn read_bspvt_cache(
-    path: &Path,
-    expected: Option<&VisibilityKey>,
-) -> Result<(Precomputed, VisibilityKey), BspvtCacheError> {
+pub fn read_bspvt_cache(path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
     let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
     let malformed = |reason: String| BspvtCacheError::Malformed { path: path.to_path_buf(), reason };
     // Judge staleness from the header before decoding (and allocating) the arrays.
@@ -353,8 +448,8 @@ mod tests {
             let (pre, key) = sample(order);
             assert!(pre.trees.nodes().len() > 12);
             let p = dir.path().join(format!("c{order}.bspvt"));
-            write_bspvt_cache(&p, &pre, &key).unwrap();
-            assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone()));
+            write_bspvt_cache(&p, &pre, &key, None).unwrap();
+            assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone(), None));
             assert_eq!(read_bspvt_cache(&p, None).unwrap().0, pre);
         }
     }
@@ -366,7 +461,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (pre8, key8) = sample(8);
         let p = dir.path().join("c.bspvt");
-        write_bspvt_cache(&p, &pre8, &key8).unwrap();
+        write_bspvt_cache(&p, &pre8, &key8, None).unwrap();
         let stale = |e: &VisibilityKey| match read_bspvt_cache(&p, Some(e)) {
             Err(BspvtCacheError::Stale { reason, .. }) => reason,
             other => panic!("{other:?}"),
@@ -394,8 +489,8 @@ mod tests {
     #[test]
     fn malformed_payloads_are_errors_not_panics() {
         let (pre, key) = sample(4);
-        let bytes = encode(&pre, &key);
-        assert_eq!(decode(&bytes).unwrap(), (pre.clone(), key.clone()));
+        let bytes = encode(&pre, &key, None);
+        assert_eq!(decode(&bytes).unwrap(), (pre.clone(), key.clone(), None));
         for cut in [0, 7, 20, bytes.len() / 2, bytes.len() - 3] {
             assert!(decode(&bytes[..cut]).is_err(), "cut at {cut}");
         }

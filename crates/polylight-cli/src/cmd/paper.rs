@@ -6,6 +6,7 @@ use crate::cmd::precompute::VisibilityArgs;
 use crate::progress::Stderr;
 use anyhow::{Result, bail};
 use clap::Args;
+use polylight_core::refine::RefineSettings;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_engine::experiment::{self, PaperSettings};
 use std::path::PathBuf;
@@ -53,6 +54,17 @@ pub struct PaperArgs {
     pub vis: VisibilityArgs,
     #[command(flatten)]
     pub film: FilmArgs,
+    /// Only the input mesh (the paper's set-up): no refined mesh, no uniform
+    /// comparison.
+    #[arg(long)]
+    pub no_refine: bool,
+    /// Most vertices of the refined mesh [default: the input's plus as many
+    /// as the camera sees, so at most twice the shaded vertices].
+    #[arg(long)]
+    pub max_vertices: Option<usize>,
+    /// Refinement threshold (sr), see `polylight precompute --refine-threshold`.
+    #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
+    pub refine_threshold: f64,
     /// No progress bars.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -81,6 +93,12 @@ impl PaperArgs {
             frames: self.frames.unwrap_or(if q { 1 } else { 3 }),
             visibility: self.vis.settings(if q { 8 } else { DEFAULT_RESOLUTION }, 0),
             film: self.film.film(),
+            refine: (!self.no_refine).then(|| RefineSettings {
+                max_points: self.max_vertices.unwrap_or(0),
+                threshold: self.refine_threshold,
+                ..RefineSettings::with_budget(0)
+            }),
+            uniform: !self.no_refine,
             crop,
             out: self.out.clone(),
             command: command.join(" "),

@@ -3,13 +3,13 @@
 
 use crate::choice;
 use crate::progress::Bar;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use polylight_core::refine::RefineSettings;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings};
 use polylight_engine::{Renderer, RendererOptions};
-use polylight_io::bspvt_cache::write_bspvt_cache;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -64,6 +64,43 @@ pub struct PrecomputeArgs {
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    #[command(flatten)]
+    pub refine: RefineArgs,
+}
+
+/// Refinement of the shading mesh, shared by `precompute` and `paper`.
+#[derive(Debug, Clone, Args)]
+pub struct RefineArgs {
+    /// Refine the shading mesh where neighbouring vertices disagree about
+    /// their visibility (light-independent), and precompute trees for the
+    /// new vertices; the refined mesh is stored in the cache.
+    #[arg(long)]
+    pub refine: bool,
+    /// Most vertices of the refined mesh [default: `precompute`: twice the
+    /// input's; `paper`: the input's plus as many as the camera sees].
+    #[arg(long)]
+    pub max_vertices: Option<usize>,
+    /// Split an edge whose endpoints' visibility differs on more than this
+    /// solid angle (sr).
+    #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
+    pub refine_threshold: f64,
+}
+
+impl RefineArgs {
+    /// The settings with `default_max` vertices unless `--max-vertices`.
+    ///
+    /// # Errors
+    /// A threshold that is not a finite, non-negative number.
+    pub fn settings(&self, default_max: usize) -> Result<RefineSettings> {
+        if !(self.refine_threshold.is_finite() && self.refine_threshold >= 0.0) {
+            bail!("--refine-threshold must be a finite number ≥ 0, got {}", self.refine_threshold);
+        }
+        Ok(RefineSettings {
+            max_points: self.max_vertices.unwrap_or(default_max),
+            threshold: self.refine_threshold,
+            ..RefineSettings::with_budget(0)
+        })
+    }
 }
 
 /// The default cache path of a scene file.
@@ -89,13 +126,26 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         t_load.elapsed().as_secs_f64()
     );
     eprintln!("settings: {settings}");
+    let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
+    let mut renderer = renderer;
     let t = Instant::now();
-    let (pre, key) = {
+    let (pre, _) = {
         let bar = Bar::new("vertices", nv as u64, args.quiet);
         pool.install(|| renderer.precompute(&settings, 0..nv, &bar)).context("precomputing visibility")?
     };
+    renderer.set_visibility(std::sync::Arc::new(pre))?;
+    if let Some(r) = &refine {
+        let bar = Bar::new("refined vertices", 0, args.quiet);
+        let report = pool.install(|| renderer.refine(r, &bar)).context("refining the shading mesh")?;
+        println!(
+            "refined: {} → {} vertices in {} rounds (D > {} sr, at most {})",
+            report.points_before, report.points_after, report.rounds, r.threshold, r.max_points
+        );
+    }
     let secs = t.elapsed().as_secs_f64();
-    write_bspvt_cache(&output, &pre, &key).with_context(|| format!("writing {}", output.display()))?;
+    renderer.write_visibility(&output, refine).with_context(|| format!("writing {}", output.display()))?;
+    let pre = renderer.visibility().expect("set above").clone();
+    let nv = renderer.scene().shading().len();
     let st = pre.trees.stats();
     let leaves = st.leaves_invisible + st.leaves_visible + st.leaves_partial;
     println!(

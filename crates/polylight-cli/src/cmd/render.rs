@@ -215,7 +215,7 @@ fn render_reference(
     let (w, h) = (scene.camera().width(), scene.camera().height());
     let t1 = Instant::now();
     let (image, s): (Image, ReferenceStats) = if args.per_vertex {
-        let hits = PrimaryHits::trace(g, scene.camera(), renderer.film())?;
+        let hits = PrimaryHits::trace(scene, renderer.film())?;
         let seen = hits.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count();
         let bar = Bar::new("vertices", seen as u64, args.quiet);
         let r = render_per_vertex(scene, &hits, &settings, &bar)?;

@@ -416,21 +416,21 @@ pub fn render_per_vertex(
 ) -> Result<PerVertexReference, ReferenceError> {
     let k = strata(settings.spp)?;
     let eye = scene.camera().eye();
-    let g = scene.geometry();
-    let seen = hits.visible_vertices(g.triangles(), g.positions().len());
-    let estimates: Vec<Estimate> = (0..g.positions().len())
+    let sm = scene.shading();
+    let seen = hits.visible_vertices(sm.triangles(), sm.len());
+    let estimates: Vec<Estimate> = (0..sm.len())
         .into_par_iter()
         .with_min_len(64)
         .map(|v| {
             if !seen[v] {
                 return Estimate::default();
             }
-            let p = g.positions()[v];
-            let material = g.vertex_materials()[v] as usize;
+            let p = sm.positions()[v];
+            let material = sm.materials()[v] as usize;
             let brdf = scene.materials()[material].brdf.as_ref();
-            let origin_for = |dir: DVec3| g.vertex_ray_origin(v, dir);
+            let origin_for = |dir: DVec3| sm.ray_origin_towards(v, dir);
             let e =
-                estimate(scene, p, g.normals()[v], view_direction(eye, p), brdf, &origin_for, v as u64, k, settings);
+                estimate(scene, p, sm.normals()[v], view_direction(eye, p), brdf, &origin_for, v as u64, k, settings);
             progress.inc(1);
             e
         })
@@ -438,7 +438,7 @@ pub fn render_per_vertex(
     let vertex_radiance: Vec<[f64; 3]> = estimates.iter().map(|e| e.mean).collect();
     let vertex_variance: Vec<[f64; 3]> = estimates.iter().map(|e| e.variance_of_mean).collect();
     let radiance_f32: Vec<[f32; 3]> = vertex_radiance.iter().map(|l| l.map(|v| v as f32)).collect();
-    let image = hits.gather(g.triangles(), &radiance_f32);
+    let image = hits.gather(sm.triangles(), &radiance_f32);
     let stats = ReferenceStats {
         primary_rays: hits.hits().len() as u64,
         shaded_points: seen.iter().filter(|s| **s).count() as u64,

@@ -139,7 +139,7 @@ fn radiance_of(
     order: usize,
     ids: &[u32],
 ) -> (LightCache, Vec<[f32; 3]>) {
-    let points = ShadingPoints::vertices(sc.geometry());
+    let points = ShadingPoints::of(sc);
     let mut cache = LightCache::new();
     light_step(points, sc.lights(), kernel, order, ids, &mut cache, &ScratchPool::new()).unwrap();
     let mut shaded = vec![[0.0f32; 3]; ids.len()];
@@ -282,7 +282,7 @@ fn bspvt_matches_per_vertex_monte_carlo() {
     let order = 16;
     let tables = vec![lambert_table(order)];
     let pre = precomputed(&sc, CandidateMode::Exact, 32, 0);
-    let hits = PrimaryHits::trace(sc.geometry(), sc.camera(), &crate::film::FilmSettings::point()).unwrap();
+    let hits = PrimaryHits::trace(&sc, &crate::film::FilmSettings::point()).unwrap();
     let settings = ReferenceSettings { spp: 4096, ..ReferenceSettings::default() };
     let mc = render_per_vertex(&sc, &hits, &settings, &NoProgress).unwrap();
     let vertices: Vec<u32> = (0..81u32).filter(|&v| mc.vertex_radiance[v as usize][0] > 0.0).collect();
@@ -327,7 +327,7 @@ fn wang_and_bspvt_agree_where_visibility_is_smooth() {
 #[test]
 fn mismatched_inputs_are_clear_errors() {
     let sc = scene(None);
-    let points = ShadingPoints::vertices(sc.geometry());
+    let points = ShadingPoints::of(&sc);
     let pool = ScratchPool::new();
     let mut cache = LightCache::new();
     let lights = sc.lights();
@@ -364,7 +364,7 @@ fn light_cache_is_incremental_and_keyed_by_the_light_step_inputs() {
     let mut sc = scene(Some(0.1));
     let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
     let kernel = LightKernel::Bspvt(&pre.trees);
-    let points = ShadingPoints::vertices(sc.geometry());
+    let points = ShadingPoints::of(&sc);
     let pool = ScratchPool::new();
     let all = floor_vertices();
     let mut once = LightCache::new();
@@ -387,7 +387,7 @@ fn light_cache_is_incremental_and_keyed_by_the_light_step_inputs() {
         .map(|l| PolygonLight::new(l.vertices().to_vec(), [2.0; 3], l.two_sided()).unwrap())
         .collect();
     sc.set_lights(brighter).unwrap();
-    let points = ShadingPoints::vertices(sc.geometry());
+    let points = ShadingPoints::of(&sc);
     assert_eq!(light_step(points, sc.lights(), kernel, 4, &all, &mut twice, &pool).unwrap(), LightStepStats::default());
     // Moved light or another order: everything again.
     let moved: Vec<PolygonLight> = sc

@@ -391,6 +391,13 @@ impl Bspvt {
         self.roots.extend(roots.iter().map(|r| r + base));
     }
 
+    /// Appends the trees of `other`'s vertices after this one's.
+    pub fn append(&mut self, other: &Bspvt) {
+        let base = self.nodes.len() as u32;
+        self.nodes.extend(other.nodes.iter().map(|n| n.shifted(base)));
+        self.roots.extend(other.roots.iter().map(|r| r + base));
+    }
+
     /// Number of vertices.
     #[must_use]
     pub fn num_vertices(&self) -> usize {

@@ -171,6 +171,29 @@ pub struct Precomputed {
     pub stats: PrecomputeStats,
 }
 
+impl Precomputed {
+    /// Appends the trees (and SH visibility) of `other`'s points after this
+    /// one's: the result equals one precomputation over both point lists
+    /// (every point's trees depend on that point alone).
+    ///
+    /// # Errors
+    /// Other settings.
+    pub fn append(&mut self, other: &Precomputed) -> Result<(), String> {
+        if other.settings != self.settings {
+            return Err(format!("precomputed with {}, cannot follow {}", other.settings, self.settings));
+        }
+        self.trees.append(&other.trees);
+        match (&mut self.sh, &other.sh) {
+            (Some(a), Some(b)) => a.append(b)?,
+            (None, None) => {}
+            _ => return Err("one part has SH visibility, the other not".into()),
+        }
+        self.stats.rays += other.stats.rays;
+        self.stats.split_faces += other.stats.split_faces;
+        Ok(())
+    }
+}
+
 /// Validates the settings.
 ///
 /// # Errors

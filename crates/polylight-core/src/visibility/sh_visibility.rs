@@ -36,6 +36,18 @@ impl ShVisibility {
         Ok(Self { order, coeffs })
     }
 
+    /// Appends `other`'s vertices.
+    ///
+    /// # Errors
+    /// Another order.
+    pub fn append(&mut self, other: &ShVisibility) -> Result<(), String> {
+        if other.order != self.order {
+            return Err(format!("SH visibility of order {} cannot follow order {}", other.order, self.order));
+        }
+        self.coeffs.extend_from_slice(&other.coeffs);
+        Ok(())
+    }
+
     /// Stored order `n`.
     #[must_use]
     pub fn order(&self) -> usize {

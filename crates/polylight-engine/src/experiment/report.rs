@@ -1,10 +1,11 @@
 //! `report.md` and the figures of the paper's experiment, from its typed
 //! results: Fig. 2 (reference | proposed | Wang et al. at the lowest order,
-//! with a zoomed crop), the error heatmaps on one scale, the RMSE table,
-//! Table 1 with the paper's numbers beside ours, and a plot of frame time
-//! and RMSE against the order.
+//! with a zoomed crop), the error heatmaps on one scale beside the
+//! interpolation error (per-vertex MC against the reference), the RMSE
+//! tables and Table 1 (the paper's numbers beside ours) for every shading
+//! mesh, the meshes, and a plot of frame time and RMSE against the order.
 
-use super::{PAPER_TABLE1, PaperResults, PaperSettings, Run};
+use super::{MeshVariant, PAPER_TABLE1, PaperResults, PaperSettings, Run};
 use crate::EngineError;
 use polylight_core::film::Image;
 use polylight_core::integrator::sh::ShMethod;
@@ -52,11 +53,14 @@ pub fn write(
     write_rgb8_png(&out.join("figure2.png"), &figure(&panels, 3)?)?;
     let (hb, hmax) = error_heatmap(&proposed, reference, None)?;
     let (hw, _) = error_heatmap(&wang, reference, Some(hmax))?;
+    let per_vertex = read_exr(&out.join("reference_per_vertex.exr"))?;
+    let (hi, _) = error_heatmap(&per_vertex, reference, Some(hmax))?;
     let heat = [
         Panel { image: hb, label: format!("|error| proposed, n={n0} (white = {hmax:.3})") },
         Panel { image: hw, label: format!("|error| Wang et al., n={n0} (same scale)") },
+        Panel { image: hi, label: "|error| of interpolation alone: per-vertex MC (same scale)".to_string() },
     ];
-    write_rgb8_png(&out.join("figure2_error.png"), &figure(&heat, 2)?)?;
+    write_rgb8_png(&out.join("figure2_error.png"), &figure(&heat, 3)?)?;
     let plot = plot_vs_order(results).map_err(|e| EngineError::Settings(format!("order plot: {e}")))?;
     write_rgb8_png(&out.join("order_plot.png"), &plot)?;
     write_bytes_atomic(&out.join("report.md"), markdown(results).as_bytes())?;
@@ -91,28 +95,61 @@ pub fn markdown(results: &PaperResults) -> String {
         r,
         "The framed crop (shadows under the claws) is shown zoomed below each image. Per-pixel error against the reference, on one colour scale for both methods:\n\n![error heatmaps](figure2_error.png)\n"
     );
+    let _ = writeln!(r, "## Shading meshes\n");
+    let _ = writeln!(
+        r,
+        "| mesh | points | seen by the camera | triangles | precompute | interpolation RMSE (per-vertex MC vs reference) |"
+    );
+    let _ = writeln!(r, "|---|---|---|---|---|---|");
+    for m in &results.meshes {
+        let time = match (m.precompute.seconds, m.precompute.cached) {
+            (Some(s), false) => format!("{s:.1} s"),
+            (Some(s), true) => format!("{s:.1} s (cached)"),
+            (None, _) => "cached (time not recorded)".to_string(),
+        };
+        let _ = writeln!(
+            r,
+            "| {} | {} | {} | {} | {time} | {:.4e} |",
+            mesh_label(m.variant),
+            m.points,
+            m.visible_points,
+            m.triangles,
+            m.interpolation_rmse
+        );
+    }
+    let _ = writeln!(
+        r,
+        "\nThe input mesh is the paper's set-up. The refined mesh bisects triangles where neighbouring points disagree about their visibility (light-independent; `ARCHITECTURE.md` § Refinement); the uniform mesh has the same number of points spread evenly, for comparison.\n"
+    );
     let _ = writeln!(r, "## RMSE against the Monte Carlo reference (linear RGB over covered pixels)\n");
     let _ = writeln!(
         r,
-        "| n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
+        "| mesh | n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|");
-    for &n in &results.orders {
-        let runs =
-            (results.run(ShMethod::Bspvt, n), results.run(ShMethod::Wang, n), results.run(ShMethod::Unshadowed, n));
-        if let (Some(b), Some(w), Some(u)) = runs {
-            let _ = writeln!(
-                r,
-                "| {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.4e} | {:.4e} | {:.4e} | {:.4e} |",
-                b.rmse_linear,
-                w.rmse_linear,
-                u.rmse_linear,
-                b.rmse_linear / w.rmse_linear,
-                b.rmse_tonemapped,
-                w.rmse_tonemapped,
-                b.rmse_vs_per_vertex_reference,
-                w.rmse_vs_per_vertex_reference
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|");
+    for m in &results.meshes {
+        for &n in &results.orders {
+            let v = m.variant;
+            let runs = (
+                results.run_on(v, ShMethod::Bspvt, n),
+                results.run_on(v, ShMethod::Wang, n),
+                results.run_on(v, ShMethod::Unshadowed, n),
             );
+            if let (Some(b), Some(w), Some(u)) = runs {
+                let _ = writeln!(
+                    r,
+                    "| {} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.4e} | {:.4e} | {:.4e} | {:.4e} |",
+                    v.name(),
+                    b.rmse_linear,
+                    w.rmse_linear,
+                    u.rmse_linear,
+                    b.rmse_linear / w.rmse_linear,
+                    b.rmse_tonemapped,
+                    w.rmse_tonemapped,
+                    b.rmse_vs_per_vertex_reference,
+                    w.rmse_vs_per_vertex_reference
+                );
+            }
         }
     }
     let p = results.paper;
@@ -125,57 +162,75 @@ pub fn markdown(results: &PaperResults) -> String {
     );
     let _ = writeln!(
         r,
-        "## Table 1 — time per frame (shading every vertex the camera sees; median of {} frames)\n",
+        "## Table 1 — time per frame (shading every point the camera sees; median of {} frames)\n",
         results.frames
     );
     let _ = writeln!(
         r,
-        "| n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
+        "| mesh | n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|");
-    for &n in &results.orders {
-        let runs =
-            (results.run(ShMethod::Bspvt, n), results.run(ShMethod::Wang, n), results.run(ShMethod::Unshadowed, n));
-        if let (Some(b), Some(w), Some(u)) = runs {
-            let paper = PAPER_TABLE1.iter().find(|p| p.0 == n).map_or(("—", "—"), |p| (p.1, p.2));
-            let _ = writeln!(
-                r,
-                "| {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
-                b.frame_ms,
-                w.frame_ms,
-                b.frame_ms / w.frame_ms,
-                u.frame_ms,
-                b.frame_ms / u.frame_ms,
-                b.view_step_ms,
-                paper.0,
-                paper.1
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|");
+    for m in &results.meshes {
+        for &n in &results.orders {
+            let v = m.variant;
+            let runs = (
+                results.run_on(v, ShMethod::Bspvt, n),
+                results.run_on(v, ShMethod::Wang, n),
+                results.run_on(v, ShMethod::Unshadowed, n),
             );
+            if let (Some(b), Some(w), Some(u)) = runs {
+                let paper = PAPER_TABLE1
+                    .iter()
+                    .find(|p| p.0 == n && v == MeshVariant::Input)
+                    .map_or(("—", "—"), |p| (p.1, p.2));
+                let _ = writeln!(
+                    r,
+                    "| {} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
+                    v.name(),
+                    b.frame_ms,
+                    w.frame_ms,
+                    b.frame_ms / w.frame_ms,
+                    u.frame_ms,
+                    b.frame_ms / u.frame_ms,
+                    b.view_step_ms,
+                    paper.0,
+                    paper.1
+                );
+            }
         }
     }
     let _ = writeln!(
         r,
-        "\nImage formation (gather of vertex radiance into pixels from cached primary hits) is timed separately: {:.1} ms per frame.\n",
+        "\nImage formation (gather of point radiance into pixels from cached primary hits, {} samples per pixel) is timed separately: {:.1} ms per frame.\n",
+        results.film.samples,
         results.runs.first().map_or(f64::NAN, |x| x.gather_ms)
     );
     let _ = writeln!(r, "![time and RMSE vs n](order_plot.png)\n");
-    let pc = &results.precompute;
-    let time = match (pc.seconds, pc.cached) {
-        (Some(s), false) => format!("{s:.1} s"),
-        (Some(s), true) => format!("{s:.1} s (from cache; time of the run that made it)"),
-        (None, _) => "from cache (made by an earlier run whose time was not recorded here)".to_string(),
-    };
+    let pc = &results.meshes[0].precompute;
     let _ = writeln!(
         r,
-        "## Precomputation\n\n- settings: {}\n- time: {time}\n- trees: {:.0} B/vertex, {} nodes, max depth {}, leaves (V=0, V=1, partial) {:?}\n- SH visibility: {} B/vertex\n",
+        "## Precomputation\n\n- settings: {}\n- trees: {:.0} B/point, {} nodes, max depth {}, leaves (V=0, V=1, partial) {:?}\n- SH visibility: {} B/point\n",
         pc.settings, pc.tree_bytes_per_vertex, pc.nodes, pc.max_depth, pc.leaves, pc.sh_visibility_bytes_per_vertex
     );
     let _ = writeln!(
         r,
-        "## Reference\n\nPer-pixel Monte Carlo, {} spp per pixel and light ({:.1} s), solid-angle light sampling, visibility by rays to infinity (the BSPVT's definition). A per-vertex reference ({} spp, same interpolation as the methods) separates approximation error from interpolation error.\n",
-        results.reference.spp, results.reference.seconds, results.reference.per_vertex_spp
+        "## Reference\n\nPer-pixel Monte Carlo, {} spp per pixel and light ({:.1} s), solid-angle light sampling, visibility by rays to infinity (the BSPVT's definition); each sample has its own sub-pixel position (pixel filter `{}`). A per-vertex reference per mesh ({} spp, same interpolation as the methods) separates approximation error from interpolation error.\n",
+        results.reference.spp,
+        results.reference.seconds,
+        results.film.filter.name(),
+        results.reference.per_vertex_spp
     );
     let _ = writeln!(r, "All numbers: `results.json`.");
     r
+}
+
+/// A mesh's name in tables.
+fn mesh_label(v: MeshVariant) -> &'static str {
+    match v {
+        MeshVariant::Input => "input (paper)",
+        MeshVariant::Refined => "refined",
+        MeshVariant::Uniform => "uniform",
+    }
 }
 
 /// Frame time (log scale) and RMSE against the order, side by side, one
@@ -189,21 +244,34 @@ fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
     let n_axis = Axis::linear("SH order n", "").with_ticks_at(&orders);
     let colours = [(ShMethod::Bspvt, PALETTE[1]), (ShMethod::Wang, PALETTE[0]), (ShMethod::Unshadowed, PALETTE[7])];
     let series = |value: fn(&Run) -> f64| -> Vec<Series> {
-        colours
-            .iter()
-            .map(|&(m, c)| {
+        let mut out = Vec::new();
+        for mesh in [MeshVariant::Input, MeshVariant::Refined] {
+            for &(m, c) in &colours {
+                if mesh == MeshVariant::Refined && m != ShMethod::Bspvt {
+                    continue;
+                }
                 let mut points: Vec<(f64, f64)> = results
                     .runs
                     .iter()
-                    .filter(|r| r.method == m)
+                    .filter(|r| r.method == m && r.mesh == mesh)
                     .map(|r| (r.order as f64, value(r)))
                     .filter(|(_, v)| v.is_finite() && *v > 0.0)
                     .collect();
                 points.sort_by(|a, b| a.0.total_cmp(&b.0));
-                Series::new(method_label(m), c, points)
-            })
-            .filter(|s| !s.points.is_empty())
-            .collect()
+                let mut s = if mesh == MeshVariant::Refined {
+                    Series::new("proposed, refined mesh", PALETTE[2], points)
+                } else {
+                    Series::new(method_label(m), c, points)
+                };
+                if mesh == MeshVariant::Refined {
+                    s.line = polylight_io::plot::LineStyle::Dashed;
+                }
+                if !s.points.is_empty() {
+                    out.push(s);
+                }
+            }
+        }
+        out
     };
     let time = LinePlot {
         title: "time per frame (light + view step)".into(),
@@ -234,7 +302,7 @@ fn method_label(m: ShMethod) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::{PAPER_RMSE, PrecomputeInfo, ReferenceInfo};
+    use crate::experiment::{MeshInfo, PAPER_RMSE, PrecomputeInfo, ReferenceInfo};
     use polylight_core::integrator::sh::LightStepStats;
     use polylight_core::visibility::PrecomputeSettings;
 
@@ -248,6 +316,7 @@ mod tests {
                 (ShMethod::Unshadowed, [12.0, 34.0, 135.0][k], [8.8e-2, 8.3e-2, 8.3e-2][k]),
             ] {
                 runs.push(Run {
+                    mesh: MeshVariant::Input,
                     method: m,
                     order: n,
                     light_step_ms: ms - 3.0,
@@ -277,24 +346,27 @@ mod tests {
             frames: 3,
             orders: vec![4, 8, 16],
             film: polylight_core::film::FilmSettings::default(),
-            reference: ReferenceInfo {
-                spp: 256,
-                seconds: 20.0,
-                cached: false,
-                per_vertex_spp: 1024,
-                per_vertex_seconds: 8.0,
-            },
-            precompute: PrecomputeInfo {
-                settings: PrecomputeSettings::default(),
-                key: "00".into(),
-                seconds: None,
-                cached: true,
-                tree_bytes_per_vertex: 846.0,
-                sh_visibility_bytes_per_vertex: 1024,
-                nodes: 10,
-                max_depth: 3,
-                leaves: [1, 2, 3],
-            },
+            reference: ReferenceInfo { spp: 256, seconds: 20.0, cached: false, per_vertex_spp: 1024 },
+            meshes: vec![MeshInfo {
+                variant: MeshVariant::Input,
+                refine: None,
+                points: 100,
+                visible_points: 40,
+                triangles: 180,
+                precompute: PrecomputeInfo {
+                    settings: PrecomputeSettings::default(),
+                    key: "00".into(),
+                    seconds: None,
+                    cached: true,
+                    tree_bytes_per_vertex: 846.0,
+                    sh_visibility_bytes_per_vertex: 1024,
+                    nodes: 10,
+                    max_depth: 3,
+                    leaves: [1, 2, 3],
+                },
+                per_vertex_reference_seconds: 8.0,
+                interpolation_rmse: 8.3e-3,
+            }],
             runs,
             paper: PAPER_RMSE,
             total_seconds: 80.0,
@@ -318,10 +390,10 @@ mod tests {
         }
         let md = markdown(&r);
         for n in [4, 8, 16] {
-            assert_eq!(md.matches(&format!("\n| {n} |")).count(), 2, "{md}");
+            assert_eq!(md.matches(&format!("\n| input | {n} |")).count(), 2, "{md}");
         }
-        assert!(md.contains("| 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
-        assert!(md.contains("| 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 |"), "{md}");
-        assert!(md.contains("time was not recorded"), "{md}");
+        assert!(md.contains("| input | 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
+        assert!(md.contains("| input | 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 |"), "{md}");
+        assert!(md.contains("time not recorded"), "{md}");
     }
 }

@@ -1,0 +1,253 @@
+//! Where per-vertex shading cannot be interpolated: the refinement criterion
+//! (ours; `ARCHITECTURE.md` § Refinement).
+//!
+//! Interpolating per-vertex radiance across a triangle is wrong where the
+//! visibility changes between its corners — a shadow boundary, a penumbra, a
+//! contact. The criterion compares the endpoints of every edge by their
+//! visibility, **independently of the lights** (the refined mesh must serve
+//! any light position, e.g. in the viewer):
+//!
+//! `D(a, b) = Σ_d ω_d |V_a(d) − V_b(d)|`   (steradians)
+//!
+//! over the texel centres `d` of a cube map of resolution
+//! [`SIGNATURE_RESOLUTION`] (their exact solid angles `ω_d`), with `V_p(d)`
+//! the visibility tree's `V̄` of point `p` in direction `d` — zero below the
+//! point's horizon. `D` is the solid angle on which the two endpoints
+//! disagree about what they see: 0 for two points with the same view of the
+//! sky, up to 2π. An edge with `D` above [`RefineSettings::threshold`] is
+//! split (by longest-edge bisection, [`crate::shading`]), new points get
+//! their own trees, and the criterion runs again on the new edges, until no
+//! edge exceeds the threshold or the point budget is spent. Edges shorter
+//! than [`RefineSettings::min_edge`] are left alone.
+//!
+//! Each point's visibility at the `6 R²` directions is its **signature**,
+//! quantised to a byte per direction ([`SIGNATURE_LEVELS`]); an edge then
+//! costs one pass over two byte arrays.
+
+use crate::shading::ShadingMesh;
+use crate::visibility::Bspvt;
+use crate::visibility::cubemap::TexelTable;
+use polylight_math::cubemap::face_of;
+use rayon::prelude::*;
+
+/// Cube-map resolution of the signatures: `6 · 8² = 384` directions, ≈ 0.033 sr
+/// each — finer than the light sizes that matter, coarse enough that a
+/// signature is 384 bytes.
+pub const SIGNATURE_RESOLUTION: usize = 8;
+
+/// Quantisation levels of `V̄` in a signature (one byte).
+pub const SIGNATURE_LEVELS: f64 = 255.0;
+
+/// Which triangles a refinement splits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RefineMode {
+    /// Where the visibility criterion says (module docs).
+    Visibility,
+    /// Everywhere, longest edges first: near-uniform subdivision to the same
+    /// point budget (the comparison adaptive refinement must beat).
+    Uniform,
+}
+
+/// Settings of the refinement.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefineSettings {
+    /// The criterion.
+    pub mode: RefineMode,
+    /// Most points of the refined mesh (input points included).
+    pub max_points: usize,
+    /// An edge whose endpoints' visibility differs on more than this solid
+    /// angle (sr) is split.
+    pub threshold: f64,
+    /// Edges shorter than this (scene units) are not split.
+    pub min_edge: f64,
+    /// Most rounds of criterion → bisection → new trees.
+    pub max_rounds: usize,
+}
+
+impl RefineSettings {
+    /// The default criterion with a budget of `max_points`: threshold
+    /// [`DEFAULT_THRESHOLD`], no minimum edge, [`DEFAULT_ROUNDS`] rounds.
+    #[must_use]
+    pub fn with_budget(max_points: usize) -> Self {
+        Self {
+            mode: RefineMode::Visibility,
+            max_points,
+            threshold: DEFAULT_THRESHOLD,
+            min_edge: 0.0,
+            max_rounds: DEFAULT_ROUNDS,
+        }
+    }
+
+    /// Uniform refinement to `max_points` (threshold unused).
+    #[must_use]
+    pub fn uniform(max_points: usize) -> Self {
+        Self { mode: RefineMode::Uniform, max_rounds: 64, ..Self::with_budget(max_points) }
+    }
+}
+
+/// Default [`RefineSettings::threshold`]: about two signature texels.
+pub const DEFAULT_THRESHOLD: f64 = 0.06;
+
+/// Default [`RefineSettings::max_rounds`]: each round at most halves edges,
+/// so 6 rounds reach 1/64 of an input edge.
+pub const DEFAULT_ROUNDS: usize = 6;
+
+/// Per-point visibility signatures (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signatures {
+    weights: Vec<f32>,
+    dirs: usize,
+    values: Vec<u8>,
+}
+
+impl Signatures {
+    /// An empty set over the standard directions.
+    #[must_use]
+    pub fn new() -> Self {
+        let table = TexelTable::new(SIGNATURE_RESOLUTION);
+        let per_face = table.texels_per_face();
+        let weights = (0..6 * per_face).map(|t| table.solid_angle(t % per_face) as f32).collect();
+        Self { weights, dirs: 6 * per_face, values: Vec::new() }
+    }
+
+    /// Number of points with a signature.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.values.len() / self.dirs
+    }
+
+    /// Whether there are none.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Appends the signatures of the points `trees` holds, from its point
+    /// `first` on.
+    pub fn extend_from(&mut self, trees: &Bspvt, first: usize) {
+        let table = TexelTable::new(SIGNATURE_RESOLUTION);
+        let dirs: Vec<_> = (0..self.dirs).map(|t| table.dir(t)).collect();
+        let new: Vec<u8> = (first..trees.num_vertices())
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                dirs.iter()
+                    .map(|&d| {
+                        let value = trees.nodes()[trees.leaf_index_on_face(v, face_of(d), d) as usize].value();
+                        (f64::from(value) * SIGNATURE_LEVELS).round() as u8
+                    })
+                    .collect::<Vec<u8>>()
+            })
+            .collect();
+        self.values.extend_from_slice(&new);
+    }
+
+    /// `D(a, b)` (module docs), in steradians.
+    #[must_use]
+    pub fn difference(&self, a: usize, b: usize) -> f64 {
+        let (sa, sb) = (&self.values[a * self.dirs..][..self.dirs], &self.values[b * self.dirs..][..self.dirs]);
+        let sum: f32 = sa.iter().zip(sb).zip(&self.weights).map(|((x, y), w)| w * f32::from(x.abs_diff(*y))).sum();
+        f64::from(sum) / SIGNATURE_LEVELS
+    }
+}
+
+impl Default for Signatures {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Every shading triangle, longest edge first (ties by id): the marking of
+/// [`RefineMode::Uniform`].
+#[must_use]
+pub fn triangles_by_size(mesh: &ShadingMesh) -> Vec<u32> {
+    let p = mesh.positions();
+    let mut scored: Vec<(f64, u32)> = mesh
+        .triangles()
+        .iter()
+        .enumerate()
+        .map(|(t, tri)| {
+            let e =
+                (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max);
+            (e, t as u32)
+        })
+        .collect();
+    scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    scored.into_iter().map(|(_, t)| t).collect()
+}
+
+/// The shading triangles to refine, most urgent first: those with an edge
+/// whose `D` exceeds the threshold (and that is at least `min_edge` long),
+/// ordered by their largest such `D` (ties by triangle id).
+#[must_use]
+pub fn triangles_to_refine(mesh: &ShadingMesh, signatures: &Signatures, settings: &RefineSettings) -> Vec<u32> {
+    let p = mesh.positions();
+    let min2 = settings.min_edge * settings.min_edge;
+    let mut scored: Vec<(f64, u32)> = mesh
+        .triangles()
+        .par_iter()
+        .enumerate()
+        .filter_map(|(t, tri)| {
+            let score = (0..3)
+                .map(|i| (tri[i] as usize, tri[(i + 1) % 3] as usize))
+                .filter(|&(a, b)| p[a].distance_squared(p[b]) >= min2)
+                .map(|(a, b)| signatures.difference(a, b))
+                .fold(0.0, f64::max);
+            (score > settings.threshold).then_some((score, t as u32))
+        })
+        .collect();
+    scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    scored.into_iter().map(|(_, t)| t).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::progress::NoProgress;
+    use crate::visibility::{Occluder, PrecomputeSettings, VertexInput, precompute};
+    use glam::DVec3;
+
+    /// A wall in the plane x = 0.3, 0 < y < 0.5, infinite in z.
+    struct Wall;
+    impl Occluder for Wall {
+        fn occluded(&self, o: DVec3, d: DVec3) -> bool {
+            if (0.3 - o.x) * d.x <= 0.0 {
+                return false;
+            }
+            let y = o.y + (0.3 - o.x) / d.x * d.y;
+            y > 0.0 && y < 0.5
+        }
+    }
+
+    /// Two points with the same view differ by 0; a point next to the wall
+    /// and one far from it differ by about the solid angle the wall covers
+    /// for one and not the other — checked against the texel sum of the
+    /// exact visibility.
+    #[test]
+    fn signature_difference_measures_the_solid_angle_of_disagreement() {
+        let origins = vec![DVec3::new(-5.0, 0.01, 0.0), DVec3::new(-5.0, 0.01, 0.2), DVec3::new(0.29, 0.01, 0.0)];
+        let normals = vec![DVec3::Y; 3];
+        let settings = PrecomputeSettings { resolution: 32, ..PrecomputeSettings::default() };
+        let pre =
+            precompute(&Wall, VertexInput { origins: &origins, normals: &normals }, &settings, &NoProgress).unwrap();
+        let mut s = Signatures::new();
+        s.extend_from(&pre.trees, 0);
+        assert_eq!(s.len(), 3);
+        assert!(s.difference(0, 1) < 0.02, "{}", s.difference(0, 1));
+        // Point 2, 1 cm from the wall, sees it over most of the +x half of its
+        // hemisphere; point 0, 5.3 m away, over a sliver: compare with the
+        // texel sum of the exact visibilities.
+        let table = TexelTable::new(SIGNATURE_RESOLUTION);
+        let pf = table.texels_per_face();
+        let exact: f64 = (0..6 * pf)
+            .map(|t| {
+                let d = table.dir(t);
+                let v = |o: DVec3| f64::from(u8::from(d.y > 0.0 && !Wall.occluded(o, d)));
+                table.solid_angle(t % pf) * (v(origins[0]) - v(origins[2])).abs()
+            })
+            .sum();
+        let got = s.difference(0, 2);
+        assert!(exact > 0.5 && (got - exact).abs() < 0.1 * exact, "{got} vs {exact}");
+    }
+}
