@@ -24,11 +24,16 @@
 //! quantised to a byte per direction ([`SIGNATURE_LEVELS`]); an edge then
 //! costs one pass over two byte arrays.
 
+use crate::sampling::SphericalPolygonSampler;
 use crate::shading::ShadingMesh;
 use crate::visibility::Bspvt;
 use crate::visibility::cubemap::TexelTable;
 use polylight_math::cubemap::face_of;
 use rayon::prelude::*;
+
+/// Version of the refinement's results: bump whenever a change makes the
+/// same settings refine differently (visibility caches key on it).
+pub const REFINE_VERSION: u32 = 3;
 
 /// Cube-map resolution of the signatures: `6 · 8² = 384` directions, ≈ 0.033 sr
 /// each — finer than the light sizes that matter, coarse enough that a
@@ -64,6 +69,12 @@ pub struct RefineSettings {
     pub min_edge: f64,
     /// Most rounds of criterion → bisection → new trees.
     pub max_rounds: usize,
+    /// The scene-light-aware term: also split an edge whose endpoints
+    /// disagree about the visibility of more than this fraction of a scene
+    /// light's solid angle (`None`: the light-independent criterion alone;
+    /// the refined mesh then serves any light equally).
+    #[serde(default)]
+    pub light_fraction: Option<f64>,
 }
 
 impl RefineSettings {
@@ -77,6 +88,7 @@ impl RefineSettings {
             threshold: DEFAULT_THRESHOLD,
             min_edge: 0.0,
             max_rounds: DEFAULT_ROUNDS,
+            light_fraction: None,
         }
     }
 
@@ -177,24 +189,73 @@ pub fn triangles_by_size(mesh: &ShadingMesh) -> Vec<u32> {
     scored.into_iter().map(|(_, t)| t).collect()
 }
 
+/// Stratified directions per light of the light-aware term (`k × k`).
+pub const LIGHT_SAMPLES_PER_AXIS: u32 = 4;
+
+/// The fraction of `light`'s solid angle, seen from the edge's midpoint, on
+/// which points `a` and `b` disagree about its visibility: `k²` stratified
+/// directions towards the light from the midpoint, each looked up in both
+/// points' trees.
+fn light_disagreement(mesh: &ShadingMesh, trees: &Bspvt, a: usize, b: usize, light: &[glam::DVec3]) -> f64 {
+    let m = 0.5 * (mesh.positions()[a] + mesh.positions()[b]);
+    let Some(sampler) = SphericalPolygonSampler::new(light, m) else { return 0.0 };
+    let k = LIGHT_SAMPLES_PER_AXIS;
+    let (mut differ, mut n) = (0.0, 0u32);
+    for j in 0..k {
+        for i in 0..k {
+            let u = [(f64::from(i) + 0.5) / f64::from(k), (f64::from(j) + 0.5) / f64::from(k)];
+            let Some(s) = sampler.sample(u) else { continue };
+            let v = |p: usize| {
+                let d = s.direction;
+                f64::from(trees.nodes()[trees.leaf_index_on_face(p, face_of(d), d) as usize].value())
+            };
+            differ += (v(a) - v(b)).abs();
+            n += 1;
+        }
+    }
+    if n == 0 { 0.0 } else { differ / f64::from(n) }
+}
+
 /// The shading triangles to refine, most urgent first: those with an edge
-/// whose `D` exceeds the threshold (and that is at least `min_edge` long),
-/// ordered by their largest such `D` (ties by triangle id).
+/// whose `D` exceeds the threshold — or, with the light-aware term, whose
+/// endpoints disagree about more than `light_fraction` of a light in
+/// `lights` (polygons in world space) — and that is at least `min_edge`
+/// long; ordered by how far over its threshold the edge is, times its
+/// squared length: the error of interpolating across a triangle grows with
+/// the difference between its corners and with the area it spans, so a
+/// large triangle with a given disagreement is refined before a small one
+/// (ties by triangle id).
 #[must_use]
-pub fn triangles_to_refine(mesh: &ShadingMesh, signatures: &Signatures, settings: &RefineSettings) -> Vec<u32> {
+pub fn triangles_to_refine(
+    mesh: &ShadingMesh,
+    signatures: &Signatures,
+    trees: &Bspvt,
+    lights: &[Vec<glam::DVec3>],
+    settings: &RefineSettings,
+) -> Vec<u32> {
     let p = mesh.positions();
     let min2 = settings.min_edge * settings.min_edge;
+    let lights = if settings.light_fraction.is_some() { lights } else { &[] };
     let mut scored: Vec<(f64, u32)> = mesh
         .triangles()
         .par_iter()
         .enumerate()
         .filter_map(|(t, tri)| {
-            let score = (0..3)
+            let priority = (0..3)
                 .map(|i| (tri[i] as usize, tri[(i + 1) % 3] as usize))
-                .filter(|&(a, b)| p[a].distance_squared(p[b]) >= min2)
-                .map(|(a, b)| signatures.difference(a, b))
+                .map(|(a, b)| (p[a].distance_squared(p[b]), a, b))
+                .filter(|&(l2, _, _)| l2 >= min2)
+                .map(|(l2, a, b)| {
+                    let mut over = signatures.difference(a, b) / settings.threshold;
+                    if let Some(f) = settings.light_fraction {
+                        for light in lights {
+                            over = over.max(light_disagreement(mesh, trees, a, b, light) / f);
+                        }
+                    }
+                    if over > 1.0 { over * l2 } else { 0.0 }
+                })
                 .fold(0.0, f64::max);
-            (score > settings.threshold).then_some((score, t as u32))
+            (priority > 0.0).then_some((priority, t as u32))
         })
         .collect();
     scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));

@@ -636,8 +636,10 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         }
         variants.push((MeshVariant::Refined, Some(r)));
     }
-    for k in 0..variants.len() {
+    let mut k = 0;
+    while k < variants.len() {
         let (variant, refine) = variants[k];
+        k += 1;
         let precompute = if variant == MeshVariant::Input {
             prepared.precompute.clone()
         } else {

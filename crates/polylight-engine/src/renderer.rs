@@ -32,7 +32,9 @@ use polylight_core::scene::{Geometry, Material, Scene};
 use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
-use polylight_io::bspvt_cache::{BspvtCacheError, VisibilityKey, occluder_hash, read_bspvt_cache, write_bspvt_cache};
+use polylight_io::bspvt_cache::{
+    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache, write_bspvt_cache,
+};
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
 use std::collections::BTreeMap;
@@ -380,7 +382,11 @@ impl Renderer {
         let origins = scene_ray_origins(g);
         let key =
             VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
-        VisibilityKey { refine, ..key }
+        let lights = refine.and_then(|r| r.light_fraction).map(|_| {
+            let l: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
+            polylight_io::cache::hex(&light_hash(&l))
+        });
+        VisibilityKey { refine, lights, ..key }
     }
 
     /// The loaded visibility, if any.
@@ -553,11 +559,14 @@ impl Renderer {
         let g = Arc::clone(self.geometry());
         let mut mesh = (**self.scene.shading()).clone();
         let mut signatures = Signatures::new();
-        signatures.extend_from(&pre.trees, 0);
+        if settings.mode == RefineMode::Visibility {
+            signatures.extend_from(&pre.trees, 0);
+        }
+        let lights: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
         let mut report = RefineReport { points_before: mesh.len(), ..RefineReport::default() };
         for _ in 0..settings.max_rounds {
             let marked = match settings.mode {
-                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, settings),
+                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, &pre.trees, &lights, settings),
                 RefineMode::Uniform => triangles_by_size(&mesh),
             };
             if marked.is_empty() || mesh.len() >= settings.max_points {
@@ -571,7 +580,9 @@ impl Renderer {
             let origins = next.ray_origins();
             let new = precompute_points(&g, &origins, next.normals(), range, &pre.settings, progress)?;
             pre.append(&new).map_err(EngineError::Settings)?;
-            signatures.extend_from(&pre.trees, mesh.len());
+            if settings.mode == RefineMode::Visibility {
+                signatures.extend_from(&pre.trees, mesh.len());
+            }
             mesh = next;
             report.rounds += 1;
         }

@@ -36,7 +36,8 @@
 
 use crate::cache::{CacheError, InputHasher, hex, read_cache_any_inputs, write_cache};
 use glam::DVec3;
-use polylight_core::refine::RefineSettings;
+use polylight_core::refine::{REFINE_VERSION, RefineSettings};
+use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
 use polylight_core::shading::{RefinedPoint, ShadingParts};
 use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
@@ -49,7 +50,7 @@ use std::path::{Path, PathBuf};
 pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
 /// Payload format version; bump on any layout or semantic change.
-pub const BSPVT_CACHE_VERSION: u32 = 3;
+pub const BSPVT_CACHE_VERSION: u32 = 4;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it, so their keys concatenate to the key of the whole range.
@@ -87,6 +88,12 @@ pub struct VisibilityKey {
     pub settings: PrecomputeSettings,
     /// The refinement of the shading mesh, if any.
     pub refine: Option<RefineSettings>,
+    /// SHA-256 (hex) of the scene lights' polygons, when the refinement's
+    /// light-aware term used them ([`light_hash`]).
+    pub lights: Option<String>,
+    /// Versions of the algorithms that made the file:
+    /// `[PRECOMPUTE_VERSION, REFINE_VERSION]`.
+    pub versions: [u32; 2],
     /// SHA-256 (hex) of the occluding geometry ([`occluder_hash`]).
     pub occluders: String,
     /// Number of shading points of the scene.
@@ -135,6 +142,8 @@ impl VisibilityKey {
         Self {
             settings,
             refine: None,
+            lights: None,
+            versions: [PRECOMPUTE_VERSION, REFINE_VERSION],
             occluders: hex(&occluders),
             total: origins.len(),
             start: range.start,
@@ -161,6 +170,12 @@ impl VisibilityKey {
         if s.sh_order < e.sh_order || (PrecomputeSettings { sh_order: e.sh_order, ..*s }) != *e {
             return Err(format!("precomputed with {s}, but {e} is required"));
         }
+        if self.versions != expected.versions {
+            return Err(format!(
+                "made by precomputation/refinement versions {:?}, this polylight has {:?}",
+                self.versions, expected.versions
+            ));
+        }
         if self.refine != expected.refine {
             let show = |r: &Option<RefineSettings>| {
                 r.map_or("no refinement".to_string(), |r| {
@@ -168,6 +183,9 @@ impl VisibilityKey {
                 })
             };
             return Err(format!("made with {}, but {} is required", show(&self.refine), show(&expected.refine)));
+        }
+        if self.lights != expected.lights {
+            return Err("refined for other light polygons (its light-aware term depends on them)".to_string());
         }
         if self.occluders != expected.occluders {
             return Err(format!(
@@ -191,6 +209,17 @@ impl VisibilityKey {
         }
         Ok(())
     }
+}
+
+/// SHA-256 of light polygons (their vertices, in order).
+#[must_use]
+pub fn light_hash(lights: &[Vec<DVec3>]) -> [u8; 32] {
+    let mut h = InputHasher::new();
+    for l in lights {
+        let v: Vec<u8> = l.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect();
+        h.bytes("light", &v);
+    }
+    h.finish()
 }
 
 /// SHA-256 of the occluding geometry: every vertex position and triangle

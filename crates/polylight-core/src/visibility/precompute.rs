@@ -20,6 +20,10 @@ use polylight_math::sh::ShEvaluator;
 use polylight_math::sphere::PlaneNode;
 use rayon::prelude::*;
 
+/// Version of the stage's results: bump whenever a change makes the same
+/// settings give other trees or SH visibility (visibility caches key on it).
+pub const PRECOMPUTE_VERSION: u32 = 1;
+
 /// Vertices per parallel work item (and per progress increment).
 pub const VERTEX_CHUNK: usize = 64;
 
