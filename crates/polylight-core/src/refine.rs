@@ -103,8 +103,9 @@ impl RefineSettings {
 pub const DEFAULT_THRESHOLD: f64 = 0.06;
 
 /// Default [`RefineSettings::max_rounds`]: each round at most halves edges,
-/// so 6 rounds reach 1/64 of an input edge.
-pub const DEFAULT_ROUNDS: usize = 6;
+/// so 12 rounds reach 1/4096 of an input edge (the budget or the threshold
+/// usually stops refinement first).
+pub const DEFAULT_ROUNDS: usize = 12;
 
 /// Per-point visibility signatures (module docs).
 #[derive(Debug, Clone, PartialEq)]

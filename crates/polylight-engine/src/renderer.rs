@@ -26,7 +26,9 @@ use polylight_core::film::{FilmSettings, Image, PrimaryHits};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
-use polylight_core::refine::{RefineMode, RefineSettings, Signatures, triangles_by_size, triangles_to_refine};
+use polylight_core::refine::{
+    REFINE_VERSION, RefineMode, RefineSettings, Signatures, triangles_by_size, triangles_to_refine,
+};
 use polylight_core::render::{LightCache, ScratchPool, ShadingPoints, light_step, view_step};
 use polylight_core::scene::{Geometry, Material, Scene};
 use polylight_core::shading::ShadingMesh;
@@ -386,7 +388,8 @@ impl Renderer {
             let l: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
             polylight_io::cache::hex(&light_hash(&l))
         });
-        VisibilityKey { refine, lights, ..key }
+        let versions = [key.versions[0], if refine.is_some() { REFINE_VERSION } else { 0 }];
+        VisibilityKey { refine, lights, versions, ..key }
     }
 
     /// The loaded visibility, if any.

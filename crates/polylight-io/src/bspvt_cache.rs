@@ -36,10 +36,10 @@
 
 use crate::cache::{CacheError, InputHasher, hex, read_cache_any_inputs, write_cache};
 use glam::DVec3;
-use polylight_core::refine::{REFINE_VERSION, RefineSettings};
-use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
+use polylight_core::refine::RefineSettings;
 use polylight_core::shading::{RefinedPoint, ShadingParts};
 use polylight_core::visibility::bspvt::Bspvt;
+use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
 use polylight_math::sphere::PlaneNode;
 use serde::{Deserialize, Serialize};
@@ -53,8 +53,9 @@ pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 pub const BSPVT_CACHE_VERSION: u32 = 4;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
-/// of it, so their keys concatenate to the key of the whole range.
-pub const POINT_HASH_CHUNK: usize = 4096;
+/// of it ([`shard_range`]), so their keys concatenate to the key of the
+/// whole range.
+pub const POINT_HASH_CHUNK: usize = 256;
 
 /// Why a BSPVT cache cannot be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -92,7 +93,7 @@ pub struct VisibilityKey {
     /// light-aware term used them ([`light_hash`]).
     pub lights: Option<String>,
     /// Versions of the algorithms that made the file:
-    /// `[PRECOMPUTE_VERSION, REFINE_VERSION]`.
+    /// `[PRECOMPUTE_VERSION, REFINE_VERSION]` (0 for an unrefined file).
     pub versions: [u32; 2],
     /// SHA-256 (hex) of the occluding geometry ([`occluder_hash`]).
     pub occluders: String,
@@ -143,7 +144,7 @@ impl VisibilityKey {
             settings,
             refine: None,
             lights: None,
-            versions: [PRECOMPUTE_VERSION, REFINE_VERSION],
+            versions: [PRECOMPUTE_VERSION, 0],
             occluders: hex(&occluders),
             total: origins.len(),
             start: range.start,
@@ -209,6 +210,79 @@ impl VisibilityKey {
         }
         Ok(())
     }
+}
+
+/// The points of shard `k` of `n` of a scene with `total` points: whole
+/// chunks of [`POINT_HASH_CHUNK`] points, split as evenly as possible.
+///
+/// # Panics
+/// If `n == 0` or `k >= n`.
+#[must_use]
+pub fn shard_range(k: usize, n: usize, total: usize) -> Range<usize> {
+    assert!(k < n, "shard {k} of {n}");
+    let chunks = total.div_ceil(POINT_HASH_CHUNK);
+    let at = |i: usize| (i * chunks / n * POINT_HASH_CHUNK).min(total);
+    at(k)..at(k + 1)
+}
+
+/// Joins the caches of shards that together cover a scene's points into the
+/// cache of the whole — the same bytes as one unsharded run, since every
+/// point's trees depend on that point alone and the keys' chunk hashes
+/// concatenate.
+///
+/// # Errors
+/// Parts from other settings, geometry, versions or scenes, refined parts,
+/// or parts that overlap or leave points out.
+pub fn merge_parts(mut parts: Vec<(PathBuf, Decoded)>) -> Result<(Precomputed, VisibilityKey), String> {
+    parts.sort_by_key(|(_, (_, k, _))| k.start);
+    let Some((first_path, (_, first, _))) = parts.first() else { return Err("no parts to merge".into()) };
+    let first = first.clone();
+    let mut end = 0;
+    for (path, (_, key, shading)) in &parts {
+        let p = path.display();
+        if shading.is_some() || key.refine.is_some() {
+            return Err(format!("{p} is a refined cache; refinement runs after merging"));
+        }
+        if key.settings != first.settings || key.versions != first.versions {
+            return Err(format!(
+                "{p} was precomputed with {}, {} with {}",
+                key.settings,
+                first_path.display(),
+                first.settings
+            ));
+        }
+        if key.occluders != first.occluders || key.total != first.total {
+            return Err(format!("{p} is of another scene (geometry or point count) than {}", first_path.display()));
+        }
+        if key.start != end {
+            return Err(if key.start < end {
+                format!(
+                    "{p} covers points {}..{}, which overlap the previous part (ending at {end})",
+                    key.start, key.end
+                )
+            } else {
+                format!("points {end}..{} are in no part (next part {p} starts at {})", key.start, key.start)
+            });
+        }
+        if key.start % POINT_HASH_CHUNK != 0 {
+            return Err(format!("{p} starts at point {}, not at a shard boundary", key.start));
+        }
+        end = key.end;
+    }
+    if end != first.total {
+        return Err(format!("points {end}..{} are in no part", first.total));
+    }
+    let mut points = Vec::new();
+    let mut merged: Option<Precomputed> = None;
+    for (_, (pre, key, _)) in parts {
+        points.extend(key.points);
+        match &mut merged {
+            None => merged = Some(pre),
+            Some(m) => m.append(&pre)?,
+        }
+    }
+    let key = VisibilityKey { start: 0, end: first.total, points, ..first };
+    Ok((merged.expect("at least one part"), key))
 }
 
 /// SHA-256 of light polygons (their vertices, in order).
@@ -553,5 +627,62 @@ mod tests {
         let b = VisibilityKey::new(s, [1; 32], &origins, &normals, POINT_HASH_CHUNK..n);
         assert_eq!(whole.points.len(), 3);
         assert_eq!([a.points, b.points].concat(), whole.points);
+    }
+}
+
+#[cfg(test)]
+mod shard_tests {
+    use super::*;
+    use polylight_core::progress::NoProgress;
+    use polylight_core::visibility::{Occluder, VertexInput, precompute};
+
+    struct Ball;
+    impl Occluder for Ball {
+        fn occluded(&self, o: DVec3, d: DVec3) -> bool {
+            // A unit ball at (0, 3, 0).
+            let c = DVec3::new(0.0, 3.0, 0.0) - o;
+            let d = d.normalize();
+            let t = c.dot(d);
+            t > 0.0 && (c - t * d).length_squared() < 1.0
+        }
+    }
+
+    /// Shards merge to the unsharded file byte for byte, in any order; gaps,
+    /// overlaps and foreign parts are refused.
+    #[test]
+    fn shards_merge_to_the_unsharded_bytes() {
+        let n = 3 * POINT_HASH_CHUNK + 40;
+        let origins: Vec<DVec3> = (0..n).map(|i| DVec3::new(i as f64 * 0.01 - 5.0, 0.0, 0.0)).collect();
+        let normals = vec![DVec3::Y; n];
+        let settings = PrecomputeSettings { resolution: 4, sh_order: 2, ..PrecomputeSettings::default() };
+        let run = |r: Range<usize>| {
+            let input = VertexInput { origins: &origins[r.clone()], normals: &normals[r.clone()] };
+            let pre = precompute(&Ball, input, &settings, &NoProgress).unwrap();
+            (pre.clone(), VisibilityKey::new(settings, [3; 32], &origins, &normals, r))
+        };
+        let (whole, key) = run(0..n);
+        let want = encode(&whole, &key, None);
+        let shards: Vec<_> = (0..3).map(|k| shard_range(k, 3, n)).collect();
+        assert_eq!(shards.first().unwrap().start, 0);
+        assert_eq!(shards.last().unwrap().end, n);
+        let parts: Vec<(PathBuf, Decoded)> = shards
+            .iter()
+            .rev()
+            .map(|r| {
+                let (p, k) = run(r.clone());
+                (PathBuf::from(format!("part{}", r.start)), (p, k, None))
+            })
+            .collect();
+        let (merged, mkey) = merge_parts(parts.clone()).unwrap();
+        assert_eq!(encode(&merged, &mkey, None), want);
+        // A missing part, a duplicated part, a part of other settings.
+        let missing: Vec<_> = parts.iter().skip(1).cloned().collect();
+        assert!(merge_parts(missing).unwrap_err().contains("in no part"));
+        let mut dup = parts.clone();
+        dup.push(parts[0].clone());
+        assert!(merge_parts(dup).unwrap_err().contains("overlap"));
+        let mut other = parts.clone();
+        other[0].1.1.settings.tree.threshold = 0.5;
+        assert!(merge_parts(other).unwrap_err().contains("precomputed with"));
     }
 }

@@ -47,8 +47,9 @@ impl VisibilityArgs {
 
 #[derive(Debug, Args)]
 pub struct PrecomputeArgs {
-    /// Scene description (TOML).
-    pub scene: PathBuf,
+    /// Scene description (TOML); not with --merge.
+    #[arg(required_unless_present = "merge")]
+    pub scene: Option<PathBuf>,
     #[command(flatten)]
     pub vis: VisibilityArgs,
     /// SH visibility orders for the Wang baseline, e.g. `4,8,16` (the largest
@@ -66,6 +67,42 @@ pub struct PrecomputeArgs {
     pub quiet: bool,
     #[command(flatten)]
     pub refine: RefineArgs,
+    /// Precompute only shard K of N (`K/N`, K from 0): a contiguous range of
+    /// whole 256-vertex chunks; join the parts with --merge. Not with --refine.
+    #[arg(long, value_name = "K/N", conflicts_with = "refine")]
+    pub shard: Option<String>,
+    /// Join shard caches (written by --shard) into the cache of the whole
+    /// scene (-o): byte-identical to an unsharded run. Parts from other
+    /// settings, scenes or shard plans are refused.
+    #[arg(long, num_args = 1.., value_name = "PART", conflicts_with_all = ["scene", "shard", "refine"])]
+    pub merge: Vec<PathBuf>,
+}
+
+/// Parses `K/N`.
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || anyhow::anyhow!("--shard `{s}`: expected K/N with 0 ≤ K < N, e.g. 0/4");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// `--merge`: reads every part and writes the joined cache.
+fn merge(args: &PrecomputeArgs) -> Result<()> {
+    let Some(output) = &args.output else { bail!("--merge needs -o/--output for the joined cache") };
+    let mut parts = Vec::new();
+    for p in &args.merge {
+        let decoded = polylight_io::bspvt_cache::read_bspvt_cache(p, None)
+            .with_context(|| format!("reading part {}", p.display()))?;
+        parts.push((p.clone(), decoded));
+    }
+    let (pre, key) = polylight_io::bspvt_cache::merge_parts(parts).map_err(|e| anyhow::anyhow!("merging: {e}"))?;
+    polylight_io::bspvt_cache::write_bspvt_cache(output, &pre, &key, None)
+        .with_context(|| format!("writing {}", output.display()))?;
+    println!("merged {} parts: {} vertices → {}", args.merge.len(), key.total, output.display());
+    Ok(())
 }
 
 /// Refinement of the shading mesh, shared by `precompute` and `paper`.
@@ -110,18 +147,41 @@ pub fn default_cache_path(scene: &Path) -> PathBuf {
 }
 
 pub fn run(args: PrecomputeArgs) -> Result<()> {
+    if !args.merge.is_empty() {
+        return merge(&args);
+    }
+    let scene = args.scene.clone().expect("clap requires a scene without --merge");
     let sh_order = args.sh_orders.iter().copied().max().unwrap_or(0) as usize;
     let settings = args.vis.settings(DEFAULT_RESOLUTION, sh_order);
-    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&args.scene));
+    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&scene));
     let pool = crate::pool(args.threads)?;
     let t_load = Instant::now();
-    let renderer = Renderer::open(&args.scene, RendererOptions::default())
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let renderer = Renderer::open(&scene, RendererOptions::default())
+        .with_context(|| format!("loading scene {}", scene.display()))?;
     let g = renderer.geometry();
     let nv = g.positions().len();
+    if let Some(shard) = &args.shard {
+        let (k, n) = parse_shard(shard)?;
+        let range = polylight_io::bspvt_cache::shard_range(k, n, nv);
+        let bar = Bar::new("vertices", range.len() as u64, args.quiet);
+        let t = Instant::now();
+        let (pre, key) =
+            pool.install(|| renderer.precompute(&settings, range.clone(), &bar)).context("precomputing visibility")?;
+        drop(bar);
+        polylight_io::bspvt_cache::write_bspvt_cache(&output, &pre, &key, None)
+            .with_context(|| format!("writing {}", output.display()))?;
+        println!(
+            "shard {k}/{n}: vertices {}..{} of {nv} in {:.2} s → {}",
+            range.start,
+            range.end,
+            t.elapsed().as_secs_f64(),
+            output.display()
+        );
+        return Ok(());
+    }
     eprintln!(
         "{}: {nv} vertices, {} triangles (loaded in {:.2} s)",
-        args.scene.display(),
+        scene.display(),
         g.triangles().len(),
         t_load.elapsed().as_secs_f64()
     );

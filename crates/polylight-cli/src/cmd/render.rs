@@ -40,7 +40,9 @@ pub struct RenderArgs {
     #[arg(long)]
     pub stats: Option<PathBuf>,
     /// Reference only: shade mesh vertices and interpolate (the per-vertex
-    /// methods' image formation) instead of shading every pixel.
+    /// methods' image formation) instead of shading every pixel. The points
+    /// are the input vertices, or the refined shading mesh of `--cache` when
+    /// one is given.
     #[arg(long)]
     pub per_vertex: bool,
     /// Worker threads (0 = all cores).
@@ -63,7 +65,8 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 4)]
     pub order: usize,
     /// Precomputed visibility of the SH methods (default: SCENE with extension `.bspvt`,
-    /// as written by `polylight precompute`).
+    /// as written by `polylight precompute`); with `--per-vertex`, the
+    /// reference shades this cache's (possibly refined) shading mesh.
     #[arg(long)]
     pub cache: Option<PathBuf>,
     /// View bins N_t of the BRDF SH tables (θo discretisation).
@@ -86,6 +89,7 @@ struct ReferenceReport<'a> {
     width: usize,
     height: usize,
     vertices: usize,
+    shading_points: usize,
     triangles: usize,
     lights: usize,
     materials: &'a [String],
@@ -94,6 +98,7 @@ struct ReferenceReport<'a> {
     shadow_rays: u64,
     load_seconds: f64,
     render_seconds: f64,
+    cpu_seconds: Option<f64>,
     shadow_rays_per_second: f64,
     output: String,
     png: String,
@@ -106,12 +111,18 @@ struct ShReport<'a> {
     method: ShMethod,
     order: usize,
     threads: usize,
+    /// Shading points the camera sees (the shaded work of a frame).
     visible_vertices: usize,
+    /// Vertices of the input meshes.
     vertices: usize,
+    /// Points of the shading mesh (= `vertices` unless refined).
+    shading_points: usize,
     primary_seconds: f64,
     light_step_seconds: f64,
     view_step_seconds: f64,
     gather_seconds: f64,
+    /// User + system CPU time of the whole process (load included).
+    cpu_seconds: Option<f64>,
     pieces: u32,
     integrated_polygons: u32,
     integrated_edges: u32,
@@ -141,7 +152,14 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         eprintln!("material {note}");
     }
     let method = match args.method {
-        RenderMethod::Reference => return render_reference(args, &renderer, &notes, threads, load_s),
+        RenderMethod::Reference => {
+            if let (true, Some(cache)) = (args.per_vertex, &args.cache) {
+                renderer
+                    .load_visibility(cache, None)
+                    .with_context(|| format!("loading the shading mesh of {}", cache.display()))?;
+            }
+            return render_reference(args, &renderer, &notes, threads, load_s);
+        }
         RenderMethod::Sh(m) => m,
     };
     if method != ShMethod::Unshadowed {
@@ -186,10 +204,12 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             threads,
             visible_vertices: stats.visible_points,
             vertices: g.positions().len(),
+            shading_points: renderer.scene().shading().len(),
             primary_seconds: stats.primary_s,
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
             gather_seconds: gather_s,
+            cpu_seconds: process_cpu_seconds(),
             pieces: work.pieces,
             integrated_polygons: work.integrated,
             integrated_edges: work.edges,
@@ -216,7 +236,8 @@ fn render_reference(
     let t1 = Instant::now();
     let (image, s): (Image, ReferenceStats) = if args.per_vertex {
         let hits = PrimaryHits::trace(scene, renderer.film())?;
-        let seen = hits.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count();
+        let sm = scene.shading();
+        let seen = hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count();
         let bar = Bar::new("vertices", seen as u64, args.quiet);
         let r = render_per_vertex(scene, &hits, &settings, &bar)?;
         (r.image.image, r.image.stats)
@@ -249,6 +270,7 @@ fn render_reference(
             width: w,
             height: h,
             vertices: g.positions().len(),
+            shading_points: scene.shading().len(),
             triangles: g.triangles().len(),
             lights: scene.lights().len(),
             materials: notes,
@@ -257,6 +279,7 @@ fn render_reference(
             shadow_rays: s.shadow_rays,
             load_seconds: load_s,
             render_seconds: render_s,
+            cpu_seconds: process_cpu_seconds(),
             shadow_rays_per_second: s.shadow_rays as f64 / render_s.max(1e-9),
             output: args.output.display().to_string(),
             png: png.display().to_string(),
@@ -281,4 +304,10 @@ fn write_outputs(args: &RenderArgs, image: &Image) -> Result<()> {
 fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value)? + "\n";
     write_bytes_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+/// User + system CPU seconds of this process so far (for comparisons with
+/// other renderers by CPU time); `None` where the platform cannot say.
+fn process_cpu_seconds() -> Option<f64> {
+    cpu_time::ProcessTime::try_now().ok().map(|t| t.as_duration().as_secs_f64())
 }
