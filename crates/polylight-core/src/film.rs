@@ -30,7 +30,10 @@
 //! `(b1, b2)`; its radiance is the barycentric (Gouraud) interpolation
 //! `(1−b1−b2)·L_0 + b1·L_1 + b2·L_2` of the per-vertex radiance. The primary
 //! hits do not depend on the lighting, so [`PrimaryHits::trace`] runs once
-//! per camera and [`PrimaryHits::gather`] is a cheap gather per frame.
+//! per camera, [`GatherPlan::new`] merges each pixel's samples into a few
+//! (point, weight) terms, and [`GatherPlan::gather`] is a cheap gather per
+//! frame ([`PrimaryHits::gather`] is the direct per-sample sum it is tested
+//! against).
 
 use glam::DVec3;
 use polylight_math::rng::Pcg32;
@@ -349,6 +352,130 @@ impl PrimaryHits {
                 *alpha = a;
             },
         );
+        img
+    }
+}
+
+/// One term of a pixel in a [`GatherPlan`]: a shading point and the weight
+/// of its radiance in the pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GatherTerm {
+    /// Shading point (global vertex) index.
+    pub point: u32,
+    /// Σ over the pixel's samples in triangles with this corner of
+    /// (filter weight × barycentric weight of the corner).
+    pub weight: f32,
+}
+
+/// The image formation of a camera resolved once, for frames that change
+/// only the lighting: per pixel, the distinct shading points its samples
+/// interpolate and their summed weights, so a frame is `I_p = Σ_k w_k L_k`
+/// over a few terms per pixel (three inside a triangle, whatever `S`)
+/// instead of `S` triangle lookups and `3S` radiance reads. Alpha does not
+/// depend on the radiance and is stored.
+///
+/// [`PrimaryHits::gather`] is the direct per-sample sum; the plan agrees
+/// with it to f32 rounding (merging terms reorders the sums).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GatherPlan {
+    width: usize,
+    height: usize,
+    /// Pixel `i`'s terms are `terms[offsets[i] .. offsets[i + 1]]`.
+    offsets: Vec<u32>,
+    terms: Vec<GatherTerm>,
+    alpha: Vec<f32>,
+}
+
+impl GatherPlan {
+    /// Resolves `hits` over the shading triangles they were located in.
+    ///
+    /// # Panics
+    /// If a hit names a triangle out of range, or the plan would hold more
+    /// than `u32::MAX` terms.
+    #[must_use]
+    pub fn new(hits: &PrimaryHits, triangles: &[[u32; 3]]) -> Self {
+        let n = hits.samples;
+        let rows: Vec<(Vec<u32>, Vec<GatherTerm>, Vec<f32>)> = hits
+            .hits
+            .par_chunks(n * hits.width.max(1))
+            .map(|row| {
+                let (mut counts, mut terms, mut alpha) = (Vec::new(), Vec::new(), Vec::new());
+                for px in row.chunks(n) {
+                    let start = terms.len();
+                    let mut a = 0.0f32;
+                    for h in px.iter().filter(|h| h.triangle != SampleHit::MISS) {
+                        let [b1, b2] = h.barycentric;
+                        let corners = triangles[h.triangle as usize];
+                        for (v, b) in corners.into_iter().zip([1.0 - b1 - b2, b1, b2]) {
+                            let w = h.weight * b;
+                            match terms[start..].iter_mut().find(|t: &&mut GatherTerm| t.point == v) {
+                                Some(t) => t.weight += w,
+                                None => terms.push(GatherTerm { point: v, weight: w }),
+                            }
+                        }
+                        a += h.weight;
+                    }
+                    counts.push(u32::try_from(terms.len() - start).expect("terms per pixel"));
+                    alpha.push(a);
+                }
+                (counts, terms, alpha)
+            })
+            .collect();
+        let total: usize = rows.iter().map(|r| r.1.len()).sum();
+        assert!(u32::try_from(total).is_ok(), "gather plan of {total} terms");
+        let mut offsets = Vec::with_capacity(hits.width * hits.height + 1);
+        let (mut terms, mut alpha) = (Vec::with_capacity(total), Vec::with_capacity(hits.width * hits.height));
+        offsets.push(0);
+        for (c, t, a) in rows {
+            for k in c {
+                offsets.push(offsets.last().copied().unwrap_or(0) + k);
+            }
+            terms.extend(t);
+            alpha.extend(a);
+        }
+        Self { width: hits.width, height: hits.height, offsets, terms, alpha }
+    }
+
+    /// Terms over all pixels (the plan's size).
+    #[must_use]
+    pub fn terms(&self) -> usize {
+        self.terms.len()
+    }
+
+    /// Forms the image of per-point linear RGB radiance into `img`
+    /// (resized as needed; in parallel; deterministic).
+    ///
+    /// # Panics
+    /// If `radiance` is shorter than the largest point index used.
+    pub fn gather_into(&self, radiance: &[[f32; 3]], img: &mut Image) {
+        if img.width != self.width || img.height != self.height {
+            *img = Image::new(self.width, self.height);
+        }
+        img.alpha.copy_from_slice(&self.alpha);
+        const ROWS: usize = 8;
+        let w = self.width.max(1);
+        img.pixels.par_chunks_mut(w * ROWS).enumerate().for_each(|(c, chunk)| {
+            let first = c * w * ROWS;
+            for (j, px) in chunk.iter_mut().enumerate() {
+                let i = first + j;
+                let (a, b) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+                let mut acc = [0.0f32; 3];
+                for t in &self.terms[a..b] {
+                    let l = radiance[t.point as usize];
+                    acc[0] += t.weight * l[0];
+                    acc[1] += t.weight * l[1];
+                    acc[2] += t.weight * l[2];
+                }
+                *px = acc;
+            }
+        });
+    }
+
+    /// [`Self::gather_into`] a new image.
+    #[must_use]
+    pub fn gather(&self, radiance: &[[f32; 3]]) -> Image {
+        let mut img = Image::new(self.width, self.height);
+        self.gather_into(radiance, &mut img);
         img
     }
 }

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use glam::DVec3;
 use polylight_core::brdf::{Brdf, Lambert};
 use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, PixelFilter, PrimaryHits};
+use polylight_core::film::{FilmSettings, GatherPlan, PixelFilter, PrimaryHits};
 use polylight_core::geometry::TriangleMesh;
 use polylight_core::integrator::reference::{ReferenceSettings, Visibility, render_per_pixel, render_per_vertex};
 use polylight_core::light::PolygonLight;
@@ -349,4 +349,45 @@ fn box_filtered_reference_converges_to_the_pixel_footprint_integral() {
         .unwrap()
         .install(|| render_per_pixel(&s, &settings, &film, &NoProgress).unwrap());
     assert_eq!(one, out);
+}
+
+/// Largest difference allowed between the gather plan and the direct
+/// per-sample gather: both sum the same f32 products in different orders,
+/// a few ulps of values ≤ ~10.
+const PLAN_TOLERANCE: f32 = 1e-5;
+
+/// The gather plan (per-pixel merged terms) forms the same image as the
+/// direct per-sample gather, alpha bit-identical, with box and Gaussian
+/// filters and pixels that straddle the occluder's silhouette and the
+/// floor's edge (partly background).
+#[test]
+fn gather_plan_matches_direct_gather() {
+    // A wide camera: the floor's edge and the background are in view.
+    let wide = Camera::look_at(DVec3::new(0.0, 3.0, 0.0), DVec3::ZERO, DVec3::Z, 90.0, 25, 25).unwrap();
+    let occ = TriangleMesh::new(square_facing_down(0.3, 0.5), None, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+    let brdf: Arc<dyn Brdf> = Arc::new(Lambert { albedo: ALBEDO });
+    let materials = vec![Material { name: "white".into(), brdf }];
+    let s = Scene::new(wide, materials, vec![(floor(8, 2.0), 0), (occ, 0)], vec![light()]).unwrap();
+    let f = |p: DVec3| [(p.x * 3.0).sin() + 1.5, 1.0 - 0.3 * p.x * p.z, 0.5 + p.y + p.z * p.z];
+    let lin: Vec<[f32; 3]> = s.geometry().positions().iter().map(|p| f(*p).map(|v| v as f32)).collect();
+    for filter in [PixelFilter::Box, PixelFilter::Gaussian] {
+        let film = FilmSettings { filter, samples: 9, seed: 2 };
+        let hits = PrimaryHits::trace(&s, &film).unwrap();
+        let direct = hits.gather(s.geometry().triangles(), &lin);
+        let plan = GatherPlan::new(&hits, s.geometry().triangles());
+        let img = plan.gather(&lin);
+        assert_eq!(img.alpha, direct.alpha);
+        let partial = direct.alpha.iter().filter(|a| **a > 0.0 && **a < 1.0).count();
+        assert!(partial > 0, "{filter:?}: no partly covered pixel");
+        for (i, (a, b)) in img.pixels.iter().zip(&direct.pixels).enumerate() {
+            for c in 0..3 {
+                assert!((a[c] - b[c]).abs() <= PLAN_TOLERANCE, "{filter:?} pixel {i}: {a:?} vs {b:?}");
+            }
+        }
+        // Fewer terms than corner lookups: samples of a pixel share corners.
+        assert!(plan.terms() < 3 * hits.hits().iter().filter(|h| h.triangle != u32::MAX).count());
+        let mut again = polylight_core::film::Image::new(1, 1);
+        plan.gather_into(&lin, &mut again);
+        assert_eq!(again, img);
+    }
 }

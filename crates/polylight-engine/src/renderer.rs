@@ -22,7 +22,7 @@ use crate::EngineError;
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, Image, PrimaryHits};
+use polylight_core::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
@@ -137,6 +137,7 @@ pub struct FrameStats {
 #[derive(Debug, Clone)]
 struct View {
     hits: PrimaryHits,
+    plan: GatherPlan,
     visible: Vec<u32>,
 }
 
@@ -641,7 +642,8 @@ impl Renderer {
             .enumerate()
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
             .collect();
-        self.view = Some(View { hits, visible });
+        let plan = GatherPlan::new(&hits, sm.triangles());
+        self.view = Some(View { hits, plan, visible });
         Ok(t.elapsed().as_secs_f64())
     }
 
@@ -719,7 +721,17 @@ impl Renderer {
     #[must_use]
     pub fn image(&self) -> Image {
         let view = self.view.as_ref().expect("render a frame first");
-        view.hits.gather(self.scene.shading().triangles(), &self.radiance)
+        view.plan.gather(&self.radiance)
+    }
+
+    /// [`Self::image`] into an existing image (no allocation when its size
+    /// matches), for interactive loops.
+    ///
+    /// # Panics
+    /// If no frame was rendered since the camera was set.
+    pub fn image_into(&self, img: &mut Image) {
+        let view = self.view.as_ref().expect("render a frame first");
+        view.plan.gather_into(&self.radiance, img);
     }
 
     /// The primary hits of the current camera, if traced.

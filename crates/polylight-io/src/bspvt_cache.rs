@@ -50,11 +50,11 @@ use std::path::{Path, PathBuf};
 pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
 /// Payload format version; bump on any layout or semantic change.
-pub const BSPVT_CACHE_VERSION: u32 = 4;
+pub const BSPVT_CACHE_VERSION: u32 = 5;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it ([`shard_range`]), so their keys concatenate to the key of the
-/// whole range.
+/// whole range (format 5; 4096 before, which made shards coarse).
 pub const POINT_HASH_CHUNK: usize = 256;
 
 /// Why a BSPVT cache cannot be read or written.
