@@ -7,6 +7,7 @@ use polylight_core::brdf::MerlLookup;
 use polylight_core::film::PixelFilter;
 use polylight_core::integrator::reference::Visibility;
 use polylight_core::integrator::sh::ShMethod;
+use polylight_core::render::ShadingMode;
 use polylight_core::visibility::CandidateMode;
 use std::str::FromStr;
 
@@ -42,6 +43,12 @@ impl Choice for Visibility {
 impl Choice for MerlLookup {
     fn names() -> Vec<&'static str> {
         MerlLookup::ALL.iter().map(|l| l.name()).collect()
+    }
+}
+
+impl Choice for ShadingMode {
+    fn names() -> Vec<&'static str> {
+        ShadingMode::ALL.iter().map(ShadingMode::name).collect()
     }
 }
 

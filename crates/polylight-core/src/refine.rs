@@ -33,7 +33,7 @@ use rayon::prelude::*;
 
 /// Version of the refinement's results: bump whenever a change makes the
 /// same settings refine differently (visibility caches key on it).
-pub const REFINE_VERSION: u32 = 3;
+pub const REFINE_VERSION: u32 = 4;
 
 /// Cube-map resolution of the signatures: `6 · 8² = 384` directions, ≈ 0.033 sr
 /// each — finer than the light sizes that matter, coarse enough that a
@@ -171,23 +171,49 @@ impl Default for Signatures {
     }
 }
 
-/// Every shading triangle, longest edge first (ties by id): the marking of
-/// [`RefineMode::Uniform`].
+/// The shading triangles whose longest edge is within a factor √2 of the
+/// longest of all, longest first (ties by id): one level of
+/// [`RefineMode::Uniform`]. Splitting them all caps every edge at about
+/// `1/√2` of today's longest, so successive rounds refine by edge length
+/// alone — a mesh of fine triangles is not split before a coarse one is
+/// done.
 #[must_use]
 pub fn triangles_by_size(mesh: &ShadingMesh) -> Vec<u32> {
     let p = mesh.positions();
-    let mut scored: Vec<(f64, u32)> = mesh
-        .triangles()
-        .iter()
-        .enumerate()
-        .map(|(t, tri)| {
-            let e =
-                (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max);
-            (e, t as u32)
-        })
-        .collect();
-    scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
-    scored.into_iter().map(|(_, t)| t).collect()
+    let longest = |tri: &[u32; 3]| {
+        (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max)
+    };
+    let scored: Vec<(f64, u32)> =
+        mesh.triangles().iter().enumerate().map(|(t, tri)| (longest(tri), t as u32)).collect();
+    let top = scored.iter().map(|s| s.0).fold(0.0, f64::max);
+    let mut level: Vec<(f64, u32)> = scored.into_iter().filter(|s| s.0 >= 0.5 * top).collect();
+    level.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    level.into_iter().map(|(_, t)| t).collect()
+}
+
+/// Fraction of the remaining point budget one round of
+/// [`RefineMode::Visibility`] may spend. Spending all of it at once would
+/// split every marked triangle once, in priority order, before the children
+/// of the most urgent ones are even looked at; spending half per round
+/// lets the children (whose priority is re-evaluated with their own trees)
+/// compete with the rest, which approximates splitting greedily by priority.
+pub const ROUND_BUDGET_FRACTION: f64 = 0.5;
+
+/// Fewest points a round may add regardless of [`ROUND_BUDGET_FRACTION`]
+/// (so the last rounds are not vanishingly small).
+pub const MIN_ROUND_POINTS: usize = 64;
+
+/// The point cap of the next round: `len` points now, `max_points` in all.
+#[must_use]
+pub fn round_cap(mode: RefineMode, len: usize, max_points: usize) -> usize {
+    let remaining = max_points.saturating_sub(len);
+    match mode {
+        RefineMode::Uniform => max_points,
+        RefineMode::Visibility => {
+            let share = ((remaining as f64 * ROUND_BUDGET_FRACTION).ceil() as usize).max(MIN_ROUND_POINTS);
+            len + share.min(remaining)
+        }
+    }
 }
 
 /// Stratified directions per light of the light-aware term (`k × k`).

@@ -442,6 +442,35 @@ fn light_step_chunk(
     stats
 }
 
+/// Checks what every view step needs: a BRDF table per material of at
+/// least the cache's order, and the cache's lights.
+fn check_view(
+    points: ShadingPoints<'_>,
+    tables: &[Arc<BrdfShTable>],
+    lights: &[PolygonLight],
+    cache: &LightCache,
+) -> Result<(), RenderError> {
+    let order = cache.order();
+    if tables.len() != points.material_count {
+        return Err(RenderError::BrdfTable {
+            material: tables.len().min(points.material_count),
+            reason: format!("{} BRDF tables for {} materials", tables.len(), points.material_count),
+        });
+    }
+    for (material, t) in tables.iter().enumerate() {
+        if t.order() < order {
+            return Err(RenderError::BrdfTable {
+                material,
+                reason: format!("table order {} < render order {order}", t.order()),
+            });
+        }
+    }
+    if lights.len() != cache.lights() {
+        return Err(RenderError::LightCount { cached: cache.lights(), given: lights.len() });
+    }
+    Ok(())
+}
+
 /// The view step: radiance towards `eye` of every point of `ids` into
 /// `out` (parallel to `ids`), from the light cache, the BRDF tables (one per
 /// material, of at least the cache's order) and the lights' radiance.
@@ -465,27 +494,11 @@ pub fn view_step(
     ids: &[u32],
     out: &mut [[f32; 3]],
 ) -> Result<(), RenderError> {
-    let order = cache.order();
-    if tables.len() != points.material_count {
-        return Err(RenderError::BrdfTable {
-            material: tables.len().min(points.material_count),
-            reason: format!("{} BRDF tables for {} materials", tables.len(), points.material_count),
-        });
-    }
-    for (material, t) in tables.iter().enumerate() {
-        if t.order() < order {
-            return Err(RenderError::BrdfTable {
-                material,
-                reason: format!("table order {} < render order {order}", t.order()),
-            });
-        }
-    }
-    if lights.len() != cache.lights() {
-        return Err(RenderError::LightCount { cached: cache.lights(), given: lights.len() });
-    }
+    check_view(points, tables, lights, cache)?;
     if let Some(&p) = ids.iter().find(|&&p| cache.slot(p).is_none()) {
         return Err(RenderError::NotCached(p));
     }
+    let order = cache.order();
     let n2 = order * order;
     let nl = lights.len();
     let stride = nl * n2;
@@ -521,6 +534,9 @@ pub fn view_step(
     });
     Ok(())
 }
+
+mod pixel;
+pub use pixel::{PIXEL_ROWS, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
 
 #[cfg(test)]
 mod tests;

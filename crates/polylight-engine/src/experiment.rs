@@ -21,6 +21,7 @@ use polylight_core::integrator::sh::{LightStepStats, ShMethod};
 use polylight_core::metrics::compare;
 use polylight_core::progress::Progress;
 use polylight_core::refine::RefineSettings;
+use polylight_core::render::ShadingMode;
 use polylight_core::shading::ShadingMesh;
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::PrecomputeSettings;
@@ -95,6 +96,9 @@ pub struct PaperSettings {
     /// With `refine`: also subdivide uniformly to the refined point count and
     /// run every method on that mesh (the comparison at equal points).
     pub uniform: bool,
+    /// Shading modes to run every method in (vertex: the paper; pixel: the
+    /// BRDF side per pixel sample). The light step is shared.
+    pub shadings: Vec<ShadingMode>,
     /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
     pub crop: Option<[usize; 4]>,
     /// Output folder.
@@ -119,6 +123,9 @@ impl PaperSettings {
         }
         if self.frames == 0 {
             return Err(EngineError::Settings("at least one timed frame is needed".into()));
+        }
+        if self.shadings.is_empty() {
+            return Err(EngineError::Settings("at least one shading mode is needed".into()));
         }
         polylight_core::integrator::reference::strata(self.spp)?;
         Ok(())
@@ -191,6 +198,9 @@ pub struct MeshInfo {
 pub struct Run {
     /// The shading mesh.
     pub mesh: MeshVariant,
+    /// Where the BRDF side was evaluated.
+    #[serde(default)]
+    pub shading: ShadingMode,
     /// The method.
     pub method: ShMethod,
     /// SH order.
@@ -210,8 +220,9 @@ pub struct Run {
     /// Relative RMSE, linear.
     pub rel_rmse_linear: f64,
     /// RMSE against the per-vertex reference (the method's own error,
-    /// without interpolation error).
-    pub rmse_vs_per_vertex_reference: f64,
+    /// without interpolation error); vertex shading only (`None` per pixel,
+    /// whose image formation differs from the per-vertex reference's).
+    pub rmse_vs_per_vertex_reference: Option<f64>,
     /// Light-step work of the last frame.
     pub work: LightStepStats,
     /// The image file (EXR; a PNG beside it).
@@ -303,10 +314,22 @@ impl PaperResults {
         self.run_on(MeshVariant::Input, method, order)
     }
 
-    /// The run of `method` at `order` on mesh `mesh`.
+    /// The vertex-shaded run of `method` at `order` on mesh `mesh`.
     #[must_use]
     pub fn run_on(&self, mesh: MeshVariant, method: ShMethod, order: usize) -> Option<&Run> {
-        self.runs.iter().find(|r| r.mesh == mesh && r.method == method && r.order == order)
+        self.run_shaded(mesh, ShadingMode::Vertex, method, order)
+    }
+
+    /// The run of `method` at `order` on mesh `mesh` with shading `shading`.
+    #[must_use]
+    pub fn run_shaded(&self, mesh: MeshVariant, shading: ShadingMode, method: ShMethod, order: usize) -> Option<&Run> {
+        self.runs.iter().find(|r| r.mesh == mesh && r.shading == shading && r.method == method && r.order == order)
+    }
+
+    /// The shading modes that were run, in order.
+    #[must_use]
+    pub fn shadings(&self) -> Vec<ShadingMode> {
+        ShadingMode::ALL.into_iter().filter(|s| self.runs.iter().any(|r| r.shading == *s)).collect()
     }
 
     /// The mesh `variant`, if it was run.
@@ -468,6 +491,8 @@ fn previous_precompute_seconds(out: &Path, key: &str) -> Option<f64> {
 pub struct MethodFrames {
     /// The method.
     pub method: ShMethod,
+    /// The shading mode.
+    pub shading: ShadingMode,
     /// Light step of each frame, seconds.
     pub light_s: Vec<f64>,
     /// View step of each frame, seconds.
@@ -481,9 +506,12 @@ pub struct MethodFrames {
 }
 
 /// `frames` frames of each of `methods` at `order`, interleaved
-/// (B W U B W U …). Every frame is a light change: the light cache is
-/// invalidated first, so each frame runs the light step of every visible
-/// point (into the same buffers, as an interactive light drag would).
+/// (B W U B W U …), each in every mode of `shadings`. Every frame is a
+/// light change: the light cache is invalidated first, so each frame runs
+/// the light step of every visible point (into the same buffers, as an
+/// interactive light drag would); the further shading modes of the same
+/// frame reuse that light step (their view step is timed alone, and the
+/// first mode's light step is reported for them: the same work).
 ///
 /// # Errors
 /// A method whose data is missing, an order out of range.
@@ -492,30 +520,43 @@ pub fn time_frames(
     methods: &[ShMethod],
     order: usize,
     frames: usize,
+    shadings: &[ShadingMode],
 ) -> Result<Vec<MethodFrames>, EngineError> {
-    let mut out: Vec<Option<MethodFrames>> = methods.iter().map(|_| None).collect();
+    let before = renderer.shading_mode();
+    let mut out: Vec<Option<MethodFrames>> = (0..methods.len() * shadings.len()).map(|_| None).collect();
     for _ in 0..frames.max(1) {
         for (k, &method) in methods.iter().enumerate() {
             renderer.invalidate_light_cache();
-            let stats = renderer.frame(method, order)?;
-            let t = Instant::now();
-            let image = renderer.image();
-            let gather = t.elapsed().as_secs_f64();
-            let m = out[k].get_or_insert_with(|| MethodFrames {
-                method,
-                light_s: Vec::new(),
-                view_s: Vec::new(),
-                gather_s: Vec::new(),
-                last: stats,
-                image: Image::new(0, 0),
-            });
-            m.light_s.push(stats.light_s);
-            m.view_s.push(stats.view_s);
-            m.gather_s.push(gather);
-            m.last = stats;
-            m.image = image;
+            let mut light_s = 0.0;
+            for (i, &shading) in shadings.iter().enumerate() {
+                renderer.set_shading_mode(shading);
+                let mut stats = renderer.frame(method, order)?;
+                if i == 0 {
+                    light_s = stats.light_s;
+                } else {
+                    stats.light_s = light_s;
+                }
+                let t = Instant::now();
+                let image = renderer.image();
+                let gather = t.elapsed().as_secs_f64();
+                let m = out[k * shadings.len() + i].get_or_insert_with(|| MethodFrames {
+                    method,
+                    shading,
+                    light_s: Vec::new(),
+                    view_s: Vec::new(),
+                    gather_s: Vec::new(),
+                    last: stats,
+                    image: Image::new(0, 0),
+                });
+                m.light_s.push(stats.light_s);
+                m.view_s.push(stats.view_s);
+                m.gather_s.push(gather);
+                m.last = stats;
+                m.image = image;
+            }
         }
     }
+    renderer.set_shading_mode(before);
     Ok(out.into_iter().map(|m| m.expect("at least one frame")).collect())
 }
 
@@ -671,23 +712,31 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         });
         let suffix = if variant == MeshVariant::Input { String::new() } else { format!("_{}", variant.name()) };
         for &order in &settings.orders {
-            for m in time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames)? {
+            let timed =
+                time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames, &settings.shadings)?;
+            for m in timed {
                 let cmp = compare(&m.image, &reference_img, &tone)?;
-                let cmp_pv = compare(&m.image, &pv_img, &tone)?;
-                let name = format!("{}_n{order}{suffix}.exr", m.method.name());
+                let vs_pv = match m.shading {
+                    ShadingMode::Vertex => Some(compare(&m.image, &pv_img, &tone)?.linear.rmse),
+                    ShadingMode::Pixel => None,
+                };
+                let mode = if m.shading == ShadingMode::Pixel { "_pixel" } else { "" };
+                let name = format!("{}_n{order}{suffix}{mode}.exr", m.method.name());
                 write_exr(&out.join(&name), &m.image)?;
                 write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;
                 let (l, v) = (median(&m.light_s) * 1e3, median(&m.view_s) * 1e3);
                 reporter.note(&format!(
-                    "{:>10} n={order:>2} {:>7}: frame {:.1} ms (light {l:.1} + view {v:.1}), RMSE {:.4e} (tone-mapped {:.4e})",
+                    "{:>10} n={order:>2} {:>7} {:>6}: frame {:.1} ms (light {l:.1} + view {v:.1}), RMSE {:.4e} (tone-mapped {:.4e})",
                     m.method.name(),
                     variant.name(),
+                    m.shading.name(),
                     l + v,
                     cmp.linear.rmse,
                     cmp.tone_mapped.rmse
                 ));
                 runs.push(Run {
                     mesh: variant,
+                    shading: m.shading,
                     method: m.method,
                     order,
                     light_step_ms: l,
@@ -697,7 +746,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                     rmse_linear: cmp.linear.rmse,
                     rmse_tonemapped: cmp.tone_mapped.rmse,
                     rel_rmse_linear: cmp.linear.rel_rmse,
-                    rmse_vs_per_vertex_reference: cmp_pv.linear.rmse,
+                    rmse_vs_per_vertex_reference: vs_pv,
                     work: m.last.light,
                     image: name,
                 });

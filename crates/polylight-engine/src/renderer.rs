@@ -27,9 +27,11 @@ use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
 use polylight_core::refine::{
-    REFINE_VERSION, RefineMode, RefineSettings, Signatures, triangles_by_size, triangles_to_refine,
+    REFINE_VERSION, RefineMode, RefineSettings, Signatures, round_cap, triangles_by_size, triangles_to_refine,
 };
-use polylight_core::render::{LightCache, ScratchPool, ShadingPoints, light_step, view_step};
+use polylight_core::render::{
+    LightCache, ScratchPool, ShadingMode, ShadingPoints, light_step, pixel_view_step, view_step,
+};
 use polylight_core::scene::{Geometry, Material, Scene};
 use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
@@ -55,11 +57,19 @@ pub struct RendererOptions {
     pub brdf_bins: usize,
     /// Pixel filter and samples per pixel of the image formation.
     pub film: FilmSettings,
+    /// Where the BRDF side is evaluated: per shading point (the paper) or
+    /// per pixel sample (`ARCHITECTURE.md` § Per-pixel shading).
+    pub shading: ShadingMode,
 }
 
 impl Default for RendererOptions {
     fn default() -> Self {
-        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins, film: FilmSettings::default() }
+        Self {
+            cache_dir: None,
+            brdf_bins: ProjectionSettings::default().bins,
+            film: FilmSettings::default(),
+            shading: ShadingMode::default(),
+        }
     }
 }
 
@@ -137,7 +147,8 @@ pub struct FrameStats {
 #[derive(Debug, Clone)]
 struct View {
     hits: PrimaryHits,
-    plan: GatherPlan,
+    /// Built on the first vertex-mode image of this camera.
+    plan: std::sync::OnceLock<GatherPlan>,
     visible: Vec<u32>,
 }
 
@@ -158,6 +169,8 @@ pub struct Renderer {
     radiance: Vec<[f32; 3]>,
     /// Radiance of the visible points, parallel to `view.visible`.
     shaded: Vec<[f32; 3]>,
+    /// The image of the last pixel-mode frame.
+    pixel_image: Image,
     table_notes: Vec<TableNote>,
 }
 
@@ -212,6 +225,7 @@ impl Renderer {
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; n],
             shaded: Vec::new(),
+            pixel_image: Image::new(0, 0),
             table_notes: Vec::new(),
         })
     }
@@ -576,7 +590,8 @@ impl Renderer {
             if marked.is_empty() || mesh.len() >= settings.max_points {
                 break;
             }
-            let (next, _) = mesh.refine(&g, &marked, settings.max_points);
+            let cap = round_cap(settings.mode, mesh.len(), settings.max_points);
+            let (next, _) = mesh.refine(&g, &marked, cap);
             if next.len() == mesh.len() {
                 break;
             }
@@ -642,8 +657,7 @@ impl Renderer {
             .enumerate()
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
             .collect();
-        let plan = GatherPlan::new(&hits, sm.triangles());
-        self.view = Some(View { hits, plan, visible });
+        self.view = Some(View { hits, plan: std::sync::OnceLock::new(), visible });
         Ok(t.elapsed().as_secs_f64())
     }
 
@@ -676,7 +690,7 @@ impl Renderer {
         self.ensure_brdf_tables(order, &NoProgress)?;
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");
-        let Self { scene, visibility, view, cache, pool, radiance, shaded, .. } = self;
+        let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, options, .. } = self;
         let view = view.as_ref().expect("just traced");
         let points = ShadingPoints::of(scene);
         let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
@@ -684,12 +698,21 @@ impl Renderer {
         let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
         let light_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        shaded.resize(view.visible.len(), [0.0; 3]);
-        view_step(points, &tables, scene.lights(), cache, scene.camera().eye(), &view.visible, shaded)?;
-        let view_s = t.elapsed().as_secs_f64();
-        for (&v, s) in view.visible.iter().zip(shaded.iter()) {
-            radiance[v as usize] = *s;
+        let eye = scene.camera().eye();
+        match options.shading {
+            ShadingMode::Vertex => {
+                shaded.resize(view.visible.len(), [0.0; 3]);
+                view_step(points, &tables, scene.lights(), cache, eye, &view.visible, shaded)?;
+                for (&v, s) in view.visible.iter().zip(shaded.iter()) {
+                    radiance[v as usize] = *s;
+                }
+            }
+            ShadingMode::Pixel => {
+                let triangles = scene.shading().triangles();
+                pixel_view_step(points, triangles, &tables, scene.lights(), cache, eye, &view.hits, pixel_image)?;
+            }
         }
+        let view_s = t.elapsed().as_secs_f64();
         Ok(FrameStats {
             primary_s,
             light_s,
@@ -720,8 +743,9 @@ impl Renderer {
     /// If no frame was rendered since the camera was set.
     #[must_use]
     pub fn image(&self) -> Image {
-        let view = self.view.as_ref().expect("render a frame first");
-        view.plan.gather(&self.radiance)
+        let mut img = Image::new(0, 0);
+        self.image_into(&mut img);
+        img
     }
 
     /// [`Self::image`] into an existing image (no allocation when its size
@@ -731,7 +755,26 @@ impl Renderer {
     /// If no frame was rendered since the camera was set.
     pub fn image_into(&self, img: &mut Image) {
         let view = self.view.as_ref().expect("render a frame first");
-        view.plan.gather_into(&self.radiance, img);
+        match self.options.shading {
+            ShadingMode::Vertex => {
+                let plan = view.plan.get_or_init(|| GatherPlan::new(&view.hits, self.scene.shading().triangles()));
+                plan.gather_into(&self.radiance, img);
+            }
+            ShadingMode::Pixel => img.clone_from(&self.pixel_image),
+        }
+    }
+
+    /// Where the BRDF side is evaluated.
+    #[must_use]
+    pub fn shading_mode(&self) -> ShadingMode {
+        self.options.shading
+    }
+
+    /// Evaluates the BRDF side per shading point or per pixel sample from
+    /// the next frame on (the light cache is kept: a mode change is a
+    /// view step).
+    pub fn set_shading_mode(&mut self, mode: ShadingMode) {
+        self.options.shading = mode;
     }
 
     /// The primary hits of the current camera, if traced.

@@ -347,6 +347,32 @@ mod tests {
         assert!(matches!(e, MerlError::Io { .. }), "{e}");
     }
 
+    /// The built-in gold-metallic-paint stand-in (`type = "ngan"`, the
+    /// glossy scene's material) against the NBRDF reconstruction of the same
+    /// measurement: the directional albedo agrees per channel, so the fit's
+    /// normalisation and channel scale are those of the fruitwood stand-in
+    /// (same ±15 % bound; measured 3–11 %).
+    #[test]
+    fn gold_standin_matches_the_shared_reconstruction() {
+        let p =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/brdf/gold-metallic-paint.nbrdf.binary.gz");
+        if !p.exists() {
+            eprintln!("notice: {} not found; skipping", p.display());
+            return;
+        }
+        let t = read_merl(&p, MerlLookup::Nearest).unwrap();
+        let standin = polylight_core::brdf::NganFit::published("gold-metallic-paint").unwrap().in_merl_units();
+        for deg in [15.0f64, 40.0, 60.0] {
+            let a = polylight_core::brdf::albedo(&t, deg.to_radians(), 128, 256);
+            let b = polylight_core::brdf::albedo(&standin, deg.to_radians(), 256, 256);
+            eprintln!("θo {deg}°: NBRDF albedo {a:?}, Ngan fit {b:?}");
+            for c in 0..3 {
+                let r = b[c] / a[c];
+                assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
+            }
+        }
+    }
+
     #[test]
     fn shared_nbrdf_file_reads_and_is_labelled() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/brdf/fruitwood-241.nbrdf.binary.gz");

@@ -156,8 +156,15 @@ pub enum MaterialDesc {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         k: Option<[f64; 3]>,
     },
-    /// The built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 fit).
+    /// The built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 fit);
+    /// the same as `type = "ngan"`, `fit = "fruitwood-241"`.
     Fruitwood {},
+    /// A built-in stand-in for a MERL material: its published Ngan et al.
+    /// (2005) Cook–Torrance fit, in the MERL reader's units.
+    Ngan {
+        /// The MERL material name (one of `NganFit::published_names`).
+        fit: String,
+    },
 }
 
 /// `[[meshes]]`.
@@ -418,6 +425,9 @@ pub fn material_note(name: &str, desc: &MaterialDesc, brdf: &dyn Brdf) -> String
         MaterialDesc::Fruitwood {} => {
             note.push_str(" — built-in stand-in for MERL fruitwood-241 (no MERL file given), not the measurement")
         }
+        MaterialDesc::Ngan { fit } => note.push_str(&format!(
+            " — built-in stand-in for MERL {fit} (its published Ngan et al. 2005 fit; no MERL file given), not the measurement"
+        )),
         _ => {}
     }
     note
@@ -484,6 +494,11 @@ pub fn build_brdf(
             Ok(Arc::new(Ggx { alpha: *roughness, fresnel }))
         }
         MaterialDesc::Fruitwood {} => Ok(Arc::new(NganFit::fruitwood_241())),
+        MaterialDesc::Ngan { fit } => {
+            NganFit::published(fit).map(|f| Arc::new(f.in_merl_units()) as Arc<dyn Brdf>).ok_or_else(|| {
+                format!("no built-in Ngan et al. fit of `{fit}` (known: {})", NganFit::published_names().join(", "))
+            })
+        }
     }
 }
 
@@ -650,8 +665,13 @@ two_sided = false
         let m = build_brdf(&MaterialDesc::Merl { file: "white.binary".into() }, "m", &resolve).unwrap();
         let f = m.eval(wo, wi);
         assert!((f[0] - 0.5 / std::f64::consts::PI).abs() < 1e-3, "{f:?}");
+        let gold = build_brdf(&MaterialDesc::Ngan { fit: "gold-metallic-paint".into() }, "x", &resolve).unwrap();
+        assert!(gold.describe().contains("gold-metallic-paint"), "{}", gold.describe());
+        let e = build_brdf(&MaterialDesc::Ngan { fit: "unobtainium".into() }, "x", &resolve).unwrap_err();
+        assert!(e.contains("unobtainium") && e.contains("gold-paint"), "{e}");
         for d in [
             MaterialDesc::Fruitwood {},
+            MaterialDesc::Ngan { fit: "red-fabric".into() },
             MaterialDesc::Ggx { roughness: 0.2, specular: Some([0.04; 3]), eta: None, k: None },
             MaterialDesc::Ggx { roughness: 0.2, specular: None, eta: Some([0.2, 0.9, 1.1]), k: Some([3.9, 2.4, 2.2]) },
         ] {

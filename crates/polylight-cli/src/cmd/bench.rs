@@ -2,13 +2,17 @@
 //! the reference, images or report. Same scene, caches and timing as
 //! `paper` (shading every vertex the camera sees; light step = new light,
 //! view step = new camera), each frame repeated with the methods interleaved
-//! and the median reported; all ratios come from this one run.
+//! and the median reported; all ratios come from this one run. Every
+//! shading mode of `--shading` is timed (the pixel mode's light step is the
+//! vertex mode's; its view step runs per pixel sample, and its "gather"
+//! column is a copy of the finished image).
 
 use crate::choice;
 use crate::cmd::paper::PaperArgs;
 use crate::progress::Stderr;
 use anyhow::Result;
 use polylight_core::integrator::sh::ShMethod;
+use polylight_core::render::ShadingMode;
 use polylight_engine::experiment::{self, MethodFrames, median};
 
 #[derive(Debug, clap::Args)]
@@ -40,7 +44,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let mut prepared = experiment::prepare(&settings, &reporter)?;
         let mut rows = Vec::new();
         for &order in &settings.orders {
-            for frames in experiment::time_frames(&mut prepared.renderer, &args.methods, order, settings.frames)? {
+            let timed = experiment::time_frames(
+                &mut prepared.renderer,
+                &args.methods,
+                order,
+                settings.frames,
+                &settings.shadings,
+            )?;
+            for frames in timed {
                 rows.push(Row { order, frames });
             }
         }
@@ -51,25 +62,28 @@ pub fn run(args: BenchArgs) -> Result<()> {
     })?;
     println!("{visible} vertices seen of {vertices}, {w}×{h}, {threads} threads, median of {} frames", settings.frames);
     println!(
-        "| method | n | light step | view step | frame | gather | frame / Wang | frame / unshadowed | pieces / vertex | integrated / vertex | edges / vertex |"
+        "| method | shading | n | light step | view step | frame | gather | frame / Wang | frame / unshadowed | pieces / vertex | integrated / vertex | edges / vertex |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let frame = |r: &Row| median(&r.frames.light_s) * 1e3 + median(&r.frames.view_s) * 1e3;
-    let of = |m: ShMethod, n: usize| rows.iter().find(|r| r.frames.method == m && r.order == n).map(frame);
+    let of = |m: ShMethod, s: ShadingMode, n: usize| {
+        rows.iter().find(|r| r.frames.method == m && r.frames.shading == s && r.order == n).map(frame)
+    };
     let nv = visible.max(1) as f64;
     for r in &rows {
         let f = frame(r);
         let work = r.frames.last.light;
         println!(
-            "| {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {} | {} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {} | {} | {:.1} ms | {:.2} ms | {:.1} ms | {:.1} ms | {} | {} | {:.2} | {:.2} | {:.2} |",
             r.frames.method,
+            r.frames.shading,
             r.order,
             median(&r.frames.light_s) * 1e3,
             median(&r.frames.view_s) * 1e3,
             f,
             median(&r.frames.gather_s) * 1e3,
-            ratio(f, of(ShMethod::Wang, r.order), 3),
-            ratio(f, of(ShMethod::Unshadowed, r.order), 2),
+            ratio(f, of(ShMethod::Wang, r.frames.shading, r.order), 3),
+            ratio(f, of(ShMethod::Unshadowed, r.frames.shading, r.order), 2),
             f64::from(work.pieces) / nv,
             f64::from(work.integrated) / nv,
             f64::from(work.edges) / nv

@@ -7,6 +7,7 @@ use crate::progress::Stderr;
 use anyhow::{Result, bail};
 use clap::Args;
 use polylight_core::refine::RefineSettings;
+use polylight_core::render::ShadingMode;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_engine::experiment::{self, PaperSettings};
 use std::path::PathBuf;
@@ -65,6 +66,11 @@ pub struct PaperArgs {
     /// Refinement threshold (sr), see `polylight precompute --refine-threshold`.
     #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
     pub refine_threshold: f64,
+    /// Shading modes to run every method in: `vertex` (the paper: radiance
+    /// at the points, interpolated) and `pixel` (the BRDF side at every
+    /// pixel sample from the per-point light step).
+    #[arg(long, value_delimiter = ',', value_parser = crate::choice::parser::<ShadingMode>(), default_value = "vertex,pixel")]
+    pub shading: Vec<ShadingMode>,
     /// No progress bars.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -99,6 +105,7 @@ impl PaperArgs {
                 ..RefineSettings::with_budget(0)
             }),
             uniform: !self.no_refine,
+            shadings: self.shading.clone(),
             crop,
             out: self.out.clone(),
             command: command.join(" "),

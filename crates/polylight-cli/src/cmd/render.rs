@@ -14,6 +14,7 @@ use polylight_core::integrator::reference::{
     ReferenceSettings, ReferenceStats, Visibility, render_per_pixel, render_per_vertex, strata,
 };
 use polylight_core::integrator::sh::ShMethod;
+use polylight_core::render::ShadingMode;
 use polylight_core::tonemap::ToneMap;
 use polylight_engine::{Renderer, RendererOptions};
 use polylight_io::atomic::write_bytes_atomic;
@@ -74,6 +75,12 @@ pub struct RenderArgs {
     pub bins: usize,
     #[command(flatten)]
     pub film: FilmArgs,
+    /// SH methods: evaluate the BRDF side at the shading points and
+    /// interpolate their radiance (`vertex`, the paper), or at every pixel
+    /// sample from the points' light steps (`pixel`; visibility stays per
+    /// point).
+    #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "vertex")]
+    pub shading: ShadingMode,
 }
 
 /// `--stats` of a reference render.
@@ -109,6 +116,7 @@ struct ReferenceReport<'a> {
 struct ShReport<'a> {
     scene: String,
     method: ShMethod,
+    shading: ShadingMode,
     order: usize,
     threads: usize,
     /// Shading points the camera sees (the shaded work of a frame).
@@ -143,7 +151,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t0 = Instant::now();
     let film = args.film.film();
     film.strata().map_err(|e| anyhow::anyhow!("--pixel-samples: {e}"))?;
-    let options = RendererOptions { brdf_bins: args.bins, film, ..RendererOptions::default() };
+    let options = RendererOptions { brdf_bins: args.bins, film, shading: args.shading, ..RendererOptions::default() };
     let mut renderer =
         Renderer::open(&args.scene, options).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let load_s = t0.elapsed().as_secs_f64();
@@ -184,8 +192,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let png = png_beside(&args.output);
     let work = stats.light;
     eprintln!(
-        "{method} n={}: {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
+        "{method} n={} ({} shading): {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
         args.order,
+        args.shading,
         stats.visible_points,
         stats.light_s * 1e3,
         stats.view_s * 1e3,
@@ -200,6 +209,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         let report = ShReport {
             scene: args.scene.display().to_string(),
             method,
+            shading: args.shading,
             order: args.order,
             threads,
             visible_vertices: stats.visible_points,

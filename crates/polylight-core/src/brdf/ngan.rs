@@ -61,14 +61,55 @@ pub struct NganFit {
     pub channel_scale: Rgb,
 }
 
+/// The published Ngan et al. (2005) Cook–Torrance fits built in: rows
+/// `CookTorrance,<material>` of the fit table (ρd, ρs, F0, m), chosen to
+/// span the looks a renderer is tested with — a wood, metallic paints from
+/// broad to fairly sharp, a plastic, a fabric.
+pub const PUBLISHED_FITS: [NganFit; 8] = [
+    fit("fruitwood-241", [0.0568, 0.0369, 0.0168], [0.305, 0.251, 0.166], 0.0233, 0.0924),
+    fit("gold-metallic-paint", [0.0657, 0.0312, 0.00247], [0.231, 0.135, 0.0387], 0.663, 0.241),
+    fit("gold-metallic-paint3", [0.0777, 0.056, 0.0282], [0.142, 0.106, 0.0607], 0.629, 0.144),
+    fit("gold-paint", [0.176, 0.0848, 0.0187], [0.159, 0.115, 0.0572], 0.409, 0.214),
+    fit("blue-metallic-paint", [0.0135, 0.00848, 0.0244], [0.0719, 0.0589, 0.0813], 0.638, 0.231),
+    fit("silver-metallic-paint", [0.0652, 0.0579, 0.041], [0.238, 0.2, 0.134], 0.661, 0.195),
+    fit("pink-plastic", [0.382, 0.0811, 0.0414], [0.202, 0.136, 0.0959], 0.0282, 0.352),
+    fit("red-fabric", [0.18, 0.0178, 0.00292], [0.0825, 0.0184, 0.00871], 0.297, 0.442),
+];
+
+const fn fit(material: &'static str, rho_d: Rgb, rho_s: Rgb, f0: f64, m: f64) -> NganFit {
+    NganFit { material, rho_d, rho_s, f0, m, channel_scale: [1.0; 3] }
+}
+
 impl NganFit {
+    /// The published fit of MERL material `name` ([`PUBLISHED_FITS`]),
+    /// unchanged.
+    #[must_use]
+    pub fn published(name: &str) -> Option<Self> {
+        PUBLISHED_FITS.iter().find(|f| f.material == name).copied()
+    }
+
+    /// The names of [`PUBLISHED_FITS`].
+    #[must_use]
+    pub fn published_names() -> Vec<&'static str> {
+        PUBLISHED_FITS.iter().map(|f| f.material).collect()
+    }
+
+    /// This fit in the units of the MERL reference reader: the channel
+    /// scale `MERL_SCALE · 1500 = (1, 1.15, 1.66)` the table's values are
+    /// expressed without (module docs, "Colour channels"), as a built-in
+    /// stand-in for the MERL file.
+    #[must_use]
+    pub fn in_merl_units(self) -> Self {
+        Self { channel_scale: MERL_SCALE.map(|s| s * 1500.0), ..self }
+    }
+
     /// The built-in stand-in for MERL `fruitwood-241`: the published fit
     /// ([`NganFit::fruitwood_241_published`]) in the units of the MERL
     /// reference reader, i.e. with `channel_scale = (1, 1.15, 1.66)` (module
     /// docs, "Colour channels").
     #[must_use]
     pub fn fruitwood_241() -> Self {
-        Self { channel_scale: MERL_SCALE.map(|s| s * 1500.0), ..Self::fruitwood_241_published() }
+        Self::fruitwood_241_published().in_merl_units()
     }
 
     /// The published fit of MERL `fruitwood-241` unchanged (Ngan et al. 2005,
@@ -76,14 +117,7 @@ impl NganFit {
     /// ρs = (0.305, 0.251, 0.166), F0 = 0.0233, m = 0.0924).
     #[must_use]
     pub fn fruitwood_241_published() -> Self {
-        Self {
-            material: "fruitwood-241",
-            rho_d: [0.0568, 0.0369, 0.0168],
-            rho_s: [0.305, 0.251, 0.166],
-            f0: 0.0233,
-            m: 0.0924,
-            channel_scale: [1.0; 3],
-        }
+        PUBLISHED_FITS[0]
     }
 
     /// Beckmann `D(θh)` without the `1/π` (Cook & Torrance 1981).

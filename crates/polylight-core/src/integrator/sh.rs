@@ -644,6 +644,65 @@ pub fn shade_view(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: 
     [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])
 }
 
+/// One corner of a triangle in the per-pixel view step
+/// ([`shade_view_corners`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ViewCorner<'a> {
+    /// The sample's barycentric weight of this corner.
+    pub weight: f64,
+    /// `(cos α, sin α)`: the azimuth, in the corner's fixed frame, of the
+    /// sample's view-aligned tangent carried to the corner's tangent plane
+    /// (`ARCHITECTURE.md` § Per-pixel shading).
+    pub azimuth: (f64, f64),
+    /// The corner's light-step SH vector (in its fixed frame).
+    pub s: &'a [f64],
+}
+
+/// The per-pixel view step of one sample and light: the corners' light
+/// vectors carried into the sample's view-aligned frame by z-rotations
+/// (`Σ_i b_i R_z(−α_i) s_i`, the visibility and the light interpolated as
+/// in vertex mode) and dotted with the BRDF coefficients at the sample's own
+/// θo (bins `fa`, `fb`, weight `u` on `fb`, as in [`shade_view`], φo = 0).
+/// Equals `Σ_i b_i ·` [`shade_view`]`(s_i, …, α_i)`, computed blend-first so
+/// the BRDF bins are streamed once. O(n²) per corner.
+#[must_use]
+pub fn shade_view_corners(
+    order: usize,
+    corners: &[ViewCorner<'_>],
+    fa: &[[f64; 3]],
+    fb: &[[f64; 3]],
+    u: f64,
+) -> [f64; 3] {
+    const TRI: usize = MAX_ORDER * (MAX_ORDER + 1) / 2;
+    let mut x = [0.0f64; TRI];
+    let mut cs = [0.0f64; MAX_ORDER];
+    let mut sn = [0.0f64; MAX_ORDER];
+    for c in corners {
+        for (m, (cm, sm)) in angle_multiples(c.azimuth.0, c.azimuth.1).enumerate().take(order) {
+            (cs[m], sn[m]) = (c.weight * cm, c.weight * sm);
+        }
+        let s = c.s;
+        let mut t = 0;
+        for l in 0..order {
+            let k0 = l * l + l;
+            x[t] += cs[0] * s[k0];
+            for m in 1..=l {
+                x[t + m] += cs[m] * s[k0 + m] + sn[m] * s[k0 - m];
+            }
+            t += l + 1;
+        }
+    }
+    let (mut a, mut b) = ([0.0f64; 3], [0.0f64; 3]);
+    let used = order * (order + 1) / 2;
+    for ((p, q), &x) in fa[..used].iter().zip(&fb[..used]).zip(&x[..used]) {
+        for c in 0..3 {
+            a[c] += p[c] * x;
+            b[c] += q[c] * x;
+        }
+    }
+    [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])
+}
+
 /// `(θo, φo)` of the unit view direction `wo` (world) in `frame`.
 #[must_use]
 pub fn view_angles(frame: &Frame, wo: DVec3) -> (f64, f64) {

@@ -10,6 +10,7 @@ use crate::EngineError;
 use polylight_core::film::Image;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::metrics::error_heatmap;
+use polylight_core::render::ShadingMode;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
@@ -61,6 +62,18 @@ pub fn write(
         Panel { image: hi, label: "|error| of interpolation alone: per-vertex MC (same scale)".to_string() },
     ];
     write_rgb8_png(&out.join("figure2_error.png"), &figure(&heat, 3)?)?;
+    if let Some((vertex, pixel, n)) = shading_pair(results) {
+        let (v, p) = (read_exr(&out.join(&vertex.image))?, read_exr(&out.join(&pixel.image))?);
+        let (hv, hmax) = error_heatmap(&v, reference, None)?;
+        let (hp, _) = error_heatmap(&p, reference, Some(hmax))?;
+        let panels = [
+            Panel { image: tone.to_rgb8(&v), label: format!("Proposed, vertex shading, n={n}") },
+            Panel { image: tone.to_rgb8(&p), label: format!("Proposed, pixel shading, n={n}") },
+            Panel { image: hv, label: format!("|error| vertex shading (white = {hmax:.3})") },
+            Panel { image: hp, label: "|error| pixel shading (same scale)".to_string() },
+        ];
+        write_rgb8_png(&out.join("figure_shading.png"), &figure(&panels, 2)?)?;
+    }
     let plot = plot_vs_order(results).map_err(|e| EngineError::Settings(format!("order plot: {e}")))?;
     write_rgb8_png(&out.join("order_plot.png"), &plot)?;
     write_bytes_atomic(&out.join("report.md"), markdown(results).as_bytes())?;
@@ -124,32 +137,44 @@ pub fn markdown(results: &PaperResults) -> String {
     let _ = writeln!(r, "## RMSE against the Monte Carlo reference (linear RGB over covered pixels)\n");
     let _ = writeln!(
         r,
-        "| mesh | n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
+        "| mesh | shading | n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, rel. | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for m in &results.meshes {
-        for &n in &results.orders {
-            let v = m.variant;
-            let runs = (
-                results.run_on(v, ShMethod::Bspvt, n),
-                results.run_on(v, ShMethod::Wang, n),
-                results.run_on(v, ShMethod::Unshadowed, n),
-            );
-            if let (Some(b), Some(w), Some(u)) = runs {
-                let _ = writeln!(
-                    r,
-                    "| {} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.4e} | {:.4e} | {:.4e} | {:.4e} |",
-                    v.name(),
-                    b.rmse_linear,
-                    w.rmse_linear,
-                    u.rmse_linear,
-                    b.rmse_linear / w.rmse_linear,
-                    b.rmse_tonemapped,
-                    w.rmse_tonemapped,
-                    b.rmse_vs_per_vertex_reference,
-                    w.rmse_vs_per_vertex_reference
+        for s in results.shadings() {
+            for &n in &results.orders {
+                let v = m.variant;
+                let runs = (
+                    results.run_shaded(v, s, ShMethod::Bspvt, n),
+                    results.run_shaded(v, s, ShMethod::Wang, n),
+                    results.run_shaded(v, s, ShMethod::Unshadowed, n),
                 );
+                if let (Some(b), Some(w), Some(u)) = runs {
+                    let _ = writeln!(
+                        r,
+                        "| {} | {s} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.2} % | {:.4e} | {:.4e} | {} | {} |",
+                        v.name(),
+                        b.rmse_linear,
+                        w.rmse_linear,
+                        u.rmse_linear,
+                        b.rmse_linear / w.rmse_linear,
+                        100.0 * b.rel_rmse_linear,
+                        b.rmse_tonemapped,
+                        w.rmse_tonemapped,
+                        sci(b.rmse_vs_per_vertex_reference),
+                        sci(w.rmse_vs_per_vertex_reference)
+                    );
+                }
             }
+        }
+    }
+    if results.shadings().contains(&ShadingMode::Pixel) {
+        let _ = writeln!(
+            r,
+            "\n*Pixel* shading evaluates the BRDF side at every pixel sample from the per-point light step (visibility stays per point; `ARCHITECTURE.md` § Per-pixel shading). Its image formation differs from the per-vertex reference's, so that comparison is left out (—)."
+        );
+        if shading_pair(results).is_some() {
+            let _ = writeln!(r, "\n![vertex vs pixel shading](figure_shading.png)");
         }
     }
     let p = results.paper;
@@ -167,35 +192,37 @@ pub fn markdown(results: &PaperResults) -> String {
     );
     let _ = writeln!(
         r,
-        "| mesh | n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
+        "| mesh | shading | n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|");
     for m in &results.meshes {
-        for &n in &results.orders {
-            let v = m.variant;
-            let runs = (
-                results.run_on(v, ShMethod::Bspvt, n),
-                results.run_on(v, ShMethod::Wang, n),
-                results.run_on(v, ShMethod::Unshadowed, n),
-            );
-            if let (Some(b), Some(w), Some(u)) = runs {
-                let paper = PAPER_TABLE1
-                    .iter()
-                    .find(|p| p.0 == n && v == MeshVariant::Input)
-                    .map_or(("—", "—"), |p| (p.1, p.2));
-                let _ = writeln!(
-                    r,
-                    "| {} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
-                    v.name(),
-                    b.frame_ms,
-                    w.frame_ms,
-                    b.frame_ms / w.frame_ms,
-                    u.frame_ms,
-                    b.frame_ms / u.frame_ms,
-                    b.view_step_ms,
-                    paper.0,
-                    paper.1
+        for s in results.shadings() {
+            for &n in &results.orders {
+                let v = m.variant;
+                let runs = (
+                    results.run_shaded(v, s, ShMethod::Bspvt, n),
+                    results.run_shaded(v, s, ShMethod::Wang, n),
+                    results.run_shaded(v, s, ShMethod::Unshadowed, n),
                 );
+                if let (Some(b), Some(w), Some(u)) = runs {
+                    let paper = PAPER_TABLE1
+                        .iter()
+                        .find(|p| p.0 == n && v == MeshVariant::Input && s == ShadingMode::Vertex)
+                        .map_or(("—", "—"), |p| (p.1, p.2));
+                    let _ = writeln!(
+                        r,
+                        "| {} | {s} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
+                        v.name(),
+                        b.frame_ms,
+                        w.frame_ms,
+                        b.frame_ms / w.frame_ms,
+                        u.frame_ms,
+                        b.frame_ms / u.frame_ms,
+                        b.view_step_ms,
+                        paper.0,
+                        paper.1
+                    );
+                }
             }
         }
     }
@@ -203,7 +230,7 @@ pub fn markdown(results: &PaperResults) -> String {
         r,
         "\nImage formation (gather of point radiance into pixels from cached primary hits, {} samples per pixel) is timed separately: {:.1} ms per frame.\n",
         results.film.samples,
-        results.runs.first().map_or(f64::NAN, |x| x.gather_ms)
+        results.runs.iter().find(|x| x.shading == ShadingMode::Vertex).map_or(f64::NAN, |x| x.gather_ms)
     );
     let _ = writeln!(r, "![time and RMSE vs n](order_plot.png)\n");
     let pc = &results.meshes[0].precompute;
@@ -222,6 +249,19 @@ pub fn markdown(results: &PaperResults) -> String {
     );
     let _ = writeln!(r, "All numbers: `results.json`.");
     r
+}
+
+/// The proposed method's vertex- and pixel-shaded runs at the highest
+/// order on the input mesh, if both were run.
+fn shading_pair(results: &PaperResults) -> Option<(&Run, &Run, usize)> {
+    let n = *results.orders.iter().max()?;
+    let get = |s| results.run_shaded(MeshVariant::Input, s, ShMethod::Bspvt, n);
+    Some((get(ShadingMode::Vertex)?, get(ShadingMode::Pixel)?, n))
+}
+
+/// `x` in the tables' scientific format, `—` for none.
+fn sci(x: Option<f64>) -> String {
+    x.map_or("—".to_string(), |x| format!("{x:.4e}"))
 }
 
 /// A mesh's name in tables.
@@ -317,6 +357,7 @@ mod tests {
             ] {
                 runs.push(Run {
                     mesh: MeshVariant::Input,
+                    shading: ShadingMode::Vertex,
                     method: m,
                     order: n,
                     light_step_ms: ms - 3.0,
@@ -326,7 +367,7 @@ mod tests {
                     rmse_linear: rmse,
                     rmse_tonemapped: 2.0 * rmse,
                     rel_rmse_linear: 3.0 * rmse,
-                    rmse_vs_per_vertex_reference: 0.5 * rmse,
+                    rmse_vs_per_vertex_reference: Some(0.5 * rmse),
                     work: LightStepStats::default(),
                     image: format!("{m}_n{n}.exr"),
                 });
@@ -390,10 +431,10 @@ mod tests {
         }
         let md = markdown(&r);
         for n in [4, 8, 16] {
-            assert_eq!(md.matches(&format!("\n| input | {n} |")).count(), 2, "{md}");
+            assert_eq!(md.matches(&format!("\n| input | vertex | {n} |")).count(), 2, "{md}");
         }
-        assert!(md.contains("| input | 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
-        assert!(md.contains("| input | 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 | 4.50 % |"), "{md}");
         assert!(md.contains("time not recorded"), "{md}");
     }
 }

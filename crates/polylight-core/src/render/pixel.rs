@@ -1,0 +1,222 @@
+//! Per-pixel shading (ours; `ARCHITECTURE.md` § Per-pixel shading): the
+//! view step of every pixel sample, with the sample's own shading normal and
+//! view direction, from the light steps of its triangle's corners.
+//!
+//! The paper shades vertices and interpolates their radiance, so a
+//! view-dependent BRDF is evaluated only at the vertices: highlights smaller
+//! than a triangle are smeared or lost. Here visibility and light stay per
+//! point (the method: a point's light SH vector `s_i`, the light step, is
+//! cached as in vertex mode), and only the BRDF side moves to the samples:
+//!
+//! `L(x) = Σ_i b_i Σ_k f_k(θo(x)) [R_z(−α_i) s_i]_k`
+//!
+//! with `b_i` the sample's barycentrics, `θo(x)` the view angle about the
+//! interpolated shading normal `n(x)`, and `α_i` the azimuth, in corner
+//! `i`'s fixed (Duff) frame, of the sample's view-aligned tangent
+//! `t(x) = normalize(ωo − n(n·ωo))` projected onto corner `i`'s tangent
+//! plane. So each corner's light vector is turned about its normal until
+//! its azimuth origin is the sample's view plane, the three are blended,
+//! and the BRDF table (view-aligned, φo = 0) applies at the sample's θo.
+//!
+//! **Approximation.** A corner's light vector is expressed about its own
+//! normal `n_i`, not about `n(x)`: the tilt between the two (at most the
+//! spread of the corner normals) is not rotated out, which would cost a full
+//! `O(n³)` SH rotation per corner and sample. So the light is carried with
+//! the normal as a rigid tangent frame; the view side (θo about `n(x)`, the
+//! view plane) is exact. At a vertex the result is exactly the vertex-mode
+//! radiance there; on a flat triangle (equal normals) it is exact; on a
+//! Lambertian surface (a zonal BRDF vector, independent of θo) it equals
+//! vertex mode. Cost: `O(n²)` per corner and sample and light — a
+//! blend of three z-rotated vectors and one BRDF dot product — plus
+//! three projections, no trigonometry besides one `acos`.
+
+use super::{LightCache, RenderError, ShadingPoints, check_view};
+use crate::brdf::sh_projection::BrdfShTable;
+use crate::film::{Image, PrimaryHits, SampleHit};
+use crate::integrator::sh::{ViewCorner, shade_view_corners};
+use crate::light::PolygonLight;
+use glam::DVec3;
+use polylight_math::frame::{Frame, VIEW_TANGENT_EPSILON};
+use polylight_math::robust::safe_acos;
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// Where the BRDF side of a frame is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShadingMode {
+    /// At the shading points; radiance interpolated over triangles (the paper).
+    #[default]
+    Vertex,
+    /// At every pixel sample (module docs).
+    Pixel,
+}
+
+impl ShadingMode {
+    /// Every mode.
+    pub const ALL: [Self; 2] = [Self::Vertex, Self::Pixel];
+
+    /// The command-line name.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Vertex => "vertex",
+            Self::Pixel => "pixel",
+        }
+    }
+}
+
+impl std::fmt::Display for ShadingMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is no [`ShadingMode`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown shading mode `{0}` (expected `vertex` or `pixel`)")]
+pub struct UnknownShadingMode(pub String);
+
+impl std::str::FromStr for ShadingMode {
+    type Err = UnknownShadingMode;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownShadingMode(s.to_string()))
+    }
+}
+
+/// The view geometry of one sample in its triangle (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleView {
+    /// View angle about the interpolated shading normal.
+    pub theta_o: f64,
+    /// Barycentric weights of the corners.
+    pub weights: [f64; 3],
+    /// `(cos α_i, sin α_i)` per corner.
+    pub azimuths: [(f64, f64); 3],
+}
+
+/// The view geometry of the sample at barycentrics `b = (b1, b2)` of the
+/// triangle with corners `tri`, seen from `eye`; `None` when its shading
+/// normal faces away from the eye (`n·ωo ≤ 0`, zero radiance, as in the
+/// reference) or is degenerate.
+#[must_use]
+pub fn sample_view(
+    positions: &[DVec3],
+    normals: &[DVec3],
+    tri: [u32; 3],
+    b: [f64; 2],
+    eye: DVec3,
+) -> Option<SampleView> {
+    let weights = [1.0 - b[0] - b[1], b[0], b[1]];
+    let (mut x, mut n) = (DVec3::ZERO, DVec3::ZERO);
+    for (&v, &w) in tri.iter().zip(&weights) {
+        x += w * positions[v as usize];
+        n += w * normals[v as usize];
+    }
+    let n = n.try_normalize()?;
+    let wo = (eye - x).try_normalize()?;
+    let cos_o = n.dot(wo);
+    if cos_o <= 0.0 {
+        return None;
+    }
+    let tangential = wo - n * cos_o;
+    let len = tangential.length();
+    let t = if len < VIEW_TANGENT_EPSILON { Frame::from_normal(n).t } else { tangential / len };
+    let azimuths = tri.map(|v| {
+        let ni = normals[v as usize];
+        let f = Frame::from_normal(ni);
+        let q = t - ni * ni.dot(t);
+        let (c, s) = (q.dot(f.t), q.dot(f.b));
+        let r = c.hypot(s);
+        if r > VIEW_TANGENT_EPSILON { (c / r, s / r) } else { (1.0, 0.0) }
+    });
+    Some(SampleView { theta_o: safe_acos(cos_o), weights, azimuths })
+}
+
+/// Rows of pixels per parallel work item of [`pixel_view_step`].
+pub const PIXEL_ROWS: usize = 4;
+
+/// The per-pixel view step: the image of every sample of `hits` (located
+/// in `triangles`, the shading triangles) from the light cache — which must
+/// hold every corner of every hit triangle — the BRDF tables and the lights'
+/// radiance; pixels are filter-weighted sums of their samples, alpha as in
+/// vertex mode. Radiance is clamped at zero per sample. Deterministic for
+/// any thread count (each pixel depends on its own samples only).
+///
+/// # Errors
+/// As [`super::view_step`]: missing or low-order BRDF tables, lights other
+/// than the cache's, or a corner the cache does not hold.
+pub fn pixel_view_step(
+    points: ShadingPoints<'_>,
+    triangles: &[[u32; 3]],
+    tables: &[Arc<BrdfShTable>],
+    lights: &[PolygonLight],
+    cache: &LightCache,
+    eye: DVec3,
+    hits: &PrimaryHits,
+    out: &mut Image,
+) -> Result<(), RenderError> {
+    check_view(points, tables, lights, cache)?;
+    let (w, h, spp) = (hits.width(), hits.height(), hits.samples());
+    if out.width != w || out.height != h {
+        *out = Image::new(w, h);
+    }
+    let order = cache.order();
+    let (nl, n2) = (lights.len(), order * order);
+    let stride = nl * n2;
+    let le: Vec<[f64; 3]> = lights.iter().map(PolygonLight::radiance).collect();
+    let missing = AtomicU32::new(u32::MAX);
+    let rows = w.max(1) * PIXEL_ROWS;
+    out.pixels
+        .par_chunks_mut(rows)
+        .zip(out.alpha.par_chunks_mut(rows))
+        .zip(hits.hits().par_chunks(rows * spp))
+        .for_each(|((pixels, alpha), samples)| {
+            for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(spp)) {
+                let (mut acc, mut cover) = ([0.0f64; 3], 0.0f32);
+                for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
+                    cover += hit.weight;
+                    let tri = triangles[hit.triangle as usize];
+                    let (Some(s0), Some(s1), Some(s2)) = (cache.slot(tri[0]), cache.slot(tri[1]), cache.slot(tri[2]))
+                    else {
+                        let first = tri.into_iter().find(|&v| cache.slot(v).is_none()).unwrap_or(0);
+                        missing.fetch_min(first, Ordering::Relaxed);
+                        continue;
+                    };
+                    let slots = [s0, s1, s2];
+                    let b = hit.barycentric.map(f64::from);
+                    let Some(view) = sample_view(points.positions, points.normals, tri, b, eye) else { continue };
+                    let table = &tables[points.materials[tri[0] as usize] as usize];
+                    let (t0, t1, u) = table.interpolation(view.theta_o);
+                    let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
+                    let mut l = [0.0f64; 3];
+                    for (j, le) in le.iter().enumerate() {
+                        if slots.iter().all(|&s| !cache.lit[s * nl + j]) {
+                            continue;
+                        }
+                        let corners: [ViewCorner<'_>; 3] = std::array::from_fn(|i| ViewCorner {
+                            weight: view.weights[i],
+                            azimuth: view.azimuths[i],
+                            s: &cache.coeffs[slots[i] * stride + j * n2..][..n2],
+                        });
+                        let r = shade_view_corners(order, &corners, fa, fb, u);
+                        for c in 0..3 {
+                            l[c] += le[c] * r[c];
+                        }
+                    }
+                    let wgt = f64::from(hit.weight);
+                    for c in 0..3 {
+                        acc[c] += wgt * l[c].max(0.0);
+                    }
+                }
+                *px = acc.map(|v| v as f32);
+                *a = cover;
+            }
+        });
+    match missing.into_inner() {
+        u32::MAX => Ok(()),
+        p => Err(RenderError::NotCached(p)),
+    }
+}
