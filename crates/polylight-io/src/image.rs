@@ -114,15 +114,56 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
     Ok(())
 }
 
+/// Most pixels an EXR layer may have: 2²⁵ = 33,554,432 (room for
+/// 7680 × 4320, 16× a 1920 × 1080 render). Every layer of a file is checked
+/// against it from the header alone, before any pixel memory is allocated.
+pub const MAX_EXR_PIXELS: usize = 1 << 25;
+
+/// Largest EXR file read: 2 GiB (an uncompressed RGBA `f32` image of
+/// [`MAX_EXR_PIXELS`] is 512 MiB). Larger files are refused before they are
+/// read.
+pub const MAX_EXR_BYTES: u64 = 1 << 31;
+
 /// Reads an RGB(A) OpenEXR (first valid layer, largest resolution level).
 /// Coverage is `A > 0.5`, or everywhere when there is no `A` channel.
 ///
 /// # Errors
-/// A missing or unreadable file, or one that is not an RGB EXR.
+/// A missing or unreadable file, one larger than [`MAX_EXR_BYTES`], or one
+/// that [`decode_exr`] rejects.
 pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+    let io = |source| ImageError::Io { path: path.to_path_buf(), source };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_EXR_BYTES {
+        return Err(ImageError::Invalid {
+            path: path.to_path_buf(),
+            msg: format!("the file has {len} bytes, more than the limit MAX_EXR_BYTES = {MAX_EXR_BYTES}"),
+        });
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
+    decode_exr(&bytes, path)
+}
+
+/// Decodes the bytes of an RGB(A) OpenEXR file as [`read_exr`] does, without
+/// touching the file system (`path` only names errors). The headers are read
+/// first and every layer is checked against [`MAX_EXR_PIXELS`] before the
+/// pixels are decoded.
+///
+/// # Errors
+/// Not an EXR, no RGB layer, a layer over the pixel limit, or corrupt data.
+pub fn decode_exr(bytes: &[u8], path: &Path) -> Result<Image, ImageError> {
     use exr::prelude::traits::*;
     use exr::prelude::{RgbaChannels, Vec2};
-    let bytes = std::fs::read(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let decode_err = |msg: String| ImageError::Decode { path: path.to_path_buf(), kind: "OpenEXR", msg };
+    let meta = exr::meta::MetaData::read_from_buffered(bytes, false).map_err(|e| decode_err(e.to_string()))?;
+    for (i, h) in meta.headers.iter().enumerate() {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        if w.checked_mul(hh).is_none_or(|n| n > MAX_EXR_PIXELS) {
+            return Err(ImageError::Invalid {
+                path: path.to_path_buf(),
+                msg: format!("layer {i} is {w}×{hh} pixels, more than the limit MAX_EXR_PIXELS = {MAX_EXR_PIXELS}"),
+            });
+        }
+    }
     let decoded = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -141,7 +182,7 @@ pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         .first_valid_layer()
         .all_attributes()
         .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| ImageError::Decode { path: path.to_path_buf(), kind: "OpenEXR", msg: e.to_string() })?;
+        .map_err(|e| decode_err(e.to_string()))?;
     let img = decoded.layer_data.channel_data.pixels;
     check_image(path, &img)?;
     Ok(img)

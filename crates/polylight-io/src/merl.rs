@@ -1,5 +1,5 @@
-//! MERL BRDF files (`algorithms.md` §7; Matusik et al. 2003, reader
-//! `BRDFRead.cpp`): `.binary`, or gzip-compressed `.binary.gz` (detected by
+//! MERL BRDF files (Matusik et al. 2003, "A Data-Driven Reflectance Model",
+//! reader `BRDFRead.cpp` of the MERL BRDF database): `.binary`, or gzip-compressed `.binary.gz` (detected by
 //! the gzip magic bytes, whatever the name).
 //!
 //! Layout, little-endian: `int32 dims[3] = {90, 90, 180}` (θh, θd, φd), then
@@ -21,6 +21,14 @@ pub const MERL_HEADER_BYTES: usize = 12;
 
 /// Exact size of an uncompressed MERL file: 34,992,012 bytes.
 pub const MERL_FILE_BYTES: usize = MERL_HEADER_BYTES + 3 * MERL_SAMPLES * 8;
+
+/// Largest MERL input accepted, on disk and after gzip decompression: exactly
+/// [`MERL_FILE_BYTES`], the only valid size (the header must say
+/// `90 90 180`, so no header can imply a larger file). A larger file on disk
+/// is refused before it is read; gzip data is inflated to at most one byte
+/// more (enough to report trailing data) and then stopped, so a gzip bomb is
+/// a [`MerlError::WrongSize`] error after at most 35 MB of output.
+pub const MAX_MERL_BYTES: usize = MERL_FILE_BYTES;
 
 /// Problems reading or writing a MERL file; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -120,26 +128,46 @@ pub fn provenance_note(path: &Path) -> Option<&'static str> {
 /// lookup mode. The table's label is the file name plus the provenance note.
 ///
 /// # Errors
-/// Any [`MerlError`]; never panics on bad input.
+/// Any [`MerlError`]; never panics on bad input. A file larger than
+/// [`MAX_MERL_BYTES`] is refused before it is read.
 pub fn read_merl(path: &Path, lookup: MerlLookup) -> Result<MerlTable, MerlError> {
-    let bytes = read_bytes(path)?;
-    parse_merl(path, &bytes.0, bytes.1, lookup)
+    let io = |source| MerlError::Io { path: path.to_path_buf(), source };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_MERL_BYTES as u64 {
+        return Err(MerlError::WrongSize {
+            path: path.to_path_buf(),
+            expected: MERL_FILE_BYTES,
+            found: usize::try_from(len).unwrap_or(usize::MAX),
+        });
+    }
+    let raw = std::fs::read(path).map_err(io)?;
+    parse_merl_bytes(path, &raw, lookup)
 }
 
-fn read_bytes(path: &Path) -> Result<(Vec<u8>, bool), MerlError> {
-    let io = |source| MerlError::Io { path: path.to_path_buf(), source };
-    let raw = std::fs::read(path).map_err(io)?;
+/// Deflate's largest expansion (1032 : 1, RFC 1951): bounds the first
+/// allocation for gzip input by the compressed size.
+const DEFLATE_MAX_RATIO: usize = 1032;
+
+/// Parses the raw bytes of a MERL file as [`read_merl`] does, without
+/// touching the file system: gzip data (recognised by its magic bytes) is
+/// inflated to at most [`MAX_MERL_BYTES`] + 1 bytes, then [`parse_merl`].
+/// `path` only names errors and the table.
+///
+/// # Errors
+/// As [`read_merl`], except [`MerlError::Io`].
+pub fn parse_merl_bytes(path: &Path, raw: &[u8], lookup: MerlLookup) -> Result<MerlTable, MerlError> {
     if raw.len() >= 2 && raw[0] == 0x1f && raw[1] == 0x8b {
-        let mut out = Vec::with_capacity(MERL_FILE_BYTES);
-        flate2::read::MultiGzDecoder::new(&raw[..])
+        let cap = MAX_MERL_BYTES + 1;
+        let mut out = Vec::with_capacity(cap.min(raw.len().saturating_mul(DEFLATE_MAX_RATIO)));
+        flate2::read::MultiGzDecoder::new(raw)
             // Read at most one byte more than a MERL file: enough to detect
             // trailing data without inflating arbitrarily large input.
-            .take(MERL_FILE_BYTES as u64 + 1)
+            .take(cap as u64)
             .read_to_end(&mut out)
             .map_err(|source| MerlError::Gzip { path: path.to_path_buf(), source })?;
-        Ok((out, true))
+        parse_merl(path, &out, true, lookup)
     } else {
-        Ok((raw, false))
+        parse_merl(path, raw, false, lookup)
     }
 }
 

@@ -22,7 +22,7 @@ use polylight_core::geometry::{MeshError, TriangleMesh};
 /// Why a mesh file cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshFileError {
-    /// The file cannot be opened or read (or gunzipped).
+    /// The file cannot be opened or read.
     #[error("cannot read mesh {path}")]
     Io {
         /// File.
@@ -30,6 +30,23 @@ pub enum MeshFileError {
         /// Cause.
         #[source]
         source: std::io::Error,
+    },
+    /// Gzip data that cannot be inflated (corrupt or truncated).
+    #[error("{path}: gzip data is corrupt or truncated")]
+    Gzip {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file exceeds a resource limit (a `MAX_…` constant of this module).
+    #[error("{path}: {msg}")]
+    Limit {
+        /// File.
+        path: PathBuf,
+        /// Which limit, the value found and the limit.
+        msg: String,
     },
     /// Not `.obj` or `.ply` (optionally `.gz`).
     #[error("{path}: unsupported mesh format (expected .obj or .ply, optionally .gz)")]
@@ -66,33 +83,164 @@ pub enum MeshFileError {
     },
 }
 
+/// Most vertices a mesh file may declare (PLY header) or define (OBJ):
+/// 2²⁶ = 67,108,864, 150× the full-resolution Stanford dragon (437,645
+/// vertices). A PLY header declaring more is refused before anything is
+/// allocated.
+pub const MAX_MESH_VERTICES: usize = 1 << 26;
+
+/// Most triangles a mesh may have after fan triangulation, and most faces a
+/// PLY header may declare: 2²⁷ = 134,217,728, 150× the full dragon's 871,414
+/// triangles (and below the `u32` index limit of
+/// [`TriangleMesh::new`]).
+pub const MAX_MESH_TRIANGLES: usize = 1 << 27;
+
+/// Longest list (e.g. one polygon's `vertex_indices`) a PLY element may hold.
+pub const MAX_PLY_LIST_LEN: usize = 1_000_000;
+
+/// Largest mesh file, on disk and after gzip decompression: 2 GiB (a binary
+/// PLY with [`MAX_MESH_VERTICES`] `float` vertices and as many triangles is
+/// ≈ 1.7 GB). Larger files are refused before they are read, and a gzip
+/// stream that inflates past this is stopped there (a "gzip bomb" is an
+/// error, not an out-of-memory abort).
+pub const MAX_MESH_BYTES: u64 = 1 << 31;
+
 /// Reads a mesh file (format from the extension, `.gz` allowed).
 ///
 /// # Errors
-/// Any [`MeshFileError`].
+/// Any [`MeshFileError`]; files larger than [`MAX_MESH_BYTES`] are refused
+/// before they are read.
 pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
     let io = |source| MeshFileError::Io { path: path.to_path_buf(), source };
-    let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
-    let name = name.strip_suffix(".gz").unwrap_or(&name);
-    if !(name.ends_with(".ply") || name.ends_with(".obj")) {
-        return Err(MeshFileError::UnsupportedFormat { path: path.to_path_buf() });
+    mesh_kind(path)?;
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_MESH_BYTES {
+        return Err(MeshFileError::Limit {
+            path: path.to_path_buf(),
+            msg: format!("the file has {len} bytes, more than the limit MAX_MESH_BYTES = {MAX_MESH_BYTES}"),
+        });
     }
     let raw = std::fs::read(path).map_err(io)?;
-    let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
-        let mut out = Vec::new();
-        flate2::read::MultiGzDecoder::new(&raw[..]).read_to_end(&mut out).map_err(io)?;
-        out
+    parse_mesh_bytes(&raw, path)
+}
+
+/// The two mesh formats, from a file name (`.gz` suffix stripped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MeshKind {
+    Ply,
+    Obj,
+}
+
+fn mesh_kind(path: &Path) -> Result<MeshKind, MeshFileError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+    let name = name.strip_suffix(".gz").unwrap_or(&name);
+    if name.ends_with(".ply") {
+        Ok(MeshKind::Ply)
+    } else if name.ends_with(".obj") {
+        Ok(MeshKind::Obj)
+    } else {
+        Err(MeshFileError::UnsupportedFormat { path: path.to_path_buf() })
+    }
+}
+
+/// Parses the raw bytes of a mesh file as [`read_mesh`] does, without
+/// touching the file system: the format comes from the name `path`
+/// (`.ply`/`.obj`, optionally `.gz`), gzip data is recognised by its magic
+/// bytes whatever the name and inflated with [`gunzip_bounded`] to at most
+/// [`MAX_MESH_BYTES`]. `path` only names errors.
+///
+/// # Errors
+/// Any [`MeshFileError`] but [`MeshFileError::Io`].
+pub fn parse_mesh_bytes(raw: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    let kind = mesh_kind(path)?;
+    if raw.len() as u64 > MAX_MESH_BYTES {
+        return Err(MeshFileError::Limit {
+            path: path.to_path_buf(),
+            msg: format!("{} bytes, more than the limit MAX_MESH_BYTES = {MAX_MESH_BYTES}", raw.len()),
+        });
+    }
+    let inflated;
+    let bytes = if is_gzip(raw) {
+        inflated = gunzip_bounded(raw, MAX_MESH_BYTES).map_err(|e| match e {
+            GunzipError::Corrupt(source) => MeshFileError::Gzip { path: path.to_path_buf(), source },
+            GunzipError::TooLarge { .. } => MeshFileError::Limit { path: path.to_path_buf(), msg: e.to_string() },
+        })?;
+        &inflated[..]
     } else {
         raw
     };
-    if name.ends_with(".ply") { parse_ply(&bytes, path) } else { parse_obj(&bytes, path) }
+    match kind {
+        MeshKind::Ply => parse_ply(bytes, path),
+        MeshKind::Obj => parse_obj(bytes, path),
+    }
+}
+
+/// Whether `raw` starts with the gzip magic bytes `1f 8b`.
+#[must_use]
+pub fn is_gzip(raw: &[u8]) -> bool {
+    raw.starts_with(&[0x1f, 0x8b])
+}
+
+/// Deflate's largest possible expansion, 1032 : 1 (a 258-byte match costs at
+/// least two bits; RFC 1951): no valid gzip member of `n` bytes inflates to
+/// more than `1032·n`. Only used to size the first allocation.
+const DEFLATE_MAX_RATIO: u64 = 1032;
+
+/// Why [`gunzip_bounded`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GunzipError {
+    /// The gzip data is corrupt or truncated.
+    #[error("gzip data is corrupt or truncated: {0}")]
+    Corrupt(#[source] std::io::Error),
+    /// The data would inflate past the limit.
+    #[error("{what}, more than the limit of {limit} bytes (a gzip bomb?)")]
+    TooLarge {
+        /// The limit in bytes.
+        limit: u64,
+        /// What exceeded it: the declared (trailer) size or the output so far.
+        what: String,
+    },
+}
+
+/// Inflates (multi-member) gzip data to at most `limit` bytes.
+///
+/// Two bounds, both checked before the output can outgrow `limit`: the
+/// size the stream declares (the `ISIZE` trailer of the last member, exact
+/// for any single-member stream under 4 GiB) must not exceed `limit`, so
+/// such a stream is refused before inflating anything; and inflation stops
+/// with an error as soon as the output passes `limit`, whatever the trailers
+/// say. The first allocation is at most the declared size and at most
+/// 1032× the compressed size (deflate's largest expansion).
+///
+/// # Errors
+/// [`GunzipError::TooLarge`] past the limit, [`GunzipError::Corrupt`] for bad
+/// data (including a CRC or length mismatch).
+pub fn gunzip_bounded(raw: &[u8], limit: u64) -> Result<Vec<u8>, GunzipError> {
+    let declared =
+        raw.len().checked_sub(4).map(|k| u64::from(u32::from_le_bytes(raw[k..].try_into().expect("4 bytes"))));
+    if let Some(d) = declared.filter(|&d| d > limit) {
+        return Err(GunzipError::TooLarge { limit, what: format!("the gzip trailer declares {d} bytes") });
+    }
+    let first = declared.unwrap_or(0).min(DEFLATE_MAX_RATIO.saturating_mul(raw.len() as u64)).min(limit);
+    let mut out = Vec::with_capacity(usize::try_from(first).unwrap_or(0));
+    flate2::read::MultiGzDecoder::new(raw)
+        .take(limit.saturating_add(1))
+        .read_to_end(&mut out)
+        .map_err(GunzipError::Corrupt)?;
+    if out.len() as u64 > limit {
+        return Err(GunzipError::TooLarge { limit, what: "the gzip data inflates to more bytes".into() });
+    }
+    Ok(out)
 }
 
 /// Parses an OBJ file's contents (`path` only names errors).
 ///
 /// # Errors
-/// [`MeshFileError::Obj`] or [`MeshFileError::Mesh`].
+/// [`MeshFileError::Obj`], [`MeshFileError::Limit`] (more than
+/// [`MAX_MESH_VERTICES`] or [`MAX_MESH_TRIANGLES`]) or
+/// [`MeshFileError::Mesh`].
 pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    check_obj_indices(bytes).map_err(|msg| MeshFileError::Obj { path: path.to_path_buf(), msg })?;
     let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::BufReader::new(bytes);
     let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
@@ -118,8 +266,63 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
             triangles.push([base + u64::from(t[0]), base + u64::from(t[1]), base + u64::from(t[2])]);
         }
     }
+    if positions.len() > MAX_MESH_VERTICES || triangles.len() > MAX_MESH_TRIANGLES {
+        return Err(MeshFileError::Limit {
+            path: path.to_path_buf(),
+            msg: format!(
+                "{} vertices and {} triangles; the limits are MAX_MESH_VERTICES = {MAX_MESH_VERTICES} and MAX_MESH_TRIANGLES = {MAX_MESH_TRIANGLES}",
+                positions.len(),
+                triangles.len()
+            ),
+        });
+    }
     TriangleMesh::new(positions, all_normals.then_some(normals), triangles)
         .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
+}
+
+/// Checks every index of every `f` and `l` statement against the number of
+/// positions, texture coordinates and normals defined before it, resolving
+/// negative (relative) indices as OBJ does; also that the text is UTF-8.
+///
+/// `tobj` 4 resolves indices without checking them: index 0, or a relative
+/// index reaching before the first element, wraps to a huge `usize`, which
+/// `tobj` then multiplies without overflow checks (a panic where overflow
+/// checks are on, as in our tests, and a silently wrong index otherwise).
+/// Lines are split and tokenised exactly as `tobj` does (`BufRead::lines`,
+/// whitespace, `/`), so every index `tobj` will use is checked first; tokens
+/// that are not integers are left for `tobj` to reject.
+fn check_obj_indices(bytes: &[u8]) -> Result<(), String> {
+    const KINDS: [&str; 3] = ["position", "texture coordinate", "normal"];
+    let mut counts = [0i128; 3];
+    for (no, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line = std::str::from_utf8(line).map_err(|_| format!("line {}: not UTF-8 text", no + 1))?;
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f" | "l") => {
+                for word in words {
+                    for (k, part) in word.split('/').enumerate().take(3) {
+                        let Ok(x) = part.parse::<isize>() else { continue };
+                        let x = x as i128;
+                        let resolved = if x < 0 { counts[k] + x } else { x - 1 };
+                        if !(0..counts[k]).contains(&resolved) {
+                            return Err(format!(
+                                "line {}: `{word}` refers to {} {x}, but {} {}s are defined before it (indices start at 1; negative ones count back)",
+                                no + 1,
+                                KINDS[k],
+                                counts[k],
+                                KINDS[k]
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -185,8 +388,13 @@ struct Element {
 
 /// Parses a PLY file's contents (`path` only names errors).
 ///
+/// A header declaring more than [`MAX_MESH_VERTICES`] vertices or
+/// [`MAX_MESH_TRIANGLES`] faces, or more element instances than the body
+/// can hold, is refused before anything is allocated.
+///
 /// # Errors
-/// [`MeshFileError::Ply`] or [`MeshFileError::Mesh`].
+/// [`MeshFileError::Ply`], [`MeshFileError::Limit`] or
+/// [`MeshFileError::Mesh`].
 pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
     let err = |place: String, msg: String| MeshFileError::Ply { path: path.to_path_buf(), place, msg };
     // Header: ASCII lines up to and including `end_header`.
@@ -307,11 +515,27 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     else {
         return Err(err("header".into(), "the `face` element needs a list property `vertex_indices`".into()));
     };
-    // Sanity-check counts against the data size before allocating: every
-    // element instance takes at least one byte (binary) or two (ASCII).
+    // Resource bounds, before allocating anything sized by the header: the
+    // declared counts must be within the limits, and the body must be long
+    // enough to hold them (every instance takes at least
+    // `min_instance_bytes`), which also bounds the total work by the data size.
+    let limit = |what: &str, n: usize, max: usize, name: &str| MeshFileError::Limit {
+        path: path.to_path_buf(),
+        msg: format!("header: element `{what}` declares {n} entries, more than the limit {name} = {max}"),
+    };
+    if ve.count > MAX_MESH_VERTICES {
+        return Err(limit("vertex", ve.count, MAX_MESH_VERTICES, "MAX_MESH_VERTICES"));
+    }
+    if fe.count > MAX_MESH_TRIANGLES {
+        return Err(limit("face", fe.count, MAX_MESH_TRIANGLES, "MAX_MESH_TRIANGLES"));
+    }
     let body = &bytes[pos..];
+    let mut needed = 0usize;
     for e in &elements {
-        if e.count > body.len() {
+        let min = min_instance_bytes(e, format);
+        needed = needed.saturating_add(e.count.saturating_mul(min));
+        // `+ 1`: the last ASCII line may lack its newline.
+        if needed > body.len() + 1 || (min == 0 && e.count > body.len()) {
             return Err(err(
                 "header".into(),
                 format!(
@@ -326,10 +550,13 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let mut reader = Body::new(body, format, line_no);
     let mut positions = Vec::with_capacity(ve.count);
     let mut normals = Vec::with_capacity(if normal_idx.is_some() { ve.count } else { 0 });
-    let mut triangles = Vec::with_capacity(2 * fe.count);
+    let mut triangles = Vec::with_capacity(fe.count.saturating_mul(2).min(MAX_MESH_TRIANGLES));
     let mut values: Vec<f64> = Vec::new();
     let mut list: Vec<f64> = Vec::new();
     for (ei, e) in elements.iter().enumerate() {
+        if e.props.is_empty() && format != Format::Ascii {
+            continue; // nothing to read: skipping keeps the work bounded by the data size
+        }
         for k in 0..e.count {
             reader.begin_instance(&e.name, k).map_err(|m| err(reader.place(&e.name, k), m))?;
             values.clear();
@@ -340,7 +567,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                     }
                     Property::List(name, ct, it) => {
                         let n = reader.scalar(*ct).map_err(|m| err(reader.place(&e.name, k), m))?;
-                        if !(0.0..=1e6).contains(&n) || n.fract() != 0.0 {
+                        if !(0.0..=MAX_PLY_LIST_LEN as f64).contains(&n) || n.fract() != 0.0 {
                             return Err(err(reader.place(&e.name, k), format!("list `{name}` has invalid length {n}")));
                         }
                         let keep = ei == face && pi == ilist;
@@ -380,6 +607,15 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                     }
                     idx.push(v as u64);
                 }
+                if triangles.len() + idx.len() - 2 > MAX_MESH_TRIANGLES {
+                    return Err(MeshFileError::Limit {
+                        path: path.to_path_buf(),
+                        msg: format!(
+                            "{}: the faces make more than MAX_MESH_TRIANGLES = {MAX_MESH_TRIANGLES} triangles",
+                            reader.place(&e.name, k)
+                        ),
+                    });
+                }
                 for j in 1..idx.len() - 1 {
                     triangles.push([idx[0], idx[j], idx[j + 1]]);
                 }
@@ -388,6 +624,23 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     }
     TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles)
         .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
+}
+
+/// The fewest body bytes one instance of `e` can take: binary, the sizes of
+/// its scalars plus the count of each list (an empty list); ASCII, one
+/// character and a separator per value (the last line may lack its
+/// newline, which the body-length check allows for).
+fn min_instance_bytes(e: &Element, format: Format) -> usize {
+    match format {
+        Format::Ascii => 2 * e.props.len(),
+        Format::BinaryLe | Format::BinaryBe => e
+            .props
+            .iter()
+            .map(|p| match p {
+                Property::Scalar(_, s) | Property::List(_, s, _) => s.size(),
+            })
+            .sum(),
+    }
 }
 
 /// Sequential reader of the PLY body, ASCII or binary.
@@ -571,6 +824,8 @@ mod tests {
         let e = msg(parse_ply(ASCII.replace("1 0 0 2\n", "1 0 0 2 5\n").as_bytes(), p()));
         assert!(e.contains("line 13"), "{e}");
         let e = msg(parse_ply(ASCII.replace("vertex 4", "vertex 99999999999").as_bytes(), p()));
+        assert!(e.contains("MAX_MESH_VERTICES"), "{e}");
+        let e = msg(parse_ply(ASCII.replace("vertex 4", "vertex 40").as_bytes(), p()));
         assert!(e.contains("truncated"), "{e}");
         // Garbage after the magic never panics.
         for n in 0..ASCII.len() {
