@@ -1,0 +1,284 @@
+//! The fuzzers' inputs inside the normal test suite (docs/fuzzing.md).
+//!
+//! * **Seed corpora.** [`seeds`] makes small valid files of every fuzzed
+//!   format with our own writers (and, for EXR encodings ours does not
+//!   write, the `exr` crate's). `seed_corpus_is_current` checks that each
+//!   parses and that `fuzz/corpus/<target>/` holds exactly these bytes;
+//!   `POLYLIGHT_WRITE_FUZZ_SEEDS=1 cargo test -p polylight-io --test
+//!   fuzz_inputs` rewrites them.
+//! * **Regressions.** Every crash, hang or out-of-memory input the fuzzers
+//!   found is kept, minimised, in `crates/polylight-io/fuzz_regressions/
+//!   <target>/`, and `fuzz_regressions_are_rejected_cleanly` runs each
+//!   through the entry point of its target: it must return an error (they
+//!   are all invalid files), not panic, and finish quickly.
+
+use polylight_core::brdf::{MERL_SAMPLES, MerlLookup, MerlTable};
+use polylight_core::film::Image;
+use polylight_io::image::{decode_exr, write_exr};
+use polylight_io::merl::{merl_bytes, parse_merl_bytes};
+use polylight_io::mesh::parse_mesh_bytes;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The fuzz targets, each named as its directory under `fuzz/corpus/`.
+const TARGETS: [&str; 4] = ["ply", "obj", "merl", "exr"];
+
+/// Time one regression input may take in the (optimised) test build: the
+/// fuzzers flag an input as a hang at 10 s; every fixed one runs in
+/// milliseconds, so 5 s only fails on a real regression.
+const REGRESSION_TIME_LIMIT: Duration = Duration::from_secs(5);
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs `data` through fuzz target `target`'s entry point; `Ok` if it parsed.
+fn run_target(target: &str, data: &[u8]) -> Result<(), String> {
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    match target {
+        "ply" => parse_mesh_bytes(data, Path::new("fuzz.ply")).map(drop).map_err(|x| e(&x)),
+        "obj" => parse_mesh_bytes(data, Path::new("fuzz.obj")).map(drop).map_err(|x| e(&x)),
+        "merl" => parse_merl_bytes(Path::new("fuzz.binary"), data, MerlLookup::Trilinear).map(drop).map_err(|x| e(&x)),
+        "exr" => decode_exr(data, Path::new("fuzz.exr")).map(drop).map_err(|x| e(&x)),
+        _ => panic!("unknown target {target}"),
+    }
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    std::io::Write::write_all(&mut enc, bytes).unwrap();
+    enc.finish().unwrap()
+}
+
+/// A small closed mesh: the unit cube's 8 corners and its 6 quads.
+const CUBE_V: [[f32; 3]; 8] =
+    [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.], [0., 0., 1.], [1., 0., 1.], [1., 1., 1.], [0., 1., 1.]];
+const CUBE_F: [[u32; 4]; 6] = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [3, 0, 4, 7]];
+
+fn ply_ascii() -> Vec<u8> {
+    let mut s = String::from(
+        "ply\nformat ascii 1.0\ncomment polylight fuzz seed\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n",
+    );
+    for (i, v) in CUBE_V.iter().enumerate() {
+        s += &format!("{} {} {} {}\n", v[0], v[1], v[2], 30 * i);
+    }
+    for f in CUBE_F {
+        s += &format!("4 {} {} {} {}\n", f[0], f[1], f[2], f[3]);
+    }
+    s.into_bytes()
+}
+
+/// Binary PLY of the cube with normals, a `double` coordinate, triangles
+/// and an extra skipped element.
+fn ply_binary(be: bool) -> Vec<u8> {
+    let fmt = if be { "binary_big_endian" } else { "binary_little_endian" };
+    let mut out = format!(
+        "ply\nformat {fmt} 1.0\nelement vertex 8\nproperty double x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 12\nproperty list uchar uint vertex_indices\nelement edge 1\nproperty int vertex1\nproperty short vertex2\nend_header\n"
+    )
+    .into_bytes();
+    let f4 = |v: f32| if be { v.to_be_bytes() } else { v.to_le_bytes() };
+    let u4 = |v: u32| if be { v.to_be_bytes() } else { v.to_le_bytes() };
+    for v in CUBE_V {
+        let x = f64::from(v[0]);
+        out.extend(if be { x.to_be_bytes() } else { x.to_le_bytes() });
+        out.extend(f4(v[1]));
+        out.extend(f4(v[2]));
+        for c in v {
+            out.extend(f4(c - 0.5));
+        }
+    }
+    for f in CUBE_F {
+        for t in [[f[0], f[1], f[2]], [f[0], f[2], f[3]]] {
+            out.push(3);
+            for i in t {
+                out.extend(u4(i));
+            }
+        }
+    }
+    out.extend(u4(0));
+    out.extend(if be { 1i16.to_be_bytes() } else { 1i16.to_le_bytes() });
+    out
+}
+
+fn obj() -> Vec<u8> {
+    let mut s = String::from("# polylight fuzz seed\nmtllib cube.mtl\no cube\n");
+    for v in CUBE_V {
+        s += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+    }
+    s += "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
+    s += "vn 0 0 -1\nvn 0 0 1\nvn 0 -1 0\nvn 0 1 0\nvn 1 0 0\nvn -1 0 0\n";
+    s += "usemtl grey\ng bottom_top\n";
+    for (k, f) in CUBE_F.iter().enumerate() {
+        if k == 2 {
+            s += "g sides\ns 1\n";
+        }
+        s += &format!("f {}/1/{n} {}/2/{n} {}/3/{n} {}/4/{n}\n", f[0] + 1, f[1] + 1, f[2] + 1, f[3] + 1, n = k + 1);
+    }
+    s.into_bytes()
+}
+
+fn obj_negative_indices() -> Vec<u8> {
+    b"o tri\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf -4 -3 -2\nf -3//  -1 -2\nl 1 2\n".to_vec()
+}
+
+/// A MERL table with every sample `c` (compresses to ≈ 34 KB).
+fn merl_constant(c: f64) -> Vec<u8> {
+    merl_bytes(&MerlTable::from_raw(vec![c; 3 * MERL_SAMPLES], MerlLookup::Nearest, "seed").unwrap())
+}
+
+fn test_image(w: usize, h: usize) -> Image {
+    let mut img = Image::new(w, h);
+    for i in 0..w * h {
+        let s = (i as f32 + 0.5) / (w * h) as f32;
+        img.pixels[i] = [s, 2.0 * s, 0.25];
+        img.coverage[i] = i % 3 != 0;
+    }
+    img
+}
+
+fn exr_ours(w: usize, h: usize) -> Vec<u8> {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("seed.exr");
+    write_exr(&p, &test_image(w, h)).unwrap();
+    std::fs::read(p).unwrap()
+}
+
+/// An RGB(A) EXR in another encoding, written by the `exr` crate.
+fn exr_with(encoding: exr::prelude::Encoding, alpha: bool, f16: bool) -> Vec<u8> {
+    use exr::prelude::*;
+    let (w, h) = (9usize, 7usize);
+    let mut buf = std::io::Cursor::new(Vec::new());
+    let v = |p: Vec2<usize>| (p.x() as f32 / 8.0, p.y() as f32 / 6.0, 0.5f32, 1.0f32);
+    if f16 {
+        let layer = Layer::new(
+            (w, h),
+            LayerAttributes::named("seed"),
+            encoding,
+            SpecificChannels::rgb(|p: Vec2<usize>| {
+                let (r, g, b, _) = v(p);
+                (f16::from_f32(r), f16::from_f32(g), f16::from_f32(b))
+            }),
+        );
+        Image::from_layer(layer).write().to_buffered(&mut buf).unwrap();
+    } else if alpha {
+        let layer = Layer::new((w, h), LayerAttributes::named("seed"), encoding, SpecificChannels::rgba(v));
+        Image::from_layer(layer).write().to_buffered(&mut buf).unwrap();
+    } else {
+        let layer = Layer::new(
+            (w, h),
+            LayerAttributes::named("seed"),
+            encoding,
+            SpecificChannels::rgb(|p: Vec2<usize>| {
+                let (r, g, b, _) = v(p);
+                (r, g, b)
+            }),
+        );
+        Image::from_layer(layer).write().to_buffered(&mut buf).unwrap();
+    }
+    buf.into_inner()
+}
+
+/// Every seed: (target, file name, bytes). All are valid inputs.
+fn seeds() -> Vec<(&'static str, &'static str, Vec<u8>)> {
+    use exr::prelude::{Blocks, Compression, Encoding, LineOrder, Vec2};
+    let tiled =
+        |compression| Encoding { compression, blocks: Blocks::Tiles(Vec2(4, 4)), line_order: LineOrder::Increasing };
+    let lines = |compression| Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
+    vec![
+        ("ply", "cube-ascii.ply", ply_ascii()),
+        ("ply", "cube-binary-le.ply", ply_binary(false)),
+        ("ply", "cube-binary-be.ply", ply_binary(true)),
+        ("ply", "cube-ascii.ply.gz", gzip(&ply_ascii())),
+        ("ply", "cube-binary-le.ply.gz", gzip(&ply_binary(false))),
+        ("obj", "cube.obj", obj()),
+        ("obj", "negative-indices.obj", obj_negative_indices()),
+        ("obj", "cube.obj.gz", gzip(&obj())),
+        ("merl", "constant.binary.gz", gzip(&merl_constant(0.01))),
+        ("exr", "ours-zip-rgba.exr", exr_ours(13, 11)),
+        ("exr", "rgb-uncompressed.exr", exr_with(lines(Compression::Uncompressed), false, false)),
+        ("exr", "rgba-rle.exr", exr_with(lines(Compression::RLE), true, false)),
+        ("exr", "rgba-zip1.exr", exr_with(lines(Compression::ZIP1), true, false)),
+        ("exr", "rgb-f16-piz.exr", exr_with(lines(Compression::PIZ), false, true)),
+        ("exr", "rgb-f16-b44.exr", exr_with(lines(Compression::B44), false, true)),
+        ("exr", "rgba-pxr24.exr", exr_with(lines(Compression::PXR24), true, false)),
+        ("exr", "rgba-tiled-zip.exr", exr_with(tiled(Compression::ZIP16), true, false)),
+    ]
+}
+
+#[test]
+fn seed_corpus_is_current() {
+    let write = std::env::var_os("POLYLIGHT_WRITE_FUZZ_SEEDS").is_some_and(|v| v == "1");
+    let seeds = seeds();
+    for (target, name, bytes) in &seeds {
+        if let Err(e) = run_target(target, bytes) {
+            panic!("seed {target}/{name} does not parse: {e}");
+        }
+        let path = repo().join("fuzz/corpus").join(target).join(name);
+        if write {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, bytes).unwrap();
+            continue;
+        }
+        let on_disk = std::fs::read(&path).unwrap_or_else(|e| {
+            panic!("{}: {e}; run with POLYLIGHT_WRITE_FUZZ_SEEDS=1 to write the seeds", path.display())
+        });
+        assert!(
+            on_disk == *bytes,
+            "{} differs from its generator; rerun with POLYLIGHT_WRITE_FUZZ_SEEDS=1",
+            path.display()
+        );
+    }
+    // No stray seeds either (fuzzing writes new inputs elsewhere).
+    for target in TARGETS {
+        let dir = repo().join("fuzz/corpus").join(target);
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(seeds.iter().any(|(t, n, _)| *t == target && *n == name), "stray seed {}/{name}", dir.display());
+        }
+    }
+}
+
+/// Every regression input, as (target, file name, bytes).
+fn regressions() -> Vec<(&'static str, String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for target in TARGETS {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions").join(target);
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        let mut files: Vec<PathBuf> = entries.map(|e| e.unwrap().path()).collect();
+        files.sort();
+        for f in files {
+            let name = f.file_name().unwrap().to_string_lossy().into_owned();
+            out.push((target, name, std::fs::read(&f).unwrap()));
+        }
+    }
+    out
+}
+
+#[test]
+fn fuzz_regressions_are_rejected_cleanly() {
+    for (target, name, bytes) in regressions() {
+        let t0 = Instant::now();
+        let r = run_target(target, &bytes);
+        let dt = t0.elapsed();
+        eprintln!("{target}/{name}: {:?} in {dt:?}", r.as_ref().map_err(|e| e.as_str()));
+        assert!(r.is_err(), "{target}/{name} parsed, but every regression input is invalid");
+        assert!(dt < REGRESSION_TIME_LIMIT, "{target}/{name} took {dt:?}");
+    }
+}
+
+/// The error for regression input `target/name`.
+fn regression_error(target: &str, name: &str) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions").join(target).join(name);
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    run_target(target, &bytes).expect_err("a regression input must be rejected")
+}
+
+/// Fuzz finding (obj, 25 bytes): `f 1 1/-3 4` with one `vt` made tobj 4
+/// resolve the texture index to `usize::MAX − 1` and overflow in `vt * 2`
+/// (a panic with overflow checks on). `parse_obj` now checks every index
+/// before tobj sees it.
+#[test]
+fn obj_relative_index_before_the_first_element() {
+    let e = regression_error("obj", "tobj-relative-vt-before-first.obj");
+    assert!(e.contains("line 3") && e.contains("texture coordinate -3"), "{e}");
+}
