@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# Fuzz every file reader for a fixed budget each (docs/fuzzing.md).
+#
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     # default: 30 s for each of ply obj merl exr
+#
+# Builds the cargo-fuzz targets in fuzz/ (nightly, libFuzzer + AddressSanitizer)
+# and runs them one at a time, each as one libFuzzer process (one job, one
+# worker: libFuzzer's `-jobs=1 -workers=1` would only add a supervising
+# parent and move the log to ./fuzz-0.log), starting from the checked-in
+# seeds in fuzz/corpus/<target>/ (never modified: new inputs go to the
+# git-ignored fuzz/corpus-work/<target>/). Exits non-zero if any target
+# finds a crash, hang (>10 s), memory blow-up (>2048 MB RSS, or one
+# allocation >512 MB) or leak; the input is saved under fuzz/artifacts/<target>/.
+# If the nightly toolchain or cargo-fuzz cannot be installed it prints a
+# notice and exits 0 (fuzzing is then skipped, not failed).
+set -euo pipefail
+
+secs=${1:-30}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(ply obj merl exr)
+root=$(cd "$(dirname "$0")/.." && pwd)
+export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1}
+
+skip() {
+  echo "notice: $1; skipping fuzzing (scripts/fuzz.sh)"
+  exit 0
+}
+
+if ! cargo +nightly --version >/dev/null 2>&1; then
+  command -v rustup >/dev/null 2>&1 || skip "no rustup to install the nightly toolchain"
+  rustup toolchain install nightly --profile minimal >/dev/null 2>&1 || skip "the nightly toolchain cannot be installed"
+fi
+if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+  cargo install --locked cargo-fuzz >/dev/null 2>&1 || skip "cargo-fuzz cannot be installed"
+fi
+
+cd "$root"
+cargo +nightly fuzz build
+
+# Per-target options: a dictionary where one helps, and a maximum input
+# length that fits the seeds (the MERL seed is a 51 KB gzip).
+opts_for() {
+  case "$1" in
+    ply) echo "-dict=fuzz/dict/ply.dict -max_len=16384" ;;
+    obj) echo "-dict=fuzz/dict/obj.dict -max_len=16384" ;;
+    merl) echo "-max_len=65536" ;;
+    exr) echo "-dict=fuzz/dict/exr.dict -max_len=65536" ;;
+    *) echo "unknown fuzz target $1" >&2; exit 2 ;;
+  esac
+}
+
+failed=()
+for t in "${targets[@]}"; do
+  work="fuzz/corpus-work/$t"
+  mkdir -p "$work" "fuzz/artifacts/$t"
+  echo "== fuzz $t for ${secs}s"
+  # shellcheck disable=SC2046
+  if ! cargo +nightly fuzz run "$t" "$work" "fuzz/corpus/$t" -- \
+    $(opts_for "$t") -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=512 \
+    -print_final_stats=1 2>"fuzz/artifacts/$t/log.txt"; then
+    failed+=("$t")
+    tail -n 40 "fuzz/artifacts/$t/log.txt"
+  else
+    grep -E '^(#[0-9]+.*DONE|stat::number_of_executed_units|stat::peak_rss_mb)' "fuzz/artifacts/$t/log.txt" || true
+  fi
+done
+
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "fuzzing found problems in: ${failed[*]} (inputs under fuzz/artifacts/)" >&2
+  exit 1
+fi
+echo "fuzzing: ${#targets[@]} targets, ${secs}s each, no crash"
