@@ -307,6 +307,33 @@ mod tests {
         assert!(e.contains("junk.exr") && e.contains("PNG"), "{e}");
     }
 
+    /// `bytes` of an EXR with its `dataWindow` set to `(0, 0)..=(x_max, y_max)`.
+    fn with_data_window(mut bytes: Vec<u8>, x_max: i32, y_max: i32) -> Vec<u8> {
+        let key = b"dataWindow\0box2i\0";
+        let at = bytes.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        for (k, v) in [0, 0, x_max, y_max].into_iter().enumerate() {
+            bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        bytes
+    }
+
+    #[test]
+    fn exr_with_huge_dimensions_is_refused_before_decoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.exr");
+        write_exr(&p, &test_image(4, 3)).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(decode_exr(&bytes, &p).unwrap(), read_exr(&p).unwrap());
+        // 100,000 × 100,000 pixels declared by a 500-byte file.
+        let e = decode_exr(&with_data_window(bytes.clone(), 99_999, 99_999), Path::new("huge.exr")).unwrap_err();
+        let m = e.to_string();
+        assert!(m.contains("huge.exr"), "{m}");
+        assert!(m.contains("MAX_EXR_PIXELS") || m.contains("OpenEXR"), "{m}");
+        // Just over the limit: our check, not the decoder, refuses it.
+        let e = decode_exr(&with_data_window(bytes, 8191, 4096), Path::new("big.exr")).unwrap_err();
+        assert!(matches!(e, ImageError::Invalid { .. }) && e.to_string().contains("8192×4097"), "{e}");
+    }
+
     #[test]
     fn png_holds_the_tone_mapped_values() {
         let dir = tempfile::tempdir().unwrap();

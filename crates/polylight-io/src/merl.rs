@@ -376,6 +376,37 @@ mod tests {
     }
 
     #[test]
+    fn gzip_bombs_and_oversized_files_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        // A valid header followed by 100 MB of zeros, gzip-compressed to
+        // ≈ 100 KB: inflation stops one byte past a MERL file.
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        enc.write_all(&header([90, 90, 180])).unwrap();
+        let zeros = vec![0u8; 1 << 20];
+        for _ in 0..100 {
+            enc.write_all(&zeros).unwrap();
+        }
+        let bomb = enc.finish().unwrap();
+        assert!(bomb.len() < 1 << 20);
+        let e = parse_merl_bytes(Path::new("bomb.binary.gz"), &bomb, MerlLookup::Nearest).unwrap_err();
+        assert!(matches!(e, MerlError::WrongSize { found, .. } if found == MAX_MERL_BYTES + 1), "{e}");
+        assert!(e.to_string().contains("bomb.binary.gz"), "{e}");
+        // A file on disk larger than a MERL file is refused from its size
+        // (a sparse 1 GB file: nothing is read).
+        let p = dir.path().join("huge.binary");
+        std::fs::File::create(&p).unwrap().set_len(1 << 30).unwrap();
+        let e = read_merl(&p, MerlLookup::Nearest).unwrap_err();
+        assert!(matches!(e, MerlError::WrongSize { found: 1073741824, .. }), "{e}");
+        // The in-memory entry point gives what the file reader gives.
+        let good = merl_bytes(&MerlTable::tabulate(&model(), MerlLookup::Nearest));
+        let a = parse_merl_bytes(Path::new("m.binary"), &good, MerlLookup::Nearest).unwrap();
+        let gz = dir.path().join("m.binary.gz");
+        write_merl_table(&gz, &a).unwrap();
+        let b = read_merl(&gz, MerlLookup::Nearest).unwrap();
+        assert_eq!(a.raw(), b.raw());
+    }
+
+    #[test]
     fn shared_nbrdf_file_reads_and_is_labelled() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/brdf/fruitwood-241.nbrdf.binary.gz");
         if !p.exists() {

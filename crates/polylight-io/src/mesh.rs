@@ -854,6 +854,112 @@ mod tests {
         assert!(e.contains("x.stl"), "{e}");
     }
 
+    fn gzip(bytes: &[u8]) -> Vec<u8> {
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        std::io::Write::write_all(&mut enc, bytes).unwrap();
+        enc.finish().unwrap()
+    }
+
+    #[test]
+    fn absurd_ply_counts_are_refused_before_allocating() {
+        let bin = |v: &str, f: &str| {
+            format!(
+                "ply\nformat binary_little_endian 1.0\nelement vertex {v}\nproperty float x\nproperty float y\nproperty float z\nelement face {f}\nproperty list uchar int vertex_indices\nend_header\n"
+            )
+            .into_bytes()
+        };
+        // 2^32 vertices, 2^40 faces: over the limits, whatever follows.
+        let e = msg(parse_ply(&bin("4294967296", "1"), p()));
+        assert!(e.contains("test.ply") && e.contains("4294967296") && e.contains("MAX_MESH_VERTICES"), "{e}");
+        let e = msg(parse_ply(&bin("3", "1099511627776"), p()));
+        assert!(e.contains("MAX_MESH_TRIANGLES"), "{e}");
+        // Within the limits but more than the body can hold (12 bytes per
+        // vertex): refused by size, before the vectors are sized by the header.
+        let mut b = bin("1000", "1");
+        b.extend([0u8; 1000]);
+        let e = msg(parse_ply(&b, p()));
+        assert!(e.contains("truncated"), "{e}");
+        // Many property-less elements of the largest allowed count: skipped,
+        // so the work stays proportional to the file size.
+        let mut h = String::from("ply\nformat binary_little_endian 1.0\n");
+        for _ in 0..2000 {
+            h += "element junk 50\n";
+        }
+        h += "element vertex 3\nproperty uchar x\nproperty uchar y\nproperty uchar z\nelement face 1\nproperty list uchar uchar vertex_indices\nend_header\n";
+        let mut b = h.into_bytes();
+        b.extend([0, 0, 0, 1, 0, 0, 0, 1, 0, 3, 0, 1, 2]);
+        b.extend([0u8; 40]);
+        assert_eq!(parse_ply(&b, p()).unwrap().triangles().len(), 1);
+    }
+
+    #[test]
+    fn gzip_is_bounded_and_bombs_are_errors() {
+        let data = vec![0u8; 4 << 20];
+        let gz = gzip(&data);
+        assert!(gz.len() < 64 << 10);
+        assert_eq!(gunzip_bounded(&gz, 4 << 20).unwrap().len(), 4 << 20);
+        // The trailer declares 4 MiB: refused before inflating.
+        let e = gunzip_bounded(&gz, 1 << 20).unwrap_err();
+        assert!(matches!(e, GunzipError::TooLarge { .. }) && e.to_string().contains("declares 4194304"), "{e}");
+        // A lying trailer: inflation stops one byte past the limit.
+        let mut lying = gz.clone();
+        let n = lying.len();
+        lying[n - 4..].copy_from_slice(&16u32.to_le_bytes());
+        let e = gunzip_bounded(&lying, 1 << 20).unwrap_err();
+        assert!(matches!(e, GunzipError::TooLarge { .. }) && e.to_string().contains("inflates"), "{e}");
+        // Through the mesh entry point: a trailer declaring 3 GiB is over
+        // MAX_MESH_BYTES and refused at once.
+        let mut huge = gzip(ASCII.as_bytes());
+        let n = huge.len();
+        huge[n - 4..].copy_from_slice(&(3u32 << 30).to_le_bytes());
+        let e = parse_mesh_bytes(&huge, Path::new("bomb.ply.gz")).unwrap_err();
+        assert!(matches!(e, MeshFileError::Limit { .. }) && e.to_string().contains("bomb.ply.gz"), "{e}");
+        // Corrupt gzip names the file.
+        let e = parse_mesh_bytes(&gz[..gz.len() / 2], Path::new("cut.ply.gz")).unwrap_err();
+        assert!(matches!(e, MeshFileError::Gzip { .. }) && e.to_string().contains("cut.ply.gz"), "{e}");
+        // Multi-member gzip (concatenated streams) is one file.
+        let (a, b) = ASCII.as_bytes().split_at(100);
+        let mut multi = gzip(a);
+        multi.extend(gzip(b));
+        assert_eq!(parse_mesh_bytes(&multi, Path::new("m.ply")).unwrap(), parse_ply(ASCII.as_bytes(), p()).unwrap());
+    }
+
+    #[test]
+    fn parse_mesh_bytes_matches_the_format_readers() {
+        assert_eq!(
+            parse_mesh_bytes(ASCII.as_bytes(), Path::new("a.PLY")).unwrap(),
+            parse_ply(ASCII.as_bytes(), p()).unwrap()
+        );
+        let obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n";
+        let m = parse_mesh_bytes(&gzip(obj.as_bytes()), Path::new("t.obj.gz")).unwrap();
+        assert_eq!(m, parse_obj(obj.as_bytes(), Path::new("t.obj")).unwrap());
+        let e = parse_mesh_bytes(b"", Path::new("t.stl")).unwrap_err();
+        assert!(matches!(e, MeshFileError::UnsupportedFormat { .. }), "{e}");
+    }
+
+    #[test]
+    fn obj_indices_are_checked_with_line_numbers() {
+        for (text, want) in [
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 0\n", "line 4: `0` refers to position 0"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 4\n", "position 4, but 3 positions"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf -1 -2 -4\n", "position -4"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1/1 2/1 3/1\n", "texture coordinate 1, but 0"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nvn 0 0 1\nf 1//1 2//1 3//-2\n", "normal -2"),
+            ("f 1 2 3\nv 0 0 0\nv 1 0 0\nv 1 1 0\n", "line 1"),
+            ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9223372036854775807\n", "position 9223372036854775807"),
+        ] {
+            let e = msg(parse_obj(text.as_bytes(), Path::new("i.obj")));
+            assert!(e.contains("i.obj") && e.contains(want), "{text:?}: {e}");
+        }
+        let e = msg(parse_obj(b"v 0 0 0\n\xff\n", Path::new("i.obj")));
+        assert!(e.contains("line 2: not UTF-8"), "{e}");
+        // Relative indices within range are fine.
+        let m =
+            parse_obj(b"v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvn 0 0 1\nf -3/-1/-1 -2/1/1 -1//1\n", Path::new("i.obj"))
+                .unwrap();
+        assert_eq!(m.triangles(), &[[0, 1, 2]]);
+    }
+
     /// The shared dragon, if present: counts from `../shared/data/README.md`.
     #[test]
     fn dragon_res4_if_available() {
