@@ -119,6 +119,15 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
 /// against it from the header alone, before any pixel memory is allocated.
 pub const MAX_EXR_PIXELS: usize = 1 << 25;
 
+/// Largest block (one chunk: a group of scan lines or one tile) an EXR
+/// layer may declare, in bytes before compression: 64 MiB (bytes per pixel ×
+/// block area; a 32-line block of a 7680-wide RGBA `f32` image is 3.75 MiB,
+/// a 2048 × 2048 RGBA `f32` tile exactly 64 MiB). The `exr` crate allocates
+/// each chunk's buffer from the size the chunk declares, capped only by this
+/// block size, before it knows whether the file holds that many bytes; so
+/// this bound, checked from the header, caps every such allocation.
+pub const MAX_EXR_BLOCK_BYTES: usize = 1 << 26;
+
 /// Largest EXR file read: 2 GiB (an uncompressed RGBA `f32` image of
 /// [`MAX_EXR_PIXELS`] is 512 MiB). Larger files are refused before they are
 /// read.
@@ -145,8 +154,8 @@ pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
 
 /// Decodes the bytes of an RGB(A) OpenEXR file as [`read_exr`] does, without
 /// touching the file system (`path` only names errors). The headers are read
-/// first and every layer is checked against [`MAX_EXR_PIXELS`] before the
-/// pixels are decoded.
+/// first and every layer is checked against [`MAX_EXR_PIXELS`] and
+/// [`MAX_EXR_BLOCK_BYTES`] before the pixels are decoded.
 ///
 /// # Errors
 /// Not an EXR, no RGB layer, a layer over the pixel limit, or corrupt data.
@@ -161,6 +170,22 @@ pub fn decode_exr(bytes: &[u8], path: &Path) -> Result<Image, ImageError> {
             return Err(ImageError::Invalid {
                 path: path.to_path_buf(),
                 msg: format!("layer {i} is {w}×{hh} pixels, more than the limit MAX_EXR_PIXELS = {MAX_EXR_PIXELS}"),
+            });
+        }
+        // The bound the `exr` crate caps chunk allocations with
+        // (`Header::max_block_byte_size`), computed without overflow.
+        let area = match h.blocks {
+            exr::meta::BlockDescription::Tiles(t) => t.tile_size.width().checked_mul(t.tile_size.height()),
+            exr::meta::BlockDescription::ScanLines => h.compression.scan_lines_per_block().checked_mul(w),
+        };
+        let block = area.and_then(|a| a.checked_mul(h.channels.bytes_per_pixel));
+        if block.is_none_or(|b| b > MAX_EXR_BLOCK_BYTES) {
+            return Err(ImageError::Invalid {
+                path: path.to_path_buf(),
+                msg: format!(
+                    "layer {i}: a block ({:?}, {} bytes per pixel) is larger than the limit MAX_EXR_BLOCK_BYTES = {MAX_EXR_BLOCK_BYTES}",
+                    h.blocks, h.channels.bytes_per_pixel
+                ),
             });
         }
     }

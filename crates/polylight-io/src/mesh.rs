@@ -550,7 +550,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let mut reader = Body::new(body, format, line_no);
     let mut positions = Vec::with_capacity(ve.count);
     let mut normals = Vec::with_capacity(if normal_idx.is_some() { ve.count } else { 0 });
-    let mut triangles = Vec::with_capacity(fe.count.saturating_mul(2).min(MAX_MESH_TRIANGLES));
+    // One triangle per face is exact for triangle meshes; polygons grow it.
+    let mut triangles = Vec::with_capacity(fe.count);
     let mut values: Vec<f64> = Vec::new();
     let mut list: Vec<f64> = Vec::new();
     for (ei, e) in elements.iter().enumerate() {

@@ -282,3 +282,15 @@ fn obj_relative_index_before_the_first_element() {
     let e = regression_error("obj", "tobj-relative-vt-before-first.obj");
     assert!(e.contains("line 3") && e.contains("texture coordinate -3"), "{e}");
 }
+
+/// Fuzz finding (exr, 401 bytes, out-of-memory): a PIZ scan-line layer
+/// 4,194,313 pixels wide (29 M pixels, within `MAX_EXR_PIXELS`) whose one
+/// chunk declared 536 MB of compressed data: the `exr` crate preallocated it
+/// (capped only by its block size, 6 B × 32 lines × width = 805 MB) before
+/// finding the file far shorter. `decode_exr` now refuses blocks over
+/// `MAX_EXR_BLOCK_BYTES` from the header.
+#[test]
+fn exr_chunk_larger_than_the_block_limit() {
+    let e = regression_error("exr", "oom-chunk-size-wide-piz-block.exr");
+    assert!(e.contains("MAX_EXR_BLOCK_BYTES"), "{e}");
+}
