@@ -1,5 +1,5 @@
-//! MERL BRDF files (Matusik et al. 2003, "A Data-Driven Reflectance Model",
-//! reader `BRDFRead.cpp` of the MERL BRDF database): `.binary`, or gzip-compressed `.binary.gz` (detected by
+//! MERL BRDF files (`docs/method.md` §8.1; Matusik et al. 2003, reader
+//! `BRDFRead.cpp`): `.binary`, or gzip-compressed `.binary.gz` (detected by
 //! the gzip magic bytes, whatever the name).
 //!
 //! Layout, little-endian: `int32 dims[3] = {90, 90, 180}` (θh, θd, φd), then

@@ -131,7 +131,7 @@ fn test_image(w: usize, h: usize) -> Image {
     for i in 0..w * h {
         let s = (i as f32 + 0.5) / (w * h) as f32;
         img.pixels[i] = [s, 2.0 * s, 0.25];
-        img.coverage[i] = i % 3 != 0;
+        img.alpha[i] = [0.0, 0.5, 1.0][i % 3];
     }
     img
 }

@@ -5,39 +5,24 @@
 //! the output says so. Files recognised as the shared NBRDF reconstructions
 //! are labelled as fits, not measurements.
 
+use crate::choice;
+use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
 use glam::DVec3;
-use image::{Rgb as Px, RgbImage};
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MERL_DIMS, MerlLookup, NganFit, albedo};
-use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::progress::NoProgress;
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
+use polylight_io::image::write_rgb8_png;
 use polylight_io::merl::{provenance_note, read_merl, write_merl};
-use std::io::IsTerminal;
+use polylight_io::plot::{self, LegendEntry, PALETTE, PolarPlot, Ray, Series};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The message printed whenever the built-in stand-in replaces a file.
 const STANDIN_NOTE: &str = "no BRDF file given: using the built-in stand-in for MERL fruitwood-241, \
 the Ngan et al. 2005 Cook-Torrance fit (analytic, not the measured data)";
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum Lookup {
-    /// Nearest-lower sample, exactly as the MERL reference reader.
-    Nearest,
-    /// Trilinear interpolation in index space.
-    Trilinear,
-}
-
-impl From<Lookup> for MerlLookup {
-    fn from(l: Lookup) -> Self {
-        match l {
-            Lookup::Nearest => MerlLookup::Nearest,
-            Lookup::Trilinear => MerlLookup::Trilinear,
-        }
-    }
-}
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum Model {
@@ -57,15 +42,15 @@ pub enum BrdfCommand {
         /// Which model.
         #[arg(long, value_enum)]
         model: Model,
-        /// Lambert albedo "r,g,b".
-        #[arg(long, default_value = "0.5,0.5,0.5")]
-        albedo: String,
+        /// Lambert albedo `r,g,b`.
+        #[arg(long, value_delimiter = ',', default_value = "0.5,0.5,0.5")]
+        albedo: Vec<f64>,
         /// GGX roughness α.
         #[arg(long, default_value_t = 0.2)]
         alpha: f64,
-        /// GGX Schlick F0 "r,g,b".
-        #[arg(long, default_value = "0.9,0.6,0.3")]
-        f0: String,
+        /// GGX Schlick F0 `r,g,b`.
+        #[arg(long, value_delimiter = ',', default_value = "0.9,0.6,0.3")]
+        f0: Vec<f64>,
         /// Output file.
         #[arg(short, long)]
         output: PathBuf,
@@ -89,40 +74,41 @@ pub enum BrdfCommand {
         #[arg(long, default_value_t = 512)]
         n_phi: usize,
         /// MERL lookup.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
         /// Output JSON.
         #[arg(long)]
         json: PathBuf,
         /// Optional cache file for the projected table (reused when inputs match).
         #[arg(long)]
         cache: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
     },
     /// Prints the header, invalid-sample counts and albedo vs θo.
     Info {
         /// MERL file; default: the fruitwood stand-in.
         file: Option<PathBuf>,
         /// MERL lookup used for the albedo.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
     },
-    /// Polar plots in the incidence plane of f_r·cos θi for a few θo:
-    /// the BRDF (black) against its SH reconstruction at each order.
+    /// Polar plots in the incidence plane of f_r·cos θi (luminance) for a
+    /// few θo: the BRDF (black) against its SH reconstruction at each order,
+    /// with the view and mirror directions; one panel per θo, shared legend.
     Plot {
         /// MERL file; default: the fruitwood stand-in.
         file: Option<PathBuf>,
-        /// SH orders, comma-separated.
-        #[arg(long, default_value = "4,8,16")]
-        orders: String,
-        /// View angles θo in degrees, comma-separated.
-        #[arg(long, default_value = "10,30,50,70")]
-        theta_o: String,
+        /// SH orders.
+        #[arg(long, value_delimiter = ',', default_value = "4,8,16")]
+        orders: Vec<usize>,
+        /// View angles θo in degrees.
+        #[arg(long, value_delimiter = ',', default_value = "10,30,50,70")]
+        theta_o: Vec<f64>,
         /// MERL lookup.
-        #[arg(long, value_enum, default_value = "nearest")]
-        lookup: Lookup,
+        #[arg(long, value_parser = choice::parser::<MerlLookup>(), default_value = "nearest")]
+        lookup: MerlLookup,
         /// Output PNG.
         #[arg(short, long)]
         output: PathBuf,
@@ -149,49 +135,19 @@ pub fn run(cmd: BrdfCommand) -> Result<()> {
         BrdfCommand::Project { file, order, bins, n_theta, n_phi, lookup, json, cache, threads } => {
             let settings = ProjectionSettings { order, bins, n_theta, n_phi };
             settings.validate()?;
-            let pool = thread_pool(threads)?;
-            pool.install(|| project(file, settings, lookup.into(), &json, cache.as_deref()))
+            let pool = crate::pool(threads)?;
+            pool.install(|| project(file, settings, lookup, &json, cache.as_deref()))
         }
-        BrdfCommand::Info { file, lookup } => info(file, lookup.into()),
-        BrdfCommand::Plot { file, orders, theta_o, lookup, output } => {
-            plot(file, &orders, &theta_o, lookup.into(), &output)
-        }
+        BrdfCommand::Info { file, lookup } => info(file, lookup),
+        BrdfCommand::Plot { file, orders, theta_o, lookup, output } => plot(file, &orders, &theta_o, lookup, &output),
     }
 }
 
-fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        if n == 0 {
-            bail!("--threads must be at least 1");
-        }
-        b = b.num_threads(n);
+fn parse_rgb(v: &[f64], what: &str) -> Result<[f64; 3]> {
+    match v {
+        &[r, g, b] if v.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) => Ok([r, g, b]),
+        _ => bail!("{what}: expected three numbers in [0, 1] as r,g,b, got {v:?}"),
     }
-    b.build().context("building the thread pool")
-}
-
-fn parse_rgb(s: &str, what: &str) -> Result<[f64; 3]> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|t| t.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("{what}: `{s}` is not three comma-separated numbers"))?;
-    if v.len() != 3 || v.iter().any(|x| !x.is_finite() || *x < 0.0 || *x > 1.0) {
-        bail!("{what}: expected three numbers in [0, 1] as r,g,b, got `{s}`");
-    }
-    Ok([v[0], v[1], v[2]])
-}
-
-fn parse_list(s: &str, what: &str) -> Result<Vec<f64>> {
-    s.split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .with_context(|| format!("{what}: `{t}` is not a number"))
-        })
-        .collect()
 }
 
 /// A loaded BRDF and where it came from.
@@ -217,28 +173,6 @@ fn load(file: Option<PathBuf>, lookup: MerlLookup) -> Result<Loaded> {
     }
 }
 
-/// indicatif bar on a TTY, nothing otherwise.
-struct Bar(Option<indicatif::ProgressBar>);
-
-impl Bar {
-    fn new(len: u64) -> Self {
-        Self(std::io::stderr().is_terminal().then(|| indicatif::ProgressBar::new(len)))
-    }
-    fn finish(&self) {
-        if let Some(b) = &self.0 {
-            b.finish_and_clear();
-        }
-    }
-}
-
-impl Progress for Bar {
-    fn inc(&self, n: u64) {
-        if let Some(b) = &self.0 {
-            b.inc(n);
-        }
-    }
-}
-
 fn project(
     file: Option<PathBuf>,
     settings: ProjectionSettings,
@@ -249,7 +183,7 @@ fn project(
     let t0 = Instant::now();
     let loaded = load(file, lookup)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let bar = Bar::new(settings.bins as u64);
+    let bar = Bar::new("view bins", settings.bins as u64, false);
     let t1 = Instant::now();
     let table = match cache {
         None => BrdfShTable::project(loaded.brdf.as_ref(), settings, &bar)?,
@@ -270,7 +204,7 @@ fn project(
             t
         }
     };
-    bar.finish();
+    drop(bar);
     let t_proj = t1.elapsed().as_secs_f64();
     let theta_deg: Vec<f64> = table.theta_o_bins().iter().map(|t| t.to_degrees()).collect();
     let coeffs: Vec<Vec<[f64; 3]>> = (0..table.bins()).map(|t| table.bin_coeffs_full(t)).collect();
@@ -320,27 +254,38 @@ fn info(file: Option<PathBuf>, lookup: MerlLookup) -> Result<()> {
     Ok(())
 }
 
-/// Colours of the SH reconstructions, one per order (cycled).
-const ORDER_COLOURS: [[u8; 3]; 6] =
-    [[220, 40, 40], [40, 140, 40], [40, 80, 220], [200, 120, 0], [150, 40, 180], [0, 160, 170]];
+/// Colours of the SH reconstructions, one per order (cycled): red, green,
+/// blue, orange, purple, cyan.
+const ORDER_COLOURS: [[u8; 3]; 6] = [PALETTE[1], PALETTE[2], PALETTE[0], PALETTE[3], PALETTE[4], PALETTE[5]];
+/// Colour of the measured (or analytic) BRDF curve.
+const BRDF_COLOUR: [u8; 3] = [0, 0, 0];
+/// Colours of the view and mirror-direction rays.
+const VIEW_COLOUR: [u8; 3] = [90, 90, 220];
+const MIRROR_COLOUR: [u8; 3] = [150, 150, 150];
+/// Size of one polar panel (pixels).
+const PANEL_SIZE: (usize, usize) = (340, 250);
+/// Samples of each curve over θi ∈ [−90°, 90°] (every 0.25°).
+const CURVE_SAMPLES: usize = 721;
 
-fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, output: &Path) -> Result<()> {
-    let orders: Vec<usize> = parse_list(orders, "--orders")?.into_iter().map(|o| o as usize).collect();
+fn plot(file: Option<PathBuf>, orders: &[usize], thetas: &[f64], lookup: MerlLookup, output: &Path) -> Result<()> {
     let max_order = *orders.iter().max().context("--orders is empty")?;
     if orders.iter().any(|&o| o == 0 || o > polylight_math::sh::MAX_ORDER) {
         bail!("--orders must be between 1 and {}", polylight_math::sh::MAX_ORDER);
     }
-    let thetas = parse_list(thetas, "--theta-o")?;
+    if thetas.iter().any(|t| !t.is_finite()) {
+        bail!("--theta-o: every angle must be a finite number of degrees");
+    }
     if thetas.is_empty() || thetas.iter().any(|t| !(0.0..90.0).contains(t)) {
         bail!("--theta-o must list angles in [0, 90) degrees");
     }
+    let source = match &file {
+        None => "built-in stand-in for MERL fruitwood-241 (Ngan et al. 2005 Cook–Torrance fit)".to_string(),
+        Some(p) => p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()),
+    };
     let loaded = load(file, lookup)?;
     let brdf = loaded.brdf.as_ref();
-    // One bin per requested θo, centred exactly there (bins = 1 projections).
-    let panel = (360u32, 200u32);
-    let legend_h = 16u32;
-    let mut img = RgbImage::from_pixel(panel.0 * thetas.len() as u32, panel.1 + legend_h, Px([255, 255, 255]));
-    for (p, &deg) in thetas.iter().enumerate() {
+    let mut panels = Vec::new();
+    for &deg in thetas {
         let theta_o = deg.to_radians();
         // Project at this θo only: a one-bin table has its centre at 45°, so
         // evaluate through a wrapper that rotates the bin to θo.
@@ -351,57 +296,65 @@ fn plot(file: Option<PathBuf>, orders: &str, thetas: &str, lookup: MerlLookup, o
             &NoProgress,
         )?;
         let wo = DVec3::new(theta_o.sin(), 0.0, theta_o.cos());
-        let n = 721;
+        // Angle a from the normal, positive towards +x (the view side).
         let curve = |f: &dyn Fn(DVec3) -> f64| -> Vec<(f64, f64)> {
-            (0..n)
+            (0..CURVE_SAMPLES)
                 .map(|s| {
-                    let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * s as f64 / (n - 1) as f64;
+                    let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * s as f64 / (CURVE_SAMPLES - 1) as f64;
                     let wi = DVec3::new(a.sin(), 0.0, a.cos());
                     (a, f(wi))
                 })
                 .collect()
         };
-        let measured = curve(&|wi| luminance(brdf.eval(wo, wi)) * wi.z);
-        let scale = measured.iter().map(|x| x.1).fold(0.0, f64::max).max(1e-12);
-        let x0 = p as u32 * panel.0;
-        let centre = (x0 as f64 + panel.0 as f64 / 2.0, panel.1 as f64 - 12.0);
-        let radius = panel.1 as f64 - 24.0;
-        // Axes: horizon line, normal, and the view direction.
-        draw_line(&mut img, (centre.0 - radius, centre.1), (centre.0 + radius, centre.1), [160; 3]);
-        draw_line(&mut img, centre, (centre.0, centre.1 - radius), [200; 3]);
-        draw_line(
-            &mut img,
-            centre,
-            (centre.0 + radius * theta_o.sin(), centre.1 - radius * theta_o.cos()),
-            [120, 120, 200],
-        );
-        for (o_idx, &order) in orders.iter().enumerate() {
-            let rec = curve(&|wi| luminance(table.reconstruct(0, order, wi)));
-            draw_polar(&mut img, &rec, centre, radius / scale, ORDER_COLOURS[o_idx % 6]);
-        }
-        draw_polar(&mut img, &measured, centre, radius / scale, [0, 0, 0]);
-        draw_text(&mut img, x0 + 6, 6, &format!("{deg}"), [0, 0, 0]);
+        let mut curves: Vec<Series> = orders
+            .iter()
+            .enumerate()
+            .map(|(k, &order)| Series {
+                marker: false,
+                ..Series::new(
+                    &format!("SH n = {order}"),
+                    ORDER_COLOURS[k % ORDER_COLOURS.len()],
+                    curve(&|wi| luminance(table.reconstruct(0, order, wi))),
+                )
+            })
+            .collect();
+        // The BRDF last, on top.
+        curves.push(Series {
+            marker: false,
+            ..Series::new("BRDF", BRDF_COLOUR, curve(&|wi| luminance(brdf.eval(wo, wi)) * wi.z))
+        });
+        let p = PolarPlot {
+            title: format!("θo = {deg}°"),
+            radius_label: "radius: f_r·cos θi (sr⁻¹)".into(),
+            curves,
+            rays: vec![
+                Ray { name: "view direction ωo".into(), angle: theta_o, colour: VIEW_COLOUR },
+                Ray { name: "mirror direction".into(), angle: -theta_o, colour: MIRROR_COLOUR },
+            ],
+            r_max: None,
+            legend: false,
+            size: PANEL_SIZE,
+        };
+        panels.push(p);
     }
-    // Legend: black = BRDF, colours = orders.
-    let y = panel.1 + 4;
-    let mut x = 6;
-    fill_rect(&mut img, x, y, 8, 8, [0, 0, 0]);
-    x += 14;
-    for (o_idx, &order) in orders.iter().enumerate() {
-        fill_rect(&mut img, x, y, 8, 8, ORDER_COLOURS[o_idx % 6]);
-        draw_text(&mut img, x + 11, y + 1, &format!("{order}"), [0, 0, 0]);
-        x += 40;
-    }
-    let mut bytes = Vec::new();
-    image::DynamicImage::ImageRgb8(img)
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    polylight_io::atomic::write_bytes_atomic(output, &bytes)
-        .with_context(|| format!("writing {}", output.display()))?;
+    let legend_entries: Vec<LegendEntry> = panels[0].legend_entries();
+    let row = plot::hstack(&panels.iter().map(PolarPlot::render).collect::<Result<Vec<_>, _>>()?, 0, [255, 255, 255])?;
+    let caption = plot::caption(
+        &format!(
+            "{source}: f_r·cos θi (luminance) in the plane of incidence and its SH reconstructions \
+             (negative SH values drawn at 0)"
+        ),
+        row.width,
+        plot::LABEL_PX,
+    )?;
+    let legend = plot::legend(&legend_entries, row.width)?;
+    let img = plot::vstack(&[caption, row, legend], 0, [255, 255, 255])?;
+    write_rgb8_png(output, &img).with_context(|| format!("writing {}", output.display()))?;
     println!("brdf: {}", brdf.describe());
     println!(
         "wrote {}: incidence-plane polar plots of f_r·cos θi (luminance) for θo = {:?}°; \
-black = BRDF, colours = SH orders {:?} (red, green, blue, …); panel label = θo in degrees",
+black = BRDF, colours = SH orders {:?} (red, green, blue, …); dashed = view (blue) and mirror (grey) \
+directions; one panel per θo, each scaled to its own largest value (rings labelled in sr⁻¹)",
         output.display(),
         thetas,
         orders
@@ -432,76 +385,6 @@ fn luminance(c: [f64; 3]) -> f64 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
 
-/// Polar curve: angle `a` from the normal (positive towards +x), radius
-/// `max(0, v)·scale`; negative values (SH ringing) are drawn at radius 0.
-fn draw_polar(img: &mut RgbImage, pts: &[(f64, f64)], c: (f64, f64), scale: f64, col: [u8; 3]) {
-    let xy = |(a, v): (f64, f64)| {
-        let r = v.max(0.0) * scale;
-        (c.0 + r * a.sin(), c.1 - r * a.cos())
-    };
-    for w in pts.windows(2) {
-        draw_line(img, xy(w[0]), xy(w[1]), col);
-    }
-}
-
-fn put(img: &mut RgbImage, x: i64, y: i64, col: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, Px(col));
-    }
-}
-
-/// DDA line, one pixel wide.
-fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), col: [u8; 3]) {
-    let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil().clamp(1.0, 10_000.0) as usize;
-    for s in 0..=steps {
-        let t = s as f64 / steps as f64;
-        put(img, (a.0 + t * (b.0 - a.0)).round() as i64, (a.1 + t * (b.1 - a.1)).round() as i64, col);
-    }
-}
-
-fn fill_rect(img: &mut RgbImage, x: u32, y: u32, w: u32, h: u32, col: [u8; 3]) {
-    for j in y..y + h {
-        for i in x..x + w {
-            put(img, i as i64, j as i64, col);
-        }
-    }
-}
-
-/// 3×5 bitmap glyphs for digits and `.`; other characters are skipped.
-fn glyph(ch: char) -> Option<[u8; 5]> {
-    Some(match ch {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        _ => return None,
-    })
-}
-
-/// Draws digits at 2× scale.
-fn draw_text(img: &mut RgbImage, x: u32, y: u32, s: &str, col: [u8; 3]) {
-    let mut cx = x;
-    for ch in s.chars() {
-        if let Some(g) = glyph(ch) {
-            for (row, bits) in g.iter().enumerate() {
-                for c in 0..3 {
-                    if bits & (4 >> c) != 0 {
-                        fill_rect(img, cx + 2 * c as u32, y + 2 * row as u32, 2, 2, col);
-                    }
-                }
-            }
-        }
-        cx += 8;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -524,10 +407,26 @@ mod tests {
     }
 
     #[test]
+    fn plot_writes_a_png_with_one_panel_per_view_angle() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("lobes.png");
+        plot(None, &[2, 4], &[20.0, 60.0], MerlLookup::Nearest, &out).unwrap();
+        let img = polylight_io::image::read_png_rgb8(&out).unwrap();
+        assert_eq!(img.width, 2 * PANEL_SIZE.0);
+        assert!(img.height > PANEL_SIZE.1);
+        // Each order's colour appears in the picture (its curve is drawn).
+        for c in [ORDER_COLOURS[0], ORDER_COLOURS[1], BRDF_COLOUR] {
+            assert!(img.pixels.iter().filter(|p| **p == c).count() > 50, "{c:?}");
+        }
+        assert!(plot(None, &[0], &[20.0], MerlLookup::Nearest, &out).is_err());
+        assert!(plot(None, &[4], &[95.0], MerlLookup::Nearest, &out).is_err());
+    }
+
+    #[test]
     fn rgb_parsing() {
-        assert_eq!(parse_rgb("0.1, 0.2,0.3", "x").unwrap(), [0.1, 0.2, 0.3]);
-        assert!(parse_rgb("0.1,0.2", "x").is_err());
-        assert!(parse_rgb("a,b,c", "x").is_err());
-        assert!(parse_rgb("2,0,0", "x").is_err());
+        assert_eq!(parse_rgb(&[0.1, 0.2, 0.3], "x").unwrap(), [0.1, 0.2, 0.3]);
+        assert!(parse_rgb(&[0.1, 0.2], "x").is_err());
+        assert!(parse_rgb(&[f64::NAN, 0.0, 0.0], "x").is_err());
+        assert!(parse_rgb(&[2.0, 0.0, 0.0], "x").is_err());
     }
 }

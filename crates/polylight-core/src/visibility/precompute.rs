@@ -1,4 +1,4 @@
-//! The precomputation stage (paper §3.1 step ①; `algorithms.md` §2.5, §4.2):
+//! The precomputation stage (paper §3.1 step ①; `docs/method.md` §2.4, §6.1):
 //! for every vertex, the visibility cube map, six face BSPVTs and optionally
 //! the SH visibility of the baseline.
 //!
@@ -9,7 +9,7 @@
 //! (libraries never build the global pool).
 
 use super::Occluder;
-use super::bspvt::{Bspvt, FaceInput, Node, TreeSettings, build_face_tree};
+use super::bspvt::{Bspvt, FaceInput, TreeSettings, build_face_tree};
 use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
 use super::edges::{FaceLine, boundary_texels, detect_lines};
 use super::exact::silhouette_lines;
@@ -17,7 +17,12 @@ use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_m
 use crate::progress::Progress;
 use glam::DVec3;
 use polylight_math::sh::ShEvaluator;
+use polylight_math::sphere::PlaneNode;
 use rayon::prelude::*;
+
+/// Version of the stage's results: bump whenever a change makes the same
+/// settings give other trees or SH visibility (visibility caches key on it).
+pub const PRECOMPUTE_VERSION: u32 = 1;
 
 /// Vertices per parallel work item (and per progress increment).
 pub const VERTEX_CHUNK: usize = 64;
@@ -26,15 +31,19 @@ pub const VERTEX_CHUNK: usize = 64;
 pub const MAX_RESOLUTION: usize = 1024;
 
 /// Where candidate split lines come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum CandidateMode {
-    /// Edge detection on the cube-map faces (the paper's method, §2.5 B.1–4).
+    /// Edge detection on the cube-map faces (the paper's method; `docs/method.md` §2.4.2–§2.4.3).
     Image,
-    /// Projected occluder triangle edges (§2.5 B.5).
+    /// Projected occluder triangle edges (`docs/method.md` §2.4.4).
     Exact,
 }
 
 impl CandidateMode {
+    /// Every mode.
+    pub const ALL: [Self; 2] = [Self::Image, Self::Exact];
+
     /// `"image"` / `"exact"`.
     #[must_use]
     pub fn name(&self) -> &'static str {
@@ -45,8 +54,21 @@ impl CandidateMode {
     }
 }
 
+/// An unknown candidate mode name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown candidate mode `{0}` (expected image or exact)")]
+pub struct UnknownMode(pub String);
+
+impl std::str::FromStr for CandidateMode {
+    type Err = UnknownMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownMode(s.to_string()))
+    }
+}
+
 /// Settings of the stage.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PrecomputeSettings {
     /// Cube-map resolution `R`.
     pub resolution: usize,
@@ -61,13 +83,11 @@ pub struct PrecomputeSettings {
 }
 
 /// Default cube-map resolution `R = 16`, chosen by measurement
-/// (`benches/precompute.rs`, dragon res2, 300–1000-vertex subsets, image mode):
-/// misclassification against fresh ray casts 2.3 % (R = 8), 1.1 % (16),
-/// 0.8 % (24), 0.4–0.6 % (32), 0.38 % (48), 0.27 % (64), while cost grows
-/// ∝ R² (≈ 1, 3, 6, 9.5, 20, 39 ms per vertex on a contended 2-core
-/// machine). R = 16 halves the error of R = 8 and is the largest resolution
-/// that keeps the 100k-vertex dragon near the 3-minute budget; ray casting
-/// dominates the cost.
+/// (`benches/precompute.rs`; numbers in `docs/perf.md`): misclassification
+/// against fresh ray casts falls slowly with `R` while the cost, dominated by
+/// ray casting, grows ∝ R². R = 16 halves the error of R = 8 and is the
+/// largest resolution that keeps the 100k-vertex dragon near the 3-minute
+/// budget.
 pub const DEFAULT_RESOLUTION: usize = 16;
 
 impl Default for PrecomputeSettings {
@@ -82,8 +102,31 @@ impl Default for PrecomputeSettings {
     }
 }
 
+impl std::fmt::Display for PrecomputeSettings {
+    /// Every setting on one line, e.g. for cache mismatch messages.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (t, e) = (&self.tree, &self.tree.edges);
+        write!(
+            f,
+            "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} θ_bins={} vote_spread={} min_votes={} sh_order={}",
+            self.resolution,
+            self.supersampling,
+            self.mode.name(),
+            t.threshold,
+            t.min_texels,
+            t.max_depth,
+            t.snap,
+            e.max_candidates,
+            e.theta_bins,
+            e.vote_spread,
+            e.min_votes,
+            self.sh_order
+        )
+    }
+}
+
 /// Per vertex: the ray origin (the vertex position already offset off the
-/// surface towards `+n`, e.g. by `Scene::vertex_ray_origin`, §2.5 A) and the
+/// surface towards `+n`, e.g. by `Geometry::vertex_ray_origin`, `docs/method.md` §2.4.1) and the
 /// unit normal that defines the horizon.
 #[derive(Debug, Clone, Copy)]
 pub struct VertexInput<'a> {
@@ -105,10 +148,13 @@ pub enum PrecomputeError {
     /// A setting out of range.
     #[error("setting `{name}` = {value}: {expected}")]
     BadSetting { name: &'static str, value: String, expected: String },
+    /// Stopped on request ([`Progress::cancelled`]).
+    #[error("precomputation cancelled")]
+    Cancelled,
 }
 
 /// Counters of one run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PrecomputeStats {
     /// Rays cast (cube maps plus exact-mode first-hit queries).
     pub rays: u64,
@@ -127,6 +173,29 @@ pub struct Precomputed {
     pub sh: Option<ShVisibility>,
     /// Counters.
     pub stats: PrecomputeStats,
+}
+
+impl Precomputed {
+    /// Appends the trees (and SH visibility) of `other`'s points after this
+    /// one's: the result equals one precomputation over both point lists
+    /// (every point's trees depend on that point alone).
+    ///
+    /// # Errors
+    /// Other settings.
+    pub fn append(&mut self, other: &Precomputed) -> Result<(), String> {
+        if other.settings != self.settings {
+            return Err(format!("precomputed with {}, cannot follow {}", other.settings, self.settings));
+        }
+        self.trees.append(&other.trees);
+        match (&mut self.sh, &other.sh) {
+            (Some(a), Some(b)) => a.append(b)?,
+            (None, None) => {}
+            _ => return Err("one part has SH visibility, the other not".into()),
+        }
+        self.stats.rays += other.stats.rays;
+        self.stats.split_faces += other.stats.split_faces;
+        Ok(())
+    }
 }
 
 /// Validates the settings.
@@ -162,7 +231,7 @@ pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VertexTrees {
     /// Nodes; links index into this vector.
-    pub nodes: Vec<Node>,
+    pub nodes: Vec<PlaneNode>,
     /// Root per face.
     pub roots: [u32; 6],
     /// Exact-mode first-hit rays.
@@ -299,9 +368,12 @@ pub fn precompute<O: Occluder + ?Sized>(
     }
     let table = TexelTable::new(settings.resolution);
     let eval = (settings.sh_order > 0).then(|| ShEvaluator::new(settings.sh_order));
-    let chunks: Vec<Vec<VertexResult>> = (0..nv.div_ceil(VERTEX_CHUNK))
+    let chunks: Vec<Option<Vec<VertexResult>>> = (0..nv.div_ceil(VERTEX_CHUNK))
         .into_par_iter()
         .map(|c| {
+            if progress.cancelled() {
+                return None;
+            }
             let range = c * VERTEX_CHUNK..((c + 1) * VERTEX_CHUNK).min(nv);
             let n = range.len();
             let res: Vec<VertexResult> = range
@@ -310,9 +382,12 @@ pub fn precompute<O: Occluder + ?Sized>(
                 })
                 .collect();
             progress.inc(n as u64);
-            res
+            Some(res)
         })
         .collect();
+    let Some(chunks) = chunks.into_iter().collect::<Option<Vec<_>>>() else {
+        return Err(PrecomputeError::Cancelled);
+    };
     let mut trees = Bspvt::default();
     let mut sh = Vec::new();
     let mut stats = PrecomputeStats::default();

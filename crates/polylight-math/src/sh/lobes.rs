@@ -1,5 +1,5 @@
 //! The shared zonal lobe set of the sparse ZH factorisation
-//! (`algorithms.md` §3.2; Nowrouzezahrai et al. 2012; Wang & Ramamoorthi 2018).
+//! (`docs/method.md` §3.3; Nowrouzezahrai et al. 2012; Wang & Ramamoorthi 2018).
 //!
 //! By the addition theorem `P_l(ω·x) = 4π/(2l+1) Σ_m Y_lm(ω) Y_lm(x)`, any
 //! `2l+1` directions `ω_{1..2l+1}` whose matrix `Y^{(l)}_{i,m} = Y_lm(ω_i)` is
@@ -27,9 +27,9 @@ use std::sync::OnceLock;
 /// integral by rounding only, but it is part of cache keys downstream.
 pub const LOBE_SEED: u64 = 0x5048_4c49_4748_5400; // "PLIGHT\0"
 
-/// Random candidate pairs tried per band. 48 gives condition numbers ≤ 6 up
-/// to band 23; more buys little (measured: 200 candidates lower the worst band
-/// from ~5.5 to ~5.0).
+/// Random candidate pairs tried per band before refinement ([`REFINE_STEPS`]);
+/// more buys little. With these settings the worst band of the stored set has
+/// condition 7.1 (band 18; printed by the conditioning test).
 const CANDIDATES_PER_BAND: usize = 64;
 
 /// Hill-climbing steps that perturb the chosen pair (step size shrinking from
@@ -220,7 +220,8 @@ impl LobeSet {
     ///
     /// # Panics
     /// If `order` exceeds [`LobeSet::order`].
-    pub fn sh_from_zonal_by_rows(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
+    #[cfg(test)]
+    pub(crate) fn sh_from_zonal_by_rows(&self, order: usize, zonal: &[f64], stride: usize, out: &mut [f64]) {
         assert!(order <= self.order, "lobe set has {} bands, {order} requested", self.order);
         for l in 0..order {
             let w = 2 * l + 1;
@@ -337,6 +338,7 @@ fn from_zonal_chunk<const C: usize, M: Madd>(cols: &[f64], ws: usize, r0: usize,
     o[r0..r0 + n].copy_from_slice(&acc[..n]);
 }
 
+#[cfg(test)]
 /// `Σ_i a_i b_i` with four interleaved partial sums (vectorisable, and four
 /// independent dependency chains instead of one).
 #[inline]
@@ -423,8 +425,8 @@ mod tests {
     use super::*;
     use crate::sh::{MAX_ORDER, eval_basis};
 
-    /// Conditioning bound checked for every band of the shared set
-    /// (the spec measured ≤ 7 up to band 15 for a similar greedy set).
+    /// Conditioning bound checked for every band of the shared set (its worst
+    /// band, 18, has 7.1; `docs/method.md` §3.3).
     const MAX_CONDITION: f64 = 8.0;
 
     #[test]

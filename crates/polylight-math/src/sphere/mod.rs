@@ -1,4 +1,4 @@
-//! Convex spherical polygons (`algorithms.md` §0, §2.3, §3.1.1, §3.4).
+//! Convex spherical polygons (`docs/method.md` §1.3, §2.2, §3.2, §3.5).
 //!
 //! A spherical polygon is a list of directions whose consecutive pairs are
 //! joined by great-circle arcs shorter than π. polylight's orientation is
@@ -7,7 +7,7 @@
 //! points *into* the polygon, equivalently the signed solid angle is positive.
 //!
 //! Every plane through the origin cuts a spherical polygon along a great
-//! circle, so clipping by such planes (the BSPVT's split lines, §2.3, the
+//! circle, so clipping by such planes (the BSPVT's split lines, `docs/method.md` §2.2, the
 //! horizon, cube-face frusta) keeps polygons spherical; the routines here work
 //! on unnormalised vertices too, since a direction's length does not change
 //! which side of such a plane it is on.
@@ -17,9 +17,12 @@ mod plane_tree;
 mod polygon;
 
 pub use boundary::{BoundaryMerger, SNAP_PARAM, WEIGHT_TOLERANCE};
-pub use plane_tree::{Leaf, NO_LABEL, NODE_LABEL_BASE, PlaneNode, PlaneTree, Term, TreeScratch, split_by_tree};
+pub use plane_tree::{
+    Leaf, NO_LABEL, NODE_LABEL_BASE, NodeKind, Piece, PlaneNode, PlaneTreeError, SplitRecord, TreeScratch, leaf_index,
+    validate_nodes,
+};
 
 pub use polygon::{
     CONVEXITY_TOLERANCE, Labels, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
-    clean_clipped, clean_clipped_labelled, clip_by_plane, clip_by_plane_labelled, signed_solid_angle, split_by_plane,
+    clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
 };

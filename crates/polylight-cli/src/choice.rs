@@ -1,0 +1,104 @@
+//! Command-line values that are core enums, parsed by their own names (no
+//! mirror enums): each lists its names for `--help` and parses with
+//! `FromStr`.
+
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use polylight_core::brdf::MerlLookup;
+use polylight_core::film::PixelFilter;
+use polylight_core::integrator::reference::Visibility;
+use polylight_core::integrator::sh::ShMethod;
+use polylight_core::visibility::CandidateMode;
+use std::str::FromStr;
+
+/// A core enum usable as a command-line value.
+pub trait Choice: FromStr<Err: std::error::Error + Send + Sync + 'static> + Clone + Send + Sync + 'static {
+    /// Every accepted name.
+    fn names() -> Vec<&'static str>;
+}
+
+/// A clap parser accepting exactly [`Choice::names`].
+pub fn parser<T: Choice>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::names()).try_map(|s| s.parse::<T>())
+}
+
+impl Choice for ShMethod {
+    fn names() -> Vec<&'static str> {
+        ShMethod::ALL.iter().map(ShMethod::name).collect()
+    }
+}
+
+impl Choice for CandidateMode {
+    fn names() -> Vec<&'static str> {
+        CandidateMode::ALL.iter().map(CandidateMode::name).collect()
+    }
+}
+
+impl Choice for Visibility {
+    fn names() -> Vec<&'static str> {
+        Visibility::ALL.iter().map(Visibility::name).collect()
+    }
+}
+
+impl Choice for MerlLookup {
+    fn names() -> Vec<&'static str> {
+        MerlLookup::ALL.iter().map(|l| l.name()).collect()
+    }
+}
+
+impl Choice for PixelFilter {
+    fn names() -> Vec<&'static str> {
+        PixelFilter::ALL.iter().map(PixelFilter::name).collect()
+    }
+}
+
+/// `--pixel-filter` and `--pixel-samples`, shared by `render`, `paper` and `bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FilmArgs {
+    /// Pixel filter: `box` (the average over the pixel; Mitsuba 3's and
+    /// pbrt-v4's box), `gaussian` (pbrt-v4's, radius 1.5 px, σ 0.5 px) or
+    /// `point` (one sample at the pixel centre).
+    #[arg(long, value_parser = parser::<PixelFilter>(), default_value = "box")]
+    pub pixel_filter: PixelFilter,
+    /// Samples per pixel of the per-vertex image formation, a perfect square
+    /// (stratified); the reference places each of its `--spp` samples at its
+    /// own sub-pixel position instead [default: 4; 1 with `point`].
+    #[arg(long)]
+    pub pixel_samples: Option<u32>,
+}
+
+impl FilmArgs {
+    /// The film settings.
+    #[must_use]
+    pub fn film(&self) -> polylight_core::film::FilmSettings {
+        let default = if self.pixel_filter == PixelFilter::Point { 1 } else { 4 };
+        polylight_core::film::FilmSettings {
+            filter: self.pixel_filter,
+            samples: self.pixel_samples.unwrap_or(default),
+            seed: 0,
+        }
+    }
+}
+
+/// `polylight render --method`: the reference or an SH method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RenderMethod {
+    /// The Monte Carlo ground truth.
+    Reference,
+    /// A per-point SH method.
+    Sh(ShMethod),
+}
+
+impl FromStr for RenderMethod {
+    type Err = polylight_core::integrator::sh::UnknownMethod;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "reference" { Ok(Self::Reference) } else { s.parse().map(Self::Sh) }
+    }
+}
+
+impl Choice for RenderMethod {
+    fn names() -> Vec<&'static str> {
+        let mut v = vec!["reference"];
+        v.extend(ShMethod::names());
+        v
+    }
+}
