@@ -22,6 +22,14 @@ pub const MERL_HEADER_BYTES: usize = 12;
 /// Exact size of an uncompressed MERL file: 34,992,012 bytes.
 pub const MERL_FILE_BYTES: usize = MERL_HEADER_BYTES + 3 * MERL_SAMPLES * 8;
 
+/// Largest MERL input accepted, on disk and after gzip decompression: exactly
+/// [`MERL_FILE_BYTES`], the only valid size (the header must say
+/// `90 90 180`, so no header can imply a larger file). A larger file on disk
+/// is refused before it is read; gzip data is inflated to at most one byte
+/// more (enough to report trailing data) and then stopped, so a gzip bomb is
+/// a [`MerlError::WrongSize`] error after at most 35 MB of output.
+pub const MAX_MERL_BYTES: usize = MERL_FILE_BYTES;
+
 /// Problems reading or writing a MERL file; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum MerlError {
@@ -120,26 +128,46 @@ pub fn provenance_note(path: &Path) -> Option<&'static str> {
 /// lookup mode. The table's label is the file name plus the provenance note.
 ///
 /// # Errors
-/// Any [`MerlError`]; never panics on bad input.
+/// Any [`MerlError`]; never panics on bad input. A file larger than
+/// [`MAX_MERL_BYTES`] is refused before it is read.
 pub fn read_merl(path: &Path, lookup: MerlLookup) -> Result<MerlTable, MerlError> {
-    let bytes = read_bytes(path)?;
-    parse_merl(path, &bytes.0, bytes.1, lookup)
+    let io = |source| MerlError::Io { path: path.to_path_buf(), source };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_MERL_BYTES as u64 {
+        return Err(MerlError::WrongSize {
+            path: path.to_path_buf(),
+            expected: MERL_FILE_BYTES,
+            found: usize::try_from(len).unwrap_or(usize::MAX),
+        });
+    }
+    let raw = std::fs::read(path).map_err(io)?;
+    parse_merl_bytes(path, &raw, lookup)
 }
 
-fn read_bytes(path: &Path) -> Result<(Vec<u8>, bool), MerlError> {
-    let io = |source| MerlError::Io { path: path.to_path_buf(), source };
-    let raw = std::fs::read(path).map_err(io)?;
+/// Deflate's largest expansion (1032 : 1, RFC 1951): bounds the first
+/// allocation for gzip input by the compressed size.
+const DEFLATE_MAX_RATIO: usize = 1032;
+
+/// Parses the raw bytes of a MERL file as [`read_merl`] does, without
+/// touching the file system: gzip data (recognised by its magic bytes) is
+/// inflated to at most [`MAX_MERL_BYTES`] + 1 bytes, then [`parse_merl`].
+/// `path` only names errors and the table.
+///
+/// # Errors
+/// As [`read_merl`], except [`MerlError::Io`].
+pub fn parse_merl_bytes(path: &Path, raw: &[u8], lookup: MerlLookup) -> Result<MerlTable, MerlError> {
     if raw.len() >= 2 && raw[0] == 0x1f && raw[1] == 0x8b {
-        let mut out = Vec::with_capacity(MERL_FILE_BYTES);
-        flate2::read::MultiGzDecoder::new(&raw[..])
+        let cap = MAX_MERL_BYTES + 1;
+        let mut out = Vec::with_capacity(cap.min(raw.len().saturating_mul(DEFLATE_MAX_RATIO)));
+        flate2::read::MultiGzDecoder::new(raw)
             // Read at most one byte more than a MERL file: enough to detect
             // trailing data without inflating arbitrarily large input.
-            .take(MERL_FILE_BYTES as u64 + 1)
+            .take(cap as u64)
             .read_to_end(&mut out)
             .map_err(|source| MerlError::Gzip { path: path.to_path_buf(), source })?;
-        Ok((out, true))
+        parse_merl(path, &out, true, lookup)
     } else {
-        Ok((raw, false))
+        parse_merl(path, raw, false, lookup)
     }
 }
 
@@ -371,6 +399,37 @@ mod tests {
                 assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
             }
         }
+    }
+
+    #[test]
+    fn gzip_bombs_and_oversized_files_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        // A valid header followed by 100 MB of zeros, gzip-compressed to
+        // ≈ 100 KB: inflation stops one byte past a MERL file.
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        enc.write_all(&header([90, 90, 180])).unwrap();
+        let zeros = vec![0u8; 1 << 20];
+        for _ in 0..100 {
+            enc.write_all(&zeros).unwrap();
+        }
+        let bomb = enc.finish().unwrap();
+        assert!(bomb.len() < 1 << 20);
+        let e = parse_merl_bytes(Path::new("bomb.binary.gz"), &bomb, MerlLookup::Nearest).unwrap_err();
+        assert!(matches!(e, MerlError::WrongSize { found, .. } if found == MAX_MERL_BYTES + 1), "{e}");
+        assert!(e.to_string().contains("bomb.binary.gz"), "{e}");
+        // A file on disk larger than a MERL file is refused from its size
+        // (a sparse 1 GB file: nothing is read).
+        let p = dir.path().join("huge.binary");
+        std::fs::File::create(&p).unwrap().set_len(1 << 30).unwrap();
+        let e = read_merl(&p, MerlLookup::Nearest).unwrap_err();
+        assert!(matches!(e, MerlError::WrongSize { found: 1073741824, .. }), "{e}");
+        // The in-memory entry point gives what the file reader gives.
+        let good = merl_bytes(&MerlTable::tabulate(&model(), MerlLookup::Nearest));
+        let a = parse_merl_bytes(Path::new("m.binary"), &good, MerlLookup::Nearest).unwrap();
+        let gz = dir.path().join("m.binary.gz");
+        write_merl_table(&gz, &a).unwrap();
+        let b = read_merl(&gz, MerlLookup::Nearest).unwrap();
+        assert_eq!(a.raw(), b.raw());
     }
 
     #[test]
