@@ -12,7 +12,8 @@
 # finds a crash, hang (>10 s), memory blow-up (>2048 MB RSS, or one
 # allocation >512 MB) or leak; the input is saved under fuzz/artifacts/<target>/.
 # If the nightly toolchain or cargo-fuzz cannot be installed it prints a
-# notice and exits 0 (fuzzing is then skipped, not failed).
+# notice and exits 0 (fuzzing is then skipped, not failed). FUZZ_TARGET_DIR
+# moves the build products (CI keeps them in its cache).
 set -euo pipefail
 
 secs=${1:-30}
@@ -36,7 +37,9 @@ if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
 fi
 
 cd "$root"
-cargo +nightly fuzz build
+tdir=()
+[ -z "${FUZZ_TARGET_DIR:-}" ] || tdir=(--target-dir "$FUZZ_TARGET_DIR")
+cargo +nightly fuzz build "${tdir[@]}"
 
 # Per-target options: a dictionary where one helps, and a maximum input
 # length that fits the seeds (the MERL seed is a 51 KB gzip).
@@ -56,7 +59,7 @@ for t in "${targets[@]}"; do
   mkdir -p "$work" "fuzz/artifacts/$t"
   echo "== fuzz $t for ${secs}s"
   # shellcheck disable=SC2046
-  if ! cargo +nightly fuzz run "$t" "$work" "fuzz/corpus/$t" -- \
+  if ! cargo +nightly fuzz run "${tdir[@]}" "$t" "$work" "fuzz/corpus/$t" -- \
     $(opts_for "$t") -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=512 \
     -print_final_stats=1 2>"fuzz/artifacts/$t/log.txt"; then
     failed+=("$t")
