@@ -230,6 +230,32 @@ impl Renderer {
         })
     }
 
+    /// A second renderer of the same scene for another client (the viewer's
+    /// sessions, a Python object per thread): it shares everything
+    /// immutable and expensive — geometry and BVH, shading mesh, visibility,
+    /// BRDF tables, Gaunt tables — through `Arc`s, and starts with its own
+    /// camera, lights and materials (copies of this one's), no primary hits
+    /// and an empty light cache. Changing one never changes the other.
+    #[must_use]
+    pub fn fork(&self) -> Self {
+        Self {
+            scene: self.scene.clone(),
+            desc: self.desc.clone(),
+            scene_path: self.scene_path.clone(),
+            options: self.options.clone(),
+            materials: self.materials.clone(),
+            visibility: self.visibility.clone(),
+            gaunt: self.gaunt.clone(),
+            view: None,
+            cache: LightCache::new(),
+            pool: ScratchPool::new(),
+            radiance: vec![[0.0; 3]; self.scene.shading().len()],
+            shaded: Vec::new(),
+            pixel_image: Image::new(0, 0),
+            table_notes: Vec::new(),
+        }
+    }
+
     /// The scene (geometry, materials, lights, camera).
     #[must_use]
     pub fn scene(&self) -> &Scene {

@@ -204,3 +204,58 @@ fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
     eprintln!("(points, per-vertex MC RMSE): {errors:?}");
     assert!(errors.windows(2).all(|w| w[1].1 < w[0].1), "{errors:?}");
 }
+
+/// A fork shares the precomputed data, renders the same frame bit for bit,
+/// and its own light changes leave the original untouched.
+#[test]
+fn forks_render_alike_and_change_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut a = renderer(dir.path());
+    a.frame(ShMethod::Bspvt, 4).unwrap();
+    let image = bits(&a);
+    let mut b = a.fork();
+    assert!(std::sync::Arc::ptr_eq(a.visibility().unwrap(), b.visibility().unwrap()));
+    let first = b.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(first.light_points, first.visible_points, "a fork starts with an empty light cache");
+    assert_eq!(bits(&b), image);
+    let original = b.scene().lights().to_vec();
+    b.set_lights(moved(&original, 0.3)).unwrap();
+    b.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_ne!(bits(&b), image);
+    a.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&a), image, "the original is unchanged by its fork");
+}
+
+/// Pixel shading: a mode change is a view step (the light cache is kept);
+/// on the blocker scene's Lambertian surfaces it matches vertex shading to
+/// the interpolation of the normal (flat meshes: to f32 rounding), and its
+/// frames are bit-identical for 1 and 2 threads.
+#[test]
+fn pixel_shading_is_a_view_step_and_deterministic() {
+    use polylight_core::render::ShadingMode;
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = renderer(dir.path());
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    let vertex = r.image();
+    r.set_shading_mode(ShadingMode::Pixel);
+    let p = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(p.light_points, 0, "switching to pixel shading reuses the light steps");
+    let pixel = r.image();
+    assert_eq!(pixel.alpha, vertex.alpha);
+    let max = vertex.pixels.iter().flatten().fold(0.0f32, |m, v| m.max(*v));
+    for (i, (a, b)) in pixel.pixels.iter().zip(&vertex.pixels).enumerate() {
+        for c in 0..3 {
+            // Flat Lambertian surfaces: both are the barycentric blend of
+            // the same per-point values (pixel mode in f64, vertex mode
+            // through f32 point radiance).
+            assert!((a[c] - b[c]).abs() <= 1e-5 * max, "pixel {i}: {a:?} vs {b:?}");
+        }
+    }
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let mut f = r.fork();
+    let single = one.install(|| {
+        f.frame(ShMethod::Bspvt, 4).unwrap();
+        bits(&f)
+    });
+    assert_eq!(single, bits(&r));
+}
