@@ -81,14 +81,14 @@ const fn fit(material: &'static str, rho_d: Rgb, rho_s: Rgb, f0: f64, m: f64) ->
 }
 
 impl NganFit {
-    /// The published fit of MERL material `name` ([`PUBLISHED_FITS`]),
+    /// The published fit of MERL material `name` (`PUBLISHED_FITS`),
     /// unchanged.
     #[must_use]
     pub fn published(name: &str) -> Option<Self> {
         PUBLISHED_FITS.iter().find(|f| f.material == name).copied()
     }
 
-    /// The names of [`PUBLISHED_FITS`].
+    /// The names of the built-in published fits.
     #[must_use]
     pub fn published_names() -> Vec<&'static str> {
         PUBLISHED_FITS.iter().map(|f| f.material).collect()
