@@ -1,0 +1,115 @@
+//! Long computations from Python: a progress bar on a terminal, and Ctrl-C.
+//!
+//! [`Bar`] is the CLI's adapter (`polylight` crate, `progress.rs`): an
+//! `indicatif` bar on stderr when stderr is a terminal and progress is
+//! wanted, nothing otherwise. It also carries a cancellation flag that the
+//! engine polls ([`Progress::cancelled`]).
+//!
+//! [`run`] runs a computation on a [`ThreadPool`] with the GIL released. The
+//! calling (Python) thread waits for it and meanwhile checks for Python
+//! signals: on Ctrl-C it raises the flag (the precomputation stops at its
+//! next chunk of points) and re-raises `KeyboardInterrupt` once the
+//! computation has returned.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use polylight_core::progress::Progress;
+use pyo3::prelude::*;
+use rayon::ThreadPool;
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// How often the waiting thread checks for Python signals (Ctrl-C). Short
+/// enough to feel immediate; the computation itself never waits for it.
+pub const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// A progress bar on stderr when it is a terminal (and `show` is on),
+/// otherwise a sink; and a cancellation flag. The bar clears itself when
+/// dropped.
+#[derive(Debug)]
+pub struct Bar {
+    bar: ProgressBar,
+    cancel: AtomicBool,
+}
+
+impl Bar {
+    /// A bar for `total` units of `what` (0: unknown total).
+    #[must_use]
+    pub fn new(what: &str, total: u64, show: bool) -> Self {
+        let bar = if !show || !std::io::stderr().is_terminal() {
+            ProgressBar::hidden()
+        } else {
+            let b = ProgressBar::new(total);
+            if let Ok(s) = ProgressStyle::with_template(&format!(
+                "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta_precise}}]"
+            )) {
+                b.set_style(s);
+            }
+            b
+        };
+        Self { bar, cancel: AtomicBool::new(false) }
+    }
+
+    /// Sets the total once it is known.
+    pub fn set_total(&self, total: u64) {
+        self.bar.set_length(total);
+    }
+
+    /// Asks the computation to stop.
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+impl Progress for Bar {
+    fn inc(&self, n: u64) {
+        self.bar.inc(n);
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for Bar {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Runs `f` on `pool` with the GIL released, and returns its result — or,
+/// if a Python signal handler raised meanwhile (Ctrl-C: `KeyboardInterrupt`),
+/// that exception, after calling `bar.cancel()` and letting `f` return.
+///
+/// # Errors
+/// The exception of a Python signal handler.
+pub fn run<T: Send>(py: Python<'_>, pool: &ThreadPool, bar: &Bar, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let waiter = std::thread::current();
+            let worker = s.spawn(move || {
+                let out = pool.install(f);
+                waiter.unpark();
+                out
+            });
+            let mut interrupt = None;
+            while !worker.is_finished() {
+                std::thread::park_timeout(SIGNAL_POLL);
+                if interrupt.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    bar.cancel();
+                    interrupt = Some(e);
+                }
+            }
+            let out = worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            interrupt.map_or(Ok(out), Err)
+        })
+    })
+}
+
+/// Runs `f` on `pool` with the GIL released (short computations: no signal
+/// checks).
+pub fn run_quick<T: Send>(py: Python<'_>, pool: &ThreadPool, f: impl FnOnce() -> T + Send) -> T {
+    py.detach(|| pool.install(f))
+}

@@ -1,0 +1,598 @@
+//! `polylight.Scene`: a live [`Renderer`] with its own thread pool — the
+//! same calls, in the same order and with the same messages, as
+//! `polylight precompute` and `polylight render` (`crates/polylight-cli`).
+//!
+//! The renderer sits behind a mutex that is locked only after the GIL is
+//! released, so a second Python thread using the same scene waits without
+//! holding the GIL (and never deadlocks with it).
+
+use crate::arrays::{FloatArray, dvec3s, image_array, rows_array, rows3, triple};
+use crate::errors::{Error, plain, value_error, with_context};
+use crate::progress::{self, Bar};
+use numpy::{PyArray1, PyArray3};
+use polylight_core::camera::Camera;
+use polylight_core::film::{FilmSettings, PixelFilter, PrimaryHits};
+use polylight_core::integrator::reference::{
+    ReferenceSettings, Visibility, render_per_pixel, render_per_vertex, strata,
+};
+use polylight_core::integrator::sh::ShMethod;
+use polylight_core::light::PolygonLight;
+use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
+use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
+use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
+use polylight_core::visibility::{CandidateMode, PrecomputeSettings, TreeSettings};
+use polylight_engine::{EngineError, FrameStats as EngineFrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_math::sh::MAX_ORDER;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rayon::ThreadPool;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+/// `polylight render --method`: the reference or an SH method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Method {
+    Reference,
+    Sh(ShMethod),
+}
+
+fn parse_method(s: &str) -> PyResult<Method> {
+    if s == "reference" {
+        return Ok(Method::Reference);
+    }
+    s.parse().map(Method::Sh).map_err(|_| {
+        let names: Vec<&str> = ShMethod::ALL.iter().map(ShMethod::name).collect();
+        value_error(format!("unknown method `{s}` (expected reference, {})", names.join(", ")))
+    })
+}
+
+/// `ValueError` unless `1 ≤ order ≤ MAX_ORDER`.
+pub fn check_order(order: usize) -> PyResult<()> {
+    if (1..=MAX_ORDER).contains(&order) {
+        Ok(())
+    } else {
+        Err(value_error(format!("order must be between 1 and {MAX_ORDER}, got {order}")))
+    }
+}
+
+/// The default cache path of a scene file (`polylight precompute`'s).
+fn default_cache_path(scene: &Path) -> PathBuf {
+    scene.with_extension("bspvt")
+}
+
+/// Timings and counters of one frame (`Scene.frame`).
+#[pyclass(frozen, get_all, module = "polylight")]
+#[derive(Debug, Clone, Copy)]
+pub struct FrameStats {
+    /// Seconds of primary rays (only when the camera or film changed).
+    primary_s: f64,
+    /// Seconds of the light step of the points not yet in the light cache.
+    light_s: f64,
+    /// Seconds of the view step of every visible point.
+    view_s: f64,
+    /// Points the camera sees.
+    visible_points: usize,
+    /// Points whose light step this frame computed.
+    light_points: usize,
+    /// Leaf pieces the light was cut into by this frame's light step.
+    pieces: u32,
+    /// Polygons this frame's light step integrated.
+    integrated: u32,
+    /// Edges of those polygons.
+    edges: u32,
+}
+
+impl From<EngineFrameStats> for FrameStats {
+    fn from(s: EngineFrameStats) -> Self {
+        Self {
+            primary_s: s.primary_s,
+            light_s: s.light_s,
+            view_s: s.view_s,
+            visible_points: s.visible_points,
+            light_points: s.light_points,
+            pieces: s.light.pieces,
+            integrated: s.light.integrated,
+            edges: s.light.edges,
+        }
+    }
+}
+
+#[pymethods]
+impl FrameStats {
+    fn __repr__(&self) -> String {
+        format!(
+            "FrameStats(primary_s={:.6}, light_s={:.6}, view_s={:.6}, visible_points={}, light_points={}, \
+pieces={}, integrated={}, edges={})",
+            self.primary_s,
+            self.light_s,
+            self.view_s,
+            self.visible_points,
+            self.light_points,
+            self.pieces,
+            self.integrated,
+            self.edges
+        )
+    }
+}
+
+/// A scene file opened for rendering: geometry and BVH, materials, lights,
+/// camera, precomputed visibility, BRDF tables and the caches of the live
+/// renderer (`polylight_engine::Renderer`).
+///
+/// Open one with `Scene.load(path)`. Work runs on the scene's own thread
+/// pool with the GIL released; results are bit-identical for any number of
+/// threads.
+#[pyclass(frozen, module = "polylight")]
+#[derive(Debug)]
+pub struct Scene {
+    renderer: Mutex<Renderer>,
+    pool: ThreadPool,
+    path: PathBuf,
+    /// θo bins of the BRDF tables.
+    bins: usize,
+}
+
+impl Scene {
+    fn lock(&self) -> MutexGuard<'_, Renderer> {
+        self.renderer.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Runs `f` on the renderer, on the pool, with the GIL released.
+    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Renderer) -> T + Send) -> T {
+        progress::run_quick(py, &self.pool, || f(&mut self.lock()))
+    }
+}
+
+#[pymethods]
+impl Scene {
+    /// Opens a scene file (strict TOML, `polylight render`'s input): reads
+    /// and validates it, loads the meshes and builds the BVH. Nothing is
+    /// projected or precomputed yet.
+    ///
+    /// `threads`: workers of the scene's pool (0 = all cores). `bins`: θo
+    /// bins of the BRDF SH tables (`--bins`). `cache_dir`: folder of the
+    /// BRDF table caches (default: the scene file's folder).
+    ///
+    /// Raises `FileNotFoundError` for a missing scene file and
+    /// `polylight.Error` with file, line and column for an invalid one.
+    #[staticmethod]
+    #[pyo3(signature = (path, *, threads = 0, bins = 90, cache_dir = None))]
+    fn load(py: Python<'_>, path: PathBuf, threads: usize, bins: usize, cache_dir: Option<PathBuf>) -> PyResult<Self> {
+        let pool = crate::pool(threads)?;
+        let options = RendererOptions { cache_dir, brdf_bins: bins, ..RendererOptions::default() };
+        let renderer = progress::run_quick(py, &pool, || Renderer::open(&path, options))
+            .map_err(|e| with_context(format!("loading scene {}", path.display()), e))?;
+        Ok(Self { renderer: Mutex::new(renderer), pool, path, bins })
+    }
+
+    /// The scene file.
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.path.clone()
+    }
+
+    /// Where `precompute` writes and `render` reads the precomputed
+    /// visibility by default: the scene file with extension `.bspvt`
+    /// (`polylight precompute`'s default).
+    #[getter]
+    fn cache_path(&self) -> PathBuf {
+        default_cache_path(&self.path)
+    }
+
+    /// Worker threads of the scene's pool.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Image width in pixels.
+    #[getter]
+    fn width(&self, py: Python<'_>) -> usize {
+        self.with(py, |r| r.scene().camera().width())
+    }
+
+    /// Image height in pixels.
+    #[getter]
+    fn height(&self, py: Python<'_>) -> usize {
+        self.with(py, |r| r.scene().camera().height())
+    }
+
+    /// Vertices of the input meshes.
+    #[getter]
+    fn num_vertices(&self, py: Python<'_>) -> usize {
+        self.with(py, |r| r.geometry().positions().len())
+    }
+
+    /// Triangles of the input meshes.
+    #[getter]
+    fn num_triangles(&self, py: Python<'_>) -> usize {
+        self.with(py, |r| r.geometry().triangles().len())
+    }
+
+    /// Shading points: the input vertices, plus those a refinement added.
+    /// `radiance()` has one row per shading point.
+    #[getter]
+    fn num_points(&self, py: Python<'_>) -> usize {
+        self.with(py, |r| r.scene().shading().len())
+    }
+
+    /// Whether precomputed visibility is loaded (`precompute`, or the first
+    /// `render` / `frame` of a method that needs it).
+    #[getter]
+    fn has_visibility(&self, py: Python<'_>) -> bool {
+        self.with(py, |r| r.visibility().is_some())
+    }
+
+    /// One line per material saying what it is (stand-ins say so).
+    #[getter]
+    fn material_notes(&self, py: Python<'_>) -> Vec<String> {
+        self.with(py, |r| r.material_notes())
+    }
+
+    /// The lights, as a list of dicts with `vertices` (`(k, 3)` array),
+    /// `radiance` (RGB tuple) and `two_sided`.
+    #[getter]
+    fn lights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let lights: Vec<(Vec<[f64; 3]>, [f64; 3], bool)> = self.with(py, |r| {
+            r.scene()
+                .lights()
+                .iter()
+                .map(|l| (l.vertices().iter().map(|v| v.to_array()).collect(), l.radiance(), l.two_sided()))
+                .collect()
+        });
+        let list = PyList::empty(py);
+        for (vertices, radiance, two_sided) in lights {
+            let d = PyDict::new(py);
+            d.set_item("vertices", rows_array(py, vertices))?;
+            d.set_item("radiance", (radiance[0], radiance[1], radiance[2]))?;
+            d.set_item("two_sided", two_sided)?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    /// Loads the precomputed visibility from `cache` (default
+    /// `cache_path`) if it was made for this scene with these settings, or
+    /// computes it — per-vertex cube maps, BSPVTs, SH visibility up to
+    /// `max(sh_orders)` (for method `"wang"`), and with `refine` the
+    /// refinement of the shading mesh — and writes it there atomically: the
+    /// same file and key as `polylight precompute SCENE`, so either reads
+    /// the other's.
+    ///
+    /// `resolution` (R), `threshold` (τ), `mode` (`"image"` or `"exact"`),
+    /// `supersampling`, `max_vertices` (default twice the input's) and
+    /// `refine_threshold` (sr) are `polylight precompute`'s options. A
+    /// progress bar on a terminal when `progress`; Ctrl-C stops it
+    /// (`KeyboardInterrupt`, nothing written).
+    ///
+    /// Returns a dict: `cached` (the file was used), `seconds` (of the
+    /// computation, 0 when cached), `replaced` (why an existing file was
+    /// not used, or None), `points` (shading points) and `cache` (the file).
+    #[pyo3(signature = (
+        resolution = DEFAULT_RESOLUTION,
+        threshold = TreeSettings::default().threshold,
+        sh_orders = Vec::new(),
+        refine = false,
+        progress = true,
+        *,
+        mode = "image",
+        supersampling = 1,
+        max_vertices = None,
+        refine_threshold = DEFAULT_THRESHOLD,
+        cache = None,
+    ))]
+    fn precompute<'py>(
+        &self,
+        py: Python<'py>,
+        resolution: usize,
+        threshold: f64,
+        sh_orders: Vec<usize>,
+        refine: bool,
+        progress: bool,
+        mode: &str,
+        supersampling: usize,
+        max_vertices: Option<usize>,
+        refine_threshold: f64,
+        cache: Option<PathBuf>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if let Some(o) = sh_orders.iter().find(|o| !(1..=MAX_SH_VISIBILITY_ORDER).contains(o)) {
+            return Err(value_error(format!(
+                "sh_orders: every order must be between 1 and {MAX_SH_VISIBILITY_ORDER}, got {o}"
+            )));
+        }
+        let mode: CandidateMode = mode.parse().map_err(|e| value_error(format!("mode: {e}")))?;
+        if !(refine_threshold.is_finite() && refine_threshold >= 0.0) {
+            return Err(value_error(format!("refine_threshold must be a finite number ≥ 0, got {refine_threshold}")));
+        }
+        let settings = PrecomputeSettings {
+            resolution,
+            supersampling,
+            tree: TreeSettings { threshold, ..TreeSettings::default() },
+            mode,
+            sh_order: sh_orders.iter().copied().max().unwrap_or(0),
+        };
+        let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
+        let nv = self.with(py, |r| r.geometry().positions().len());
+        let refine = refine.then(|| RefineSettings {
+            max_points: max_vertices.unwrap_or(2 * nv),
+            threshold: refine_threshold,
+            ..RefineSettings::with_budget(0)
+        });
+        let bar = Bar::new("vertices", nv as u64, progress);
+        let (outcome, points) = progress::run(py, &self.pool, &bar, || {
+            let mut r = self.lock();
+            let outcome = r.ensure_visibility(&path, &settings, refine, &bar)?;
+            Ok::<_, EngineError>((outcome, r.scene().shading().len()))
+        })?
+        .map_err(|e| with_context("precomputing visibility", e))?;
+        drop(bar);
+        let d = PyDict::new(py);
+        let (cached, seconds, replaced) = match outcome {
+            VisibilityOutcome::Cached => (true, 0.0, None),
+            VisibilityOutcome::Computed { seconds, replaced } => (false, seconds, replaced),
+        };
+        d.set_item("cached", cached)?;
+        d.set_item("seconds", seconds)?;
+        d.set_item("replaced", replaced)?;
+        d.set_item("points", points)?;
+        d.set_item("cache", path)?;
+        Ok(d)
+    }
+
+    /// Renders an image as `polylight render SCENE --method METHOD` does
+    /// and returns it as an `(height, width, 4)` `float32` array: linear
+    /// RGB and alpha (the filter-weighted coverage), row 0 at the top —
+    /// the pixels of the CLI's EXR.
+    ///
+    /// * `method="reference"`: the Monte Carlo ground truth with `spp`
+    ///   samples per pixel (a perfect square), `seed`, shadow rays to
+    ///   `visibility` (`"infinity"` or `"light"`), and with `per_vertex`
+    ///   shaded at the vertices and interpolated.
+    /// * `"bspvt"`, `"wang"`, `"unshadowed"`: the SH methods at `order`
+    ///   (bands 0 … order−1) through one frame (`frame`, then `image`).
+    ///   `bspvt` and `wang` need precomputed visibility: the one loaded by
+    ///   `precompute`, else the file `cache` (default `cache_path`).
+    ///
+    /// `pixel_filter` (`"box"`, `"gaussian"` or `"point"`) and
+    /// `pixel_samples` (a perfect square; default 4, 1 with `"point"`) set
+    /// the film. A progress bar on a terminal when `progress`.
+    #[pyo3(signature = (
+        method,
+        order = 4,
+        spp = 1024,
+        pixel_filter = "box",
+        pixel_samples = None,
+        *,
+        seed = 0,
+        visibility = "infinity",
+        per_vertex = false,
+        cache = None,
+        progress = true,
+    ))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        method: &str,
+        order: usize,
+        spp: u32,
+        pixel_filter: &str,
+        pixel_samples: Option<u32>,
+        seed: u64,
+        visibility: &str,
+        per_vertex: bool,
+        cache: Option<PathBuf>,
+        progress: bool,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let method = parse_method(method)?;
+        let filter: PixelFilter = pixel_filter.parse().map_err(|e| value_error(format!("pixel_filter: {e}")))?;
+        let default_samples = if filter == PixelFilter::Point { 1 } else { 4 };
+        let film = FilmSettings { filter, samples: pixel_samples.unwrap_or(default_samples), seed: 0 };
+        film.strata().map_err(|e| value_error(format!("pixel_samples: {e}")))?;
+        match method {
+            Method::Reference => {
+                strata(spp).map_err(|e| value_error(format!("spp: {e}")))?;
+                let visibility: Visibility = visibility.parse().map_err(|e| value_error(format!("visibility: {e}")))?;
+                let settings = ReferenceSettings { spp, seed, visibility };
+                self.render_reference(py, film, &settings, per_vertex, progress)
+            }
+            Method::Sh(m) => {
+                check_order(order)?;
+                self.load_visibility_for(py, m, cache)?;
+                let bins_total =
+                    self.with(py, |r| r.set_film(film).map(|()| (self.bins * r.scene().materials().len()) as u64));
+                let bins_total = bins_total.map_err(plain)?;
+                let bar = Bar::new("BRDF projection", bins_total, progress);
+                progress::run(py, &self.pool, &bar, || self.lock().ensure_brdf_tables(order, &bar))?.map_err(plain)?;
+                drop(bar);
+                self.frame_inner(py, m, order)?;
+                self.image(py)
+            }
+        }
+    }
+
+    /// Renders a frame of SH method `method` (`"bspvt"`, `"wang"` or
+    /// `"unshadowed"`) at `order` with the current lights, camera and film:
+    /// primary hits (if the camera or film changed), BRDF tables (if
+    /// missing), the light step of the visible points not in the light
+    /// cache (all of them after a light move; none after a radiance-only
+    /// change or a camera move that reveals nothing new), and the view step
+    /// of every visible point. Read the result with `image()` or
+    /// `radiance()`.
+    ///
+    /// `bspvt` and `wang` need precomputed visibility (`precompute`, or the
+    /// file at `cache_path`, loaded on first use). Returns the frame's
+    /// timings and counters.
+    #[pyo3(signature = (method, order = 4))]
+    fn frame(&self, py: Python<'_>, method: &str, order: usize) -> PyResult<FrameStats> {
+        let Method::Sh(m) = parse_method(method)? else {
+            return Err(value_error(
+                "frame() runs the SH methods (bspvt, wang, unshadowed); use render(\"reference\") for the reference",
+            ));
+        };
+        check_order(order)?;
+        self.load_visibility_for(py, m, None)?;
+        self.frame_inner(py, m, order)
+    }
+
+    /// The image of the last frame as an `(height, width, 4)` `float32`
+    /// array (linear RGB and alpha): the per-point radiance interpolated
+    /// over the triangles each pixel's samples hit.
+    ///
+    /// Raises `polylight.Error` when no frame was rendered since the camera
+    /// or film changed.
+    fn image<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let img = self.with(py, |r| r.primary_hits().is_some().then(|| r.image()));
+        let img = img.ok_or_else(|| {
+            Error::new_err("no frame since the camera or film changed: call frame() (or render()) first")
+        })?;
+        Ok(image_array(py, &img))
+    }
+
+    /// The radiance towards the eye of every shading point in the last
+    /// frame, `(num_points, 3)` `float32` (rows of points the camera does
+    /// not see are stale).
+    fn radiance<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f32>> {
+        let rows = self.with(py, |r| r.radiance().to_vec());
+        rows_array(py, rows)
+    }
+
+    /// The shading points the current camera sees, in increasing order
+    /// (`uint32`); traces the primary hits if needed.
+    fn visible_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u32>>> {
+        let v = self.with(py, |r| r.visible_points().map(<[u32]>::to_vec)).map_err(plain)?;
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// Replaces light `index` by the planar convex polygon `vertices`
+    /// (`(k, 3)`, in order; one-sided lights emit towards
+    /// `(v1 − v0) × (v2 − v0)`) with constant RGB `radiance`. A change of
+    /// polygon recomputes the light step at the next frame; a change of
+    /// radiance only the view step.
+    #[pyo3(signature = (index, vertices, radiance, two_sided = false))]
+    fn set_light(
+        &self,
+        py: Python<'_>,
+        index: usize,
+        vertices: FloatArray<'_>,
+        radiance: FloatArray<'_>,
+        two_sided: bool,
+    ) -> PyResult<()> {
+        let vertices = dvec3s(&rows3("vertices", &vertices)?);
+        let radiance = triple("radiance", &radiance)?;
+        let light =
+            PolygonLight::new(vertices, radiance, two_sided).map_err(|e| value_error(format!("light {index}: {e}")))?;
+        self.with(py, |r| {
+            let mut lights = r.scene().lights().to_vec();
+            let count = lights.len();
+            let slot = lights
+                .get_mut(index)
+                .ok_or_else(|| value_error(format!("light index {index} is out of range ({count} lights)")))?;
+            *slot = light;
+            r.set_lights(lights).map_err(plain)
+        })
+    }
+
+    /// Replaces the camera: at `eye`, looking at `target`, `up` roughly
+    /// upwards, vertical field of view `fov_y` degrees, and `width` ×
+    /// `height` pixels (default: the current size). The next frame traces
+    /// new primary hits and runs the light step only of newly seen points.
+    #[pyo3(signature = (eye, target, up, fov_y, width = None, height = None))]
+    fn set_camera(
+        &self,
+        py: Python<'_>,
+        eye: FloatArray<'_>,
+        target: FloatArray<'_>,
+        up: FloatArray<'_>,
+        fov_y: f64,
+        width: Option<usize>,
+        height: Option<usize>,
+    ) -> PyResult<()> {
+        let [eye, target, up] = [("eye", eye), ("target", target), ("up", up)]
+            .map(|(name, a)| triple(name, &a).map(glam::DVec3::from_array));
+        let (eye, target, up) = (eye?, target?, up?);
+        self.with(py, |r| {
+            let c = r.scene().camera();
+            let (w, h) = (width.unwrap_or(c.width()), height.unwrap_or(c.height()));
+            let camera =
+                Camera::look_at(eye, target, up, fov_y, w, h).map_err(|e| value_error(format!("camera: {e}")))?;
+            r.set_camera(camera);
+            Ok(())
+        })
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let (np, w, h) =
+            self.with(py, |r| (r.scene().shading().len(), r.scene().camera().width(), r.scene().camera().height()));
+        format!("<polylight.Scene {} ({np} points, {w}×{h}, {} threads)>", self.path.display(), self.threads())
+    }
+}
+
+impl Scene {
+    /// Loads precomputed visibility for `method` if it needs it: from
+    /// `cache` if given, else from the default file unless already loaded —
+    /// with `polylight render`'s message when that fails.
+    fn load_visibility_for(&self, py: Python<'_>, method: ShMethod, cache: Option<PathBuf>) -> PyResult<()> {
+        if method == ShMethod::Unshadowed {
+            return Ok(());
+        }
+        let scene = &self.path;
+        self.with(py, |r| {
+            if cache.is_none() && r.visibility().is_some() {
+                return Ok(());
+            }
+            let path = cache.unwrap_or_else(|| default_cache_path(scene));
+            r.load_visibility(&path, None).map(|_| ()).map_err(|e| {
+                with_context(
+                    format!(
+                        "loading precomputed visibility {} (rerun `polylight precompute {}`)",
+                        path.display(),
+                        scene.display()
+                    ),
+                    e,
+                )
+            })
+        })
+    }
+
+    fn frame_inner(&self, py: Python<'_>, method: ShMethod, order: usize) -> PyResult<FrameStats> {
+        let stats = self.with(py, |r| {
+            let stats = r.frame(method, order);
+            r.take_table_notes();
+            stats
+        });
+        Ok(stats.map_err(plain)?.into())
+    }
+
+    fn render_reference<'py>(
+        &self,
+        py: Python<'py>,
+        film: FilmSettings,
+        settings: &ReferenceSettings,
+        per_vertex: bool,
+        progress: bool,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let total = self.with(py, |r| {
+            r.set_film(film)?;
+            let c = r.scene().camera();
+            Ok::<_, EngineError>((c.width() * c.height()) as u64)
+        });
+        let total = total.map_err(plain)?;
+        let bar =
+            Bar::new(if per_vertex { "vertices" } else { "pixels" }, if per_vertex { 0 } else { total }, progress);
+        let image = progress::run(py, &self.pool, &bar, || {
+            let r = self.lock();
+            let scene = r.scene();
+            if per_vertex {
+                let hits = PrimaryHits::trace(scene, r.film())?;
+                let sm = scene.shading();
+                bar.set_total(hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count() as u64);
+                Ok::<_, EngineError>(render_per_vertex(scene, &hits, settings, &bar)?.image.image)
+            } else {
+                Ok(render_per_pixel(scene, settings, r.film(), &bar)?.image)
+            }
+        })?
+        .map_err(plain)?;
+        drop(bar);
+        Ok(image_array(py, &image))
+    }
+}
