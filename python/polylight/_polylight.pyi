@@ -6,7 +6,7 @@ are new numpy arrays.
 
 import os
 import pathlib
-from typing import Literal, Optional, Sequence, TypedDict, Union
+from typing import Literal, Optional, Sequence, TypedDict, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +15,8 @@ _Path = Union[str, "os.PathLike[str]"]
 _Floats = npt.ArrayLike
 _Method = Literal["reference", "bspvt", "wang", "unshadowed"]
 _ShMethod = Literal["bspvt", "wang", "unshadowed"]
+
+__all__ = ["Brdf", "Error", "FrameStats", "MAX_ORDER", "Scene", "__version__", "_read_exr", "sh_polygon"]
 
 MAX_ORDER: int
 """Highest supported SH order (bands 0 … MAX_ORDER − 1)."""
@@ -39,6 +41,7 @@ def sh_polygon(vertices: _Floats, order: int) -> npt.NDArray[np.float64]:
 def _read_exr(path: _Path) -> npt.NDArray[np.float32]:
     """Reads a polylight OpenEXR as ``(height, width, 4)`` float32 (RGB + alpha)."""
 
+@final
 class Brdf:
     """An isotropic BRDF: a measured MERL table or an analytic model.
 
@@ -83,6 +86,7 @@ class Brdf:
     def describe(self) -> str:
         """What the BRDF is (model and parameters, or the MERL file)."""
 
+@final
 class FrameStats:
     """Timings (seconds) and counters of one frame (``Scene.frame``)."""
 
@@ -103,7 +107,7 @@ class FrameStats:
     @property
     def edges(self) -> int: ...
 
-class PrecomputeResult(TypedDict):
+class _PrecomputeResult(TypedDict):
     """What ``Scene.precompute`` did (not a runtime class)."""
 
     cached: bool
@@ -112,13 +116,14 @@ class PrecomputeResult(TypedDict):
     points: int
     cache: pathlib.Path
 
-class LightInfo(TypedDict):
+class _LightInfo(TypedDict):
     """One entry of ``Scene.lights`` (not a runtime class)."""
 
     vertices: npt.NDArray[np.float64]
     radiance: tuple[float, float, float]
     two_sided: bool
 
+@final
 class Scene:
     """A scene file opened for rendering (the engine's live ``Renderer``).
     Work runs on the scene's own thread pool with the GIL released;
@@ -150,7 +155,7 @@ class Scene:
     @property
     def material_notes(self) -> list[str]: ...
     @property
-    def lights(self) -> list[LightInfo]: ...
+    def lights(self) -> list[_LightInfo]: ...
     def precompute(
         self,
         resolution: int = 16,
@@ -164,7 +169,7 @@ class Scene:
         max_vertices: Optional[int] = None,
         refine_threshold: float = 0.06,
         cache: Optional[_Path] = None,
-    ) -> PrecomputeResult:
+    ) -> _PrecomputeResult:
         """Loads the precomputed visibility from ``cache`` (default
         ``cache_path``) when it matches, else computes and writes it (the
         file and key of ``polylight precompute``)."""

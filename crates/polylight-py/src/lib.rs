@@ -6,15 +6,15 @@
 //! `polylight-engine`, like the CLI: it converts arguments, calls the
 //! engine, and converts results and errors (`ARCHITECTURE.md` § Layers).
 //!
-//! * [`scene::Scene`] — a live `Renderer` with its own rayon pool:
+//! * `Scene` (`scene.rs`) — a live `Renderer` with its own rayon pool:
 //!   `precompute`, `render`, `frame` / `image` / `radiance`, `set_light`,
 //!   `set_camera`.
-//! * [`brdf::Brdf`] — MERL files and built-in models: `eval`, `project`.
+//! * `Brdf` (`brdf.rs`) — MERL files and built-in models: `eval`, `project`.
 //! * `sh_polygon` — `∫_P Y_k` over a spherical polygon (`polylight sh polygon`).
 //!
 //! Computations release the GIL; arrays are read in place when contiguous
 //! and results are handed to numpy without copies; errors keep the CLI's
-//! messages ([`errors`]). Everything is behind the feature `python`, so the
+//! messages (`errors.rs`). Everything is behind the feature `python`, so the
 //! workspace builds without Python.
 #![cfg(feature = "python")]
 

@@ -268,6 +268,8 @@ impl Scene {
     /// Returns a dict: `cached` (the file was used), `seconds` (of the
     /// computation, 0 when cached), `replaced` (why an existing file was
     /// not used, or None), `points` (shading points) and `cache` (the file).
+    #[pyo3(text_signature = "(self, resolution=16, threshold=0.001, sh_orders=(), refine=False, progress=True, *, \
+mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=None)")]
     #[pyo3(signature = (
         resolution = DEFAULT_RESOLUTION,
         threshold = TreeSettings::default().threshold,
@@ -347,7 +349,8 @@ impl Scene {
     /// * `method="reference"`: the Monte Carlo ground truth with `spp`
     ///   samples per pixel (a perfect square), `seed`, shadow rays to
     ///   `visibility` (`"infinity"` or `"light"`), and with `per_vertex`
-    ///   shaded at the vertices and interpolated.
+    ///   shaded at the shading points and interpolated (the points of the
+    ///   loaded visibility's shading mesh, or of `cache` if given).
     /// * `"bspvt"`, `"wang"`, `"unshadowed"`: the SH methods at `order`
     ///   (bands 0 … order−1) through one frame (`frame`, then `image`).
     ///   `bspvt` and `wang` need precomputed visibility: the one loaded by
@@ -393,17 +396,27 @@ impl Scene {
                 strata(spp).map_err(|e| value_error(format!("spp: {e}")))?;
                 let visibility: Visibility = visibility.parse().map_err(|e| value_error(format!("visibility: {e}")))?;
                 let settings = ReferenceSettings { spp, seed, visibility };
+                if let (true, Some(cache)) = (per_vertex, &cache) {
+                    // As `polylight render --per-vertex --cache`: shade that cache's shading mesh.
+                    self.with(py, |r| r.load_visibility(cache, None).map(|_| ()))
+                        .map_err(|e| with_context(format!("loading the shading mesh of {}", cache.display()), e))?;
+                }
                 self.render_reference(py, film, &settings, per_vertex, progress)
             }
             Method::Sh(m) => {
                 check_order(order)?;
                 self.load_visibility_for(py, m, cache)?;
-                let bins_total =
-                    self.with(py, |r| r.set_film(film).map(|()| (self.bins * r.scene().materials().len()) as u64));
-                let bins_total = bins_total.map_err(plain)?;
-                let bar = Bar::new("BRDF projection", bins_total, progress);
-                progress::run(py, &self.pool, &bar, || self.lock().ensure_brdf_tables(order, &bar))?.map_err(plain)?;
-                drop(bar);
+                let missing = self.with(py, |r| {
+                    r.set_film(film)?;
+                    let loaded = r.brdf_tables().is_some_and(|t| t.iter().all(|t| t.order() >= order));
+                    Ok::<_, EngineError>((!loaded).then(|| (self.bins * r.scene().materials().len()) as u64))
+                });
+                if let Some(bins_total) = missing.map_err(plain)? {
+                    // Projected (or read from their cache files) once per order.
+                    let bar = Bar::new("BRDF projection", bins_total, progress);
+                    progress::run(py, &self.pool, &bar, || self.lock().ensure_brdf_tables(order, &bar))?
+                        .map_err(plain)?;
+                }
                 self.frame_inner(py, m, order)?;
                 self.image(py)
             }
