@@ -143,3 +143,26 @@ def test_keyboard_interrupt_stops_precomputation(tmp_path):
     # The scene still works.
     s.precompute(resolution=8, progress=False)
     assert s.render("bspvt", progress=False)[..., :3].max() > 0
+
+
+def test_one_scene_from_several_python_threads(precomputed):
+    s = polylight.Scene.load(precomputed)
+    want = s.render("bspvt", progress=False)
+    results, errors = [], []
+
+    def work():
+        try:
+            for _ in range(20):
+                results.append(s.render("bspvt", progress=False))
+                s.frame("bspvt")
+        except Exception as e:  # noqa: BLE001 — reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not errors and len(results) == 80
+    for r in results:
+        np.testing.assert_array_equal(r, want)
