@@ -21,6 +21,13 @@ FORMULA_RTOL = 1e-12
 MERL_RTOL = 1e-12
 MERL_MIN_COS = 0.2
 
+# The CLI's θo in degrees is (t + ½)·(π/2)/bins converted; ours (t + ½)·90/bins.
+DEGREES_RTOL = 1e-14
+
+# ∫ (ρ/π) cos θ Y_00 over the hemisphere by the θ-Gauss–Legendre × φ-midpoint
+# rule: exact but for rounding.
+QUADRATURE_RTOL = 1e-12
+
 # Normalising the inputs moves a direction by an ulp; a sharp GGX lobe turns
 # that into a few ulps of f_r.
 NORMALISE_RTOL = 1e-13
@@ -65,7 +72,7 @@ def test_fruitwood_projection_matches_cli(cli_json):
     got = polylight.Brdf.builtin("fruitwood").project(4, **SMALL)
     assert got.shape == (9, 10, 3) and got.dtype == np.float64
     np.testing.assert_array_equal(got, want)
-    np.testing.assert_allclose(theta, (np.arange(9) + 0.5) * 90.0 / 9, rtol=1e-15)
+    np.testing.assert_allclose(theta, (np.arange(9) + 0.5) * 90.0 / 9, rtol=DEGREES_RTOL)
 
 
 def test_merl_projection_matches_cli(cli_json, lambert_merl):
@@ -80,9 +87,10 @@ def test_projection_is_the_same_for_any_thread_count():
 
 
 def test_lambert_projection_band_zero_is_the_albedo_times_y00():
-    # ∫ (ρ/π) cos θ Y_00 dω = ρ/(2√π) at every view bin; the quadrature is exact to rounding.
+    # ∫ (ρ/π) cos θ Y_00 dω = ρ/(2√π) at every view bin.
     got = polylight.Brdf.builtin("lambert", albedo=(0.2, 0.5, 1.0)).project(2, **SMALL)
-    np.testing.assert_allclose(got[:, 0, :], np.tile([0.2, 0.5, 1.0], (9, 1)) / (2 * math.sqrt(math.pi)), rtol=1e-12)
+    np.testing.assert_allclose(got[:, 0, :], np.tile([0.2, 0.5, 1.0], (9, 1)) / (2 * math.sqrt(math.pi)),
+                               rtol=QUADRATURE_RTOL)
 
 
 def test_lambert_eval():

@@ -22,6 +22,10 @@ def cli_render(cli, scene, tmp_path, *args):
     return polylight._read_exr(out)
 
 
+# Gaussian-filtered alpha can exceed 1 by an ulp of float32 (see as_read_back).
+ALPHA_SLACK = 1e-6
+
+
 def as_read_back(img):
     """`img` as polylight's EXR reader returns it: alpha clamped to [0, 1].
     (Gaussian-filtered alpha can exceed 1 by an ulp — the filter weights'
@@ -63,7 +67,7 @@ def test_sh_methods_match_cli(cli, blocker_precomputed, tmp_path, method, order,
         kwargs["pixel_samples"] = int(film[3])
     got = polylight.Scene.load(blocker_precomputed).render(method, order, progress=False, **kwargs)
     assert got.shape == (48, 64, 4) and got.dtype == np.float32
-    assert got[..., 3].max() == pytest.approx(1.0, abs=1e-6) and got[..., :3].max() > 0.1  # not empty
+    assert got[..., 3].max() == pytest.approx(1.0, abs=ALPHA_SLACK) and got[..., :3].max() > 0.1  # not empty
     np.testing.assert_array_equal(as_read_back(got), want)
 
 
@@ -182,7 +186,8 @@ def test_frame_is_incremental_and_image_equals_render(blocker_precomputed):
     light = s.lights[0]
     s.set_light(0, light["vertices"], [1.0, 1.0, 1.0])
     assert s.frame("bspvt", 4).light_points == 0
-    np.testing.assert_allclose(s.image()[..., :3], img[..., :3] / 4.0, rtol=1e-6)
+    # Radiance 4 → 1: a power-of-two scale commutes with every rounding, so exactly a quarter.
+    np.testing.assert_array_equal(s.image()[..., :3], img[..., :3] / 4.0)
     s.set_light(0, light["vertices"] + [0.1, 0.0, 0.0], [1.0, 1.0, 1.0])
     assert s.frame("bspvt", 4).light_points == first.visible_points
     # Radiance per shading point; zero where unseen.

@@ -19,6 +19,10 @@ POLYGONS = {
 }
 
 
+# Band 0 of the octant against 4π/8 · Y_00: the zonal recurrence is exact but for rounding.
+SOLID_ANGLE_RTOL = 1e-14
+
+
 def cli_sh_polygon(cli, vertices, order):
     text = " ".join(",".join(repr(float(c)) for c in v) for v in vertices)
     out = cli("sh", "polygon", "--order", order, "--vertices", text).stdout
@@ -37,7 +41,7 @@ def test_matches_cli_bit_for_bit(cli, name, order):
 def test_band_zero_is_the_solid_angle_times_y00():
     # The octant covers 4π/8 sr; Y_00 = 1/(2√π).
     got = polylight.sh_polygon(POLYGONS["octant"], 1)
-    assert got[0] == pytest.approx(0.5 * math.pi / (2.0 * math.sqrt(math.pi)), rel=1e-14)
+    assert got[0] == pytest.approx(0.5 * math.pi / (2.0 * math.sqrt(math.pi)), rel=SOLID_ANGLE_RTOL)
 
 
 def test_accepts_lists_ints_float32_and_strided_views():

@@ -53,9 +53,7 @@ fn pool(threads: usize) -> PyResult<rayon::ThreadPool> {
 #[pyfunction]
 #[pyo3(signature = (vertices, order))]
 fn sh_polygon<'py>(py: Python<'py>, vertices: FloatArray<'py>, order: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    if !(1..=MAX_ORDER).contains(&order) {
-        return Err(value_error(format!("order must be between 1 and {MAX_ORDER}, got {order}")));
-    }
+    scene::check_order(order)?;
     let rows = rows3("vertices", &vertices)?;
     if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.iter().any(|x| !x.is_finite())) {
         return Err(value_error(format!("vertex {} ({r:?}): coordinates must be finite", i + 1)));
