@@ -6,7 +6,10 @@
 #
 # Rust: the whole workspace (unit, integration and doc tests). Tests that need
 # the data in ../shared/data print a notice and skip when it is absent.
+# Python: the bindings' tests (scripts/test_python.sh: a cached virtualenv with
+# pinned packages, `pip install .`, pytest python/tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 echo "== Rust: cargo test --workspace"
 cargo test --workspace --locked
+scripts/test_python.sh
