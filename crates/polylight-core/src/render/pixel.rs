@@ -220,3 +220,6 @@ pub fn pixel_view_step(
         p => Err(RenderError::NotCached(p)),
     }
 }
+
+#[cfg(test)]
+mod tests;

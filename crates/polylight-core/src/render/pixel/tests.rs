@@ -1,0 +1,171 @@
+//! Per-pixel shading against independent computations: direct shading in
+//! the sample's own view-aligned frame (flat triangles), vertex-mode shading
+//! at the corners, and barycentric interpolation of vertex radiance on a
+//! Lambertian (zonal) BRDF.
+
+use super::*;
+use crate::integrator::sh::{shade_view, view_angles};
+use polylight_math::rng::Pcg32;
+use polylight_math::sh::{index, legendre_index};
+use polylight_math::shint::integrate_sh;
+use polylight_math::sphere::SphericalPolygon;
+
+/// Per-pixel shading on a flat triangle against direct evaluation in the
+/// sample's frame: both are exact up to rounding of O(n²) terms of size
+/// ~1, so a few hundred ulps at n = 12.
+const DIRECT_TOLERANCE: f64 = 1e-9;
+
+/// The same sums in two orders (blend-first vs per corner): rounding only.
+const REORDER_TOLERANCE: f64 = 1e-12;
+
+const ORDER: usize = 12;
+
+fn light() -> Vec<DVec3> {
+    vec![DVec3::new(-0.7, 1.1, -0.5), DVec3::new(-0.6, 1.0, 0.8), DVec3::new(0.9, 1.3, 0.6), DVec3::new(0.8, 1.2, -0.7)]
+}
+
+/// The light's SH vector seen from `x` in `frame` (horizon-clipped).
+fn light_sh(x: DVec3, frame: &Frame) -> Vec<f64> {
+    let local: Vec<DVec3> = light().iter().map(|p| frame.to_local(*p - x)).collect();
+    let p = SphericalPolygon::from_clipped(&local).unwrap().clip_to_horizon().unwrap();
+    integrate_sh(&p, ORDER)
+}
+
+/// Random `m ≥ 0` BRDF-like coefficients (triangular layout).
+fn random_brdf(rng: &mut Pcg32) -> Vec<[f64; 3]> {
+    (0..ORDER * (ORDER + 1) / 2).map(|_| [rng.next_f64(), rng.next_f64() - 0.5, rng.next_f64()]).collect()
+}
+
+/// A random point of the triangle (barycentrics `b1, b2`).
+fn random_barycentric(rng: &mut Pcg32) -> [f64; 2] {
+    let (u, v) = (rng.next_f64(), rng.next_f64());
+    if u + v > 1.0 { [1.0 - u, 1.0 - v] } else { [u, v] }
+}
+
+fn corners<'a>(view: &SampleView, s: [&'a [f64]; 3]) -> [ViewCorner<'a>; 3] {
+    std::array::from_fn(|i| ViewCorner { weight: view.weights[i], azimuth: view.azimuths[i], s: s[i] })
+}
+
+/// A flat triangle whose corners carry one light vector (that of the
+/// sample's point, in the common frame of the shared normal): the per-pixel
+/// view step equals shading the light integrated directly in the sample's
+/// view-aligned frame — the frame the BRDF table is defined in — with the
+/// coefficients at the sample's θo.
+#[test]
+fn flat_triangle_equals_direct_shading_in_the_sample_frame() {
+    let mut rng = Pcg32::new(31, 7);
+    let n = DVec3::new(0.15, 1.0, -0.2).normalize();
+    let frame = Frame::from_normal(n);
+    // A triangle in the plane through the origin with normal n.
+    let positions = [
+        frame.to_world(DVec3::new(-0.4, -0.3, 0.0)),
+        frame.to_world(DVec3::new(0.5, -0.2, 0.0)),
+        frame.to_world(DVec3::new(0.0, 0.45, 0.0)),
+    ];
+    let normals = [n; 3];
+    for _ in 0..40 {
+        let b = random_barycentric(&mut rng);
+        let eye = DVec3::new(4.0 * rng.next_f64() - 2.0, 0.5 + 2.0 * rng.next_f64(), 4.0 * rng.next_f64() - 2.0);
+        let view = sample_view(&positions, &normals, [0, 1, 2], b, eye).expect("the eye is above the plane");
+        let x = view.weights.iter().zip(&positions).map(|(w, p)| *w * *p).sum::<DVec3>();
+        let s = light_sh(x, &frame);
+        let (fa, fb, u) = (random_brdf(&mut rng), random_brdf(&mut rng), rng.next_f64());
+        let got = shade_view_corners(ORDER, &corners(&view, [&s, &s, &s]), &fa, &fb, u);
+        // Direct: the light in the sample's view-aligned frame, BRDF unrotated.
+        let wo = (eye - x).normalize();
+        let va = Frame::view_aligned(n, wo);
+        assert!((va.to_local(wo).z.acos() - view.theta_o).abs() < 1e-12);
+        let ell = light_sh(x, &va);
+        let mut want = [0.0; 3];
+        for l in 0..ORDER {
+            for m in 0..=l {
+                let k = index(l, m as i32);
+                let t = legendre_index(l, m);
+                for c in 0..3 {
+                    want[c] += ((1.0 - u) * fa[t][c] + u * fb[t][c]) * ell[k];
+                }
+            }
+        }
+        for c in 0..3 {
+            assert!((got[c] - want[c]).abs() < DIRECT_TOLERANCE, "b {b:?}: {got:?} vs {want:?}");
+        }
+    }
+}
+
+/// Corners with three different normals, a sample at a corner: exactly the
+/// vertex-mode shading of that corner (its own light vector, θo and φo in
+/// its fixed frame).
+#[test]
+fn a_sample_at_a_corner_is_shaded_as_that_vertex() {
+    let mut rng = Pcg32::new(5, 11);
+    let positions = [DVec3::new(-0.4, 0.0, -0.3), DVec3::new(0.5, 0.1, -0.2), DVec3::new(0.0, -0.05, 0.45)];
+    let normals = [
+        DVec3::new(0.2, 1.0, 0.1).normalize(),
+        DVec3::new(-0.3, 1.0, 0.0).normalize(),
+        DVec3::new(0.0, 1.0, 0.35).normalize(),
+    ];
+    let s: Vec<Vec<f64>> = (0..3).map(|i| light_sh(positions[i], &Frame::from_normal(normals[i]))).collect();
+    for _ in 0..20 {
+        let eye = DVec3::new(4.0 * rng.next_f64() - 2.0, 0.5 + 2.0 * rng.next_f64(), 4.0 * rng.next_f64() - 2.0);
+        let (fa, fb, u) = (random_brdf(&mut rng), random_brdf(&mut rng), rng.next_f64());
+        for (i, b) in [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]].into_iter().enumerate() {
+            let view = sample_view(&positions, &normals, [0, 1, 2], b, eye).expect("visible");
+            let got = shade_view_corners(ORDER, &corners(&view, [&s[0], &s[1], &s[2]]), &fa, &fb, u);
+            let wo = (eye - positions[i]).normalize();
+            let (theta_o, phi_o) = view_angles(&Frame::from_normal(normals[i]), wo);
+            assert!((theta_o - view.theta_o).abs() < REORDER_TOLERANCE);
+            let want = shade_view(ORDER, &s[i], &fa, &fb, u, phi_o);
+            for c in 0..3 {
+                assert!((got[c] - want[c]).abs() < REORDER_TOLERANCE, "corner {i}: {got:?} vs {want:?}");
+            }
+        }
+    }
+}
+
+/// A Lambertian BRDF has only `m = 0` coefficients, the same at every θo:
+/// the z-rotations and the view angle drop out, and per-pixel shading is
+/// the barycentric interpolation of the vertex radiances, whatever the
+/// corners' normals (the bound the interpolated normal adds is zero, as
+/// long as it faces the eye).
+#[test]
+fn lambertian_pixel_shading_interpolates_the_vertex_radiance() {
+    let mut rng = Pcg32::new(17, 2);
+    let positions = [DVec3::new(-0.4, 0.0, -0.3), DVec3::new(0.5, 0.1, -0.2), DVec3::new(0.0, -0.05, 0.45)];
+    let normals = [
+        DVec3::new(0.3, 1.0, 0.1).normalize(),
+        DVec3::new(-0.3, 1.0, -0.2).normalize(),
+        DVec3::new(0.0, 1.0, 0.4).normalize(),
+    ];
+    let s: Vec<Vec<f64>> = (0..3).map(|i| light_sh(positions[i], &Frame::from_normal(normals[i]))).collect();
+    let mut zonal = vec![[0.0; 3]; ORDER * (ORDER + 1) / 2];
+    for l in 0..ORDER {
+        zonal[legendre_index(l, 0)] = [rng.next_f64(), rng.next_f64(), rng.next_f64()];
+    }
+    for _ in 0..40 {
+        let b = random_barycentric(&mut rng);
+        let eye = DVec3::new(4.0 * rng.next_f64() - 2.0, 0.5 + 2.0 * rng.next_f64(), 4.0 * rng.next_f64() - 2.0);
+        let view = sample_view(&positions, &normals, [0, 1, 2], b, eye).expect("visible");
+        let got = shade_view_corners(ORDER, &corners(&view, [&s[0], &s[1], &s[2]]), &zonal, &zonal, 0.5);
+        let mut want = [0.0; 3];
+        for i in 0..3 {
+            let phi = 6.0 * rng.next_f64();
+            let v = shade_view(ORDER, &s[i], &zonal, &zonal, 0.0, phi);
+            for c in 0..3 {
+                want[c] += view.weights[i] * v[c];
+            }
+        }
+        for c in 0..3 {
+            assert!((got[c] - want[c]).abs() < REORDER_TOLERANCE, "b {b:?}: {got:?} vs {want:?}");
+        }
+    }
+}
+
+/// A sample whose interpolated normal faces away from the eye has no view
+/// (zero radiance, as in the reference).
+#[test]
+fn back_facing_samples_have_no_view() {
+    let positions = [DVec3::new(-0.4, 0.0, -0.3), DVec3::new(0.5, 0.0, -0.2), DVec3::new(0.0, 0.0, 0.45)];
+    let normals = [DVec3::Y; 3];
+    assert!(sample_view(&positions, &normals, [0, 1, 2], [0.3, 0.3], DVec3::new(0.0, -1.0, 0.0)).is_none());
+    assert!(sample_view(&positions, &normals, [0, 1, 2], [0.3, 0.3], DVec3::new(0.0, 1.0, 0.0)).is_some());
+}
