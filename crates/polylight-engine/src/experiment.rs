@@ -527,14 +527,15 @@ pub fn time_frames(
     for _ in 0..frames.max(1) {
         for (k, &method) in methods.iter().enumerate() {
             renderer.invalidate_light_cache();
-            let mut light_s = 0.0;
+            let mut first = None;
             for (i, &shading) in shadings.iter().enumerate() {
                 renderer.set_shading_mode(shading);
                 let mut stats = renderer.frame(method, order)?;
-                if i == 0 {
-                    light_s = stats.light_s;
-                } else {
-                    stats.light_s = light_s;
+                // The modes share the light step: the first one runs it, the
+                // others report its time and work.
+                match first {
+                    None => first = Some((stats.light_s, stats.light_points, stats.light)),
+                    Some((s, p, w)) => (stats.light_s, stats.light_points, stats.light) = (s, p, w),
                 }
                 let t = Instant::now();
                 let image = renderer.image();
