@@ -42,6 +42,9 @@ enum Command {
     /// Time per frame of every SH method at each order (the paper's Table 1 and
     /// the performance targets) on the paper's scene, without reference or report.
     Bench(Box<cmd::bench::BenchArgs>),
+    /// Writes the scene as polylight loaded it (meshes as PLY with the final
+    /// normals, camera, lights and resolved materials as JSON) for other renderers.
+    Export(cmd::export::ExportArgs),
 }
 
 /// A rayon pool of `threads` workers (0 = all cores); the one place the CLI
@@ -66,6 +69,7 @@ fn main() -> std::process::ExitCode {
         Command::Bspvt(c) => cmd::bspvt::run(c),
         Command::Paper(a) => cmd::paper::run(*a),
         Command::Bench(a) => cmd::bench::run(*a),
+        Command::Export(a) => cmd::export::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

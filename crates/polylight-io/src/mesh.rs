@@ -737,6 +737,50 @@ impl<'a> Body<'a> {
     }
 }
 
+/// Writes a triangle mesh as binary little-endian PLY: per vertex `x y z nx
+/// ny nz` as `float` (positions and normals rounded to `f32`), per face a
+/// `uchar`-counted list of `uint` vertex indices. Written atomically.
+///
+/// `normals` must have one entry per position; triangles must index
+/// `positions`. [`parse_ply`] reads the file back (normalising the normals).
+///
+/// # Errors
+/// [`crate::atomic::AtomicWriteError`] when the file cannot be written.
+///
+/// # Panics
+/// If `normals.len() != positions.len()`.
+pub fn write_ply(
+    path: &Path,
+    positions: &[DVec3],
+    normals: &[DVec3],
+    triangles: &[[u32; 3]],
+) -> Result<(), crate::atomic::AtomicWriteError> {
+    assert_eq!(positions.len(), normals.len(), "write_ply: one normal per position");
+    crate::atomic::write_atomic(path, |w| {
+        write!(
+            w,
+            "ply\nformat binary_little_endian 1.0\ncomment written by polylight\nelement vertex {}\n\
+             property float x\nproperty float y\nproperty float z\n\
+             property float nx\nproperty float ny\nproperty float nz\n\
+             element face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+            positions.len(),
+            triangles.len()
+        )?;
+        for (p, n) in positions.iter().zip(normals) {
+            for v in [p.x, p.y, p.z, n.x, n.y, n.z] {
+                w.write_all(&(v as f32).to_le_bytes())?;
+            }
+        }
+        for t in triangles {
+            w.write_all(&[3])?;
+            for i in t {
+                w.write_all(&i.to_le_bytes())?;
+            }
+        }
+        Ok(())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -973,5 +1017,23 @@ mod tests {
         let m = read_mesh(&path).unwrap();
         assert_eq!(m.positions().len(), 5205);
         assert_eq!(m.triangles().len(), 11102);
+    }
+
+    #[test]
+    fn written_ply_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.ply");
+        let pos = vec![DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.5), DVec3::X];
+        let nrm = vec![DVec3::Z, DVec3::Z, DVec3::new(0.0, -0.6, 0.8), DVec3::Y];
+        let tris = vec![[0, 1, 2], [1, 3, 2]];
+        write_ply(&path, &pos, &nrm, &tris).unwrap();
+        let m = read_mesh(&path).unwrap();
+        assert_eq!(m.triangles(), &tris[..]);
+        for (a, b) in m.positions().iter().zip(&pos) {
+            assert_eq!(a.as_vec3(), b.as_vec3());
+        }
+        for (a, b) in m.normals().iter().zip(&nrm) {
+            assert!((*a - *b).length() < 1e-7, "{a} {b}");
+        }
     }
 }

@@ -113,6 +113,25 @@ pub enum BrdfCommand {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Evaluates a scene material's BRDF `f_r` (without the cosine) at
+    /// direction pairs, as the renderer does: to check other implementations
+    /// against polylight's.
+    Eval {
+        /// Scene file whose material to evaluate.
+        scene: PathBuf,
+        /// Material name in the scene.
+        #[arg(long)]
+        material: String,
+        /// Text file, one pair per line: `wo_x wo_y wo_z wi_x wi_y wi_z` in
+        /// the local shading frame (z = normal; wo towards the viewer, wi
+        /// towards the light, both away from the surface; normalised here).
+        /// Blank lines and lines starting with `#` are skipped.
+        #[arg(long)]
+        pairs: PathBuf,
+        /// Output text file: `r g b` per pair, in order, round-trip precision.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
 }
 
 pub fn run(cmd: BrdfCommand) -> Result<()> {
@@ -140,7 +159,51 @@ pub fn run(cmd: BrdfCommand) -> Result<()> {
         }
         BrdfCommand::Info { file, lookup } => info(file, lookup),
         BrdfCommand::Plot { file, orders, theta_o, lookup, output } => plot(file, &orders, &theta_o, lookup, &output),
+        BrdfCommand::Eval { scene, material, pairs, output } => eval(&scene, &material, &pairs, &output),
     }
+}
+
+/// `brdf eval`: the scene's material `name` at the pairs of `pairs_path`.
+fn eval(scene: &Path, name: &str, pairs_path: &Path, output: &Path) -> Result<()> {
+    let (desc, _) = polylight_io::scene_desc::read_scene_desc(scene)
+        .with_context(|| format!("loading scene {}", scene.display()))?;
+    let Some(m) = desc.materials.get(name) else {
+        let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
+        bail!("{}: no material `{name}` (defined: {known:?})", scene.display());
+    };
+    let base = scene.parent().unwrap_or(Path::new("."));
+    let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+    let brdf = polylight_io::scene_desc::build_brdf(m.get_ref(), name, &resolve)
+        .map_err(|e| anyhow::anyhow!("{}: material `{name}`: {e}", scene.display()))?;
+    let text = std::fs::read_to_string(pairs_path).with_context(|| format!("reading {}", pairs_path.display()))?;
+    let mut out = String::new();
+    let mut count = 0;
+    for (k, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let place = || format!("{}:{}", pairs_path.display(), k + 1);
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|w| w.parse::<f64>().map_err(|_| anyhow::anyhow!("{}: `{w}` is not a number", place())))
+            .collect::<Result<_>>()?;
+        if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+            bail!("{}: expected 6 finite numbers `wo_x wo_y wo_z wi_x wi_y wi_z`, got `{line}`", place());
+        }
+        let (Some(wo), Some(wi)) =
+            (DVec3::new(v[0], v[1], v[2]).try_normalize(), DVec3::new(v[3], v[4], v[5]).try_normalize())
+        else {
+            bail!("{}: a direction has zero length", place());
+        };
+        let f = brdf.eval(wo, wi);
+        out.push_str(&format!("{:e} {:e} {:e}\n", f[0], f[1], f[2]));
+        count += 1;
+    }
+    polylight_io::atomic::write_bytes_atomic(output, out.as_bytes())
+        .with_context(|| format!("writing {}", output.display()))?;
+    println!("{name}: {} — {count} pairs → {}", brdf.describe(), output.display());
+    Ok(())
 }
 
 fn parse_rgb(v: &[f64], what: &str) -> Result<[f64; 3]> {

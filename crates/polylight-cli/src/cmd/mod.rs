@@ -4,6 +4,7 @@ pub mod bench;
 pub mod brdf;
 pub mod bspvt;
 pub mod compare;
+pub mod export;
 pub mod figure;
 pub mod paper;
 pub mod precompute;
