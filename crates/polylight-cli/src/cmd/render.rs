@@ -81,6 +81,12 @@ pub struct RenderArgs {
     /// point).
     #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "vertex")]
     pub shading: ShadingMode,
+    /// SH methods: after the output frame, time this many more frames, each
+    /// from an emptied light cache (light step + view step + gather of every
+    /// visible point, tables and buffers warm, as after a light move in an
+    /// interactive loop); `--stats` lists their wall and CPU seconds.
+    #[arg(long, default_value_t = 0)]
+    pub timed_frames: usize,
 }
 
 /// `--stats` of a reference render.
@@ -105,6 +111,8 @@ struct ReferenceReport<'a> {
     shadow_rays: u64,
     load_seconds: f64,
     render_seconds: f64,
+    /// User + system CPU time of the process over `render_seconds`.
+    render_cpu_seconds: Option<f64>,
     cpu_seconds: Option<f64>,
     shadow_rays_per_second: f64,
     output: String,
@@ -129,6 +137,15 @@ struct ShReport<'a> {
     light_step_seconds: f64,
     view_step_seconds: f64,
     gather_seconds: f64,
+    /// Wall time of the frame: light step + view step + gather (image
+    /// formation), without loading, precomputation or primary rays.
+    frame_seconds: f64,
+    /// User + system CPU time of the process over the same span.
+    frame_cpu_seconds: Option<f64>,
+    /// `--timed-frames`: wall seconds of each (light + view step + gather).
+    timed_frame_seconds: Vec<f64>,
+    /// `--timed-frames`: process CPU seconds of each.
+    timed_frame_cpu_seconds: Vec<Option<f64>>,
     /// User + system CPU time of the whole process (load included).
     cpu_seconds: Option<f64>,
     pieces: u32,
@@ -184,10 +201,24 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     for t in renderer.take_table_notes() {
         eprintln!("{t}");
     }
+    renderer.ensure_view()?;
+    let cpu0 = process_cpu_seconds();
     let stats = renderer.frame(method, args.order)?;
     let t = Instant::now();
     let image = renderer.image();
     let gather_s = t.elapsed().as_secs_f64();
+    let frame_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
+    let (mut timed, mut timed_cpu) = (Vec::new(), Vec::new());
+    let mut scratch = image.clone();
+    for _ in 0..args.timed_frames {
+        renderer.invalidate_light_cache();
+        let cpu0 = process_cpu_seconds();
+        let t = Instant::now();
+        renderer.frame(method, args.order)?;
+        renderer.image_into(&mut scratch);
+        timed.push(t.elapsed().as_secs_f64());
+        timed_cpu.push(process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a));
+    }
     write_outputs(args, &image)?;
     let png = png_beside(&args.output);
     let work = stats.light;
@@ -219,6 +250,10 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
             gather_seconds: gather_s,
+            frame_seconds: stats.light_s + stats.view_s + gather_s,
+            frame_cpu_seconds: frame_cpu,
+            timed_frame_seconds: timed,
+            timed_frame_cpu_seconds: timed_cpu,
             cpu_seconds: process_cpu_seconds(),
             pieces: work.pieces,
             integrated_polygons: work.integrated,
@@ -243,6 +278,7 @@ fn render_reference(
     let scene = renderer.scene();
     let g = scene.geometry();
     let (w, h) = (scene.camera().width(), scene.camera().height());
+    let cpu0 = process_cpu_seconds();
     let t1 = Instant::now();
     let (image, s): (Image, ReferenceStats) = if args.per_vertex {
         let hits = PrimaryHits::trace(scene, renderer.film())?;
@@ -257,6 +293,7 @@ fn render_reference(
         (r.image, r.stats)
     };
     let render_s = t1.elapsed().as_secs_f64();
+    let render_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     write_outputs(args, &image)?;
     let png = png_beside(&args.output);
     eprintln!(
@@ -289,6 +326,7 @@ fn render_reference(
             shadow_rays: s.shadow_rays,
             load_seconds: load_s,
             render_seconds: render_s,
+            render_cpu_seconds: render_cpu,
             cpu_seconds: process_cpu_seconds(),
             shadow_rays_per_second: s.shadow_rays as f64 / render_s.max(1e-9),
             output: args.output.display().to_string(),
