@@ -20,11 +20,40 @@ echo "== cargo build --release --locked -p polylight"
 cargo build --release --locked -p polylight
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-echo "== scripts/vs_mitsuba.py scenes/blocker.toml --agree"
+skip_or() {
+  if [ "$1" -eq 77 ]; then
+    echo "SKIP: Mitsuba 3 comparison not run here (see the message above)"
+    exit 0
+  fi
+  [ "$1" -eq 0 ] || exit "$1"
+}
+# Every material type with a Mitsuba port (GGX with Schlick and conductor
+# Fresnel, two Ngan et al. fits), on the blocker's meshes.
+sed -e "s|^file = \"|file = \"$PWD/scenes/|" scenes/blocker.toml > "$out/materials.toml"
+cat >> "$out/materials.toml" <<'TOML'
+
+[materials.ggx_schlick]
+type = "ggx"
+roughness = 0.3
+specular = [0.9, 0.5, 0.2]
+
+[materials.ggx_conductor]
+type = "ggx"
+roughness = 0.15
+eta = [0.2, 0.9, 1.1]
+k = [3.9, 2.4, 2.2]
+
+[materials.fruitwood]
+type = "fruitwood"
+
+[materials.gold]
+type = "ngan"
+fit = "gold-metallic-paint"
+TOML
+echo "== scripts/vs_mitsuba.py --checks-only (BSDF ports vs polylight brdf eval)"
 status=0
-python3 scripts/vs_mitsuba.py scenes/blocker.toml --agree --ref-spp 1024 --agree-mi-spp 1024 -o "$out" || status=$?
-if [ "$status" -eq 77 ]; then
-  echo "SKIP: Mitsuba 3 comparison not run here (see the message above)"
-  exit 0
-fi
-exit "$status"
+python3 scripts/vs_mitsuba.py "$out/materials.toml" --checks-only -o "$out/checks" || status=$?
+skip_or "$status"
+echo "== scripts/vs_mitsuba.py scenes/blocker.toml --agree"
+python3 scripts/vs_mitsuba.py scenes/blocker.toml --agree --ref-spp 1024 --agree-mi-spp 1024 -o "$out/agree" || status=$?
+skip_or "$status"

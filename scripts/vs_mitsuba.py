@@ -572,7 +572,7 @@ def main(argv=None):
     ap.add_argument("--native", action="store_true", help="keep the scene's own resolution")
     ap.add_argument("--threads", type=int, default=1, help="threads of both renderers [1]")
     ap.add_argument("--ref-spp", type=int, default=4096, help="polylight reference spp, a square [4096]")
-    ap.add_argument("--mi-spp", default="16,64,256,1024,4096", help="Mitsuba sweep")
+    ap.add_argument("--mi-spp", default="1,4,16,64,256,1024,4096", help="Mitsuba sweep [1,4,...,4096]")
     ap.add_argument("--mi-sampler", default="stratified", help="Mitsuba sampler [stratified]")
     ap.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant [llvm_ad_rgb]")
     ap.add_argument("--methods", default="bspvt,wang")
@@ -581,6 +581,8 @@ def main(argv=None):
     ap.add_argument("--timed-frames", type=int, default=3, help="timed frames per polylight method [3]")
     ap.add_argument("--agree", action="store_true", help="the agreement test only (see the module docs)")
     ap.add_argument("--agree-mi-spp", type=int, default=1024)
+    ap.add_argument("--checks-only", action="store_true",
+                    help="the BSDF checks (every material of the scene, used or not) and the camera check only")
     ap.add_argument("--diag-mi-light-scale", type=float, default=1.0,
                     help="(diagnostic) scale Mitsuba's light radiance: shows --agree detects a bias")
     args = ap.parse_args(argv)
@@ -594,7 +596,7 @@ def main(argv=None):
     exp_dir = out / "export"
     if exp_dir.exists():
         shutil.rmtree(exp_dir)
-    size = [] if (args.native or args.agree) else ["--width", args.width, "--height", args.height]
+    size = [] if (args.native or args.agree or args.checks_only) else ["--width", args.width, "--height", args.height]
     run([exe, "export", args.scene, "-o", exp_dir, *size], "polylight export")
     exp = json.loads((exp_dir / "scene.json").read_text())
     scene_toml = exp_dir / "scene.toml"
@@ -619,6 +621,9 @@ def main(argv=None):
     print(f"camera: Mitsuba vs polylight pixel-centre rays differ by at most {ang:.1e} deg "
           f"(tolerance {CAMERA_MAX_ANGLE_DEG:g}; a pixel is {cam['fov_y'] / cam['height']:.3f} deg)")
     checks_ok = ang <= CAMERA_MAX_ANGLE_DEG and all(r["ok"] for r in report["bsdf_check"])
+    if args.checks_only:
+        (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+        return 0 if checks_ok else 1
 
     # The reference: two seeds.
     refs, ref_stats = [], []
@@ -690,6 +695,7 @@ def main(argv=None):
                              "frame_seconds": float(np.median(frames)),
                              "frame_cpu_seconds": float(np.median(cpus)) if cpus else None,
                              "first_frame_seconds": st["frame_seconds"],
+                             "primary_seconds": st["primary_seconds"],
                              "visible_vertices": st["visible_vertices"],
                              "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref)})
                 print(f"{name}: rel RMSE {e:.4e}, frame {rows[-1]['frame_seconds'] * 1e3:.1f} ms wall "
