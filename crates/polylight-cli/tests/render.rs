@@ -59,3 +59,29 @@ fn render_reports_bad_input() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("bad.toml:2:"), "{err}");
 }
+
+/// `--timed-frames` and the frame timings of `--stats` (SH methods): one
+/// entry per timed frame, and the frame's CPU time within the process's.
+#[test]
+fn sh_render_stats_time_the_frame_and_extra_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("u.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_polylight"))
+        .arg("render")
+        .arg(scene())
+        .args(["--method", "unshadowed", "--order", "4", "--threads", "1", "--timed-frames", "2", "-q", "-o"])
+        .arg(dir.path().join("u.exr"))
+        .arg("--stats")
+        .arg(&stats)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let f = |k: &str| json[k].as_f64().unwrap();
+    assert!(f("primary_seconds") > 0.0);
+    let frame = f("light_step_seconds") + f("view_step_seconds") + f("gather_seconds");
+    assert!((f("frame_seconds") - frame).abs() <= 1e-12 * frame.max(1.0));
+    assert!(f("frame_cpu_seconds") <= f("cpu_seconds"));
+    assert_eq!(json["timed_frame_seconds"].as_array().unwrap().len(), 2);
+    assert_eq!(json["timed_frame_cpu_seconds"].as_array().unwrap().len(), 2);
+}

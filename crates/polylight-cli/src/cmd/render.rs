@@ -201,7 +201,8 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     for t in renderer.take_table_notes() {
         eprintln!("{t}");
     }
-    renderer.ensure_view()?;
+    // Primary hits first, so the frame's CPU time below is the frame's alone.
+    let primary_s = renderer.ensure_view()?;
     let cpu0 = process_cpu_seconds();
     let stats = renderer.frame(method, args.order)?;
     let t = Instant::now();
@@ -246,7 +247,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             visible_vertices: stats.visible_points,
             vertices: g.positions().len(),
             shading_points: renderer.scene().shading().len(),
-            primary_seconds: stats.primary_s,
+            primary_seconds: primary_s,
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
             gather_seconds: gather_s,
