@@ -7,7 +7,9 @@
 # 1. the CLI (cargo build --release --locked -p polylight);
 # 2. scripts/vs_mitsuba.py --agree, in its own pinned virtualenv
 #    (${POLYLIGHT_CI_CACHE:-$HOME/.cache/polylight-ci}/mitsuba-venv, made once
-#    from scripts/requirements-mitsuba.txt): the BSDF and camera checks, then
+#    from scripts/requirements-mitsuba.txt): the BSDF ports (every material
+#    type; MERL only with ../shared/data) against `polylight brdf eval` and
+#    the camera, then
 #    polylight's reference (1024 spp) and Mitsuba (1024 spp), two seeds each,
 #    box filter, one thread; passes when their relative RMSE is at most
 #    AGREE_FACTOR (1.5) × √(σ_pl² + σ_mi²), the noise of the two means.
@@ -28,7 +30,7 @@ skip_or() {
   [ "$1" -eq 0 ] || exit "$1"
 }
 # Every material type with a Mitsuba port (GGX with Schlick and conductor
-# Fresnel, two Ngan et al. fits), on the blocker's meshes.
+# Fresnel, two Ngan et al. fits, a MERL table), on the blocker's meshes.
 sed -e "s|^file = \"|file = \"$PWD/scenes/|" scenes/blocker.toml > "$out/materials.toml"
 cat >> "$out/materials.toml" <<'TOML'
 
@@ -50,6 +52,13 @@ type = "fruitwood"
 type = "ngan"
 fit = "gold-metallic-paint"
 TOML
+# MERL tables (nearest lookup) when the shared data is there.
+merl="$PWD/../shared/data/brdf/gold-metallic-paint.nbrdf.binary.gz"
+if [ -f "$merl" ]; then
+  printf '\n[materials.merl]\ntype = "merl"\nfile = "%s"\n' "$merl" >> "$out/materials.toml"
+else
+  echo "note: $merl absent: the MERL port is not checked"
+fi
 echo "== scripts/vs_mitsuba.py --checks-only (BSDF ports vs polylight brdf eval)"
 status=0
 python3 scripts/vs_mitsuba.py "$out/materials.toml" --checks-only -o "$out/checks" || status=$?

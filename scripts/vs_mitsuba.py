@@ -94,6 +94,10 @@ BSDF_MIN_COS = 1e-2
 # Random direction pairs per material, plus the same number near the mirror
 # direction (the specular peak).
 BSDF_PAIRS = 20000
+# MERL nearest lookup: the fraction of pairs allowed to land in a neighbouring
+# cell (float32 angles next to a cell boundary; the cells are 0.5-1 degree
+# wide, float32 angle rounding ~1e-7 rad, so ~1e-5 of random pairs).
+MERL_MAX_BOUNDARY_FRACTION = 1e-3
 # Largest angle between Mitsuba's and polylight's pixel-centre rays: float32
 # rounding is ~1e-5 degrees; a mirrored or shifted camera is off by >= a
 # pixel (0.1-1 degree).
@@ -254,7 +258,59 @@ def lambert_model(p: dict):
     return f
 
 
-MODELS = {"ggx": ggx_model, "ngan": ngan_model, "lambert": lambert_model}
+MERL_DIMS = (90, 90, 180)
+
+
+def read_merl(path: str, scale):
+    """A MERL binary file (optionally gzip): the three channel blocks times
+    the reader's scale, negative (invalid) entries as 0, as measured.rs
+    `MerlTable::sample`. float64, shape (3, 90*90*180)."""
+    import gzip
+    raw = Path(path).read_bytes()
+    if raw[:2] == b"\x1f\x8b":
+        raw = gzip.decompress(raw)
+    dims = tuple(np.frombuffer(raw, dtype="<i4", count=3))
+    n = int(np.prod(MERL_DIMS))
+    if dims != MERL_DIMS or len(raw) != 12 + 3 * n * 8:
+        raise SystemExit(f"{path}: not a MERL table (dims {dims}, {len(raw)} bytes)")
+    vals = np.frombuffer(raw, dtype="<f8", count=3 * n, offset=12).reshape(3, n)
+    return np.maximum(vals * np.asarray(scale, dtype=np.float64)[:, None], 0.0)
+
+
+def merl_model(p: dict):
+    """measured.rs with the nearest lookup: Rusinkiewicz half/difference
+    angles (half_diff_angles), θh index 90·sqrt(θh/(π/2)), θd index
+    θd/(π/2)·90, φd folded into [0, π) then /π·180, each floored and clamped.
+    Angles from atan2, not acos: in float32 acos(h.z) cannot resolve θh below
+    ~3e-4 rad, which would put the specular peak in the wrong cells."""
+    table = read_merl(p["file"], p["scale"])
+    tab = [mi.Float(table[c].astype(np.float32)) for c in range(3)]
+    half_pi = math.pi / 2
+
+    def f(wo, wi):
+        h = dr.normalize(wi + wo)
+        theta_h = dr.atan2(dr.sqrt(h.x * h.x + h.y * h.y), h.z)
+        phi_h = dr.atan2(h.y, h.x)
+        s, c = dr.sin(-phi_h), dr.cos(-phi_h)
+        vx, vy, vz = wi.x * c - wi.y * s, wi.x * s + wi.y * c, wi.z
+        s, c = dr.sin(-theta_h), dr.cos(-theta_h)
+        dx, dy, dz = vx * c + vz * s, vy, vz * c - vx * s
+        theta_d = dr.atan2(dr.sqrt(dx * dx + dy * dy), dz)
+        phi_d = dr.atan2(dy, dx)
+        u = dr.select(theta_h <= 0.0, 0.0, dr.sqrt(dr.maximum(theta_h, 0.0) / half_pi * 8100.0))
+        v = theta_d / half_pi * 90.0
+        phi_d = dr.select(phi_d < 0.0, phi_d + math.pi, phi_d)
+        w = phi_d / math.pi * 180.0
+        i = dr.minimum(mi.UInt32(dr.maximum(dr.floor(u), 0.0)), 89)
+        j = dr.minimum(mi.UInt32(dr.maximum(dr.floor(v), 0.0)), 89)
+        k = dr.minimum(mi.UInt32(dr.maximum(dr.floor(w), 0.0)), 179)
+        idx = k + j * 180 + i * (180 * 90)
+        return mi.Color3f(*[dr.gather(mi.Float, tab[ch], idx) for ch in range(3)])
+
+    return f
+
+
+MODELS = {"ggx": ggx_model, "ngan": ngan_model, "lambert": lambert_model, "merl": merl_model}
 
 
 def bsdf_class():
@@ -312,8 +368,8 @@ def bsdf_class():
 def mitsuba_material(m: dict, cls):
     if m["type"] == "lambert":
         return {"type": "diffuse", "reflectance": {"type": "rgb", "value": list(m["albedo"])}}
-    if m["type"] not in ("ggx", "ngan"):
-        raise SystemExit(f"material {m['name']}: type {m['type']} has no Mitsuba port here (merl is not done)")
+    if m["type"] not in MODELS:
+        raise SystemExit(f"material {m['name']}: type {m['type']} has no Mitsuba port here")
     fn = MODELS[m["type"]](m)
     plugin = f"polylight_{m['name']}"
     mi.register_bsdf(plugin, lambda props, fn=fn, label=m["describe"]: cls(props, fn, label))
@@ -510,6 +566,13 @@ def check_bsdfs(exe, exp: dict, scene_toml: Path, work: Path, cls) -> list:
         ref = np.loadtxt(out, ndmin=2)
         got = color_np(MODELS[m["type"]](m)(vec3(wo32), vec3(wi32)))
         err = np.abs(got - ref) / np.maximum(np.abs(ref), BSDF_ABS_FLOOR)
+        boundary = 0.0
+        if m["type"] == "merl":
+            # Nearest lookup: a pair within float32 rounding of a cell boundary
+            # may land in the neighbouring cell; those are counted, not checked.
+            far = err.max(1) > BSDF_MAX_REL_ERR
+            boundary = float(far.mean())
+            err = err[~far] if boundary <= MERL_MAX_BOUNDARY_FRACTION else err
         # The wrapper, through Mitsuba's BSDF interface.
         bsdf = mi.load_dict(mitsuba_material(m, cls)) if m["type"] != "lambert" else None
         wrap = 0.0
@@ -523,9 +586,11 @@ def check_bsdfs(exe, exp: dict, scene_toml: Path, work: Path, cls) -> list:
         row = {"material": m["name"], "type": m["type"], "pairs": int(len(wo)),
                "max_rel_err": float(err.max()), "median_rel_err": float(np.median(err)),
                "wrapper_max_rel_err": wrap, "tolerance": BSDF_MAX_REL_ERR,
+               "merl_neighbour_cell_fraction": boundary,
                "ok": bool(err.max() <= BSDF_MAX_REL_ERR and wrap <= BSDF_MAX_REL_ERR)}
         print(f"bsdf {m['name']} ({m['type']}): {len(wo)} pairs, max rel err {err.max():.2e} "
-              f"(median {np.median(err):.1e}), wrapper {wrap:.1e}, tolerance {BSDF_MAX_REL_ERR:g}: "
+              f"(median {np.median(err):.1e}), wrapper {wrap:.1e}, tolerance {BSDF_MAX_REL_ERR:g}"
+              + (f", {boundary:.1e} of pairs in a neighbouring MERL cell" if m["type"] == "merl" else "") + ": "
               f"{'ok' if row['ok'] else 'FAIL'}")
         rows.append(row)
     return rows
@@ -597,7 +662,13 @@ def main(argv=None):
     if exp_dir.exists():
         shutil.rmtree(exp_dir)
     size = [] if (args.native or args.agree or args.checks_only) else ["--width", args.width, "--height", args.height]
-    run([exe, "export", args.scene, "-o", exp_dir, *size], "polylight export")
+    r = subprocess.run([str(c) for c in [exe, "export", args.scene, "-o", exp_dir, *size]], capture_output=True,
+                       text=True)
+    if r.returncode != 0:
+        sys.stderr.write(r.stderr)
+        if "does not exist" in r.stderr:
+            skip(f"{args.scene} refers to files that are absent (the dragon: scripts/fetch_assets.sh)")
+        raise SystemExit("vs_mitsuba: polylight export failed")
     exp = json.loads((exp_dir / "scene.json").read_text())
     scene_toml = exp_dir / "scene.toml"
     cam = exp["camera"]
