@@ -646,6 +646,9 @@ def main(argv=None):
     ap.add_argument("--timed-frames", type=int, default=3, help="timed frames per polylight method [3]")
     ap.add_argument("--agree", action="store_true", help="the agreement test only (see the module docs)")
     ap.add_argument("--agree-mi-spp", type=int, default=1024)
+    ap.add_argument("--reuse", type=Path, default=None,
+                    help="take the reference and polylight's rows from this earlier output folder (same scene "
+                         "and size) and run only the Mitsuba sweep, e.g. with another --mi-sampler")
     ap.add_argument("--checks-only", action="store_true",
                     help="the BSDF checks (every material of the scene, used or not) and the camera check only")
     ap.add_argument("--diag-mi-light-scale", type=float, default=1.0,
@@ -698,8 +701,17 @@ def main(argv=None):
 
     # The reference: two seeds.
     refs, ref_stats = [], []
+    prev = json.loads((args.reuse / "report.json").read_text()) if args.reuse else None
+    if prev and (prev["width"], prev["height"], prev["reference"]["spp"]) != (cam["width"], cam["height"],
+                                                                            args.ref_spp):
+        raise SystemExit(f"--reuse {args.reuse}: another resolution or reference spp")
     for seed in (0, 1):
-        img, st, _ = pl_render(exe, scene_toml, out, f"reference_seed{seed}",
+        name = f"reference_seed{seed}"
+        if prev:
+            refs.append(read_exr(args.reuse / f"{name}.exr"))
+            ref_stats.append(json.loads((args.reuse / f"{name}.json").read_text()))
+            continue
+        img, st, _ = pl_render(exe, scene_toml, out, name,
                                ["--method", "reference", "--spp", args.ref_spp, "--seed", seed], args.threads)
         refs.append(img)
         ref_stats.append(st)
@@ -740,6 +752,11 @@ def main(argv=None):
     orders = [int(n) for n in args.orders.split(",") if n]
     shadings = [s for s in args.shadings.split(",") if s]
     pre = {}
+    if prev:
+        methods = []
+        rows = [{k: v for k, v in r.items() if k in REUSED_ROW_KEYS} for r in prev["table"]]
+        pre = prev["precompute"]
+        report["reused_from"] = str(args.reuse)
     if methods:
         sh = ["--sh-orders", ",".join(map(str, orders))] if "wang" in methods else []
         t0, c0 = time.perf_counter(), child_cpu()
@@ -748,8 +765,8 @@ def main(argv=None):
                "brdf_projection_seconds": 0.0}
         print(f"precompute: visibility {pre['visibility_wall_seconds']:.1f} s wall, "
               f"{pre['visibility_cpu_seconds']:.1f} s CPU")
-    rows = []
-    for n in sorted(orders, reverse=True):  # the highest order's table serves the lower ones
+    rows = [] if not prev else rows
+    for n in sorted(orders, reverse=True) if methods else []:  # the highest order's table serves the lower ones
         for meth in methods:
             for sh in shadings:
                 name = f"{meth}_n{n}_{sh}"
@@ -809,6 +826,11 @@ def main(argv=None):
     (out / "report.md").write_text(md)
     print(md)
     return 0
+
+
+# The polylight measurements of a row (--reuse); Mitsuba's columns are recomputed.
+REUSED_ROW_KEYS = ("method", "order", "shading", "frame_seconds", "frame_cpu_seconds", "first_frame_seconds",
+                   "primary_seconds", "visible_vertices", "rel_rmse", "rel_rmse_without_ref_noise")
 
 
 def markdown(rep: dict) -> str:
