@@ -8,8 +8,12 @@
 # the data in ../shared/data print a notice and skip when it is absent.
 # Python: the bindings' tests (scripts/test_python.sh: a cached virtualenv with
 # pinned packages, `pip install .`, pytest python/tests).
+# Mitsuba 3: polylight against an independent renderer on the blocker scene
+# (scripts/test_mitsuba.sh; skips with a notice when Mitsuba or libLLVM 19
+# cannot be installed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 echo "== Rust: cargo test --workspace"
 cargo test --workspace --locked
 scripts/test_python.sh
+scripts/test_mitsuba.sh
