@@ -8,6 +8,8 @@
 //!   by material, Gaunt tables by order, primary hits and an incremental
 //!   light cache; frames by method and order; precomputation by point range
 //!   with progress and cancellation; all caches versioned and keyed.
+//! * [`diagnostics`] — per-vertex errors against the per-vertex reference:
+//!   RMSE, vertex-to-vertex noise (mottling) and an error image.
 //! * [`experiment`] — the paper's experiment (Fig. 2, Table 1) as typed
 //!   settings and results.
 //!
@@ -15,6 +17,7 @@
 //! [`polylight_core::progress::Progress`] and runs on the caller's rayon
 //! pool.
 
+pub mod diagnostics;
 mod error;
 pub mod experiment;
 pub mod renderer;
