@@ -30,14 +30,16 @@
 //! `(b1, b2)`; its radiance is the barycentric (Gouraud) interpolation
 //! `(1−b1−b2)·L_0 + b1·L_1 + b2·L_2` of the per-vertex radiance. The primary
 //! hits do not depend on the lighting, so [`PrimaryHits::trace`] runs once
-//! per camera and [`PrimaryHits::gather`] is a cheap gather per frame.
+//! per camera, [`GatherPlan::new`] merges each pixel's samples into a few
+//! (point, weight) terms, and [`GatherPlan::gather`] is a cheap gather per
+//! frame ([`PrimaryHits::gather`] is the direct per-sample sum it is tested
+//! against).
 
 use glam::DVec3;
 use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
-use crate::camera::Camera;
-use crate::scene::Geometry;
+use crate::scene::Scene;
 
 /// Radius (pixels) of the Gaussian pixel filter (pbrt-v4's default).
 pub const GAUSSIAN_RADIUS: f64 = 1.5;
@@ -221,11 +223,11 @@ impl FilmSettings {
 /// reference's light-sample streams (which use the same pixel and sample ids).
 const FILM_STREAM: u64 = 0x46494c4d; // "FILM"
 
-/// The surface seen by one sample: a global triangle (or none) and
-/// barycentrics `(b1, b2)`.
+/// The surface seen by one sample: a shading triangle (or none) and
+/// barycentrics `(b1, b2)` in it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampleHit {
-    /// Global triangle index, [`SampleHit::MISS`] for background.
+    /// Shading triangle index, [`SampleHit::MISS`] for background.
     pub triangle: u32,
     /// Barycentrics `(b1, b2)`.
     pub barycentric: [f32; 2],
@@ -249,12 +251,14 @@ pub struct PrimaryHits {
 }
 
 impl PrimaryHits {
-    /// Traces the primary rays of every sample of every pixel of `camera`
-    /// (in parallel on the current rayon pool; deterministic).
+    /// Traces the primary rays of every sample of every pixel of the scene's
+    /// camera and locates each hit in the shading mesh (in parallel on the
+    /// current rayon pool; deterministic).
     ///
     /// # Errors
     /// Invalid film settings.
-    pub fn trace(geometry: &Geometry, camera: &Camera, film: &FilmSettings) -> Result<Self, FilmError> {
+    pub fn trace(scene: &Scene, film: &FilmSettings) -> Result<Self, FilmError> {
+        let (geometry, shading, camera) = (scene.geometry(), scene.shading(), scene.camera());
         let k = film.strata()?;
         let (w, h) = (camera.width(), camera.height());
         let n = film.samples as usize;
@@ -265,11 +269,12 @@ impl PrimaryHits {
             for (s, out) in px.iter_mut().enumerate() {
                 let ([dx, dy], weight) = film.sample(k, i as u64, s as u32, s as u32);
                 let d = camera.direction(x + dx, y + dy);
-                let hit = geometry.closest_hit(camera.eye(), d);
-                *out = SampleHit {
-                    triangle: hit.map_or(SampleHit::MISS, |h| h.triangle),
-                    barycentric: hit.map_or([0.0; 2], |h| h.barycentric.map(|b| b as f32)),
-                    weight: weight as f32,
+                *out = match geometry.closest_hit(camera.eye(), d) {
+                    Some(h) => {
+                        let (t, b) = shading.locate(h.triangle, h.barycentric);
+                        SampleHit { triangle: t, barycentric: b.map(|b| b as f32), weight: weight as f32 }
+                    }
+                    None => SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: weight as f32 },
                 };
                 total += weight;
             }
@@ -347,6 +352,130 @@ impl PrimaryHits {
                 *alpha = a;
             },
         );
+        img
+    }
+}
+
+/// One term of a pixel in a [`GatherPlan`]: a shading point and the weight
+/// of its radiance in the pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GatherTerm {
+    /// Shading point (global vertex) index.
+    pub point: u32,
+    /// Σ over the pixel's samples in triangles with this corner of
+    /// (filter weight × barycentric weight of the corner).
+    pub weight: f32,
+}
+
+/// The image formation of a camera resolved once, for frames that change
+/// only the lighting: per pixel, the distinct shading points its samples
+/// interpolate and their summed weights, so a frame is `I_p = Σ_k w_k L_k`
+/// over a few terms per pixel (three inside a triangle, whatever `S`)
+/// instead of `S` triangle lookups and `3S` radiance reads. Alpha does not
+/// depend on the radiance and is stored.
+///
+/// [`PrimaryHits::gather`] is the direct per-sample sum; the plan agrees
+/// with it to f32 rounding (merging terms reorders the sums).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GatherPlan {
+    width: usize,
+    height: usize,
+    /// Pixel `i`'s terms are `terms[offsets[i] .. offsets[i + 1]]`.
+    offsets: Vec<u32>,
+    terms: Vec<GatherTerm>,
+    alpha: Vec<f32>,
+}
+
+impl GatherPlan {
+    /// Resolves `hits` over the shading triangles they were located in.
+    ///
+    /// # Panics
+    /// If a hit names a triangle out of range, or the plan would hold more
+    /// than `u32::MAX` terms.
+    #[must_use]
+    pub fn new(hits: &PrimaryHits, triangles: &[[u32; 3]]) -> Self {
+        let n = hits.samples;
+        let rows: Vec<(Vec<u32>, Vec<GatherTerm>, Vec<f32>)> = hits
+            .hits
+            .par_chunks(n * hits.width.max(1))
+            .map(|row| {
+                let (mut counts, mut terms, mut alpha) = (Vec::new(), Vec::new(), Vec::new());
+                for px in row.chunks(n) {
+                    let start = terms.len();
+                    let mut a = 0.0f32;
+                    for h in px.iter().filter(|h| h.triangle != SampleHit::MISS) {
+                        let [b1, b2] = h.barycentric;
+                        let corners = triangles[h.triangle as usize];
+                        for (v, b) in corners.into_iter().zip([1.0 - b1 - b2, b1, b2]) {
+                            let w = h.weight * b;
+                            match terms[start..].iter_mut().find(|t: &&mut GatherTerm| t.point == v) {
+                                Some(t) => t.weight += w,
+                                None => terms.push(GatherTerm { point: v, weight: w }),
+                            }
+                        }
+                        a += h.weight;
+                    }
+                    counts.push(u32::try_from(terms.len() - start).expect("terms per pixel"));
+                    alpha.push(a);
+                }
+                (counts, terms, alpha)
+            })
+            .collect();
+        let total: usize = rows.iter().map(|r| r.1.len()).sum();
+        assert!(u32::try_from(total).is_ok(), "gather plan of {total} terms");
+        let mut offsets = Vec::with_capacity(hits.width * hits.height + 1);
+        let (mut terms, mut alpha) = (Vec::with_capacity(total), Vec::with_capacity(hits.width * hits.height));
+        offsets.push(0);
+        for (c, t, a) in rows {
+            for k in c {
+                offsets.push(offsets.last().copied().unwrap_or(0) + k);
+            }
+            terms.extend(t);
+            alpha.extend(a);
+        }
+        Self { width: hits.width, height: hits.height, offsets, terms, alpha }
+    }
+
+    /// Terms over all pixels (the plan's size).
+    #[must_use]
+    pub fn terms(&self) -> usize {
+        self.terms.len()
+    }
+
+    /// Forms the image of per-point linear RGB radiance into `img`
+    /// (resized as needed; in parallel; deterministic).
+    ///
+    /// # Panics
+    /// If `radiance` is shorter than the largest point index used.
+    pub fn gather_into(&self, radiance: &[[f32; 3]], img: &mut Image) {
+        if img.width != self.width || img.height != self.height {
+            *img = Image::new(self.width, self.height);
+        }
+        img.alpha.copy_from_slice(&self.alpha);
+        const ROWS: usize = 8;
+        let w = self.width.max(1);
+        img.pixels.par_chunks_mut(w * ROWS).enumerate().for_each(|(c, chunk)| {
+            let first = c * w * ROWS;
+            for (j, px) in chunk.iter_mut().enumerate() {
+                let i = first + j;
+                let (a, b) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+                let mut acc = [0.0f32; 3];
+                for t in &self.terms[a..b] {
+                    let l = radiance[t.point as usize];
+                    acc[0] += t.weight * l[0];
+                    acc[1] += t.weight * l[1];
+                    acc[2] += t.weight * l[2];
+                }
+                *px = acc;
+            }
+        });
+    }
+
+    /// [`Self::gather_into`] a new image.
+    #[must_use]
+    pub fn gather(&self, radiance: &[[f32; 3]]) -> Image {
+        let mut img = Image::new(self.width, self.height);
+        self.gather_into(radiance, &mut img);
         img
     }
 }

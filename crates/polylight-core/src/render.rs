@@ -12,9 +12,10 @@
 //! * [`view_step`] (per camera) turns cached SH vectors into radiance with
 //!   one z-rotation and one n²-dot product per point.
 //!
-//! Shading points ([`ShadingPoints`]) are mesh vertices today: the light
-//! step knows only their positions, normals and materials, and the
-//! visibility data ([`LightKernel`]) is indexed by the same point ids.
+//! Shading points ([`ShadingPoints`]) are the points of the scene's shading
+//! mesh (the input vertices, plus refined points): the light step knows only
+//! their positions, normals and materials, and the visibility data
+//! ([`LightKernel`]) is indexed by the same point ids.
 //!
 //! Parallelism: rayon over fixed-size chunks of points, each writing its own
 //! slice of the output with scratch from a [`ScratchPool`]; every point's
@@ -27,7 +28,7 @@ use crate::integrator::sh::{
     light_zonal_unshadowed, shade_view, view_angles,
 };
 use crate::light::PolygonLight;
-use crate::scene::Geometry;
+use crate::scene::Scene;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::MAX_ORDER;
@@ -52,14 +53,15 @@ pub struct ShadingPoints<'a> {
 }
 
 impl<'a> ShadingPoints<'a> {
-    /// The vertices of `geometry`.
+    /// The points of a scene's shading mesh.
     #[must_use]
-    pub fn vertices(geometry: &'a Geometry) -> Self {
+    pub fn of(scene: &'a Scene) -> Self {
+        let s = scene.shading();
         Self {
-            positions: geometry.positions(),
-            normals: geometry.normals(),
-            materials: geometry.vertex_materials(),
-            material_count: geometry.material_count(),
+            positions: s.positions(),
+            normals: s.normals(),
+            materials: s.materials(),
+            material_count: scene.geometry().material_count(),
         }
     }
 
@@ -440,6 +442,35 @@ fn light_step_chunk(
     stats
 }
 
+/// Checks what every view step needs: a BRDF table per material of at
+/// least the cache's order, and the cache's lights.
+fn check_view(
+    points: ShadingPoints<'_>,
+    tables: &[Arc<BrdfShTable>],
+    lights: &[PolygonLight],
+    cache: &LightCache,
+) -> Result<(), RenderError> {
+    let order = cache.order();
+    if tables.len() != points.material_count {
+        return Err(RenderError::BrdfTable {
+            material: tables.len().min(points.material_count),
+            reason: format!("{} BRDF tables for {} materials", tables.len(), points.material_count),
+        });
+    }
+    for (material, t) in tables.iter().enumerate() {
+        if t.order() < order {
+            return Err(RenderError::BrdfTable {
+                material,
+                reason: format!("table order {} < render order {order}", t.order()),
+            });
+        }
+    }
+    if lights.len() != cache.lights() {
+        return Err(RenderError::LightCount { cached: cache.lights(), given: lights.len() });
+    }
+    Ok(())
+}
+
 /// The view step: radiance towards `eye` of every point of `ids` into
 /// `out` (parallel to `ids`), from the light cache, the BRDF tables (one per
 /// material, of at least the cache's order) and the lights' radiance.
@@ -463,27 +494,11 @@ pub fn view_step(
     ids: &[u32],
     out: &mut [[f32; 3]],
 ) -> Result<(), RenderError> {
-    let order = cache.order();
-    if tables.len() != points.material_count {
-        return Err(RenderError::BrdfTable {
-            material: tables.len().min(points.material_count),
-            reason: format!("{} BRDF tables for {} materials", tables.len(), points.material_count),
-        });
-    }
-    for (material, t) in tables.iter().enumerate() {
-        if t.order() < order {
-            return Err(RenderError::BrdfTable {
-                material,
-                reason: format!("table order {} < render order {order}", t.order()),
-            });
-        }
-    }
-    if lights.len() != cache.lights() {
-        return Err(RenderError::LightCount { cached: cache.lights(), given: lights.len() });
-    }
+    check_view(points, tables, lights, cache)?;
     if let Some(&p) = ids.iter().find(|&&p| cache.slot(p).is_none()) {
         return Err(RenderError::NotCached(p));
     }
+    let order = cache.order();
     let n2 = order * order;
     let nl = lights.len();
     let stride = nl * n2;
@@ -519,6 +534,9 @@ pub fn view_step(
     });
     Ok(())
 }
+
+mod pixel;
+pub use pixel::{PIXEL_ROWS, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
 
 #[cfg(test)]
 mod tests;

@@ -22,15 +22,23 @@ use crate::EngineError;
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, Image, PrimaryHits};
+use polylight_core::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
-use polylight_core::render::{LightCache, ScratchPool, ShadingPoints, light_step, view_step};
+use polylight_core::refine::{
+    REFINE_VERSION, RefineMode, RefineSettings, Signatures, round_cap, triangles_by_size, triangles_to_refine,
+};
+use polylight_core::render::{
+    LightCache, ScratchPool, ShadingMode, ShadingPoints, light_step, pixel_view_step, view_step,
+};
 use polylight_core::scene::{Geometry, Material, Scene};
-use polylight_core::visibility::{PrecomputeSettings, Precomputed, precompute, scene_ray_origins, scene_vertex_input};
+use polylight_core::shading::ShadingMesh;
+use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
-use polylight_io::bspvt_cache::{VisibilityKey, occluder_hash, read_bspvt_cache, write_bspvt_cache};
+use polylight_io::bspvt_cache::{
+    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache, write_bspvt_cache,
+};
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
 use std::collections::BTreeMap;
@@ -49,11 +57,19 @@ pub struct RendererOptions {
     pub brdf_bins: usize,
     /// Pixel filter and samples per pixel of the image formation.
     pub film: FilmSettings,
+    /// Where the BRDF side is evaluated: per shading point (the paper) or
+    /// per pixel sample (`ARCHITECTURE.md` § Per-pixel shading).
+    pub shading: ShadingMode,
 }
 
 impl Default for RendererOptions {
     fn default() -> Self {
-        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins, film: FilmSettings::default() }
+        Self {
+            cache_dir: None,
+            brdf_bins: ProjectionSettings::default().bins,
+            film: FilmSettings::default(),
+            shading: ShadingMode::default(),
+        }
     }
 }
 
@@ -131,6 +147,8 @@ pub struct FrameStats {
 #[derive(Debug, Clone)]
 struct View {
     hits: PrimaryHits,
+    /// Built on the first vertex-mode image of this camera.
+    plan: std::sync::OnceLock<GatherPlan>,
     visible: Vec<u32>,
 }
 
@@ -151,6 +169,8 @@ pub struct Renderer {
     radiance: Vec<[f32; 3]>,
     /// Radiance of the visible points, parallel to `view.visible`.
     shaded: Vec<[f32; 3]>,
+    /// The image of the last pixel-mode frame.
+    pixel_image: Image,
     table_notes: Vec<TableNote>,
 }
 
@@ -205,8 +225,35 @@ impl Renderer {
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; n],
             shaded: Vec::new(),
+            pixel_image: Image::new(0, 0),
             table_notes: Vec::new(),
         })
+    }
+
+    /// A second renderer of the same scene for another client (the viewer's
+    /// sessions, a Python object per thread): it shares everything
+    /// immutable and expensive — geometry and BVH, shading mesh, visibility,
+    /// BRDF tables, Gaunt tables — through `Arc`s, and starts with its own
+    /// camera, lights and materials (copies of this one's), no primary hits
+    /// and an empty light cache. Changing one never changes the other.
+    #[must_use]
+    pub fn fork(&self) -> Self {
+        Self {
+            scene: self.scene.clone(),
+            desc: self.desc.clone(),
+            scene_path: self.scene_path.clone(),
+            options: self.options.clone(),
+            materials: self.materials.clone(),
+            visibility: self.visibility.clone(),
+            gaunt: self.gaunt.clone(),
+            view: None,
+            cache: LightCache::new(),
+            pool: ScratchPool::new(),
+            radiance: vec![[0.0; 3]; self.scene.shading().len()],
+            shaded: Vec::new(),
+            pixel_image: Image::new(0, 0),
+            table_notes: Vec::new(),
+        }
     }
 
     /// The scene (geometry, materials, lights, camera).
@@ -364,13 +411,26 @@ impl Renderer {
 
     // ---- visibility ----
 
-    /// The key of a precomputation of points `range` with `settings` of this
-    /// scene: a cache made from anything else is stale.
+    /// The key of a precomputation of input points `range` with `settings`
+    /// (and, for a whole-scene cache, `refine`) of this scene: a cache made
+    /// from anything else is stale.
     #[must_use]
-    pub fn visibility_key(&self, settings: PrecomputeSettings, range: Range<usize>) -> VisibilityKey {
+    pub fn visibility_key(
+        &self,
+        settings: PrecomputeSettings,
+        refine: Option<RefineSettings>,
+        range: Range<usize>,
+    ) -> VisibilityKey {
         let g = self.geometry();
         let origins = scene_ray_origins(g);
-        VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range)
+        let key =
+            VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
+        let lights = refine.and_then(|r| r.light_fraction).map(|_| {
+            let l: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
+            polylight_io::cache::hex(&light_hash(&l))
+        });
+        let versions = [key.versions[0], if refine.is_some() { REFINE_VERSION } else { 0 }];
+        VisibilityKey { refine, lights, versions, ..key }
     }
 
     /// The loaded visibility, if any.
@@ -379,12 +439,12 @@ impl Renderer {
         self.visibility.as_ref()
     }
 
-    /// Uses `pre` (which must cover every point) for the next frames.
+    /// Uses `pre` (which must cover every shading point) for the next frames.
     ///
     /// # Errors
     /// Visibility for another number of points.
     pub fn set_visibility(&mut self, pre: Arc<Precomputed>) -> Result<(), EngineError> {
-        let n = self.geometry().positions().len();
+        let n = self.scene.shading().len();
         if pre.trees.num_vertices() != n {
             return Err(polylight_core::render::RenderError::PointCount {
                 what: "the precomputed visibility",
@@ -398,41 +458,84 @@ impl Renderer {
         Ok(())
     }
 
-    /// Loads precomputed visibility from `path`, rejecting it unless it was
-    /// made for this scene's geometry and points — with `settings`, if given
-    /// (else with whatever settings it records). Never computes it.
+    /// Replaces the shading mesh and its visibility together (a refinement
+    /// of this scene's geometry).
+    ///
+    /// # Errors
+    /// A mesh of other geometry, or visibility of another number of points.
+    pub fn set_shading(&mut self, shading: Arc<ShadingMesh>, pre: Arc<Precomputed>) -> Result<(), EngineError> {
+        if pre.trees.num_vertices() != shading.len() {
+            return Err(EngineError::Settings(format!(
+                "{} trees for {} shading points",
+                pre.trees.num_vertices(),
+                shading.len()
+            )));
+        }
+        self.scene.set_shading(shading)?;
+        self.radiance = vec![[0.0; 3]; self.scene.shading().len()];
+        self.view = None;
+        self.visibility = None;
+        self.set_visibility(pre)
+    }
+
+    /// Loads precomputed visibility (and, for a refined cache, the shading
+    /// mesh) from `path`, rejecting it unless it was made for this scene's
+    /// geometry and points — with `settings` and `refine`, if given (else
+    /// with whatever it records). Never computes it.
     ///
     /// # Errors
     /// A missing, stale, foreign or corrupt cache.
     pub fn load_visibility(
         &mut self,
         path: &Path,
-        settings: Option<PrecomputeSettings>,
+        settings: Option<(PrecomputeSettings, Option<RefineSettings>)>,
     ) -> Result<VisibilityKey, EngineError> {
         if !path.exists() {
             return Err(EngineError::NoVisibilityCache { path: path.to_path_buf(), scene: self.scene_path.clone() });
         }
         let n = self.geometry().positions().len();
-        let expected = match settings {
-            Some(s) => self.visibility_key(s, 0..n),
+        let (settings, refine) = match settings {
+            Some(s) => s,
             None => {
                 // Take the stored settings, but still check geometry and points.
-                let (_, stored) = read_bspvt_cache(path, None)?;
-                self.visibility_key(stored.settings, 0..n)
+                let (_, stored, _) = read_bspvt_cache(path, None)?;
+                (stored.settings, stored.refine)
             }
         };
-        let (pre, key) = read_bspvt_cache(path, Some(&expected))?;
-        self.set_visibility(Arc::new(pre))?;
+        let expected = self.visibility_key(settings, refine, 0..n);
+        let (pre, key, parts) = read_bspvt_cache(path, Some(&expected))?;
+        let shading = match parts {
+            Some(parts) => ShadingMesh::from_parts(self.geometry(), parts).map_err(|reason| {
+                EngineError::VisibilityCache(BspvtCacheError::Malformed { path: path.to_path_buf(), reason })
+            })?,
+            None => ShadingMesh::identity(self.geometry()),
+        };
+        self.set_shading(Arc::new(shading), Arc::new(pre))?;
         Ok(key)
     }
 
-    /// Precomputes the visibility of points `range` (cube maps, trees, SH
-    /// visibility), reporting one progress unit per point; cancellable
+    /// Writes the current visibility (and shading mesh, when refined) to
+    /// `path` under its key, atomically.
+    ///
+    /// # Errors
+    /// No visibility loaded, or a write failure.
+    pub fn write_visibility(&self, path: &Path, refine: Option<RefineSettings>) -> Result<(), EngineError> {
+        let pre = self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?;
+        let n = self.geometry().positions().len();
+        let key = self.visibility_key(pre.settings, refine.filter(|_| self.scene.shading().is_refined()), 0..n);
+        let shading = self.scene.shading();
+        let parts = shading.is_refined().then(|| shading.parts());
+        write_bspvt_cache(path, pre, &key, parts.as_ref())?;
+        Ok(())
+    }
+
+    /// Precomputes the visibility of input points `range` (cube maps, trees,
+    /// SH visibility), reporting one progress unit per point; cancellable
     /// through `progress`. Does not install it (see
     /// [`Self::set_visibility`]).
     ///
     /// # Errors
-    /// Invalid settings or a range outside the points; cancellation.
+    /// Invalid settings or a range outside the input points; cancellation.
     pub fn precompute(
         &self,
         settings: &PrecomputeSettings,
@@ -445,21 +548,14 @@ impl Renderer {
             return Err(EngineError::Settings(format!("point range {range:?} is outside the {n} points")));
         }
         let origins = scene_ray_origins(g);
-        let input = scene_vertex_input(g, &origins);
-        let input = polylight_core::visibility::VertexInput {
-            origins: &input.origins[range.clone()],
-            normals: &input.normals[range.clone()],
-        };
-        let pre = precompute(g.as_ref(), input, settings, progress)?;
-        let key =
-            VisibilityKey::new(*settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
-        Ok((pre, key))
+        let pre = precompute_points(g, &origins, g.normals(), range.clone(), settings, progress)?;
+        Ok((pre, self.visibility_key(*settings, None, range)))
     }
 
-    /// Loads the visibility of `settings` from `path`, or — when the file is
-    /// missing or stale — precomputes it, writes it atomically and uses it.
-    /// Returns whether the cache was used and, if not, why and how long the
-    /// precomputation took.
+    /// Loads the visibility of `settings` (and `refine`) from `path`, or —
+    /// when the file is missing or stale — precomputes it (and refines the
+    /// shading mesh), writes it atomically and uses it. Returns whether the
+    /// cache was used and, if not, why and how long it took.
     ///
     /// # Errors
     /// Precomputation or write failures (an unusable cache is replaced, not an error).
@@ -467,20 +563,77 @@ impl Renderer {
         &mut self,
         path: &Path,
         settings: &PrecomputeSettings,
+        refine: Option<RefineSettings>,
         progress: &dyn Progress,
     ) -> Result<VisibilityOutcome, EngineError> {
-        let stale = match self.load_visibility(path, Some(*settings)) {
+        let stale = match self.load_visibility(path, Some((*settings, refine))) {
             Ok(_) => return Ok(VisibilityOutcome::Cached),
             Err(EngineError::NoVisibilityCache { .. }) => None,
             Err(e) => Some(e.to_string()),
         };
         let n = self.geometry().positions().len();
         let t = Instant::now();
-        let (pre, key) = self.precompute(settings, 0..n, progress)?;
+        let unrefined = match &self.visibility {
+            // Reuse loaded input trees of the same settings.
+            Some(v) if !self.scene.shading().is_refined() && v.settings == *settings => Arc::clone(v),
+            _ => Arc::new(self.precompute(settings, 0..n, progress)?.0),
+        };
+        self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), unrefined)?;
+        if let Some(r) = refine {
+            self.refine(&r, progress)?;
+        }
         let seconds = t.elapsed().as_secs_f64();
-        write_bspvt_cache(path, &pre, &key)?;
-        self.set_visibility(Arc::new(pre))?;
+        self.write_visibility(path, refine)?;
         Ok(VisibilityOutcome::Computed { seconds, replaced: stale })
+    }
+
+    /// Refines the shading mesh where per-vertex shading cannot be
+    /// interpolated (`polylight_core::refine`): rounds of the criterion on
+    /// every edge, longest-edge bisection of the triangles it marks, and
+    /// trees for the new points, until no edge exceeds the threshold, the
+    /// point budget is spent or `settings.max_rounds` rounds ran. Needs the
+    /// visibility of the current points; installs the refined mesh and its
+    /// visibility.
+    ///
+    /// # Errors
+    /// No visibility loaded; precomputation failures or cancellation.
+    pub fn refine(&mut self, settings: &RefineSettings, progress: &dyn Progress) -> Result<RefineReport, EngineError> {
+        let mut pre =
+            (**self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?).clone();
+        let g = Arc::clone(self.geometry());
+        let mut mesh = (**self.scene.shading()).clone();
+        let mut signatures = Signatures::new();
+        if settings.mode == RefineMode::Visibility {
+            signatures.extend_from(&pre.trees, 0);
+        }
+        let lights: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
+        let mut report = RefineReport { points_before: mesh.len(), ..RefineReport::default() };
+        for _ in 0..settings.max_rounds {
+            let marked = match settings.mode {
+                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, &pre.trees, &lights, settings),
+                RefineMode::Uniform => triangles_by_size(&mesh),
+            };
+            if marked.is_empty() || mesh.len() >= settings.max_points {
+                break;
+            }
+            let cap = round_cap(settings.mode, mesh.len(), settings.max_points);
+            let (next, _) = mesh.refine(&g, &marked, cap);
+            if next.len() == mesh.len() {
+                break;
+            }
+            let range = mesh.len()..next.len();
+            let origins = next.ray_origins();
+            let new = precompute_points(&g, &origins, next.normals(), range, &pre.settings, progress)?;
+            pre.append(&new).map_err(EngineError::Settings)?;
+            if settings.mode == RefineMode::Visibility {
+                signatures.extend_from(&pre.trees, mesh.len());
+            }
+            mesh = next;
+            report.rounds += 1;
+        }
+        report.points_after = mesh.len();
+        self.set_shading(Arc::new(mesh), Arc::new(pre))?;
+        Ok(report)
     }
 
     // ---- frames ----
@@ -522,15 +675,15 @@ impl Renderer {
             return Ok(0.0);
         }
         let t = Instant::now();
-        let g = self.scene.geometry();
-        let hits = PrimaryHits::trace(g, self.scene.camera(), &self.options.film)?;
+        let hits = PrimaryHits::trace(&self.scene, &self.options.film)?;
+        let sm = self.scene.shading();
         let visible = hits
-            .visible_vertices(g.triangles(), g.positions().len())
+            .visible_vertices(sm.triangles(), sm.len())
             .iter()
             .enumerate()
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
             .collect();
-        self.view = Some(View { hits, visible });
+        self.view = Some(View { hits, plan: std::sync::OnceLock::new(), visible });
         Ok(t.elapsed().as_secs_f64())
     }
 
@@ -563,20 +716,29 @@ impl Renderer {
         self.ensure_brdf_tables(order, &NoProgress)?;
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");
-        let Self { scene, visibility, view, cache, pool, radiance, shaded, .. } = self;
+        let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, options, .. } = self;
         let view = view.as_ref().expect("just traced");
-        let points = ShadingPoints::vertices(scene.geometry());
+        let points = ShadingPoints::of(scene);
         let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
         let t = Instant::now();
         let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
         let light_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        shaded.resize(view.visible.len(), [0.0; 3]);
-        view_step(points, &tables, scene.lights(), cache, scene.camera().eye(), &view.visible, shaded)?;
-        let view_s = t.elapsed().as_secs_f64();
-        for (&v, s) in view.visible.iter().zip(shaded.iter()) {
-            radiance[v as usize] = *s;
+        let eye = scene.camera().eye();
+        match options.shading {
+            ShadingMode::Vertex => {
+                shaded.resize(view.visible.len(), [0.0; 3]);
+                view_step(points, &tables, scene.lights(), cache, eye, &view.visible, shaded)?;
+                for (&v, s) in view.visible.iter().zip(shaded.iter()) {
+                    radiance[v as usize] = *s;
+                }
+            }
+            ShadingMode::Pixel => {
+                let triangles = scene.shading().triangles();
+                pixel_view_step(points, triangles, &tables, scene.lights(), cache, eye, &view.hits, pixel_image)?;
+            }
         }
+        let view_s = t.elapsed().as_secs_f64();
         Ok(FrameStats {
             primary_s,
             light_s,
@@ -607,8 +769,38 @@ impl Renderer {
     /// If no frame was rendered since the camera was set.
     #[must_use]
     pub fn image(&self) -> Image {
+        let mut img = Image::new(0, 0);
+        self.image_into(&mut img);
+        img
+    }
+
+    /// [`Self::image`] into an existing image (no allocation when its size
+    /// matches), for interactive loops.
+    ///
+    /// # Panics
+    /// If no frame was rendered since the camera was set.
+    pub fn image_into(&self, img: &mut Image) {
         let view = self.view.as_ref().expect("render a frame first");
-        view.hits.gather(self.scene.geometry().triangles(), &self.radiance)
+        match self.options.shading {
+            ShadingMode::Vertex => {
+                let plan = view.plan.get_or_init(|| GatherPlan::new(&view.hits, self.scene.shading().triangles()));
+                plan.gather_into(&self.radiance, img);
+            }
+            ShadingMode::Pixel => img.clone_from(&self.pixel_image),
+        }
+    }
+
+    /// Where the BRDF side is evaluated.
+    #[must_use]
+    pub fn shading_mode(&self) -> ShadingMode {
+        self.options.shading
+    }
+
+    /// Evaluates the BRDF side per shading point or per pixel sample from
+    /// the next frame on (the light cache is kept: a mode change is a
+    /// view step).
+    pub fn set_shading_mode(&mut self, mode: ShadingMode) {
+        self.options.shading = mode;
     }
 
     /// The primary hits of the current camera, if traced.
@@ -616,6 +808,30 @@ impl Renderer {
     pub fn primary_hits(&self) -> Option<&PrimaryHits> {
         self.view.as_ref().map(|v| &v.hits)
     }
+}
+
+/// What [`Renderer::refine`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RefineReport {
+    /// Shading points before.
+    pub points_before: usize,
+    /// Shading points after.
+    pub points_after: usize,
+    /// Rounds that added points.
+    pub rounds: usize,
+}
+
+/// The precomputation of points `range` of a point list.
+fn precompute_points(
+    g: &Geometry,
+    origins: &[glam::DVec3],
+    normals: &[glam::DVec3],
+    range: Range<usize>,
+    settings: &PrecomputeSettings,
+    progress: &dyn Progress,
+) -> Result<Precomputed, EngineError> {
+    let input = VertexInput { origins: &origins[range.clone()], normals: &normals[range] };
+    Ok(precompute(g, input, settings, progress)?)
 }
 
 /// What [`Renderer::ensure_visibility`] did.

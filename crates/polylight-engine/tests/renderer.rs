@@ -28,7 +28,7 @@ fn options(dir: &Path) -> RendererOptions {
 /// A renderer with visibility, its caches in `dir`.
 fn renderer(dir: &Path) -> Renderer {
     let mut r = Renderer::open(&scene(), options(dir)).unwrap();
-    let outcome = r.ensure_visibility(&dir.join("b.bspvt"), &settings(), &NoProgress).unwrap();
+    let outcome = r.ensure_visibility(&dir.join("b.bspvt"), &settings(), None, &NoProgress).unwrap();
     assert!(matches!(outcome, VisibilityOutcome::Computed { replaced: None, .. }), "{outcome:?}");
     r
 }
@@ -113,10 +113,10 @@ fn visibility_is_cached_keyed_and_never_computed_inside_a_frame() {
     let mut r = renderer(dir.path());
     let path = dir.path().join("b.bspvt");
     // Second time: from the cache.
-    assert_eq!(r.ensure_visibility(&path, &settings(), &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    assert_eq!(r.ensure_visibility(&path, &settings(), None, &NoProgress).unwrap(), VisibilityOutcome::Cached);
     // Other settings: recomputed, saying why.
     let finer = PrecomputeSettings { resolution: 12, ..settings() };
-    match r.ensure_visibility(&path, &finer, &NoProgress).unwrap() {
+    match r.ensure_visibility(&path, &finer, None, &NoProgress).unwrap() {
         VisibilityOutcome::Computed { replaced: Some(why), .. } => {
             assert!(why.contains("R=8") && why.contains("R=12"), "{why}");
         }
@@ -158,4 +158,104 @@ fn precomputation_can_be_cancelled() {
     let e = pool.install(|| r.precompute(&settings(), 0..n, &progress)).unwrap_err();
     assert!(e.to_string().contains("cancelled"), "{e}");
     assert!(progress.0.load(Ordering::Relaxed) < n as u64, "stopped early");
+}
+
+/// Refinement where the visibility changes: the per-vertex MC image (exact
+/// vertex values, interpolated over the shading mesh) comes closer to a
+/// converged per-pixel reference as the point budget grows, the refined
+/// mesh round-trips through its cache, and frames render on it.
+#[test]
+fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
+    use polylight_core::film::{FilmSettings, PixelFilter};
+    use polylight_core::integrator::reference::{ReferenceSettings, render_per_pixel, render_per_vertex};
+    use polylight_core::metrics::compare;
+    use polylight_core::refine::RefineSettings;
+    use polylight_core::tonemap::ToneMap;
+    let dir = tempfile::tempdir().unwrap();
+    let film = FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 };
+    let mut r = Renderer::open(&scene(), RendererOptions { film, ..options(dir.path()) }).unwrap();
+    let reference =
+        render_per_pixel(r.scene(), &ReferenceSettings { spp: 4096, ..Default::default() }, &film, &NoProgress)
+            .unwrap()
+            .image;
+    let n = r.geometry().positions().len();
+    let mut errors = Vec::new();
+    for budget in [n, 2 * n, 4 * n] {
+        let path = dir.path().join(format!("r{budget}.bspvt"));
+        let refine = (budget > n).then(|| RefineSettings { threshold: 0.02, ..RefineSettings::with_budget(budget) });
+        r.ensure_visibility(&path, &settings(), refine, &NoProgress).unwrap();
+        let points = r.scene().shading().len();
+        assert!(points <= budget.max(n) && (budget == n || points > n), "{points} points for budget {budget}");
+        r.ensure_view().unwrap();
+        let pv = render_per_vertex(
+            r.scene(),
+            r.primary_hits().unwrap(),
+            &ReferenceSettings { spp: 1024, ..Default::default() },
+            &NoProgress,
+        )
+        .unwrap();
+        errors.push((points, compare(&pv.image.image, &reference, &ToneMap::default()).unwrap().linear.rmse));
+        // The refined mesh comes back from its cache, with its trees.
+        let mut again = Renderer::open(&scene(), options(dir.path())).unwrap();
+        again.load_visibility(&path, None).unwrap();
+        assert_eq!(again.scene().shading().as_ref(), r.scene().shading().as_ref());
+        again.frame(ShMethod::Bspvt, 4).unwrap();
+    }
+    eprintln!("(points, per-vertex MC RMSE): {errors:?}");
+    assert!(errors.windows(2).all(|w| w[1].1 < w[0].1), "{errors:?}");
+}
+
+/// A fork shares the precomputed data, renders the same frame bit for bit,
+/// and its own light changes leave the original untouched.
+#[test]
+fn forks_render_alike_and_change_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut a = renderer(dir.path());
+    a.frame(ShMethod::Bspvt, 4).unwrap();
+    let image = bits(&a);
+    let mut b = a.fork();
+    assert!(std::sync::Arc::ptr_eq(a.visibility().unwrap(), b.visibility().unwrap()));
+    let first = b.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(first.light_points, first.visible_points, "a fork starts with an empty light cache");
+    assert_eq!(bits(&b), image);
+    let original = b.scene().lights().to_vec();
+    b.set_lights(moved(&original, 0.3)).unwrap();
+    b.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_ne!(bits(&b), image);
+    a.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&a), image, "the original is unchanged by its fork");
+}
+
+/// Pixel shading: a mode change is a view step (the light cache is kept);
+/// on the blocker scene's Lambertian surfaces it matches vertex shading to
+/// the interpolation of the normal (flat meshes: to f32 rounding), and its
+/// frames are bit-identical for 1 and 2 threads.
+#[test]
+fn pixel_shading_is_a_view_step_and_deterministic() {
+    use polylight_core::render::ShadingMode;
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = renderer(dir.path());
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    let vertex = r.image();
+    r.set_shading_mode(ShadingMode::Pixel);
+    let p = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(p.light_points, 0, "switching to pixel shading reuses the light steps");
+    let pixel = r.image();
+    assert_eq!(pixel.alpha, vertex.alpha);
+    let max = vertex.pixels.iter().flatten().fold(0.0f32, |m, v| m.max(*v));
+    for (i, (a, b)) in pixel.pixels.iter().zip(&vertex.pixels).enumerate() {
+        for c in 0..3 {
+            // Flat Lambertian surfaces: both are the barycentric blend of
+            // the same per-point values (pixel mode in f64, vertex mode
+            // through f32 point radiance).
+            assert!((a[c] - b[c]).abs() <= 1e-5 * max, "pixel {i}: {a:?} vs {b:?}");
+        }
+    }
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let mut f = r.fork();
+    let single = one.install(|| {
+        f.frame(ShMethod::Bspvt, 4).unwrap();
+        bits(&f)
+    });
+    assert_eq!(single, bits(&r));
 }

@@ -114,16 +114,82 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), ImageError> {
     Ok(())
 }
 
+/// Most pixels an EXR layer may have: 2²⁵ = 33,554,432 (room for
+/// 7680 × 4320, 16× a 1920 × 1080 render). Every layer of a file is checked
+/// against it from the header alone, before any pixel memory is allocated.
+pub const MAX_EXR_PIXELS: usize = 1 << 25;
+
+/// Largest block (one chunk: a group of scan lines or one tile) an EXR
+/// layer may declare, in bytes before compression: 64 MiB (bytes per pixel ×
+/// block area; a 32-line block of a 7680-wide RGBA `f32` image is 3.75 MiB,
+/// a 2048 × 2048 RGBA `f32` tile exactly 64 MiB). The `exr` crate allocates
+/// each chunk's buffer from the size the chunk declares, capped only by this
+/// block size, before it knows whether the file holds that many bytes; so
+/// this bound, checked from the header, caps every such allocation.
+pub const MAX_EXR_BLOCK_BYTES: usize = 1 << 26;
+
+/// Largest EXR file read: 2 GiB (an uncompressed RGBA `f32` image of
+/// [`MAX_EXR_PIXELS`] is 512 MiB). Larger files are refused before they are
+/// read.
+pub const MAX_EXR_BYTES: u64 = 1 << 31;
+
 /// Reads an RGB(A) OpenEXR (first valid layer, largest resolution level).
 /// Alpha is `A` clamped to `[0, 1]` (0 where it is not a number), or 1
 /// everywhere when there is no `A` channel.
 ///
 /// # Errors
-/// A missing or unreadable file, or one that is not an RGB EXR.
+/// A missing or unreadable file, one larger than [`MAX_EXR_BYTES`], or one
+/// that [`decode_exr`] rejects.
 pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+    let io = |source| ImageError::Io { path: path.to_path_buf(), source };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_EXR_BYTES {
+        return Err(ImageError::Invalid {
+            path: path.to_path_buf(),
+            msg: format!("the file has {len} bytes, more than the limit MAX_EXR_BYTES = {MAX_EXR_BYTES}"),
+        });
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
+    decode_exr(&bytes, path)
+}
+
+/// Decodes the bytes of an RGB(A) OpenEXR file as [`read_exr`] does, without
+/// touching the file system (`path` only names errors). The headers are read
+/// first and every layer is checked against [`MAX_EXR_PIXELS`] and
+/// [`MAX_EXR_BLOCK_BYTES`] before the pixels are decoded.
+///
+/// # Errors
+/// Not an EXR, no RGB layer, a layer over the pixel limit, or corrupt data.
+pub fn decode_exr(bytes: &[u8], path: &Path) -> Result<Image, ImageError> {
     use exr::prelude::traits::*;
     use exr::prelude::{RgbaChannels, Vec2};
-    let bytes = std::fs::read(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let decode_err = |msg: String| ImageError::Decode { path: path.to_path_buf(), kind: "OpenEXR", msg };
+    let meta = exr::meta::MetaData::read_from_buffered(bytes, false).map_err(|e| decode_err(e.to_string()))?;
+    for (i, h) in meta.headers.iter().enumerate() {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        if w.checked_mul(hh).is_none_or(|n| n > MAX_EXR_PIXELS) {
+            return Err(ImageError::Invalid {
+                path: path.to_path_buf(),
+                msg: format!("layer {i} is {w}×{hh} pixels, more than the limit MAX_EXR_PIXELS = {MAX_EXR_PIXELS}"),
+            });
+        }
+        // The bound the `exr` crate caps chunk allocations with
+        // (`Header::max_block_byte_size`), computed without overflow.
+        let area = match h.blocks {
+            exr::meta::BlockDescription::Tiles(t) => t.tile_size.width().checked_mul(t.tile_size.height()),
+            exr::meta::BlockDescription::ScanLines => h.compression.scan_lines_per_block().checked_mul(w),
+        };
+        let block = area.and_then(|a| a.checked_mul(h.channels.bytes_per_pixel));
+        if block.is_none_or(|b| b > MAX_EXR_BLOCK_BYTES) {
+            return Err(ImageError::Invalid {
+                path: path.to_path_buf(),
+                msg: format!(
+                    "layer {i}: a block ({:?}, {} bytes per pixel) is larger than the limit MAX_EXR_BLOCK_BYTES = {MAX_EXR_BLOCK_BYTES}",
+                    h.blocks, h.channels.bytes_per_pixel
+                ),
+            });
+        }
+    }
     let decoded = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -142,7 +208,7 @@ pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         .first_valid_layer()
         .all_attributes()
         .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| ImageError::Decode { path: path.to_path_buf(), kind: "OpenEXR", msg: e.to_string() })?;
+        .map_err(|e| decode_err(e.to_string()))?;
     let img = decoded.layer_data.channel_data.pixels;
     check_image(path, &img)?;
     Ok(img)
@@ -265,6 +331,33 @@ mod tests {
         assert!(e.contains("junk.exr") && e.contains("OpenEXR"), "{e}");
         let e = read_png_rgb8(&junk).unwrap_err().to_string();
         assert!(e.contains("junk.exr") && e.contains("PNG"), "{e}");
+    }
+
+    /// `bytes` of an EXR with its `dataWindow` set to `(0, 0)..=(x_max, y_max)`.
+    fn with_data_window(mut bytes: Vec<u8>, x_max: i32, y_max: i32) -> Vec<u8> {
+        let key = b"dataWindow\0box2i\0";
+        let at = bytes.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        for (k, v) in [0, 0, x_max, y_max].into_iter().enumerate() {
+            bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        bytes
+    }
+
+    #[test]
+    fn exr_with_huge_dimensions_is_refused_before_decoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.exr");
+        write_exr(&p, &test_image(4, 3)).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(decode_exr(&bytes, &p).unwrap(), read_exr(&p).unwrap());
+        // 100,000 × 100,000 pixels declared by a 500-byte file.
+        let e = decode_exr(&with_data_window(bytes.clone(), 99_999, 99_999), Path::new("huge.exr")).unwrap_err();
+        let m = e.to_string();
+        assert!(m.contains("huge.exr"), "{m}");
+        assert!(m.contains("MAX_EXR_PIXELS") || m.contains("OpenEXR"), "{m}");
+        // Just over the limit: our check, not the decoder, refuses it.
+        let e = decode_exr(&with_data_window(bytes, 8191, 4096), Path::new("big.exr")).unwrap_err();
+        assert!(matches!(e, ImageError::Invalid { .. }) && e.to_string().contains("8192×4097"), "{e}");
     }
 
     #[test]

@@ -3,13 +3,13 @@
 
 use crate::choice;
 use crate::progress::Bar;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use polylight_core::refine::RefineSettings;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings};
 use polylight_engine::{Renderer, RendererOptions};
-use polylight_io::bspvt_cache::write_bspvt_cache;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -47,8 +47,9 @@ impl VisibilityArgs {
 
 #[derive(Debug, Args)]
 pub struct PrecomputeArgs {
-    /// Scene description (TOML).
-    pub scene: PathBuf,
+    /// Scene description (TOML); not with --merge.
+    #[arg(required_unless_present = "merge")]
+    pub scene: Option<PathBuf>,
     #[command(flatten)]
     pub vis: VisibilityArgs,
     /// SH visibility orders for the Wang baseline, e.g. `4,8,16` (the largest
@@ -64,6 +65,79 @@ pub struct PrecomputeArgs {
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    #[command(flatten)]
+    pub refine: RefineArgs,
+    /// Precompute only shard K of N (`K/N`, K from 0): a contiguous range of
+    /// whole 256-vertex chunks; join the parts with --merge. Not with --refine.
+    #[arg(long, value_name = "K/N", conflicts_with = "refine")]
+    pub shard: Option<String>,
+    /// Join shard caches (written by --shard) into the cache of the whole
+    /// scene (-o): byte-identical to an unsharded run. Parts from other
+    /// settings, scenes or shard plans are refused.
+    #[arg(long, num_args = 1.., value_name = "PART", conflicts_with_all = ["scene", "shard", "refine"])]
+    pub merge: Vec<PathBuf>,
+}
+
+/// Parses `K/N`.
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || anyhow::anyhow!("--shard `{s}`: expected K/N with 0 ≤ K < N, e.g. 0/4");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// `--merge`: reads every part and writes the joined cache.
+fn merge(args: &PrecomputeArgs) -> Result<()> {
+    let Some(output) = &args.output else { bail!("--merge needs -o/--output for the joined cache") };
+    let mut parts = Vec::new();
+    for p in &args.merge {
+        let decoded = polylight_io::bspvt_cache::read_bspvt_cache(p, None)
+            .with_context(|| format!("reading part {}", p.display()))?;
+        parts.push((p.clone(), decoded));
+    }
+    let (pre, key) = polylight_io::bspvt_cache::merge_parts(parts).map_err(|e| anyhow::anyhow!("merging: {e}"))?;
+    polylight_io::bspvt_cache::write_bspvt_cache(output, &pre, &key, None)
+        .with_context(|| format!("writing {}", output.display()))?;
+    println!("merged {} parts: {} vertices → {}", args.merge.len(), key.total, output.display());
+    Ok(())
+}
+
+/// Refinement of the shading mesh, shared by `precompute` and `paper`.
+#[derive(Debug, Clone, Args)]
+pub struct RefineArgs {
+    /// Refine the shading mesh where neighbouring vertices disagree about
+    /// their visibility (light-independent), and precompute trees for the
+    /// new vertices; the refined mesh is stored in the cache.
+    #[arg(long)]
+    pub refine: bool,
+    /// Most vertices of the refined mesh [default: `precompute`: twice the
+    /// input's; `paper`: the input's plus as many as the camera sees].
+    #[arg(long)]
+    pub max_vertices: Option<usize>,
+    /// Split an edge whose endpoints' visibility differs on more than this
+    /// solid angle (sr).
+    #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
+    pub refine_threshold: f64,
+}
+
+impl RefineArgs {
+    /// The settings with `default_max` vertices unless `--max-vertices`.
+    ///
+    /// # Errors
+    /// A threshold that is not a finite, non-negative number.
+    pub fn settings(&self, default_max: usize) -> Result<RefineSettings> {
+        if !(self.refine_threshold.is_finite() && self.refine_threshold >= 0.0) {
+            bail!("--refine-threshold must be a finite number ≥ 0, got {}", self.refine_threshold);
+        }
+        Ok(RefineSettings {
+            max_points: self.max_vertices.unwrap_or(default_max),
+            threshold: self.refine_threshold,
+            ..RefineSettings::with_budget(0)
+        })
+    }
 }
 
 /// The default cache path of a scene file.
@@ -73,29 +147,65 @@ pub fn default_cache_path(scene: &Path) -> PathBuf {
 }
 
 pub fn run(args: PrecomputeArgs) -> Result<()> {
+    if !args.merge.is_empty() {
+        return merge(&args);
+    }
+    let scene = args.scene.clone().expect("clap requires a scene without --merge");
     let sh_order = args.sh_orders.iter().copied().max().unwrap_or(0) as usize;
     let settings = args.vis.settings(DEFAULT_RESOLUTION, sh_order);
-    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&args.scene));
+    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&scene));
     let pool = crate::pool(args.threads)?;
     let t_load = Instant::now();
-    let renderer = Renderer::open(&args.scene, RendererOptions::default())
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let renderer = Renderer::open(&scene, RendererOptions::default())
+        .with_context(|| format!("loading scene {}", scene.display()))?;
     let g = renderer.geometry();
     let nv = g.positions().len();
+    if let Some(shard) = &args.shard {
+        let (k, n) = parse_shard(shard)?;
+        let range = polylight_io::bspvt_cache::shard_range(k, n, nv);
+        let bar = Bar::new("vertices", range.len() as u64, args.quiet);
+        let t = Instant::now();
+        let (pre, key) =
+            pool.install(|| renderer.precompute(&settings, range.clone(), &bar)).context("precomputing visibility")?;
+        drop(bar);
+        polylight_io::bspvt_cache::write_bspvt_cache(&output, &pre, &key, None)
+            .with_context(|| format!("writing {}", output.display()))?;
+        println!(
+            "shard {k}/{n}: vertices {}..{} of {nv} in {:.2} s → {}",
+            range.start,
+            range.end,
+            t.elapsed().as_secs_f64(),
+            output.display()
+        );
+        return Ok(());
+    }
     eprintln!(
         "{}: {nv} vertices, {} triangles (loaded in {:.2} s)",
-        args.scene.display(),
+        scene.display(),
         g.triangles().len(),
         t_load.elapsed().as_secs_f64()
     );
     eprintln!("settings: {settings}");
+    let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
+    let mut renderer = renderer;
     let t = Instant::now();
-    let (pre, key) = {
+    let (pre, _) = {
         let bar = Bar::new("vertices", nv as u64, args.quiet);
         pool.install(|| renderer.precompute(&settings, 0..nv, &bar)).context("precomputing visibility")?
     };
+    renderer.set_visibility(std::sync::Arc::new(pre))?;
+    if let Some(r) = &refine {
+        let bar = Bar::new("refined vertices", 0, args.quiet);
+        let report = pool.install(|| renderer.refine(r, &bar)).context("refining the shading mesh")?;
+        println!(
+            "refined: {} → {} vertices in {} rounds (D > {} sr, at most {})",
+            report.points_before, report.points_after, report.rounds, r.threshold, r.max_points
+        );
+    }
     let secs = t.elapsed().as_secs_f64();
-    write_bspvt_cache(&output, &pre, &key).with_context(|| format!("writing {}", output.display()))?;
+    renderer.write_visibility(&output, refine).with_context(|| format!("writing {}", output.display()))?;
+    let pre = renderer.visibility().expect("set above").clone();
+    let nv = renderer.scene().shading().len();
     let st = pre.trees.stats();
     let leaves = st.leaves_invisible + st.leaves_visible + st.leaves_partial;
     println!(

@@ -14,6 +14,7 @@ use polylight_core::integrator::reference::{
     ReferenceSettings, ReferenceStats, Visibility, render_per_pixel, render_per_vertex, strata,
 };
 use polylight_core::integrator::sh::ShMethod;
+use polylight_core::render::ShadingMode;
 use polylight_core::tonemap::ToneMap;
 use polylight_engine::{Renderer, RendererOptions};
 use polylight_io::atomic::write_bytes_atomic;
@@ -40,7 +41,9 @@ pub struct RenderArgs {
     #[arg(long)]
     pub stats: Option<PathBuf>,
     /// Reference only: shade mesh vertices and interpolate (the per-vertex
-    /// methods' image formation) instead of shading every pixel.
+    /// methods' image formation) instead of shading every pixel. The points
+    /// are the input vertices, or the refined shading mesh of `--cache` when
+    /// one is given.
     #[arg(long)]
     pub per_vertex: bool,
     /// Worker threads (0 = all cores).
@@ -63,7 +66,8 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 4)]
     pub order: usize,
     /// Precomputed visibility of the SH methods (default: SCENE with extension `.bspvt`,
-    /// as written by `polylight precompute`).
+    /// as written by `polylight precompute`); with `--per-vertex`, the
+    /// reference shades this cache's (possibly refined) shading mesh.
     #[arg(long)]
     pub cache: Option<PathBuf>,
     /// View bins N_t of the BRDF SH tables (θo discretisation).
@@ -71,6 +75,12 @@ pub struct RenderArgs {
     pub bins: usize,
     #[command(flatten)]
     pub film: FilmArgs,
+    /// SH methods: evaluate the BRDF side at the shading points and
+    /// interpolate their radiance (`vertex`, the paper), or at every pixel
+    /// sample from the points' light steps (`pixel`; visibility stays per
+    /// point).
+    #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "vertex")]
+    pub shading: ShadingMode,
 }
 
 /// `--stats` of a reference render.
@@ -86,6 +96,7 @@ struct ReferenceReport<'a> {
     width: usize,
     height: usize,
     vertices: usize,
+    shading_points: usize,
     triangles: usize,
     lights: usize,
     materials: &'a [String],
@@ -94,6 +105,7 @@ struct ReferenceReport<'a> {
     shadow_rays: u64,
     load_seconds: f64,
     render_seconds: f64,
+    cpu_seconds: Option<f64>,
     shadow_rays_per_second: f64,
     output: String,
     png: String,
@@ -104,14 +116,21 @@ struct ReferenceReport<'a> {
 struct ShReport<'a> {
     scene: String,
     method: ShMethod,
+    shading: ShadingMode,
     order: usize,
     threads: usize,
+    /// Shading points the camera sees (the shaded work of a frame).
     visible_vertices: usize,
+    /// Vertices of the input meshes.
     vertices: usize,
+    /// Points of the shading mesh (= `vertices` unless refined).
+    shading_points: usize,
     primary_seconds: f64,
     light_step_seconds: f64,
     view_step_seconds: f64,
     gather_seconds: f64,
+    /// User + system CPU time of the whole process (load included).
+    cpu_seconds: Option<f64>,
     pieces: u32,
     integrated_polygons: u32,
     integrated_edges: u32,
@@ -132,7 +151,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t0 = Instant::now();
     let film = args.film.film();
     film.strata().map_err(|e| anyhow::anyhow!("--pixel-samples: {e}"))?;
-    let options = RendererOptions { brdf_bins: args.bins, film, ..RendererOptions::default() };
+    let options = RendererOptions { brdf_bins: args.bins, film, shading: args.shading, ..RendererOptions::default() };
     let mut renderer =
         Renderer::open(&args.scene, options).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let load_s = t0.elapsed().as_secs_f64();
@@ -141,7 +160,14 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         eprintln!("material {note}");
     }
     let method = match args.method {
-        RenderMethod::Reference => return render_reference(args, &renderer, &notes, threads, load_s),
+        RenderMethod::Reference => {
+            if let (true, Some(cache)) = (args.per_vertex, &args.cache) {
+                renderer
+                    .load_visibility(cache, None)
+                    .with_context(|| format!("loading the shading mesh of {}", cache.display()))?;
+            }
+            return render_reference(args, &renderer, &notes, threads, load_s);
+        }
         RenderMethod::Sh(m) => m,
     };
     if method != ShMethod::Unshadowed {
@@ -166,8 +192,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let png = png_beside(&args.output);
     let work = stats.light;
     eprintln!(
-        "{method} n={}: {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
+        "{method} n={} ({} shading): {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
         args.order,
+        args.shading,
         stats.visible_points,
         stats.light_s * 1e3,
         stats.view_s * 1e3,
@@ -182,14 +209,17 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         let report = ShReport {
             scene: args.scene.display().to_string(),
             method,
+            shading: args.shading,
             order: args.order,
             threads,
             visible_vertices: stats.visible_points,
             vertices: g.positions().len(),
+            shading_points: renderer.scene().shading().len(),
             primary_seconds: stats.primary_s,
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
             gather_seconds: gather_s,
+            cpu_seconds: process_cpu_seconds(),
             pieces: work.pieces,
             integrated_polygons: work.integrated,
             integrated_edges: work.edges,
@@ -215,8 +245,9 @@ fn render_reference(
     let (w, h) = (scene.camera().width(), scene.camera().height());
     let t1 = Instant::now();
     let (image, s): (Image, ReferenceStats) = if args.per_vertex {
-        let hits = PrimaryHits::trace(g, scene.camera(), renderer.film())?;
-        let seen = hits.visible_vertices(g.triangles(), g.positions().len()).iter().filter(|s| **s).count();
+        let hits = PrimaryHits::trace(scene, renderer.film())?;
+        let sm = scene.shading();
+        let seen = hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count();
         let bar = Bar::new("vertices", seen as u64, args.quiet);
         let r = render_per_vertex(scene, &hits, &settings, &bar)?;
         (r.image.image, r.image.stats)
@@ -249,6 +280,7 @@ fn render_reference(
             width: w,
             height: h,
             vertices: g.positions().len(),
+            shading_points: scene.shading().len(),
             triangles: g.triangles().len(),
             lights: scene.lights().len(),
             materials: notes,
@@ -257,6 +289,7 @@ fn render_reference(
             shadow_rays: s.shadow_rays,
             load_seconds: load_s,
             render_seconds: render_s,
+            cpu_seconds: process_cpu_seconds(),
             shadow_rays_per_second: s.shadow_rays as f64 / render_s.max(1e-9),
             output: args.output.display().to_string(),
             png: png.display().to_string(),
@@ -281,4 +314,10 @@ fn write_outputs(args: &RenderArgs, image: &Image) -> Result<()> {
 fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value)? + "\n";
     write_bytes_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+/// User + system CPU seconds of this process so far (for comparisons with
+/// other renderers by CPU time); `None` where the platform cannot say.
+fn process_cpu_seconds() -> Option<f64> {
+    cpu_time::ProcessTime::try_now().ok().map(|t| t.as_duration().as_secs_f64())
 }

@@ -1,5 +1,5 @@
 //! The Monte Carlo reference for direct lighting from polygon lights
-//! (`algorithms.md` §6).
+//! (`docs/method.md` §7).
 //!
 //! At a surface point `x` with normal `n`, viewed from `ωo`:
 //!
@@ -14,7 +14,7 @@
 //!
 //! * Visibility ([`Visibility`]): by default rays go to infinity with the
 //!   emitters excluded from the occluders, the definition shared with the
-//!   BSPVT and the SH visibility (§6, §10 "Visibility definition"); the
+//!   BSPVT and the SH visibility (`docs/method.md` §7.1); the
 //!   physically exact variant stops at the light plane.
 //! * One-sided lights contribute nothing at points behind them.
 //! * Determinism: sample `s` of pixel (or vertex) `i` draws its jitter from
@@ -401,7 +401,7 @@ pub fn render_per_pixel(
     Ok(ReferenceImage { image, variance, stats })
 }
 
-/// Per-vertex reference (§6 "per-vertex MC"): [`estimate`] at every vertex
+/// Per-vertex reference (`docs/method.md` §7.6): [`estimate`] at every vertex
 /// seen by some pixel, with `ωo` towards the eye and the vertex normal, then
 /// the shared image formation [`PrimaryHits::gather`]. Progress counts
 /// vertices.
@@ -416,21 +416,21 @@ pub fn render_per_vertex(
 ) -> Result<PerVertexReference, ReferenceError> {
     let k = strata(settings.spp)?;
     let eye = scene.camera().eye();
-    let g = scene.geometry();
-    let seen = hits.visible_vertices(g.triangles(), g.positions().len());
-    let estimates: Vec<Estimate> = (0..g.positions().len())
+    let sm = scene.shading();
+    let seen = hits.visible_vertices(sm.triangles(), sm.len());
+    let estimates: Vec<Estimate> = (0..sm.len())
         .into_par_iter()
         .with_min_len(64)
         .map(|v| {
             if !seen[v] {
                 return Estimate::default();
             }
-            let p = g.positions()[v];
-            let material = g.vertex_materials()[v] as usize;
+            let p = sm.positions()[v];
+            let material = sm.materials()[v] as usize;
             let brdf = scene.materials()[material].brdf.as_ref();
-            let origin_for = |dir: DVec3| g.vertex_ray_origin(v, dir);
+            let origin_for = |dir: DVec3| sm.ray_origin_towards(v, dir);
             let e =
-                estimate(scene, p, g.normals()[v], view_direction(eye, p), brdf, &origin_for, v as u64, k, settings);
+                estimate(scene, p, sm.normals()[v], view_direction(eye, p), brdf, &origin_for, v as u64, k, settings);
             progress.inc(1);
             e
         })
@@ -438,7 +438,7 @@ pub fn render_per_vertex(
     let vertex_radiance: Vec<[f64; 3]> = estimates.iter().map(|e| e.mean).collect();
     let vertex_variance: Vec<[f64; 3]> = estimates.iter().map(|e| e.variance_of_mean).collect();
     let radiance_f32: Vec<[f32; 3]> = vertex_radiance.iter().map(|l| l.map(|v| v as f32)).collect();
-    let image = hits.gather(g.triangles(), &radiance_f32);
+    let image = hits.gather(sm.triangles(), &radiance_f32);
     let stats = ReferenceStats {
         primary_rays: hits.hits().len() as u64,
         shaded_points: seen.iter().filter(|s| **s).count() as u64,

@@ -7,8 +7,8 @@
 //! § Conventions):
 //!
 //! 1. **Light step** (view-independent, recomputed only when the light or
-//!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F ω) dω` of the
-//!    *visible* light, in `F`, where `L̂` is
+//!    geometry changes): the SH vector `s_k = ∫ L̂(ω) Y_k(F⁻¹ω) dω` of the
+//!    *visible* light, in `F` (`F⁻¹ω`: the local coordinates of `ω`), where `L̂` is
 //!    * `unshadowed`: the indicator of the light polygon above the horizon;
 //!    * `bspvt`: `Σ_j V̄_j · 1[P_j]` over the pieces `P_j` of the light
 //!      (above the horizon) cut by the point's BSPVT — eq. 5 with the
@@ -243,10 +243,10 @@ impl PieceIntegrator {
 /// different pieces on one great circle are summed by weight, so an edge
 /// between two pieces of equal weight vanishes and consecutive arcs of one
 /// light edge become one. The pieces' solid angles are still added one by
-/// one. Exact (module docs of `sphere::boundary`); on the dragon it cuts the
-/// edges integrated per visible vertex from 9.76 to 7.22 (`polylight bench`).
-/// At n = 4 the merging cost more than the 2.5 edges it saved (four
-/// alternating runs: 52–55 ms with per-piece edges, 59–72 ms merged).
+/// one. Exact (module docs of `sphere::boundary`; `docs/method.md` §5.4). On
+/// the dragon it cuts the edges integrated per visible vertex by about a
+/// quarter; at n = 4 the merging cost more time than the edges it saved
+/// (measurements: `docs/perf.md`).
 ///
 /// The merged boundary is the same whichever exact plan produced the
 /// polygons, so the light step keeps the cheap per-face plan
@@ -639,6 +639,65 @@ pub fn shade_view(order: usize, s: &[f64], fa: &[[f64; 3]], fb: &[[f64; 3]], u: 
                 b[c] += q[c] * x;
             }
             t += 1;
+        }
+    }
+    [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])
+}
+
+/// One corner of a triangle in the per-pixel view step
+/// ([`shade_view_corners`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ViewCorner<'a> {
+    /// The sample's barycentric weight of this corner.
+    pub weight: f64,
+    /// `(cos α, sin α)`: the azimuth, in the corner's fixed frame, of the
+    /// sample's view-aligned tangent carried to the corner's tangent plane
+    /// (`ARCHITECTURE.md` § Per-pixel shading).
+    pub azimuth: (f64, f64),
+    /// The corner's light-step SH vector (in its fixed frame).
+    pub s: &'a [f64],
+}
+
+/// The per-pixel view step of one sample and light: the corners' light
+/// vectors carried into the sample's view-aligned frame by z-rotations
+/// (`Σ_i b_i R_z(−α_i) s_i`, the visibility and the light interpolated as
+/// in vertex mode) and dotted with the BRDF coefficients at the sample's own
+/// θo (bins `fa`, `fb`, weight `u` on `fb`, as in [`shade_view`], φo = 0).
+/// Equals `Σ_i b_i ·` [`shade_view`]`(s_i, …, α_i)`, computed blend-first so
+/// the BRDF bins are streamed once. O(n²) per corner.
+#[must_use]
+pub fn shade_view_corners(
+    order: usize,
+    corners: &[ViewCorner<'_>],
+    fa: &[[f64; 3]],
+    fb: &[[f64; 3]],
+    u: f64,
+) -> [f64; 3] {
+    const TRI: usize = MAX_ORDER * (MAX_ORDER + 1) / 2;
+    let mut x = [0.0f64; TRI];
+    let mut cs = [0.0f64; MAX_ORDER];
+    let mut sn = [0.0f64; MAX_ORDER];
+    for c in corners {
+        for (m, (cm, sm)) in angle_multiples(c.azimuth.0, c.azimuth.1).enumerate().take(order) {
+            (cs[m], sn[m]) = (c.weight * cm, c.weight * sm);
+        }
+        let s = c.s;
+        let mut t = 0;
+        for l in 0..order {
+            let k0 = l * l + l;
+            x[t] += cs[0] * s[k0];
+            for m in 1..=l {
+                x[t + m] += cs[m] * s[k0 + m] + sn[m] * s[k0 - m];
+            }
+            t += l + 1;
+        }
+    }
+    let (mut a, mut b) = ([0.0f64; 3], [0.0f64; 3]);
+    let used = order * (order + 1) / 2;
+    for ((p, q), &x) in fa[..used].iter().zip(&fb[..used]).zip(&x[..used]) {
+        for c in 0..3 {
+            a[c] += p[c] * x;
+            b[c] += q[c] * x;
         }
     }
     [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])

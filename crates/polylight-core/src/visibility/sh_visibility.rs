@@ -1,5 +1,5 @@
-//! SH visibility for the Wang et al. baseline (`algorithms.md` §4.2):
-//! `v_j = Σ_faces Σ_texels V_t · Y_j(F_v · d_t) · dω_t`, `j < n²`, in the fixed
+//! SH visibility for the Wang et al. baseline (`docs/method.md` §6.1):
+//! `v_j = Σ_faces Σ_texels V_t · Y_j(F_v⁻¹ d_t) · dω_t`, `j < n²`, in the fixed
 //! tangent frame `F_v = Frame::from_normal(n)` (Duff et al. ONB of the vertex
 //! normal; `ARCHITECTURE.md` § Conventions), from the same cube map as the
 //! BSPVT, with the exact texel solid angles of [`super::cubemap`]. Computed
@@ -34,6 +34,18 @@ impl ShVisibility {
             return Err(format!("{} coefficients is not a multiple of {}", coeffs.len(), order * order));
         }
         Ok(Self { order, coeffs })
+    }
+
+    /// Appends `other`'s vertices.
+    ///
+    /// # Errors
+    /// Another order.
+    pub fn append(&mut self, other: &ShVisibility) -> Result<(), String> {
+        if other.order != self.order {
+            return Err(format!("SH visibility of order {} cannot follow order {}", other.order, self.order));
+        }
+        self.coeffs.extend_from_slice(&other.coeffs);
+        Ok(())
     }
 
     /// Stored order `n`.
