@@ -111,3 +111,27 @@ fn refinement_adds_vertices_and_render_uses_them() {
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(json["shading_points"].as_u64(), Some(points), "{json}");
 }
+
+/// `--refine-steps K` is recorded in the cache key: parts made with other
+/// steps do not merge (the message names both), and values outside
+/// 0 ..= 8 are refused by the parser.
+#[test]
+fn refine_steps_are_part_of_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene();
+    let part = |k: &str, steps: &str| {
+        let p = dir.path().join(format!("p{}_{steps}.bspvt", &k[..1]));
+        let args =
+            ["precompute", s(&sc), "--shard", k, "--resolution", "8", "--refine-steps", steps, "-q", "-o", s(&p)];
+        ok(&polylight(&args));
+        p
+    };
+    let (a, b) = (part("0/2", "0"), part("1/2", "2"));
+    let merged = dir.path().join("m.bspvt");
+    let o = polylight(&["precompute", "--merge", s(&a), s(&b), "-o", s(&merged)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("refine_steps=0") && err.contains("refine_steps=2"), "{err}");
+    let o = polylight(&["precompute", s(&sc), "--refine-steps", "9", "-o", s(&merged)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--refine-steps") && err.contains("0..=8"), "{err}");
+}

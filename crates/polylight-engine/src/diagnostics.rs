@@ -362,10 +362,12 @@ mod tests {
     #[test]
     fn error_image_colours_covered_pixels_on_the_fixed_scale() {
         use glam::DVec3;
+        use polylight_core::brdf::Lambert;
         use polylight_core::camera::Camera;
         use polylight_core::film::FilmSettings;
         use polylight_core::geometry::TriangleMesh;
-        use polylight_core::scene::Geometry;
+        use polylight_core::light::PolygonLight;
+        use polylight_core::scene::{Material, Scene};
         let p = vec![
             DVec3::new(-0.5, -0.5, 0.0),
             DVec3::new(0.5, -0.5, 0.0),
@@ -373,12 +375,21 @@ mod tests {
             DVec3::new(-0.5, 0.5, 0.0),
         ];
         let mesh = TriangleMesh::new(p, None, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
-        let g = Geometry::new(&[(mesh, 0)], 1).unwrap();
         let cam = Camera::look_at(DVec3::new(0.0, 0.0, 3.0), DVec3::ZERO, DVec3::Y, 40.0, 32, 32).unwrap();
-        let hits = PrimaryHits::trace(&g, &cam, &FilmSettings::point()).unwrap();
+        let materials =
+            vec![Material { name: "white".into(), brdf: std::sync::Arc::new(Lambert { albedo: [0.5; 3] }) }];
+        let light_v = vec![
+            DVec3::new(-0.5, -0.5, 2.0),
+            DVec3::new(0.5, -0.5, 2.0),
+            DVec3::new(0.5, 0.5, 2.0),
+            DVec3::new(-0.5, 0.5, 2.0),
+        ];
+        let light = PolygonLight::new(light_v, [1.0; 3], false).unwrap();
+        let scene = Scene::new(cam, materials, vec![(mesh, 0)], vec![light]).unwrap();
+        let hits = PrimaryHits::trace(&scene, &FilmSettings::point()).unwrap();
         let e = 0.03;
         let errors = vec![[e, -e, e]; 4];
-        let img = error_image(&hits, g.triangles(), &errors, 0.1);
+        let img = error_image(&hits, scene.shading().triangles(), &errors, 0.1);
         let want = cubehelix(e / 0.1).map(|v| (v * 255.0).round() as u8);
         assert_eq!(img.get(16, 16), want);
         assert_eq!(img.get(0, 0), [40; 3]);

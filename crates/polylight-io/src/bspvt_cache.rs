@@ -49,8 +49,11 @@ use std::path::{Path, PathBuf};
 /// Cache kind tag.
 pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
-/// Payload format version; bump on any layout or semantic change.
-pub const BSPVT_CACHE_VERSION: u32 = 5;
+/// Payload format version; bump on any layout or semantic change. Format 6:
+/// the key's tree settings carry `refine_steps` (boundary refinement,
+/// `polylight_core::visibility::refine`), and the default settings build
+/// other trees than format 5's, so every older file is refused by version.
+pub const BSPVT_CACHE_VERSION: u32 = 6;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it ([`shard_range`]), so their keys concatenate to the key of the
@@ -557,6 +560,40 @@ mod tests {
         }
     }
 
+    /// Keys written before `refine_steps` existed (its field absent) read
+    /// as made without boundary refinement, the paper's trees.
+    #[test]
+    fn keys_without_refine_steps_read_as_unrefined() {
+        let (_, key) = sample(0);
+        assert_ne!(key.settings.tree.refine_steps, 0, "the default refines");
+        let mut json = serde_json::to_value(&key).unwrap();
+        let tree = json["settings"]["tree"].as_object_mut().unwrap();
+        assert!(tree.remove("refine_steps").is_some());
+        let old: VisibilityKey = serde_json::from_value(json).unwrap();
+        assert_eq!(old.settings.tree.refine_steps, 0);
+        let mut want = key.clone();
+        want.settings.tree.refine_steps = 0;
+        assert_eq!(old, want);
+    }
+
+    /// A file of an older format version (5: before boundary refinement) is
+    /// refused by version, with both versions in the message.
+    #[test]
+    fn older_format_versions_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (pre, key) = sample(0);
+        let p = dir.path().join("old.bspvt");
+        let hash = InputHasher::new().bytes("key", &serde_json::to_vec(&key).unwrap()).finish();
+        write_cache(&p, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION - 1, &hash, &encode(&pre, &key, None)).unwrap();
+        match read_bspvt_cache(&p, Some(&key)) {
+            Err(BspvtCacheError::Cache(e @ CacheError::Version { .. })) => {
+                let msg = e.to_string();
+                assert!(msg.contains("version 5") && msg.contains("version 6"), "{msg}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
     /// Every input of the key, changed on its own, makes the file stale with
     /// a message naming that input.
     #[test]
@@ -578,6 +615,14 @@ mod tests {
         tau.settings.tree.threshold *= 2.0;
         let why = stale(&tau);
         assert!(why.contains("τ=0.001") && why.contains("τ=0.002"), "{why}");
+        let mut steps = key8.clone();
+        steps.settings.tree.refine_steps += 1;
+        let why = stale(&steps);
+        let k = key8.settings.tree.refine_steps;
+        assert!(
+            why.contains(&format!("refine_steps={k}")) && why.contains(&format!("refine_steps={}", k + 1)),
+            "{why}"
+        );
         let (origins, normals) = points();
         let other_geometry = VisibilityKey::new(key8.settings, [8; 32], &origins, &normals, 0..3);
         assert!(stale(&other_geometry).contains("occluding geometry"));

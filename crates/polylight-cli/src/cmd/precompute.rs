@@ -6,6 +6,7 @@ use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use polylight_core::refine::RefineSettings;
+use polylight_core::visibility::bspvt::{DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings};
@@ -28,6 +29,13 @@ pub struct VisibilityArgs {
     /// s×s rays per texel.
     #[arg(long, default_value_t = 1)]
     pub supersampling: usize,
+    /// Boundary refinement of the trees: bisection rays per pair of
+    /// neighbouring cube-map texels that disagree, locating the visibility
+    /// boundary to 2^-K texel (0 = the paper's cube map alone). Unrelated to
+    /// --refine (the shading mesh).
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_REFINE_STEPS,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=MAX_REFINE_STEPS as u64))]
+    pub refine_steps: usize,
 }
 
 impl VisibilityArgs {
@@ -38,7 +46,11 @@ impl VisibilityArgs {
         PrecomputeSettings {
             resolution: self.resolution.unwrap_or(default_resolution),
             supersampling: self.supersampling,
-            tree: TreeSettings { threshold: self.threshold, ..TreeSettings::default() },
+            tree: TreeSettings {
+                threshold: self.threshold,
+                refine_steps: self.refine_steps,
+                ..TreeSettings::default()
+            },
             mode: self.mode,
             sh_order,
         }

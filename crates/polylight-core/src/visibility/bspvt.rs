@@ -3,21 +3,31 @@
 //!
 //! # Construction (ours: best-gain splits, `docs/method.md` §2.4.5)
 //!
-//! Per face, the texels `{(d_i, w_i = dω_i, V_i)}` and candidate lines `L`.
-//! `build(Q, depth)` over the texels whose centres lie in the region `Q`:
+//! Per face, the samples `{(d_i, w_i, V_i)}` and candidate lines `L`. The
+//! samples are the texel centres (`w_i = dω_i`) and, with boundary
+//! refinement ([`TreeSettings::refine_steps`] > 0, [`super::refine`],
+//! `docs/method.md` §2.4.6), the traced bisection points between disagreeing
+//! neighbours (`w_i =` [`EXTRA_SAMPLE_WEIGHT`] `·` the solid angle of the
+//! nearer texel). `build(Q, depth)` over the samples in the region `Q`:
 //!
 //! * `W = Σw`, `μ = Σ w V / W`, `σ² = Σ w (V − μ)² / W` (solid-angle weighted);
-//! * leaf if `σ² < τ`, fewer than `n_min` texels, or `depth ≥ d_max`; the leaf
-//!   stores `V̄ = μ`, snapped to 0 (`μ ≤ ε0`) or 1 (`μ ≥ 1 − ε0`);
+//! * leaf if `σ² < τ`, fewer than `n_min` samples, or `depth ≥ d_max`; the
+//!   leaf stores `V̄ = μ`, snapped to 0 (`μ ≤ ε0`) or 1 (`μ ≥ 1 − ε0`);
 //! * otherwise the candidate with the smallest weighted SSE after the split,
-//!   `W_L σ_L² + W_R σ_R²`, among those that leave texels on both sides. If
+//!   `W_L σ_L² + W_R σ_R²`, among those that leave samples on both sides. If
 //!   the best gain is below [`LOCAL_REDETECT_FRACTION`] of `W σ²` the
-//!   boundary texels inside `Q` are re-run through the line detector (local
-//!   re-detection) and those lines join the contest; if still no
-//!   line cuts `Q`, axis-aligned lines on texel borders are the fallback.
+//!   boundary points of `Q`'s texels are re-run through the line detector
+//!   (local re-detection) and those lines join the contest — with
+//!   refinement the points are the refined crossings, and the chords through
+//!   pairs of crossings at most [`CHORD_MAX_TEXELS`] apart join too (in
+//!   regions with at most [`CHORD_MAX_POINTS`] crossings); if still no line
+//!   cuts `Q`, axis-aligned lines on texel borders are the fallback.
+//!
+//! Without refinement the samples are the texel centres alone and this is
+//! the construction of `docs/method.md` §2.4.5.
 //!
 //! Candidate lines are rounded to the stored `f32` plane normal **before**
-//! they are evaluated, and texels are assigned by the same `N·d ≥ 0` test as
+//! they are evaluated, and samples are assigned by the same `N·d ≥ 0` test as
 //! queries, so the tree answers exactly what it was built from.
 //!
 //! # Storage
@@ -32,6 +42,7 @@
 
 use super::cubemap::TexelTable;
 use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
+use super::refine::ExtraSample;
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
 use polylight_math::sphere::{
@@ -82,7 +93,8 @@ pub struct TreeSettings {
     /// Variance threshold `τ`: a region with `σ² < τ` becomes a leaf. For binary
     /// `V`, `σ² = μ(1 − μ)`, so the minority share of a leaf is ≲ τ.
     pub threshold: f64,
-    /// `n_min`: regions with fewer texels become leaves.
+    /// `n_min`: regions with fewer samples (texel centres plus refinement
+    /// samples) become leaves.
     pub min_texels: usize,
     /// `d_max`: maximum depth of a face tree.
     pub max_depth: usize,
@@ -90,13 +102,40 @@ pub struct TreeSettings {
     pub snap: f64,
     /// Line detector parameters.
     pub edges: EdgeSettings,
+    /// Boundary refinement: bisection rays per pair of disagreeing
+    /// 4-neighbour texels ([`super::refine`], `docs/method.md` §2.4.6); 0
+    /// builds from the cube map alone, as the paper. Absent from settings
+    /// written before it existed, which were made without refinement: 0
+    /// there.
+    #[serde(default)]
+    pub refine_steps: usize,
 }
+
+/// Default [`TreeSettings::refine_steps`], chosen by measurement on the
+/// dragon scenes (R = 16, `examples/trees_diag.rs` of polylight-engine):
+/// against the per-vertex reference, 1 step removes about half of what 2
+/// steps remove of the tree's error at n = 16, 3 steps no more than 2, while
+/// the trees grow by 1, 11 and 23 %.
+pub const DEFAULT_REFINE_STEPS: usize = 2;
+
+/// Largest accepted [`TreeSettings::refine_steps`]: 8 steps locate a
+/// crossing to 2⁻⁹ texel, beyond any measured gain (`docs/perf.md`); the cap
+/// bounds the extra rays, `steps` per disagreeing texel pair.
+pub const MAX_REFINE_STEPS: usize = 8;
 
 impl Default for TreeSettings {
     /// `τ = 1e-3`, `n_min = 4`, `d_max = 24`, `ε0 = 1e-3` (ours; the paper gives
-    /// no values): with binary `V` a leaf's minority share is then at most ~0.1 %.
+    /// no values): with binary `V` a leaf's minority share is then at most ~0.1 %;
+    /// [`DEFAULT_REFINE_STEPS`] bisection rays per disagreeing texel pair.
     fn default() -> Self {
-        Self { threshold: 1e-3, min_texels: 4, max_depth: 24, snap: 1e-3, edges: EdgeSettings::default() }
+        Self {
+            threshold: 1e-3,
+            min_texels: 4,
+            max_depth: 24,
+            snap: 1e-3,
+            edges: EdgeSettings::default(),
+            refine_steps: DEFAULT_REFINE_STEPS,
+        }
     }
 }
 
@@ -123,19 +162,121 @@ pub struct FaceInput<'a> {
     pub table: &'a TexelTable,
     /// Candidate lines (image or exact mode, plus the horizon).
     pub candidates: &'a [FaceLine],
-    /// The face's boundary texels (for local re-detection).
+    /// The points the line detector fits when a region is re-detected
+    /// locally: the face's boundary texels, or with boundary refinement its
+    /// crossings ([`super::refine`]); `id` is the face texel that owns each
+    /// (several points may share one).
     pub boundary: &'a [BoundaryTexel],
+    /// The traced refinement samples (empty without refinement).
+    pub extra: &'a [ExtraSample],
+    /// `boundary` holds refined crossings: local re-detection also tries
+    /// the chords through neighbouring crossings (module docs,
+    /// [`CHORD_MAX_TEXELS`]).
+    pub crossings: bool,
+}
+
+/// Weight of a refinement sample, as a multiple of its owner texel's solid
+/// angle. The samples lie within a texel of the boundary, where they are as
+/// informative as the centres; with this weight a split that misclassifies
+/// one costs as much as one that misclassifies a texel centre.
+pub const EXTRA_SAMPLE_WEIGHT: f64 = 1.0;
+
+/// Chords through two crossings are tried only in regions with at most
+/// this many crossings (the pairs grow quadratically; deep regions, where
+/// the chords matter, have few).
+pub const CHORD_MAX_POINTS: usize = 48;
+
+/// Chords join crossings at most this many texels apart: neighbours along
+/// one boundary are 1 to √2 texels apart on a staircase.
+pub const CHORD_MAX_TEXELS: f64 = 1.5;
+
+/// The samples of one face in structure-of-arrays form, permuted in place
+/// so that every region of the recursion is a contiguous range.
+#[derive(Default)]
+struct Samples {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    /// Weight `w`.
+    w: Vec<f64>,
+    /// `w·V`.
+    wv: Vec<f64>,
+    /// `w·V·V`.
+    wvv: Vec<f64>,
+    /// `V`.
+    v: Vec<f64>,
+    /// Face texel id (`j·R + i`) of a centre sample, [`NO_TEXEL`] for a
+    /// refinement sample.
+    texel: Vec<u32>,
+}
+
+/// [`Samples::texel`] of refinement samples.
+const NO_TEXEL: u32 = u32::MAX;
+
+impl Samples {
+    fn push(&mut self, d: DVec3, w: f64, v: f64, texel: u32) {
+        self.x.push(d.x);
+        self.y.push(d.y);
+        self.z.push(d.z);
+        self.w.push(w);
+        self.wv.push(w * v);
+        self.wvv.push(w * v * v);
+        self.v.push(v);
+        self.texel.push(texel);
+    }
+
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// `N·d` of sample `k`, in the order of `DVec3::dot`.
+    #[inline]
+    fn dot(&self, n: DVec3, k: usize) -> f64 {
+        n.x * self.x[k] + n.y * self.y[k] + n.z * self.z[k]
+    }
+
+    /// Stable partition of `range` into `N·d < 0` (first; child 0) and
+    /// `N·d ≥ 0` (child 1), keeping the order within each side; returns the
+    /// split point.
+    fn partition(&mut self, range: std::ops::Range<usize>, n: DVec3, scratch: &mut Scratch) -> usize {
+        let order = &mut scratch.order;
+        order.clear();
+        order.extend(range.clone().filter(|&k| !(self.dot(n, k) >= 0.0)));
+        let mid = range.start + order.len();
+        order.extend(range.clone().filter(|&k| self.dot(n, k) >= 0.0));
+        for f in [&mut self.x, &mut self.y, &mut self.z, &mut self.w, &mut self.wv, &mut self.wvv, &mut self.v] {
+            permute(&mut f[range.clone()], order, range.start, &mut scratch.f);
+        }
+        permute(&mut self.texel[range.clone()], order, range.start, &mut scratch.u);
+        mid
+    }
+}
+
+/// Reusable buffers of [`Samples::partition`].
+#[derive(Default)]
+struct Scratch {
+    order: Vec<usize>,
+    f: Vec<f64>,
+    u: Vec<u32>,
+}
+
+/// `v[i] = old v[order[i] − offset]`.
+fn permute<T: Copy>(v: &mut [T], order: &[usize], offset: usize, tmp: &mut Vec<T>) {
+    tmp.clear();
+    tmp.extend(order.iter().map(|&k| v[k - offset]));
+    v.copy_from_slice(tmp);
 }
 
 struct Builder<'a> {
     input: &'a FaceInput<'a>,
     settings: &'a TreeSettings,
-    /// Texel directions of this face.
-    dirs: Vec<DVec3>,
-    weights: Vec<f64>,
-    values: Vec<f64>,
-    /// Index into `input.boundary` per texel, `u32::MAX` if none.
-    boundary_index: Vec<u32>,
+    samples: Samples,
+    /// Scratch: texels of the region being re-detected.
+    in_region: Vec<bool>,
+    /// Scratch of [`Samples::partition`].
+    scratch: Scratch,
+    /// The planes that cut each active region, regions' lists stacked.
+    planes: Vec<Plane>,
     detector: LineDetector,
     nodes: Vec<PlaneNode>,
 }
@@ -157,27 +298,31 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
     let root = out.len() as u32;
     // Uniform faces (the common case) need no texel tables.
     let first = input.values[0];
-    if input.values.iter().all(|&v| v == first) {
+    if input.extra.is_empty() && input.values.iter().all(|&v| v == first) {
         out.push(leaf(snap_mean(f64::from(first), settings.snap)));
         return root;
     }
-    let mut boundary_index = vec![u32::MAX; n];
-    for (k, b) in input.boundary.iter().enumerate() {
-        boundary_index[b.id as usize] = k as u32;
+    let mut samples = Samples::default();
+    for t in 0..n {
+        samples.push(input.table.dir(base + t), input.table.solid_angle(t), f64::from(input.values[t]), t as u32);
     }
+    for e in input.extra {
+        let w = EXTRA_SAMPLE_WEIGHT * input.table.solid_angle(e.owner as usize);
+        samples.push(e.dir, w, f64::from(u8::from(e.visible)), NO_TEXEL);
+    }
+    let count = samples.len();
     let mut b = Builder {
         input,
         settings,
-        dirs: (0..n).map(|t| input.table.dir(base + t)).collect(),
-        weights: (0..n).map(|t| input.table.solid_angle(t)).collect(),
-        values: input.values.iter().map(|&v| f64::from(v)).collect(),
-        boundary_index,
+        samples,
+        in_region: vec![false; n],
+        scratch: Scratch::default(),
+        planes: input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect(),
         detector: LineDetector::new(r, &settings.edges),
         nodes: vec![leaf(0.0)],
     };
-    let ids: Vec<u32> = (0..n as u32).collect();
-    let planes: Vec<Plane> = input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect();
-    b.build(0, &ids, &planes, 0);
+    let all = b.planes.len();
+    b.build(0, 0..count, 0..all, 0);
     out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
     root
 }
@@ -197,44 +342,55 @@ impl Moments {
 }
 
 impl Builder<'_> {
-    fn moments(&self, ids: &[u32], plane: Option<DVec3>) -> Moments {
+    /// Moments of the samples of `range`, all of them or (with `plane`)
+    /// those with `N·d ≥ 0`. Sums run in sample order, so they do not depend
+    /// on how they are vectorised.
+    fn moments(&self, range: std::ops::Range<usize>, plane: Option<DVec3>) -> Moments {
+        let s = &self.samples;
         let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: 0 };
-        for &t in ids {
-            let t = t as usize;
-            if let Some(p) = plane
-                && p.dot(self.dirs[t]) < 0.0
-            {
-                continue;
+        match plane {
+            None => {
+                for k in range.clone() {
+                    m.w += s.w[k];
+                    m.s += s.wv[k];
+                    m.q += s.wvv[k];
+                }
+                m.count = range.len();
             }
-            let (w, v) = (self.weights[t], self.values[t]);
-            m.w += w;
-            m.s += w * v;
-            m.q += w * v * v;
-            m.count += 1;
+            Some(n) => {
+                for k in range {
+                    // Branch-free: adding 0.0 leaves a sum unchanged.
+                    let on = s.dot(n, k) >= 0.0;
+                    m.w += if on { s.w[k] } else { 0.0 };
+                    m.s += if on { s.wv[k] } else { 0.0 };
+                    m.q += if on { s.wvv[k] } else { 0.0 };
+                    m.count += usize::from(on);
+                }
+            }
         }
         m
     }
 
-    /// The best plane among `planes` for `ids` (cost, plane); only planes
-    /// leaving texels on both sides count, and those are appended to
-    /// `cutting` (a plane that does not cut a region cannot cut its parts,
-    /// so children only test these).
+    /// The best plane among `self.planes[candidates]` for the samples of
+    /// `range` (cost, plane); only planes leaving samples on both sides
+    /// count, and those are pushed onto `self.planes` (a plane that does not
+    /// cut a region cannot cut its parts, so children only test these).
     fn best_of(
-        &self,
-        ids: &[u32],
+        &mut self,
+        range: std::ops::Range<usize>,
         total: &Moments,
-        planes: &[Plane],
-        cutting: &mut Vec<Plane>,
+        candidates: std::ops::Range<usize>,
     ) -> Option<(f64, Plane)> {
+        let len = range.len();
         let mut best: Option<(f64, Plane)> = None;
-        for &(nf, nd) in planes {
-            let pos = self.moments(ids, Some(nd));
-            if pos.count == 0 || pos.count == ids.len() {
+        for i in candidates {
+            let (nf, nd) = self.planes[i];
+            let pos = self.moments(range.clone(), Some(nd));
+            if pos.count == 0 || pos.count == len {
                 continue;
             }
-            cutting.push((nf, nd));
-            let neg =
-                Moments { w: total.w - pos.w, s: total.s - pos.s, q: total.q - pos.q, count: total.count - pos.count };
+            self.planes.push((nf, nd));
+            let neg = Moments { w: total.w - pos.w, s: total.s - pos.s, q: total.q - pos.q, count: len - pos.count };
             let cost = pos.sse() + neg.sse();
             if best.is_none_or(|(bc, _)| cost < bc) {
                 best = Some((cost, (nf, nd)));
@@ -243,69 +399,113 @@ impl Builder<'_> {
         best
     }
 
-    fn build(&mut self, slot: usize, ids: &[u32], planes: &[Plane], depth: usize) {
-        let total = self.moments(ids, None);
+    /// Appends `lines` as planes and returns their range in `self.planes`.
+    fn push_lines(&mut self, lines: &[FaceLine]) -> std::ops::Range<usize> {
+        let start = self.planes.len();
+        let face = self.input.face;
+        self.planes.extend(lines.iter().map(|l| rounded_plane(l, face)));
+        start..self.planes.len()
+    }
+
+    /// Lines re-detected from the points owned by the region's texels, plus
+    /// the chords through neighbouring crossings (when the points are
+    /// refined crossings).
+    fn local_lines(&mut self, range: std::ops::Range<usize>) -> Vec<FaceLine> {
+        for k in range.clone() {
+            let t = self.samples.texel[k];
+            if t != NO_TEXEL {
+                self.in_region[t as usize] = true;
+            }
+        }
+        let local: Vec<BoundaryTexel> =
+            self.input.boundary.iter().filter(|b| self.in_region[b.id as usize]).copied().collect();
+        for k in range {
+            let t = self.samples.texel[k];
+            if t != NO_TEXEL {
+                self.in_region[t as usize] = false;
+            }
+        }
+        let mut lines = self.detector.detect(&local);
+        if self.input.crossings && local.len() <= CHORD_MAX_POINTS {
+            let texel = 2.0 / self.input.table.resolution() as f64;
+            let max2 = (CHORD_MAX_TEXELS * texel).powi(2);
+            for (k, a) in local.iter().enumerate() {
+                for b in &local[k + 1..] {
+                    let (dx, dy) = (b.x - a.x, b.y - a.y);
+                    let d2 = dx * dx + dy * dy;
+                    if d2 <= max2
+                        && let Some(l) = FaceLine::from_abc(dy, -dx, dx * a.y - dy * a.x)
+                    {
+                        lines.push(l);
+                    }
+                }
+            }
+        }
+        lines
+    }
+
+    /// Builds the subtree of the samples `range` into node `slot`;
+    /// `self.planes[candidates]` are the planes that cut the parent.
+    fn build(&mut self, slot: usize, range: std::ops::Range<usize>, candidates: std::ops::Range<usize>, depth: usize) {
+        let total = self.moments(range.clone(), None);
         let mu = total.s / total.w;
         let mut sse = 0.0;
-        for &t in ids {
-            let d = self.values[t as usize] - mu;
-            sse += self.weights[t as usize] * d * d;
+        for k in range.clone() {
+            let d = self.samples.v[k] - mu;
+            sse += self.samples.w[k] * d * d;
         }
         let var = sse / total.w;
         let st = self.settings;
-        if var < st.threshold || ids.len() < st.min_texels || depth >= st.max_depth {
+        if var < st.threshold || range.len() < st.min_texels || depth >= st.max_depth {
             self.nodes[slot] = leaf(snap_mean(mu, st.snap));
             return;
         }
-        let mut cutting = Vec::with_capacity(planes.len());
-        let mut best = self.best_of(ids, &total, planes, &mut cutting);
+        let cutting = self.planes.len();
+        let mut best = self.best_of(range.clone(), &total, candidates);
         if best.is_none_or(|(c, _)| sse - c < LOCAL_REDETECT_FRACTION * sse) {
-            let local: Vec<BoundaryTexel> = ids
-                .iter()
-                .filter_map(|&t| {
-                    let k = self.boundary_index[t as usize];
-                    (k != u32::MAX).then(|| self.input.boundary[k as usize])
-                })
-                .collect();
-            let lines = self.detector.detect(&local);
-            let planes: Vec<_> = lines.iter().map(|l| rounded_plane(l, self.input.face)).collect();
-            if let Some(b) = self.best_of(ids, &total, &planes, &mut cutting)
+            let lines = self.local_lines(range.clone());
+            let local = self.push_lines(&lines);
+            let mark = self.planes.len();
+            if let Some(b) = self.best_of(range.clone(), &total, local.clone())
                 && best.is_none_or(|(c, _)| b.0 < c)
             {
                 best = Some(b);
             }
+            // Keep only the cutting planes: move those found among the local
+            // lines down over the lines themselves.
+            self.planes.copy_within(mark.., local.start);
+            self.planes.truncate(self.planes.len() - (mark - local.start));
         }
         if best.is_none() {
             // Fallback: axis-aligned lines on texel borders.
             let r = self.input.table.resolution();
-            let planes: Vec<_> = (1..r)
+            let lines: Vec<FaceLine> = (1..r)
                 .flat_map(|k| {
                     let x = -1.0 + 2.0 * k as f64 / r as f64;
                     [FaceLine::from_abc(1.0, 0.0, -x), FaceLine::from_abc(0.0, 1.0, -x)]
                 })
                 .flatten()
-                .map(|l| rounded_plane(&l, self.input.face))
                 .collect();
-            best = self.best_of(ids, &total, &planes, &mut cutting);
+            let fallback = self.push_lines(&lines);
+            let mark = self.planes.len();
+            best = self.best_of(range.clone(), &total, fallback.clone());
+            self.planes.copy_within(mark.., fallback.start);
+            self.planes.truncate(self.planes.len() - (mark - fallback.start));
         }
         let Some((_, (nf, nd))) = best else {
             self.nodes[slot] = leaf(snap_mean(mu, st.snap));
+            self.planes.truncate(cutting);
             return;
         };
-        let (mut left, mut right) = (Vec::new(), Vec::new());
-        for &t in ids {
-            if nd.dot(self.dirs[t as usize]) >= 0.0 {
-                right.push(t);
-            } else {
-                left.push(t);
-            }
-        }
+        let mid = self.samples.partition(range.clone(), nd, &mut self.scratch);
         let child = self.nodes.len();
         self.nodes.push(leaf(0.0));
         self.nodes.push(leaf(0.0));
         self.nodes[slot] = PlaneNode::split(nf, child as u32);
-        self.build(child, &left, &cutting, depth + 1);
-        self.build(child + 1, &right, &cutting, depth + 1);
+        let cut = cutting..self.planes.len();
+        self.build(child, range.start..mid, cut.clone(), depth + 1);
+        self.build(child + 1, mid..range.end, cut, depth + 1);
+        self.planes.truncate(cutting);
     }
 }
 

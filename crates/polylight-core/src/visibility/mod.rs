@@ -32,6 +32,7 @@ pub mod cubemap;
 pub mod edges;
 pub mod exact;
 pub mod precompute;
+pub mod refine;
 pub mod scene_occluder;
 pub mod sh_visibility;
 

@@ -9,10 +9,11 @@
 //! (libraries never build the global pool).
 
 use super::Occluder;
-use super::bspvt::{Bspvt, FaceInput, TreeSettings, build_face_tree};
+use super::bspvt::{Bspvt, FaceInput, MAX_REFINE_STEPS, TreeSettings, build_face_tree};
 use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
 use super::edges::{FaceLine, boundary_texels, detect_lines};
 use super::exact::silhouette_lines;
+use super::refine::{FaceRefinement, refine_face};
 use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_map};
 use crate::progress::Progress;
 use glam::DVec3;
@@ -108,7 +109,7 @@ impl std::fmt::Display for PrecomputeSettings {
         let (t, e) = (&self.tree, &self.tree.edges);
         write!(
             f,
-            "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} θ_bins={} vote_spread={} min_votes={} sh_order={}",
+            "R={} supersampling={} mode={} τ={} n_min={} d_max={} ε0={} K={} θ_bins={} vote_spread={} min_votes={} refine_steps={} sh_order={}",
             self.resolution,
             self.supersampling,
             self.mode.name(),
@@ -120,6 +121,7 @@ impl std::fmt::Display for PrecomputeSettings {
             e.theta_bins,
             e.vote_spread,
             e.min_votes,
+            t.refine_steps,
             self.sh_order
         )
     }
@@ -156,7 +158,8 @@ pub enum PrecomputeError {
 /// Counters of one run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PrecomputeStats {
-    /// Rays cast (cube maps plus exact-mode first-hit queries).
+    /// Rays cast (cube maps, boundary-refinement bisections and exact-mode
+    /// first-hit queries).
     pub rays: u64,
     /// Face trees built from non-uniform faces.
     pub split_faces: u64,
@@ -221,6 +224,9 @@ pub fn validate_settings(s: &PrecomputeSettings) -> Result<(), PrecomputeError> 
     if s.tree.max_depth == 0 || s.tree.max_depth > 64 {
         return bad("max_depth", s.tree.max_depth.to_string(), "expected 1 ..= 64");
     }
+    if s.tree.refine_steps > MAX_REFINE_STEPS {
+        return bad("refine_steps", s.tree.refine_steps.to_string(), &format!("expected 0 ..= {MAX_REFINE_STEPS}"));
+    }
     if s.sh_order > MAX_SH_VISIBILITY_ORDER {
         return bad("sh_order", s.sh_order.to_string(), &format!("expected 0 ..= {MAX_SH_VISIBILITY_ORDER}"));
     }
@@ -234,7 +240,7 @@ pub struct VertexTrees {
     pub nodes: Vec<PlaneNode>,
     /// Root per face.
     pub roots: [u32; 6],
-    /// Exact-mode first-hit rays.
+    /// Boundary-refinement and exact-mode first-hit rays.
     pub extra_rays: u64,
     /// Faces that needed a split.
     pub split_faces: u64,
@@ -249,6 +255,7 @@ fn face_candidates<O: Occluder + ?Sized>(
     map: &VisibilityCubeMap,
     table: &TexelTable,
     boundary: &[super::edges::BoundaryTexel],
+    points: &[super::edges::BoundaryTexel],
     settings: &PrecomputeSettings,
     extra_rays: &mut u64,
 ) -> Vec<FaceLine> {
@@ -260,7 +267,7 @@ fn face_candidates<O: Occluder + ?Sized>(
         lines.push(h);
     }
     let image = |lines: &mut Vec<FaceLine>| {
-        lines.extend(detect_lines(boundary, r, &settings.tree.edges));
+        lines.extend(detect_lines(points, r, &settings.tree.edges));
     };
     match settings.mode {
         CandidateMode::Image => image(&mut lines),
@@ -305,15 +312,28 @@ pub fn build_vertex_trees<O: Occluder + ?Sized>(
     for face in 0..6 {
         let values = map.face(face);
         let uniform = values.iter().all(|&v| v == values[0]);
-        let (boundary, candidates) = if uniform {
-            (Vec::new(), Vec::new())
+        let (boundary, candidates, refined) = if uniform {
+            (Vec::new(), Vec::new(), FaceRefinement::default())
         } else {
             out.split_faces += 1;
             let b = boundary_texels(values, r, |i| table.coord(i));
-            let c = face_candidates(occluder, origin, normal, face, map, table, &b, settings, &mut out.extra_rays);
-            (b, c)
+            let refined = refine_face(occluder, origin, normal, face, values, table, &b, settings.tree.refine_steps);
+            out.extra_rays += refined.rays;
+            // Lines are fitted to the refined crossings where there are any.
+            let points = if refined.crossings.is_empty() { b.clone() } else { refined.crossings.clone() };
+            let c =
+                face_candidates(occluder, origin, normal, face, map, table, &b, &points, settings, &mut out.extra_rays);
+            (points, c, refined)
         };
-        let input = FaceInput { face, values, table, candidates: &candidates, boundary: &boundary };
+        let input = FaceInput {
+            face,
+            values,
+            table,
+            candidates: &candidates,
+            boundary: &boundary,
+            extra: &refined.samples,
+            crossings: !refined.crossings.is_empty(),
+        };
         out.roots[face] = build_face_tree(&input, &settings.tree, &mut out.nodes);
     }
     out

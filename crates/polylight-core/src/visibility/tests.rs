@@ -163,7 +163,8 @@ fn misclassification(pre: &Precomputed, samples: usize) -> (f64, f64) {
 }
 
 /// Stated bound for this scene at R = 32, image mode: 2 % of directions
-/// (measured 0.67 %). Errors come from fitted lines off the true boundary by
+/// (measured 0.67 % without boundary refinement, 0.17 % with the default
+/// 2 steps). Errors come from fitted lines off the true boundary by
 /// a fraction of a texel and from n_min/d_max leaves; the boundary band one
 /// texel wide covers ≈ 6 % of the visible sphere here, so 2 % leaves a
 /// margin while still failing if line fitting breaks.
@@ -190,18 +191,104 @@ fn tree_queries_vs_fresh_ray_casts() {
 
 #[test]
 fn output_is_identical_for_any_thread_count() {
-    let go = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| run(16, CandidateMode::Image, 4))
-    };
-    let a = go(1);
-    let b = go(3);
-    assert_eq!(a, b);
-    assert!(a.trees.nodes().len() > 6 * a.trees.num_vertices());
+    let (p, n) = vertices();
+    for refine_steps in [0, 2] {
+        for mode in CandidateMode::ALL {
+            let mut s = settings(16, mode);
+            s.sh_order = 4;
+            s.tree.refine_steps = refine_steps;
+            let go = |threads| {
+                rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+                    precompute(&scene(), VertexInput { origins: &p, normals: &n }, &s, &NoProgress).unwrap()
+                })
+            };
+            let a = go(1);
+            let b = go(2);
+            assert_eq!(a, b, "refine_steps {refine_steps}, {mode:?}");
+            assert!(a.trees.nodes().len() > 6 * a.trees.num_vertices());
+        }
+    }
 }
+
+/// Solid angle of the part of the convex cell `cell` (unnormalised
+/// directions) where `p·d ≥ 0` for every plane `p` (independent:
+/// Sutherland–Hodgman clips and Van Oosterom–Strackee).
+fn clipped_solid_angle(cell: &[DVec3], planes: &[DVec3]) -> f64 {
+    let mut poly: polylight_math::sphere::Verts = cell.iter().copied().collect();
+    let (mut neg, mut pos) = (polylight_math::sphere::Verts::new(), polylight_math::sphere::Verts::new());
+    for &p in planes {
+        polylight_math::sphere::split_by_plane(&poly, p, &mut neg, &mut pos);
+        std::mem::swap(&mut poly, &mut pos);
+        if poly.len() < 3 {
+            return 0.0;
+        }
+    }
+    polylight_math::sphere::SphericalPolygon::from_clipped(&poly).map_or(0.0, |p| p.solid_angle())
+}
+
+/// Boundary refinement must bring the trees closer to the exact visibility.
+/// Lune occluders `{a·d > 0, b·d > 0}` at random orientations (a corner and
+/// two straight boundaries sliding over the texel grid), normals tilted by
+/// up to ±0.15; per leaf cell the exact visible solid angle
+/// `Ω_vis = Ω(cell ∩ {n·d ≥ 0}) − Ω(cell ∩ {n·d ≥ 0, a·d ≥ 0, b·d ≥ 0})`
+/// is analytic. Two errors, summed over all cells of all configurations:
+/// the leaf-mean error `Σ |V̄ Ω_cell − Ω_vis|` and the L1 error
+/// `∫ |V̄ − V| = Σ V̄ (Ω_cell − Ω_vis) + (1 − V̄) Ω_vis`. Both must fall by
+/// at least [`REFINEMENT_MIN_GAIN`] with 2 steps (measured: leaf-mean
+/// 1.75 → 0.40 sr, L1 2.00 → 0.47 sr over the 40 configurations, with 11 %
+/// fewer nodes).
+#[test]
+fn boundary_refinement_brings_trees_closer_to_exact_visibility() {
+    use super::bspvt::Bspvt;
+    use super::precompute::build_vertex_trees;
+    use super::testutil::PlanesOccluder;
+    let r = 16;
+    let table = TexelTable::new(r);
+    let mut rng = Pcg32::from_key(&[40, 2]);
+    let configs: Vec<(PlanesOccluder, DVec3)> = (0..40)
+        .map(|_| {
+            let a = random_dir(&mut rng);
+            let b = (a + 1.5 * random_dir(&mut rng)).normalize();
+            let n = DVec3::new(0.3 * (rng.next_f64() - 0.5), 0.3 * (rng.next_f64() - 0.5), 1.0).normalize();
+            (PlanesOccluder { planes: vec![a, b] }, n)
+        })
+        .collect();
+    let errors = |refine_steps: usize| {
+        let mut s = settings(r, CandidateMode::Image);
+        s.tree.refine_steps = refine_steps;
+        let (mut mean_err, mut l1, mut nodes) = (0.0, 0.0, 0usize);
+        for (occ, n) in &configs {
+            let map = trace_cube_map(occ, DVec3::ZERO, *n, &table, 1);
+            let vt = build_vertex_trees(occ, DVec3::ZERO, *n, &map, &table, &s);
+            let mut trees = Bspvt::default();
+            trees.push_vertex(&vt.nodes, vt.roots);
+            nodes += vt.nodes.len();
+            for f in 0..6 {
+                for cell in trees.leaf_cells(0, f) {
+                    let whole = cell_solid_angle(&cell);
+                    let up = clipped_solid_angle(&cell.vertices, &[*n]);
+                    let blocked = clipped_solid_angle(&cell.vertices, &[*n, occ.planes[0], occ.planes[1]]);
+                    let vis = up - blocked;
+                    let vbar = f64::from(cell.value);
+                    mean_err += (vbar * whole - vis).abs();
+                    l1 += vbar * (whole - vis) + (1.0 - vbar) * vis;
+                }
+            }
+        }
+        (mean_err, l1, nodes)
+    };
+    let (m0, l0, n0) = errors(0);
+    let (m2, l2, n2) = errors(2);
+    eprintln!("lunes, R={r}: leaf-mean error {m0:.4e} → {m2:.4e} sr, L1 {l0:.4e} → {l2:.4e} sr, nodes {n0} → {n2}");
+    assert!(m2 <= REFINEMENT_MIN_GAIN * m0, "leaf-mean error {m0} → {m2}");
+    assert!(l2 <= REFINEMENT_MIN_GAIN * l0, "L1 error {l0} → {l2}");
+}
+
+/// Largest accepted ratio of the errors with and without boundary
+/// refinement in `boundary_refinement_brings_trees_closer_to_exact_visibility`:
+/// half, against a measured 0.23 — a margin for other line-fitting details,
+/// while failing if refinement stopped helping.
+const REFINEMENT_MIN_GAIN: f64 = 0.5;
 
 #[test]
 fn tree_split_pieces_partition_a_light_polygon() {

@@ -76,3 +76,18 @@ impl Occluder for TriangleSoup {
         self.hit(origin, dir).map(|(_, k)| self.triangles[k])
     }
 }
+
+/// Blocks the directions on the positive side of every given plane through
+/// the origin (`p·d > 0` for all `p`), independent of the origin: one plane
+/// is a half-space, two a lune. Its visibility boundaries are great circles,
+/// straight lines on every cube face, known in closed form.
+#[derive(Debug, Clone)]
+pub struct PlanesOccluder {
+    pub planes: Vec<DVec3>,
+}
+
+impl Occluder for PlanesOccluder {
+    fn occluded(&self, _origin: DVec3, dir: DVec3) -> bool {
+        self.planes.iter().all(|p| p.dot(dir) > 0.0)
+    }
+}
