@@ -111,11 +111,11 @@ pub struct TreeSettings {
     pub refine_steps: usize,
 }
 
-/// Default [`TreeSettings::refine_steps`], chosen by measurement on the
-/// dragon scenes (R = 16, `examples/trees_diag.rs` of polylight-engine):
-/// against the per-vertex reference, 1 step removes about half of what 2
-/// steps remove of the tree's error at n = 16, 3 steps no more than 2, while
-/// the trees grow by 1, 11 and 23 %.
+/// Default [`TreeSettings::refine_steps`]. Measured on the quick dragon
+/// scene (R = 16, `docs/perf.md` § Boundary refinement): against the
+/// per-vertex reference at n = 16 the RMSE falls from 3.8e-3 to 2.1e-3
+/// (below the SH-visibility baseline's 3.5e-3) for 12 % more rays and 6 %
+/// larger trees.
 pub const DEFAULT_REFINE_STEPS: usize = 2;
 
 /// Largest accepted [`TreeSettings::refine_steps`]: 8 steps locate a

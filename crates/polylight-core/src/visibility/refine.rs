@@ -1,4 +1,5 @@
-//! Boundary refinement: where two 4-neighbour texels of a face disagree,
+//! Boundary refinement (ours, `docs/method.md` §2.4.6): where two
+//! 4-neighbour texels of a face disagree,
 //! the visibility boundary crosses the segment between their centres; a few
 //! bisection rays along that segment locate the crossing to `2^−k` of a
 //! texel.
