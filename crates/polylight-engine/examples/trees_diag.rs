@@ -110,7 +110,10 @@ fn parse() -> Res<Args> {
 }
 
 /// The per-vertex reference, cached as raw little-endian f64.
-fn reference(r: &Renderer, a: &Args) -> Res<(Vec<[f64; 3]>, Vec<[f64; 3]>, polylight_core::film::Image)> {
+/// Per-vertex reference radiance, its per-vertex variance, and its image.
+type Reference = (Vec<[f64; 3]>, Vec<[f64; 3]>, polylight_core::film::Image);
+
+fn reference(r: &Renderer, a: &Args) -> Res<Reference> {
     let film = match a.film.filter {
         PixelFilter::Point => "point",
         _ => "box",

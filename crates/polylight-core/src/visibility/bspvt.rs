@@ -241,9 +241,11 @@ impl Samples {
     fn partition(&mut self, range: std::ops::Range<usize>, n: DVec3, scratch: &mut Scratch) -> usize {
         let order = &mut scratch.order;
         order.clear();
-        order.extend(range.clone().filter(|&k| !(self.dot(n, k) >= 0.0)));
+        // Child 1 is `N·d ≥ 0`; everything else (NaN too) is child 0.
+        let right = |k: usize| self.dot(n, k) >= 0.0;
+        order.extend(range.clone().filter(|&k| !right(k)));
         let mid = range.start + order.len();
-        order.extend(range.clone().filter(|&k| self.dot(n, k) >= 0.0));
+        order.extend(range.clone().filter(|&k| right(k)));
         for f in [&mut self.x, &mut self.y, &mut self.z, &mut self.w, &mut self.wv, &mut self.wvv, &mut self.v] {
             permute(&mut f[range.clone()], order, range.start, &mut scratch.f);
         }
