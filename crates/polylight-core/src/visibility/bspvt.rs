@@ -115,7 +115,7 @@ pub struct TreeSettings {
 /// scene (R = 16, `docs/perf.md` § Boundary refinement): against the
 /// per-vertex reference at n = 16 the RMSE falls from 3.8e-3 to 2.1e-3
 /// (below the SH-visibility baseline's 3.5e-3) for 12 % more rays and 6 %
-/// larger trees.
+/// larger trees; 1 step takes 78 % and 3 steps 108 % of that gain.
 pub const DEFAULT_REFINE_STEPS: usize = 2;
 
 /// Largest accepted [`TreeSettings::refine_steps`]: 8 steps locate a
