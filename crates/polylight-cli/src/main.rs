@@ -42,6 +42,9 @@ enum Command {
     /// Time per frame of every SH method at each order (the paper's Table 1 and
     /// the performance targets) on the paper's scene, without reference or report.
     Bench(Box<cmd::bench::BenchArgs>),
+    /// Interactive relighting in the browser: serves the page (web/dist) and
+    /// one live renderer per browser tab over a WebSocket.
+    View(Box<cmd::view::ViewArgs>),
 }
 
 /// A rayon pool of `threads` workers (0 = all cores); the one place the CLI
@@ -66,6 +69,7 @@ fn main() -> std::process::ExitCode {
         Command::Bspvt(c) => cmd::bspvt::run(c),
         Command::Paper(a) => cmd::paper::run(*a),
         Command::Bench(a) => cmd::bench::run(*a),
+        Command::View(a) => cmd::view::run(*a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

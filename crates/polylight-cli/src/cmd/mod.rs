@@ -9,3 +9,4 @@ pub mod paper;
 pub mod precompute;
 pub mod render;
 pub mod sh;
+pub mod view;

@@ -1,0 +1,440 @@
+//! The viewer server end to end on a small blocker scene written by the
+//! test (a floor, a square blocker, a quad light), with tokio-tungstenite
+//! as the client: frames equal the engine's bit for bit, sessions are
+//! independent, bad input gets an error and the connection stays usable,
+//! only the page's folder is served.
+
+use futures_util::{SinkExt, StreamExt};
+use polylight_core::integrator::sh::ShMethod;
+use polylight_core::progress::NoProgress;
+use polylight_core::visibility::PrecomputeSettings;
+use polylight_engine::{Renderer, RendererOptions, VisibilityOutcome};
+use polylight_view::protocol::{self, MAX_MESSAGE_BYTES, MAX_MESSAGES_PER_SECOND};
+use polylight_view::{Viewer, ViewerConfig, ViewerHandle};
+use serde_json::{Value, json};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+
+type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// How long a test waits for any one server message.
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+const ORDERS: [usize; 2] = [4, 8];
+
+/// The blocker scene (as scenes/blocker.toml) at 96 × 72 pixels, with its meshes.
+fn write_scene(dir: &Path) -> PathBuf {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    for f in ["blocker_floor.obj", "blocker_square.obj"] {
+        std::fs::copy(repo.join(f), dir.join(f)).unwrap();
+    }
+    let scene = dir.join("tiny.toml");
+    std::fs::write(
+        &scene,
+        r#"[camera]
+eye = [0.0, 2.2, 2.4]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 45.0
+width = 96
+height = 72
+
+[materials.white]
+type = "lambert"
+albedo = [0.8, 0.8, 0.8]
+
+[materials.grey]
+type = "ggx"
+roughness = 0.3
+specular = [0.04, 0.04, 0.04]
+
+[[meshes]]
+file = "blocker_floor.obj"
+material = "white"
+
+[[meshes]]
+file = "blocker_square.obj"
+material = "grey"
+
+[[lights]]
+vertices = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]]
+radiance = [4.0, 4.0, 4.0]
+two_sided = false
+"#,
+    )
+    .unwrap();
+    scene
+}
+
+fn precompute_settings() -> PrecomputeSettings {
+    PrecomputeSettings { resolution: 8, ..PrecomputeSettings::default() }
+}
+
+struct Fixture {
+    dir: tempfile::TempDir,
+    scene: PathBuf,
+    addr: SocketAddr,
+    handle: ViewerHandle,
+}
+
+async fn start() -> Fixture {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path());
+    let web = dir.path().join("web");
+    std::fs::create_dir(&web).unwrap();
+    std::fs::write(web.join("index.html"), "<!doctype html><title>page</title>").unwrap();
+    std::fs::write(dir.path().join("secret.txt"), "SECRET-OUTSIDE-WEB").unwrap();
+    let mut config = ViewerConfig::new(scene.clone());
+    config.orders = ORDERS.to_vec();
+    config.precompute = precompute_settings();
+    config.web_dir = web;
+    config.threads = 2;
+    config.options = RendererOptions { cache_dir: Some(dir.path().to_path_buf()), ..RendererOptions::default() };
+    let viewer = Viewer::bind(config, "127.0.0.1:0".parse().unwrap()).await.unwrap();
+    let (addr, handle) = (viewer.local_addr(), viewer.handle());
+    tokio::spawn(viewer.serve());
+    Fixture { dir, scene, addr, handle }
+}
+
+/// The engine's renderer of the fixture's scene, from the cache the server wrote.
+fn engine(f: &Fixture) -> Renderer {
+    let options = RendererOptions { cache_dir: Some(f.dir.path().to_path_buf()), ..RendererOptions::default() };
+    let mut r = Renderer::open(&f.scene, options).unwrap();
+    let settings = PrecomputeSettings { sh_order: 8, ..precompute_settings() };
+    let outcome = r.ensure_visibility(&f.scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap();
+    assert_eq!(outcome, VisibilityOutcome::Cached, "the server wrote the cache `polylight precompute` would");
+    r
+}
+
+async fn connect(addr: SocketAddr) -> Ws {
+    tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap().0
+}
+
+/// The next text message (as JSON) or binary message.
+async fn next(ws: &mut Ws) -> Result<Value, Vec<u8>> {
+    loop {
+        let m = tokio::time::timeout(TIMEOUT, ws.next()).await.expect("timed out").expect("closed").unwrap();
+        match m {
+            Message::Text(t) => return Ok(serde_json::from_str(t.as_str()).unwrap()),
+            Message::Binary(b) => return Err(b.to_vec()),
+            _ => {}
+        }
+    }
+}
+
+/// Reads up to the `hello` and the mesh; returns the hello.
+async fn handshake(ws: &mut Ws) -> Value {
+    let hello = loop {
+        match next(ws).await {
+            Ok(v) if v["type"] == "hello" => break v,
+            Ok(v) if v["type"] == "progress" => {
+                let (done, total) = (v["done"].as_u64().unwrap(), v["total"].as_u64().unwrap());
+                assert!(total == 0 || done <= total, "{v}");
+            }
+            other => panic!("before hello: {other:?}"),
+        }
+    };
+    let mesh = next(ws).await.expect_err("the mesh is binary");
+    assert_eq!(&mesh[..4], b"PLVM");
+    hello
+}
+
+/// The next frame: its stats and radiance. Panics on an error message.
+async fn frame(ws: &mut Ws) -> (Value, Vec<[f32; 3]>) {
+    let stats = match next(ws).await {
+        Ok(v) if v["type"] == "stats" => v,
+        other => panic!("expected stats, got {other:?}"),
+    };
+    let bytes = next(ws).await.expect_err("a frame is binary");
+    let (k, radiance) = protocol::decode_frame(&bytes).unwrap();
+    assert_eq!(Value::from(k), stats["frame"]);
+    (stats, radiance)
+}
+
+/// The next error message (skipping frames).
+async fn error(ws: &mut Ws) -> Value {
+    loop {
+        match next(ws).await {
+            Ok(v) if v["type"] == "error" => return v,
+            _ => {}
+        }
+    }
+}
+
+async fn send(ws: &mut Ws, v: Value) {
+    ws.send(Message::text(v.to_string())).await.unwrap();
+}
+
+fn bits(r: &[[f32; 3]]) -> Vec<u32> {
+    r.iter().flatten().map(|v| v.to_bits()).collect()
+}
+
+fn light(dx: f64) -> Value {
+    let v: Vec<[f64; 3]> = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]]
+        .map(|[x, y, z]| [x + dx, y, z])
+        .to_vec();
+    json!({"vertices": v, "radiance": [4.0, 4.0, 4.0], "two_sided": false})
+}
+
+fn polygon_light(l: &Value) -> polylight_core::light::PolygonLight {
+    let m: protocol::LightMsg = serde_json::from_value(l.clone()).unwrap();
+    protocol::validate_lights(&[m]).unwrap().remove(0)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it() {
+    let f = start().await;
+    let mut ws = connect(f.addr).await;
+    let hello = handshake(&mut ws).await;
+    assert_eq!(hello["orders"], json!(ORDERS));
+    assert!(hello["precompute"].as_str().unwrap().starts_with("computed"), "{hello}");
+    let (stats, first) = frame(&mut ws).await;
+    assert_eq!((stats["method"].as_str(), stats["order"].as_u64()), (Some("bspvt"), Some(4)));
+
+    // The engine, as `polylight render SCENE --method bspvt --order 4` runs it.
+    let mut r = engine(&f);
+    let e = r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(r.radiance()), "first frame = the engine's per-vertex radiance");
+    assert_eq!(stats["points_shaded"].as_u64(), Some(e.visible_points as u64));
+    assert!(first.iter().any(|c| c[0] > 0.0));
+
+    // A light move changes the frame (light step); moving back restores frame 1 exactly.
+    send(&mut ws, json!({"type": "update", "lights": [light(0.3)]})).await;
+    let (s, moved) = frame(&mut ws).await;
+    assert_ne!(bits(&moved), bits(&first));
+    assert!(s["light_points"].as_u64().unwrap() > 0, "{s}");
+    r.set_lights(vec![polygon_light(&light(0.3))]).unwrap();
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&moved), bits(r.radiance()));
+    send(&mut ws, json!({"type": "update", "lights": hello["lights"]})).await;
+    let (_, back) = frame(&mut ws).await;
+    assert_eq!(bits(&back), bits(&first), "moving the light back returns the first frame");
+
+    // Method and order: the engine's frame of the same state.
+    send(&mut ws, json!({"type": "update", "method": "wang", "order": 8})).await;
+    let (s, wang) = frame(&mut ws).await;
+    assert_eq!((s["method"].as_str(), s["order"].as_u64()), (Some("wang"), Some(8)));
+    r.set_lights(vec![polygon_light(&hello["lights"][0])]).unwrap();
+    r.frame(ShMethod::Wang, 8).unwrap();
+    assert_eq!(bits(&wang), bits(r.radiance()));
+
+    // A camera-only change: no light step for points already cached.
+    send(&mut ws, json!({"type": "update", "method": "bspvt", "order": 4})).await;
+    frame(&mut ws).await;
+    let cam = json!({"eye": [0.0, 2.2, 2.41], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0], "fov_y": 45.0, "width": 96, "height": 72});
+    send(&mut ws, json!({"type": "update", "camera": cam})).await;
+    let (s, _) = frame(&mut ws).await;
+    assert!(s["primary_ms"].as_f64().unwrap() > 0.0);
+    assert!(s["light_points"].as_u64().unwrap() < s["points_shaded"].as_u64().unwrap(), "{s}");
+
+    // A material from the scene's list: the engine's frame with that material.
+    send(&mut ws, json!({"type": "update", "materials": {"grey": "scene:white"}})).await;
+    let (_, mat) = frame(&mut ws).await;
+    let white = r.desc().materials["white"].get_ref().clone();
+    r.set_camera(polylight_view::protocol::validate_camera(&serde_json::from_value(cam).unwrap()).unwrap());
+    r.set_material("grey", white).unwrap();
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&mat), bits(r.radiance()));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn four_concurrent_clients_get_their_own_frames() {
+    let f = start().await;
+    let shifts = [-0.3, -0.1, 0.1, 0.3];
+    let mut tasks = Vec::new();
+    for dx in shifts {
+        let addr = f.addr;
+        tasks.push(tokio::spawn(async move {
+            let mut ws = connect(addr).await;
+            handshake(&mut ws).await;
+            frame(&mut ws).await;
+            send(&mut ws, json!({"type": "update", "lights": [light(dx)]})).await;
+            frame(&mut ws).await.1
+        }));
+    }
+    let mut frames = Vec::new();
+    for t in tasks {
+        frames.push(t.await.unwrap());
+    }
+    let mut r = engine(&f);
+    for (dx, got) in shifts.iter().zip(&frames) {
+        r.set_lights(vec![polygon_light(&light(*dx))]).unwrap();
+        r.frame(ShMethod::Bspvt, 4).unwrap();
+        assert_eq!(bits(got), bits(r.radiance()), "client with light shifted by {dx}");
+    }
+    for a in 0..4 {
+        for b in a + 1..4 {
+            assert_ne!(bits(&frames[a]), bits(&frames[b]));
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_leaving_mid_frame_leaves_the_server_healthy() {
+    let f = start().await;
+    let mut ws = connect(f.addr).await;
+    handshake(&mut ws).await;
+    frame(&mut ws).await;
+    // A large view (its primary rays take a while), then gone.
+    let cam = json!({"eye": [0.0, 2.2, 2.4], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0], "fov_y": 45.0, "width": 1920, "height": 1080});
+    send(&mut ws, json!({"type": "update", "camera": cam, "lights": [light(0.2)]})).await;
+    drop(ws);
+    let mut ws = connect(f.addr).await;
+    handshake(&mut ws).await;
+    let (_, first) = frame(&mut ws).await;
+    let mut r = engine(&f);
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(r.radiance()));
+    drop(ws);
+    for _ in 0..100 {
+        if f.handle.sessions() == 0 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert_eq!(f.handle.sessions(), 0, "both sessions ended");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_bad_input_gets_an_error_and_the_connection_stays_usable() {
+    let f = start().await;
+    let mut ws = connect(f.addr).await;
+    handshake(&mut ws).await;
+    frame(&mut ws).await;
+    let quad = |v: Value| json!({"type": "update", "lights": [{"vertices": v, "radiance": [1, 1, 1]}]});
+    let cases: Vec<(String, &str, &str)> = vec![
+        ("{\"type\":".into(), "malformed", "malformed"),
+        (json!({"type": "update", "colour": 1}).to_string(), "malformed", "unknown field `colour`"),
+        (r#"{"type":"update","lights":[{"vertices":[[NaN,1,0],[1,1,0],[0,1,1]],"radiance":[1,1,1]}]}"#.into(), "malformed", "malformed"),
+        (r#"{"type":"update","lights":[{"vertices":[[1e999,1,0],[1,1,0],[0,1,1]],"radiance":[1,1,1]}]}"#.into(), "malformed", "malformed"),
+        (quad(json!([[0, 1, 0], [0, 1, 2], [1, 1, 0.5], [2, 1, 2], [2, 1, 0]])).to_string(), "invalid", "not convex"),
+        (quad(json!([[0, 1, 0], [1, 1, 0], [2, 1, 0]])).to_string(), "invalid", "degenerate"),
+        (quad(json!([[0, 1, 0], [1, 1, 0]])).to_string(), "invalid", "at least 3 vertices"),
+        (quad(json!([[0, 1, 0], [1, 1, 0], [0, 1.5, 1], [1, 1, 1.0]])).to_string(), "invalid", "not"),
+        (json!({"type": "update", "lights": [{"vertices": [[0, 1, 0], [1, 1, 0], [0, 1, 1]], "radiance": [-1, 1, 1]}]}).to_string(), "invalid", "radiance"),
+        (json!({"type": "update", "order": 16}).to_string(), "invalid", "order: 16"),
+        (json!({"type": "update", "method": "magic"}).to_string(), "invalid", "unknown method `magic`"),
+        (json!({"type": "update", "materials": {"grey": "merl:../../etc/passwd"}}).to_string(), "invalid", "bare file name"),
+        (json!({"type": "update", "materials": {"grey": "plastic"}}).to_string(), "invalid", "unknown choice"),
+        (json!({"type": "update", "camera": {"eye": [0, 0, 0], "target": [0, 0, 0], "up": [0, 1, 0], "fov_y": 45, "width": 8, "height": 8}}).to_string(), "invalid", "coincide"),
+        (json!({"type": "update", "camera": {"eye": [0, 1, 1], "target": [0, 0, 0], "up": [0, 1, 0], "fov_y": 45, "width": 100000, "height": 100000}}).to_string(), "invalid", "MAX_CAMERA_PIXELS"),
+        (format!(r#"{{"type":"update","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES + 10)), "too_large", "MAX_MESSAGE_BYTES"),
+    ];
+    for (text, what, needle) in &cases {
+        ws.send(Message::text(text.clone())).await.unwrap();
+        let e = error(&mut ws).await;
+        assert_eq!(e["what"].as_str(), Some(*what), "{}: {e}", &text[..text.len().min(80)]);
+        assert!(e["message"].as_str().unwrap().contains(needle), "{e} should mention {needle}");
+    }
+    ws.send(Message::binary(vec![1u8, 2, 3])).await.unwrap();
+    assert_eq!(error(&mut ws).await["what"], "binary");
+    // Still usable: a valid update renders.
+    send(&mut ws, json!({"type": "update", "lights": [light(0.1)]})).await;
+    frame(&mut ws).await;
+
+    // Too frequent: a burst over the limit is refused, the rest merged into one pending change.
+    let burst = (2.0 * MAX_MESSAGES_PER_SECOND) as usize;
+    for k in 0..burst {
+        send(&mut ws, json!({"type": "update", "lights": [light(0.001 * k as f64)]})).await;
+    }
+    let e = error(&mut ws).await;
+    assert_eq!(e["what"], "rate_limited", "{e}");
+    assert!(e["message"].as_str().unwrap().contains("MAX_MESSAGES_PER_SECOND"));
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // Drain what the burst produced, then a fresh update renders.
+    while let Ok(Some(Ok(_))) = tokio::time::timeout(Duration::from_millis(300), ws.next()).await {}
+    send(&mut ws, json!({"type": "update", "lights": [light(-0.2)]})).await;
+    let (s, got) = frame(&mut ws).await;
+    let mut r = engine(&f);
+    r.set_lights(vec![polygon_light(&light(-0.2))]).unwrap();
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&got), bits(r.radiance()), "{s}");
+    assert!(f.handle.frames() >= 3);
+}
+
+async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    s.write_all(req.as_bytes()).await.unwrap();
+    let mut out = Vec::new();
+    tokio::time::timeout(TIMEOUT, s.read_to_end(&mut out)).await.unwrap().unwrap();
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (status, text)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_page_folder_is_served() {
+    let f = start().await;
+    let (status, body) = http_get(f.addr, "/").await;
+    assert_eq!(status, 200);
+    assert!(body.contains("<title>page</title>"));
+    for path in [
+        "/../secret.txt",
+        "/%2e%2e/secret.txt",
+        "/%2E%2E/secret.txt",
+        "/..%2fsecret.txt",
+        "/%2e%2e%2fsecret.txt",
+        "/..%5csecret.txt",
+        "/web/../../secret.txt",
+        "/.%2e/secret.txt",
+        "/%252e%252e/secret.txt",
+        "/../Cargo.toml",
+        "/%2e%2e/%2e%2e/%2e%2e/Cargo.toml",
+        "//etc/passwd",
+        "/tiny.toml",
+    ] {
+        let (status, body) = http_get(f.addr, path).await;
+        assert!(
+            !body.contains("SECRET-OUTSIDE-WEB") && !body.contains("[camera]") && !body.contains("root:"),
+            "{path}: {body}"
+        );
+        assert!(status == 400 || status == 404, "{path}: status {status}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cross_origin_websockets_are_refused() {
+    let f = start().await;
+    let mut req = format!("ws://{}/ws", f.addr).into_client_request().unwrap();
+    req.headers_mut().insert("Origin", "http://evil.example".parse().unwrap());
+    let err = tokio_tungstenite::connect_async(req).await.unwrap_err();
+    assert!(err.to_string().contains("403"), "{err}");
+    let mut req = format!("ws://{}/ws", f.addr).into_client_request().unwrap();
+    req.headers_mut().insert("Origin", format!("http://{}", f.addr).parse().unwrap());
+    let (mut ws, _) = tokio_tungstenite::connect_async(req).await.unwrap();
+    handshake(&mut ws).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stale_cache_is_rebuilt_never_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path());
+    // A cache of other settings (R = 4) for this scene: stale for the viewer's.
+    let mut r = Renderer::open(&scene, RendererOptions::default()).unwrap();
+    let other = PrecomputeSettings { resolution: 4, ..PrecomputeSettings::default() };
+    r.ensure_visibility(&scene.with_extension("bspvt"), &other, None, &NoProgress).unwrap();
+    let mut config = ViewerConfig::new(scene.clone());
+    config.orders = vec![4];
+    config.precompute = precompute_settings();
+    config.web_dir = dir.path().to_path_buf();
+    let viewer = Viewer::bind(config, "127.0.0.1:0".parse().unwrap()).await.unwrap();
+    let addr = viewer.local_addr();
+    tokio::spawn(viewer.serve());
+    let mut ws = connect(addr).await;
+    let hello = handshake(&mut ws).await;
+    assert!(hello["precompute"].as_str().unwrap().contains("replacing a stale cache"), "{hello}");
+    let (_, first) = frame(&mut ws).await;
+    let mut e = Renderer::open(&scene, RendererOptions::default()).unwrap();
+    let settings = PrecomputeSettings { sh_order: 4, ..precompute_settings() };
+    assert_eq!(
+        e.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap(),
+        VisibilityOutcome::Cached
+    );
+    e.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(e.radiance()));
+}
