@@ -356,13 +356,45 @@ window.addEventListener('keydown', (e) => {
   const mode = { w: 'translate', e: 'rotate', r: 'scale' }[e.key];
   if (mode) setMode(mode);
 });
+/** Draws the image alone (no gizmo, no light outline), calls `f`, restores. */
+function clean(f) {
+  const helper = gizmo.getHelper();
+  const shown = [helper.visible, lightRoot.visible];
+  helper.visible = false;
+  lightRoot.visible = false;
+  renderer.render(scene, camera);
+  try {
+    return f();
+  } finally {
+    [helper.visible, lightRoot.visible] = shown;
+    draw();
+  }
+}
+
 $('screenshot').addEventListener('click', () => {
-  draw();
   const a = document.createElement('a');
-  a.href = canvas.toDataURL('image/png');
+  a.href = clean(() => canvas.toDataURL('image/png'));
   a.download = `polylight-view-${state.frames}.png`;
   a.click();
 });
+
+/** The image's 8-bit RGB pixels, rows from the top (as a PNG). */
+function pixels() {
+  return clean(() => {
+    const gl = renderer.getContext();
+    const [w, h] = [gl.drawingBufferWidth, gl.drawingBufferHeight];
+    const rgba = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, rgba);
+    const rgb = new Array(w * h * 3);
+    for (let y = 0; y < h; y++) {
+      for (let x = 0; x < w; x++) {
+        const src = 4 * ((h - 1 - y) * w + x);
+        for (let c = 0; c < 3; c++) rgb[3 * (y * w + x) + c] = rgba[src + c];
+      }
+    }
+    return rgb;
+  });
+}
 
 // For tests and scripts: the gizmo's object and helpers (docs/viewer.md).
 window.polylight = {
@@ -378,6 +410,7 @@ window.polylight = {
     draw();
   },
   lightVertices,
+  pixels,
   draw,
 };
 
