@@ -297,6 +297,7 @@ function connect() {
       const magic = new TextDecoder().decode(new Uint8Array(e.data, 0, 4));
       if (magic === 'PLVM') onMesh(e.data);
       else if (magic === 'PLVF') onFrame(e.data);
+      else if (magic === 'PLVR') onReferenceImage(e.data);
       return;
     }
     const m = JSON.parse(e.data);
@@ -309,6 +310,9 @@ function connect() {
       sendCamera();
     } else if (m.type === 'stats') state.pendingStats = m;
     else if (m.type === 'error') logError(`${m.what}: ${m.message}`);
+    else if (m.type === 'reference_progress') showReferenceProgress(m);
+    else if (m.type === 'reference') showReference(m);
+    else if (m.type === 'reference_done') referenceDone(m);
     else if (m.type === 'failed') { $('progress-stage').textContent = `failed: ${m.message}`; logError(m.message); }
   };
   ws.onclose = () => { state.ready = false; $('hud').textContent = 'disconnected'; };
@@ -395,6 +399,44 @@ function pixels() {
     return rgb;
   });
 }
+
+// ---- ground truth ----
+function showReferenceProgress(p) {
+  $('ref-fill').style.width = `${((100 * p.done) / Math.max(p.total, 1)).toFixed(1)}%`;
+  const eta = p.eta_s === null ? '' : `, ${Math.ceil(p.eta_s)} s left`;
+  $('ref-status').textContent = `rendering the reference: ${p.elapsed_s.toFixed(0)} s${eta}`;
+}
+
+function showReference(m) {
+  state.reference = m;
+  $('ref-images').hidden = false;
+  $('ref-status').textContent = `${m.pass_spp}/${m.spp} spp (${m.width}×${m.height}): RMSE ${m.rmse.toExponential(3)}, tone-mapped ${m.rmse_tone_mapped.toExponential(3)}, heatmap white = ${m.heatmap_scale.toExponential(2)}` + (m.final ? '' : ' …');
+}
+
+function onReferenceImage(buf) {
+  const [kind, , len] = new Uint32Array(buf, 4, 3);
+  const url = URL.createObjectURL(new Blob([new Uint8Array(buf, 16, len)], { type: 'image/png' }));
+  const img = $(kind === 1 ? 'ref-image' : 'ref-heatmap');
+  if (img.src) URL.revokeObjectURL(img.src);
+  img.src = url;
+}
+
+function referenceDone(m) {
+  $('ref-start').disabled = false;
+  $('ref-cancel').disabled = true;
+  if (m.cancelled) $('ref-status').textContent += ' (cancelled)';
+  else $('ref-fill').style.width = '100%';
+}
+
+$('ref-start').addEventListener('click', () => {
+  if (!ws || !state.ready) return;
+  ws.send(JSON.stringify({ type: 'reference', spp: Number($('ref-spp').value), exposure: exposure.value }));
+  $('ref-start').disabled = true;
+  $('ref-cancel').disabled = false;
+  $('ref-fill').style.width = '0';
+  $('ref-status').textContent = 'waiting for the current frame…';
+});
+$('ref-cancel').addEventListener('click', () => ws && ws.send(JSON.stringify({ type: 'cancel_reference' })));
 
 // For tests and scripts: the gizmo's object and helpers (docs/viewer.md).
 window.polylight = {

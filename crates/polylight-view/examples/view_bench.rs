@@ -138,11 +138,11 @@ async fn main() {
     for order in [4, 16] {
         send(&mut ws, json!({"type": "update", "order": order, "camera": camera(0.0)})).await;
         frame(&mut ws).await;
-        let (rate, l, v, _) = series(&mut ws, |k| json!({"type": "update", "lights": [light(0.004 * (k % 10) as f64)]})).await;
+        let (rate, l, v, _) =
+            series(&mut ws, |k| json!({"type": "update", "lights": [light(0.004 * (k % 10) as f64)]})).await;
         println!("light drag n={order}: {rate:.1} updates/s (median light step {l:.1} ms, view step {v:.1} ms)");
     }
-    let (rate, l, v, p) =
-        series(&mut ws, |k| json!({"type": "update", "camera": camera(0.02 * (k + 1) as f64)})).await;
+    let (rate, l, v, p) = series(&mut ws, |k| json!({"type": "update", "camera": camera(0.02 * (k + 1) as f64)})).await;
     println!(
         "camera orbit n=16 (640×360 view): {rate:.1} updates/s (median primary rays {p:.1} ms, light step of newly seen points {l:.1} ms, view step {v:.1} ms)"
     );

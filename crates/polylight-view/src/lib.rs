@@ -14,6 +14,7 @@
 //! prints: the CLI reports [`ViewerHandle::status`].
 
 pub mod protocol;
+mod reference;
 mod server;
 
 pub use server::{LoadStatus, PROGRESS_INTERVAL, ViewError, Viewer, ViewerConfig, ViewerHandle};

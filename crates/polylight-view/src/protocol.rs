@@ -45,6 +45,12 @@ pub const MESH_MAGIC: [u8; 4] = *b"PLVM";
 /// Magic of a frame message.
 pub const FRAME_MAGIC: [u8; 4] = *b"PLVF";
 
+/// Magic of a reference-image message (`docs/viewer.md`).
+pub const REFERENCE_MAGIC: [u8; 4] = *b"PLVR";
+
+/// Most samples per pixel of a ground-truth check.
+pub const MAX_REFERENCE_SPP: u32 = 1024;
+
 /// Version of the binary layouts.
 pub const BINARY_VERSION: u32 = 1;
 
@@ -104,6 +110,33 @@ pub enum ClientMessage {
         #[serde(default)]
         materials: Option<BTreeMap<String, String>>,
     },
+    /// Render the Monte Carlo reference of the client's current view and
+    /// compare it with the SH frame (replaces a running one).
+    Reference {
+        /// Samples per pixel, a perfect square up to [`MAX_REFERENCE_SPP`].
+        spp: u32,
+        /// Exposure (stops) of the reference PNG and the tone-mapped metrics.
+        #[serde(default)]
+        exposure: f64,
+    },
+    /// Stop the running reference (after its current pass).
+    CancelReference {},
+}
+
+/// A validated client message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// A change of the client's state.
+    Update(Change),
+    /// A ground-truth check.
+    Reference {
+        /// Samples per pixel.
+        spp: u32,
+        /// Exposure in stops.
+        exposure: f64,
+    },
+    /// Stop the ground-truth check.
+    CancelReference,
 }
 
 /// What the validation of a client message needs to know about the server.
@@ -212,7 +245,7 @@ impl ClientError {
 ///
 /// # Errors
 /// A [`ClientError`] naming what was wrong.
-pub fn parse_message(text: &str, rules: &Rules) -> Result<Change, ClientError> {
+pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> {
     if text.len() > MAX_MESSAGE_BYTES {
         return Err(ClientError::new(
             ErrorKind::TooLarge,
@@ -221,7 +254,26 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Change, ClientError> {
     }
     let msg: ClientMessage = serde_json::from_str(text)
         .map_err(|e| ClientError::new(ErrorKind::Malformed, format!("malformed message: {e}")))?;
-    let ClientMessage::Update { lights, camera, method, order, materials } = msg;
+    let (lights, camera, method, order, materials) = match msg {
+        ClientMessage::Update { lights, camera, method, order, materials } => {
+            (lights, camera, method, order, materials)
+        }
+        ClientMessage::Reference { spp, exposure } => {
+            let k = f64::from(spp).sqrt().round() as u32;
+            if spp == 0 || k * k != spp || spp > MAX_REFERENCE_SPP {
+                return Err(ClientError::invalid(format!(
+                    "reference: spp must be a perfect square between 1 and MAX_REFERENCE_SPP = {MAX_REFERENCE_SPP}, got {spp}"
+                )));
+            }
+            if !(exposure.is_finite() && exposure.abs() <= 64.0) {
+                return Err(ClientError::invalid(format!(
+                    "reference: exposure must be finite, in [-64, 64], got {exposure}"
+                )));
+            }
+            return Ok(Request::Reference { spp, exposure });
+        }
+        ClientMessage::CancelReference {} => return Ok(Request::CancelReference),
+    };
     if lights.is_none() && camera.is_none() && method.is_none() && order.is_none() && materials.is_none() {
         return Err(ClientError::invalid(
             "update: give at least one of `lights`, `camera`, `method`, `order`, `materials`",
@@ -259,7 +311,7 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Change, ClientError> {
             material_choice(&choice, rules).map_err(|why| ClientError::invalid(format!("materials.{slot}: {why}")))?;
         change.materials.insert(slot, desc);
     }
-    Ok(change)
+    Ok(Request::Update(change))
 }
 
 /// The lights of an update, validated as a scene file's `[[lights]]`
@@ -437,13 +489,20 @@ mod tests {
         Rules { orders: vec![4, 8], materials, brdf_files: vec!["a.binary".into()], brdf_dir: None }
     }
 
+    fn parse(text: &str, r: &Rules) -> Result<Change, ClientError> {
+        parse_message(text, r).map(|q| match q {
+            Request::Update(c) => c,
+            other => panic!("{other:?}"),
+        })
+    }
+
     const QUAD: &str =
         r#"{"vertices":[[-0.5,1.5,-0.5],[0.5,1.5,-0.5],[0.5,1.5,0.5],[-0.5,1.5,0.5]],"radiance":[4,4,4]}"#;
 
     #[test]
     fn a_good_update_parses() {
         let t = format!(r#"{{"type":"update","lights":[{QUAD}],"method":"wang","order":8}}"#);
-        let c = parse_message(&t, &rules()).unwrap();
+        let c = parse(&t, &rules()).unwrap();
         assert_eq!(c.lights.unwrap().len(), 1);
         assert_eq!((c.method, c.order), (Some(ShMethod::Wang), Some(8)));
     }
@@ -479,12 +538,24 @@ mod tests {
             ),
         ];
         for (text, kind, needle) in cases {
-            let e = parse_message(text, &r).unwrap_err();
+            let e = parse(text, &r).unwrap_err();
             assert_eq!(e.kind, *kind, "{text}: {e}");
             assert!(e.message.contains(needle), "{text}: `{e}` should mention `{needle}`");
         }
         let big = format!(r#"{{"type":"update","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES));
-        assert_eq!(parse_message(&big, &r).unwrap_err().kind, ErrorKind::TooLarge);
+        assert_eq!(parse(&big, &r).unwrap_err().kind, ErrorKind::TooLarge);
+        for bad in [
+            r#"{"type":"reference","spp":15}"#,
+            r#"{"type":"reference","spp":4096}"#,
+            r#"{"type":"reference","spp":0}"#,
+        ] {
+            assert!(parse(bad, &r).unwrap_err().message.contains("perfect square"), "{bad}");
+        }
+        assert_eq!(
+            parse_message(r#"{"type":"reference","spp":16}"#, &r).unwrap(),
+            Request::Reference { spp: 16, exposure: 0.0 }
+        );
+        assert_eq!(parse_message(r#"{"type":"cancel_reference"}"#, &r).unwrap(), Request::CancelReference);
     }
 
     #[test]
@@ -509,8 +580,8 @@ mod tests {
     #[test]
     fn newer_changes_replace_older_ones() {
         let r = rules();
-        let mut a = parse_message(r#"{"type":"update","order":4,"method":"wang"}"#, &r).unwrap();
-        a.merge(parse_message(r#"{"type":"update","order":8}"#, &r).unwrap());
+        let mut a = parse(r#"{"type":"update","order":4,"method":"wang"}"#, &r).unwrap();
+        a.merge(parse(r#"{"type":"update","order":8}"#, &r).unwrap());
         assert_eq!((a.order, a.method, a.messages), (Some(8), Some(ShMethod::Wang), 2));
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::protocol::{
     self, Change, ClientError, ErrorKind, HARD_MAX_MESSAGE_BYTES, MAX_CAMERA_PIXELS, MAX_LIGHT_VERTICES, MAX_LIGHTS,
-    MAX_MESSAGE_BYTES, MAX_MESSAGES_PER_SECOND, Rules,
+    MAX_MESSAGE_BYTES, MAX_MESSAGES_PER_SECOND, Request, Rules,
 };
 use axum::Router;
 use axum::extract::State;
@@ -528,6 +528,35 @@ fn render(
 
 type Job = tokio::task::JoinHandle<(Renderer, ShMethod, usize, Result<FrameOut, String>)>;
 
+/// A running ground-truth check of one session.
+struct RefJob {
+    progress: Arc<crate::reference::RefProgress>,
+    passes: tokio::sync::mpsc::Receiver<crate::reference::RefPass>,
+}
+
+impl Drop for RefJob {
+    /// A session that ends or replaces its check stops it after the current pass.
+    fn drop(&mut self) {
+        self.progress.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Starts the reference of the renderer's current view (its last frame is current).
+fn start_reference(shared: &Arc<Shared>, r: &Renderer, spp: u32, exposure: f64) -> RefJob {
+    let scene = r.scene().clone();
+    let film = *r.film();
+    let sh = r.image();
+    let progress = Arc::new(crate::reference::RefProgress::new(crate::reference::total_units(&scene, spp)));
+    let (tx, passes) = tokio::sync::mpsc::channel(1);
+    let (s, p) = (Arc::clone(shared), Arc::clone(&progress));
+    tokio::task::spawn_blocking(move || {
+        s.pool.install(|| {
+            crate::reference::run(&scene, &film, &sh, spp, exposure, &p, &mut |pass| tx.blocking_send(pass).is_ok());
+        });
+    });
+    RefJob { progress, passes }
+}
+
 async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum::Error> {
     let handle = ViewerHandle(Arc::clone(shared));
     let mut rx = shared.ready.subscribe();
@@ -570,7 +599,22 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
     let mut running: Option<Job> = None;
     let mut limit = RateLimit::new();
     let mut frame: u32 = 0;
+    let mut reference_request: Option<(u32, f64)> = None;
+    let mut reference: Option<RefJob> = None;
+    let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
     loop {
+        // A requested reference starts once the frame of the current state is done.
+        if running.is_none()
+            && pending.is_none()
+            && let (Some((spp, exposure)), Some(r)) = (reference_request, renderer.as_ref())
+            && r.primary_hits().is_some()
+        {
+            reference_request = None;
+            if let Some(old) = reference.take() {
+                old.progress.cancel.store(true, Ordering::Relaxed);
+            }
+            reference = Some(start_reference(shared, r, spp, exposure));
+        }
         if running.is_none()
             && let Some(change) = pending.take()
         {
@@ -602,12 +646,44 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                     continue;
                 }
                 match protocol::parse_message(text.as_str(), &base.rules) {
-                    Ok(change) => match &mut pending {
+                    Ok(Request::Update(change)) => match &mut pending {
                         Some(p) => p.merge(change),
                         None => pending = Some(change),
                     },
+                    Ok(Request::Reference { spp, exposure }) => reference_request = Some((spp, exposure)),
+                    Ok(Request::CancelReference) => {
+                        reference_request = None;
+                        if let Some(job) = &reference {
+                            job.progress.cancel.store(true, Ordering::Relaxed);
+                        }
+                    }
                     Err(e) => send_text(&mut socket, error_text(&e)).await?,
                 }
+            }
+            pass = async { reference.as_mut().expect("guarded").passes.recv().await }, if reference.is_some() => {
+                match pass {
+                    Some(p) => {
+                        let spp = serde_json::from_str::<serde_json::Value>(&p.json).ok().and_then(|v| v["pass_spp"].as_u64()).unwrap_or(0) as u32;
+                        send_text(&mut socket, p.json).await?;
+                        if !p.reference_png.is_empty() {
+                            socket.send(Message::Binary(crate::reference::image_message(1, spp, &p.reference_png).into())).await?;
+                            socket.send(Message::Binary(crate::reference::image_message(2, spp, &p.heatmap_png).into())).await?;
+                        }
+                    }
+                    None => {
+                        let job = reference.take().expect("guarded");
+                        let cancelled = job.progress.cancel.load(Ordering::Relaxed);
+                        send_text(&mut socket, json!({"type": "reference_done", "cancelled": cancelled}).to_string()).await?;
+                    }
+                }
+            }
+            _ = tick.tick(), if reference.is_some() => {
+                let p = &reference.as_ref().expect("guarded").progress;
+                let done = p.done.load(Ordering::Relaxed);
+                let elapsed_s = p.started.elapsed().as_secs_f64();
+                let eta_s = (done > 0 && p.total > done).then(|| elapsed_s * (p.total - done) as f64 / done as f64);
+                let msg = json!({"type": "reference_progress", "done": done, "total": p.total, "elapsed_s": elapsed_s, "eta_s": eta_s});
+                send_text(&mut socket, msg.to_string()).await?;
             }
             joined = async { running.as_mut().expect("guarded").await }, if running.is_some() => {
                 running = None;

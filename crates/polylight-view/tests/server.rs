@@ -438,3 +438,57 @@ async fn a_stale_cache_is_rebuilt_never_used() {
     e.frame(ShMethod::Bspvt, 4).unwrap();
     assert_eq!(bits(&first), bits(e.radiance()));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_ground_truth_check_sends_passes_and_can_be_cancelled() {
+    let f = start().await;
+    let mut ws = connect(f.addr).await;
+    handshake(&mut ws).await;
+    frame(&mut ws).await;
+    send(&mut ws, json!({"type": "reference", "spp": 4})).await;
+    let mut passes = Vec::new();
+    let mut images = 0;
+    loop {
+        match next(&mut ws).await {
+            Ok(v) if v["type"] == "reference" => passes.push(v),
+            Ok(v) if v["type"] == "reference_done" => {
+                assert_eq!(v["cancelled"], false);
+                break;
+            }
+            Ok(v) if v["type"] == "reference_progress" => assert!(v["done"].as_u64() <= v["total"].as_u64()),
+            Ok(v) => panic!("{v}"),
+            Err(b) => {
+                assert_eq!(&b[..4], b"PLVR");
+                assert_eq!(&b[16..20], b"\x89PNG");
+                images += 1;
+            }
+        }
+    }
+    assert_eq!(passes.iter().map(|p| p["pass_spp"].as_u64().unwrap()).collect::<Vec<_>>(), vec![1, 4]);
+    assert_eq!(images, 4, "a reference and a heatmap per pass");
+    let last = passes.last().unwrap();
+    assert_eq!((last["final"].as_bool(), last["width"].as_u64()), (Some(true), Some(96)));
+    let rmse = last["rmse"].as_f64().unwrap();
+    assert!(rmse.is_finite() && rmse > 0.0 && rmse < 0.5, "{last}");
+
+    // A long one, cancelled after its first pass: done, cancelled, and frames still work.
+    send(&mut ws, json!({"type": "reference", "spp": 1024})).await;
+    loop {
+        if let Ok(v) = next(&mut ws).await
+            && v["type"] == "reference"
+        {
+            break;
+        }
+    }
+    send(&mut ws, json!({"type": "cancel_reference"})).await;
+    loop {
+        if let Ok(v) = next(&mut ws).await
+            && v["type"] == "reference_done"
+        {
+            assert_eq!(v["cancelled"], true);
+            break;
+        }
+    }
+    send(&mut ws, json!({"type": "update", "lights": [light(0.1)]})).await;
+    frame(&mut ws).await;
+}
