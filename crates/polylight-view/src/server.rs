@@ -11,6 +11,7 @@ use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use polylight_core::film::FilmSettings;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::progress::Progress;
 use polylight_core::visibility::PrecomputeSettings;
@@ -47,8 +48,13 @@ pub struct ViewerConfig {
     pub threads: usize,
     /// Visibility settings (`sh_order` is replaced by the largest order).
     pub precompute: PrecomputeSettings,
-    /// Renderer options (BRDF bins, film, caches).
+    /// Renderer options (BRDF bins, film, caches); the first frame of a
+    /// client (the scene's camera) uses this film, as `polylight render`.
     pub options: RendererOptions,
+    /// Film of the cameras clients send: its primary rays only decide which
+    /// vertices are shaded (the page forms the image itself), so one sample
+    /// at each pixel centre ([`FilmSettings::point`]) by default.
+    pub view_film: FilmSettings,
 }
 
 impl ViewerConfig {
@@ -65,6 +71,7 @@ impl ViewerConfig {
             threads: 0,
             precompute: PrecomputeSettings::default(),
             options: RendererOptions::default(),
+            view_film: FilmSettings::point(),
         }
     }
 
@@ -492,6 +499,7 @@ struct FrameOut {
 /// Applies a change and renders a frame (on the rayon pool).
 fn render(
     r: &mut Renderer,
+    view_film: FilmSettings,
     change: Change,
     method: &mut ShMethod,
     order: &mut usize,
@@ -502,6 +510,7 @@ fn render(
         r.set_lights(l).map_err(|e| format!("lights: {e}"))?;
     }
     if let Some(c) = change.camera {
+        r.set_film(view_film).map_err(|e| format!("film: {e}"))?;
         r.set_camera(c);
     }
     for (slot, desc) in change.materials {
@@ -624,7 +633,7 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
             frame += 1;
             let k = frame;
             running = Some(tokio::task::spawn_blocking(move || {
-                let out = s.pool.install(|| render(&mut r, change, &mut m, &mut o, k));
+                let out = s.pool.install(|| render(&mut r, s.config.view_film, change, &mut m, &mut o, k));
                 (r, m, o, out)
             }));
         }

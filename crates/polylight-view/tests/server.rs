@@ -235,6 +235,7 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     send(&mut ws, json!({"type": "update", "materials": {"grey": "scene:white"}})).await;
     let (_, mat) = frame(&mut ws).await;
     let white = r.desc().materials["white"].get_ref().clone();
+    r.set_film(polylight_core::film::FilmSettings::point()).unwrap();
     r.set_camera(polylight_view::protocol::validate_camera(&serde_json::from_value(cam).unwrap()).unwrap());
     r.set_material("grey", white).unwrap();
     r.frame(ShMethod::Bspvt, 4).unwrap();
