@@ -162,7 +162,8 @@ pub struct Renderer {
     materials: Vec<MaterialSlot>,
     visibility: Option<Arc<Precomputed>>,
     gaunt: BTreeMap<usize, Arc<GauntTable>>,
-    view: Option<View>,
+    /// Shared with forks made while it is current (never mutated once built).
+    view: Option<Arc<View>>,
     cache: LightCache,
     pool: ScratchPool,
     /// Per point (vertex) radiance of the last frame.
@@ -233,9 +234,10 @@ impl Renderer {
     /// A second renderer of the same scene for another client (the viewer's
     /// sessions, a Python object per thread): it shares everything
     /// immutable and expensive — geometry and BVH, shading mesh, visibility,
-    /// BRDF tables, Gaunt tables — through `Arc`s, and starts with its own
-    /// camera, lights and materials (copies of this one's), no primary hits
-    /// and an empty light cache. Changing one never changes the other.
+    /// BRDF tables, Gaunt tables, and the primary hits of the current camera
+    /// — through `Arc`s, and starts with its own camera, lights and materials
+    /// (copies of this one's) and an empty light cache. Changing one never
+    /// changes the other.
     #[must_use]
     pub fn fork(&self) -> Self {
         Self {
@@ -246,7 +248,7 @@ impl Renderer {
             materials: self.materials.clone(),
             visibility: self.visibility.clone(),
             gaunt: self.gaunt.clone(),
-            view: None,
+            view: self.view.clone(),
             cache: LightCache::new(),
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; self.scene.shading().len()],
@@ -683,7 +685,7 @@ impl Renderer {
             .enumerate()
             .filter_map(|(v, &seen)| seen.then_some(v as u32))
             .collect();
-        self.view = Some(View { hits, plan: std::sync::OnceLock::new(), visible });
+        self.view = Some(Arc::new(View { hits, plan: std::sync::OnceLock::new(), visible }));
         Ok(t.elapsed().as_secs_f64())
     }
 

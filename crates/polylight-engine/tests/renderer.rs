@@ -217,6 +217,7 @@ fn forks_render_alike_and_change_alone() {
     assert!(std::sync::Arc::ptr_eq(a.visibility().unwrap(), b.visibility().unwrap()));
     let first = b.frame(ShMethod::Bspvt, 4).unwrap();
     assert_eq!(first.light_points, first.visible_points, "a fork starts with an empty light cache");
+    assert_eq!(first.primary_s, 0.0, "a fork shares the primary hits of the current camera");
     assert_eq!(bits(&b), image);
     let original = b.scene().lights().to_vec();
     b.set_lights(moved(&original, 0.3)).unwrap();

@@ -120,14 +120,18 @@ async fn main() {
     println!("prepare (cache warm or computed now): {:.1} s", t.elapsed().as_secs_f64());
     drop(viewer);
 
-    // First frame after a start with a warm cache: server start → first frame at the client.
+    // A start with a warm cache: server start → ready, and a page opened then → its first frame.
     let (viewer, t) = start(&scene).await;
     let addr = viewer.local_addr();
+    let h = viewer.handle();
     tokio::spawn(viewer.serve());
+    h.wait_ready().await.unwrap();
+    let ready_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
     let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap();
     let s = frame(&mut ws).await;
     println!(
-        "first frame after start (warm cache): {:.2} s (frame: light {:.1} ms, view {:.1} ms, primary {:.1} ms, {} points)",
+        "warm cache: server start → ready {ready_s:.2} s; open → first frame {:.2} s (light {:.1} ms, view {:.1} ms, primary {:.1} ms, {} points)",
         t.elapsed().as_secs_f64(),
         s["light_ms"].as_f64().unwrap(),
         s["view_ms"].as_f64().unwrap(),
@@ -137,7 +141,8 @@ async fn main() {
 
     for order in [4, 16] {
         send(&mut ws, json!({"type": "update", "order": order, "camera": camera(0.0)})).await;
-        frame(&mut ws).await;
+        let s = frame(&mut ws).await;
+        println!("n={order}, 640×360 view: {} points shaded", s["points_shaded"]);
         let (rate, l, v, _) =
             series(&mut ws, |k| json!({"type": "update", "lights": [light(0.004 * (k % 10) as f64)]})).await;
         println!("light drag n={order}: {rate:.1} updates/s (median light step {l:.1} ms, view step {v:.1} ms)");
