@@ -208,6 +208,16 @@ async function main() {
     fs.copyFileSync(path.join(dir, 'render1.png'), path.join(out, 'render1.png'));
     const e1 = rmse(canvas1, ref1.rgb);
     check(e1 <= CANVAS_RMSE_TOLERANCE, `moved light: canvas vs polylight render RMSE ${e1.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+
+    // Check against ground truth: the reference of the current view (½ of the canvas), its heatmap and RMSE.
+    await page.selectOption('#ref-spp', '16');
+    await page.click('#ref-start');
+    await page.waitForFunction(() => { const r = window.polylight.state.reference; return r && r.final && document.getElementById('ref-heatmap').naturalWidth > 0; }, null, { timeout: 120000 });
+    await page.waitForTimeout(300);
+    const ref = await page.evaluate(() => ({ r: window.polylight.state.reference, w: document.getElementById('ref-image').naturalWidth }));
+    await page.locator('#panel').screenshot({ path: path.join(out, 'panel_reference.png') });
+    check(ref.w === W / 2 && ref.r.width === W / 2, `reference image ${ref.w} px wide (the ½-resolution view)`);
+    check(ref.r.rmse_tone_mapped > 0 && ref.r.rmse_tone_mapped < 0.1, `SH vs reference (16 spp): tone-mapped RMSE ${ref.r.rmse_tone_mapped.toFixed(4)}`);
     const errors = await page.evaluate(() => window.polylight.state.errors);
     check(errors.length === 0, `no error messages (${errors.join('; ')})`);
   } finally {

@@ -494,9 +494,19 @@ struct FrameOut {
     bytes: Vec<u8>,
     server_s: f64,
     merged: u32,
+    /// For a requested reference: the scene, the film and the SH image of this frame.
+    snapshot: Option<Snapshot>,
 }
 
-/// Applies a change and renders a frame (on the rayon pool).
+/// What a reference of a frame's view needs.
+struct Snapshot {
+    scene: polylight_core::scene::Scene,
+    film: FilmSettings,
+    sh: polylight_core::film::Image,
+}
+
+/// Applies a change and renders a frame (on the rayon pool); with
+/// `snapshot`, also the frame's image (for a reference).
 fn render(
     r: &mut Renderer,
     view_film: FilmSettings,
@@ -504,6 +514,7 @@ fn render(
     method: &mut ShMethod,
     order: &mut usize,
     frame: u32,
+    snapshot: bool,
 ) -> Result<FrameOut, String> {
     let t = Instant::now();
     if let Some(l) = change.lights {
@@ -524,6 +535,7 @@ fn render(
     }
     let stats = r.frame(*method, *order).map_err(|e| e.to_string())?;
     let bytes = protocol::encode_frame(frame, r.radiance());
+    let snapshot = snapshot.then(|| Snapshot { scene: r.scene().clone(), film: *r.film(), sh: r.image() });
     Ok(FrameOut {
         stats,
         method: *method,
@@ -532,10 +544,11 @@ fn render(
         bytes,
         server_s: t.elapsed().as_secs_f64(),
         merged: change.messages,
+        snapshot,
     })
 }
 
-type Job = tokio::task::JoinHandle<(Renderer, ShMethod, usize, Result<FrameOut, String>)>;
+type Job = tokio::task::JoinHandle<(Renderer, ShMethod, usize, Result<(FrameOut, Option<(u32, f64)>), String>)>;
 
 /// A running ground-truth check of one session.
 struct RefJob {
@@ -550,11 +563,9 @@ impl Drop for RefJob {
     }
 }
 
-/// Starts the reference of the renderer's current view (its last frame is current).
-fn start_reference(shared: &Arc<Shared>, r: &Renderer, spp: u32, exposure: f64) -> RefJob {
-    let scene = r.scene().clone();
-    let film = *r.film();
-    let sh = r.image();
+/// Starts the reference of a frame's view.
+fn start_reference(shared: &Arc<Shared>, snapshot: Snapshot, spp: u32, exposure: f64) -> RefJob {
+    let Snapshot { scene, film, sh } = snapshot;
     let progress = Arc::new(crate::reference::RefProgress::new(crate::reference::total_units(&scene, spp)));
     let (tx, passes) = tokio::sync::mpsc::channel(1);
     let (s, p) = (Arc::clone(shared), Arc::clone(&progress));
@@ -611,30 +622,23 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
     let mut reference_request: Option<(u32, f64)> = None;
     let mut reference: Option<RefJob> = None;
     let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
-        // A requested reference starts once the frame of the current state is done.
-        if running.is_none()
-            && pending.is_none()
-            && let (Some((spp, exposure)), Some(r)) = (reference_request, renderer.as_ref())
-            && r.primary_hits().is_some()
-        {
-            reference_request = None;
-            if let Some(old) = reference.take() {
-                old.progress.cancel.store(true, Ordering::Relaxed);
-            }
-            reference = Some(start_reference(shared, r, spp, exposure));
-        }
         if running.is_none()
             && let Some(change) = pending.take()
         {
+            // A requested reference is of the state after this change: the
+            // frame job forms its SH image on the pool.
+            let snapshot = reference_request.is_some();
+            let request = reference_request.take();
             let mut r = renderer.take().expect("renderer is home when no frame runs");
             let s = Arc::clone(shared);
             let (mut m, mut o) = (method, order);
             frame += 1;
             let k = frame;
             running = Some(tokio::task::spawn_blocking(move || {
-                let out = s.pool.install(|| render(&mut r, s.config.view_film, change, &mut m, &mut o, k));
-                (r, m, o, out)
+                let out = s.pool.install(|| render(&mut r, s.config.view_film, change, &mut m, &mut o, k, snapshot));
+                (r, m, o, out.map(|f| (f, request)))
             }));
         }
         tokio::select! {
@@ -659,7 +663,11 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                         Some(p) => p.merge(change),
                         None => pending = Some(change),
                     },
-                    Ok(Request::Reference { spp, exposure }) => reference_request = Some((spp, exposure)),
+                    Ok(Request::Reference { spp, exposure }) => {
+                        // Rendered after a frame of the current state (an empty change if none is pending).
+                        reference_request = Some((spp, exposure));
+                        pending.get_or_insert_with(Change::default);
+                    }
                     Ok(Request::CancelReference) => {
                         reference_request = None;
                         if let Some(job) = &reference {
@@ -708,7 +716,11 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                 renderer = Some(r);
                 (method, order) = (m, o);
                 match out {
-                    Ok(f) => {
+                    Ok((mut f, request)) => {
+                        if let (Some((spp, exposure)), Some(snapshot)) = (request, f.snapshot.take()) {
+                            // Replaces (and so cancels) a running one.
+                            reference = Some(start_reference(shared, snapshot, spp, exposure));
+                        }
                         shared.frames.fetch_add(1, Ordering::Relaxed);
                         let st = f.stats;
                         let stats = json!({

@@ -457,7 +457,10 @@ async fn the_ground_truth_check_sends_passes_and_can_be_cancelled() {
                 break;
             }
             Ok(v) if v["type"] == "reference_progress" => assert!(v["done"].as_u64() <= v["total"].as_u64()),
+            // The frame of the state the reference is of.
+            Ok(v) if v["type"] == "stats" => {}
             Ok(v) => panic!("{v}"),
+            Err(b) if &b[..4] == b"PLVF" => {}
             Err(b) => {
                 assert_eq!(&b[..4], b"PLVR");
                 assert_eq!(&b[16..20], b"\x89PNG");
