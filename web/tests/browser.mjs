@@ -215,7 +215,7 @@ async function main() {
     await page.waitForFunction(() => { const r = window.polylight.state.reference; return r && r.final && document.getElementById('ref-heatmap').naturalWidth > 0; }, null, { timeout: 120000 });
     await page.waitForTimeout(300);
     const ref = await page.evaluate(() => ({ r: window.polylight.state.reference, w: document.getElementById('ref-image').naturalWidth }));
-    await page.locator('#panel').screenshot({ path: path.join(out, 'panel_reference.png') });
+    await page.locator('#ref-images').screenshot({ path: path.join(out, 'panel_reference.png') });
     check(ref.w === W / 2 && ref.r.width === W / 2, `reference image ${ref.w} px wide (the ½-resolution view)`);
     check(ref.r.rmse_tone_mapped > 0 && ref.r.rmse_tone_mapped < 0.1, `SH vs reference (16 spp): tone-mapped RMSE ${ref.r.rmse_tone_mapped.toFixed(4)}`);
     const errors = await page.evaluate(() => window.polylight.state.errors);
