@@ -496,3 +496,43 @@ async fn the_ground_truth_check_sends_passes_and_can_be_cancelled() {
     send(&mut ws, json!({"type": "update", "lights": [light(0.1)]})).await;
     frame(&mut ws).await;
 }
+
+/// A MERL-format file chosen by name from `--brdf-dir` (the neural-fit
+/// reconstructions of `../shared/data/brdf`; skipped when absent): the
+/// frame equals the engine's with that material.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_merl_file_from_the_brdf_folder_is_used_by_name() {
+    let brdf_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/brdf");
+    let name = "fruitwood-241.nbrdf.binary.gz";
+    if !brdf_dir.join(name).exists() {
+        eprintln!("notice: {} is absent; skipping the MERL test", brdf_dir.join(name).display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path());
+    let mut config = ViewerConfig::new(scene.clone());
+    config.orders = vec![4];
+    config.precompute = precompute_settings();
+    config.web_dir = dir.path().to_path_buf();
+    config.brdf_dir = Some(brdf_dir.clone());
+    let viewer = Viewer::bind(config, "127.0.0.1:0".parse().unwrap()).await.unwrap();
+    let addr = viewer.local_addr();
+    tokio::spawn(viewer.serve());
+    let mut ws = connect(addr).await;
+    let hello = handshake(&mut ws).await;
+    let choice = format!("merl:{name}");
+    assert!(hello["material_choices"].as_array().unwrap().iter().any(|c| c == &json!(choice)), "{hello}");
+    frame(&mut ws).await;
+    send(&mut ws, json!({"type": "update", "materials": {"grey": choice}})).await;
+    let (_, got) = frame(&mut ws).await;
+    let mut r = Renderer::open(&scene, RendererOptions::default()).unwrap();
+    let settings = PrecomputeSettings { sh_order: 4, ..precompute_settings() };
+    r.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap();
+    r.set_material("grey", polylight_io::scene_desc::MaterialDesc::Merl { file: brdf_dir.join(name) }).unwrap();
+    r.frame(ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&got), bits(r.radiance()));
+    // A path is refused even if it names the same file.
+    let path = format!("merl:{}", brdf_dir.join(name).display());
+    send(&mut ws, json!({"type": "update", "materials": {"grey": path}})).await;
+    assert!(error(&mut ws).await["message"].as_str().unwrap().contains("bare file name"));
+}
