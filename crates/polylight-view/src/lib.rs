@@ -13,6 +13,7 @@
 //! rules for lights and cameras); [`Viewer`] the server. The crate never
 //! prints: the CLI reports [`ViewerHandle::status`].
 
+pub mod cubemap;
 pub mod protocol;
 mod reference;
 mod server;

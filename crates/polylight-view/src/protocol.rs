@@ -121,6 +121,11 @@ pub enum ClientMessage {
     },
     /// Stop the running reference (after its current pass).
     CancelReference {},
+    /// The BSPVT cube map of shading point `index` (a mesh vertex).
+    Vertex {
+        /// Index into the mesh message's vertices.
+        index: usize,
+    },
 }
 
 /// A validated client message.
@@ -137,11 +142,15 @@ pub enum Request {
     },
     /// Stop the ground-truth check.
     CancelReference,
+    /// A vertex's cube map.
+    Vertex(usize),
 }
 
 /// What the validation of a client message needs to know about the server.
 #[derive(Debug, Clone)]
 pub struct Rules {
+    /// Shading points of the mesh.
+    pub points: usize,
     /// Orders the client may ask for.
     pub orders: Vec<usize>,
     /// The scene's material slots with their descriptions.
@@ -273,6 +282,15 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> 
             return Ok(Request::Reference { spp, exposure });
         }
         ClientMessage::CancelReference {} => return Ok(Request::CancelReference),
+        ClientMessage::Vertex { index } => {
+            if index >= rules.points {
+                return Err(ClientError::invalid(format!(
+                    "vertex: index {index} is out of range (the mesh has {} vertices)",
+                    rules.points
+                )));
+            }
+            return Ok(Request::Vertex(index));
+        }
     };
     if lights.is_none() && camera.is_none() && method.is_none() && order.is_none() && materials.is_none() {
         return Err(ClientError::invalid(
@@ -486,7 +504,7 @@ mod tests {
     fn rules() -> Rules {
         let mut materials = BTreeMap::new();
         materials.insert("white".to_string(), MaterialDesc::Lambert { albedo: [0.8; 3] });
-        Rules { orders: vec![4, 8], materials, brdf_files: vec!["a.binary".into()], brdf_dir: None }
+        Rules { points: 10, orders: vec![4, 8], materials, brdf_files: vec!["a.binary".into()], brdf_dir: None }
     }
 
     fn parse(text: &str, r: &Rules) -> Result<Change, ClientError> {
@@ -556,6 +574,8 @@ mod tests {
             Request::Reference { spp: 16, exposure: 0.0 }
         );
         assert_eq!(parse_message(r#"{"type":"cancel_reference"}"#, &r).unwrap(), Request::CancelReference);
+        assert_eq!(parse_message(r#"{"type":"vertex","index":9}"#, &r).unwrap(), Request::Vertex(9));
+        assert!(parse(r#"{"type":"vertex","index":10}"#, &r).unwrap_err().message.contains("out of range"));
     }
 
     #[test]

@@ -60,7 +60,8 @@ pub(crate) fn total_units(scene: &Scene, spp: u32) -> u64 {
     (cam.width() * cam.height()) as u64 * passes(spp).len() as u64
 }
 
-fn png(img: &Rgb8Image) -> Vec<u8> {
+/// PNG bytes of an 8-bit image (empty on an encoder failure).
+pub(crate) fn png(img: &Rgb8Image) -> Vec<u8> {
     use image::ImageEncoder;
     let mut out = Vec::new();
     let ok = image::codecs::png::PngEncoder::new(&mut out).write_image(
@@ -75,8 +76,9 @@ fn png(img: &Rgb8Image) -> Vec<u8> {
     out
 }
 
-/// A binary image message: `PLVR`, kind (1 = reference, 2 = heatmap),
-/// pass spp, byte length, then the PNG.
+/// A binary image message: `PLVR`, kind (1 = reference, 2 = heatmap,
+/// 3 = vertex cube map), pass spp (kind 3: the vertex index), byte length,
+/// then the PNG.
 pub(crate) fn image_message(kind: u32, spp: u32, png: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(16 + png.len());
     out.extend_from_slice(&REFERENCE_MAGIC);

@@ -369,7 +369,13 @@ fn prepare(s: &Shared) -> Result<Base, String> {
         None => Vec::new(),
     };
     let materials = r.desc().materials.iter().map(|(k, v)| (k.clone(), v.get_ref().clone())).collect();
-    let rules = Rules { orders: c.orders.clone(), materials, brdf_files, brdf_dir: c.brdf_dir.clone() };
+    let rules = Rules {
+        points: r.scene().shading().len(),
+        orders: c.orders.clone(),
+        materials,
+        brdf_files,
+        brdf_dir: c.brdf_dir.clone(),
+    };
     let sm = r.scene().shading();
     let mesh = protocol::encode_mesh(sm.positions(), sm.normals(), sm.triangles(), sm.materials()).into();
     let precompute = match outcome {
@@ -563,6 +569,28 @@ impl Drop for RefJob {
     }
 }
 
+/// The cube-map picture of a vertex (computed off the executor) and its message.
+async fn vertex_picture(
+    base: &Arc<Base>,
+    index: usize,
+    lights: Vec<polylight_core::light::PolygonLight>,
+) -> (String, Vec<u8>) {
+    let b = Arc::clone(base);
+    let job = tokio::task::spawn_blocking(move || {
+        let sm = b.renderer.scene().shading();
+        let pre = b.renderer.visibility().expect("prepared scenes have visibility");
+        let origin = sm.ray_origin(index);
+        let img = crate::cubemap::picture(&pre.trees, index, origin, &lights);
+        let p = sm.positions()[index].to_array();
+        let n = sm.normals()[index].to_array();
+        let msg = json!({"type": "vertex", "index": index, "position": p, "normal": n, "face_pixels": crate::cubemap::CUBE_FACE_PIXELS, "resolution": pre.settings.resolution});
+        (msg.to_string(), crate::reference::png(&img))
+    });
+    job.await.unwrap_or_else(|e| {
+        (error_text(&ClientError::new(ErrorKind::Render, format!("vertex picture: {e}"))), Vec::new())
+    })
+}
+
 /// Starts the reference of a frame's view.
 fn start_reference(shared: &Arc<Shared>, snapshot: Snapshot, spp: u32, exposure: f64) -> RefJob {
     let Snapshot { scene, film, sh } = snapshot;
@@ -612,6 +640,8 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
     socket.send(Message::Binary(base.mesh.clone())).await?;
 
     let mut renderer = Some(base.renderer.fork());
+    // The lights of the latest accepted update (for the vertex pictures).
+    let mut lights: Vec<polylight_core::light::PolygonLight> = base.renderer.scene().lights().to_vec();
     let mut method = ShMethod::Bspvt;
     let mut order = base.rules.orders[0];
     // The first frame: the scene as loaded.
@@ -659,10 +689,20 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                     continue;
                 }
                 match protocol::parse_message(text.as_str(), &base.rules) {
-                    Ok(Request::Update(change)) => match &mut pending {
-                        Some(p) => p.merge(change),
-                        None => pending = Some(change),
-                    },
+                    Ok(Request::Update(change)) => {
+                        if let Some(l) = &change.lights {
+                            lights.clone_from(l);
+                        }
+                        match &mut pending {
+                            Some(p) => p.merge(change),
+                            None => pending = Some(change),
+                        }
+                    }
+                    Ok(Request::Vertex(index)) => {
+                        let (msg, png) = vertex_picture(&base, index, lights.clone()).await;
+                        send_text(&mut socket, msg).await?;
+                        socket.send(Message::Binary(crate::reference::image_message(3, index as u32, &png).into())).await?;
+                    }
                     Ok(Request::Reference { spp, exposure }) => {
                         // Rendered after a frame of the current state (an empty change if none is pending).
                         reference_request = Some((spp, exposure));

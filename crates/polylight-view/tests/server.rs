@@ -536,3 +536,20 @@ async fn a_merl_file_from_the_brdf_folder_is_used_by_name() {
     send(&mut ws, json!({"type": "update", "materials": {"grey": path}})).await;
     assert!(error(&mut ws).await["message"].as_str().unwrap().contains("bare file name"));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vertex_cube_map_is_sent_on_request() {
+    let f = start().await;
+    let mut ws = connect(f.addr).await;
+    let hello = handshake(&mut ws).await;
+    frame(&mut ws).await;
+    let n = hello["vertices"].as_u64().unwrap();
+    send(&mut ws, json!({"type": "vertex", "index": n - 1})).await;
+    let v = next(&mut ws).await.unwrap();
+    assert_eq!((v["type"].as_str(), v["index"].as_u64()), (Some("vertex"), Some(n - 1)), "{v}");
+    let b = next(&mut ws).await.unwrap_err();
+    assert_eq!((&b[..4], &b[16..20]), (&b"PLVR"[..], &b"\x89PNG"[..]));
+    assert_eq!(u32::from_le_bytes(b[4..8].try_into().unwrap()), 3);
+    send(&mut ws, json!({"type": "vertex", "index": n})).await;
+    assert!(error(&mut ws).await["message"].as_str().unwrap().contains("out of range"));
+}
