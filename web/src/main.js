@@ -313,6 +313,11 @@ function connect() {
     else if (m.type === 'reference_progress') showReferenceProgress(m);
     else if (m.type === 'reference') showReference(m);
     else if (m.type === 'reference_done') referenceDone(m);
+    else if (m.type === 'vertex') {
+      state.vertex = m;
+      const f = (v) => v.map((x) => x.toFixed(3)).join(', ');
+      $('vertex-info').textContent = `vertex ${m.index} at (${f(m.position)}), normal (${f(m.normal)}); R = ${m.resolution}`;
+    }
     else if (m.type === 'failed') { $('progress-stage').textContent = `failed: ${m.message}`; logError(m.message); }
   };
   ws.onclose = () => { state.ready = false; $('hud').textContent = 'disconnected'; };
@@ -416,7 +421,8 @@ function showReference(m) {
 function onReferenceImage(buf) {
   const [kind, , len] = new Uint32Array(buf, 4, 3);
   const url = URL.createObjectURL(new Blob([new Uint8Array(buf, 16, len)], { type: 'image/png' }));
-  const img = $(kind === 1 ? 'ref-image' : 'ref-heatmap');
+  const img = $({ 1: 'ref-image', 2: 'ref-heatmap', 3: 'vertex-image' }[kind]);
+  if (kind === 3) $('vertex-figure').hidden = false;
   if (img.src) URL.revokeObjectURL(img.src);
   img.src = url;
 }
@@ -438,6 +444,33 @@ $('ref-start').addEventListener('click', () => {
 });
 $('ref-cancel').addEventListener('click', () => ws && ws.send(JSON.stringify({ type: 'cancel_reference' })));
 
+// ---- click a vertex ----
+const raycaster = new THREE.Raycaster();
+let downAt = null;
+canvas.addEventListener('pointerdown', (e) => { downAt = [e.clientX, e.clientY]; });
+canvas.addEventListener('pointerup', (e) => {
+  if (!downAt || Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) > 4 || gizmo.dragging) return;
+  pickVertex(e.clientX, e.clientY);
+});
+
+/** Sends the vertex nearest to the mesh point under client pixel (x, y). */
+function pickVertex(x, y) {
+  if (!state.mesh || !ws || !state.ready) return null;
+  const r = canvas.getBoundingClientRect();
+  raycaster.setFromCamera(new THREE.Vector2(((x - r.left) / r.width) * 2 - 1, -((y - r.top) / r.height) * 2 + 1), camera);
+  const hit = raycaster.intersectObject(state.mesh, false)[0];
+  if (!hit) return null;
+  const pos = state.mesh.geometry.getAttribute('position');
+  const p = new THREE.Vector3();
+  let best = null;
+  for (const v of [hit.face.a, hit.face.b, hit.face.c]) {
+    const d = p.fromBufferAttribute(pos, v).distanceTo(hit.point);
+    if (!best || d < best.d) best = { v, d };
+  }
+  ws.send(JSON.stringify({ type: 'vertex', index: best.v }));
+  return best.v;
+}
+
 // For tests and scripts: the gizmo's object and helpers (docs/viewer.md).
 window.polylight = {
   state,
@@ -452,6 +485,7 @@ window.polylight = {
     draw();
   },
   lightVertices,
+  pickVertex,
   pixels,
   draw,
 };

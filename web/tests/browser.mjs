@@ -218,6 +218,14 @@ async function main() {
     await page.locator('#ref-images').screenshot({ path: path.join(out, 'panel_reference.png') });
     check(ref.w === W / 2 && ref.r.width === W / 2, `reference image ${ref.w} px wide (the ½-resolution view)`);
     check(ref.r.rmse_tone_mapped > 0 && ref.r.rmse_tone_mapped < 0.1, `SH vs reference (16 spp): tone-mapped RMSE ${ref.r.rmse_tone_mapped.toFixed(4)}`);
+
+    // Click a floor point: its vertex's cube map arrives.
+    const box = await page.locator('#view').boundingBox();
+    await page.mouse.click(box.x + W / 2, box.y + 0.8 * H);
+    await page.waitForFunction(() => window.polylight.state.vertex && document.getElementById('vertex-image').naturalWidth > 0, null, { timeout: 30000 });
+    await page.locator('#vertex-figure').screenshot({ path: path.join(out, 'vertex_cubemap.png') });
+    const vtx = await page.evaluate(() => ({ v: window.polylight.state.vertex, w: document.getElementById('vertex-image').naturalWidth }));
+    check(vtx.w === 4 * vtx.v.face_pixels && Math.abs(vtx.v.position[1]) < 1e-6, `clicking the floor shows vertex ${vtx.v.index}'s cube map (${vtx.w} px wide)`);
     const errors = await page.evaluate(() => window.polylight.state.errors);
     check(errors.length === 0, `no error messages (${errors.join('; ')})`);
   } finally {
