@@ -42,6 +42,9 @@ enum Command {
     /// Time per frame of every SH method at each order (the paper's Table 1 and
     /// the performance targets) on the paper's scene, without reference or report.
     Bench(Box<cmd::bench::BenchArgs>),
+    /// Writes the scene as polylight loaded it (meshes as PLY with the final
+    /// normals, camera, lights and resolved materials as JSON) for other renderers.
+    Export(cmd::export::ExportArgs),
     /// Interactive relighting in the browser: serves the page (web/dist) and
     /// one live renderer per browser tab over a WebSocket.
     View(Box<cmd::view::ViewArgs>),
@@ -69,6 +72,7 @@ fn main() -> std::process::ExitCode {
         Command::Bspvt(c) => cmd::bspvt::run(c),
         Command::Paper(a) => cmd::paper::run(*a),
         Command::Bench(a) => cmd::bench::run(*a),
+        Command::Export(a) => cmd::export::run(a),
         Command::View(a) => cmd::view::run(*a),
     };
     match result {
