@@ -45,6 +45,9 @@ enum Command {
     /// Writes the scene as polylight loaded it (meshes as PLY with the final
     /// normals, camera, lights and resolved materials as JSON) for other renderers.
     Export(cmd::export::ExportArgs),
+    /// Interactive relighting in the browser: serves the page (web/dist) and
+    /// one live renderer per browser tab over a WebSocket.
+    View(Box<cmd::view::ViewArgs>),
 }
 
 /// A rayon pool of `threads` workers (0 = all cores); the one place the CLI
@@ -70,6 +73,7 @@ fn main() -> std::process::ExitCode {
         Command::Paper(a) => cmd::paper::run(*a),
         Command::Bench(a) => cmd::bench::run(*a),
         Command::Export(a) => cmd::export::run(a),
+        Command::View(a) => cmd::view::run(*a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
