@@ -11,9 +11,13 @@
 # Mitsuba 3: polylight against an independent renderer on the blocker scene
 # (scripts/test_mitsuba.sh; skips with a notice when Mitsuba or libLLVM 19
 # cannot be installed).
+# Browser: the viewer in headless Chromium (scripts/test_view.sh: apt-get
+# install chromium when missing, npm ci of web/, vite build, the page against
+# `polylight render`); the viewer server's own tests are in the Rust suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 echo "== Rust: cargo test --workspace"
 cargo test --workspace --locked
 scripts/test_python.sh
 scripts/test_mitsuba.sh
+scripts/test_view.sh
