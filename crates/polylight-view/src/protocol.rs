@@ -70,23 +70,9 @@ pub struct LightMsg {
     pub two_sided: bool,
 }
 
-/// A camera as the client sends it (the scene file's `[camera]` fields).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraMsg {
-    /// Eye position.
-    pub eye: [f64; 3],
-    /// Look-at point.
-    pub target: [f64; 3],
-    /// Up vector.
-    pub up: [f64; 3],
-    /// Vertical field of view in degrees.
-    pub fov_y: f64,
-    /// Width in pixels of the server's view (its primary rays).
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
-}
+/// A camera as the client sends it: the scene file's `[camera]` table
+/// (width and height are those of the server's view, its primary rays).
+pub type CameraMsg = polylight_io::scene_desc::CameraDesc;
 
 /// A client message.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
