@@ -10,7 +10,7 @@
 #    without it), then `pip install .` (maturin, release, into the venv);
 # 4. pytest python/tests.
 #
-# Needs python3 (≥ 3.9, with venv) and cargo; exits non-zero on any failure.
+# Needs python3 (≥ 3.10 for the pinned dask, with venv) and cargo; exits non-zero on any failure.
 # Set PYTHON to choose the interpreter, CARGO_BUILD_JOBS to limit the build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,7 +20,7 @@ venv="$cache/venv"
 python="${PYTHON:-python3}"
 
 echo "== Python: virtualenv $venv"
-if ! "$venv/bin/python" -c 'import sys; assert sys.version_info >= (3, 9)' 2>/dev/null; then
+if ! "$venv/bin/python" -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null; then
   rm -rf "$venv"
   mkdir -p "$cache"
   "$python" -m venv "$venv"

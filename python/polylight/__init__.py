@@ -10,6 +10,9 @@ The package is a thin shell over the Rust engine (the same calls as the
   ``frame`` / ``image`` / ``radiance``;
 * :class:`Brdf` — MERL files and built-in models: ``eval``, ``project``;
 * :func:`sh_polygon` — ``∫_P Y_k`` over a spherical polygon;
+* :func:`shard_range` and :data:`SHARD_CHUNK` — the shards of a sharded
+  precomputation (``Scene.precompute_shard`` / ``Scene.merge_shards``);
+  :mod:`polylight.distributed` runs them on a Dask cluster;
 * :class:`Error` — raised for everything that is not a bad argument
   (``ValueError``) or a missing file (``FileNotFoundError``).
 
@@ -21,6 +24,7 @@ index ``k = l² + l + m``, images are linear RGB + alpha with row 0 at the top.
 
 from ._polylight import (
     MAX_ORDER,
+    SHARD_CHUNK,
     Brdf,
     Error,
     FrameStats,
@@ -28,6 +32,17 @@ from ._polylight import (
     __version__,
     _read_exr,
     sh_polygon,
+    shard_range,
 )
 
-__all__ = ["MAX_ORDER", "Brdf", "Error", "FrameStats", "Scene", "__version__", "sh_polygon"]
+__all__ = [
+    "MAX_ORDER",
+    "SHARD_CHUNK",
+    "Brdf",
+    "Error",
+    "FrameStats",
+    "Scene",
+    "__version__",
+    "sh_polygon",
+    "shard_range",
+]

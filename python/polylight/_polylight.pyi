@@ -16,10 +16,24 @@ _Floats = npt.ArrayLike
 _Method = Literal["reference", "bspvt", "wang", "unshadowed"]
 _ShMethod = Literal["bspvt", "wang", "unshadowed"]
 
-__all__ = ["Brdf", "Error", "FrameStats", "MAX_ORDER", "Scene", "__version__", "_read_exr", "sh_polygon"]
+__all__ = [
+    "Brdf",
+    "Error",
+    "FrameStats",
+    "MAX_ORDER",
+    "SHARD_CHUNK",
+    "Scene",
+    "__version__",
+    "_read_exr",
+    "sh_polygon",
+    "shard_range",
+]
 
 MAX_ORDER: int
 """Highest supported SH order (bands 0 … MAX_ORDER − 1)."""
+
+SHARD_CHUNK: int
+"""Vertices per chunk of a sharded precomputation (shards are whole chunks)."""
 
 __version__: str
 
@@ -37,6 +51,11 @@ def sh_polygon(vertices: _Floats, order: int) -> npt.NDArray[np.float64]:
 
     Raises ``ValueError`` for an order outside 1 … MAX_ORDER, fewer than 3
     vertices, non-finite coordinates or an invalid polygon."""
+
+def shard_range(shard: int, shards: int, vertices: int) -> tuple[int, int]:
+    """The input vertices ``(start, end)`` of shard ``shard`` of ``shards`` of
+    a scene with ``vertices`` vertices (``polylight precompute --shard``):
+    whole chunks of ``SHARD_CHUNK`` vertices, split as evenly as possible."""
 
 def _read_exr(path: _Path) -> npt.NDArray[np.float32]:
     """Reads a polylight OpenEXR as ``(height, width, 4)`` float32 (RGB + alpha)."""
@@ -116,6 +135,13 @@ class _PrecomputeResult(TypedDict):
     points: int
     cache: pathlib.Path
 
+class _MergeResult(TypedDict):
+    """What ``Scene.merge_shards`` did (not a runtime class)."""
+
+    parts: int
+    points: int
+    cache: pathlib.Path
+
 class _LightInfo(TypedDict):
     """One entry of ``Scene.lights`` (not a runtime class)."""
 
@@ -173,6 +199,49 @@ class Scene:
         """Loads the precomputed visibility from ``cache`` (default
         ``cache_path``) when it matches, else computes and writes it (the
         file and key of ``polylight precompute``)."""
+    def precompute_shard(
+        self,
+        shard: int,
+        shards: int,
+        resolution: int = 16,
+        threshold: float = 1e-3,
+        sh_orders: Sequence[int] = (),
+        progress: bool = False,
+        *,
+        mode: Literal["image", "exact"] = "image",
+        supersampling: int = 1,
+    ) -> bytes:
+        """The cache file (bytes) of shard ``shard`` of ``shards`` of the input
+        vertices, as ``polylight precompute SCENE --shard SHARD/SHARDS`` writes
+        it; join the parts with ``merge_shards``."""
+    def merge_shards(
+        self,
+        parts: Sequence[Union[bytes, _Path]],
+        resolution: int = 16,
+        threshold: float = 1e-3,
+        sh_orders: Sequence[int] = (),
+        *,
+        mode: Literal["image", "exact"] = "image",
+        supersampling: int = 1,
+        cache: Optional[_Path] = None,
+    ) -> _MergeResult:
+        """Joins shard parts (bytes of ``precompute_shard`` or files of
+        ``polylight precompute --shard``) into the scene's cache — the bytes
+        of ``precompute`` — writes it atomically and uses it; refuses parts
+        of other settings, scenes or shard plans."""
+    def visibility_key(
+        self,
+        shard: int = 0,
+        shards: int = 1,
+        resolution: int = 16,
+        threshold: float = 1e-3,
+        sh_orders: Sequence[int] = (),
+        *,
+        mode: Literal["image", "exact"] = "image",
+        supersampling: int = 1,
+    ) -> str:
+        """The key (JSON) a cache of shard ``shard`` of ``shards`` with these
+        settings records: everything its bytes depend on."""
     def render(
         self,
         method: _Method,

@@ -48,12 +48,29 @@ def cli_json(cli, tmp_path_factory):
     return run
 
 
-def copy_blocker(dest: Path) -> Path:
-    """Copies the blocker scene into `dest`; returns the scene file."""
+def copy_blocker(dest: Path, floor_cells: int = 0) -> Path:
+    """Copies the blocker scene into `dest`; returns the scene file. With
+    `floor_cells`, its floor is a grid of `floor_cells`² cells instead of
+    16² ((floor_cells + 1)² vertices; the layout of scenes/make_blocker.py)."""
     dest.mkdir(parents=True, exist_ok=True)
     for f in BLOCKER_FILES:
         shutil.copy(SCENES / f, dest / f)
+    if floor_cells:
+        (dest / "blocker_floor.obj").write_text(floor_obj(floor_cells))
     return dest / "blocker.toml"
+
+
+def floor_obj(n: int) -> str:
+    """The blocker scene's floor (2 m on a side at y = 0, normal +y) as n × n cells."""
+    out = [f"# {n} x {n}-cell floor"]
+    out += [f"v {-1 + 2 * i / n:.6g} 0 {-1 + 2 * j / n:.6g}" for j in range(n + 1) for i in range(n + 1)]
+    out.append("vn 0 1 0")
+    idx = lambda i, j: j * (n + 1) + i + 1  # noqa: E731
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j)
+            out += [f"f {a}//1 {b}//1 {c}//1", f"f {a}//1 {c}//1 {d}//1"]
+    return "\n".join(out) + "\n"
 
 
 @pytest.fixture

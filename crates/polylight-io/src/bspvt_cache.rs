@@ -34,7 +34,9 @@
 //! Arrays are stored exactly as in memory (`bytemuck`), so loading is one
 //! file read and bulk copies; every array is validated before use.
 
-use crate::cache::{CacheError, InputHasher, hex, read_cache_any_inputs, write_cache};
+use crate::cache::{
+    CacheError, InputHasher, cache_bytes, hex, parse_cache_any_inputs, read_cache_any_inputs, write_cache,
+};
 use glam::DVec3;
 use polylight_core::refine::RefineSettings;
 use polylight_core::shading::{RefinedPoint, ShadingParts};
@@ -495,9 +497,19 @@ pub fn write_bspvt_cache(
     key: &VisibilityKey,
     shading: Option<&ShadingParts>,
 ) -> Result<(), BspvtCacheError> {
-    let hash = InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish();
-    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &hash, &encode(pre, key, shading))?;
+    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading))?;
     Ok(())
+}
+
+/// The bytes of the file [`write_bspvt_cache`] writes, in memory.
+#[must_use]
+pub fn bspvt_cache_bytes(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingParts>) -> Vec<u8> {
+    cache_bytes(BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading))
+}
+
+/// The container's input hash of a file with `key`.
+fn key_hash(key: &VisibilityKey) -> [u8; 32] {
+    InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish()
 }
 
 /// Reads a cache and its key, rejecting it unless kind, version and checksum
@@ -508,13 +520,31 @@ pub fn write_bspvt_cache(
 /// Missing, stale, foreign, corrupted or malformed files.
 pub fn read_bspvt_cache(path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
     let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
+    decode_checked(&data, path, expected)
+}
+
+/// [`read_bspvt_cache`] of a file already in memory (`data`, as
+/// [`bspvt_cache_bytes`] made it); `name` stands for its path in errors.
+///
+/// # Errors
+/// Stale, foreign, corrupted or malformed data.
+pub fn parse_bspvt_cache(
+    data: Vec<u8>,
+    name: &Path,
+    expected: Option<&VisibilityKey>,
+) -> Result<Decoded, BspvtCacheError> {
+    let (_, data) = parse_cache_any_inputs(data, name, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
+    decode_checked(&data, name, expected)
+}
+
+fn decode_checked(data: &[u8], path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
     let malformed = |reason: String| BspvtCacheError::Malformed { path: path.to_path_buf(), reason };
     // Judge staleness from the header before decoding (and allocating) the arrays.
-    let (header, _) = decode_header(&data).map_err(malformed)?;
+    let (header, _) = decode_header(data).map_err(malformed)?;
     if let Some(e) = expected {
         header.key.serves(e).map_err(|reason| BspvtCacheError::Stale { path: path.to_path_buf(), reason })?;
     }
-    decode(&data).map_err(malformed)
+    decode(data).map_err(malformed)
 }
 
 #[cfg(test)]
@@ -612,6 +642,27 @@ mod tests {
         pad16(&mut huge);
         huge.extend_from_slice(&bytes[start..]);
         assert!(decode(&huge).unwrap_err().contains("truncated"), "{:?}", decode(&huge).err());
+    }
+
+    /// The in-memory file is the written file, and parses as it reads:
+    /// the same checks, with `name` in the messages.
+    #[test]
+    fn bytes_are_the_file() {
+        let (pre, key) = sample(4);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("v.bspvt");
+        write_bspvt_cache(&p, &pre, &key, None).unwrap();
+        let bytes = bspvt_cache_bytes(&pre, &key, None);
+        assert_eq!(std::fs::read(&p).unwrap(), bytes);
+        let name = Path::new("part 3");
+        assert_eq!(parse_bspvt_cache(bytes.clone(), name, Some(&key)).unwrap(), (pre, key.clone(), None));
+        let other = VisibilityKey { settings: PrecomputeSettings { resolution: 13, ..key.settings }, ..key.clone() };
+        let e = parse_bspvt_cache(bytes.clone(), name, Some(&other)).unwrap_err().to_string();
+        assert!(e.starts_with("part 3 is stale") && e.contains("R=12"), "{e}");
+        let mut flipped = bytes;
+        flipped[100] ^= 1;
+        let e = parse_bspvt_cache(flipped, name, None).unwrap_err().to_string();
+        assert!(e.contains("part 3") && e.contains("checksum"), "{e}");
     }
 
     /// Chunk hashes of two ranges that meet at a chunk boundary concatenate

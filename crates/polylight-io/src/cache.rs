@@ -21,7 +21,7 @@
 
 use crate::atomic::{AtomicWriteError, write_atomic};
 use sha2::{Digest, Sha256};
-use std::io::Read;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"PLYLIGHT";
@@ -133,18 +133,36 @@ pub fn write_cache(
     input_hash: &[u8; 32],
     payload: &[u8],
 ) -> Result<(), CacheError> {
-    let checksum: [u8; 32] = Sha256::digest(payload).into();
-    write_atomic(path, |w| {
-        w.write_all(MAGIC)?;
-        w.write_all(kind)?;
-        w.write_all(&version.to_le_bytes())?;
-        w.write_all(&0u32.to_le_bytes())?;
-        w.write_all(input_hash)?;
-        w.write_all(&(payload.len() as u64).to_le_bytes())?;
-        w.write_all(payload)?;
-        w.write_all(&checksum)
-    })?;
+    write_atomic(path, |w| write_container(w, kind, version, input_hash, payload))?;
     Ok(())
+}
+
+/// The bytes of the cache file [`write_cache`] writes, in memory (for
+/// sending a file over a network: `polylight.Scene.precompute_shard`).
+#[must_use]
+pub fn cache_bytes(kind: &[u8; 8], version: u32, input_hash: &[u8; 32], payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER_LEN + payload.len() + 32);
+    write_container(&mut out, kind, version, input_hash, payload).expect("writing to a Vec cannot fail");
+    out
+}
+
+/// The container around `payload` (module docs), written to `w`.
+fn write_container(
+    w: &mut dyn Write,
+    kind: &[u8; 8],
+    version: u32,
+    input_hash: &[u8; 32],
+    payload: &[u8],
+) -> std::io::Result<()> {
+    let checksum: [u8; 32] = Sha256::digest(payload).into();
+    w.write_all(MAGIC)?;
+    w.write_all(kind)?;
+    w.write_all(&version.to_le_bytes())?;
+    w.write_all(&0u32.to_le_bytes())?;
+    w.write_all(input_hash)?;
+    w.write_all(&(payload.len() as u64).to_le_bytes())?;
+    w.write_all(payload)?;
+    w.write_all(&checksum)
 }
 
 /// Reads a cache file and checks kind, version, input hash and checksum.
@@ -165,7 +183,21 @@ pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 3
 /// # Errors
 /// Any [`CacheError`] but [`CacheError::Stale`].
 pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Result<([u8; 32], Payload), CacheError> {
-    let mut data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
+    let data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
+    parse_cache_any_inputs(data, path, kind, version)
+}
+
+/// [`read_cache_any_inputs`] of a file already in memory (`data`, as
+/// [`cache_bytes`] made it); `path` names it in errors.
+///
+/// # Errors
+/// Any [`CacheError`] but [`CacheError::Stale`] and [`CacheError::Io`].
+pub fn parse_cache_any_inputs(
+    mut data: Vec<u8>,
+    path: &Path,
+    kind: &[u8; 8],
+    version: u32,
+) -> Result<([u8; 32], Payload), CacheError> {
     let corrupt = |reason: &str| CacheError::Corrupt { path: path.to_path_buf(), reason: reason.to_string() };
     if data.len() < HEADER_LEN + 32 {
         return Err(corrupt(&format!("{} bytes is shorter than a header", data.len())));

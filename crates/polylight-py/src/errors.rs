@@ -18,6 +18,8 @@ use polylight_core::light::LightError;
 use polylight_core::render::RenderError;
 use polylight_core::visibility::precompute::PrecomputeError;
 use polylight_engine::EngineError;
+use polylight_io::bspvt_cache::BspvtCacheError;
+use polylight_io::cache::CacheError;
 use polylight_io::image::ImageError;
 use polylight_io::merl::MerlError;
 use polylight_io::scene_desc::SceneFileError;
@@ -61,6 +63,12 @@ fn kind_of(e: &(dyn std::error::Error + 'static)) -> Option<Kind> {
             | EngineError::Precompute(PrecomputeError::BadSetting { .. }) => Some(Kind::Value),
             _ => None,
         };
+    }
+    if let Some(CacheError::Io { source, .. }) = e.downcast_ref::<CacheError>() {
+        return Some(io_kind(source));
+    }
+    if let Some(BspvtCacheError::Cache(CacheError::Io { source, .. })) = e.downcast_ref::<BspvtCacheError>() {
+        return Some(io_kind(source));
     }
     if let Some(SceneFileError::Io { source, .. }) = e.downcast_ref::<SceneFileError>() {
         return Some(io_kind(source));

@@ -7,10 +7,14 @@
 //! engine, and converts results and errors (`ARCHITECTURE.md` § Layers).
 //!
 //! * `Scene` (`scene.rs`) — a live `Renderer` with its own rayon pool:
-//!   `precompute`, `render`, `frame` / `image` / `radiance`, `set_light`,
-//!   `set_camera`.
+//!   `precompute` (and its shards: `precompute_shard`, `merge_shards`,
+//!   `visibility_key`), `render`, `frame` / `image` / `radiance`,
+//!   `set_light`, `set_camera`.
 //! * `Brdf` (`brdf.rs`) — MERL files and built-in models: `eval`, `project`.
 //! * `sh_polygon` — `∫_P Y_k` over a spherical polygon (`polylight sh polygon`).
+//! * `shard_range` — the vertices of a shard of `polylight precompute
+//!   --shard`; `Scene.precompute_shard` and `Scene.merge_shards` are that
+//!   command's `--shard` and `--merge` (used by `polylight.distributed`).
 //!
 //! Computations release the GIL; arrays are read in place when contiguous
 //! and results are handed to numpy without copies; errors keep the CLI's
@@ -66,6 +70,20 @@ fn sh_polygon<'py>(py: Python<'py>, vertices: FloatArray<'py>, order: usize) -> 
     Ok(PyArray1::from_vec(py, coeffs))
 }
 
+/// The input vertices `(start, end)` of shard `shard` of `shards` of a scene
+/// with `vertices` vertices: whole chunks of `SHARD_CHUNK` vertices, split
+/// as evenly as possible — `polylight precompute --shard SHARD/SHARDS`'s
+/// range. Shards past the number of chunks are empty.
+///
+/// Raises `ValueError` unless `0 ≤ shard < shards`.
+#[pyfunction]
+#[pyo3(signature = (shard, shards, vertices))]
+fn shard_range(shard: usize, shards: usize, vertices: usize) -> PyResult<(usize, usize)> {
+    scene::check_shard(shard, shards)?;
+    let r = polylight_io::bspvt_cache::shard_range(shard, shards, vertices);
+    Ok((r.start, r.end))
+}
+
 /// Reads an OpenEXR image written by polylight (`polylight render -o`) as an
 /// `(height, width, 4)` `float32` array (linear RGB and alpha) — the layout
 /// `Scene.render` returns, for comparing the two. Internal (tests).
@@ -91,6 +109,14 @@ mod _polylight {
     use super::scene::{FrameStats, Scene};
     #[pymodule_export]
     use super::sh_polygon;
+    #[pymodule_export]
+    use super::shard_range;
+
+    /// Vertices per chunk of a sharded precomputation: shards are whole
+    /// chunks (`shard_range`), so a scene has at most
+    /// `ceil(vertices / SHARD_CHUNK)` non-empty shards.
+    #[pymodule_export]
+    const SHARD_CHUNK: usize = polylight_io::bspvt_cache::POINT_HASH_CHUNK;
 
     /// Highest supported SH order.
     #[pymodule_export]

@@ -18,16 +18,20 @@ use polylight_core::integrator::reference::{
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::light::PolygonLight;
 use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
+use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, TreeSettings};
 use polylight_engine::{EngineError, FrameStats as EngineFrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_io::bspvt_cache::{
+    bspvt_cache_bytes, merge_parts, parse_bspvt_cache, read_bspvt_cache, shard_range, write_bspvt_cache,
+};
 use polylight_math::sh::MAX_ORDER;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 use rayon::ThreadPool;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 /// `polylight render --method`: the reference or an SH method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +57,48 @@ pub fn check_order(order: usize) -> PyResult<()> {
     } else {
         Err(value_error(format!("order must be between 1 and {MAX_ORDER}, got {order}")))
     }
+}
+
+/// The precomputation settings of `Scene.precompute`'s arguments (those of
+/// `polylight precompute`), with its messages for bad ones.
+fn precompute_settings(
+    resolution: usize,
+    threshold: f64,
+    sh_orders: &[usize],
+    mode: &str,
+    supersampling: usize,
+) -> PyResult<PrecomputeSettings> {
+    if let Some(o) = sh_orders.iter().find(|o| !(1..=MAX_SH_VISIBILITY_ORDER).contains(o)) {
+        return Err(value_error(format!(
+            "sh_orders: every order must be between 1 and {MAX_SH_VISIBILITY_ORDER}, got {o}"
+        )));
+    }
+    let mode: CandidateMode = mode.parse().map_err(|e| value_error(format!("mode: {e}")))?;
+    Ok(PrecomputeSettings {
+        resolution,
+        supersampling,
+        tree: TreeSettings { threshold, ..TreeSettings::default() },
+        mode,
+        sh_order: sh_orders.iter().copied().max().unwrap_or(0),
+    })
+}
+
+/// `ValueError` unless `shard < shards` (`polylight precompute --shard K/N`).
+pub fn check_shard(shard: usize, shards: usize) -> PyResult<()> {
+    if shard < shards {
+        Ok(())
+    } else {
+        Err(value_error(format!("shard {shard} of {shards}: expected 0 ≤ shard < shards")))
+    }
+}
+
+/// A part of a sharded precomputation given to `Scene.merge_shards`.
+#[derive(Debug)]
+enum Part {
+    /// The file's bytes (`Scene.precompute_shard`).
+    Bytes(Vec<u8>),
+    /// A file (`polylight precompute --shard`).
+    File(PathBuf),
 }
 
 /// The default cache path of a scene file (`polylight precompute`'s).
@@ -297,22 +343,10 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
         refine_threshold: f64,
         cache: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if let Some(o) = sh_orders.iter().find(|o| !(1..=MAX_SH_VISIBILITY_ORDER).contains(o)) {
-            return Err(value_error(format!(
-                "sh_orders: every order must be between 1 and {MAX_SH_VISIBILITY_ORDER}, got {o}"
-            )));
-        }
-        let mode: CandidateMode = mode.parse().map_err(|e| value_error(format!("mode: {e}")))?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
         if !(refine_threshold.is_finite() && refine_threshold >= 0.0) {
             return Err(value_error(format!("refine_threshold must be a finite number ≥ 0, got {refine_threshold}")));
         }
-        let settings = PrecomputeSettings {
-            resolution,
-            supersampling,
-            tree: TreeSettings { threshold, ..TreeSettings::default() },
-            mode,
-            sh_order: sh_orders.iter().copied().max().unwrap_or(0),
-        };
         let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
         let nv = self.with(py, |r| r.geometry().positions().len());
         let refine = refine.then(|| RefineSettings {
@@ -339,6 +373,154 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
         d.set_item("points", points)?;
         d.set_item("cache", path)?;
         Ok(d)
+    }
+
+    /// Precomputes the visibility of shard `shard` of `shards` of the input
+    /// vertices — a contiguous range of whole chunks of `SHARD_CHUNK`
+    /// vertices (`shard_range`) — and returns the part's cache file as
+    /// `bytes`: exactly the file `polylight precompute SCENE --shard
+    /// SHARD/SHARDS` writes. Join the parts with `merge_shards`.
+    ///
+    /// The settings are `precompute`'s (no refinement: it runs after
+    /// merging). A progress bar on a terminal when `progress`; Ctrl-C
+    /// stops it (`KeyboardInterrupt`).
+    #[pyo3(text_signature = "(self, shard, shards, resolution=16, threshold=0.001, sh_orders=(), progress=False, *, \
+mode='image', supersampling=1)")]
+    #[pyo3(signature = (
+        shard,
+        shards,
+        resolution = DEFAULT_RESOLUTION,
+        threshold = TreeSettings::default().threshold,
+        sh_orders = Vec::new(),
+        progress = false,
+        *,
+        mode = "image",
+        supersampling = 1,
+    ))]
+    fn precompute_shard<'py>(
+        &self,
+        py: Python<'py>,
+        shard: usize,
+        shards: usize,
+        resolution: usize,
+        threshold: f64,
+        sh_orders: Vec<usize>,
+        progress: bool,
+        mode: &str,
+        supersampling: usize,
+    ) -> PyResult<Bound<'py, PyBytes>> {
+        check_shard(shard, shards)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let nv = self.with(py, |r| r.geometry().positions().len());
+        let range = shard_range(shard, shards, nv);
+        let bar = Bar::new("vertices", range.len() as u64, progress);
+        let bytes = progress::run(py, &self.pool, &bar, || {
+            let (pre, key) = self.lock().precompute(&settings, range, &bar)?;
+            Ok::<_, EngineError>(bspvt_cache_bytes(&pre, &key, None))
+        })?
+        .map_err(|e| with_context("precomputing visibility", e))?;
+        drop(bar);
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Joins the parts of a sharded precomputation into the cache of the
+    /// whole scene, writes it atomically to `cache` (default `cache_path`)
+    /// and uses it: the same bytes as `precompute` with these settings (and
+    /// as `polylight precompute --merge PARTS -o CACHE`).
+    ///
+    /// `parts`: the parts in any order, each the `bytes` of
+    /// `precompute_shard` or the path of a file of `polylight precompute
+    /// --shard`. Raises `polylight.Error`, writing nothing, unless the parts
+    /// are of one shard plan that covers every vertex once, and were made
+    /// for this scene's geometry and vertices with these settings (the
+    /// message says which differs).
+    ///
+    /// Returns a dict: `parts` (how many), `points` (shading points) and
+    /// `cache` (the file).
+    #[pyo3(text_signature = "(self, parts, resolution=16, threshold=0.001, sh_orders=(), *, mode='image', \
+supersampling=1, cache=None)")]
+    #[pyo3(signature = (
+        parts,
+        resolution = DEFAULT_RESOLUTION,
+        threshold = TreeSettings::default().threshold,
+        sh_orders = Vec::new(),
+        *,
+        mode = "image",
+        supersampling = 1,
+        cache = None,
+    ))]
+    fn merge_shards<'py>(
+        &self,
+        py: Python<'py>,
+        parts: Vec<Bound<'py, PyAny>>,
+        resolution: usize,
+        threshold: f64,
+        sh_orders: Vec<usize>,
+        mode: &str,
+        supersampling: usize,
+        cache: Option<PathBuf>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let parts = parts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match p.cast::<PyBytes>() {
+                Ok(b) => Ok(Part::Bytes(b.as_bytes().to_vec())),
+                Err(_) => p.extract::<PathBuf>().map(Part::File).map_err(|_| {
+                    value_error(format!(
+                        "parts[{i}]: expected bytes (precompute_shard) or a path, got {}",
+                        type_name(p)
+                    ))
+                }),
+            })
+            .collect::<PyResult<Vec<Part>>>()?;
+        let count = parts.len();
+        let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
+        let points = self.with(py, |r| merge_into(r, parts, &settings, &path))?;
+        let d = PyDict::new(py);
+        d.set_item("parts", count)?;
+        d.set_item("points", points)?;
+        d.set_item("cache", path)?;
+        Ok(d)
+    }
+
+    /// The key (JSON) that the cache of shard `shard` of `shards` of this
+    /// scene with these settings records: the settings, the algorithms'
+    /// versions, a hash of the occluding geometry, the points covered and a
+    /// hash per chunk of their ray origins and normals — everything the
+    /// part's bytes depend on. `shards=1`: the whole scene's cache.
+    #[pyo3(
+        text_signature = "(self, shard=0, shards=1, resolution=16, threshold=0.001, sh_orders=(), *, mode='image', \
+supersampling=1)"
+    )]
+    #[pyo3(signature = (
+        shard = 0,
+        shards = 1,
+        resolution = DEFAULT_RESOLUTION,
+        threshold = TreeSettings::default().threshold,
+        sh_orders = Vec::new(),
+        *,
+        mode = "image",
+        supersampling = 1,
+    ))]
+    fn visibility_key(
+        &self,
+        py: Python<'_>,
+        shard: usize,
+        shards: usize,
+        resolution: usize,
+        threshold: f64,
+        sh_orders: Vec<usize>,
+        mode: &str,
+        supersampling: usize,
+    ) -> PyResult<String> {
+        check_shard(shard, shards)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let key = self.with(py, |r| {
+            let range = shard_range(shard, shards, r.geometry().positions().len());
+            r.visibility_key(settings, None, range)
+        });
+        serde_json::to_string(&key).map_err(|e| with_context("serialising the key", e))
     }
 
     /// Renders an image as `polylight render SCENE --method METHOD` does
@@ -538,6 +720,52 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
             self.with(py, |r| (r.scene().shading().len(), r.scene().camera().width(), r.scene().camera().height()));
         format!("<polylight.Scene {} ({np} points, {w}×{h}, {} threads)>", self.path.display(), self.threads())
     }
+}
+
+/// The Python type name of `obj`, for messages.
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map_or_else(|_| "?".to_string(), |n| n.to_string())
+}
+
+/// `Scene.merge_shards` on the renderer: reads and joins `parts` (the CLI's
+/// `--merge`, `polylight_io::bspvt_cache::merge_parts`), checks that the
+/// result is this scene's visibility with `settings`, writes it atomically
+/// to `path` and installs it. Returns the number of shading points.
+fn merge_into(r: &mut Renderer, parts: Vec<Part>, settings: &PrecomputeSettings, path: &Path) -> PyResult<usize> {
+    let mut decoded = Vec::with_capacity(parts.len());
+    for (i, part) in parts.into_iter().enumerate() {
+        let (name, read) = match part {
+            Part::Bytes(b) => {
+                let name = PathBuf::from(format!("parts[{i}]"));
+                let read = parse_bspvt_cache(b, &name, None);
+                (name, read)
+            }
+            Part::File(p) => {
+                let read = read_bspvt_cache(&p, None);
+                (p, read)
+            }
+        };
+        // The CLI's context for a file (`reading part PATH`).
+        let context = if name.starts_with("parts[") { "reading" } else { "reading part" };
+        let read = read.map_err(|e| with_context(format!("{context} {}", name.display()), e))?;
+        decoded.push((name, read));
+    }
+    let (pre, key) = merge_parts(decoded).map_err(|e| Error::new_err(format!("merging: {e}")))?;
+    let n = r.geometry().positions().len();
+    let expected = r.visibility_key(*settings, None, 0..n);
+    if key.settings != expected.settings {
+        return Err(Error::new_err(format!(
+            "merging: the parts were precomputed with {}, but {} is required",
+            key.settings, expected.settings
+        )));
+    }
+    key.serves(&expected).map_err(|why| {
+        Error::new_err(format!("merging: the parts are not of this scene ({}): {why}", r.scene_path().display()))
+    })?;
+    write_bspvt_cache(path, &pre, &key, None).map_err(|e| with_context(format!("writing {}", path.display()), e))?;
+    let shading = Arc::new(ShadingMesh::identity(r.geometry()));
+    r.set_shading(shading, Arc::new(pre)).map_err(plain)?;
+    Ok(r.scene().shading().len())
 }
 
 impl Scene {
