@@ -97,8 +97,8 @@ def precompute(
     ``scene``: a :class:`polylight.Scene` or the path of a scene file; its
     files must be readable at the same path on every worker (module docs).
     ``shards``: how many tasks (default :func:`default_shards` of the
-    cluster's worker threads; at most one per :data:`polylight.SHARD_CHUNK`
-    vertices, more are clamped). ``resolution``, ``threshold``,
+    threads of the workers connected now; at most one per
+    :data:`polylight.SHARD_CHUNK` vertices, more are clamped). ``resolution``, ``threshold``,
     ``sh_orders``, ``mode`` and ``supersampling`` are
     :meth:`polylight.Scene.precompute`'s (refinement runs serially after
     merging: call ``Scene.precompute(refine=True)`` on the result).
@@ -233,7 +233,8 @@ def _worker_scene(
     has the client's key, else loaded anew (the files may have changed)."""
     with _WORKER_LOCK:
         scene = _WORKER_SCENE.get((path, threads))
-        if scene is None or scene.visibility_key(shard, shards, **settings) != expected:
+        found = None if scene is None else scene.visibility_key(shard, shards, **settings)
+        if found != expected:
             _WORKER_SCENE.clear()
             try:
                 scene = Scene.load(path, threads=threads)
@@ -243,10 +244,13 @@ def _worker_scene(
                     "(a shared filesystem)"
                 ) from e
             _WORKER_SCENE[(path, threads)] = scene
-    found = scene.visibility_key(shard, shards, **settings)
+            found = scene.visibility_key(shard, shards, **settings)
     if found != expected:
-        raise Error(f"{_where()}: {path} is not the scene the client loaded ({_key_difference(found, expected)}); "
-                    "the scene's files must be the same on every worker (a shared filesystem)")
+        raise Error(
+            f"{_where()}: {path} is not the scene the client loaded ({_key_difference(found, expected)}); "
+            "the scene's files must be the same on every worker (a shared filesystem)"
+        )
+    assert scene is not None
     return scene
 
 

@@ -198,9 +198,10 @@ def test_workers_must_see_the_clients_files(scene, client):
     floor.write_text(floor.read_text().replace("v -1 0 -1\n", "v -1 0.01 -1\n", 1))
     with pytest.raises(polylight.Error, match="is not the scene the client loaded .other occluding geometry.*shared"):
         run(s, client, retries=0)
-    missing = scene.parent / "elsewhere" / "blocker.toml"
-    with pytest.raises(FileNotFoundError):
-        run(missing, client)  # the client cannot load it either
+    # A scene the workers cannot read at the client's path.
+    scene.unlink()
+    with pytest.raises(polylight.Error, match=r"worker tcp://.*blocker.toml.*must be readable at the same path on every"):
+        run(s, client, retries=0)
 
 
 # -- merging, without a cluster ---------------------------------------------

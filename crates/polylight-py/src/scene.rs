@@ -734,19 +734,18 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
 fn merge_into(r: &mut Renderer, parts: Vec<Part>, settings: &PrecomputeSettings, path: &Path) -> PyResult<usize> {
     let mut decoded = Vec::with_capacity(parts.len());
     for (i, part) in parts.into_iter().enumerate() {
-        let (name, read) = match part {
+        // Bytes are named by their index; a file keeps the CLI's context (`reading part PATH`).
+        let (name, context, read) = match part {
             Part::Bytes(b) => {
                 let name = PathBuf::from(format!("parts[{i}]"));
                 let read = parse_bspvt_cache(b, &name, None);
-                (name, read)
+                (name, "reading", read)
             }
             Part::File(p) => {
                 let read = read_bspvt_cache(&p, None);
-                (p, read)
+                (p, "reading part", read)
             }
         };
-        // The CLI's context for a file (`reading part PATH`).
-        let context = if name.starts_with("parts[") { "reading" } else { "reading part" };
         let read = read.map_err(|e| with_context(format!("{context} {}", name.display()), e))?;
         decoded.push((name, read));
     }
