@@ -266,3 +266,27 @@ def test_merge_refuses_foreign_parts(blocker, tmp_path):
         polylight.shard_range(0, 0, 10)
     s.merge_shards([a1, a0], **SETTINGS)
     assert cache.exists()
+
+
+def test_example_script(blocker, tmp_path):
+    """examples/distributed_precompute.py runs and its caches agree."""
+    import subprocess
+
+    from conftest import REPO
+
+    p = subprocess.run(
+        [sys.executable, REPO / "examples" / "distributed_precompute.py", blocker, "--workers", "1",
+         "--resolution", "8", "-o", tmp_path / "out"],
+        capture_output=True, text=True, timeout=TEST_TIMEOUT_S,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "1 worker(s): 2 shards" in p.stdout and "caches byte-identical" in p.stdout
+    assert (tmp_path / "out" / "blocker.1.bspvt").read_bytes() == parts_merged(blocker)
+
+
+def parts_merged(scene_path):
+    """The blocker scene's cache at R = 8 (no SH), merged from its 2 shards in-process."""
+    s = polylight.Scene.load(scene_path, threads=1)
+    out = scene_path.parent / "inproc.bspvt"
+    s.merge_shards([s.precompute_shard(k, 2, resolution=8) for k in range(2)], resolution=8, cache=out)
+    return out.read_bytes()
