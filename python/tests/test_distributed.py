@@ -9,6 +9,7 @@ workers; it acts only on marker files a test creates (kill-K: the worker
 running shard K exits at once; raise-K: that task raises; hang-K: that task
 waits while the file exists), each consumed by the first attempt."""
 
+import contextlib
 import logging
 import os
 import signal
@@ -76,16 +77,26 @@ class FaultInjection(distributed.WorkerPlugin):
         module._shard_task = faulty
 
 
-@pytest.fixture(autouse=True)
-def time_limit():
+@contextlib.contextmanager
+def deadline(seconds):
+    """Raises TimeoutError in the main thread after `seconds` (SIGALRM)."""
+
     def expire(signum, frame):
-        raise TimeoutError(f"test took longer than {TEST_TIMEOUT_S} s (hung cluster?)")
+        raise TimeoutError(f"took longer than {seconds} s (hung cluster?)")
 
     previous = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(TEST_TIMEOUT_S)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, previous)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.fixture(autouse=True)
+def time_limit():
+    with deadline(TEST_TIMEOUT_S):
+        yield
 
 
 @pytest.fixture(scope="module")
@@ -95,15 +106,16 @@ def markers(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client(markers):
-    signal.alarm(TEST_TIMEOUT_S)
-    cluster = distributed.LocalCluster(
-        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None, silence_logs=logging.CRITICAL
-    )
-    c = distributed.Client(cluster, timeout=RUN_TIMEOUT_S)
-    c.register_plugin(FaultInjection(str(markers)))
+    with deadline(TEST_TIMEOUT_S):
+        cluster = distributed.LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None, silence_logs=logging.CRITICAL
+        )
+        c = distributed.Client(cluster, timeout=RUN_TIMEOUT_S)
+        c.register_plugin(FaultInjection(str(markers)))
     yield c
-    c.close()
-    cluster.close()
+    with deadline(TEST_TIMEOUT_S):
+        c.close()
+        cluster.close()
 
 
 @pytest.fixture(scope="module")
