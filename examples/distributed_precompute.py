@@ -3,7 +3,7 @@
 for each number of worker processes (one thread each), with a check that
 every run wrote the same bytes.
 
-    pip install . "dask[distributed]"     # in the repository root
+    pip install ".[distributed]"          # in the repository root
     python examples/distributed_precompute.py scenes/blocker.toml --workers 1,2
 
 Options: --workers 1,2 (worker processes of each run), --resolution R (16),

@@ -188,7 +188,7 @@ def precompute(
 _PROGRESS_JOIN_S = 2.0
 
 
-def _start_progress(futures: list) -> threading.Thread:
+def _start_progress(futures: "list[distributed.Future[bytes]]") -> threading.Thread:
     """Dask's text progress bar (``distributed.progress``, which blocks
     until the futures finish) on a daemon thread, so that the caller can
     wait with a timeout meanwhile."""
@@ -219,7 +219,9 @@ def _shard_task(path: str, shard: int, shards: int, settings: dict[str, Any], ex
     try:
         import distributed
 
-        threads = distributed.get_worker().state.nthreads
+        worker = distributed.get_worker()
+        # Worker.state.nthreads since distributed 2022.11, Worker.nthreads before.
+        threads = int(getattr(getattr(worker, "state", worker), "nthreads"))
     except ValueError:  # not on a worker (e.g. run inline): all cores
         threads = 0
     scene = _worker_scene(path, threads, shard, shards, settings, expected)

@@ -10,6 +10,7 @@ import sys
 import pytest
 
 import polylight
+import polylight.distributed
 
 
 def test_stubs_match_the_module():
@@ -34,6 +35,28 @@ def public_objects():
 def test_everything_public_has_a_docstring(name, obj):
     doc = inspect.getdoc(obj)
     assert doc and len(doc.split()) >= 3, name
+
+
+@pytest.mark.parametrize("name", polylight.distributed.__all__)
+def test_everything_public_in_distributed_has_a_docstring(name):
+    obj = getattr(polylight.distributed, name)
+    if callable(obj):
+        doc = inspect.getdoc(obj)
+        assert doc and len(doc.split()) >= 3, name
+    else:
+        assert "#: " in inspect.getsource(polylight.distributed).split(f"\n{name} =")[0].rsplit("\n\n", 1)[-1], name
+
+
+def test_distributed_type_checks():
+    """polylight.distributed type-checks against the native module's stubs
+    (every definition annotated; Dask's own API is largely unannotated)."""
+    pytest.importorskip("mypy")
+    flags = ["--disallow-untyped-defs", "--disallow-incomplete-defs", "--disallow-any-generics", "--warn-unused-ignores"]
+    p = subprocess.run(
+        [sys.executable, "-m", "mypy", *flags, "-p", "polylight.distributed"],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
 
 
 def test_module_docstring():
