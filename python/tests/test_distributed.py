@@ -278,6 +278,12 @@ def test_merge_refuses_foreign_parts(blocker, tmp_path):
         polylight.shard_range(0, 0, 10)
     s.merge_shards([a1, a0], **SETTINGS)
     assert cache.exists()
+    # Refinement after merging (serial) gives the cache of a refined precompute.
+    r = s.precompute(**SETTINGS, refine=True, progress=False, cache=tmp_path / "refined.bspvt")
+    assert not r["cached"] and r["replaced"] is None
+    fresh = copy_blocker(tmp_path / "fresh")
+    polylight.Scene.load(fresh, threads=1).precompute(**SETTINGS, refine=True, progress=False)
+    assert (tmp_path / "refined.bspvt").read_bytes() == fresh.with_suffix(".bspvt").read_bytes()
 
 
 def test_example_script(blocker, tmp_path):
