@@ -38,7 +38,7 @@ def main() -> None:
     caches = []
     for workers in [int(w) for w in args.workers.split(",")]:
         with LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
         ) as cluster, Client(cluster) as client:
             cache = args.out / f"{args.scene.stem}.{workers}.bspvt"
             t = time.perf_counter()

@@ -108,8 +108,8 @@ def precompute(
     (default: no limit).
 
     Each task runs on one worker with as many threads as that worker has
-    (``nthreads``); the result is the same bytes for any cluster, shard
-    count or thread count. Always computes (a valid existing cache is
+    (``nthreads``), one task at a time per worker process; the result is
+    the same bytes for any cluster, shard count or thread count. Always computes (a valid existing cache is
     replaced by the same bytes).
 
     Returns a dict: ``shards``, ``seconds`` (wall time, submit to written),
@@ -210,6 +210,12 @@ def _start_progress(futures: "list[distributed.Future[bytes]]") -> threading.Thr
 #: The scene a worker process loaded last, by (path, threads).
 _WORKER_SCENE: dict[tuple[str, int], Scene] = {}
 _WORKER_LOCK = threading.Lock()
+#: One shard at a time per worker process, each on all of the worker's
+#: threads (the scene's pool). Several Python threads calling into one
+#: Scene at once can deadlock its pool (a pool thread waiting inside one
+#: call picks up another call's job, which waits for the scene's lock that
+#: the first holds), so a worker's task threads take turns here.
+_COMPUTE_LOCK = threading.Lock()
 
 
 def _shard_task(path: str, shard: int, shards: int, settings: dict[str, Any], expected: str) -> bytes:
@@ -224,8 +230,9 @@ def _shard_task(path: str, shard: int, shards: int, settings: dict[str, Any], ex
         threads = int(getattr(getattr(worker, "state", worker), "nthreads"))
     except ValueError:  # not on a worker (e.g. run inline): all cores
         threads = 0
-    scene = _worker_scene(path, threads, shard, shards, settings, expected)
-    return scene.precompute_shard(shard, shards, progress=False, **settings)
+    with _COMPUTE_LOCK:
+        scene = _worker_scene(path, threads, shard, shards, settings, expected)
+        return scene.precompute_shard(shard, shards, progress=False, **settings)
 
 
 def _worker_scene(

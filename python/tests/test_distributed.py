@@ -108,7 +108,7 @@ def markers(tmp_path_factory):
 def client(markers):
     with deadline(TEST_TIMEOUT_S):
         cluster = distributed.LocalCluster(
-            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None, silence_logs=logging.CRITICAL
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0", silence_logs=logging.CRITICAL
         )
         c = distributed.Client(cluster, timeout=RUN_TIMEOUT_S)
         c.register_plugin(FaultInjection(str(markers)))
@@ -164,6 +164,16 @@ def test_cache_is_the_single_process_one(scene, client, reference, capsys):
     ref = polylight.Scene.load(scene)
     ref.precompute(**SETTINGS, progress=False)
     assert (s.render("bspvt", progress=False) == ref.render("bspvt", progress=False)).all()
+
+
+def test_a_worker_with_two_threads(scene, reference):
+    """Two task threads of one worker share its scene (they take turns, each
+    on the worker's 2 threads)."""
+    with deadline(TEST_TIMEOUT_S), distributed.LocalCluster(
+        n_workers=1, processes=True, threads_per_worker=2, dashboard_address=":0", silence_logs=logging.CRITICAL
+    ) as cluster, distributed.Client(cluster, timeout=RUN_TIMEOUT_S) as c:
+        assert run(scene, c)["shards"] == 7
+    assert scene.with_suffix(".bspvt").read_bytes() == reference
 
 
 def test_survives_a_killed_worker(scene, client, markers, reference):
