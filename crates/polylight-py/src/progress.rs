@@ -17,6 +17,7 @@ use pyo3::prelude::*;
 use rayon::ThreadPool;
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError};
 use std::time::Duration;
 
 /// How often the waiting thread checks for Python signals (Ctrl-C). Short
@@ -84,11 +85,17 @@ impl Drop for Bar {
 /// # Errors
 /// The exception of a Python signal handler.
 pub fn run<T: Send>(py: Python<'_>, pool: &ThreadPool, bar: &Bar, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    run_on(py, bar, move || pool.install(f))
+}
+
+/// Runs `work` on a helper thread with the GIL released while the calling
+/// thread checks for Python signals ([`run`]).
+fn run_on<T: Send>(py: Python<'_>, bar: &Bar, work: impl FnOnce() -> T + Send) -> PyResult<T> {
     py.detach(|| {
         std::thread::scope(|s| {
             let waiter = std::thread::current();
             let worker = s.spawn(move || {
-                let out = pool.install(f);
+                let out = work();
                 waiter.unpark();
                 out
             });
@@ -112,4 +119,43 @@ pub fn run<T: Send>(py: Python<'_>, pool: &ThreadPool, bar: &Bar, f: impl FnOnce
 /// checks).
 pub fn run_quick<T: Send>(py: Python<'_>, pool: &ThreadPool, f: impl FnOnce() -> T + Send) -> T {
     py.detach(|| pool.install(f))
+}
+
+/// Locks `state` on the calling thread — never on a pool thread — then runs
+/// `f` on it on `pool`.
+///
+/// Locking inside `pool.install` deadlocks when two Python threads share one
+/// pool: a pool thread that waits in a `join` of the first computation (which
+/// holds the lock further down that thread's stack) may steal the second
+/// call's job, which then blocks on the lock forever. Taken outside, the
+/// lock is held by a thread that is no pool worker, and the second call
+/// waits there, before its job enters the pool.
+fn install_locked<R: Send, T: Send>(pool: &ThreadPool, state: &Mutex<R>, f: impl FnOnce(&mut R) -> T + Send) -> T {
+    let mut guard = state.lock().unwrap_or_else(PoisonError::into_inner);
+    let r: &mut R = &mut guard;
+    pool.install(move || f(r))
+}
+
+/// [`run`] on the locked `state` ([`install_locked`]).
+///
+/// # Errors
+/// The exception of a Python signal handler.
+pub fn run_locked<R: Send, T: Send>(
+    py: Python<'_>,
+    pool: &ThreadPool,
+    bar: &Bar,
+    state: &Mutex<R>,
+    f: impl FnOnce(&mut R) -> T + Send,
+) -> PyResult<T> {
+    run_on(py, bar, move || install_locked(pool, state, f))
+}
+
+/// [`run_quick`] on the locked `state` ([`install_locked`]).
+pub fn run_quick_locked<R: Send, T: Send>(
+    py: Python<'_>,
+    pool: &ThreadPool,
+    state: &Mutex<R>,
+    f: impl FnOnce(&mut R) -> T + Send,
+) -> T {
+    py.detach(|| install_locked(pool, state, f))
 }

@@ -31,7 +31,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use rayon::ThreadPool;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex};
 
 /// `polylight render --method`: the reference or an SH method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -179,13 +179,9 @@ pub struct Scene {
 }
 
 impl Scene {
-    fn lock(&self) -> MutexGuard<'_, Renderer> {
-        self.renderer.lock().unwrap_or_else(PoisonError::into_inner)
-    }
-
     /// Runs `f` on the renderer, on the pool, with the GIL released.
     fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Renderer) -> T + Send) -> T {
-        progress::run_quick(py, &self.pool, || f(&mut self.lock()))
+        progress::run_quick_locked(py, &self.pool, &self.renderer, f)
     }
 }
 
@@ -355,8 +351,7 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
             ..RefineSettings::with_budget(0)
         });
         let bar = Bar::new("vertices", nv as u64, progress);
-        let (outcome, points) = progress::run(py, &self.pool, &bar, || {
-            let mut r = self.lock();
+        let (outcome, points) = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
             let outcome = r.ensure_visibility(&path, &settings, refine, &bar)?;
             Ok::<_, EngineError>((outcome, r.scene().shading().len()))
         })?
@@ -414,8 +409,8 @@ mode='image', supersampling=1)")]
         let nv = self.with(py, |r| r.geometry().positions().len());
         let range = shard_range(shard, shards, nv);
         let bar = Bar::new("vertices", range.len() as u64, progress);
-        let bytes = progress::run(py, &self.pool, &bar, || {
-            let (pre, key) = self.lock().precompute(&settings, range, &bar)?;
+        let bytes = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
+            let (pre, key) = r.precompute(&settings, range, &bar)?;
             Ok::<_, EngineError>(bspvt_cache_bytes(&pre, &key, None))
         })?
         .map_err(|e| with_context("precomputing visibility", e))?;
@@ -596,7 +591,7 @@ supersampling=1)"
                 if let Some(bins_total) = missing.map_err(plain)? {
                     // Projected (or read from their cache files) once per order.
                     let bar = Bar::new("BRDF projection", bins_total, progress);
-                    progress::run(py, &self.pool, &bar, || self.lock().ensure_brdf_tables(order, &bar))?
+                    progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| r.ensure_brdf_tables(order, &bar))?
                         .map_err(plain)?;
                 }
                 self.frame_inner(py, m, order)?;
@@ -819,8 +814,7 @@ impl Scene {
         let total = total.map_err(plain)?;
         let bar =
             Bar::new(if per_vertex { "vertices" } else { "pixels" }, if per_vertex { 0 } else { total }, progress);
-        let image = progress::run(py, &self.pool, &bar, || {
-            let r = self.lock();
+        let image = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
             let scene = r.scene();
             if per_vertex {
                 let hits = PrimaryHits::trace(scene, r.film())?;
