@@ -17,9 +17,9 @@ geometry, same vertices) before it computes, and the merge checks every
 part again, so a worker that sees other files fails with a message instead
 of producing a wrong cache.
 
-Tasks are pure: a task's key is derived from everything its result depends
-on (:meth:`polylight.Scene.visibility_key`), so retries, lost workers and
-resubmissions recompute the same bytes. Each worker process keeps the last
+Tasks are pure: a task's result depends only on what its key is derived
+from (:meth:`polylight.Scene.visibility_key`, plus a token of the call), so
+retries and lost workers recompute the same bytes. Each worker process keeps the last
 scene it loaded, so its later shards skip the scene load.
 
 This module needs ``dask`` and ``distributed`` (``pip install
@@ -34,6 +34,7 @@ import os
 import pathlib
 import threading
 import time
+import uuid
 from typing import TYPE_CHECKING, Any, Optional, Sequence, TypedDict, Union
 
 from ._polylight import SHARD_CHUNK, Error, Scene
@@ -144,6 +145,12 @@ def precompute(
     # The keys checked on the workers also validate the settings here, early.
     expected = [scene.visibility_key(k, shards, **settings) for k in range(shards)]
     start = time.perf_counter()
+    # Task keys: the shard's inputs, plus a token of this call. Reusing the
+    # keys of an earlier call whose futures were just cancelled (after a
+    # failure) races with that cancellation in the scheduler, which then
+    # cancels the new tasks too; the tasks themselves stay pure, so Dask's
+    # retries of a failed one are safe.
+    call = uuid.uuid4().hex[:12]
     futures = [
         client.submit(
             _shard_task,
@@ -152,7 +159,7 @@ def precompute(
             shards,
             settings,
             expected[k],
-            key=f"polylight-shard-{dask.base.tokenize(path, k, shards, expected[k])}",
+            key=f"polylight-shard-{dask.base.tokenize(path, k, shards, expected[k])}-{call}",
             pure=True,
             retries=retries,
         )
