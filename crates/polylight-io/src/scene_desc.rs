@@ -43,7 +43,7 @@ use std::sync::Arc;
 
 use glam::{DMat3, DVec3};
 use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MerlLookup, NganFit};
-use polylight_core::camera::Camera;
+use polylight_core::camera::{Camera, CameraError};
 use polylight_core::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
 use serde::{Deserialize, Serialize};
@@ -125,6 +125,24 @@ pub struct CameraDesc {
     pub width: usize,
     /// Image height in pixels.
     pub height: usize,
+}
+
+impl CameraDesc {
+    /// The camera these fields describe ([`Camera::look_at`]).
+    ///
+    /// # Errors
+    /// As [`Camera::look_at`]: non-finite values, the eye at the target, an
+    /// up vector along the view, a bad field of view or size.
+    pub fn camera(&self) -> Result<Camera, CameraError> {
+        Camera::look_at(
+            DVec3::from_array(self.eye),
+            DVec3::from_array(self.target),
+            DVec3::from_array(self.up),
+            self.fov_y,
+            self.width,
+            self.height,
+        )
+    }
 }
 
 /// `[materials.NAME]`, tagged by `type`.
@@ -310,15 +328,7 @@ pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedSce
             return Err(ctx.at(cspan.clone(), format!("camera: `{name}` must be finite, got {v:?}")));
         }
     }
-    let camera = Camera::look_at(
-        DVec3::from_array(c.eye),
-        DVec3::from_array(c.target),
-        DVec3::from_array(c.up),
-        c.fov_y,
-        c.width,
-        c.height,
-    )
-    .map_err(|e| ctx.at(cspan, format!("camera: {e}")))?;
+    let camera = c.camera().map_err(|e| ctx.at(cspan, format!("camera: {e}")))?;
 
     let mut materials = Vec::new();
     let mut notes = Vec::new();

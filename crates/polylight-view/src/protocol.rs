@@ -359,15 +359,7 @@ pub fn validate_camera(c: &CameraMsg) -> Result<Camera, ClientError> {
             c.width, c.height
         )));
     }
-    Camera::look_at(
-        DVec3::from_array(c.eye),
-        DVec3::from_array(c.target),
-        DVec3::from_array(c.up),
-        c.fov_y,
-        c.width,
-        c.height,
-    )
-    .map_err(|e| ClientError::invalid(format!("camera: {e}")))
+    c.camera().map_err(|e| ClientError::invalid(format!("camera: {e}")))
 }
 
 /// Whether `name` is a bare file name: no folder, no `..`, not hidden.
