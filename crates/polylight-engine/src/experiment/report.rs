@@ -140,33 +140,21 @@ pub fn markdown(results: &PaperResults) -> String {
         "| mesh | shading | n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, rel. | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
     );
     let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for m in &results.meshes {
-        for s in results.shadings() {
-            for &n in &results.orders {
-                let v = m.variant;
-                let runs = (
-                    results.run_shaded(v, s, ShMethod::Bspvt, n),
-                    results.run_shaded(v, s, ShMethod::Wang, n),
-                    results.run_shaded(v, s, ShMethod::Unshadowed, n),
-                );
-                if let (Some(b), Some(w), Some(u)) = runs {
-                    let _ = writeln!(
-                        r,
-                        "| {} | {s} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.2} % | {:.4e} | {:.4e} | {} | {} |",
-                        v.name(),
-                        b.rmse_linear,
-                        w.rmse_linear,
-                        u.rmse_linear,
-                        b.rmse_linear / w.rmse_linear,
-                        100.0 * b.rel_rmse_linear,
-                        b.rmse_tonemapped,
-                        w.rmse_tonemapped,
-                        sci(b.rmse_vs_per_vertex_reference),
-                        sci(w.rmse_vs_per_vertex_reference)
-                    );
-                }
-            }
-        }
+    for (v, s, n, [b, w, u]) in method_rows(results) {
+        let _ = writeln!(
+            r,
+            "| {} | {s} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.2} % | {:.4e} | {:.4e} | {} | {} |",
+            v.name(),
+            b.rmse_linear,
+            w.rmse_linear,
+            u.rmse_linear,
+            b.rmse_linear / w.rmse_linear,
+            100.0 * b.rel_rmse_linear,
+            b.rmse_tonemapped,
+            w.rmse_tonemapped,
+            sci(b.rmse_vs_per_vertex_reference),
+            sci(w.rmse_vs_per_vertex_reference)
+        );
     }
     if results.shadings().contains(&ShadingMode::Pixel) {
         let _ = writeln!(
@@ -195,36 +183,24 @@ pub fn markdown(results: &PaperResults) -> String {
         "| mesh | shading | n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
     );
     let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|");
-    for m in &results.meshes {
-        for s in results.shadings() {
-            for &n in &results.orders {
-                let v = m.variant;
-                let runs = (
-                    results.run_shaded(v, s, ShMethod::Bspvt, n),
-                    results.run_shaded(v, s, ShMethod::Wang, n),
-                    results.run_shaded(v, s, ShMethod::Unshadowed, n),
-                );
-                if let (Some(b), Some(w), Some(u)) = runs {
-                    let paper = PAPER_TABLE1
-                        .iter()
-                        .find(|p| p.0 == n && v == MeshVariant::Input && s == ShadingMode::Vertex)
-                        .map_or(("—", "—"), |p| (p.1, p.2));
-                    let _ = writeln!(
-                        r,
-                        "| {} | {s} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
-                        v.name(),
-                        b.frame_ms,
-                        w.frame_ms,
-                        b.frame_ms / w.frame_ms,
-                        u.frame_ms,
-                        b.frame_ms / u.frame_ms,
-                        b.view_step_ms,
-                        paper.0,
-                        paper.1
-                    );
-                }
-            }
-        }
+    for (v, s, n, [b, w, u]) in method_rows(results) {
+        let paper = PAPER_TABLE1
+            .iter()
+            .find(|p| p.0 == n && v == MeshVariant::Input && s == ShadingMode::Vertex)
+            .map_or(("—", "—"), |p| (p.1, p.2));
+        let _ = writeln!(
+            r,
+            "| {} | {s} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
+            v.name(),
+            b.frame_ms,
+            w.frame_ms,
+            b.frame_ms / w.frame_ms,
+            u.frame_ms,
+            b.frame_ms / u.frame_ms,
+            b.view_step_ms,
+            paper.0,
+            paper.1
+        );
     }
     let _ = writeln!(
         r,
@@ -253,6 +229,25 @@ pub fn markdown(results: &PaperResults) -> String {
 
 /// The proposed method's vertex- and pixel-shaded runs at the highest
 /// order on the input mesh, if both were run.
+/// Every (mesh, shading, order) of the results with the runs of all three
+/// methods (proposed, Wang et al., unshadowed), in the tables' order.
+fn method_rows(results: &PaperResults) -> Vec<(MeshVariant, ShadingMode, usize, [&Run; 3])> {
+    let mut rows = Vec::new();
+    for m in &results.meshes {
+        for s in results.shadings() {
+            for &n in &results.orders {
+                let run = |method| results.run_shaded(m.variant, s, method, n);
+                if let (Some(b), Some(w), Some(u)) =
+                    (run(ShMethod::Bspvt), run(ShMethod::Wang), run(ShMethod::Unshadowed))
+                {
+                    rows.push((m.variant, s, n, [b, w, u]));
+                }
+            }
+        }
+    }
+    rows
+}
+
 fn shading_pair(results: &PaperResults) -> Option<(&Run, &Run, usize)> {
     let n = *results.orders.iter().max()?;
     let get = |s| results.run_shaded(MeshVariant::Input, s, ShMethod::Bspvt, n);
