@@ -375,6 +375,21 @@ mod tests {
         assert!(matches!(e, MerlError::Io { .. }), "{e}");
     }
 
+    /// The directional albedo of a built-in Ngan stand-in within ±15 % of
+    /// the NBRDF reconstruction `table` of the same measurement, per channel,
+    /// at θo = 15°, 40°, 60°.
+    fn assert_albedo_agrees(table: &MerlTable, standin: &dyn polylight_core::brdf::Brdf) {
+        for deg in [15.0f64, 40.0, 60.0] {
+            let a = polylight_core::brdf::albedo(table, deg.to_radians(), 128, 256);
+            let b = polylight_core::brdf::albedo(standin, deg.to_radians(), 256, 256);
+            eprintln!("θo {deg}°: NBRDF albedo {a:?}, Ngan fit {b:?}");
+            for c in 0..3 {
+                let r = b[c] / a[c];
+                assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
+            }
+        }
+    }
+
     /// The built-in gold-metallic-paint stand-in (`type = "ngan"`, the
     /// glossy scene's material) against the NBRDF reconstruction of the same
     /// measurement: the directional albedo agrees per channel, so the fit's
@@ -390,15 +405,7 @@ mod tests {
         }
         let t = read_merl(&p, MerlLookup::Nearest).unwrap();
         let standin = polylight_core::brdf::NganFit::published("gold-metallic-paint").unwrap().in_merl_units();
-        for deg in [15.0f64, 40.0, 60.0] {
-            let a = polylight_core::brdf::albedo(&t, deg.to_radians(), 128, 256);
-            let b = polylight_core::brdf::albedo(&standin, deg.to_radians(), 256, 256);
-            eprintln!("θo {deg}°: NBRDF albedo {a:?}, Ngan fit {b:?}");
-            for c in 0..3 {
-                let r = b[c] / a[c];
-                assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
-            }
-        }
+        assert_albedo_agrees(&t, &standin);
     }
 
     #[test]
@@ -450,15 +457,6 @@ mod tests {
         // (±15 %) catches a wrong normalisation (1/π vs 1/(4π) is a factor
         // ~4) or channel convention (the G/B scales are 1.15, 1.66), not fit
         // quality; measured agreement is 1–8 % (see `NganFit` docs).
-        let standin = polylight_core::brdf::NganFit::fruitwood_241();
-        for deg in [15.0f64, 40.0, 60.0] {
-            let a = polylight_core::brdf::albedo(&t, deg.to_radians(), 128, 256);
-            let b = polylight_core::brdf::albedo(&standin, deg.to_radians(), 256, 256);
-            eprintln!("θo {deg}°: NBRDF albedo {a:?}, Ngan fit {b:?}");
-            for c in 0..3 {
-                let r = b[c] / a[c];
-                assert!((0.85..1.15).contains(&r), "θo {deg}° c{c}: {a:?} vs {b:?}");
-            }
-        }
+        assert_albedo_agrees(&t, &polylight_core::brdf::NganFit::fruitwood_241());
     }
 }
