@@ -12,6 +12,7 @@
 
 pub mod report;
 
+use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image};
 use crate::{EngineError, FrameStats, Renderer, RendererOptions, VisibilityOutcome};
 use polylight_core::film::{FilmSettings, Image};
 use polylight_core::integrator::reference::{
@@ -28,8 +29,11 @@ use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::cache::{InputHasher, hex};
-use polylight_io::image::{write_exr, write_png};
-use polylight_io::image_cache::{read_image_cache, write_image_cache};
+use polylight_io::figure::{FigureStyle, Panel, compose};
+use polylight_io::image::{write_exr, write_png, write_rgb8_png};
+use polylight_io::image_cache::{
+    VertexValues, read_image_cache, read_vertex_values_cache, write_image_cache, write_vertex_values_cache,
+};
 use polylight_io::scene_desc::{MaterialDesc, SceneDesc, read_scene_desc};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -191,6 +195,40 @@ pub struct MeshInfo {
     /// RMSE of its per-vertex reference against the per-pixel one: the error
     /// of interpolating exact vertex values over its triangles.
     pub interpolation_rmse: f64,
+    /// The per-vertex reference's own noise as it enters the per-vertex
+    /// diagnostics ([`crate::diagnostics`]): its expected RMSE and edge
+    /// noise over the seen vertices (`None` in results written before).
+    #[serde(default)]
+    pub reference_noise: Option<ReferenceNoise>,
+}
+
+/// The per-vertex reference's expected contribution to the per-vertex
+/// diagnostics (from its variance of the mean per vertex).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceNoise {
+    /// Expected contribution to a method's per-vertex RMSE.
+    pub rmse: f64,
+    /// Expected contribution to its edge noise.
+    pub edge_noise: f64,
+}
+
+/// A vertex-shaded method's error per vertex against the per-vertex
+/// reference over the seen vertices ([`crate::diagnostics`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VertexErrors {
+    /// RMSE over vertices and channels.
+    pub rmse: f64,
+    /// RMS difference of the errors at the two ends of a mesh edge
+    /// (vertex-to-vertex noise: mottling).
+    pub edge_noise: f64,
+    /// Mean signed error.
+    pub bias: f64,
+}
+
+impl From<VertexErrorStats> for VertexErrors {
+    fn from(s: VertexErrorStats) -> Self {
+        Self { rmse: s.rmse, edge_noise: s.noise, bias: s.mean }
+    }
 }
 
 /// One method at one order.
@@ -223,6 +261,10 @@ pub struct Run {
     /// without interpolation error); vertex shading only (`None` per pixel,
     /// whose image formation differs from the per-vertex reference's).
     pub rmse_vs_per_vertex_reference: Option<f64>,
+    /// Per-vertex errors against the per-vertex reference; vertex shading
+    /// only (`None` per pixel, and in results written before).
+    #[serde(default)]
+    pub vertex_errors: Option<VertexErrors>,
     /// Light-step work of the last frame.
     pub work: LightStepStats,
     /// The image file (EXR; a PNG beside it).
@@ -503,6 +545,9 @@ pub struct MethodFrames {
     pub last: FrameStats,
     /// The last frame's image.
     pub image: Image,
+    /// The last frame's radiance per shading point (vertex shading; empty
+    /// per pixel).
+    pub radiance: Vec<[f32; 3]>,
 }
 
 /// `frames` frames of each of `methods` at `order`, interleaved
@@ -548,12 +593,17 @@ pub fn time_frames(
                     gather_s: Vec::new(),
                     last: stats,
                     image: Image::new(0, 0),
+                    radiance: Vec::new(),
                 });
                 m.light_s.push(stats.light_s);
                 m.view_s.push(stats.view_s);
                 m.gather_s.push(gather);
                 m.last = stats;
                 m.image = image;
+                if shading == ShadingMode::Vertex {
+                    m.radiance.clear();
+                    m.radiance.extend_from_slice(renderer.radiance());
+                }
             }
         }
     }
@@ -569,8 +619,18 @@ pub fn median(v: &[f64]) -> f64 {
     if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
 }
 
-/// A reference image, from its cache when it was made from the same scene
-/// (text and every referenced file), settings and estimator version.
+/// A reference: its image, the seconds it took, whether it came from its
+/// cache, and (per-vertex references) the values at the shading points.
+struct ReferenceOut {
+    image: Image,
+    seconds: f64,
+    cached: bool,
+    values: Option<VertexValues>,
+}
+
+/// A reference image (and, per vertex, the values at the shading points),
+/// from its cache when it was made from the same scene (text and every
+/// referenced file), settings and estimator version.
 fn reference(
     prepared: &Prepared,
     settings: &ReferenceSettings,
@@ -578,7 +638,7 @@ fn reference(
     per_vertex: Option<MeshVariant>,
     out: &Path,
     reporter: &dyn Reporter,
-) -> Result<(Image, f64, bool), EngineError> {
+) -> Result<ReferenceOut, EngineError> {
     let kind = match per_vertex {
         None => "reference".to_string(),
         Some(MeshVariant::Input) => "reference_per_vertex".to_string(),
@@ -598,26 +658,93 @@ fn reference(
     }
     let key = h.finish();
     let cache = out.join(format!("{kind}.cache"));
-    if let Ok((img, secs)) = read_image_cache(&cache, &key) {
-        return Ok((img, secs, true));
+    let values_cache = out.join(format!("{kind}_values.cache"));
+    if let Ok((image, seconds)) = read_image_cache(&cache, &key) {
+        match per_vertex {
+            None => return Ok(ReferenceOut { image, seconds, cached: true, values: None }),
+            Some(_) => {
+                if let Ok(values) = read_vertex_values_cache(&values_cache, &key) {
+                    return Ok(ReferenceOut { image, seconds, cached: true, values: Some(values) });
+                }
+            }
+        }
     }
     let r = &prepared.renderer;
     let t = Instant::now();
-    let img = if per_vertex.is_some() {
+    let (image, values) = if per_vertex.is_some() {
         let hits = r.primary_hits().expect("prepared traces the primary hits");
-        let bar = reporter.progress("per-vertex reference", r.geometry().positions().len() as u64);
-        render_per_vertex(r.scene(), hits, settings, bar.as_ref())?.image.image
+        let bar = reporter.progress("per-vertex reference", r.scene().shading().len() as u64);
+        let pv = render_per_vertex(r.scene(), hits, settings, bar.as_ref())?;
+        (pv.image.image, Some((pv.vertex_radiance, pv.vertex_variance)))
     } else {
         let cam = r.scene().camera();
         let bar = reporter.progress("reference", (cam.width() * cam.height()) as u64);
-        render_per_pixel(r.scene(), settings, film, bar.as_ref())?.image
+        (render_per_pixel(r.scene(), settings, film, bar.as_ref())?.image, None)
     };
-    let secs = t.elapsed().as_secs_f64();
+    let seconds = t.elapsed().as_secs_f64();
     let exr = out.join(format!("{kind}.exr"));
-    write_exr(&exr, &img)?;
-    write_png(&exr.with_extension("png"), &img, &ToneMap::default())?;
-    write_image_cache(&cache, &key, &img, secs)?;
-    Ok((img, secs, false))
+    write_exr(&exr, &image)?;
+    write_png(&exr.with_extension("png"), &image, &ToneMap::default())?;
+    let values = values.map(|(mean, variance)| VertexValues { mean, variance, seconds });
+    if let Some(v) = &values {
+        write_vertex_values_cache(&values_cache, &key, v)?;
+    }
+    write_image_cache(&cache, &key, &image, seconds)?;
+    Ok(ReferenceOut { image, seconds, cached: false, values })
+}
+
+/// Per-vertex diagnostics over the shading points the camera sees.
+fn vertex_diagnostics(renderer: &Renderer) -> Result<VertexDiagnostics, DiagnosticsError> {
+    let hits = renderer.primary_hits().expect("prepared traces the primary hits");
+    let sm = renderer.scene().shading();
+    VertexDiagnostics::new(sm.triangles(), &hits.visible_vertices(sm.triangles(), sm.len()))
+}
+
+/// Panels of the per-vertex error figure: the input mesh's errors per
+/// method and order, drawn on one scale.
+type ErrorMaps = Vec<(ShMethod, usize, Vec<[f64; 3]>)>;
+
+/// Quantile of the seen vertices' `|e|` shown as white in
+/// `figure_vertex_error.png` (the largest over its panels): a few extreme
+/// vertices must not wash out the rest.
+pub const VERTEX_ERROR_SCALE_QUANTILE: f64 = 0.99;
+
+/// `figure_vertex_error.png`: per order (rows) the proposed and Wang et
+/// al.'s per-vertex error maps (columns), on one scale.
+fn write_vertex_error_figure(
+    renderer: &Renderer,
+    mask: &[bool],
+    maps: &ErrorMaps,
+    out: &Path,
+) -> Result<f64, EngineError> {
+    let magnitude = |e: &[f64; 3]| (e.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+    let scale = maps
+        .iter()
+        .map(|(_, _, e)| {
+            let mut m: Vec<f64> = e.iter().zip(mask).filter(|(_, on)| **on).map(|(e, _)| magnitude(e)).collect();
+            m.sort_by(f64::total_cmp);
+            m.get(((m.len() as f64 - 1.0) * VERTEX_ERROR_SCALE_QUANTILE).round() as usize).copied().unwrap_or(0.0)
+        })
+        .fold(0.0, f64::max);
+    let scale = if scale > 0.0 { scale } else { 1.0 };
+    let hits = renderer.primary_hits().expect("prepared traces the primary hits");
+    let triangles = renderer.scene().shading().triangles();
+    let panels: Vec<Panel> = maps
+        .iter()
+        .enumerate()
+        .map(|(i, (method, order, e))| Panel {
+            image: error_image(hits, triangles, e, scale),
+            label: if i == 0 {
+                format!("|error| per vertex, {}, n={order} (white = {scale:.3})", report::method_label(*method))
+            } else {
+                format!("|error| per vertex, {}, n={order}", report::method_label(*method))
+            },
+        })
+        .collect();
+    let figure = compose(&panels, None, &FigureStyle { columns: 2, ..FigureStyle::default() })
+        .map_err(|e| EngineError::Settings(format!("figure: {e}")))?;
+    write_rgb8_png(&out.join("figure_vertex_error.png"), &figure)?;
+    Ok(scale)
 }
 
 /// What identifies a shading mesh in a cache key (its refined points and
@@ -660,7 +787,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let mut prepared = prepare(settings, reporter)?;
     let out = &settings.out;
     let ref_settings = ReferenceSettings { spp: settings.spp, ..ReferenceSettings::default() };
-    let (reference_img, ref_secs, ref_cached) =
+    let ReferenceOut { image: reference_img, seconds: ref_secs, cached: ref_cached, .. } =
         reference(&prepared, &ref_settings, &settings.film, None, out, reporter)?;
     reporter.note(&format!(
         "reference: {} spp per pixel, {ref_secs:.1} s{}",
@@ -693,8 +820,14 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         }
         prepared.renderer.ensure_view()?;
         let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
-        let (pv_img, pv_secs, _) = reference(&prepared, &pv_settings, &settings.film, Some(variant), out, reporter)?;
+        let pv = reference(&prepared, &pv_settings, &settings.film, Some(variant), out, reporter)?;
+        let (pv_img, pv_secs) = (pv.image, pv.seconds);
+        let pv_values = pv.values.expect("a per-vertex reference has values");
         let interpolation = compare(&pv_img, &reference_img, &tone)?.linear.rmse;
+        let diagnostics = vertex_diagnostics(&prepared.renderer)?;
+        let zero = vec![[0.0; 3]; pv_values.mean.len()];
+        let noise = diagnostics.stats(&zero, Some(&pv_values.variance))?;
+        let mut error_maps: ErrorMaps = Vec::new();
         reporter.note(&format!(
             "per-vertex reference ({}): {pv_spp} spp per point, {pv_secs:.1} s; interpolation RMSE {interpolation:.4e}",
             variant.name()
@@ -710,6 +843,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
             precompute,
             per_vertex_reference_seconds: pv_secs,
             interpolation_rmse: interpolation,
+            reference_noise: Some(ReferenceNoise { rmse: noise.reference_rmse, edge_noise: noise.reference_noise }),
         });
         let suffix = if variant == MeshVariant::Input { String::new() } else { format!("_{}", variant.name()) };
         for &order in &settings.orders {
@@ -717,9 +851,16 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                 time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames, &settings.shadings)?;
             for m in timed {
                 let cmp = compare(&m.image, &reference_img, &tone)?;
-                let vs_pv = match m.shading {
-                    ShadingMode::Vertex => Some(compare(&m.image, &pv_img, &tone)?.linear.rmse),
-                    ShadingMode::Pixel => None,
+                let (vs_pv, vertex_errors) = match m.shading {
+                    ShadingMode::Vertex => {
+                        let e = diagnostics.errors(&m.radiance, &pv_values.mean)?;
+                        let stats = diagnostics.stats(&e, Some(&pv_values.variance))?;
+                        if variant == MeshVariant::Input && m.method != ShMethod::Unshadowed {
+                            error_maps.push((m.method, order, e));
+                        }
+                        (Some(compare(&m.image, &pv_img, &tone)?.linear.rmse), Some(VertexErrors::from(stats)))
+                    }
+                    ShadingMode::Pixel => (None, None),
                 };
                 let mode = if m.shading == ShadingMode::Pixel { "_pixel" } else { "" };
                 let name = format!("{}_n{order}{suffix}{mode}.exr", m.method.name());
@@ -748,10 +889,14 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                     rmse_tonemapped: cmp.tone_mapped.rmse,
                     rel_rmse_linear: cmp.linear.rel_rmse,
                     rmse_vs_per_vertex_reference: vs_pv,
+                    vertex_errors,
                     work: m.last.light,
                     image: name,
                 });
             }
+        }
+        if variant == MeshVariant::Input && !error_maps.is_empty() {
+            write_vertex_error_figure(&prepared.renderer, diagnostics.mask(), &error_maps, out)?;
         }
     }
     let r = &prepared.renderer;

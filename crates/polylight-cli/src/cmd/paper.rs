@@ -126,7 +126,7 @@ pub fn run(args: PaperArgs) -> Result<()> {
         ))
     })?;
     println!(
-        "wrote {}/report.md, results.json, figure2.png, figure2_error.png, order_plot.png ({:.0} s)",
+        "wrote {}/report.md, results.json, figure2.png, figure2_error.png, figure_vertex_error.png, order_plot.png ({:.0} s)",
         settings.out.display(),
         results.total_seconds
     );

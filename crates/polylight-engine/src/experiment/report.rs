@@ -3,7 +3,10 @@
 //! with a zoomed crop), the error heatmaps on one scale beside the
 //! interpolation error (per-vertex MC against the reference), the RMSE
 //! tables and Table 1 (the paper's numbers beside ours) for every shading
-//! mesh, the meshes, and a plot of frame time and RMSE against the order.
+//! mesh, the meshes, the per-vertex errors against the per-vertex reference
+//! (RMSE, edge noise, bias; `figure_vertex_error.png` is drawn by
+//! [`super::run`], which holds the per-vertex values), and a plot of frame
+//! time and RMSE against the order.
 
 use super::{MeshVariant, PAPER_TABLE1, PaperResults, PaperSettings, Run};
 use crate::EngineError;
@@ -165,6 +168,7 @@ pub fn markdown(results: &PaperResults) -> String {
             let _ = writeln!(r, "\n![vertex vs pixel shading](figure_shading.png)");
         }
     }
+    vertex_diagnostics(&mut r, results);
     let p = results.paper;
     let _ = writeln!(
         r,
@@ -225,6 +229,63 @@ pub fn markdown(results: &PaperResults) -> String {
     );
     let _ = writeln!(r, "All numbers: `results.json`.");
     r
+}
+
+/// The section on per-vertex errors (`crate::diagnostics`): per mesh,
+/// method and order, the RMSE, edge noise and bias of the vertex-shaded
+/// radiance against the per-vertex reference over the seen points, the
+/// reference's own share, and the error maps of the input mesh.
+fn vertex_diagnostics(r: &mut String, results: &PaperResults) {
+    let rows: Vec<_> = method_rows(results)
+        .into_iter()
+        .filter(|(_, s, _, [b, w, _])| {
+            *s == ShadingMode::Vertex && b.vertex_errors.is_some() && w.vertex_errors.is_some()
+        })
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(r, "\n## Per-vertex errors: each method against the per-vertex Monte Carlo reference\n");
+    let _ = writeln!(
+        r,
+        "Radiance at the shading points the camera sees, without the interpolation both share. *RMSE* over points and channels; *edge noise* is the RMS difference of the errors at the two ends of a mesh edge (vertex-to-vertex noise, seen as mottling; independent errors give √2 × RMSE, a smooth error ≈ 0); *bias* is the mean signed error.\n"
+    );
+    let _ = writeln!(
+        r,
+        "| mesh | n | proposed RMSE | Wang RMSE | proposed edge noise | Wang edge noise | proposed bias | Wang bias |"
+    );
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|");
+    for (v, _, n, [b, w, _]) in rows {
+        let (Some(eb), Some(ew)) = (b.vertex_errors, w.vertex_errors) else { continue };
+        let _ = writeln!(
+            r,
+            "| {} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.4e} | {:+.3e} | {:+.3e} |",
+            v.name(),
+            eb.rmse,
+            ew.rmse,
+            eb.edge_noise,
+            ew.edge_noise,
+            eb.bias,
+            ew.bias
+        );
+    }
+    let _ = writeln!(r);
+    for m in &results.meshes {
+        if let Some(noise) = m.reference_noise {
+            let _ = writeln!(
+                r,
+                "- {} mesh: the reference's own noise contributes at most about {:.2e} to the RMSE and {:.2e} to the edge noise ({} spp per point; the i.i.d. variance estimate, which overstates a stratified estimator's noise).",
+                m.variant.name(),
+                noise.rmse,
+                noise.edge_noise,
+                results.reference.per_vertex_spp
+            );
+        }
+    }
+    let _ = writeln!(
+        r,
+        "\n|error| per point on the input mesh (rows: orders; columns: proposed, Wang et al.), interpolated over the triangles for display, one colour scale:\n\n![per-vertex error maps](figure_vertex_error.png)"
+    );
 }
 
 /// The proposed method's vertex- and pixel-shaded runs at the highest
@@ -326,7 +387,7 @@ fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
 }
 
 /// A method's name in figures.
-fn method_label(m: ShMethod) -> &'static str {
+pub(crate) fn method_label(m: ShMethod) -> &'static str {
     match m {
         ShMethod::Bspvt => "proposed (BSPVT)",
         ShMethod::Wang => "Wang et al.",
@@ -337,7 +398,7 @@ fn method_label(m: ShMethod) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::{MeshInfo, PAPER_RMSE, PrecomputeInfo, ReferenceInfo};
+    use crate::experiment::{MeshInfo, PAPER_RMSE, PrecomputeInfo, ReferenceInfo, ReferenceNoise, VertexErrors};
     use polylight_core::integrator::sh::LightStepStats;
     use polylight_core::visibility::PrecomputeSettings;
 
@@ -363,6 +424,11 @@ mod tests {
                     rmse_tonemapped: 2.0 * rmse,
                     rel_rmse_linear: 3.0 * rmse,
                     rmse_vs_per_vertex_reference: Some(0.5 * rmse),
+                    vertex_errors: (m != ShMethod::Unshadowed).then_some(VertexErrors {
+                        rmse: 0.25 * rmse,
+                        edge_noise: 0.1 * rmse,
+                        bias: -0.01 * rmse,
+                    }),
                     work: LightStepStats::default(),
                     image: format!("{m}_n{n}.exr"),
                 });
@@ -402,6 +468,7 @@ mod tests {
                 },
                 per_vertex_reference_seconds: 8.0,
                 interpolation_rmse: 8.3e-3,
+                reference_noise: Some(ReferenceNoise { rmse: 2e-4, edge_noise: 3e-4 }),
             }],
             runs,
             paper: PAPER_RMSE,
@@ -431,5 +498,12 @@ mod tests {
         assert!(md.contains("| input | vertex | 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
         assert!(md.contains("| input | vertex | 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 | 4.50 % |"), "{md}");
         assert!(md.contains("time not recorded"), "{md}");
+        // The per-vertex section: one row per order, from the runs.
+        assert!(
+            md.contains("| input | 4 | 3.7500e-3 | 8.7500e-3 | 1.5000e-3 | 3.5000e-3 | -1.500e-4 | -3.500e-4 |"),
+            "{md}"
+        );
+        assert!(md.contains("contributes at most about 2.00e-4 to the RMSE and 3.00e-4 to the edge noise"), "{md}");
+        assert!(md.contains("figure_vertex_error.png"), "{md}");
     }
 }
