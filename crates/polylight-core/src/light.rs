@@ -24,12 +24,24 @@ pub const CONVEXITY_TOLERANCE: f64 = 1e-9;
 /// (collinear or coincident vertices).
 pub const DEGENERATE_AREA_REL: f64 = 1e-9;
 
+/// Most vertices of one polygon light. Validation is quadratic in the
+/// vertex count (the diameter) and every shading point clips every light
+/// polygon, so this bounds the work one scene-file or viewer light can
+/// cause; real lights are quads or small n-gons (the viewer's clients may
+/// send at most 64, `polylight_view::protocol::MAX_LIGHT_VERTICES`).
+pub const MAX_POLYGON_LIGHT_VERTICES: usize = 1024;
+
 /// Why a light is invalid. Locations are added by the scene loader.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LightError {
     /// Fewer than three vertices.
     #[error("a polygon light needs at least 3 vertices, got {0}")]
     TooFewVertices(usize),
+    /// More than [`MAX_POLYGON_LIGHT_VERTICES`] vertices.
+    #[error(
+        "a polygon light may have at most MAX_POLYGON_LIGHT_VERTICES = {MAX_POLYGON_LIGHT_VERTICES} vertices, got {0}"
+    )]
+    TooManyVertices(usize),
     /// NaN or infinite coordinate.
     #[error("vertex {index} {value:?} is not finite")]
     NonFinite {
@@ -83,6 +95,9 @@ impl PolygonLight {
         let m = vertices.len();
         if m < 3 {
             return Err(LightError::TooFewVertices(m));
+        }
+        if m > MAX_POLYGON_LIGHT_VERTICES {
+            return Err(LightError::TooManyVertices(m));
         }
         for (index, v) in vertices.iter().enumerate() {
             if !v.is_finite() {
@@ -221,5 +236,21 @@ mod tests {
         let mut penta = quad();
         penta.insert(1, DVec3::new(-1.0, 1.0, 0.0));
         assert!(PolygonLight::new(penta, [1.0; 3], true).is_ok());
+        // A regular polygon at the vertex limit is fine; one more is refused before any O(m²) work.
+        let ngon = |m: usize| -> Vec<DVec3> {
+            (0..m)
+                .map(|k| {
+                    DVec3::new(
+                        (k as f64 / m as f64 * std::f64::consts::TAU).cos(),
+                        1.0,
+                        -(k as f64 / m as f64 * std::f64::consts::TAU).sin(),
+                    )
+                })
+                .collect()
+        };
+        assert!(PolygonLight::new(ngon(MAX_POLYGON_LIGHT_VERTICES), [1.0; 3], false).is_ok());
+        let e = PolygonLight::new(ngon(MAX_POLYGON_LIGHT_VERTICES + 1), [1.0; 3], false).unwrap_err();
+        assert_eq!(e, LightError::TooManyVertices(MAX_POLYGON_LIGHT_VERTICES + 1));
+        assert!(e.to_string().contains("MAX_POLYGON_LIGHT_VERTICES"), "{e}");
     }
 }

@@ -23,6 +23,6 @@ pub use plane_tree::{
 };
 
 pub use polygon::{
-    CONVEXITY_TOLERANCE, Labels, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts,
-    clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
+    CONVEXITY_TOLERANCE, Labels, MAX_POLYGON_VERTICES, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError,
+    SphericalPolygon, Verts, clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
 };

@@ -26,12 +26,21 @@ pub const MIN_SOLID_ANGLE: f64 = 1e-14;
 /// vertices typed by a user to ~10 digits stay accepted.
 pub const CONVEXITY_TOLERANCE: f64 = 1e-10;
 
+/// Most input directions [`SphericalPolygon::new`] accepts: its convexity
+/// check is quadratic in the vertex count, and user input (`polylight sh
+/// polygon --vertices`, the Python bindings) has no other bound. Polygons
+/// made by clipping ([`SphericalPolygon::from_clipped`]) are not limited.
+pub const MAX_POLYGON_VERTICES: usize = 1024;
+
 /// Why a list of directions is not a valid convex spherical polygon.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolygonError {
     /// Fewer than three distinct vertices.
     #[error("a spherical polygon needs at least 3 distinct vertices, got {0}")]
     TooFewVertices(usize),
+    /// More than [`MAX_POLYGON_VERTICES`] directions.
+    #[error("a spherical polygon may have at most MAX_POLYGON_VERTICES = {MAX_POLYGON_VERTICES} vertices, got {0}")]
+    TooManyVertices(usize),
     /// A vertex is zero, infinite or NaN.
     #[error("vertex {index} ({vertex:?}) is not a finite non-zero direction")]
     BadVertex { index: usize, vertex: [f64; 3] },
@@ -65,6 +74,9 @@ impl SphericalPolygon {
     /// # Errors
     /// Any [`PolygonError`].
     pub fn new(directions: &[DVec3]) -> Result<Self, PolygonError> {
+        if directions.len() > MAX_POLYGON_VERTICES {
+            return Err(PolygonError::TooManyVertices(directions.len()));
+        }
         let mut v = Verts::new();
         for (index, d) in directions.iter().enumerate() {
             let len = d.length();
@@ -376,6 +388,23 @@ mod tests {
     fn clockwise_input_is_rejected_with_a_clear_error() {
         let err = SphericalPolygon::new(&[DVec3::X, DVec3::Z, DVec3::Y]).unwrap_err();
         assert!(matches!(err, PolygonError::Clockwise(_)), "{err}");
+    }
+
+    #[test]
+    fn the_vertex_count_is_bounded() {
+        // A regular cap polygon (CCW seen from outside, around +z).
+        let cap = |m: usize| -> Vec<DVec3> {
+            (0..m)
+                .map(|k| {
+                    let a = k as f64 / m as f64 * 2.0 * PI;
+                    DVec3::new(0.5 * a.cos(), 0.5 * a.sin(), 1.0)
+                })
+                .collect()
+        };
+        assert!(SphericalPolygon::new(&cap(MAX_POLYGON_VERTICES)).is_ok());
+        let e = SphericalPolygon::new(&cap(MAX_POLYGON_VERTICES + 1)).unwrap_err();
+        assert_eq!(e, PolygonError::TooManyVertices(MAX_POLYGON_VERTICES + 1));
+        assert!(e.to_string().contains("MAX_POLYGON_VERTICES"), "{e}");
     }
 
     #[test]
