@@ -653,23 +653,26 @@ impl Bspvt {
         let square: Verts =
             [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().map(|&(x, y)| omega(face, x, y)).collect();
         let mut out = Vec::new();
-        self.cells_rec(self.root(v, face), &square, 0, &mut out);
+        // An explicit stack, not recursion: a tree read from a file may be
+        // as deep as it has nodes (links only point forwards), which would
+        // overflow the call stack.
+        let mut stack = vec![(self.root(v, face), square, 0usize)];
+        while let Some((k, poly, depth)) = stack.pop() {
+            let NodeKind::Split { normal, children } = self.nodes[k as usize].kind() else {
+                out.push(LeafCell { vertices: poly, value: self.nodes[k as usize].value(), depth });
+                continue;
+            };
+            let (mut neg, mut pos) = (Verts::new(), Verts::new());
+            split_by_plane(&poly, normal, &mut neg, &mut pos);
+            // Negative side first, as a depth-first recursion would.
+            if pos.len() >= 3 {
+                stack.push((children[1], pos, depth + 1));
+            }
+            if neg.len() >= 3 {
+                stack.push((children[0], neg, depth + 1));
+            }
+        }
         out
-    }
-
-    fn cells_rec(&self, k: u32, poly: &Verts, depth: usize, out: &mut Vec<LeafCell>) {
-        let NodeKind::Split { normal, children } = self.nodes[k as usize].kind() else {
-            out.push(LeafCell { vertices: poly.clone(), value: self.nodes[k as usize].value(), depth });
-            return;
-        };
-        let (mut neg, mut pos) = (Verts::new(), Verts::new());
-        split_by_plane(poly, normal, &mut neg, &mut pos);
-        if neg.len() >= 3 {
-            self.cells_rec(children[0], &neg, depth + 1, out);
-        }
-        if pos.len() >= 3 {
-            self.cells_rec(children[1], &pos, depth + 1, out);
-        }
     }
 
     /// Statistics over all trees.

@@ -363,3 +363,34 @@ fn scene_occluder_matches_brute_force_triangles() {
     }
     assert!(differ * 1000 <= total, "{differ} of {total} texels differ");
 }
+
+/// A tree read from a file may be as deep as it has nodes (links only point
+/// forwards): `leaf_cells` walks it without recursion, so a chain of 200,000
+/// splits runs on a 256 KiB stack (it overflowed when it recursed).
+#[test]
+fn leaf_cells_of_a_very_deep_tree_do_not_overflow_the_stack() {
+    use super::bspvt::Bspvt;
+    use polylight_math::sphere::PlaneNode;
+    const DEPTH: u32 = 200_000;
+    let face = 5;
+    // Every split's plane has the whole face on its positive side: the
+    // negative child (a leaf) gets nothing, the positive one splits again.
+    let n = omega(face, 0.0, 0.0).as_vec3();
+    let mut nodes = Vec::new();
+    for k in 0..DEPTH {
+        nodes.push(PlaneNode::split(n, 2 * k + 1));
+        nodes.push(PlaneNode::leaf(0.0));
+    }
+    nodes.push(PlaneNode::leaf(1.0));
+    let leaf = nodes.len() as u32 - 1;
+    let roots = (0..6).map(|f| if f == face { 0 } else { leaf }).collect();
+    let trees = Bspvt::from_parts(nodes, roots).unwrap();
+    let cells = std::thread::Builder::new()
+        .stack_size(256 << 10)
+        .spawn(move || trees.leaf_cells(0, face))
+        .unwrap()
+        .join()
+        .unwrap();
+    assert_eq!(cells.len(), 1);
+    assert_eq!((cells[0].value, cells[0].depth), (1.0, DEPTH as usize));
+}
