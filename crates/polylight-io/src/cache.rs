@@ -29,6 +29,13 @@ const MAGIC: &[u8; 8] = b"PLYLIGHT";
 /// can be aligned).
 pub const HEADER_LEN: usize = 8 + 8 + 4 + 4 + 32 + 8;
 
+/// Largest cache file [`read_cache_any_inputs`] reads (checked from the
+/// file's size before reading; the payload length in the header must then
+/// match the bytes read, so no number in the file sizes an allocation).
+/// Far above real caches: the paper scene's BSPVT cache is 19 MB at cube
+/// resolution 8, and trees grow about as `R²`.
+pub const MAX_CACHE_BYTES: u64 = 16 << 30;
+
 /// Why a cache file cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum CacheError {
@@ -183,7 +190,25 @@ pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 3
 /// # Errors
 /// Any [`CacheError`] but [`CacheError::Stale`].
 pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Result<([u8; 32], Payload), CacheError> {
-    let data = std::fs::read(path).map_err(|source| CacheError::Io { path: path.to_path_buf(), source })?;
+    use std::io::Read;
+    let io = |source| CacheError::Io { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    if size > MAX_CACHE_BYTES {
+        return Err(CacheError::Corrupt {
+            path: path.to_path_buf(),
+            reason: format!("{size} bytes is larger than MAX_CACHE_BYTES = {MAX_CACHE_BYTES}"),
+        });
+    }
+    let mut data = Vec::with_capacity(size as usize);
+    // One byte past the limit, in case the file grew since its size was read.
+    file.take(MAX_CACHE_BYTES + 1).read_to_end(&mut data).map_err(io)?;
+    if data.len() as u64 > MAX_CACHE_BYTES {
+        return Err(CacheError::Corrupt {
+            path: path.to_path_buf(),
+            reason: format!("larger than MAX_CACHE_BYTES = {MAX_CACHE_BYTES}"),
+        });
+    }
     parse_cache_any_inputs(data, path, kind, version)
 }
 

@@ -292,13 +292,30 @@ pub fn parse_scene_desc(text: &str, path: &Path) -> Result<SceneDesc, SceneFileE
     })
 }
 
+/// Largest scene file [`read_scene_desc`] reads (checked before reading):
+/// scene files are a few kilobytes of TOML; anything near this size is not
+/// a scene description.
+pub const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+
 /// Reads and parses a scene file: its description and text.
 ///
 /// # Errors
-/// [`SceneFileError::Io`] or [`SceneFileError::At`].
+/// [`SceneFileError::Io`] (also for a file over [`MAX_SCENE_FILE_BYTES`]
+/// or not UTF-8) or [`SceneFileError::At`].
 pub fn read_scene_desc(path: &Path) -> Result<(SceneDesc, String), SceneFileError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| SceneFileError::Io { path: path.to_path_buf(), source })?;
+    use std::io::Read;
+    let io = |source| SceneFileError::Io { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    // One byte past the limit tells an oversized file (also one that grew
+    // after a size check) from one exactly at it.
+    file.take(MAX_SCENE_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_SCENE_FILE_BYTES {
+        return Err(io(std::io::Error::other(format!(
+            "the file is larger than MAX_SCENE_FILE_BYTES = {MAX_SCENE_FILE_BYTES} bytes; scene files are small TOML"
+        ))));
+    }
+    let text = String::from_utf8(bytes).map_err(|e| io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
     let desc = parse_scene_desc(&text, path)?;
     Ok((desc, text))
 }
@@ -312,13 +329,59 @@ pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneFileError> {
     build_scene(desc, path, &text)
 }
 
-/// Validates and builds a description read from `path` (relative files are
-/// resolved against its folder) whose text was `text` (for the line and
-/// column of errors).
+/// A material of a [`CheckedScene`].
+#[derive(Debug, Clone)]
+pub enum CheckedBrdf {
+    /// An analytic or built-in BRDF, already built.
+    Built(Arc<dyn Brdf>),
+    /// A MERL file (resolved against the scene file's folder), not read yet.
+    Merl(PathBuf),
+}
+
+/// A mesh of a [`CheckedScene`]: its resolved file (not read yet), its
+/// material and its validated transform.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedMesh {
+    /// The mesh file, resolved against the scene file's folder.
+    pub file: PathBuf,
+    /// Byte span of its `file` field in the scene text.
+    pub file_span: std::ops::Range<usize>,
+    /// Index into [`CheckedScene::materials`].
+    pub material: usize,
+    /// Uniform scale (finite, > 0).
+    pub scale: f64,
+    /// `R = R_z·R_y·R_x`.
+    pub rotation: DMat3,
+    /// Translation (finite).
+    pub translate: DVec3,
+}
+
+/// Everything of a scene description that can be validated without the
+/// file system ([`check_scene_desc`]): what remains for [`build_scene`] is
+/// reading the mesh and MERL files and building the scene from them.
+#[derive(Debug, Clone)]
+pub struct CheckedScene {
+    /// The camera.
+    pub camera: Camera,
+    /// The materials, in the description's (name) order.
+    pub materials: Vec<(String, CheckedBrdf)>,
+    /// The meshes, in order (at least one).
+    pub meshes: Vec<CheckedMesh>,
+    /// The lights, in order (at least one).
+    pub lights: Vec<PolygonLight>,
+}
+
+/// Validates a description read from `path` (whose text was `text`, for
+/// the line and column of errors) **without touching the file system**:
+/// the camera, every material's parameters (MERL files are only resolved),
+/// every mesh's material name and transform, every light, and that there
+/// is at least one mesh and one light. [`build_scene`] calls it first, so
+/// a scene file's cheap mistakes are reported before any mesh is read;
+/// the `scene` fuzz target (docs/fuzzing.md) runs it on every input.
 ///
 /// # Errors
-/// Any [`SceneFileError`].
-pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedScene, SceneFileError> {
+/// [`SceneFileError::At`].
+pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<CheckedScene, SceneFileError> {
     let ctx = Ctx { path, text };
 
     let c = desc.camera.get_ref();
@@ -331,36 +394,31 @@ pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedSce
     let camera = c.camera().map_err(|e| ctx.at(cspan, format!("camera: {e}")))?;
 
     let mut materials = Vec::new();
-    let mut notes = Vec::new();
     let mut index = BTreeMap::new();
     for (name, m) in &desc.materials {
-        let brdf = build_brdf(m.get_ref(), name, &|p| ctx.resolve(p))
-            .map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?;
-        notes.push(material_note(name, m.get_ref(), brdf.as_ref()));
+        let brdf = match m.get_ref() {
+            MaterialDesc::Merl { file } => CheckedBrdf::Merl(ctx.resolve(file)),
+            other => CheckedBrdf::Built(
+                analytic_brdf(other)
+                    .map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?
+                    .expect("only MERL materials read files"),
+            ),
+        };
         index.insert(name.clone(), materials.len());
-        materials.push(Material { name: name.clone(), brdf });
+        materials.push((name.clone(), brdf));
     }
 
     let mut meshes = Vec::new();
     for (k, m) in desc.meshes.iter().enumerate() {
         let md = m.get_ref();
         let mat_name = md.material.get_ref();
-        let Some(&mi) = index.get(mat_name) else {
+        let Some(&material) = index.get(mat_name) else {
             let known: Vec<&str> = index.keys().map(String::as_str).collect();
             return Err(ctx.at(
                 md.material.span(),
                 format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1),
             ));
         };
-        let file = ctx.resolve(md.file.get_ref());
-        let fspan = md.file.span();
-        if !file.exists() {
-            return Err(ctx.at(fspan, format!("mesh {}: file {} does not exist", k + 1, file.display())));
-        }
-        let mesh = read_mesh(&file).map_err(|source| {
-            let (line, col) = line_col(text, fspan.start);
-            SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
-        })?;
         let scale = match &md.scale {
             None => 1.0,
             Some(s) => {
@@ -393,7 +451,8 @@ pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedSce
                 v
             }
         };
-        meshes.push((mesh.transformed(scale, rotation, translate), mi));
+        let file = ctx.resolve(md.file.get_ref());
+        meshes.push(CheckedMesh { file, file_span: md.file.span(), material, scale, rotation, translate });
     }
     if meshes.is_empty() {
         return Err(ctx.at(0..0, "the scene needs at least one [[meshes]] entry"));
@@ -416,8 +475,47 @@ pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedSce
     if lights.is_empty() {
         return Err(ctx.at(0..0, "the scene needs at least one [[lights]] entry"));
     }
+    Ok(CheckedScene { camera, materials, meshes, lights })
+}
 
-    let scene = Scene::new(camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
+/// Validates and builds a description read from `path` (relative files are
+/// resolved against its folder) whose text was `text` (for the line and
+/// column of errors): [`check_scene_desc`], then the MERL and mesh files
+/// are read and the scene is built.
+///
+/// # Errors
+/// Any [`SceneFileError`].
+pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedScene, SceneFileError> {
+    let checked = check_scene_desc(&desc, path, text)?;
+    let ctx = Ctx { path, text };
+
+    let mut materials = Vec::new();
+    let mut notes = Vec::new();
+    for ((name, brdf), m) in checked.materials.into_iter().zip(desc.materials.values()) {
+        let brdf = match brdf {
+            CheckedBrdf::Built(b) => b,
+            CheckedBrdf::Merl(file) => {
+                read_merl_brdf(&file).map_err(|msg| ctx.at(m.span(), format!("material `{name}`: {msg}")))?
+            }
+        };
+        notes.push(material_note(&name, m.get_ref(), brdf.as_ref()));
+        materials.push(Material { name, brdf });
+    }
+
+    let mut meshes = Vec::new();
+    for (k, m) in checked.meshes.into_iter().enumerate() {
+        if !m.file.exists() {
+            return Err(ctx.at(m.file_span, format!("mesh {}: file {} does not exist", k + 1, m.file.display())));
+        }
+        let mesh = read_mesh(&m.file).map_err(|source| {
+            let (line, col) = line_col(text, m.file_span.start);
+            SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
+        })?;
+        meshes.push((mesh.transformed(m.scale, m.rotation, m.translate), m.material));
+    }
+
+    let scene =
+        Scene::new(checked.camera, materials, meshes, checked.lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
     Ok(LoadedScene { scene, desc, material_notes: notes })
 }
 
@@ -456,29 +554,43 @@ pub fn build_brdf(
     resolve: &dyn Fn(&Path) -> PathBuf,
 ) -> Result<Arc<dyn Brdf>, String> {
     let _ = name;
-    let unit = |v: &[f64; 3]| v.iter().all(|a| a.is_finite() && (0.0..=1.0).contains(a));
     match desc {
+        MaterialDesc::Merl { file } => read_merl_brdf(&resolve(file)),
+        other => Ok(analytic_brdf(other)?.expect("only MERL materials read files")),
+    }
+}
+
+/// The BRDF of a MERL file, with the whole chain of causes in the message.
+fn read_merl_brdf(p: &Path) -> Result<Arc<dyn Brdf>, String> {
+    if !p.exists() {
+        return Err(format!("MERL file {} does not exist", p.display()));
+    }
+    let table = read_merl(p, MerlLookup::Nearest).map_err(|e| {
+        let mut msg = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(c) = src {
+            msg.push_str(&format!(": {c}"));
+            src = c.source();
+        }
+        msg
+    })?;
+    Ok(Arc::new(table))
+}
+
+/// The BRDF of a material that needs no file: `None` for MERL materials
+/// (never touches the file system).
+///
+/// # Errors
+/// A message (the caller adds the location) for invalid parameters.
+pub fn analytic_brdf(desc: &MaterialDesc) -> Result<Option<Arc<dyn Brdf>>, String> {
+    let unit = |v: &[f64; 3]| v.iter().all(|a| a.is_finite() && (0.0..=1.0).contains(a));
+    let brdf: Arc<dyn Brdf> = match desc {
+        MaterialDesc::Merl { .. } => return Ok(None),
         MaterialDesc::Lambert { albedo } => {
             if !unit(albedo) {
                 return Err(format!("albedo must be in [0, 1] per channel, got {albedo:?}"));
             }
-            Ok(Arc::new(Lambert { albedo: *albedo }))
-        }
-        MaterialDesc::Merl { file } => {
-            let p = resolve(file);
-            if !p.exists() {
-                return Err(format!("MERL file {} does not exist", p.display()));
-            }
-            let table = read_merl(&p, MerlLookup::Nearest).map_err(|e| {
-                let mut msg = e.to_string();
-                let mut src = std::error::Error::source(&e);
-                while let Some(c) = src {
-                    msg.push_str(&format!(": {c}"));
-                    src = c.source();
-                }
-                msg
-            })?;
-            Ok(Arc::new(table))
+            Arc::new(Lambert { albedo: *albedo })
         }
         MaterialDesc::Ggx { roughness, specular, eta, k } => {
             if !(roughness.is_finite() && *roughness > 0.0 && *roughness <= 1.0) {
@@ -501,15 +613,16 @@ pub fn build_brdf(
                     return Err("give either `specular` (Schlick F0) or both `eta` and `k` (conductor)".into());
                 }
             };
-            Ok(Arc::new(Ggx { alpha: *roughness, fresnel }))
+            Arc::new(Ggx { alpha: *roughness, fresnel })
         }
-        MaterialDesc::Fruitwood {} => Ok(Arc::new(NganFit::fruitwood_241())),
+        MaterialDesc::Fruitwood {} => Arc::new(NganFit::fruitwood_241()),
         MaterialDesc::Ngan { fit } => {
             NganFit::published(fit).map(|f| Arc::new(f.in_merl_units()) as Arc<dyn Brdf>).ok_or_else(|| {
                 format!("no built-in Ngan et al. fit of `{fit}` (known: {})", NganFit::published_names().join(", "))
-            })
+            })?
         }
-    }
+    };
+    Ok(Some(brdf))
 }
 
 #[cfg(test)]
