@@ -12,10 +12,16 @@
 //! [`protocol`] is the wire format and its validation (the scene file's
 //! rules for lights and cameras); [`Viewer`] the server. The crate never
 //! prints: the CLI reports [`ViewerHandle::status`].
+//!
+//! Feature `server` (default) builds the server; without it only the pure
+//! modules remain (`protocol`, `cubemap`), for the fuzz targets.
 
 pub mod cubemap;
 pub mod protocol;
+#[cfg(feature = "server")]
 mod reference;
+#[cfg(feature = "server")]
 mod server;
 
+#[cfg(feature = "server")]
 pub use server::{LoadStatus, PROGRESS_INTERVAL, ViewError, Viewer, ViewerConfig, ViewerHandle};

@@ -448,7 +448,7 @@ pub fn encode_mesh(positions: &[DVec3], normals: &[DVec3], triangles: &[[u32; 3]
 
 /// A frame message: a 16-byte header (`PLVF`, frame number, vertex count,
 /// format = [`FRAME_FORMAT_F32_RGB`]), then linear RGB radiance per vertex
-/// (`3n` f32 little-endian), exactly [`polylight_engine::Renderer::radiance`].
+/// (`3n` f32 little-endian), exactly `polylight_engine::Renderer::radiance`.
 #[must_use]
 pub fn encode_frame(frame: u32, radiance: &[[f32; 3]]) -> Vec<u8> {
     let mut out = header(FRAME_MAGIC, frame, radiance.len() as u32, FRAME_FORMAT_F32_RGB);
