@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # Fuzz every file reader for a fixed budget each (docs/fuzzing.md).
 #
-#   scripts/fuzz.sh [SECONDS] [TARGET...]     # default: 30 s for each of ply obj merl exr
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     # default: 30 s for each target
+#
+# Targets: the file readers ply obj merl exr; the scene TOML (scene); the
+# cache container and payloads (cache, bspvt, brdfsh); spherical polygons
+# (polygon), lights (light) and the viewer's client messages (view).
 #
 # Builds the cargo-fuzz targets in fuzz/ (nightly, libFuzzer + AddressSanitizer)
 # and runs them one at a time, each as one libFuzzer process (one job, one
@@ -19,7 +23,7 @@ set -euo pipefail
 secs=${1:-30}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(ply obj merl exr)
+[ ${#targets[@]} -gt 0 ] || targets=(ply obj merl exr scene cache bspvt brdfsh polygon light view)
 root=$(cd "$(dirname "$0")/.." && pwd)
 export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1}
 
@@ -42,13 +46,21 @@ tdir=()
 cargo +nightly fuzz build "${tdir[@]}"
 
 # Per-target options: a dictionary where one helps, and a maximum input
-# length that fits the seeds (the MERL seed is a 51 KB gzip).
+# length that fits the seeds (the MERL seed is a 51 KB gzip; the cache and
+# BSPVT seeds are a few KB; polygon/light inputs are 24 bytes a vertex).
 opts_for() {
   case "$1" in
     ply) echo "-dict=fuzz/dict/ply.dict -max_len=16384" ;;
     obj) echo "-dict=fuzz/dict/obj.dict -max_len=16384" ;;
     merl) echo "-max_len=65536" ;;
     exr) echo "-dict=fuzz/dict/exr.dict -max_len=65536" ;;
+    scene) echo "-dict=fuzz/dict/scene.dict -max_len=16384" ;;
+    cache) echo "-dict=fuzz/dict/cache.dict -max_len=32768" ;;
+    bspvt) echo "-dict=fuzz/dict/bspvt.dict -max_len=32768" ;;
+    brdfsh) echo "-max_len=8192" ;;
+    polygon) echo "-max_len=4096" ;;
+    light) echo "-max_len=8192" ;;
+    view) echo "-dict=fuzz/dict/view.dict -max_len=8192" ;;
     *) echo "unknown fuzz target $1" >&2; exit 2 ;;
   esac
 }

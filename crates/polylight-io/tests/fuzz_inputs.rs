@@ -11,8 +11,18 @@
 //!   <target>/`, and `fuzz_regressions_are_rejected_cleanly` runs each
 //!   through the entry point of its target: it must return an error (they
 //!   are all invalid files), not panic, and finish quickly.
+//!
+//! The phase-2 targets (scene, caches, polygons, lights, viewer messages)
+//! have their entry points in `fuzz/fuzz_targets/harness.rs`, included
+//! here, so the seeds and regressions run through exactly the code (and the
+//! checks on success) the fuzzers run.
 
-use polylight_core::brdf::{MERL_SAMPLES, MerlLookup, MerlTable};
+#[path = "../../../fuzz/fuzz_targets/harness.rs"]
+mod harness;
+
+use glam::DVec3;
+use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
+use polylight_core::brdf::{Lambert, MERL_SAMPLES, MerlLookup, MerlTable};
 use polylight_core::film::Image;
 use polylight_io::image::{decode_exr, write_exr};
 use polylight_io::merl::{merl_bytes, parse_merl_bytes};
@@ -21,7 +31,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The fuzz targets, each named as its directory under `fuzz/corpus/`.
-const TARGETS: [&str; 4] = ["ply", "obj", "merl", "exr"];
+const TARGETS: [&str; 11] =
+    ["ply", "obj", "merl", "exr", "scene", "cache", "bspvt", "brdfsh", "polygon", "light", "view"];
 
 /// Time one regression input may take in the (optimised) test build: the
 /// fuzzers flag an input as a hang at 10 s; every fixed one runs in
@@ -40,6 +51,13 @@ fn run_target(target: &str, data: &[u8]) -> Result<(), String> {
         "obj" => parse_mesh_bytes(data, Path::new("fuzz.obj")).map(drop).map_err(|x| e(&x)),
         "merl" => parse_merl_bytes(Path::new("fuzz.binary"), data, MerlLookup::Trilinear).map(drop).map_err(|x| e(&x)),
         "exr" => decode_exr(data, Path::new("fuzz.exr")).map(drop).map_err(|x| e(&x)),
+        "scene" => harness::scene(data),
+        "cache" => harness::cache(data),
+        "bspvt" => harness::bspvt(data),
+        "brdfsh" => harness::brdfsh(data),
+        "polygon" => harness::polygon(data),
+        "light" => harness::light(data),
+        "view" => harness::view(data),
         _ => panic!("unknown target {target}"),
     }
 }
@@ -178,13 +196,201 @@ fn exr_with(encoding: exr::prelude::Encoding, alpha: bool, f16: bool) -> Vec<u8>
     buf.into_inner()
 }
 
+/// A scene with one Lambertian material, one mesh and one quad light.
+const SCENE_SMALL: &str = r#"[camera]
+eye = [0.0, 3.0, 0.5]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 45.0
+width = 8
+height = 6
+
+[materials.white]
+type = "lambert"
+albedo = [0.8, 0.8, 0.8]
+
+[[meshes]]
+file = "floor.ply"
+material = "white"
+
+[[lights]]
+vertices = [[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]
+radiance = [5.0, 5.0, 5.0]
+"#;
+
+/// Every material type (the MERL file does not exist: the scene target
+/// reads no file), every mesh transform, a two-sided pentagon.
+const SCENE_ALL: &str = r#"# polylight fuzz seed: every field
+[camera]
+eye = [0.6, 1.6, 1.6]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 30.0
+width = 16
+height = 9
+
+[materials.a]
+type = "merl"
+file = "brdfs/fruitwood-241.binary"
+[materials.b]
+type = "ggx"
+roughness = 0.3
+specular = [0.04, 0.04, 0.04]
+[materials.c]
+type = "ggx"
+roughness = 0.2
+eta = [0.2, 0.9, 1.1]
+k = [3.9, 2.4, 2.2]
+[materials.d]
+type = "fruitwood"
+[materials.e]
+type = "ngan"
+fit = "gold-metallic-paint"
+[materials."with space"]
+type = "lambert"
+albedo = [0.0, 0.5, 1.0]
+
+[[meshes]]
+file = "dragon.ply.gz"
+material = "a"
+scale = 2.0
+rotate_deg = [0.0, 90.0, -15.0]
+translate = [0.0, -1.0, 0.25]
+
+[[meshes]]
+file = "/abs/floor.obj"
+material = "with space"
+
+[[lights]]
+vertices = [[-1.0, 1.0, -1.0], [-1.0, 1.0, 0.0], [-1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, -1.0]]
+radiance = [1.0, 2.0, 3.0]
+two_sided = true
+
+[[lights]]
+vertices = [[0.0, 2.0, 0.0], [0.5, 2.5, 0.0], [0.0, 2.5, 0.5]]
+radiance = [0.0, 0.0, 10.0]
+"#;
+
+/// `SCENE_ALL` as our writer (`SceneDesc::to_toml`) puts it.
+fn scene_written() -> Vec<u8> {
+    polylight_io::scene_desc::parse_scene_desc(SCENE_ALL, Path::new("s.toml")).unwrap().to_toml().unwrap().into_bytes()
+}
+
+/// Blocks a cone around +z+x (the trees get some structure).
+struct Cone;
+impl polylight_core::visibility::Occluder for Cone {
+    fn occluded(&self, _o: DVec3, d: DVec3) -> bool {
+        d.normalize().dot(DVec3::new(0.6, 0.0, 0.8)) > 0.9
+    }
+}
+
+/// A small precomputation (3 points, or 4 with one refined point) with SH
+/// visibility of `sh_order`, its key and, refined, its shading parts.
+fn bspvt_sample(
+    sh_order: usize,
+    refined: bool,
+) -> (
+    polylight_core::visibility::Precomputed,
+    polylight_io::bspvt_cache::VisibilityKey,
+    Option<polylight_core::shading::ShadingParts>,
+) {
+    use polylight_core::progress::NoProgress;
+    use polylight_core::visibility::{PrecomputeSettings, VertexInput, precompute};
+    let origins = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.3, 0.3, 0.0)];
+    let normals = [DVec3::Z, DVec3::new(0.0, 0.6, 0.8), DVec3::Z, DVec3::Z];
+    let n = if refined { 4 } else { 3 };
+    let settings = PrecomputeSettings { resolution: 4, sh_order, ..Default::default() };
+    let input = VertexInput { origins: &origins[..n], normals: &normals[..n] };
+    let pre = precompute(&Cone, input, &settings, &NoProgress).unwrap();
+    let mut key = polylight_io::bspvt_cache::VisibilityKey::new(settings, [7; 32], &origins[..3], &normals[..3], 0..3);
+    let parts = refined.then(|| {
+        key.refine = Some(polylight_core::refine::RefineSettings::with_budget(1));
+        key.versions[1] = polylight_core::refine::REFINE_VERSION;
+        polylight_core::shading::ShadingParts {
+            positions: vec![origins[3]],
+            normals: vec![normals[3]],
+            materials: vec![0],
+            extents: vec![0.1],
+            refined: vec![polylight_core::shading::RefinedPoint { triangle: 0, barycentric: [0.3, 0.3] }],
+            triangles: vec![[0, 1, 3], [0, 3, 2], [3, 1, 2]],
+            parents: vec![0, 0, 0],
+            corners: vec![[[0.0, 0.0], [1.0, 0.0], [0.3, 0.3]]; 3],
+        }
+    });
+    (pre, key, parts)
+}
+
+fn bspvt_payload(sh_order: usize, refined: bool) -> Vec<u8> {
+    let (pre, key, parts) = bspvt_sample(sh_order, refined);
+    polylight_io::bspvt_cache::encode(&pre, &key, parts.as_ref())
+}
+
+fn bspvt_file(sh_order: usize, refined: bool) -> Vec<u8> {
+    let (pre, key, parts) = bspvt_sample(sh_order, refined);
+    polylight_io::bspvt_cache::bspvt_cache_bytes(&pre, &key, parts.as_ref())
+}
+
+fn brdf_table(order: usize, bins: usize) -> BrdfShTable {
+    let settings = ProjectionSettings { order, bins, n_theta: 4, n_phi: 4 };
+    BrdfShTable::project(&Lambert { albedo: [0.2, 0.5, 0.8] }, settings, &polylight_core::progress::NoProgress).unwrap()
+}
+
+fn brdf_file(order: usize, bins: usize) -> Vec<u8> {
+    use polylight_io::brdf_cache::{FORMAT_VERSION, KIND, encode};
+    let hash = polylight_io::cache::InputHasher::new().bytes("seed", b"lambert").finish();
+    polylight_io::cache::cache_bytes(KIND, FORMAT_VERSION, &hash, &encode(&brdf_table(order, bins)))
+}
+
+/// A regular `m`-gon of directions around `axis` at angle `radius` from it.
+fn cap(axis: DVec3, radius: f64, m: usize) -> Vec<DVec3> {
+    let (u, v) = axis.any_orthonormal_pair();
+    (0..m)
+        .map(|k| {
+            let a = k as f64 / m as f64 * std::f64::consts::TAU;
+            axis * radius.cos() + (u * a.cos() + v * a.sin()) * radius.sin()
+        })
+        .collect()
+}
+
+fn quad_light() -> Vec<DVec3> {
+    vec![DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, 1.0, 1.0), DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, 1.0, -1.0)]
+}
+
+const VIEW_QUAD: &str =
+    r#"{"vertices":[[-0.5,1.5,-0.5],[0.5,1.5,-0.5],[0.5,1.5,0.5],[-0.5,1.5,0.5]],"radiance":[4,4,4]}"#;
+
+const VIEW_CAMERA: &str = r#"{"eye":[0.6,1.6,1.6],"target":[0,0,0],"up":[0,1,0],"fov_y":45,"width":64,"height":48}"#;
+
+fn view_seeds() -> Vec<(&'static str, Vec<u8>)> {
+    let s = |t: String| t.into_bytes();
+    vec![
+        ("update-lights.json", s(format!(r#"{{"type":"update","lights":[{VIEW_QUAD}],"method":"wang","order":8}}"#))),
+        ("update-camera.json", s(format!(r#"{{"type":"update","camera":{VIEW_CAMERA}}}"#))),
+        (
+            "update-materials.json",
+            s(r#"{"type":"update","materials":{"white":"merl:a.binary","wood":"scene:white"},"method":"bspvt"}"#
+                .into()),
+        ),
+        ("reference.json", s(r#"{"type":"reference","spp":16,"exposure":-1.5}"#.into())),
+        ("cancel.json", s(r#"{"type":"cancel_reference"}"#.into())),
+        ("vertex.json", s(r#"{"type":"vertex","index":42}"#.into())),
+        (
+            "lights.json",
+            s(format!(
+                r#"[{VIEW_QUAD},{{"vertices":[[0,2,0],[0.5,2.5,0],[0,2.5,0.5]],"radiance":[0,0,1],"two_sided":true}}]"#
+            )),
+        ),
+        ("camera.json", s(VIEW_CAMERA.into())),
+    ]
+}
+
 /// Every seed: (target, file name, bytes). All are valid inputs.
 fn seeds() -> Vec<(&'static str, &'static str, Vec<u8>)> {
     use exr::prelude::{Blocks, Compression, Encoding, LineOrder, Vec2};
     let tiled =
         |compression| Encoding { compression, blocks: Blocks::Tiles(Vec2(4, 4)), line_order: LineOrder::Increasing };
     let lines = |compression| Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    vec![
+    let mut seeds = vec![
         ("ply", "cube-ascii.ply", ply_ascii()),
         ("ply", "cube-binary-le.ply", ply_binary(false)),
         ("ply", "cube-binary-be.ply", ply_binary(true)),
@@ -202,7 +408,41 @@ fn seeds() -> Vec<(&'static str, &'static str, Vec<u8>)> {
         ("exr", "rgb-f16-b44.exr", exr_with(lines(Compression::B44), false, true)),
         ("exr", "rgba-pxr24.exr", exr_with(lines(Compression::PXR24), true, false)),
         ("exr", "rgba-tiled-zip.exr", exr_with(tiled(Compression::ZIP16), true, false)),
-    ]
+    ];
+    let mut more: Vec<(&'static str, &'static str, Vec<u8>)> = vec![
+        ("scene", "small.toml", SCENE_SMALL.as_bytes().to_vec()),
+        ("scene", "all-fields.toml", SCENE_ALL.as_bytes().to_vec()),
+        ("scene", "all-fields-written.toml", scene_written()),
+        ("cache", "bspvt-sh2.cache", bspvt_file(2, false)),
+        ("cache", "bspvt-refined.cache", bspvt_file(0, true)),
+        ("cache", "brdfsh-lambert-order3.cache", brdf_file(3, 2)),
+        ("bspvt", "trees.bin", bspvt_payload(0, false)),
+        ("bspvt", "trees-sh2.bin", bspvt_payload(2, false)),
+        ("bspvt", "trees-refined-sh1.bin", bspvt_payload(1, true)),
+        ("brdfsh", "lambert-order1.bin", polylight_io::brdf_cache::encode(&brdf_table(1, 1))),
+        ("brdfsh", "lambert-order4.bin", polylight_io::brdf_cache::encode(&brdf_table(4, 3))),
+        ("polygon", "octant-order4.bin", harness::encode_polygon(4, &[DVec3::X, DVec3::Y, DVec3::Z])),
+        ("polygon", "cap-pentagon-order8.bin", harness::encode_polygon(8, &cap(DVec3::new(0.0, 0.6, 0.8), 0.4, 5))),
+        (
+            "polygon",
+            "tiny-triangle-order3.bin",
+            harness::encode_polygon(3, &cap(DVec3::new(1.0, -2.0, 0.5).normalize(), 1e-4, 3)),
+        ),
+        ("polygon", "wide-hexagon-order24.bin", harness::encode_polygon(24, &cap(-DVec3::Z, 1.4, 6))),
+        ("light", "quad.bin", harness::encode_light(false, [5.0; 3], &quad_light())),
+        ("light", "pentagon-two-sided.bin", {
+            let mut p = quad_light();
+            p.insert(1, DVec3::new(-1.0, 1.0, 0.0));
+            harness::encode_light(true, [1.0, 2.0, 0.0], &p)
+        }),
+        ("light", "far-tilted-triangle.bin", {
+            let t = [DVec3::new(1e3, 2e3, 0.0), DVec3::new(1e3 + 0.5, 2e3, 0.1), DVec3::new(1e3, 2e3 + 0.5, 0.3)];
+            harness::encode_light(false, [0.5; 3], &t)
+        }),
+    ];
+    more.extend(view_seeds().into_iter().map(|(n, b)| ("view", n, b)));
+    seeds.extend(more);
+    seeds
 }
 
 #[test]

@@ -1,0 +1,11 @@
+//! `bspvt_cache::decode`: the visibility cache payload alone (past the container's checksum).
+//! The checks on success are in `harness.rs`.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+mod harness;
+
+fuzz_target!(|data: &[u8]| {
+    let _ = harness::bspvt(data);
+});
