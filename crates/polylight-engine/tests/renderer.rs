@@ -260,3 +260,65 @@ fn pixel_shading_is_a_view_step_and_deterministic() {
     });
     assert_eq!(single, bits(&r));
 }
+
+/// A damaged cache — truncated, one bit flipped, or of another format
+/// version — is refused with a reason naming the damage and recomputed, for
+/// the visibility (`ensure_visibility`, as `paper` and `view` load it) and
+/// for the BRDF tables (`ensure_brdf_tables`); the rewritten file is the
+/// original byte for byte and loads again.
+#[test]
+fn damaged_caches_are_refused_and_recomputed() {
+    use polylight_io::brdf_cache::CacheOutcome;
+    use polylight_io::cache::HEADER_LEN;
+    type Damage = fn(&mut Vec<u8>);
+    let damages: [(&str, Damage, &str); 3] = [
+        ("truncated", |b| b.truncate(b.len() - 100), "truncated"),
+        ("bit-flipped", |b| b[HEADER_LEN + 200] ^= 0x10, "checksum"),
+        ("version-bumped", |b| b[16] = b[16].wrapping_add(1), "format version"),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = renderer(dir.path());
+    let path = dir.path().join("b.bspvt");
+    let good = std::fs::read(&path).unwrap();
+    for (what, damage, needle) in damages {
+        let mut bad = good.clone();
+        damage(&mut bad);
+        std::fs::write(&path, &bad).unwrap();
+        match r.ensure_visibility(&path, &settings(), None, &NoProgress).unwrap() {
+            VisibilityOutcome::Computed { replaced: Some(why), .. } => {
+                assert!(why.contains(needle) && why.contains("b.bspvt"), "{what}: {why}");
+            }
+            other => panic!("{what}: {other:?}"),
+        }
+        assert!(std::fs::read(&path).unwrap() == good, "{what}: the recomputed cache differs");
+        assert_eq!(r.ensure_visibility(&path, &settings(), None, &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    }
+
+    r.ensure_brdf_tables(4, &NoProgress).unwrap();
+    let notes = r.take_table_notes();
+    assert!(!notes.is_empty() && notes.iter().all(|n| n.outcome == CacheOutcome::Created), "{notes:?}");
+    let files: Vec<(PathBuf, Vec<u8>)> =
+        notes.iter().map(|n| (n.cache.clone(), std::fs::read(&n.cache).unwrap())).collect();
+    for (what, damage, needle) in damages {
+        for (f, bytes) in &files {
+            let mut bad = bytes.clone();
+            damage(&mut bad);
+            std::fs::write(f, &bad).unwrap();
+        }
+        // A fresh renderer has no table loaded, so it reads the caches.
+        let mut fresh = Renderer::open(&scene(), options(dir.path())).unwrap();
+        fresh.ensure_brdf_tables(4, &NoProgress).unwrap();
+        for n in fresh.take_table_notes() {
+            match &n.outcome {
+                CacheOutcome::Replaced(why) => assert!(why.contains(needle), "{what} {}: {why}", n.material),
+                other => panic!("{what} {}: {other:?}", n.material),
+            }
+        }
+        for (f, bytes) in &files {
+            assert!(std::fs::read(f).unwrap() == *bytes, "{what}: {} differs after recomputing", f.display());
+        }
+        let mut again = Renderer::open(&scene(), options(dir.path())).unwrap();
+        again.ensure_brdf_tables(4, &NoProgress).unwrap();
+        assert!(again.take_table_notes().iter().all(|n| n.outcome == CacheOutcome::Hit));
+    }
+}
