@@ -241,6 +241,10 @@ pub fn parse_cache_any_inputs(
     if found_version != version {
         return Err(CacheError::Version { path: path.to_path_buf(), expected: version, found: found_version });
     }
+    let reserved = u32::from_le_bytes(data[20..24].try_into().expect("4 bytes"));
+    if reserved != 0 {
+        return Err(corrupt(&format!("reserved header field is {reserved:#x}, not 0")));
+    }
     let hash: [u8; 32] = data[24..56].try_into().expect("32 bytes");
     let len = u64::from_le_bytes(data[56..64].try_into().expect("8 bytes"));
     let expected_total = (HEADER_LEN as u64).checked_add(len).and_then(|x| x.checked_add(32));
@@ -298,6 +302,13 @@ mod tests {
         std::fs::write(&p, &flipped).unwrap();
         let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
         assert!(e.to_string().contains("checksum"), "{e}");
+        // Fuzz finding (`cache` target): the reserved field was not checked,
+        // so files differing there read as the same cache.
+        let mut reserved = bytes.clone();
+        reserved[23] = 0x20;
+        std::fs::write(&p, &reserved).unwrap();
+        let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
+        assert!(e.to_string().contains("reserved header field is 0x20000000"), "{e}");
         std::fs::write(&p, b"nonsense").unwrap();
         assert!(matches!(read_cache(&p, KIND, 3, &hash("a")), Err(CacheError::Corrupt { .. })));
         assert!(matches!(read_cache(&dir.path().join("missing"), KIND, 3, &hash("a")), Err(CacheError::Io { .. })));
