@@ -23,6 +23,7 @@ pub use plane_tree::{
 };
 
 pub use polygon::{
-    CONVEXITY_TOLERANCE, Labels, MAX_POLYGON_VERTICES, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_SOLID_ANGLE, PolygonError,
-    SphericalPolygon, Verts, clean_clipped, clip_by_plane, signed_solid_angle, split_by_plane,
+    CONVEXITY_TOLERANCE, Labels, MAX_POLYGON_VERTICES, MERGE_ANGLE, MIN_EDGE_ANGLE, MIN_INTERIOR_MARGIN,
+    MIN_SOLID_ANGLE, PolygonError, SphericalPolygon, Verts, WINDING_TOLERANCE, clean_clipped, clip_by_plane,
+    signed_solid_angle, split_by_plane,
 };

@@ -32,6 +32,19 @@ pub const CONVEXITY_TOLERANCE: f64 = 1e-10;
 /// made by clipping ([`SphericalPolygon::from_clipped`]) are not limited.
 pub const MAX_POLYGON_VERTICES: usize = 1024;
 
+/// The mean direction of a polygon's vertices must lie at least this far
+/// (as the sine of an angle) inside every edge's great circle
+/// ([`SphericalPolygon::new`]): a convex polygon's vertex mean is strictly
+/// inside it, while vertices on one great circle (the boundary of a
+/// hemisphere, whose "solid angle" is ±2π or 0 depending on rounding) have
+/// it on the circle. Rounding puts it at ~1e-16 there; the smallest valid
+/// polygon ([`MIN_SOLID_ANGLE`]) still has it ~1e-7 inside.
+pub const MIN_INTERIOR_MARGIN: f64 = 1e-12;
+
+/// The vertices of a valid polygon go once around its vertex mean: the
+/// winding number must be within this of 1.
+pub const WINDING_TOLERANCE: f64 = 1e-6;
+
 /// Why a list of directions is not a valid convex spherical polygon.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolygonError {
@@ -53,6 +66,17 @@ pub enum PolygonError {
     /// Zero area.
     #[error("the polygon is degenerate (solid angle {0:e} sr)")]
     Degenerate(f64),
+    /// The vertices do not enclose a region inside an open hemisphere (e.g.
+    /// they lie on one great circle): their mean direction is not strictly
+    /// inside edge `0`.
+    #[error(
+        "the polygon does not enclose a convex region inside an open hemisphere: the mean of its vertices is not inside edge {0}"
+    )]
+    NotInHemisphere(usize),
+    /// The vertices go around the polygon more (or less) than once, e.g.
+    /// a convex polygon listed twice.
+    #[error("the vertices wind {0:.3} times around the polygon; list each vertex of a convex polygon once, in order")]
+    Winding(f64),
     /// Valid but clockwise as seen from outside.
     #[error(
         "the vertices run clockwise as seen from outside the sphere (solid angle {0:e}); list them counter-clockwise"
@@ -113,6 +137,27 @@ impl SphericalPolygon {
                     return Err(PolygonError::NotConvex { edge: e, vertex: k });
                 }
             }
+        }
+        // The checks above pass a convex polygon listed twice, and vertices
+        // on one great circle; so: the vertex mean is strictly inside every
+        // edge, and the vertices go around it exactly once.
+        let w = v.iter().copied().sum::<DVec3>().normalize_or_zero();
+        let mut turning = 0.0;
+        for e in 0..m {
+            let (a, b) = (v[e], v[(e + 1) % m]);
+            let u = a.cross(b).normalize_or_zero() * sign;
+            if !(u.dot(w) > MIN_INTERIOR_MARGIN) {
+                return Err(PolygonError::NotInHemisphere(e));
+            }
+            // Signed angle from a to b about w, between their projections on
+            // the plane normal to w (projected explicitly: `a·b − (a·w)(b·w)`
+            // cancels catastrophically for tiny polygons).
+            let (pa, pb) = (a - a.dot(w) * w, b - b.dot(w) * w);
+            turning += pa.cross(pb).dot(w).atan2(pa.dot(pb));
+        }
+        let turns = turning / std::f64::consts::TAU * sign;
+        if (turns - 1.0).abs() > WINDING_TOLERANCE {
+            return Err(PolygonError::Winding(turns));
         }
         if omega < 0.0 {
             return Err(PolygonError::Clockwise(omega));
@@ -388,6 +433,33 @@ mod tests {
     fn clockwise_input_is_rejected_with_a_clear_error() {
         let err = SphericalPolygon::new(&[DVec3::X, DVec3::Z, DVec3::Y]).unwrap_err();
         assert!(matches!(err, PolygonError::Clockwise(_)), "{err}");
+    }
+
+    /// Fuzz findings (`polygon` target, docs/fuzzing.md): a triangle listed
+    /// twice, and four directions on one great circle (a hemisphere's
+    /// boundary, whose fan "solid angle" came out as 2π), passed every check,
+    /// and their SH integrals broke Bessel's inequality. Both are refused now.
+    #[test]
+    fn twice_wound_and_great_circle_polygons_are_rejected() {
+        let tri = [DVec3::X, DVec3::Y, DVec3::Z];
+        assert!(SphericalPolygon::new(&tri).is_ok());
+        let twice = [tri, tri].concat();
+        match SphericalPolygon::new(&twice) {
+            Err(PolygonError::Winding(t)) => assert!((t - 2.0).abs() < 1e-9, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        let a = DVec3::new(0.985, 0.0, -0.17);
+        let circle = [a, DVec3::Z, -DVec3::X, DVec3::Z];
+        assert!(
+            matches!(SphericalPolygon::new(&circle), Err(PolygonError::NotInHemisphere(_))),
+            "{:?}",
+            SphericalPolygon::new(&circle)
+        );
+        // Near-hemisphere polygons and tiny ones stay valid.
+        let big = [DVec3::new(1.0, 0.0, 1e-3), DVec3::new(-0.5, 0.866, 1e-3), DVec3::new(-0.5, -0.866, 1e-3)];
+        assert!(SphericalPolygon::new(&big).is_ok());
+        let tiny = [DVec3::new(1e-6, 0.0, 1.0), DVec3::new(0.0, 1e-6, 1.0), DVec3::new(-1e-6, -1e-6, 1.0)];
+        assert!(SphericalPolygon::new(&tiny).is_ok());
     }
 
     #[test]
