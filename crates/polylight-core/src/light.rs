@@ -61,6 +61,14 @@ pub enum LightError {
         /// Largest vertex distance.
         diameter: f64,
     },
+    /// Too large to represent: the diameter or the area overflows.
+    #[error("the polygon is too large (diameter {diameter:e}, area {area:e}): its size must be a finite f64")]
+    TooLarge {
+        /// Largest vertex distance.
+        diameter: f64,
+        /// Polygon area.
+        area: f64,
+    },
     /// Vertices not in one plane.
     #[error("the polygon is not planar: vertex {index} is {distance:e} from the plane (tolerance {tolerance:e})")]
     NonPlanar {
@@ -113,33 +121,51 @@ impl PolygonLight {
                 diameter = diameter.max(a.distance(*b));
             }
         }
+        if !diameter.is_finite() {
+            return Err(LightError::TooLarge { diameter, area: f64::INFINITY });
+        }
+        if diameter == 0.0 {
+            return Err(LightError::Degenerate { area: 0.0, diameter });
+        }
+        // Everything below works on the shape scaled to diameter 1 and moved
+        // to its first vertex: products of raw coordinates overflow for huge
+        // ones (the Newell vector became infinite and the normal zero) and
+        // cancel for a small light far from the origin.
+        let u: Vec<DVec3> = vertices.iter().map(|v| (*v - vertices[0]) / diameter).collect();
         // Newell's normal: twice the vector area, exact for planar polygons.
         let mut newell = DVec3::ZERO;
         for k in 0..m {
-            newell += vertices[k].cross(vertices[(k + 1) % m]);
+            newell += u[k].cross(u[(k + 1) % m]);
         }
-        let area = 0.5 * newell.length();
-        if area.is_nan() || area <= DEGENERATE_AREA_REL * diameter * diameter {
+        let rel_area = 0.5 * newell.length();
+        let area = rel_area * diameter * diameter;
+        if rel_area.is_nan() || rel_area <= DEGENERATE_AREA_REL {
             return Err(LightError::Degenerate { area, diameter });
         }
+        if !area.is_finite() {
+            return Err(LightError::TooLarge { diameter, area });
+        }
         let normal = newell.normalize();
-        let centroid = vertices.iter().copied().sum::<DVec3>() / m as f64;
-        let tolerance = PLANARITY_TOLERANCE * diameter;
-        for (index, v) in vertices.iter().enumerate() {
-            let distance = (*v - centroid).dot(normal).abs();
-            if distance > tolerance {
-                return Err(LightError::NonPlanar { index, distance, tolerance });
+        let centroid = u.iter().copied().sum::<DVec3>() / m as f64;
+        for (index, p) in u.iter().enumerate() {
+            let distance = (*p - centroid).dot(normal).abs();
+            if distance > PLANARITY_TOLERANCE {
+                return Err(LightError::NonPlanar {
+                    index,
+                    distance: distance * diameter,
+                    tolerance: PLANARITY_TOLERANCE * diameter,
+                });
             }
         }
         // Convex: every corner turns the same way as the normal, and the
         // turning angles sum to 2π (one winding, excludes star polygons).
         let mut turning = 0.0;
         for k in 0..m {
-            let a = vertices[(k + m - 1) % m];
-            let b = vertices[k];
-            let c = vertices[(k + 1) % m];
+            let a = u[(k + m - 1) % m];
+            let b = u[k];
+            let c = u[(k + 1) % m];
             let (e0, e1) = (b - a, c - b);
-            if e0.cross(e1).dot(normal) < -CONVEXITY_TOLERANCE * diameter * diameter {
+            if e0.cross(e1).dot(normal) < -CONVEXITY_TOLERANCE {
                 return Err(LightError::NonConvex(k));
             }
             if e0.length() > 0.0 && e1.length() > 0.0 {
@@ -236,6 +262,27 @@ mod tests {
         let mut penta = quad();
         penta.insert(1, DVec3::new(-1.0, 1.0, 0.0));
         assert!(PolygonLight::new(penta, [1.0; 3], true).is_ok());
+        // Fuzz finding (`light` target, docs/fuzzing.md): vertices at ~7e124
+        // made the Newell vector infinite, the degeneracy test passed and
+        // the normal was zero. The shape is now scaled to diameter 1 first.
+        let huge = vec![
+            DVec3::new(1.842320140909315e-307, 1.27746e-319, -6.835577954873599e124),
+            DVec3::new(-6.835577954925989e124, 2000.0000032462324, -2.311516284800453e-159),
+            DVec3::new(-6.835577954925846e124, -2.3536716598070643e-185, 1984.0622314453124),
+        ];
+        // Scaled, its last two corners are 3e-122 apart: degenerate.
+        assert!(matches!(PolygonLight::new(huge, [0.5; 3], false), Err(LightError::Degenerate { .. })));
+        let far = 1e15;
+        let big = vec![DVec3::new(-far, 0.0, 0.0), DVec3::new(far, 0.0, 0.0), DVec3::new(0.0, 0.0, far)];
+        let l = PolygonLight::new(big, [1.0; 3], false).unwrap();
+        assert!((l.normal() + DVec3::Y).length() < 1e-12 && (l.area() - far * far).abs() < 1e-3 * far * far);
+        let over = vec![DVec3::new(-1e300, 0.0, 0.0), DVec3::new(1e300, 0.0, 0.0), DVec3::new(0.0, 0.0, 1e300)];
+        assert!(matches!(PolygonLight::new(over, [1.0; 3], false), Err(LightError::TooLarge { .. })));
+        // A 1 mm light 1000 km from the origin keeps its exact normal.
+        let off = DVec3::new(1e6, 2e6, -3e6);
+        let mm: Vec<DVec3> = quad().iter().map(|v| off + *v * 5e-4).collect();
+        let l = PolygonLight::new(mm, [1.0; 3], false).unwrap();
+        assert!((l.normal() - DVec3::Y).length() < 1e-6, "{:?}", l.normal());
         // A regular polygon at the vertex limit is fine; one more is refused before any O(m²) work.
         let ngon = |m: usize| -> Vec<DVec3> {
             (0..m)
