@@ -120,7 +120,7 @@ pub fn cache(data: &[u8]) -> Result<(), String> {
     let (kind, version) =
         if is_brdf { (brdf_cache::KIND, brdf_cache::FORMAT_VERSION) } else { (BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION) };
     let (hash, payload) = parse_cache_any_inputs(data.to_vec(), name, kind, version).map_err(|e| e.to_string())?;
-    assert_eq!(cache_bytes(kind, version, &hash, &payload), data, "the container does not round-trip");
+    assert!(cache_bytes(kind, version, &hash, &payload) == data, "the container does not round-trip");
     if is_brdf {
         brdfsh(&payload)
     } else {
@@ -167,14 +167,14 @@ fn bspvt_promises((pre, key, shading): &Decoded) {
     // encoding (the JSON header need not match the input byte for byte).
     let e1 = bspvt_cache::encode(pre, key, shading.as_ref());
     let again = bspvt_cache::decode(&e1).unwrap_or_else(|e| panic!("a re-encoded payload does not decode: {e}"));
-    assert_eq!(bspvt_cache::encode(&again.0, &again.1, again.2.as_ref()), e1, "encoding is not stable");
+    assert!(bspvt_cache::encode(&again.0, &again.1, again.2.as_ref()) == e1, "encoding is not stable");
 }
 
 /// The BRDF SH payload decoder (`brdf_cache::decode`): a table that decodes
 /// encodes back to the same bytes and evaluates.
 pub fn brdfsh(data: &[u8]) -> Result<(), String> {
     let t = brdf_cache::decode(Path::new("fuzz.brdfsh"), data).map_err(|e| e.to_string())?;
-    assert_eq!(brdf_cache::encode(&t), data, "the payload does not round-trip");
+    assert!(brdf_cache::encode(&t) == data, "the payload does not round-trip");
     let _ = t.coeffs_at(0.7);
     let _ = t.bin_coeffs_full(t.bins() - 1);
     let _ = t.reconstruct(0, t.order(), DVec3::new(0.0, 0.6, 0.8));

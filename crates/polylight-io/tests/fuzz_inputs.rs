@@ -534,3 +534,45 @@ fn exr_chunk_larger_than_the_block_limit() {
     let e = regression_error("exr", "oom-chunk-size-wide-piz-block.exr");
     assert!(e.contains("MAX_EXR_BLOCK_BYTES"), "{e}");
 }
+
+/// Fuzz finding (cache, 2,032 bytes: a valid BSPVT cache with one bit set
+/// in the header's reserved field): the container ignored the field, so
+/// files differing there read as the same cache (the `cache` target's
+/// round-trip check). The reader now requires it to be 0.
+#[test]
+fn cache_reserved_field_must_be_zero() {
+    let e = regression_error("cache", "reserved-field-not-zero.cache");
+    assert!(e.contains("fuzz.cache") && e.contains("reserved header field is 0x20000000"), "{e}");
+}
+
+/// Fuzz finding (polygon, 145 bytes): a triangle listed twice (six
+/// vertices) passed `SphericalPolygon::new` — every vertex is inside every
+/// edge — and its SH integral, twice the triangle's, broke Bessel's
+/// inequality `Σ f_k² ≤ Ω`. The winding about the vertex mean must now be 1.
+#[test]
+fn polygon_listed_twice() {
+    let e = regression_error("polygon", "triangle-listed-twice.bin");
+    assert!(e.contains("wind 2.000 times"), "{e}");
+}
+
+/// Fuzz finding (polygon, 97 bytes, minimised): four directions on one
+/// great circle (`a, z, −x, z` after normalising, `z` twice): the fan's
+/// solid angle came out as 2π (the circle bounds a hemisphere) and every
+/// convexity test passed with zero margins. The vertex mean must now be
+/// strictly inside every edge.
+#[test]
+fn polygon_on_a_great_circle() {
+    let e = regression_error("polygon", "great-circle-spike.bin");
+    assert!(e.contains("open hemisphere"), "{e}");
+}
+
+/// Fuzz finding (light, 97 bytes, minimised): a triangle with coordinates
+/// ~7e124 was accepted with a zero normal (the Newell vector overflowed to
+/// infinity, so the degeneracy test `area ≤ ε·d²` passed and the normal was
+/// `v / ∞`). `PolygonLight::new` now works on the shape scaled to diameter
+/// 1, where this one is degenerate (two corners 3e-122 apart).
+#[test]
+fn light_with_huge_coordinates() {
+    let e = regression_error("light", "huge-coordinates-zero-normal.bin");
+    assert!(e.contains("degenerate"), "{e}");
+}
