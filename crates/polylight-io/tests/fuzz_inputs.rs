@@ -9,8 +9,10 @@
 //! * **Regressions.** Every crash, hang or out-of-memory input the fuzzers
 //!   found is kept, minimised, in `crates/polylight-io/fuzz_regressions/
 //!   <target>/`, and `fuzz_regressions_are_rejected_cleanly` runs each
-//!   through the entry point of its target: it must return an error (they
-//!   are all invalid files), not panic, and finish quickly.
+//!   through the entry point of its target: it must return an error (an
+//!   invalid input), or for files named `accepted-…` succeed with the
+//!   target's checks passing (a valid input that was mishandled); never
+//!   panic; and finish quickly.
 //!
 //! The phase-2 targets (scene, caches, polygons, lights, viewer messages)
 //! have their entry points in `fuzz/fuzz_targets/harness.rs`, included
@@ -478,6 +480,11 @@ fn seed_corpus_is_current() {
     }
 }
 
+/// Regression inputs named so are valid, and were mishandled (a broken
+/// check on success): they must be accepted and pass the target's checks.
+/// All others must be rejected.
+const ACCEPTED_PREFIX: &str = "accepted-";
+
 /// Every regression input, as (target, file name, bytes).
 fn regressions() -> Vec<(&'static str, String, Vec<u8>)> {
     let mut out = Vec::new();
@@ -501,7 +508,11 @@ fn fuzz_regressions_are_rejected_cleanly() {
         let r = run_target(target, &bytes);
         let dt = t0.elapsed();
         eprintln!("{target}/{name}: {:?} in {dt:?}", r.as_ref().map_err(|e| e.as_str()));
-        assert!(r.is_err(), "{target}/{name} parsed, but every regression input is invalid");
+        if name.starts_with(ACCEPTED_PREFIX) {
+            assert!(r.is_ok(), "{target}/{name} must be accepted (and pass the target's checks)");
+        } else {
+            assert!(r.is_err(), "{target}/{name} parsed, but it is an invalid input");
+        }
         assert!(dt < REGRESSION_TIME_LIMIT, "{target}/{name} took {dt:?}");
     }
 }
@@ -575,4 +586,17 @@ fn polygon_on_a_great_circle() {
 fn light_with_huge_coordinates() {
     let e = regression_error("light", "huge-coordinates-zero-normal.bin");
     assert!(e.contains("degenerate"), "{e}");
+}
+
+/// Fuzz finding (polygon, 73 bytes): the octant `x, −z, y` given as
+/// directions of lengths 1e74, 3e-162 and 1e74. The second's squared length
+/// is subnormal, so `d / |d|` had length 1.02, and the integral broke
+/// Bessel's inequality. `SphericalPolygon::new` now scales each direction
+/// by its largest component before normalising: the input is accepted and
+/// its integral passes the target's checks (`harness::polygon`).
+#[test]
+fn polygon_with_a_subnormal_length_vertex() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions/polygon/accepted-subnormal-length-vertex.bin");
+    harness::polygon(&std::fs::read(path).unwrap()).unwrap();
 }

@@ -103,11 +103,15 @@ impl SphericalPolygon {
         }
         let mut v = Verts::new();
         for (index, d) in directions.iter().enumerate() {
-            let len = d.length();
-            if !len.is_finite() || len == 0.0 || !d.is_finite() {
+            // Scaled by its largest component first: the squared length of a
+            // tiny direction underflows into subnormals (a vertex of length
+            // 3e-162 normalised to length 1.02), of a huge one overflows.
+            let scale = d.abs().max_element();
+            if !d.is_finite() || scale == 0.0 {
                 return Err(PolygonError::BadVertex { index, vertex: d.to_array() });
             }
-            v.push(*d / len);
+            let d = *d / scale;
+            v.push(d / d.length());
         }
         merge_near_duplicates(&mut v, None);
         if v.len() < 3 {
@@ -455,6 +459,13 @@ mod tests {
             "{:?}",
             SphericalPolygon::new(&circle)
         );
+        // Fuzz finding: directions of length ~1e-162 (their squared length
+        // subnormal) were normalised to length ≠ 1; huge ones were refused.
+        let scaled = [DVec3::X * 1.1e74, DVec3::new(-2.6e-254, 2.9e-319, -3.2e-162), DVec3::new(3e-81, 1.1e74, 2e-136)];
+        let p = SphericalPolygon::new(&scaled).unwrap();
+        assert!(p.vertices().iter().all(|v| (v.length() - 1.0).abs() < 1e-15), "{:?}", p.vertices());
+        assert!((p.solid_angle() - PI / 2.0).abs() < 1e-12, "{}", p.solid_angle());
+        assert!(SphericalPolygon::new(&[DVec3::X * 1e300, DVec3::Y * 1e300, DVec3::Z * 1e300]).is_ok());
         // Near-hemisphere polygons and tiny ones stay valid.
         let big = [DVec3::new(1.0, 0.0, 1e-3), DVec3::new(-0.5, 0.866, 1e-3), DVec3::new(-0.5, -0.866, 1e-3)];
         assert!(SphericalPolygon::new(&big).is_ok());
