@@ -600,3 +600,15 @@ fn polygon_with_a_subnormal_length_vertex() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions/polygon/accepted-subnormal-length-vertex.bin");
     harness::polygon(&std::fs::read(path).unwrap()).unwrap();
 }
+
+/// Fuzz finding (polygon): `x, −z, −x, y` (up to rounding, from directions
+/// of very different lengths): a lune, whose "edge" `x → −z → −x` is half a
+/// great circle. Every earlier check passed (the vertex mean is inside
+/// every edge and the winding is 1), but the fan gave Ω = π/2 instead of π.
+/// The vertices must now be strictly inside the hemisphere of the summed
+/// inward edge normals.
+#[test]
+fn polygon_lune_with_antipodal_corners() {
+    let e = regression_error("polygon", "lune-with-antipodal-corners.bin");
+    assert!(e.contains("open hemisphere"), "{e}");
+}

@@ -66,13 +66,13 @@ pub enum PolygonError {
     /// Zero area.
     #[error("the polygon is degenerate (solid angle {0:e} sr)")]
     Degenerate(f64),
-    /// The vertices do not enclose a region inside an open hemisphere (e.g.
-    /// they lie on one great circle): their mean direction is not strictly
-    /// inside edge `0`.
+    /// The vertices do not enclose a convex region strictly inside an open
+    /// hemisphere: e.g. they lie on one great circle, or the region
+    /// contains two antipodal points (a lune).
     #[error(
-        "the polygon does not enclose a convex region inside an open hemisphere: the mean of its vertices is not inside edge {0}"
+        "the polygon does not enclose a convex region strictly inside an open hemisphere (vertices on one great circle, or two antipodal points)"
     )]
-    NotInHemisphere(usize),
+    NotInHemisphere,
     /// The vertices go around the polygon more (or less) than once, e.g.
     /// a convex polygon listed twice.
     #[error("the vertices wind {0:.3} times around the polygon; list each vertex of a convex polygon once, in order")]
@@ -151,13 +151,23 @@ impl SphericalPolygon {
             let (a, b) = (v[e], v[(e + 1) % m]);
             let u = a.cross(b).normalize_or_zero() * sign;
             if !(u.dot(w) > MIN_INTERIOR_MARGIN) {
-                return Err(PolygonError::NotInHemisphere(e));
+                return Err(PolygonError::NotInHemisphere);
             }
             // Signed angle from a to b about w, between their projections on
             // the plane normal to w (projected explicitly: `a·b − (a·w)(b·w)`
             // cancels catastrophically for tiny polygons).
             let (pa, pb) = (a - a.dot(w) * w, b - b.dot(w) * w);
             turning += pa.cross(pb).dot(w).atan2(pa.dot(pb));
+        }
+        // Strictly inside an open hemisphere: the inward edge normals span
+        // the dual cone, whose interior holds their sum `h` exactly when the
+        // polygon's cone is pointed; then every vertex has `v·h > 0`. A lune
+        // (`x, −z, −x, y`: its edge `x → −x` of length π passes every test
+        // above) has a vertex with `v·h = 0`.
+        let h =
+            (0..m).map(|e| v[e].cross(v[(e + 1) % m]).normalize_or_zero() * sign).sum::<DVec3>().normalize_or_zero();
+        if v.iter().any(|p| !(p.dot(h) > MIN_INTERIOR_MARGIN)) {
+            return Err(PolygonError::NotInHemisphere);
         }
         let turns = turning / std::f64::consts::TAU * sign;
         if (turns - 1.0).abs() > WINDING_TOLERANCE {
@@ -454,11 +464,17 @@ mod tests {
         }
         let a = DVec3::new(0.985, 0.0, -0.17);
         let circle = [a, DVec3::Z, -DVec3::X, DVec3::Z];
-        assert!(
-            matches!(SphericalPolygon::new(&circle), Err(PolygonError::NotInHemisphere(_))),
-            "{:?}",
-            SphericalPolygon::new(&circle)
-        );
+        assert_eq!(SphericalPolygon::new(&circle), Err(PolygonError::NotInHemisphere));
+        // A lune with a vertex in the middle of its edge `x → −x` (fuzz
+        // finding: its fan solid angle was π/2 instead of π).
+        let lune = [DVec3::X, -DVec3::Z, -DVec3::X, DVec3::Y];
+        // (Exactly, its fan is zero: Degenerate; the fuzzer's input, off by
+        // rounding, is `NotInHemisphere`: `tests/fuzz_inputs.rs`.)
+        assert!(SphericalPolygon::new(&lune).is_err());
+        // A thin sliver almost 180° long is fine (the vertex mean is far
+        // from the middle of its long edge, but inside).
+        let sliver = [DVec3::new(1.0, 0.0, 0.05), DVec3::new(-1.0, 0.01, 0.05), DVec3::new(-1.0, -0.01, 0.05)];
+        assert!(SphericalPolygon::new(&sliver).is_ok(), "{:?}", SphericalPolygon::new(&sliver));
         // Fuzz finding: directions of length ~1e-162 (their squared length
         // subnormal) were normalised to length ≠ 1; huge ones were refused.
         let scaled = [DVec3::X * 1.1e74, DVec3::new(-2.6e-254, 2.9e-319, -3.2e-162), DVec3::new(3e-81, 1.1e74, 2e-136)];
