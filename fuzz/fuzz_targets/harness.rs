@@ -299,7 +299,7 @@ pub fn view(data: &[u8]) -> Result<(), String> {
             }
         }
         Request::Reference { spp, exposure } => {
-            assert!(spp >= 1 && spp <= protocol::MAX_REFERENCE_SPP && exposure.is_finite());
+            assert!((1..=protocol::MAX_REFERENCE_SPP).contains(&spp) && exposure.is_finite());
         }
         Request::Vertex(i) => assert!(i < rules.points),
         Request::CancelReference => {}

@@ -612,3 +612,14 @@ fn polygon_lune_with_antipodal_corners() {
     let e = regression_error("polygon", "lune-with-antipodal-corners.bin");
     assert!(e.contains("open hemisphere"), "{e}");
 }
+
+/// Fuzz finding (polygon, long run; 73 bytes minimised): a triangle whose
+/// other two vertices are within ~1e-10 of antipodal to the first. The fan's
+/// solid angle is ill-conditioned there (Ω = 0.36 while the SH integral had
+/// `Σ f_k² = 1.6`; the unminimised input had Ω > 2π). Vertices must now be
+/// `MIN_HEMISPHERE_MARGIN` inside the hemisphere of the edge normals.
+#[test]
+fn polygon_with_nearly_antipodal_vertices() {
+    let e = regression_error("polygon", "near-antipodal-triangle.bin");
+    assert!(e.contains("open hemisphere"), "{e}");
+}

@@ -41,6 +41,17 @@ pub const MAX_POLYGON_VERTICES: usize = 1024;
 /// polygon ([`MIN_SOLID_ANGLE`]) still has it ~1e-7 inside.
 pub const MIN_INTERIOR_MARGIN: f64 = 1e-12;
 
+/// Every vertex must lie at least this far (as the sine of an angle) inside
+/// the hemisphere of the polygon's summed inward edge normals
+/// ([`SphericalPolygon::new`]). A polygon with two vertices within ~2× this
+/// of antipodal cannot pass (for any hemisphere, one of them is closer to
+/// its boundary than half their distance from antipodal). Below it the fan
+/// solid angle degrades (measured on a lune-like triangle of dihedral 0.5
+/// rad: relative error 6e-5 at 1e-6 from antipodal, 1 % at 1e-7, wrong by
+/// 3× at 1e-8; exact to 1e-7 at 1e-5), and the fuzzer's polygons there had
+/// Ω > 2π or SH integrals breaking Bessel's inequality.
+pub const MIN_HEMISPHERE_MARGIN: f64 = 1e-6;
+
 /// The vertices of a valid polygon go once around its vertex mean: the
 /// winding number must be within this of 1.
 pub const WINDING_TOLERANCE: f64 = 1e-6;
@@ -150,7 +161,8 @@ impl SphericalPolygon {
         for e in 0..m {
             let (a, b) = (v[e], v[(e + 1) % m]);
             let u = a.cross(b).normalize_or_zero() * sign;
-            if !(u.dot(w) > MIN_INTERIOR_MARGIN) {
+            let margin = u.dot(w);
+            if margin.is_nan() || margin <= MIN_INTERIOR_MARGIN {
                 return Err(PolygonError::NotInHemisphere);
             }
             // Signed angle from a to b about w, between their projections on
@@ -163,10 +175,11 @@ impl SphericalPolygon {
         // the dual cone, whose interior holds their sum `h` exactly when the
         // polygon's cone is pointed; then every vertex has `v·h > 0`. A lune
         // (`x, −z, −x, y`: its edge `x → −x` of length π passes every test
-        // above) has a vertex with `v·h = 0`.
+        // above) has a vertex with `v·h = 0`; with a margin, so do
+        // polygons with nearly antipodal vertices (ill-conditioned).
         let h =
             (0..m).map(|e| v[e].cross(v[(e + 1) % m]).normalize_or_zero() * sign).sum::<DVec3>().normalize_or_zero();
-        if v.iter().any(|p| !(p.dot(h) > MIN_INTERIOR_MARGIN)) {
+        if v.iter().any(|p| p.dot(h).is_nan() || p.dot(h) <= MIN_HEMISPHERE_MARGIN) {
             return Err(PolygonError::NotInHemisphere);
         }
         let turns = turning / std::f64::consts::TAU * sign;
@@ -471,6 +484,12 @@ mod tests {
         // (Exactly, its fan is zero: Degenerate; the fuzzer's input, off by
         // rounding, is `NotInHemisphere`: `tests/fuzz_inputs.rs`.)
         assert!(SphericalPolygon::new(&lune).is_err());
+        // Fuzz finding: a triangle with two vertices 1e-10 from antipodal to
+        // the third (the fan gave Ω = 0.36, its SH integral Σf² = 1.6).
+        let a = DVec3::ONE.normalize();
+        let near = [a, -a + DVec3::new(1e-5, -1e-5, 0.0), -a + DVec3::new(0.0, 1e-10, -1e-10)];
+        let both = [SphericalPolygon::new(&near), SphericalPolygon::new(&[near[0], near[2], near[1]])];
+        assert!(both.iter().all(Result::is_err) && both.contains(&Err(PolygonError::NotInHemisphere)), "{both:?}");
         // A thin sliver almost 180° long is fine (the vertex mean is far
         // from the middle of its long edge, but inside).
         let sliver = [DVec3::new(1.0, 0.0, 0.05), DVec3::new(-1.0, 0.01, 0.05), DVec3::new(-1.0, -0.01, 0.05)];
