@@ -24,12 +24,24 @@ pub const CONVEXITY_TOLERANCE: f64 = 1e-9;
 /// (collinear or coincident vertices).
 pub const DEGENERATE_AREA_REL: f64 = 1e-9;
 
+/// Most vertices of one polygon light. Validation is quadratic in the
+/// vertex count (the diameter) and every shading point clips every light
+/// polygon, so this bounds the work one scene-file or viewer light can
+/// cause; real lights are quads or small n-gons (the viewer's clients may
+/// send at most 64, `polylight_view::protocol::MAX_LIGHT_VERTICES`).
+pub const MAX_POLYGON_LIGHT_VERTICES: usize = 1024;
+
 /// Why a light is invalid. Locations are added by the scene loader.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LightError {
     /// Fewer than three vertices.
     #[error("a polygon light needs at least 3 vertices, got {0}")]
     TooFewVertices(usize),
+    /// More than [`MAX_POLYGON_LIGHT_VERTICES`] vertices.
+    #[error(
+        "a polygon light may have at most MAX_POLYGON_LIGHT_VERTICES = {MAX_POLYGON_LIGHT_VERTICES} vertices, got {0}"
+    )]
+    TooManyVertices(usize),
     /// NaN or infinite coordinate.
     #[error("vertex {index} {value:?} is not finite")]
     NonFinite {
@@ -48,6 +60,14 @@ pub enum LightError {
         area: f64,
         /// Largest vertex distance.
         diameter: f64,
+    },
+    /// Too large to represent: the diameter or the area overflows.
+    #[error("the polygon is too large (diameter {diameter:e}, area {area:e}): its size must be a finite f64")]
+    TooLarge {
+        /// Largest vertex distance.
+        diameter: f64,
+        /// Polygon area.
+        area: f64,
     },
     /// Vertices not in one plane.
     #[error("the polygon is not planar: vertex {index} is {distance:e} from the plane (tolerance {tolerance:e})")]
@@ -84,6 +104,9 @@ impl PolygonLight {
         if m < 3 {
             return Err(LightError::TooFewVertices(m));
         }
+        if m > MAX_POLYGON_LIGHT_VERTICES {
+            return Err(LightError::TooManyVertices(m));
+        }
         for (index, v) in vertices.iter().enumerate() {
             if !v.is_finite() {
                 return Err(LightError::NonFinite { index, value: v.to_array() });
@@ -98,33 +121,51 @@ impl PolygonLight {
                 diameter = diameter.max(a.distance(*b));
             }
         }
+        if !diameter.is_finite() {
+            return Err(LightError::TooLarge { diameter, area: f64::INFINITY });
+        }
+        if diameter == 0.0 {
+            return Err(LightError::Degenerate { area: 0.0, diameter });
+        }
+        // Everything below works on the shape scaled to diameter 1 and moved
+        // to its first vertex: products of raw coordinates overflow for huge
+        // ones (the Newell vector became infinite and the normal zero) and
+        // cancel for a small light far from the origin.
+        let u: Vec<DVec3> = vertices.iter().map(|v| (*v - vertices[0]) / diameter).collect();
         // Newell's normal: twice the vector area, exact for planar polygons.
         let mut newell = DVec3::ZERO;
         for k in 0..m {
-            newell += vertices[k].cross(vertices[(k + 1) % m]);
+            newell += u[k].cross(u[(k + 1) % m]);
         }
-        let area = 0.5 * newell.length();
-        if area.is_nan() || area <= DEGENERATE_AREA_REL * diameter * diameter {
+        let rel_area = 0.5 * newell.length();
+        let area = rel_area * diameter * diameter;
+        if rel_area.is_nan() || rel_area <= DEGENERATE_AREA_REL {
             return Err(LightError::Degenerate { area, diameter });
         }
+        if !area.is_finite() {
+            return Err(LightError::TooLarge { diameter, area });
+        }
         let normal = newell.normalize();
-        let centroid = vertices.iter().copied().sum::<DVec3>() / m as f64;
-        let tolerance = PLANARITY_TOLERANCE * diameter;
-        for (index, v) in vertices.iter().enumerate() {
-            let distance = (*v - centroid).dot(normal).abs();
-            if distance > tolerance {
-                return Err(LightError::NonPlanar { index, distance, tolerance });
+        let centroid = u.iter().copied().sum::<DVec3>() / m as f64;
+        for (index, p) in u.iter().enumerate() {
+            let distance = (*p - centroid).dot(normal).abs();
+            if distance > PLANARITY_TOLERANCE {
+                return Err(LightError::NonPlanar {
+                    index,
+                    distance: distance * diameter,
+                    tolerance: PLANARITY_TOLERANCE * diameter,
+                });
             }
         }
         // Convex: every corner turns the same way as the normal, and the
         // turning angles sum to 2π (one winding, excludes star polygons).
         let mut turning = 0.0;
         for k in 0..m {
-            let a = vertices[(k + m - 1) % m];
-            let b = vertices[k];
-            let c = vertices[(k + 1) % m];
+            let a = u[(k + m - 1) % m];
+            let b = u[k];
+            let c = u[(k + 1) % m];
             let (e0, e1) = (b - a, c - b);
-            if e0.cross(e1).dot(normal) < -CONVEXITY_TOLERANCE * diameter * diameter {
+            if e0.cross(e1).dot(normal) < -CONVEXITY_TOLERANCE {
                 return Err(LightError::NonConvex(k));
             }
             if e0.length() > 0.0 && e1.length() > 0.0 {
@@ -221,5 +262,42 @@ mod tests {
         let mut penta = quad();
         penta.insert(1, DVec3::new(-1.0, 1.0, 0.0));
         assert!(PolygonLight::new(penta, [1.0; 3], true).is_ok());
+        // Fuzz finding (`light` target, docs/fuzzing.md): vertices at ~7e124
+        // made the Newell vector infinite, the degeneracy test passed and
+        // the normal was zero. The shape is now scaled to diameter 1 first.
+        let huge = vec![
+            DVec3::new(1.842320140909315e-307, 1.27746e-319, -6.835577954873599e124),
+            DVec3::new(-6.835577954925989e124, 2000.0000032462324, -2.311516284800453e-159),
+            DVec3::new(-6.835577954925846e124, -2.3536716598070643e-185, 1984.0622314453124),
+        ];
+        // Scaled, its last two corners are 3e-122 apart: degenerate.
+        assert!(matches!(PolygonLight::new(huge, [0.5; 3], false), Err(LightError::Degenerate { .. })));
+        let far = 1e15;
+        let big = vec![DVec3::new(-far, 0.0, 0.0), DVec3::new(far, 0.0, 0.0), DVec3::new(0.0, 0.0, far)];
+        let l = PolygonLight::new(big, [1.0; 3], false).unwrap();
+        assert!((l.normal() + DVec3::Y).length() < 1e-12 && (l.area() - far * far).abs() < 1e-3 * far * far);
+        let over = vec![DVec3::new(-1e300, 0.0, 0.0), DVec3::new(1e300, 0.0, 0.0), DVec3::new(0.0, 0.0, 1e300)];
+        assert!(matches!(PolygonLight::new(over, [1.0; 3], false), Err(LightError::TooLarge { .. })));
+        // A 1 mm light 1000 km from the origin keeps its exact normal.
+        let off = DVec3::new(1e6, 2e6, -3e6);
+        let mm: Vec<DVec3> = quad().iter().map(|v| off + *v * 5e-4).collect();
+        let l = PolygonLight::new(mm, [1.0; 3], false).unwrap();
+        assert!((l.normal() - DVec3::Y).length() < 1e-6, "{:?}", l.normal());
+        // A regular polygon at the vertex limit is fine; one more is refused before any O(m²) work.
+        let ngon = |m: usize| -> Vec<DVec3> {
+            (0..m)
+                .map(|k| {
+                    DVec3::new(
+                        (k as f64 / m as f64 * std::f64::consts::TAU).cos(),
+                        1.0,
+                        -(k as f64 / m as f64 * std::f64::consts::TAU).sin(),
+                    )
+                })
+                .collect()
+        };
+        assert!(PolygonLight::new(ngon(MAX_POLYGON_LIGHT_VERTICES), [1.0; 3], false).is_ok());
+        let e = PolygonLight::new(ngon(MAX_POLYGON_LIGHT_VERTICES + 1), [1.0; 3], false).unwrap_err();
+        assert_eq!(e, LightError::TooManyVertices(MAX_POLYGON_LIGHT_VERTICES + 1));
+        assert!(e.to_string().contains("MAX_POLYGON_LIGHT_VERTICES"), "{e}");
     }
 }

@@ -26,12 +26,45 @@ pub const MIN_SOLID_ANGLE: f64 = 1e-14;
 /// vertices typed by a user to ~10 digits stay accepted.
 pub const CONVEXITY_TOLERANCE: f64 = 1e-10;
 
+/// Most input directions [`SphericalPolygon::new`] accepts: its convexity
+/// check is quadratic in the vertex count, and user input (`polylight sh
+/// polygon --vertices`, the Python bindings) has no other bound. Polygons
+/// made by clipping ([`SphericalPolygon::from_clipped`]) are not limited.
+pub const MAX_POLYGON_VERTICES: usize = 1024;
+
+/// The mean direction of a polygon's vertices must lie at least this far
+/// (as the sine of an angle) inside every edge's great circle
+/// ([`SphericalPolygon::new`]): a convex polygon's vertex mean is strictly
+/// inside it, while vertices on one great circle (the boundary of a
+/// hemisphere, whose "solid angle" is ±2π or 0 depending on rounding) have
+/// it on the circle. Rounding puts it at ~1e-16 there; the smallest valid
+/// polygon ([`MIN_SOLID_ANGLE`]) still has it ~1e-7 inside.
+pub const MIN_INTERIOR_MARGIN: f64 = 1e-12;
+
+/// Every vertex must lie at least this far (as the sine of an angle) inside
+/// the hemisphere of the polygon's summed inward edge normals
+/// ([`SphericalPolygon::new`]). A polygon with two vertices within ~2× this
+/// of antipodal cannot pass (for any hemisphere, one of them is closer to
+/// its boundary than half their distance from antipodal). Below it the fan
+/// solid angle degrades (measured on a lune-like triangle of dihedral 0.5
+/// rad: relative error 6e-5 at 1e-6 from antipodal, 1 % at 1e-7, wrong by
+/// 3× at 1e-8; exact to 1e-7 at 1e-5), and the fuzzer's polygons there had
+/// Ω > 2π or SH integrals breaking Bessel's inequality.
+pub const MIN_HEMISPHERE_MARGIN: f64 = 1e-6;
+
+/// The vertices of a valid polygon go once around its vertex mean: the
+/// winding number must be within this of 1.
+pub const WINDING_TOLERANCE: f64 = 1e-6;
+
 /// Why a list of directions is not a valid convex spherical polygon.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolygonError {
     /// Fewer than three distinct vertices.
     #[error("a spherical polygon needs at least 3 distinct vertices, got {0}")]
     TooFewVertices(usize),
+    /// More than [`MAX_POLYGON_VERTICES`] directions.
+    #[error("a spherical polygon may have at most MAX_POLYGON_VERTICES = {MAX_POLYGON_VERTICES} vertices, got {0}")]
+    TooManyVertices(usize),
     /// A vertex is zero, infinite or NaN.
     #[error("vertex {index} ({vertex:?}) is not a finite non-zero direction")]
     BadVertex { index: usize, vertex: [f64; 3] },
@@ -44,6 +77,17 @@ pub enum PolygonError {
     /// Zero area.
     #[error("the polygon is degenerate (solid angle {0:e} sr)")]
     Degenerate(f64),
+    /// The vertices do not enclose a convex region strictly inside an open
+    /// hemisphere: e.g. they lie on one great circle, or the region
+    /// contains two antipodal points (a lune).
+    #[error(
+        "the polygon does not enclose a convex region strictly inside an open hemisphere (vertices on one great circle, or two antipodal points)"
+    )]
+    NotInHemisphere,
+    /// The vertices go around the polygon more (or less) than once, e.g.
+    /// a convex polygon listed twice.
+    #[error("the vertices wind {0:.3} times around the polygon; list each vertex of a convex polygon once, in order")]
+    Winding(f64),
     /// Valid but clockwise as seen from outside.
     #[error(
         "the vertices run clockwise as seen from outside the sphere (solid angle {0:e}); list them counter-clockwise"
@@ -65,13 +109,20 @@ impl SphericalPolygon {
     /// # Errors
     /// Any [`PolygonError`].
     pub fn new(directions: &[DVec3]) -> Result<Self, PolygonError> {
+        if directions.len() > MAX_POLYGON_VERTICES {
+            return Err(PolygonError::TooManyVertices(directions.len()));
+        }
         let mut v = Verts::new();
         for (index, d) in directions.iter().enumerate() {
-            let len = d.length();
-            if !len.is_finite() || len == 0.0 || !d.is_finite() {
+            // Scaled by its largest component first: the squared length of a
+            // tiny direction underflows into subnormals (a vertex of length
+            // 3e-162 normalised to length 1.02), of a huge one overflows.
+            let scale = d.abs().max_element();
+            if !d.is_finite() || scale == 0.0 {
                 return Err(PolygonError::BadVertex { index, vertex: d.to_array() });
             }
-            v.push(*d / len);
+            let d = *d / scale;
+            v.push(d / d.length());
         }
         merge_near_duplicates(&mut v, None);
         if v.len() < 3 {
@@ -101,6 +152,39 @@ impl SphericalPolygon {
                     return Err(PolygonError::NotConvex { edge: e, vertex: k });
                 }
             }
+        }
+        // The checks above pass a convex polygon listed twice, and vertices
+        // on one great circle; so: the vertex mean is strictly inside every
+        // edge, and the vertices go around it exactly once.
+        let w = v.iter().copied().sum::<DVec3>().normalize_or_zero();
+        let mut turning = 0.0;
+        for e in 0..m {
+            let (a, b) = (v[e], v[(e + 1) % m]);
+            let u = a.cross(b).normalize_or_zero() * sign;
+            let margin = u.dot(w);
+            if margin.is_nan() || margin <= MIN_INTERIOR_MARGIN {
+                return Err(PolygonError::NotInHemisphere);
+            }
+            // Signed angle from a to b about w, between their projections on
+            // the plane normal to w (projected explicitly: `a·b − (a·w)(b·w)`
+            // cancels catastrophically for tiny polygons).
+            let (pa, pb) = (a - a.dot(w) * w, b - b.dot(w) * w);
+            turning += pa.cross(pb).dot(w).atan2(pa.dot(pb));
+        }
+        // Strictly inside an open hemisphere: the inward edge normals span
+        // the dual cone, whose interior holds their sum `h` exactly when the
+        // polygon's cone is pointed; then every vertex has `v·h > 0`. A lune
+        // (`x, −z, −x, y`: its edge `x → −x` of length π passes every test
+        // above) has a vertex with `v·h = 0`; with a margin, so do
+        // polygons with nearly antipodal vertices (ill-conditioned).
+        let h =
+            (0..m).map(|e| v[e].cross(v[(e + 1) % m]).normalize_or_zero() * sign).sum::<DVec3>().normalize_or_zero();
+        if v.iter().any(|p| p.dot(h).is_nan() || p.dot(h) <= MIN_HEMISPHERE_MARGIN) {
+            return Err(PolygonError::NotInHemisphere);
+        }
+        let turns = turning / std::f64::consts::TAU * sign;
+        if (turns - 1.0).abs() > WINDING_TOLERANCE {
+            return Err(PolygonError::Winding(turns));
         }
         if omega < 0.0 {
             return Err(PolygonError::Clockwise(omega));
@@ -376,6 +460,69 @@ mod tests {
     fn clockwise_input_is_rejected_with_a_clear_error() {
         let err = SphericalPolygon::new(&[DVec3::X, DVec3::Z, DVec3::Y]).unwrap_err();
         assert!(matches!(err, PolygonError::Clockwise(_)), "{err}");
+    }
+
+    /// Fuzz findings (`polygon` target, docs/fuzzing.md): a triangle listed
+    /// twice, and four directions on one great circle (a hemisphere's
+    /// boundary, whose fan "solid angle" came out as 2π), passed every check,
+    /// and their SH integrals broke Bessel's inequality. Both are refused now.
+    #[test]
+    fn twice_wound_and_great_circle_polygons_are_rejected() {
+        let tri = [DVec3::X, DVec3::Y, DVec3::Z];
+        assert!(SphericalPolygon::new(&tri).is_ok());
+        let twice = [tri, tri].concat();
+        match SphericalPolygon::new(&twice) {
+            Err(PolygonError::Winding(t)) => assert!((t - 2.0).abs() < 1e-9, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        let a = DVec3::new(0.985, 0.0, -0.17);
+        let circle = [a, DVec3::Z, -DVec3::X, DVec3::Z];
+        assert_eq!(SphericalPolygon::new(&circle), Err(PolygonError::NotInHemisphere));
+        // A lune with a vertex in the middle of its edge `x → −x` (fuzz
+        // finding: its fan solid angle was π/2 instead of π).
+        let lune = [DVec3::X, -DVec3::Z, -DVec3::X, DVec3::Y];
+        // (Exactly, its fan is zero: Degenerate; the fuzzer's input, off by
+        // rounding, is `NotInHemisphere`: `tests/fuzz_inputs.rs`.)
+        assert!(SphericalPolygon::new(&lune).is_err());
+        // Fuzz finding: a triangle with two vertices 1e-10 from antipodal to
+        // the third (the fan gave Ω = 0.36, its SH integral Σf² = 1.6).
+        let a = DVec3::ONE.normalize();
+        let near = [a, -a + DVec3::new(1e-5, -1e-5, 0.0), -a + DVec3::new(0.0, 1e-10, -1e-10)];
+        let both = [SphericalPolygon::new(&near), SphericalPolygon::new(&[near[0], near[2], near[1]])];
+        assert!(both.iter().all(Result::is_err) && both.contains(&Err(PolygonError::NotInHemisphere)), "{both:?}");
+        // A thin sliver almost 180° long is fine (the vertex mean is far
+        // from the middle of its long edge, but inside).
+        let sliver = [DVec3::new(1.0, 0.0, 0.05), DVec3::new(-1.0, 0.01, 0.05), DVec3::new(-1.0, -0.01, 0.05)];
+        assert!(SphericalPolygon::new(&sliver).is_ok(), "{:?}", SphericalPolygon::new(&sliver));
+        // Fuzz finding: directions of length ~1e-162 (their squared length
+        // subnormal) were normalised to length ≠ 1; huge ones were refused.
+        let scaled = [DVec3::X * 1.1e74, DVec3::new(-2.6e-254, 2.9e-319, -3.2e-162), DVec3::new(3e-81, 1.1e74, 2e-136)];
+        let p = SphericalPolygon::new(&scaled).unwrap();
+        assert!(p.vertices().iter().all(|v| (v.length() - 1.0).abs() < 1e-15), "{:?}", p.vertices());
+        assert!((p.solid_angle() - PI / 2.0).abs() < 1e-12, "{}", p.solid_angle());
+        assert!(SphericalPolygon::new(&[DVec3::X * 1e300, DVec3::Y * 1e300, DVec3::Z * 1e300]).is_ok());
+        // Near-hemisphere polygons and tiny ones stay valid.
+        let big = [DVec3::new(1.0, 0.0, 1e-3), DVec3::new(-0.5, 0.866, 1e-3), DVec3::new(-0.5, -0.866, 1e-3)];
+        assert!(SphericalPolygon::new(&big).is_ok());
+        let tiny = [DVec3::new(1e-6, 0.0, 1.0), DVec3::new(0.0, 1e-6, 1.0), DVec3::new(-1e-6, -1e-6, 1.0)];
+        assert!(SphericalPolygon::new(&tiny).is_ok());
+    }
+
+    #[test]
+    fn the_vertex_count_is_bounded() {
+        // A regular cap polygon (CCW seen from outside, around +z).
+        let cap = |m: usize| -> Vec<DVec3> {
+            (0..m)
+                .map(|k| {
+                    let a = k as f64 / m as f64 * 2.0 * PI;
+                    DVec3::new(0.5 * a.cos(), 0.5 * a.sin(), 1.0)
+                })
+                .collect()
+        };
+        assert!(SphericalPolygon::new(&cap(MAX_POLYGON_VERTICES)).is_ok());
+        let e = SphericalPolygon::new(&cap(MAX_POLYGON_VERTICES + 1)).unwrap_err();
+        assert_eq!(e, PolygonError::TooManyVertices(MAX_POLYGON_VERTICES + 1));
+        assert!(e.to_string().contains("MAX_POLYGON_VERTICES"), "{e}");
     }
 
     #[test]
