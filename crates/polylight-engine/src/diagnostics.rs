@@ -230,6 +230,13 @@ impl VertexDiagnostics {
     }
 }
 
+/// `|e_v| = √(Σ_c e_{v,c}² / 3)`, the magnitude of one vertex's RGB error
+/// that [`error_image`] shows.
+#[must_use]
+pub fn error_magnitude(e: &[f64; 3]) -> f64 {
+    (e.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt()
+}
+
 /// The per-vertex error image (module docs): `|e_v|` gathered through the
 /// primary hits and mapped through cubehelix with `scale` shown as white
 /// (values above are clamped). Pixels that see nothing are a dark grey
@@ -240,13 +247,7 @@ impl VertexDiagnostics {
 /// triangles must be those the hits were traced against).
 #[must_use]
 pub fn error_image(hits: &PrimaryHits, triangles: &[[u32; 3]], errors: &[[f64; 3]], scale: f64) -> Rgb8Image {
-    let magnitude: Vec<[f32; 3]> = errors
-        .iter()
-        .map(|e| {
-            let m = (e.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt() as f32;
-            [m; 3]
-        })
-        .collect();
+    let magnitude: Vec<[f32; 3]> = errors.iter().map(|e| [error_magnitude(e) as f32; 3]).collect();
     let img = hits.gather(triangles, &magnitude);
     let mut out = Rgb8Image::filled(img.width, img.height, [0; 3]);
     for y in 0..img.height {

@@ -12,7 +12,7 @@
 
 pub mod report;
 
-use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image};
+use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image, error_magnitude};
 use crate::{EngineError, FrameStats, Renderer, RendererOptions, VisibilityOutcome};
 use polylight_core::film::{FilmSettings, Image};
 use polylight_core::integrator::reference::{
@@ -716,12 +716,11 @@ fn write_vertex_error_figure(
     mask: &[bool],
     maps: &ErrorMaps,
     out: &Path,
-) -> Result<f64, EngineError> {
-    let magnitude = |e: &[f64; 3]| (e.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+) -> Result<(), EngineError> {
     let scale = maps
         .iter()
         .map(|(_, _, e)| {
-            let mut m: Vec<f64> = e.iter().zip(mask).filter(|(_, on)| **on).map(|(e, _)| magnitude(e)).collect();
+            let mut m: Vec<f64> = e.iter().zip(mask).filter(|(_, on)| **on).map(|(e, _)| error_magnitude(e)).collect();
             m.sort_by(f64::total_cmp);
             m.get(((m.len() as f64 - 1.0) * VERTEX_ERROR_SCALE_QUANTILE).round() as usize).copied().unwrap_or(0.0)
         })
@@ -744,7 +743,7 @@ fn write_vertex_error_figure(
     let figure = compose(&panels, None, &FigureStyle { columns: 2, ..FigureStyle::default() })
         .map_err(|e| EngineError::Settings(format!("figure: {e}")))?;
     write_rgb8_png(&out.join("figure_vertex_error.png"), &figure)?;
-    Ok(scale)
+    Ok(())
 }
 
 /// What identifies a shading mesh in a cache key (its refined points and

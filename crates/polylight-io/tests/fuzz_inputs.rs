@@ -517,11 +517,15 @@ fn fuzz_regressions_are_rejected_cleanly() {
     }
 }
 
+/// The bytes of regression input `target/name`.
+fn regression_bytes(target: &str, name: &str) -> Vec<u8> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions").join(target).join(name);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// The error for regression input `target/name`.
 fn regression_error(target: &str, name: &str) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions").join(target).join(name);
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    run_target(target, &bytes).expect_err("a regression input must be rejected")
+    run_target(target, &regression_bytes(target, name)).expect_err("a regression input must be rejected")
 }
 
 /// Fuzz finding (obj, 25 bytes): `f 1 1/-3 4` with one `vt` made tobj 4
@@ -596,9 +600,7 @@ fn light_with_huge_coordinates() {
 /// its integral passes the target's checks (`harness::polygon`).
 #[test]
 fn polygon_with_a_subnormal_length_vertex() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz_regressions/polygon/accepted-subnormal-length-vertex.bin");
-    harness::polygon(&std::fs::read(path).unwrap()).unwrap();
+    harness::polygon(&regression_bytes("polygon", "accepted-subnormal-length-vertex.bin")).unwrap();
 }
 
 /// Fuzz finding (polygon): `x, −z, −x, y` (up to rounding, from directions
