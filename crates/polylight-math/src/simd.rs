@@ -1,5 +1,6 @@
 //! Runtime CPU-feature dispatch for the hot kernels (the zonal recurrence,
-//! the lobe-to-SH transform, the Gaunt triple product).
+//! the lobe-to-SH transform, the Gaunt triple product, the per-pixel view
+//! step).
 //!
 //! Binaries are built for baseline x86-64 (SSE2), so they run on any x86-64
 //! CPU. Where the CPU has AVX2 and FMA, the kernels run a second

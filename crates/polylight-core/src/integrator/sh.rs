@@ -51,6 +51,7 @@ use polylight_math::cubemap;
 use polylight_math::frame::Frame;
 use polylight_math::sh::{GauntTable, LobeSet, MAX_ORDER, angle_multiples};
 use polylight_math::shint::{Edge, PolygonGeometry, ZonalScratch, accumulate_edges};
+use polylight_math::simd::{Madd, Separate};
 use polylight_math::sphere::{
     BoundaryMerger, Labels, NO_LABEL, PlaneNode, TreeScratch, Verts, clean_clipped, clip_by_plane,
 };
@@ -663,44 +664,109 @@ pub struct ViewCorner<'a> {
 /// (`Σ_i b_i R_z(−α_i) s_i`, the visibility and the light interpolated as
 /// in vertex mode) and dotted with the BRDF coefficients at the sample's own
 /// θo (bins `fa`, `fb`, weight `u` on `fb`, as in [`shade_view`], φo = 0).
-/// Equals `Σ_i b_i ·` [`shade_view`]`(s_i, …, α_i)`, computed blend-first so
-/// the BRDF bins are streamed once. O(n²) per corner.
+/// Equals `Σ_i b_i ·` [`shade_view`]`(s_i, …, α_i)` (test). O(n²) per corner.
 #[must_use]
-pub fn shade_view_corners(
+pub fn shade_view_corners<const K: usize>(
     order: usize,
-    corners: &[ViewCorner<'_>],
+    corners: &[ViewCorner<'_>; K],
     fa: &[[f64; 3]],
     fb: &[[f64; 3]],
     u: f64,
 ) -> [f64; 3] {
-    const TRI: usize = MAX_ORDER * (MAX_ORDER + 1) / 2;
-    let mut x = [0.0f64; TRI];
-    let mut cs = [0.0f64; MAX_ORDER];
-    let mut sn = [0.0f64; MAX_ORDER];
-    for c in corners {
-        for (m, (cm, sm)) in angle_multiples(c.azimuth.0, c.azimuth.1).enumerate().take(order) {
-            (cs[m], sn[m]) = (c.weight * cm, c.weight * sm);
-        }
-        let s = c.s;
-        let mut t = 0;
-        for l in 0..order {
-            let k0 = l * l + l;
-            x[t] += cs[0] * s[k0];
-            for m in 1..=l {
-                x[t + m] += cs[m] * s[k0 + m] + sn[m] * s[k0 - m];
+    shade_view_corners_with::<Separate, K>(order, corners, fa, fb, u)
+}
+
+/// [`shade_view_corners`] with every `a·b + c` as `M` rounds it; the
+/// per-pixel view step runs it inside [`polylight_math::simd::dispatch`]
+/// (fused, AVX2, where the CPU has it).
+///
+/// Band order `m` outer, band `l` inner: each corner's
+/// `b_i (cos mα_i, sin mα_i)` is one step of a recurrence per `m`, and each
+/// blended coefficient goes straight into the two bins' dot products (no
+/// scratch vector, no table of multiples), with two sets of accumulators
+/// for alternate bands so consecutive coefficients do not wait on one
+/// another (`docs/perf.md` § The per-pixel view step). Plain loops only: a
+/// closure the compiler does not inline would be compiled without the
+/// dispatch's target features, and `mul_add` would become a library call.
+#[inline(always)]
+#[must_use]
+pub fn shade_view_corners_with<M: Madd, const K: usize>(
+    order: usize,
+    corners: &[ViewCorner<'_>; K],
+    fa: &[[f64; 3]],
+    fb: &[[f64; 3]],
+    u: f64,
+) -> [f64; 3] {
+    let (n2, tri) = (order * order, order * (order + 1) / 2);
+    let (fa, fb) = (&fa[..tri], &fb[..tri]);
+    let mut s: [&[f64]; K] = [&[]; K];
+    let mut cm = [0.0f64; K];
+    let mut sm = [0.0f64; K];
+    for i in 0..K {
+        s[i] = &corners[i].s[..n2];
+        cm[i] = corners[i].weight;
+    }
+    let (mut a0, mut b0, mut a1, mut b1) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
+    // m = 0: no rotation.
+    let mut l = 0;
+    while l < order {
+        let (mut x0, mut x1) = (0.0, 0.0);
+        let second = l + 1 < order;
+        for i in 0..K {
+            x0 = M::madd(cm[i], s[i][l * l + l], x0);
+            if second {
+                x1 = M::madd(cm[i], s[i][(l + 1) * (l + 2)], x1);
             }
-            t += l + 1;
         }
-    }
-    let (mut a, mut b) = ([0.0f64; 3], [0.0f64; 3]);
-    let used = order * (order + 1) / 2;
-    for ((p, q), &x) in fa[..used].iter().zip(&fb[..used]).zip(&x[..used]) {
+        let (t0, t1) = (l * (l + 1) / 2, (l + 1) * (l + 2) / 2);
         for c in 0..3 {
-            a[c] += p[c] * x;
-            b[c] += q[c] * x;
+            a0[c] = M::madd(fa[t0][c], x0, a0[c]);
+            b0[c] = M::madd(fb[t0][c], x0, b0[c]);
+        }
+        if second {
+            for c in 0..3 {
+                a1[c] = M::madd(fa[t1][c], x1, a1[c]);
+                b1[c] = M::madd(fb[t1][c], x1, b1[c]);
+            }
+        }
+        l += 2;
+    }
+    // b_i cos mα_i and b_i sin mα_i, advanced by one angle per band order.
+    for m in 1..order {
+        for i in 0..K {
+            let (c1, s1) = corners[i].azimuth;
+            (cm[i], sm[i]) = (M::madd(c1, cm[i], -(s1 * sm[i])), M::madd(s1, cm[i], c1 * sm[i]));
+        }
+        let mut l = m;
+        while l < order {
+            let second = l + 1 < order;
+            let (k0, k1) = (l * l + l, (l + 1) * (l + 2));
+            let (mut x0, mut x1) = (0.0, 0.0);
+            for i in 0..K {
+                x0 = M::madd(cm[i], s[i][k0 + m], M::madd(sm[i], s[i][k0 - m], x0));
+                if second {
+                    x1 = M::madd(cm[i], s[i][k1 + m], M::madd(sm[i], s[i][k1 - m], x1));
+                }
+            }
+            let (t0, t1) = (l * (l + 1) / 2 + m, (l + 1) * (l + 2) / 2 + m);
+            for c in 0..3 {
+                a0[c] = M::madd(fa[t0][c], x0, a0[c]);
+                b0[c] = M::madd(fb[t0][c], x0, b0[c]);
+            }
+            if second {
+                for c in 0..3 {
+                    a1[c] = M::madd(fa[t1][c], x1, a1[c]);
+                    b1[c] = M::madd(fb[t1][c], x1, b1[c]);
+                }
+            }
+            l += 2;
         }
     }
-    [0, 1, 2].map(|c| (1.0 - u) * a[c] + u * b[c])
+    let mut r = [0.0; 3];
+    for c in 0..3 {
+        r[c] = M::madd(u, b0[c] + b1[c], (1.0 - u) * (a0[c] + a1[c]));
+    }
+    r
 }
 
 /// `(θo, φo)` of the unit view direction `wo` (world) in `frame`.

@@ -33,11 +33,12 @@
 use super::{LightCache, RenderError, ShadingPoints, check_view};
 use crate::brdf::sh_projection::BrdfShTable;
 use crate::film::{Image, PrimaryHits, SampleHit};
-use crate::integrator::sh::{ViewCorner, shade_view_corners};
+use crate::integrator::sh::{ViewCorner, shade_view_corners_with};
 use crate::light::PolygonLight;
 use glam::DVec3;
 use polylight_math::frame::{Frame, VIEW_TANGENT_EPSILON};
 use polylight_math::robust::safe_acos;
+use polylight_math::simd::{Kernel, Madd, dispatch};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -109,11 +110,30 @@ pub fn sample_view(
     b: [f64; 2],
     eye: DVec3,
 ) -> Option<SampleView> {
+    let corner = |v: u32| (positions[v as usize], normals[v as usize], tangent_axes(normals[v as usize]));
+    sample_view_in(&tri.map(corner), b, eye)
+}
+
+/// The tangent and bitangent of a point's fixed (Duff) frame about its
+/// normal — the frame its light-step SH vector is expressed in.
+fn tangent_axes(n: DVec3) -> [DVec3; 2] {
+    let f = Frame::from_normal(n);
+    [f.t, f.b]
+}
+
+/// One corner of a triangle: position, shading normal and the fixed tangent
+/// axes about it ([`tangent_axes`]).
+type Corner = (DVec3, DVec3, [DVec3; 2]);
+
+/// [`sample_view`] from the corners' data (the axes computed once per point
+/// and frame by [`pixel_view_step`]).
+#[inline(always)]
+fn sample_view_in(corners: &[Corner; 3], b: [f64; 2], eye: DVec3) -> Option<SampleView> {
     let weights = [1.0 - b[0] - b[1], b[0], b[1]];
     let (mut x, mut n) = (DVec3::ZERO, DVec3::ZERO);
-    for (&v, &w) in tri.iter().zip(&weights) {
-        x += w * positions[v as usize];
-        n += w * normals[v as usize];
+    for ((p, nv, _), &w) in corners.iter().zip(&weights) {
+        x += w * *p;
+        n += w * *nv;
     }
     let n = n.try_normalize()?;
     let wo = (eye - x).try_normalize()?;
@@ -124,13 +144,18 @@ pub fn sample_view(
     let tangential = wo - n * cos_o;
     let len = tangential.length();
     let t = if len < VIEW_TANGENT_EPSILON { Frame::from_normal(n).t } else { tangential / len };
-    let azimuths = tri.map(|v| {
-        let ni = normals[v as usize];
-        let f = Frame::from_normal(ni);
-        let q = t - ni * ni.dot(t);
-        let (c, s) = (q.dot(f.t), q.dot(f.b));
-        let r = c.hypot(s);
-        if r > VIEW_TANGENT_EPSILON { (c / r, s / r) } else { (1.0, 0.0) }
+    // The azimuth of `t` carried to corner i's tangent plane: the projection
+    // `t − n_i (n_i·t)` has the same components along the corner's (t_i,
+    // b_i) as `t` itself, as both axes are orthogonal to `n_i`.
+    let azimuths = corners.map(|(_, _, [ti, bi])| {
+        let (c, s) = (t.dot(ti), t.dot(bi));
+        let r = (c * c + s * s).sqrt();
+        if r > VIEW_TANGENT_EPSILON {
+            let inv = 1.0 / r;
+            (c * inv, s * inv)
+        } else {
+            (1.0, 0.0)
+        }
     });
     Some(SampleView { theta_o: safe_acos(cos_o), weights, azimuths })
 }
@@ -163,61 +188,101 @@ pub fn pixel_view_step(
     if out.width != w || out.height != h {
         *out = Image::new(w, h);
     }
-    let order = cache.order();
-    let (nl, n2) = (lights.len(), order * order);
-    let stride = nl * n2;
     let le: Vec<[f64; 3]> = lights.iter().map(PolygonLight::radiance).collect();
+    let axes: Vec<[DVec3; 2]> = points.normals.par_iter().map(|&n| tangent_axes(n)).collect();
     let missing = AtomicU32::new(u32::MAX);
     let rows = w.max(1) * PIXEL_ROWS;
+    let view = PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, spp, missing: &missing };
     out.pixels
         .par_chunks_mut(rows)
         .zip(out.alpha.par_chunks_mut(rows))
         .zip(hits.hits().par_chunks(rows * spp))
-        .for_each(|((pixels, alpha), samples)| {
-            for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(spp)) {
-                let (mut acc, mut cover) = ([0.0f64; 3], 0.0f32);
-                for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
-                    cover += hit.weight;
-                    let tri = triangles[hit.triangle as usize];
-                    let (Some(s0), Some(s1), Some(s2)) = (cache.slot(tri[0]), cache.slot(tri[1]), cache.slot(tri[2]))
-                    else {
-                        let first = tri.into_iter().find(|&v| cache.slot(v).is_none()).unwrap_or(0);
-                        missing.fetch_min(first, Ordering::Relaxed);
-                        continue;
-                    };
-                    let slots = [s0, s1, s2];
-                    let b = hit.barycentric.map(f64::from);
-                    let Some(view) = sample_view(points.positions, points.normals, tri, b, eye) else { continue };
-                    let table = &tables[points.materials[tri[0] as usize] as usize];
-                    let (t0, t1, u) = table.interpolation(view.theta_o);
-                    let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
-                    let mut l = [0.0f64; 3];
-                    for (j, le) in le.iter().enumerate() {
-                        if slots.iter().all(|&s| !cache.lit[s * nl + j]) {
-                            continue;
-                        }
-                        let corners: [ViewCorner<'_>; 3] = std::array::from_fn(|i| ViewCorner {
-                            weight: view.weights[i],
-                            azimuth: view.azimuths[i],
-                            s: &cache.coeffs[slots[i] * stride + j * n2..][..n2],
-                        });
-                        let r = shade_view_corners(order, &corners, fa, fb, u);
-                        for c in 0..3 {
-                            l[c] += le[c] * r[c];
-                        }
-                    }
-                    let wgt = f64::from(hit.weight);
-                    for c in 0..3 {
-                        acc[c] += wgt * l[c].max(0.0);
-                    }
-                }
-                *px = acc.map(|v| v as f32);
-                *a = cover;
-            }
-        });
+        .for_each(|((pixels, alpha), samples)| dispatch(PixelRows { view: &view, pixels, alpha, samples }));
     match missing.into_inner() {
         u32::MAX => Ok(()),
         p => Err(RenderError::NotCached(p)),
+    }
+}
+
+/// What every work item of [`pixel_view_step`] reads.
+struct PixelView<'a> {
+    points: ShadingPoints<'a>,
+    triangles: &'a [[u32; 3]],
+    tables: &'a [Arc<BrdfShTable>],
+    cache: &'a LightCache,
+    eye: DVec3,
+    /// Radiance of each light.
+    le: &'a [[f64; 3]],
+    /// [`tangent_axes`] of every point.
+    axes: &'a [[DVec3; 2]],
+    spp: usize,
+    /// The smallest corner the cache lacks (`u32::MAX`: none).
+    missing: &'a AtomicU32,
+}
+
+/// One work item of [`pixel_view_step`]: a band of pixel rows, as a
+/// [`Kernel`] so the shading runs fused where the CPU allows
+/// ([`polylight_math::simd`]).
+struct PixelRows<'a, 'v> {
+    view: &'v PixelView<'a>,
+    pixels: &'v mut [[f32; 3]],
+    alpha: &'v mut [f32],
+    samples: &'v [SampleHit],
+}
+
+impl Kernel for PixelRows<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<M: Madd>(self) {
+        let PixelRows { view: v, pixels, alpha, samples } = self;
+        let cache = v.cache;
+        let order = cache.order();
+        let (nl, n2) = (v.le.len(), order * order);
+        let stride = nl * n2;
+        let coeffs = &cache.coeffs;
+        let (positions, normals) = (v.points.positions, v.points.normals);
+        for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(v.spp)) {
+            let (mut acc, mut cover) = ([0.0f64; 3], 0.0f32);
+            for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
+                cover += hit.weight;
+                let tri = v.triangles[hit.triangle as usize];
+                let (Some(s0), Some(s1), Some(s2)) = (cache.slot(tri[0]), cache.slot(tri[1]), cache.slot(tri[2]))
+                else {
+                    let first = tri.into_iter().find(|&p| cache.slot(p).is_none()).unwrap_or(0);
+                    v.missing.fetch_min(first, Ordering::Relaxed);
+                    continue;
+                };
+                let slots = [s0, s1, s2];
+                let b = hit.barycentric.map(f64::from);
+                let corner_data = tri.map(|p| (positions[p as usize], normals[p as usize], v.axes[p as usize]));
+                let Some(view) = sample_view_in(&corner_data, b, v.eye) else { continue };
+                let table = &v.tables[v.points.materials[tri[0] as usize] as usize];
+                let (t0, t1, u) = table.interpolation(view.theta_o);
+                let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
+                let mut l = [0.0f64; 3];
+                for (j, le) in v.le.iter().enumerate() {
+                    if slots.iter().all(|&s| !cache.lit[s * nl + j]) {
+                        continue;
+                    }
+                    let corners: [ViewCorner<'_>; 3] = std::array::from_fn(|i| ViewCorner {
+                        weight: view.weights[i],
+                        azimuth: view.azimuths[i],
+                        s: &coeffs[slots[i] * stride + j * n2..][..n2],
+                    });
+                    let r = shade_view_corners_with::<M, 3>(order, &corners, fa, fb, u);
+                    for c in 0..3 {
+                        l[c] = M::madd(le[c], r[c], l[c]);
+                    }
+                }
+                let wgt = f64::from(hit.weight);
+                for c in 0..3 {
+                    acc[c] = M::madd(wgt, l[c].max(0.0), acc[c]);
+                }
+            }
+            *px = acc.map(|v| v as f32);
+            *a = cover;
+        }
     }
 }
 

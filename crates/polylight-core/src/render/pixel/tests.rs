@@ -4,7 +4,7 @@
 //! Lambertian (zonal) BRDF.
 
 use super::*;
-use crate::integrator::sh::{shade_view, view_angles};
+use crate::integrator::sh::{shade_view, shade_view_corners, view_angles};
 use polylight_math::rng::Pcg32;
 use polylight_math::sh::{index, legendre_index};
 use polylight_math::shint::integrate_sh;
@@ -168,4 +168,90 @@ fn back_facing_samples_have_no_view() {
     let normals = [DVec3::Y; 3];
     assert!(sample_view(&positions, &normals, [0, 1, 2], [0.3, 0.3], DVec3::new(0.0, -1.0, 0.0)).is_none());
     assert!(sample_view(&positions, &normals, [0, 1, 2], [0.3, 0.3], DVec3::new(0.0, 1.0, 0.0)).is_some());
+}
+
+/// Sums of O(n²) products of magnitude ~1 rounded in different orders (or
+/// fused vs separately): a few hundred ulps of the result's scale at n = 24.
+const KERNEL_TOLERANCE: f64 = 1e-11;
+
+/// Light vectors, barycentric weights and azimuths of three corners.
+type RandomCorners = (Vec<Vec<f64>>, [f64; 3], [(f64, f64); 3]);
+
+/// Random corners.
+fn random_corners(rng: &mut Pcg32, order: usize) -> RandomCorners {
+    let s = (0..3).map(|_| (0..order * order).map(|_| rng.next_f64() - 0.5).collect()).collect();
+    let b = random_barycentric(rng);
+    let angles: [f64; 3] = std::array::from_fn(|_| std::f64::consts::TAU * rng.next_f64());
+    (s, [1.0 - b[0] - b[1], b[0], b[1]], angles.map(|a| (a.cos(), a.sin())))
+}
+
+/// The fused kernel against its definition, at every order (even and odd:
+/// the kernel pairs bands): `Σ_i b_i ·` the vertex-mode view step of corner
+/// `i` at azimuth `α_i` — a separate implementation (table of multiples,
+/// band-major loop, one corner at a time).
+#[test]
+fn corner_kernel_equals_the_weighted_vertex_view_steps() {
+    let mut rng = Pcg32::new(77, 3);
+    for order in 1..=polylight_math::sh::MAX_ORDER {
+        for _ in 0..8 {
+            let (s, w, az) = random_corners(&mut rng, order);
+            let tri = order * (order + 1) / 2;
+            let table = |rng: &mut Pcg32| -> Vec<[f64; 3]> {
+                (0..tri).map(|_| [rng.next_f64(), rng.next_f64() - 0.5, rng.next_f64()]).collect()
+            };
+            let (fa, fb, u) = (table(&mut rng), table(&mut rng), rng.next_f64());
+            let corners: [ViewCorner<'_>; 3] =
+                std::array::from_fn(|i| ViewCorner { weight: w[i], azimuth: az[i], s: &s[i] });
+            let got = shade_view_corners(order, &corners, &fa, &fb, u);
+            let mut want = [0.0; 3];
+            for i in 0..3 {
+                let r = shade_view(order, &s[i], &fa, &fb, u, az[i].1.atan2(az[i].0));
+                for c in 0..3 {
+                    want[c] += w[i] * r[c];
+                }
+            }
+            for c in 0..3 {
+                assert!((got[c] - want[c]).abs() < KERNEL_TOLERANCE, "order {order}: {got:?} vs {want:?}");
+            }
+        }
+    }
+}
+
+/// The kernel as the renderer runs it (inside `simd::dispatch`: fused
+/// multiply-adds on AVX2 + FMA machines) against the baseline rounding.
+#[test]
+fn dispatched_kernel_matches_the_baseline() {
+    use polylight_math::simd::{Kernel, Madd, dispatch};
+    struct One<'a> {
+        order: usize,
+        corners: &'a [ViewCorner<'a>; 3],
+        fa: &'a [[f64; 3]],
+        fb: &'a [[f64; 3]],
+        u: f64,
+    }
+    impl Kernel for One<'_> {
+        type Output = [f64; 3];
+        #[inline(always)]
+        fn run<M: Madd>(self) -> [f64; 3] {
+            crate::integrator::sh::shade_view_corners_with::<M, 3>(self.order, self.corners, self.fa, self.fb, self.u)
+        }
+    }
+    let mut rng = Pcg32::new(78, 5);
+    for order in [1, 2, 4, 7, 8, 16, 24] {
+        let (s, w, az) = random_corners(&mut rng, order);
+        let brdf = random_brdf(&mut rng);
+        let tri = order * (order + 1) / 2;
+        let (fa, fb) = if tri <= brdf.len() {
+            (brdf[..tri].to_vec(), brdf[..tri].iter().map(|v| v.map(|x| 1.0 - x)).collect())
+        } else {
+            (vec![[0.5, -0.25, 1.0]; tri], vec![[0.25, 0.5, -1.0]; tri])
+        };
+        let corners: [ViewCorner<'_>; 3] =
+            std::array::from_fn(|i| ViewCorner { weight: w[i], azimuth: az[i], s: &s[i] });
+        let fused = dispatch(One { order, corners: &corners, fa: &fa, fb: &fb, u: 0.3 });
+        let baseline = shade_view_corners(order, &corners, &fa, &fb, 0.3);
+        for c in 0..3 {
+            assert!((fused[c] - baseline[c]).abs() < KERNEL_TOLERANCE, "order {order}: {fused:?} vs {baseline:?}");
+        }
+    }
 }
