@@ -23,7 +23,12 @@ use rayon::prelude::*;
 
 /// Version of the stage's results: bump whenever a change makes the same
 /// settings give other trees or SH visibility (visibility caches key on it).
-pub const PRECOMPUTE_VERSION: u32 = 1;
+///
+/// 2: the stricter `SphericalPolygon::new` of the fuzzing fixes (scaled
+/// normalisation, interior and hemisphere margins) changes the solid angle of
+/// a few nearly degenerate cells, and so a few trees (full dragon: 26,426,258
+/// → 26,426,274 nodes).
+pub const PRECOMPUTE_VERSION: u32 = 2;
 
 /// Vertices per parallel work item (and per progress increment).
 pub const VERTEX_CHUNK: usize = 64;
