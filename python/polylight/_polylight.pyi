@@ -192,6 +192,7 @@ class Scene:
         *,
         mode: Literal["image", "exact"] = "image",
         supersampling: int = 1,
+        refine_steps: int = 2,
         max_vertices: Optional[int] = None,
         refine_threshold: float = 0.06,
         cache: Optional[_Path] = None,
@@ -210,6 +211,7 @@ class Scene:
         *,
         mode: Literal["image", "exact"] = "image",
         supersampling: int = 1,
+        refine_steps: int = 2,
     ) -> bytes:
         """The cache file (bytes) of shard ``shard`` of ``shards`` of the input
         vertices, as ``polylight precompute SCENE --shard SHARD/SHARDS`` writes
@@ -223,6 +225,7 @@ class Scene:
         *,
         mode: Literal["image", "exact"] = "image",
         supersampling: int = 1,
+        refine_steps: int = 2,
         cache: Optional[_Path] = None,
     ) -> _MergeResult:
         """Joins shard parts (bytes of ``precompute_shard`` or files of
@@ -239,6 +242,7 @@ class Scene:
         *,
         mode: Literal["image", "exact"] = "image",
         supersampling: int = 1,
+        refine_steps: int = 2,
     ) -> str:
         """The key (JSON) a cache of shard ``shard`` of ``shards`` with these
         settings records: everything its bytes depend on."""

@@ -85,6 +85,7 @@ def precompute(
     *,
     mode: str = "image",
     supersampling: int = 1,
+    refine_steps: int = 2,
     output: Optional[_Path] = None,
     retries: int = DEFAULT_RETRIES,
     timeout: Optional[float] = None,
@@ -100,7 +101,7 @@ def precompute(
     ``shards``: how many tasks (default :func:`default_shards` of the
     threads of the workers connected now; at most one per
     :data:`polylight.SHARD_CHUNK` vertices, more are clamped). ``resolution``, ``threshold``,
-    ``sh_orders``, ``mode`` and ``supersampling`` are
+    ``sh_orders``, ``mode``, ``supersampling`` and ``refine_steps`` are
     :meth:`polylight.Scene.precompute`'s (refinement runs serially after
     merging: call ``Scene.precompute(refine=True)`` on the result).
     ``progress``: Dask's progress bar (``distributed.progress``) on stdout.
@@ -131,6 +132,7 @@ def precompute(
         "sh_orders": tuple(sh_orders),
         "mode": mode,
         "supersampling": supersampling,
+        "refine_steps": refine_steps,
     }
     if retries < 0:
         raise ValueError(f"retries must be ≥ 0, got {retries}")

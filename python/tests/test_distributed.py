@@ -30,8 +30,8 @@ from conftest import copy_blocker  # noqa: E402
 # for uneven shard plans. R = 8 with SH visibility to order 2 keeps every
 # precomputation well under a second.
 FLOOR_CELLS = 40
-SETTINGS = dict(resolution=8, sh_orders=(2,))
-CLI_SETTINGS = ("--resolution", "8", "--sh-orders", "2")
+SETTINGS = dict(resolution=8, sh_orders=(2,), refine_steps=1)
+CLI_SETTINGS = ("--resolution", "8", "--sh-orders", "2", "--refine-steps", "1")
 
 # No test (cluster start included) may take longer: a hung cluster fails
 # the test instead of hanging the suite.

@@ -111,6 +111,8 @@ QUAD = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]]
         (lambda s: s.precompute(mode="guess", progress=False), "mode: "),
         (lambda s: s.precompute(resolution=0, progress=False), "resolution"),
         (lambda s: s.precompute(refine=True, refine_threshold=-1.0, progress=False), "refine_threshold must be"),
+        (lambda s: s.precompute(refine_steps=9, progress=False), "refine_steps: expected 0 ..= 8 bisection steps, got 9"),
+        (lambda s: s.precompute_shard(0, 2, refine_steps=9), "refine_steps: expected 0 ..= 8"),
     ],
 )
 def test_bad_arguments_are_value_errors(scene, call, message):

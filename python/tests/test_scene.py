@@ -94,6 +94,8 @@ def test_reference_matches_cli(cli, blocker, tmp_path, cli_args, kwargs):
                                                                 "--sh-orders", "2,3"]),
         (dict(resolution=8, refine=True, max_vertices=400), ["--resolution", "8", "--refine", "--max-vertices", "400"]),
         (dict(resolution=8, mode="exact"), ["--resolution", "8", "--mode", "exact"]),
+        (dict(resolution=8, refine_steps=0), ["--resolution", "8", "--refine-steps", "0"]),
+        (dict(resolution=8, refine_steps=4), ["--resolution", "8", "--refine-steps", "4"]),
     ],
 )
 def test_precompute_writes_the_clis_cache(cli, tmp_path, py_kwargs, cli_args):

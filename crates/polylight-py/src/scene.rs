@@ -19,6 +19,7 @@ use polylight_core::integrator::sh::ShMethod;
 use polylight_core::light::PolygonLight;
 use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
 use polylight_core::shading::ShadingMesh;
+use polylight_core::visibility::bspvt::MAX_REFINE_STEPS;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, TreeSettings};
@@ -67,7 +68,13 @@ fn precompute_settings(
     sh_orders: &[usize],
     mode: &str,
     supersampling: usize,
+    refine_steps: usize,
 ) -> PyResult<PrecomputeSettings> {
+    if refine_steps > MAX_REFINE_STEPS {
+        return Err(value_error(format!(
+            "refine_steps: expected 0 ..= {MAX_REFINE_STEPS} bisection steps, got {refine_steps}"
+        )));
+    }
     if let Some(o) = sh_orders.iter().find(|o| !(1..=MAX_SH_VISIBILITY_ORDER).contains(o)) {
         return Err(value_error(format!(
             "sh_orders: every order must be between 1 and {MAX_SH_VISIBILITY_ORDER}, got {o}"
@@ -77,7 +84,7 @@ fn precompute_settings(
     Ok(PrecomputeSettings {
         resolution,
         supersampling,
-        tree: TreeSettings { threshold, ..TreeSettings::default() },
+        tree: TreeSettings { threshold, refine_steps, ..TreeSettings::default() },
         mode,
         sh_order: sh_orders.iter().copied().max().unwrap_or(0),
     })
@@ -302,8 +309,10 @@ impl Scene {
     /// the other's.
     ///
     /// `resolution` (R), `threshold` (τ), `mode` (`"image"` or `"exact"`),
-    /// `supersampling`, `max_vertices` (default twice the input's) and
-    /// `refine_threshold` (sr) are `polylight precompute`'s options. A
+    /// `supersampling`, `refine_steps` (boundary refinement of the trees,
+    /// 0 … 8 bisection steps; 0 = the paper's cube map alone), `max_vertices`
+    /// (default twice the input's) and `refine_threshold` (sr) are
+    /// `polylight precompute`'s options (`--refine-steps` …). A
     /// progress bar on a terminal when `progress`; Ctrl-C stops it
     /// (`KeyboardInterrupt`, nothing written).
     ///
@@ -311,7 +320,7 @@ impl Scene {
     /// computation, 0 when cached), `replaced` (why an existing file was
     /// not used, or None), `points` (shading points) and `cache` (the file).
     #[pyo3(text_signature = "(self, resolution=16, threshold=0.001, sh_orders=(), refine=False, progress=True, *, \
-mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=None)")]
+mode='image', supersampling=1, refine_steps=2, max_vertices=None, refine_threshold=0.06, cache=None)")]
     #[pyo3(signature = (
         resolution = DEFAULT_RESOLUTION,
         threshold = TreeSettings::default().threshold,
@@ -321,6 +330,7 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
         *,
         mode = "image",
         supersampling = 1,
+        refine_steps = TreeSettings::default().refine_steps,
         max_vertices = None,
         refine_threshold = DEFAULT_THRESHOLD,
         cache = None,
@@ -335,11 +345,12 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
         progress: bool,
         mode: &str,
         supersampling: usize,
+        refine_steps: usize,
         max_vertices: Option<usize>,
         refine_threshold: f64,
         cache: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
         if !(refine_threshold.is_finite() && refine_threshold >= 0.0) {
             return Err(value_error(format!("refine_threshold must be a finite number ≥ 0, got {refine_threshold}")));
         }
@@ -380,7 +391,7 @@ mode='image', supersampling=1, max_vertices=None, refine_threshold=0.06, cache=N
     /// merging). A progress bar on a terminal when `progress`; Ctrl-C
     /// stops it (`KeyboardInterrupt`).
     #[pyo3(text_signature = "(self, shard, shards, resolution=16, threshold=0.001, sh_orders=(), progress=False, *, \
-mode='image', supersampling=1)")]
+mode='image', supersampling=1, refine_steps=2)")]
     #[pyo3(signature = (
         shard,
         shards,
@@ -391,6 +402,7 @@ mode='image', supersampling=1)")]
         *,
         mode = "image",
         supersampling = 1,
+        refine_steps = TreeSettings::default().refine_steps,
     ))]
     fn precompute_shard<'py>(
         &self,
@@ -403,9 +415,10 @@ mode='image', supersampling=1)")]
         progress: bool,
         mode: &str,
         supersampling: usize,
+        refine_steps: usize,
     ) -> PyResult<Bound<'py, PyBytes>> {
         check_shard(shard, shards)?;
-        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
         let nv = self.with(py, |r| r.geometry().positions().len());
         let range = shard_range(shard, shards, nv);
         let bar = Bar::new("vertices", range.len() as u64, progress);
@@ -433,7 +446,7 @@ mode='image', supersampling=1)")]
     /// Returns a dict: `parts` (how many), `points` (shading points) and
     /// `cache` (the file).
     #[pyo3(text_signature = "(self, parts, resolution=16, threshold=0.001, sh_orders=(), *, mode='image', \
-supersampling=1, cache=None)")]
+supersampling=1, refine_steps=2, cache=None)")]
     #[pyo3(signature = (
         parts,
         resolution = DEFAULT_RESOLUTION,
@@ -442,6 +455,7 @@ supersampling=1, cache=None)")]
         *,
         mode = "image",
         supersampling = 1,
+        refine_steps = TreeSettings::default().refine_steps,
         cache = None,
     ))]
     fn merge_shards<'py>(
@@ -453,9 +467,10 @@ supersampling=1, cache=None)")]
         sh_orders: Vec<usize>,
         mode: &str,
         supersampling: usize,
+        refine_steps: usize,
         cache: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
         let parts = parts
             .iter()
             .enumerate()
@@ -486,7 +501,7 @@ supersampling=1, cache=None)")]
     /// part's bytes depend on. `shards=1`: the whole scene's cache.
     #[pyo3(
         text_signature = "(self, shard=0, shards=1, resolution=16, threshold=0.001, sh_orders=(), *, mode='image', \
-supersampling=1)"
+supersampling=1, refine_steps=2)"
     )]
     #[pyo3(signature = (
         shard = 0,
@@ -497,6 +512,7 @@ supersampling=1)"
         *,
         mode = "image",
         supersampling = 1,
+        refine_steps = TreeSettings::default().refine_steps,
     ))]
     fn visibility_key(
         &self,
@@ -508,9 +524,10 @@ supersampling=1)"
         sh_orders: Vec<usize>,
         mode: &str,
         supersampling: usize,
+        refine_steps: usize,
     ) -> PyResult<String> {
         check_shard(shard, shards)?;
-        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling)?;
+        let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
         let key = self.with(py, |r| {
             let range = shard_range(shard, shards, r.geometry().positions().len());
             r.visibility_key(settings, None, range)
