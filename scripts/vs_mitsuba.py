@@ -41,8 +41,10 @@ What it does:
    Mitsuba's stop at the sampled light point and its emitter meshes block
    rays. The two agree when one light has nothing above it, as in every scene
    here.
-4. polylight's SH methods after `polylight precompute` (timed separately, as
-   is the BRDF projection): each method x order x shading renders once for
+4. polylight's SH methods after `polylight precompute` (with `--refine`
+   given: `precompute --refine`, so they shade the refined shading mesh,
+   which lies on the same surface; timed separately, as is the BRDF
+   projection): each method x order x shading renders once for
    the image and times --timed-frames more frames from an emptied light cache
    (light step + view step + gather; median wall and CPU seconds).
 5. Mitsuba `mi.render` at each --mi-spp (one thread: dr.set_thread_count),
@@ -644,6 +646,8 @@ def main(argv=None):
     ap.add_argument("--orders", default="4,8,16")
     ap.add_argument("--shadings", default="vertex,pixel")
     ap.add_argument("--timed-frames", type=int, default=3, help="timed frames per polylight method [3]")
+    ap.add_argument("--refine", action="store_true",
+                    help="precompute with --refine: the SH methods shade the refined mesh (same surface)")
     ap.add_argument("--agree", action="store_true", help="the agreement test only (see the module docs)")
     ap.add_argument("--agree-mi-spp", type=int, default=1024)
     ap.add_argument("--reuse", type=Path, default=None,
@@ -760,7 +764,8 @@ def main(argv=None):
     if methods:
         sh = ["--sh-orders", ",".join(map(str, orders))] if "wang" in methods else []
         t0, c0 = time.perf_counter(), child_cpu()
-        run([exe, "precompute", scene_toml, "--threads", args.threads, "-q", *sh], "polylight precompute")
+        refine = ["--refine"] if args.refine else []
+        run([exe, "precompute", scene_toml, "--threads", args.threads, "-q", *sh, *refine], "polylight precompute")
         pre = {"visibility_wall_seconds": time.perf_counter() - t0, "visibility_cpu_seconds": child_cpu() - c0,
                "brdf_projection_seconds": 0.0}
         print(f"precompute: visibility {pre['visibility_wall_seconds']:.1f} s wall, "
@@ -788,6 +793,7 @@ def main(argv=None):
                              "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref)})
                 print(f"{name}: rel RMSE {e:.4e}, frame {rows[-1]['frame_seconds'] * 1e3:.1f} ms wall "
                       f"/ {(rows[-1]['frame_cpu_seconds'] or float('nan')) * 1e3:.1f} ms CPU")
+    pre["refine"] = bool(args.refine)
     report["precompute"] = pre
 
     # Mitsuba sweep.
