@@ -5,7 +5,8 @@
 #
 # Targets: the file readers ply obj merl exr; the scene TOML (scene); the
 # cache container and payloads (cache, bspvt, brdfsh); spherical polygons
-# (polygon), lights (light) and the viewer's client messages (view).
+# (polygon) and the CLI's vertex lists for them (vertices), lights (light)
+# and the viewer's client messages (view).
 #
 # Builds the cargo-fuzz targets in fuzz/ (nightly, libFuzzer + AddressSanitizer)
 # and runs them one at a time, each as one libFuzzer process (one job, one
@@ -23,7 +24,7 @@ set -euo pipefail
 secs=${1:-30}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(ply obj merl exr scene cache bspvt brdfsh polygon light view)
+[ ${#targets[@]} -gt 0 ] || targets=(ply obj merl exr scene cache bspvt brdfsh polygon light view vertices)
 root=$(cd "$(dirname "$0")/.." && pwd)
 export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1}
 
@@ -61,6 +62,7 @@ opts_for() {
     polygon) echo "-max_len=4096" ;;
     light) echo "-max_len=8192" ;;
     view) echo "-dict=fuzz/dict/view.dict -max_len=8192" ;;
+    vertices) echo "-dict=fuzz/dict/vertices.dict -max_len=4096" ;;
     *) echo "unknown fuzz target $1" >&2; exit 2 ;;
   esac
 }

@@ -17,6 +17,7 @@ use polylight_io::brdf_cache;
 use polylight_io::bspvt_cache::{self, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, Decoded};
 use polylight_io::cache::{cache_bytes, parse_cache_any_inputs};
 use polylight_io::scene_desc::{CheckedBrdf, check_scene_desc, parse_scene_desc};
+use polylight_io::vertex_list::{MAX_LIST_VERTICES, parse_vertex_list};
 use polylight_math::sh::MAX_ORDER;
 use polylight_math::sphere::SphericalPolygon;
 use polylight_view::protocol::{
@@ -207,9 +208,15 @@ pub fn polygon(data: &[u8]) -> Result<(), String> {
     let order = 1 + usize::from(b) % MAX_ORDER;
     let dirs = triples(&f64s(rest));
     let p = SphericalPolygon::new(&dirs).map_err(|e| e.to_string())?;
+    check_polygon(&p, order);
+    Ok(())
+}
+
+/// The checks of a valid polygon's SH integral at `order` (see [`polygon`]).
+fn check_polygon(p: &SphericalPolygon, order: usize) {
     let omega = p.solid_angle();
     assert!(omega.is_finite() && omega > 0.0 && omega < 2.0 * std::f64::consts::PI + 1e-9, "Ω = {omega}");
-    let f = polylight_math::shint::integrate_sh(&p, order);
+    let f = polylight_math::shint::integrate_sh(p, order);
     assert_eq!(f.len(), order * order);
     if let Some(k) = f.iter().position(|x| !x.is_finite()) {
         panic!("SH integral coefficient {k} = {} of a valid polygon (Ω = {omega}, {:?})", f[k], p.vertices());
@@ -218,6 +225,22 @@ pub fn polygon(data: &[u8]) -> Result<(), String> {
     assert!((f[0] - omega * Y00).abs() <= tol, "f_0 = {}, Ω·Y00 = {}", f[0], omega * Y00);
     let energy: f64 = f.iter().map(|x| x * x).sum();
     assert!(energy <= omega + tol, "Σ f_k² = {energy} > Ω = {omega}");
+}
+
+/// SH order of the `vertices` target's integrals.
+const VERTICES_ORDER: usize = 8;
+
+/// All of `polylight sh polygon --order 8 --vertices TEXT` past its
+/// argument parsing: [`parse_vertex_list`] of the text (UTF-8), then what
+/// [`polygon`] checks. A parsed list must hold 3 ..= `MAX_LIST_VERTICES`
+/// finite vertices.
+pub fn vertices(data: &[u8]) -> Result<(), String> {
+    let text = std::str::from_utf8(data).map_err(|e| e.to_string())?;
+    let dirs = parse_vertex_list(text).map_err(|e| e.to_string())?;
+    assert!((3..=MAX_LIST_VERTICES).contains(&dirs.len()), "{} vertices", dirs.len());
+    assert!(dirs.iter().all(|d| d.is_finite()), "a non-finite vertex was accepted");
+    let p = SphericalPolygon::new(&dirs).map_err(|e| e.to_string())?;
+    check_polygon(&p, VERTICES_ORDER);
     Ok(())
 }
 

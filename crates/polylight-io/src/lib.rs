@@ -18,3 +18,4 @@ pub mod merl;
 pub mod mesh;
 pub mod plot;
 pub mod scene_desc;
+pub mod vertex_list;

@@ -33,8 +33,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The fuzz targets, each named as its directory under `fuzz/corpus/`.
-const TARGETS: [&str; 11] =
-    ["ply", "obj", "merl", "exr", "scene", "cache", "bspvt", "brdfsh", "polygon", "light", "view"];
+const TARGETS: [&str; 12] =
+    ["ply", "obj", "merl", "exr", "scene", "cache", "bspvt", "brdfsh", "polygon", "light", "view", "vertices"];
 
 /// Time one regression input may take in the (optimised) test build: the
 /// fuzzers flag an input as a hang at 10 s; every fixed one runs in
@@ -60,6 +60,7 @@ fn run_target(target: &str, data: &[u8]) -> Result<(), String> {
         "polygon" => harness::polygon(data),
         "light" => harness::light(data),
         "view" => harness::view(data),
+        "vertices" => harness::vertices(data),
         _ => panic!("unknown target {target}"),
     }
 }
@@ -444,6 +445,18 @@ fn seeds() -> Vec<(&'static str, &'static str, Vec<u8>)> {
     ];
     more.extend(view_seeds().into_iter().map(|(n, b)| ("view", n, b)));
     seeds.extend(more);
+    // `sh polygon --vertices` text, as a user writes it: Rust's shortest
+    // round-trip decimals, or exponents and semicolons.
+    let list = |dirs: &[DVec3], sep: &str, exp: bool| -> Vec<u8> {
+        let num = |x: f64| if exp { format!("{x:e}") } else { format!("{x}") };
+        let v: Vec<String> = dirs.iter().map(|d| format!("{},{},{}", num(d.x), num(d.y), num(d.z))).collect();
+        v.join(sep).into_bytes()
+    };
+    seeds.extend([
+        ("vertices", "octant.txt", list(&[DVec3::X, DVec3::Y, DVec3::Z], " ", false)),
+        ("vertices", "cap-pentagon.txt", list(&cap(DVec3::new(0.0, 0.6, 0.8), 0.4, 5), " ", false)),
+        ("vertices", "hexagon-exponents-semicolons.txt", list(&cap(-DVec3::Z, 1.4, 6), ";", true)),
+    ]);
     seeds
 }
 

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
-use polylight_math::DVec3;
+use polylight_io::vertex_list::parse_vertex_list;
 use polylight_math::sh::MAX_ORDER;
 use polylight_math::shint::integrate_sh;
 use polylight_math::sphere::SphericalPolygon;
@@ -28,37 +28,11 @@ pub fn run(cmd: ShCommand) -> Result<()> {
             if !(1..=MAX_ORDER).contains(&order) {
                 bail!("--order must be between 1 and {MAX_ORDER}, got {order}");
             }
-            let dirs = parse_vertices(&vertices)?;
+            let dirs = parse_vertex_list(&vertices)?;
             let poly = SphericalPolygon::new(&dirs).context("invalid --vertices")?;
             let coeffs = integrate_sh(&poly, order);
             println!("{}", serde_json::to_string(&coeffs)?);
             Ok(())
         }
     }
-}
-
-/// Parses `"x,y,z x,y,z …"` (whitespace- or semicolon-separated triples).
-pub fn parse_vertices(s: &str) -> Result<Vec<DVec3>> {
-    let mut out = Vec::new();
-    for (i, tok) in s.split(|c: char| c.is_whitespace() || c == ';').filter(|t| !t.is_empty()).enumerate() {
-        let parts: Vec<&str> = tok.split(',').collect();
-        if parts.len() != 3 {
-            bail!("vertex {} (`{tok}`): expected three comma-separated numbers x,y,z", i + 1);
-        }
-        let mut v = [0.0; 3];
-        for (j, p) in parts.iter().enumerate() {
-            v[j] = p
-                .trim()
-                .parse::<f64>()
-                .with_context(|| format!("vertex {} (`{tok}`): `{p}` is not a number", i + 1))?;
-            if !v[j].is_finite() {
-                bail!("vertex {} (`{tok}`): coordinates must be finite", i + 1);
-            }
-        }
-        out.push(DVec3::from_array(v));
-    }
-    if out.len() < 3 {
-        bail!("--vertices needs at least 3 vertices, got {}", out.len());
-    }
-    Ok(out)
 }
