@@ -126,19 +126,48 @@ def test_other_threads_run_during_a_render(precomputed):
     assert during > GIL_FREE_FRACTION * (end - start) / TICK_S, (during, end - start)
 
 
-def test_keyboard_interrupt_stops_precomputation(tmp_path):
-    scene = copy_blocker(tmp_path / "s")
-    s = polylight.Scene.load(scene)
-    # R = 96: ~16 M rays, many seconds on 2 cores; interrupted after 0.3 s.
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    start = time.perf_counter()
+def _interrupted_precompute(s: polylight.Scene) -> tuple[list[float], float, bool]:
+    """`s.precompute(resolution=96)` with Ctrl-C from a timer thread at
+    0.3 s: (when the interrupt fired, when the call ended, whether it raised
+    KeyboardInterrupt). A timer that fires only after the call returned
+    (scheduled late on a loaded machine) has its interrupt caught here."""
+    fired: list[float] = []
+
+    def fire() -> None:
+        fired.append(time.perf_counter())
+        _thread.interrupt_main()
+
+    timer = threading.Timer(0.3, fire)
     timer.start()
     try:
-        with pytest.raises(KeyboardInterrupt):
-            s.precompute(resolution=96, progress=False)
-    finally:
-        timer.cancel()
-    assert time.perf_counter() - start < 0.3 + INTERRUPT_LATENCY_S
+        s.precompute(resolution=96, progress=False)
+    except KeyboardInterrupt:
+        return fired, time.perf_counter(), True
+    end = time.perf_counter()
+    try:
+        timer.join()
+        time.sleep(0.1)  # a late interrupt lands here
+    except KeyboardInterrupt:
+        pass
+    return fired, end, False
+
+
+def test_keyboard_interrupt_stops_precomputation(tmp_path):
+    scene = copy_blocker(tmp_path / "s")
+    # R = 96: ~16 M rays, about 1.7 s on 2 cores; interrupted after 0.3 s.
+    # One retry (a fresh scene, no cache) when the timer thread itself fired
+    # only after the call had finished; an interrupt that fired during the
+    # call must stop it.
+    for _ in range(2):
+        s = polylight.Scene.load(scene)
+        fired, end, raised = _interrupted_precompute(s)
+        if raised:
+            break
+        assert not fired or fired[0] > end, (
+            f"Ctrl-C {end - fired[0]:.3f} s before the call ended was ignored")
+        scene.with_suffix(".bspvt").unlink(missing_ok=True)
+    assert raised, "the timer thread fired late twice"
+    assert end - fired[0] < INTERRUPT_LATENCY_S, end - fired[0]
     assert not scene.with_suffix(".bspvt").exists()
     # The scene still works.
     s.precompute(resolution=8, progress=False)
