@@ -4,6 +4,7 @@ and KeyboardInterrupt stops a precomputation."""
 
 import _thread
 import os
+import signal
 import threading
 import time
 
@@ -137,19 +138,26 @@ def _interrupted_precompute(s: polylight.Scene) -> tuple[list[float], float, boo
         fired.append(time.perf_counter())
         _thread.interrupt_main()
 
+    # Python's own Ctrl-C handler, whatever the process inherited: a shell
+    # that starts a job in the background makes it ignore SIGINT, and then
+    # `interrupt_main` does nothing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, fire)
     timer.start()
     try:
-        s.precompute(resolution=96, progress=False)
-    except KeyboardInterrupt:
-        return fired, time.perf_counter(), True
-    end = time.perf_counter()
-    try:
-        timer.join()
-        time.sleep(0.1)  # a late interrupt lands here
-    except KeyboardInterrupt:
-        pass
-    return fired, end, False
+        try:
+            s.precompute(resolution=96, progress=False)
+        except KeyboardInterrupt:
+            return fired, time.perf_counter(), True
+        end = time.perf_counter()
+        try:
+            timer.join()
+            time.sleep(0.1)  # a late interrupt lands here
+        except KeyboardInterrupt:
+            pass
+        return fired, end, False
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_keyboard_interrupt_stops_precomputation(tmp_path):
