@@ -707,35 +707,14 @@ pub fn shade_view_corners_with<M: Madd, const K: usize>(
         cm[i] = corners[i].weight;
     }
     let (mut a0, mut b0, mut a1, mut b1) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
-    // m = 0: no rotation.
-    let mut l = 0;
-    while l < order {
-        let (mut x0, mut x1) = (0.0, 0.0);
-        let second = l + 1 < order;
-        for i in 0..K {
-            x0 = M::madd(cm[i], s[i][l * l + l], x0);
-            if second {
-                x1 = M::madd(cm[i], s[i][(l + 1) * (l + 2)], x1);
+    for m in 0..order {
+        // b_i cos mα_i and b_i sin mα_i, advanced by one angle per band
+        // order (m = 0: the weights and 0, so the sine terms add exact zeros).
+        if m > 0 {
+            for i in 0..K {
+                let (c1, s1) = corners[i].azimuth;
+                (cm[i], sm[i]) = (M::madd(c1, cm[i], -(s1 * sm[i])), M::madd(s1, cm[i], c1 * sm[i]));
             }
-        }
-        let (t0, t1) = (l * (l + 1) / 2, (l + 1) * (l + 2) / 2);
-        for c in 0..3 {
-            a0[c] = M::madd(fa[t0][c], x0, a0[c]);
-            b0[c] = M::madd(fb[t0][c], x0, b0[c]);
-        }
-        if second {
-            for c in 0..3 {
-                a1[c] = M::madd(fa[t1][c], x1, a1[c]);
-                b1[c] = M::madd(fb[t1][c], x1, b1[c]);
-            }
-        }
-        l += 2;
-    }
-    // b_i cos mα_i and b_i sin mα_i, advanced by one angle per band order.
-    for m in 1..order {
-        for i in 0..K {
-            let (c1, s1) = corners[i].azimuth;
-            (cm[i], sm[i]) = (M::madd(c1, cm[i], -(s1 * sm[i])), M::madd(s1, cm[i], c1 * sm[i]));
         }
         let mut l = m;
         while l < order {
@@ -748,16 +727,11 @@ pub fn shade_view_corners_with<M: Madd, const K: usize>(
                     x1 = M::madd(cm[i], s[i][k1 + m], M::madd(sm[i], s[i][k1 - m], x1));
                 }
             }
-            let (t0, t1) = (l * (l + 1) / 2 + m, (l + 1) * (l + 2) / 2 + m);
-            for c in 0..3 {
-                a0[c] = M::madd(fa[t0][c], x0, a0[c]);
-                b0[c] = M::madd(fb[t0][c], x0, b0[c]);
-            }
+            let t0 = l * (l + 1) / 2 + m;
+            accumulate::<M>(&mut a0, &mut b0, &fa[t0], &fb[t0], x0);
             if second {
-                for c in 0..3 {
-                    a1[c] = M::madd(fa[t1][c], x1, a1[c]);
-                    b1[c] = M::madd(fb[t1][c], x1, b1[c]);
-                }
+                let t1 = (l + 1) * (l + 2) / 2 + m;
+                accumulate::<M>(&mut a1, &mut b1, &fa[t1], &fb[t1], x1);
             }
             l += 2;
         }
@@ -767,6 +741,15 @@ pub fn shade_view_corners_with<M: Madd, const K: usize>(
         r[c] = M::madd(u, b0[c] + b1[c], (1.0 - u) * (a0[c] + a1[c]));
     }
     r
+}
+
+/// `a += p·x`, `b += q·x` per channel ([`shade_view_corners_with`]).
+#[inline(always)]
+fn accumulate<M: Madd>(a: &mut [f64; 3], b: &mut [f64; 3], p: &[f64; 3], q: &[f64; 3], x: f64) {
+    for c in 0..3 {
+        a[c] = M::madd(p[c], x, a[c]);
+        b[c] = M::madd(q[c], x, b[c]);
+    }
 }
 
 /// `(θo, φo)` of the unit view direction `wo` (world) in `frame`.

@@ -125,7 +125,7 @@ fn tangent_axes(n: DVec3) -> [DVec3; 2] {
 /// axes about it ([`tangent_axes`]).
 type Corner = (DVec3, DVec3, [DVec3; 2]);
 
-/// [`sample_view`] from the corners' data (the axes computed once per point
+/// [`sample_view`] from the corners' data (the axes computed once per cached point
 /// and frame by [`pixel_view_step`]).
 #[inline(always)]
 fn sample_view_in(corners: &[Corner; 3], b: [f64; 2], eye: DVec3) -> Option<SampleView> {
@@ -189,7 +189,8 @@ pub fn pixel_view_step(
         *out = Image::new(w, h);
     }
     let le: Vec<[f64; 3]> = lights.iter().map(PolygonLight::radiance).collect();
-    let axes: Vec<[DVec3; 2]> = points.normals.par_iter().map(|&n| tangent_axes(n)).collect();
+    // Per cached point (slot), not per point: only they can be corners.
+    let axes: Vec<[DVec3; 2]> = cache.points.par_iter().map(|&p| tangent_axes(points.normals[p as usize])).collect();
     let missing = AtomicU32::new(u32::MAX);
     let rows = w.max(1) * PIXEL_ROWS;
     let view = PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, spp, missing: &missing };
@@ -213,7 +214,7 @@ struct PixelView<'a> {
     eye: DVec3,
     /// Radiance of each light.
     le: &'a [[f64; 3]],
-    /// [`tangent_axes`] of every point.
+    /// [`tangent_axes`] of every cached point, by slot.
     axes: &'a [[DVec3; 2]],
     spp: usize,
     /// The smallest corner the cache lacks (`u32::MAX`: none).
@@ -255,7 +256,8 @@ impl Kernel for PixelRows<'_, '_> {
                 };
                 let slots = [s0, s1, s2];
                 let b = hit.barycentric.map(f64::from);
-                let corner_data = tri.map(|p| (positions[p as usize], normals[p as usize], v.axes[p as usize]));
+                let corner_data: [Corner; 3] =
+                    std::array::from_fn(|i| (positions[tri[i] as usize], normals[tri[i] as usize], v.axes[slots[i]]));
                 let Some(view) = sample_view_in(&corner_data, b, v.eye) else { continue };
                 let table = &v.tables[v.points.materials[tri[0] as usize] as usize];
                 let (t0, t1, u) = table.interpolation(view.theta_o);
