@@ -18,7 +18,10 @@
 # allocation >512 MB) or leak; the input is saved under fuzz/artifacts/<target>/.
 # If the nightly toolchain or cargo-fuzz cannot be installed it prints a
 # notice and exits 0 (fuzzing is then skipped, not failed). FUZZ_TARGET_DIR
-# moves the build products (CI keeps them in its cache).
+# moves the build products (CI keeps them in its cache). FUZZ_SEED fixes
+# libFuzzer's random seed (CI sets it, so its short run mutates the same
+# way every time and a new finding there reproduces; unset, every run
+# explores differently, which is what long local runs are for).
 set -euo pipefail
 
 secs=${1:-30}
@@ -44,6 +47,8 @@ fi
 cd "$root"
 tdir=()
 [ -z "${FUZZ_TARGET_DIR:-}" ] || tdir=(--target-dir "$FUZZ_TARGET_DIR")
+seed=()
+[ -z "${FUZZ_SEED:-}" ] || seed=(-seed="$FUZZ_SEED")
 cargo +nightly fuzz build "${tdir[@]}"
 
 # Per-target options: a dictionary where one helps, and a maximum input
@@ -74,7 +79,7 @@ for t in "${targets[@]}"; do
   echo "== fuzz $t for ${secs}s"
   # shellcheck disable=SC2046
   if ! cargo +nightly fuzz run "${tdir[@]}" "$t" "$work" "fuzz/corpus/$t" -- \
-    $(opts_for "$t") -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=512 \
+    $(opts_for "$t") "${seed[@]}" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=512 \
     -print_final_stats=1 2>"fuzz/artifacts/$t/log.txt"; then
     failed+=("$t")
     tail -n 40 "fuzz/artifacts/$t/log.txt"

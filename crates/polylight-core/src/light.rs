@@ -24,6 +24,12 @@ pub const CONVEXITY_TOLERANCE: f64 = 1e-9;
 /// (collinear or coincident vertices).
 pub const DEGENERATE_AREA_REL: f64 = 1e-9;
 
+/// Smallest absolute area a light may have: the smallest normal f64. A
+/// shape that is fine relative to its size can still be so small (diameter
+/// below ~1e-154) that its area underflows to a subnormal or zero, and
+/// everything that divides by or scales with the area loses all precision.
+pub const MIN_LIGHT_AREA: f64 = f64::MIN_POSITIVE;
+
 /// Most vertices of one polygon light. Validation is quadratic in the
 /// vertex count (the diameter) and every shading point clips every light
 /// polygon, so this bounds the work one scene-file or viewer light can
@@ -60,6 +66,16 @@ pub enum LightError {
         area: f64,
         /// Largest vertex distance.
         diameter: f64,
+    },
+    /// Too small to represent: the area underflows below [`MIN_LIGHT_AREA`].
+    #[error("the polygon is too small (diameter {diameter:e}, area {area:e}): its area must be at least {min:e}")]
+    TooSmall {
+        /// Largest vertex distance.
+        diameter: f64,
+        /// Polygon area.
+        area: f64,
+        /// [`MIN_LIGHT_AREA`].
+        min: f64,
     },
     /// Too large to represent: the diameter or the area overflows.
     #[error("the polygon is too large (diameter {diameter:e}, area {area:e}): its size must be a finite f64")]
@@ -144,6 +160,9 @@ impl PolygonLight {
         }
         if !area.is_finite() {
             return Err(LightError::TooLarge { diameter, area });
+        }
+        if area < MIN_LIGHT_AREA {
+            return Err(LightError::TooSmall { diameter, area, min: MIN_LIGHT_AREA });
         }
         let normal = newell.normalize();
         let centroid = u.iter().copied().sum::<DVec3>() / m as f64;
@@ -278,6 +297,12 @@ mod tests {
         assert!((l.normal() + DVec3::Y).length() < 1e-12 && (l.area() - far * far).abs() < 1e-3 * far * far);
         let over = vec![DVec3::new(-1e300, 0.0, 0.0), DVec3::new(1e300, 0.0, 0.0), DVec3::new(0.0, 0.0, 1e300)];
         assert!(matches!(PolygonLight::new(over, [1.0; 3], false), Err(LightError::TooLarge { .. })));
+        // Fuzz finding (`light` target, CI smoke run): a well-shaped light
+        // of diameter 3e-161 whose area underflowed to 0 was accepted.
+        let tiny: Vec<DVec3> = quad().iter().map(|v| *v * 3e-161).collect();
+        assert!(matches!(PolygonLight::new(tiny, [1.0; 3], false), Err(LightError::TooSmall { .. })));
+        let small: Vec<DVec3> = quad().iter().map(|v| *v * 1e-150).collect();
+        assert!(PolygonLight::new(small, [1.0; 3], false).unwrap().area() >= MIN_LIGHT_AREA);
         // A 1 mm light 1000 km from the origin keeps its exact normal.
         let off = DVec3::new(1e6, 2e6, -3e6);
         let mm: Vec<DVec3> = quad().iter().map(|v| off + *v * 5e-4).collect();

@@ -605,6 +605,16 @@ fn light_with_huge_coordinates() {
     assert!(e.contains("degenerate"), "{e}");
 }
 
+/// Fuzz finding (light, 137 bytes, a 15 s CI smoke run): a well-shaped quadrilateral 3·10⁻¹⁶¹ across, whose area
+/// (≈ 10⁻³²²) underflowed to a subnormal; the harness's `area > 0` check
+/// caught an area of 0 on another rounding. `PolygonLight::new` now refuses
+/// an area below `MIN_LIGHT_AREA` (`LightError::TooSmall`).
+#[test]
+fn light_whose_area_underflows() {
+    let e = regression_error("light", "tiny-area-underflows.bin");
+    assert!(e.contains("too small") && e.contains("2.2250738585072014e-308"), "{e}");
+}
+
 /// Fuzz finding (polygon, 73 bytes): the octant `x, −z, y` given as
 /// directions of lengths 1e74, 3e-162 and 1e74. The second's squared length
 /// is subnormal, so `d / |d|` had length 1.02, and the integral broke
