@@ -41,7 +41,7 @@ fn vertex_errors(results: &serde_json::Value) -> Vec<(String, u64, [f64; 3])> {
 /// A cache file without what may differ between two makings of it: the
 /// seconds it took (the 8 bytes at `seconds_at`) and the checksum.
 fn sans_seconds(bytes: &[u8], seconds_at: usize) -> Vec<u8> {
-    let mut b = bytes[..bytes.len() - 32].to_vec();
+    let mut b = bytes[..bytes.len() - polylight_io::cache::CHECKSUM_LEN].to_vec();
     b[seconds_at..seconds_at + 8].fill(0);
     b
 }

@@ -13,6 +13,7 @@
 //! * [`tonemap`] — the PNG display transform and 8-bit RGB images.
 //! * [`metrics`] — image comparisons (RMSE, PSNR, …) and error heatmaps.
 //! * [`progress`] — progress reporting without printing.
+//! * [`storage`] — arrays owned or viewed in a memory-mapped file.
 //!
 //! Conventions: `ARCHITECTURE.md` § Conventions.
 
@@ -29,5 +30,6 @@ pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod shading;
+pub mod storage;
 pub mod tonemap;
 pub mod visibility;

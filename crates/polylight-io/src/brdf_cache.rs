@@ -22,8 +22,9 @@ use std::path::{Path, PathBuf};
 pub const KIND: &[u8; 8] = b"BRDFSH\0\0";
 
 /// Payload format version; bump when the payload layout or the projection
-/// algorithm changes.
-pub const FORMAT_VERSION: u32 = 2;
+/// algorithm changes, or the container's (format 3: XXH3-128 checksum,
+/// `crate::cache`).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// What a table was projected from, for the cache key.
 #[derive(Debug, Clone, Copy)]

@@ -31,15 +31,19 @@
 //! those of the input points (the refined points follow from them, the
 //! settings and the trees).
 //!
-//! Arrays are stored exactly as in memory (`bytemuck`), so loading is one
-//! file read and bulk copies; every array is validated before use.
+//! Arrays are stored exactly as in memory (`bytemuck`), 16-byte aligned. A
+//! large cache is memory-mapped ([`crate::cache::read_cache_any_inputs`])
+//! and its trees and SH visibility are used where they lie in the map
+//! (`polylight_core::storage::Slab`), so loading copies nothing; every
+//! array is still validated before use.
 
 use crate::cache::{
-    CacheError, InputHasher, cache_bytes, hex, parse_cache_any_inputs, read_cache_any_inputs, write_cache,
+    CacheError, InputHasher, Payload, cache_bytes, hex, parse_cache_any_inputs, read_cache_any_inputs, write_cache,
 };
 use glam::DVec3;
 use polylight_core::refine::RefineSettings;
 use polylight_core::shading::{RefinedPoint, ShadingParts};
+use polylight_core::storage::{ByteSource, Slab};
 use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
@@ -55,7 +59,9 @@ pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 /// the key's tree settings carry `refine_steps` (boundary refinement,
 /// `polylight_core::visibility::refine`), and the default settings build
 /// other trees than format 5's, so every older file is refused by version.
-pub const BSPVT_CACHE_VERSION: u32 = 6;
+/// Format 7: the container's checksum is XXH3-128 (`crate::cache`), and
+/// large files are memory-mapped (the layout was already aligned for it).
+pub const BSPVT_CACHE_VERSION: u32 = 7;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it ([`shard_range`]), so their keys concatenate to the key of the
@@ -380,6 +386,9 @@ pub fn encode(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingPa
 struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
+    /// The buffer (or file map) `data` lies in and its offset there, when
+    /// arrays may be viewed in place rather than copied.
+    shared: Option<(&'a ByteSource, usize)>,
 }
 
 impl<'a> Reader<'a> {
@@ -402,10 +411,22 @@ impl<'a> Reader<'a> {
         let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
         Ok(bytemuck::pod_collect_to_vec(self.take(bytes, what)?))
     }
+
+    /// `n` plain-old-data values, viewed where they lie when the payload is
+    /// shared and they are aligned there, copied otherwise.
+    fn slab<T: bytemuck::Pod>(&mut self, n: usize, what: &str) -> Result<Slab<T>, String> {
+        let start = self.pos;
+        let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
+        let taken = self.take(bytes, what)?;
+        match self.shared.and_then(|(source, base)| Slab::shared(source, base + start, n)) {
+            Some(view) => Ok(view),
+            None => Ok(bytemuck::pod_collect_to_vec(taken).into()),
+        }
+    }
 }
 
 fn decode_header(data: &[u8]) -> Result<(Header, usize), String> {
-    let mut r = Reader { data, pos: 0 };
+    let mut r = Reader { data, pos: 0, shared: None };
     let len = u64::from_le_bytes(r.take(8, "header length")?.try_into().expect("8 bytes"));
     let len = usize::try_from(len).map_err(|_| format!("header length {len} is absurd"))?;
     let header: Header = serde_json::from_slice(r.take(len, "header")?).map_err(|e| format!("header: {e}"))?;
@@ -433,23 +454,37 @@ pub type Decoded = (Precomputed, VisibilityKey, Option<ShadingParts>);
 /// A description of the first inconsistency: truncation, bad header, a
 /// tree link or root out of range, non-finite data, trailing bytes.
 pub fn decode(data: &[u8]) -> Result<Decoded, String> {
+    decode_in(data, None)
+}
+
+/// [`decode`] of a checked payload, whose trees and SH visibility are then
+/// used where they lie (a memory-mapped file, or the buffer the file was
+/// read into) instead of being copied.
+///
+/// # Errors
+/// As [`decode`].
+pub fn decode_payload(payload: &Payload) -> Result<Decoded, String> {
+    decode_in(payload, Some(payload.source()))
+}
+
+fn decode_in(data: &[u8], shared: Option<(&ByteSource, usize)>) -> Result<Decoded, String> {
     let (header, pos) = decode_header(data)?;
-    let mut r = Reader { data, pos };
+    let mut r = Reader { data, pos, shared };
     let refined = header.refined_points;
     if (refined > 0) != header.key.refine.is_some() || (refined > 0) != (header.shading_triangles > 0) {
         return Err(format!("{refined} refined points but refinement {:?}", header.key.refine));
     }
     let count = (header.key.end - header.key.start).checked_add(refined).ok_or("point count overflows")?;
     // Never allocate more than the file holds.
-    let nodes: Vec<PlaneNode> = r.array(header.nodes, "nodes")?;
-    let roots: Vec<u32> = r.array(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
+    let nodes: Slab<PlaneNode> = r.slab(header.nodes, "nodes")?;
+    let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
     r.align16()?;
     let trees = Bspvt::from_parts(nodes, roots)?;
     let sh = if header.sh_order == 0 {
         None
     } else {
         let n2 = header.sh_order.checked_mul(header.sh_order).ok_or("SH order overflows")?;
-        let c: Vec<f32> = r.array(count.checked_mul(n2).ok_or("SH size overflows")?, "SH visibility")?;
+        let c: Slab<f32> = r.slab(count.checked_mul(n2).ok_or("SH size overflows")?, "SH visibility")?;
         if let Some(k) = c.iter().position(|x| !x.is_finite()) {
             return Err(format!("SH visibility coefficient {k} is not finite"));
         }
@@ -540,14 +575,14 @@ pub fn parse_bspvt_cache(
     decode_checked(&data, name, expected)
 }
 
-fn decode_checked(data: &[u8], path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
+fn decode_checked(data: &Payload, path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
     let malformed = |reason: String| BspvtCacheError::Malformed { path: path.to_path_buf(), reason };
     // Judge staleness from the header before decoding (and allocating) the arrays.
     let (header, _) = decode_header(data).map_err(malformed)?;
     if let Some(e) = expected {
         header.key.serves(e).map_err(|reason| BspvtCacheError::Stale { path: path.to_path_buf(), reason })?;
     }
-    decode(data).map_err(malformed)
+    decode_payload(data).map_err(malformed)
 }
 
 #[cfg(test)]
@@ -590,6 +625,52 @@ mod tests {
         }
     }
 
+    /// A cache larger than `MIN_MAPPED_BYTES` is memory-mapped and its
+    /// arrays are used in the map: the same trees and SH visibility as the
+    /// copying decoder gives, and as were written; still checked (a flipped
+    /// bit in the map is refused like one in a buffer).
+    #[test]
+    fn large_caches_are_mapped_and_read_in_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let (one, _) = sample(4);
+        let (origins, normals) = points();
+        let mut pre = one.clone();
+        let (mut all_o, mut all_n) = (origins.clone(), normals.clone());
+        while encode(&pre, &VisibilityKey::new(pre.settings, [7; 32], &all_o, &all_n, 0..all_o.len()), None).len()
+            < crate::cache::MIN_MAPPED_BYTES as usize
+        {
+            pre.append(&one).unwrap();
+            all_o.extend_from_slice(&origins);
+            all_n.extend_from_slice(&normals);
+        }
+        let key = VisibilityKey::new(pre.settings, [7; 32], &all_o, &all_n, 0..all_o.len());
+        let p = dir.path().join("big.bspvt");
+        write_bspvt_cache(&p, &pre, &key, None).unwrap();
+        let (hash, payload) = read_cache_any_inputs(&p, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION).unwrap();
+        assert!(payload.is_mapped(), "{payload:?}");
+        assert_eq!(hash, key_hash(&key));
+        let (mapped, mapped_key, _) = read_bspvt_cache(&p, Some(&key)).unwrap();
+        assert!(mapped.trees.is_shared() && mapped.sh.as_ref().unwrap().is_shared());
+        let (copied, _, _) = decode(&payload).unwrap();
+        assert!(!copied.trees.is_shared() && !copied.sh.as_ref().unwrap().is_shared());
+        assert_eq!(mapped, copied);
+        assert_eq!(mapped, pre);
+        assert_eq!(mapped_key, key);
+        assert_eq!(mapped.trees.stats(), pre.trees.stats());
+        // Appending to mapped trees copies them first; the map stays as it was.
+        let mut grown = mapped.clone();
+        grown.append(&one).unwrap();
+        assert!(!grown.trees.is_shared() && mapped.trees.is_shared());
+        assert_eq!(grown.trees.num_vertices(), mapped.trees.num_vertices() + 3);
+        drop((mapped, payload));
+        let mut bytes = std::fs::read(&p).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 4;
+        std::fs::write(&p, &bytes).unwrap();
+        let e = read_bspvt_cache(&p, Some(&key)).unwrap_err().to_string();
+        assert!(e.contains("checksum"), "{e}");
+    }
+
     /// Keys written before `refine_steps` existed (its field absent) read
     /// as made without boundary refinement, the paper's trees.
     #[test]
@@ -618,7 +699,8 @@ mod tests {
         match read_bspvt_cache(&p, Some(&key)) {
             Err(BspvtCacheError::Cache(e @ CacheError::Version { .. })) => {
                 let msg = e.to_string();
-                assert!(msg.contains("version 5") && msg.contains("version 6"), "{msg}");
+                let (old, new) = (BSPVT_CACHE_VERSION - 1, BSPVT_CACHE_VERSION);
+                assert!(msg.contains(&format!("version {old}")) && msg.contains(&format!("version {new}")), "{msg}");
             }
             other => panic!("{other:?}"),
         }

@@ -10,8 +10,16 @@
 //! hash     32 bytes  SHA-256 of the inputs (files, settings) the payload was made from
 //! length    u64      payload bytes
 //! payload   length bytes (starts at byte 64)
-//! checksum 32 bytes  SHA-256 of the payload
+//! checksum 16 bytes  XXH3-128 of the payload (little-endian)
 //! ```
+//!
+//! The input hash is cryptographic (it names what the payload was made
+//! from); the checksum only has to catch damage (truncation, flipped bits),
+//! so it is XXH3, which checks a gigabyte in well under a tenth of a second
+//! where SHA-256 took 0.64 s (the full dragon's 897 MB cache,
+//! `docs/perf.md` § Loading a cache). Every kind's format version was bumped
+//! when the checksum changed from SHA-256, so older files are refused as
+//! another version, not as damaged.
 //!
 //! A reader states what it expects (kind, version, input hash); anything else
 //! is a [`CacheError`], never a panic and never a silently wrong result.
@@ -20,14 +28,25 @@
 //! ([`crate::atomic`]).
 
 use crate::atomic::{AtomicWriteError, write_atomic};
+use polylight_core::storage::ByteSource;
 use sha2::{Digest, Sha256};
 use std::io::{Read, Write};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 const MAGIC: &[u8; 8] = b"PLYLIGHT";
 /// Bytes before the payload (a multiple of 16, so arrays in the payload
 /// can be aligned).
 pub const HEADER_LEN: usize = 8 + 8 + 4 + 4 + 32 + 8;
+
+/// Bytes of the checksum after the payload (XXH3-128).
+pub const CHECKSUM_LEN: usize = 16;
+
+/// The checksum of `payload` as stored.
+fn checksum(payload: &[u8]) -> [u8; CHECKSUM_LEN] {
+    xxhash_rust::xxh3::xxh3_128(payload).to_le_bytes()
+}
 
 /// Largest cache file [`read_cache_any_inputs`] reads (checked from the
 /// file's size before reading; the payload length in the header must then
@@ -148,7 +167,7 @@ pub fn write_cache(
 /// sending a file over a network: `polylight.Scene.precompute_shard`).
 #[must_use]
 pub fn cache_bytes(kind: &[u8; 8], version: u32, input_hash: &[u8; 32], payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(HEADER_LEN + payload.len() + 32);
+    let mut out = Vec::with_capacity(HEADER_LEN + payload.len() + CHECKSUM_LEN);
     write_container(&mut out, kind, version, input_hash, payload).expect("writing to a Vec cannot fail");
     out
 }
@@ -161,7 +180,7 @@ fn write_container(
     input_hash: &[u8; 32],
     payload: &[u8],
 ) -> std::io::Result<()> {
-    let checksum: [u8; 32] = Sha256::digest(payload).into();
+    let checksum = checksum(payload);
     w.write_all(MAGIC)?;
     w.write_all(kind)?;
     w.write_all(&version.to_le_bytes())?;
@@ -190,7 +209,6 @@ pub fn read_cache(path: &Path, kind: &[u8; 8], version: u32, input_hash: &[u8; 3
 /// # Errors
 /// Any [`CacheError`] but [`CacheError::Stale`].
 pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Result<([u8; 32], Payload), CacheError> {
-    use std::io::Read;
     let io = |source| CacheError::Io { path: path.to_path_buf(), source };
     let file = std::fs::File::open(path).map_err(io)?;
     let size = file.metadata().map_err(io)?.len();
@@ -200,16 +218,49 @@ pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Resul
             reason: format!("{size} bytes is larger than MAX_CACHE_BYTES = {MAX_CACHE_BYTES}"),
         });
     }
-    let mut data = Vec::with_capacity(size as usize);
-    // One byte past the limit, in case the file grew since its size was read.
-    file.take(MAX_CACHE_BYTES + 1).read_to_end(&mut data).map_err(io)?;
-    if data.len() as u64 > MAX_CACHE_BYTES {
-        return Err(CacheError::Corrupt {
-            path: path.to_path_buf(),
-            reason: format!("larger than MAX_CACHE_BYTES = {MAX_CACHE_BYTES}"),
-        });
+    let map = map_file(&file, size);
+    let mapped = map.is_some();
+    let source: ByteSource = match map {
+        Some(map) => Arc::new(map),
+        None => {
+            let mut data = Vec::with_capacity(size as usize);
+            // One byte past the limit, in case the file grew since its size was read.
+            file.take(MAX_CACHE_BYTES + 1).read_to_end(&mut data).map_err(io)?;
+            if data.len() as u64 > MAX_CACHE_BYTES {
+                return Err(CacheError::Corrupt {
+                    path: path.to_path_buf(),
+                    reason: format!("larger than MAX_CACHE_BYTES = {MAX_CACHE_BYTES}"),
+                });
+            }
+            Arc::new(data)
+        }
+    };
+    parse_source(source, mapped, path, kind, version)
+}
+
+/// Smallest file [`read_cache_any_inputs`] memory-maps; smaller ones are
+/// read (a map costs a few system calls and at least a page).
+pub const MIN_MAPPED_BYTES: u64 = 1 << 20;
+
+/// A read-only, pre-faulted map of the whole `file` of `size` bytes, or
+/// `None` when it is small or cannot be mapped (then it is read instead).
+///
+/// The map shares the file's pages: nothing is copied, and a large cache's
+/// arrays are used where they lie ([`polylight_core::storage::Slab`]). It is
+/// sound as long as nobody changes the file in place while it is mapped;
+/// polylight never does (every write goes to a temporary file that is then
+/// renamed over the old one, [`crate::atomic`], so a mapped file keeps its
+/// old contents). A file cut short by another program while it is mapped
+/// would end the process with SIGBUS rather than be read wrong.
+fn map_file(file: &std::fs::File, size: u64) -> Option<memmap2::Mmap> {
+    if size < MIN_MAPPED_BYTES {
+        return None;
     }
-    parse_cache_any_inputs(data, path, kind, version)
+    // SAFETY: see above; the bytes are only ever read, and checked (length,
+    // checksum) before any of them is interpreted.
+    #[allow(unsafe_code)]
+    let map = unsafe { memmap2::MmapOptions::new().populate().map(file) }.ok()?;
+    (map.len() as u64 == size).then_some(map)
 }
 
 /// [`read_cache_any_inputs`] of a file already in memory (`data`, as
@@ -218,13 +269,24 @@ pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Resul
 /// # Errors
 /// Any [`CacheError`] but [`CacheError::Stale`] and [`CacheError::Io`].
 pub fn parse_cache_any_inputs(
-    mut data: Vec<u8>,
+    data: Vec<u8>,
     path: &Path,
     kind: &[u8; 8],
     version: u32,
 ) -> Result<([u8; 32], Payload), CacheError> {
+    parse_source(Arc::new(data), false, path, kind, version)
+}
+
+fn parse_source(
+    source: ByteSource,
+    mapped: bool,
+    path: &Path,
+    kind: &[u8; 8],
+    version: u32,
+) -> Result<([u8; 32], Payload), CacheError> {
+    let data: &[u8] = (*source).as_ref();
     let corrupt = |reason: &str| CacheError::Corrupt { path: path.to_path_buf(), reason: reason.to_string() };
-    if data.len() < HEADER_LEN + 32 {
+    if data.len() < HEADER_LEN + CHECKSUM_LEN {
         return Err(corrupt(&format!("{} bytes is shorter than a header", data.len())));
     }
     if &data[0..8] != MAGIC {
@@ -247,29 +309,60 @@ pub fn parse_cache_any_inputs(
     }
     let hash: [u8; 32] = data[24..56].try_into().expect("32 bytes");
     let len = u64::from_le_bytes(data[56..64].try_into().expect("8 bytes"));
-    let expected_total = (HEADER_LEN as u64).checked_add(len).and_then(|x| x.checked_add(32));
+    let expected_total = (HEADER_LEN as u64).checked_add(len).and_then(|x| x.checked_add(CHECKSUM_LEN as u64));
     if expected_total != Some(data.len() as u64) {
         return Err(corrupt(&format!("payload length {len} does not match the file size {} (truncated?)", data.len())));
     }
     let end = HEADER_LEN + len as usize;
-    let checksum: [u8; 32] = Sha256::digest(&data[HEADER_LEN..end]).into();
-    if checksum[..] != data[end..] {
+    if checksum(&data[HEADER_LEN..end])[..] != data[end..] {
         return Err(corrupt("payload checksum mismatch (corrupted file)"));
     }
-    data.truncate(end);
-    Ok((hash, Payload { file: data }))
+    Ok((hash, Payload { source, bytes: HEADER_LEN..end, mapped }))
 }
 
-/// A checked payload, held in the buffer the file was read into (no copy).
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// A checked payload, held where the file was read or mapped (no copy).
+#[derive(Clone)]
 pub struct Payload {
-    file: Vec<u8>,
+    source: ByteSource,
+    bytes: Range<usize>,
+    mapped: bool,
+}
+
+impl Payload {
+    /// The buffer or map the payload lies in, and the payload's offset in
+    /// it: for arrays viewed in place ([`polylight_core::storage::Slab::shared`]).
+    #[must_use]
+    pub fn source(&self) -> (&ByteSource, usize) {
+        (&self.source, self.bytes.start)
+    }
+
+    /// Whether the payload lies in a memory-mapped file (rather than in a
+    /// buffer it was read into).
+    #[must_use]
+    pub fn is_mapped(&self) -> bool {
+        self.mapped
+    }
 }
 
 impl std::ops::Deref for Payload {
     type Target = [u8];
     fn deref(&self) -> &[u8] {
-        &self.file[HEADER_LEN..]
+        &(*self.source).as_ref()[self.bytes.clone()]
+    }
+}
+
+impl PartialEq for Payload {
+    fn eq(&self, other: &Self) -> bool {
+        self[..] == other[..]
+    }
+}
+
+impl Eq for Payload {}
+
+impl std::fmt::Debug for Payload {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = if self.mapped { "mapped" } else { "in memory" };
+        write!(f, "Payload({} bytes, {kind})", self.len())
     }
 }
 
@@ -312,6 +405,46 @@ mod tests {
         std::fs::write(&p, b"nonsense").unwrap();
         assert!(matches!(read_cache(&p, KIND, 3, &hash("a")), Err(CacheError::Corrupt { .. })));
         assert!(matches!(read_cache(&dir.path().join("missing"), KIND, 3, &hash("a")), Err(CacheError::Io { .. })));
+    }
+
+    /// Files from `MIN_MAPPED_BYTES` up are mapped, smaller ones read; both
+    /// give the payload written, and both refuse a cut or a flipped bit.
+    #[test]
+    fn mapped_and_read_files_give_the_same_checked_payload() {
+        let dir = tempfile::tempdir().unwrap();
+        for (len, mapped) in [(1000, false), (MIN_MAPPED_BYTES as usize + 1, true)] {
+            let p = dir.path().join(format!("c{len}.bin"));
+            let payload: Vec<u8> = (0..len).map(|i| (i * 31 % 251) as u8).collect();
+            write_cache(&p, KIND, 3, &hash("a"), &payload).unwrap();
+            let got = read_cache(&p, KIND, 3, &hash("a")).unwrap();
+            assert_eq!(got.is_mapped(), mapped, "{got:?}");
+            assert_eq!(&got[..], &payload[..]);
+            let (source, offset) = got.source();
+            assert_eq!(&(**source).as_ref()[offset..offset + len], &payload[..]);
+            let bytes = std::fs::read(&p).unwrap();
+            assert_eq!(bytes.len(), HEADER_LEN + len + CHECKSUM_LEN);
+            assert_eq!(bytes[HEADER_LEN + len..], checksum(&payload));
+            drop(got);
+            for at in [HEADER_LEN, HEADER_LEN + len / 2, bytes.len() - 1] {
+                let mut flipped = bytes.clone();
+                flipped[at] ^= 0x80;
+                std::fs::write(&p, &flipped).unwrap();
+                let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
+                assert!(e.to_string().contains("checksum"), "byte {at}: {e}");
+            }
+            std::fs::write(&p, &bytes[..bytes.len() - 1]).unwrap();
+            let e = read_cache(&p, KIND, 3, &hash("a")).unwrap_err();
+            assert!(e.to_string().contains("truncated"), "{e}");
+        }
+    }
+
+    /// The checksum is XXH3-128 as published (its reference vectors).
+    #[test]
+    fn checksum_is_xxh3_128() {
+        // XXH3_128bits("") = 99aa06d3014798d86001c324468d497f (xxHash's
+        // sanity tests), stored little-endian.
+        let empty = u128::from_le_bytes(checksum(b""));
+        assert_eq!(empty, 0x99aa_06d3_0147_98d8_6001_c324_468d_497f);
     }
 
     #[test]

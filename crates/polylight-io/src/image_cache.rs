@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 /// Cache kind tag.
 pub const IMAGE_CACHE_KIND: &[u8; 8] = b"IMAGE\0\0\0";
 
-/// Payload format version.
-pub const IMAGE_CACHE_VERSION: u32 = 2;
+/// Payload format version (3: the container's XXH3-128 checksum, `crate::cache`).
+pub const IMAGE_CACHE_VERSION: u32 = 3;
 
 /// Largest image side accepted from a cache file.
 pub const MAX_CACHED_SIDE: usize = 1 << 16;
@@ -88,8 +88,9 @@ pub fn read_image_cache(path: &Path, input_hash: &[u8; 32]) -> Result<(Image, f6
 /// Cache kind tag of per-vertex reference values.
 pub const VERTEX_VALUES_CACHE_KIND: &[u8; 8] = b"PVVALUES";
 
-/// Payload format version of per-vertex reference values.
-pub const VERTEX_VALUES_CACHE_VERSION: u32 = 1;
+/// Payload format version of per-vertex reference values (2: the
+/// container's XXH3-128 checksum, `crate::cache`).
+pub const VERTEX_VALUES_CACHE_VERSION: u32 = 2;
 
 /// Largest vertex count accepted from a per-vertex values cache (the mesh
 /// readers' vertex limit, [`crate::mesh::MAX_MESH_VERTICES`], times the

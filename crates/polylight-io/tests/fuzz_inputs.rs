@@ -566,7 +566,9 @@ fn exr_chunk_larger_than_the_block_limit() {
 /// Fuzz finding (cache, 2,032 bytes: a valid BSPVT cache with one bit set
 /// in the header's reserved field): the container ignored the field, so
 /// files differing there read as the same cache (the `cache` target's
-/// round-trip check). The reader now requires it to be 0.
+/// round-trip check). The reader now requires it to be 0. (Its version
+/// field was later raised from 6 to 7 with the format, so that this check,
+/// not the version's, is what refuses it.)
 #[test]
 fn cache_reserved_field_must_be_zero() {
     let e = regression_error("cache", "reserved-field-not-zero.cache");

@@ -43,6 +43,7 @@
 use super::cubemap::TexelTable;
 use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
 use super::refine::ExtraSample;
+use crate::storage::Slab;
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
 use polylight_math::sphere::{
@@ -514,8 +515,8 @@ impl Builder<'_> {
 /// All vertices' trees: one flat node array plus `roots[6·v + face]`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Bspvt {
-    nodes: Vec<PlaneNode>,
-    roots: Vec<u32>,
+    nodes: Slab<PlaneNode>,
+    roots: Slab<u32>,
 }
 
 /// A leaf's cell on its face: a convex polygon of unnormalised directions
@@ -565,12 +566,14 @@ impl BspvtStats {
 }
 
 impl Bspvt {
-    /// Assembles from raw parts (deserialisation).
+    /// Assembles from raw parts (deserialisation): vectors, or views of a
+    /// memory-mapped cache file ([`Slab`]).
     ///
     /// # Errors
     /// A description of the first inconsistency (link or root out of range,
     /// a node reachable twice, a non-finite value).
-    pub fn from_parts(nodes: Vec<PlaneNode>, roots: Vec<u32>) -> Result<Self, String> {
+    pub fn from_parts(nodes: impl Into<Slab<PlaneNode>>, roots: impl Into<Slab<u32>>) -> Result<Self, String> {
+        let (nodes, roots) = (nodes.into(), roots.into());
         if !roots.len().is_multiple_of(6) {
             return Err(format!("{} roots is not a multiple of 6", roots.len()));
         }
@@ -589,15 +592,22 @@ impl Bspvt {
     /// roots relative to the start of `nodes`).
     pub fn push_vertex(&mut self, nodes: &[PlaneNode], roots: [u32; 6]) {
         let base = self.nodes.len() as u32;
-        self.nodes.extend(nodes.iter().map(|n| n.shifted(base)));
-        self.roots.extend(roots.iter().map(|r| r + base));
+        self.nodes.to_mut().extend(nodes.iter().map(|n| n.shifted(base)));
+        self.roots.to_mut().extend(roots.iter().map(|r| r + base));
     }
 
     /// Appends the trees of `other`'s vertices after this one's.
     pub fn append(&mut self, other: &Bspvt) {
         let base = self.nodes.len() as u32;
-        self.nodes.extend(other.nodes.iter().map(|n| n.shifted(base)));
-        self.roots.extend(other.roots.iter().map(|r| r + base));
+        self.nodes.to_mut().extend(other.nodes.iter().map(|n| n.shifted(base)));
+        self.roots.to_mut().extend(other.roots.iter().map(|r| r + base));
+    }
+
+    /// Whether the nodes and roots are views of a shared buffer (a
+    /// memory-mapped cache file) rather than vectors of their own.
+    #[must_use]
+    pub fn is_shared(&self) -> bool {
+        self.nodes.is_shared() && self.roots.is_shared()
     }
 
     /// Number of vertices.
@@ -686,7 +696,7 @@ impl Bspvt {
         };
         let mut depth_sum = 0usize;
         let mut stack = Vec::new();
-        for &root in &self.roots {
+        for &root in self.roots.iter() {
             let mut leaves = 0;
             stack.push((root, 0usize));
             while let Some((k, d)) = stack.pop() {

@@ -7,6 +7,7 @@
 //! basis, index `k = l² + l + m`), so only the largest order is stored.
 
 use super::cubemap::{TexelTable, VisibilityCubeMap};
+use crate::storage::Slab;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::ShEvaluator;
@@ -18,7 +19,7 @@ pub const MAX_SH_VISIBILITY_ORDER: usize = 16;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShVisibility {
     order: usize,
-    coeffs: Vec<f32>,
+    coeffs: Slab<f32>,
 }
 
 impl ShVisibility {
@@ -26,7 +27,8 @@ impl ShVisibility {
     ///
     /// # Errors
     /// If `coeffs.len()` is not a multiple of `order²` or `order` is out of range.
-    pub fn from_parts(order: usize, coeffs: Vec<f32>) -> Result<Self, String> {
+    pub fn from_parts(order: usize, coeffs: impl Into<Slab<f32>>) -> Result<Self, String> {
+        let coeffs = coeffs.into();
         if !(1..=MAX_SH_VISIBILITY_ORDER).contains(&order) {
             return Err(format!("SH visibility order {order} outside 1..={MAX_SH_VISIBILITY_ORDER}"));
         }
@@ -44,8 +46,15 @@ impl ShVisibility {
         if other.order != self.order {
             return Err(format!("SH visibility of order {} cannot follow order {}", other.order, self.order));
         }
-        self.coeffs.extend_from_slice(&other.coeffs);
+        self.coeffs.to_mut().extend_from_slice(&other.coeffs);
         Ok(())
+    }
+
+    /// Whether the coefficients are a view of a shared buffer (a
+    /// memory-mapped cache file) rather than a vector of their own.
+    #[must_use]
+    pub fn is_shared(&self) -> bool {
+        self.coeffs.is_shared()
     }
 
     /// Stored order `n`.
@@ -84,7 +93,7 @@ impl ShVisibility {
     }
 
     pub(crate) fn new(order: usize, coeffs: Vec<f32>) -> Self {
-        Self { order, coeffs }
+        Self { order, coeffs: coeffs.into() }
     }
 }
 

@@ -383,7 +383,7 @@ fn leaf_cells_of_a_very_deep_tree_do_not_overflow_the_stack() {
     }
     nodes.push(PlaneNode::leaf(1.0));
     let leaf = nodes.len() as u32 - 1;
-    let roots = (0..6).map(|f| if f == face { 0 } else { leaf }).collect();
+    let roots: Vec<u32> = (0..6).map(|f| if f == face { 0 } else { leaf }).collect();
     let trees = Bspvt::from_parts(nodes, roots).unwrap();
     let cells = std::thread::Builder::new()
         .stack_size(256 << 10)
