@@ -322,3 +322,55 @@ fn damaged_caches_are_refused_and_recomputed() {
         assert!(again.take_table_notes().iter().all(|n| n.outcome == CacheOutcome::Hit));
     }
 }
+
+/// A cache large enough to be memory-mapped (`MIN_MAPPED_BYTES`) is used in
+/// place — its trees and SH visibility views into the file — and renders
+/// every method bit for bit as the trees it was written from.
+#[test]
+fn mapped_caches_render_like_the_trees_they_hold() {
+    use polylight_io::cache::MIN_MAPPED_BYTES;
+    let dir = tempfile::tempdir().unwrap();
+    // The blocker scene with a 48 × 48-cell floor: 2,401 floor points, whose
+    // SH visibility alone (order 16, 1 KiB a point) passes the bound.
+    let cells = 48;
+    let mut obj = String::from("# floor for mapped_caches_render_like_the_trees_they_hold\n");
+    for i in 0..=cells {
+        for j in 0..=cells {
+            let (x, z) = (-1.0 + 2.0 * j as f64 / cells as f64, -1.0 + 2.0 * i as f64 / cells as f64);
+            obj += &format!("v {x} 0 {z}\nvn 0 1 0\n");
+        }
+    }
+    for i in 0..cells {
+        for j in 0..cells {
+            let a = i * (cells + 1) + j + 1;
+            let (b, c, d) = (a + 1, a + cells + 2, a + cells + 1);
+            obj += &format!("f {a}//{a} {d}//{d} {c}//{c}\nf {a}//{a} {c}//{c} {b}//{b}\n");
+        }
+    }
+    std::fs::write(dir.path().join("fine_floor.obj"), obj).unwrap();
+    let blocker = scene().parent().unwrap().join("blocker_square.obj");
+    let text = std::fs::read_to_string(scene()).unwrap();
+    let text = text
+        .replace("\"blocker_floor.obj\"", "\"fine_floor.obj\"")
+        .replace("\"blocker_square.obj\"", &format!("{:?}", blocker.to_str().unwrap()));
+    let fine = dir.path().join("fine.toml");
+    std::fs::write(&fine, text).unwrap();
+    let big = PrecomputeSettings { resolution: 8, sh_order: 16, ..PrecomputeSettings::default() };
+    let path = dir.path().join("big.bspvt");
+    let mut made = Renderer::open(&fine, options(dir.path())).unwrap();
+    made.ensure_visibility(&path, &big, None, &NoProgress).unwrap();
+    let size = std::fs::metadata(&path).unwrap().len();
+    assert!(size >= MIN_MAPPED_BYTES, "the cache is {size} bytes: too small to be mapped");
+    assert!(!made.visibility().unwrap().trees.is_shared(), "computed trees are vectors");
+    let mut loaded = Renderer::open(&fine, options(dir.path())).unwrap();
+    assert_eq!(loaded.ensure_visibility(&path, &big, None, &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    let pre = loaded.visibility().unwrap();
+    assert!(pre.trees.is_shared() && pre.sh.as_ref().unwrap().is_shared(), "the loaded cache is used in place");
+    assert_eq!(**pre, **made.visibility().unwrap());
+    for (method, order) in [(ShMethod::Bspvt, 8), (ShMethod::Wang, 4), (ShMethod::Bspvt, 16)] {
+        made.frame(method, order).unwrap();
+        loaded.frame(method, order).unwrap();
+        assert!(bits(&made).iter().any(|&b| b != 0), "{method:?} n = {order}: a black frame");
+        assert!(bits(&made) == bits(&loaded), "{method:?} n = {order}");
+    }
+}
