@@ -127,6 +127,9 @@ pub fn cache(data: &[u8]) -> Result<(), String> {
     } else {
         // The reader's own path (header and staleness first, then the arrays).
         let d = bspvt_cache::parse_bspvt_cache(data.to_vec(), name, None).map_err(|e| e.to_string())?;
+        // Its arrays are views into the buffer where aligned: they must
+        // decode exactly as the copying decoder does.
+        assert!(bspvt_cache::decode(&payload).as_ref() == Ok(&d), "views and copies decode differently");
         bspvt_promises(&d);
         Ok(())
     }

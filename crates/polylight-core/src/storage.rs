@@ -33,10 +33,13 @@ enum Repr<T> {
 
 impl<T: bytemuck::Pod> Slab<T> {
     /// A view of `len` elements at byte `offset` of `source` when that range
-    /// is in bounds and aligned for `T`, otherwise `None` (the caller then
-    /// copies).
+    /// is in bounds and aligned for `T` (and `T` is not zero-sized),
+    /// otherwise `None` (the caller then copies).
     #[must_use]
     pub fn shared(source: &ByteSource, offset: usize, len: usize) -> Option<Self> {
+        if size_of::<T>() == 0 {
+            return None;
+        }
         let size = len.checked_mul(size_of::<T>())?;
         let end = offset.checked_add(size)?;
         let bytes = (*source).as_ref().as_ref().get(offset..end)?;
@@ -48,6 +51,12 @@ impl<T: bytemuck::Pod> Slab<T> {
     #[must_use]
     pub fn is_shared(&self) -> bool {
         matches!(self.repr, Repr::Shared { .. })
+    }
+
+    /// Copies the elements out of a shared buffer (if they are in one), so
+    /// that this array no longer depends on it.
+    pub fn make_owned(&mut self) {
+        self.to_mut();
     }
 
     /// The elements as a vector to change, copying them out of a shared

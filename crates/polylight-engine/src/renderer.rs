@@ -37,7 +37,7 @@ use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{
-    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache, write_bspvt_cache,
+    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache, read_bspvt_key, write_bspvt_cache,
 };
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
@@ -499,8 +499,9 @@ impl Renderer {
         let (settings, refine) = match settings {
             Some(s) => s,
             None => {
-                // Take the stored settings, but still check geometry and points.
-                let (_, stored, _) = read_bspvt_cache(path, None)?;
+                // Take the stored settings (from the header alone), but still
+                // check geometry and points.
+                let stored = read_bspvt_key(path)?;
                 (stored.settings, stored.refine)
             }
         };

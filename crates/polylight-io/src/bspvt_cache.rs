@@ -293,7 +293,12 @@ pub fn merge_parts(mut parts: Vec<(PathBuf, Decoded)>) -> Result<(Precomputed, V
         }
     }
     let key = VisibilityKey { start: 0, end: first.total, points, ..first };
-    Ok((merged.expect("at least one part"), key))
+    let mut merged = merged.expect("at least one part");
+    // A single part would otherwise stay a view into that part's file (a
+    // memory map): the merged result owns its arrays, whatever happens to
+    // the parts' files later.
+    merged.make_owned();
+    Ok((merged, key))
 }
 
 /// SHA-256 of light polygons (their vertices, in order).
@@ -550,6 +555,19 @@ fn key_hash(key: &VisibilityKey) -> [u8; 32] {
     InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish()
 }
 
+/// The key a cache file records, after checking its container (kind,
+/// version, checksum) and its header, without decoding the trees: what a
+/// caller needs to learn the stored settings before [`read_bspvt_cache`].
+///
+/// # Errors
+/// Missing, foreign, corrupted files or a malformed header.
+pub fn read_bspvt_key(path: &Path) -> Result<VisibilityKey, BspvtCacheError> {
+    let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
+    let (header, _) =
+        decode_header(&data).map_err(|reason| BspvtCacheError::Malformed { path: path.to_path_buf(), reason })?;
+    Ok(header.key)
+}
+
 /// Reads a cache and its key, rejecting it unless kind, version and checksum
 /// are right and, if `expected` is given, the stored key serves it
 /// ([`VisibilityKey::serves`]).
@@ -622,6 +640,7 @@ mod tests {
             write_bspvt_cache(&p, &pre, &key, None).unwrap();
             assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone(), None));
             assert_eq!(read_bspvt_cache(&p, None).unwrap().0, pre);
+            assert_eq!(read_bspvt_key(&p).unwrap(), key);
         }
     }
 
@@ -669,6 +688,29 @@ mod tests {
         std::fs::write(&p, &bytes).unwrap();
         let e = read_bspvt_cache(&p, Some(&key)).unwrap_err().to_string();
         assert!(e.contains("checksum"), "{e}");
+    }
+
+    /// Arrays that are misaligned in a shared buffer are copied, aligned ones
+    /// viewed; both decode to the trees written.
+    #[test]
+    fn misaligned_payloads_are_copied_and_decode_alike() {
+        let (pre, key) = sample(4);
+        let payload = encode(&pre, &key, None);
+        for skip in 0..8 {
+            let mut buf = vec![0u8; skip];
+            buf.extend_from_slice(&payload);
+            let source: ByteSource = std::sync::Arc::new(buf);
+            let data = &(*source).as_ref()[skip..];
+            let (got, got_key, _) = decode_in(data, Some((&source, skip))).unwrap();
+            assert_eq!((&got, &got_key), (&pre, &key), "skip {skip}");
+            let aligned = ((*source).as_ref().as_ptr() as usize + skip).is_multiple_of(16);
+            if aligned {
+                assert!(got.trees.is_shared() && got.sh.as_ref().unwrap().is_shared(), "skip {skip}");
+            }
+            if !((*source).as_ref().as_ptr() as usize + skip).is_multiple_of(4) {
+                assert!(!got.trees.is_shared() && !got.sh.as_ref().unwrap().is_shared(), "skip {skip}: misaligned");
+            }
+        }
     }
 
     /// Keys written before `refine_steps` existed (its field absent) read

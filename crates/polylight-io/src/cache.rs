@@ -242,18 +242,27 @@ pub fn read_cache_any_inputs(path: &Path, kind: &[u8; 8], version: u32) -> Resul
 /// read (a map costs a few system calls and at least a page).
 pub const MIN_MAPPED_BYTES: u64 = 1 << 20;
 
+/// Environment variable that, set to anything but the empty string, makes
+/// [`read_cache_any_inputs`] read every cache into memory rather than map
+/// it (for caches that other programs may overwrite in place).
+pub const NO_MMAP_ENV: &str = "POLYLIGHT_NO_MMAP";
+
 /// A read-only, pre-faulted map of the whole `file` of `size` bytes, or
 /// `None` when it is small or cannot be mapped (then it is read instead).
 ///
 /// The map shares the file's pages: nothing is copied, and a large cache's
-/// arrays are used where they lie ([`polylight_core::storage::Slab`]). It is
-/// sound as long as nobody changes the file in place while it is mapped;
-/// polylight never does (every write goes to a temporary file that is then
-/// renamed over the old one, [`crate::atomic`], so a mapped file keeps its
-/// old contents). A file cut short by another program while it is mapped
-/// would end the process with SIGBUS rather than be read wrong.
+/// arrays are used where they lie ([`polylight_core::storage::Slab`]). That
+/// holds only while nobody changes the file in place. polylight never does:
+/// every write goes to a temporary file that is renamed over the old one
+/// ([`crate::atomic`]), and a mapped file keeps its old contents. But a
+/// cache in use (by `polylight view` or a Python `Scene`) must likewise be
+/// replaced by renaming (`mv`), not overwritten in place (`cp`, a shell
+/// `>`, `Path.write_bytes`): that would show the process bytes that were
+/// never checked (then a panic or a wrong frame), or end it with SIGBUS
+/// while the file is short. Setting [`NO_MMAP_ENV`] reads every cache
+/// into memory instead.
 fn map_file(file: &std::fs::File, size: u64) -> Option<memmap2::Mmap> {
-    if size < MIN_MAPPED_BYTES {
+    if size < MIN_MAPPED_BYTES || std::env::var_os(NO_MMAP_ENV).is_some_and(|v| !v.is_empty()) {
         return None;
     }
     // SAFETY: see above; the bytes are only ever read, and checked (length,

@@ -610,6 +610,12 @@ impl Bspvt {
         self.nodes.is_shared() && self.roots.is_shared()
     }
 
+    /// Copies nodes and roots out of a shared buffer, if they are views.
+    pub fn make_owned(&mut self) {
+        self.nodes.make_owned();
+        self.roots.make_owned();
+    }
+
     /// Number of vertices.
     #[must_use]
     pub fn num_vertices(&self) -> usize {

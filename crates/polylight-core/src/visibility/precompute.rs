@@ -184,6 +184,15 @@ pub struct Precomputed {
 }
 
 impl Precomputed {
+    /// Copies trees and SH visibility out of a shared buffer (a
+    /// memory-mapped cache), if they are views into one.
+    pub fn make_owned(&mut self) {
+        self.trees.make_owned();
+        if let Some(sh) = &mut self.sh {
+            sh.make_owned();
+        }
+    }
+
     /// Appends the trees (and SH visibility) of `other`'s points after this
     /// one's: the result equals one precomputation over both point lists
     /// (every point's trees depend on that point alone).

@@ -57,6 +57,11 @@ impl ShVisibility {
         self.coeffs.is_shared()
     }
 
+    /// Copies the coefficients out of a shared buffer, if they are a view.
+    pub fn make_owned(&mut self) {
+        self.coeffs.make_owned();
+    }
+
     /// Stored order `n`.
     #[must_use]
     pub fn order(&self) -> usize {
