@@ -411,22 +411,24 @@ impl<'a> Reader<'a> {
         self.take(pad, "padding").map(|_| ())
     }
 
+    /// The bytes of `n` values of `T`.
+    fn take_values<T: bytemuck::Pod>(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
+        self.take(bytes, what)
+    }
+
     /// `n` plain-old-data values, copied into an aligned vector.
     fn array<T: bytemuck::Pod>(&mut self, n: usize, what: &str) -> Result<Vec<T>, String> {
-        let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
-        Ok(bytemuck::pod_collect_to_vec(self.take(bytes, what)?))
+        Ok(bytemuck::pod_collect_to_vec(self.take_values::<T>(n, what)?))
     }
 
     /// `n` plain-old-data values, viewed where they lie when the payload is
     /// shared and they are aligned there, copied otherwise.
     fn slab<T: bytemuck::Pod>(&mut self, n: usize, what: &str) -> Result<Slab<T>, String> {
         let start = self.pos;
-        let bytes = n.checked_mul(size_of::<T>()).ok_or_else(|| format!("{what}: {n} entries overflow"))?;
-        let taken = self.take(bytes, what)?;
-        match self.shared.and_then(|(source, base)| Slab::shared(source, base + start, n)) {
-            Some(view) => Ok(view),
-            None => Ok(bytemuck::pod_collect_to_vec(taken).into()),
-        }
+        let bytes = self.take_values::<T>(n, what)?;
+        let view = self.shared.and_then(|(source, base)| Slab::shared(source, base + start, n));
+        Ok(view.unwrap_or_else(|| bytemuck::pod_collect_to_vec(bytes).into()))
     }
 }
 
