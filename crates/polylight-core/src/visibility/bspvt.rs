@@ -41,14 +41,16 @@
 //! (`polylight_math::sphere::TreeScratch::split`).
 
 use super::cubemap::TexelTable;
-use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, LineDetector};
+use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, with_detector};
 use super::refine::ExtraSample;
 use crate::storage::Slab;
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
+use polylight_math::simd::{Kernel, Madd, dispatch};
 use polylight_math::sphere::{
     NodeKind, PlaneNode, SphericalPolygon, Verts, leaf_index, split_by_plane, validate_nodes,
 };
+use wide::{CmpGe, f64x4};
 
 /// If the best global candidate removes less than this fraction of a
 /// region's weighted SSE, lines are re-detected from the region's own
@@ -214,14 +216,35 @@ struct Samples {
 /// [`Samples::texel`] of refinement samples.
 const NO_TEXEL: u32 = u32::MAX;
 
+/// Sample weights and their products with `V` are rounded to multiples of
+/// this, `2⁻⁴⁶` sr, so that every moment sum of the construction is exact in
+/// `f64` and therefore independent of the order it is added in (which lets
+/// [`Builder::moments`] add in SIMD lanes). Exactness holds while partial sums
+/// stay below `2⁵³` quanta = 128 sr: a face's samples weigh at most its
+/// `4π/6` sr of texel centres plus, with boundary refinement, at most
+/// `2R(R−1)·`[`MAX_REFINE_STEPS`] bisection
+/// samples of at most a texel's `4/R²` sr each (× [`EXTRA_SAMPLE_WEIGHT`]),
+/// i.e. below 67 sr. The rounding changes a texel's weight by at most
+/// `2⁻⁴⁷` sr, a relative `2·10⁻⁹` even at the largest resolution
+/// ([`super::precompute::MAX_RESOLUTION`]).
+pub const WEIGHT_QUANTUM: f64 = 1.0 / (1u64 << 46) as f64;
+
+/// `x` rounded to the nearest multiple of [`WEIGHT_QUANTUM`] (exact: scaling
+/// by a power of two is exact, and so is rounding to an integer).
+fn quantize(x: f64) -> f64 {
+    (x / WEIGHT_QUANTUM).round() * WEIGHT_QUANTUM
+}
+
 impl Samples {
     fn push(&mut self, d: DVec3, w: f64, v: f64, texel: u32) {
+        let w = quantize(w);
         self.x.push(d.x);
         self.y.push(d.y);
         self.z.push(d.z);
         self.w.push(w);
-        self.wv.push(w * v);
-        self.wvv.push(w * v * v);
+        // For V ∈ {0, 1} both products are exactly `w` or 0.
+        self.wv.push(quantize(w * v));
+        self.wvv.push(quantize(w * v * v));
         self.v.push(v);
         self.texel.push(texel);
     }
@@ -280,8 +303,9 @@ struct Builder<'a> {
     scratch: Scratch,
     /// The planes that cut each active region, regions' lists stacked.
     planes: Vec<Plane>,
-    detector: LineDetector,
     nodes: Vec<PlaneNode>,
+    /// Every sample's `V` is 0 or 1 (no supersampling): `w·V² = w·V`.
+    binary: bool,
 }
 
 type Plane = (Vec3, DVec3);
@@ -314,14 +338,15 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         samples.push(e.dir, w, f64::from(u8::from(e.visible)), NO_TEXEL);
     }
     let count = samples.len();
+    let binary = samples.v.iter().all(|&v| v == 0.0 || v == 1.0);
     let mut b = Builder {
+        binary,
         input,
         settings,
         samples,
         in_region: vec![false; n],
         scratch: Scratch::default(),
         planes: input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect(),
-        detector: LineDetector::new(r, &settings.edges),
         nodes: vec![leaf(0.0)],
     };
     let all = b.planes.len();
@@ -344,34 +369,110 @@ impl Moments {
     }
 }
 
+/// SIMD lanes of [`positive_moments`] (independent partial sums, which also
+/// break the chain of dependent additions).
+const LANES: usize = 4;
+
+/// Moments of the samples with `N·d ≥ 0` (`d = (x, y, z)`, `N·d` in the
+/// order of `DVec3::dot`). `wvv = None`: every `V` is 0 or 1, so
+/// `w·V² = w·V` and the `q` sum equals the `s` sum. All terms are multiples
+/// of [`WEIGHT_QUANTUM`], so the lane sums and their total are exact.
+struct PositiveMoments<'a> {
+    n: DVec3,
+    d: [&'a [f64]; 3],
+    w: &'a [f64],
+    wv: &'a [f64],
+    wvv: Option<&'a [f64]>,
+}
+
+impl Kernel for PositiveMoments<'_> {
+    type Output = Moments;
+    #[inline(always)]
+    fn run<M: Madd>(self) -> Moments {
+        positive_moments(self.n, self.d, self.w, self.wv, self.wvv)
+    }
+}
+
+#[inline(always)]
+fn positive_moments(n: DVec3, [x, y, z]: [&[f64]; 3], w: &[f64], wv: &[f64], wvv: Option<&[f64]>) -> Moments {
+    match wvv {
+        None => lanes::<false>(n, [x, y, z], w, wv, wv),
+        Some(q) => lanes::<true>(n, [x, y, z], w, wv, q),
+    }
+}
+
+/// The lane sums of [`positive_moments`]; `Q`: sum `wvv` too (else `q = s`).
+/// `N·d` is `(n.x·x + n.y·y) + n.z·z` with separate roundings in every
+/// lane, as `DVec3::dot` computes it for the queries.
+#[inline(always)]
+fn lanes<const Q: bool>(n: DVec3, [x, y, z]: [&[f64]; 3], w: &[f64], wv: &[f64], wvv: &[f64]) -> Moments {
+    let len = x.len();
+    let (x, y, z, w, wv, wvv) = (&x[..len], &y[..len], &z[..len], &w[..len], &wv[..len], &wvv[..len]);
+    let zero = f64x4::ZERO;
+    let (mut aw, mut asum, mut aq, mut ac) = (zero, zero, zero, zero);
+    let (nx, ny, nz, one) = (f64x4::splat(n.x), f64x4::splat(n.y), f64x4::splat(n.z), f64x4::ONE);
+    let body = len - len % LANES;
+    let v4 = |a: &[f64], k: usize| f64x4::from([a[k], a[k + 1], a[k + 2], a[k + 3]]);
+    let mut k = 0;
+    while k < body {
+        let d = nx * v4(x, k) + ny * v4(y, k) + nz * v4(z, k);
+        // All ones where N·d ≥ 0 (false for NaN), all zeros elsewhere.
+        let on = d.cmp_ge(zero);
+        aw += on & v4(w, k);
+        asum += on & v4(wv, k);
+        if Q {
+            aq += on & v4(wvv, k);
+        }
+        ac += on & one;
+        k += LANES;
+    }
+    let (mut tw, mut ts, mut tq, mut tc) = (0.0, 0.0, 0.0, 0usize);
+    for i in body..len {
+        if n.x * x[i] + n.y * y[i] + n.z * z[i] >= 0.0 {
+            tw += w[i];
+            ts += wv[i];
+            tq += wvv[i];
+            tc += 1;
+        }
+    }
+    let add = |a: f64x4| {
+        let a = a.to_array();
+        (a[0] + a[1]) + (a[2] + a[3])
+    };
+    let s = add(asum) + ts;
+    Moments { w: add(aw) + tw, s, q: if Q { add(aq) + tq } else { s }, count: add(ac) as usize + tc }
+}
+
 impl Builder<'_> {
     /// Moments of the samples of `range`, all of them or (with `plane`)
-    /// those with `N·d ≥ 0`. Sums run in sample order, so they do not depend
-    /// on how they are vectorised.
+    /// those with `N·d ≥ 0`. Every term is a multiple of
+    /// [`WEIGHT_QUANTUM`] and every sum is exact, so the lanes below add in
+    /// any order and give the same bits as one sequential sum would.
     fn moments(&self, range: std::ops::Range<usize>, plane: Option<DVec3>) -> Moments {
         let s = &self.samples;
-        let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: 0 };
         match plane {
             None => {
-                for k in range.clone() {
+                let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: range.len() };
+                for k in range {
                     m.w += s.w[k];
                     m.s += s.wv[k];
                     m.q += s.wvv[k];
                 }
-                m.count = range.len();
+                m
             }
             Some(n) => {
-                for k in range {
-                    // Branch-free: adding 0.0 leaves a sum unchanged.
-                    let on = s.dot(n, k) >= 0.0;
-                    m.w += if on { s.w[k] } else { 0.0 };
-                    m.s += if on { s.wv[k] } else { 0.0 };
-                    m.q += if on { s.wvv[k] } else { 0.0 };
-                    m.count += usize::from(on);
-                }
+                let r = range;
+                // The AVX2 instantiation is bit-identical to the baseline
+                // one: the kernel has no `a·b + c` to fuse (`Madd` unused).
+                dispatch(PositiveMoments {
+                    n,
+                    d: [&s.x[r.clone()], &s.y[r.clone()], &s.z[r.clone()]],
+                    w: &s.w[r.clone()],
+                    wv: &s.wv[r.clone()],
+                    wvv: (!self.binary).then(|| &s.wvv[r]),
+                })
             }
         }
-        m
     }
 
     /// The best plane among `self.planes[candidates]` for the samples of
@@ -428,7 +529,8 @@ impl Builder<'_> {
                 self.in_region[t as usize] = false;
             }
         }
-        let mut lines = self.detector.detect(&local);
+        let r = self.input.table.resolution();
+        let mut lines = with_detector(r, &self.settings.edges, |d| d.detect(&local));
         if self.input.crossings && local.len() <= CHORD_MAX_POINTS {
             let texel = 2.0 / self.input.table.resolution() as f64;
             let max2 = (CHORD_MAX_TEXELS * texel).powi(2);
@@ -737,4 +839,105 @@ impl Bspvt {
 #[must_use]
 pub fn cell_solid_angle(cell: &LeafCell) -> f64 {
     SphericalPolygon::from_clipped(&cell.vertices).map_or(0.0, |p| p.solid_angle())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polylight_math::rng::Pcg32;
+
+    /// The moments of the samples with `N·d ≥ 0` by one plain sequential
+    /// loop: the reference for the lane sums.
+    fn sequential(n: DVec3, s: &Samples, range: std::ops::Range<usize>) -> Moments {
+        let mut m = Moments { w: 0.0, s: 0.0, q: 0.0, count: 0 };
+        for k in range {
+            if n.dot(DVec3::new(s.x[k], s.y[k], s.z[k])) >= 0.0 {
+                m.w += s.w[k];
+                m.s += s.wv[k];
+                m.q += s.wvv[k];
+                m.count += 1;
+            }
+        }
+        m
+    }
+
+    fn samples(rng: &mut Pcg32, len: usize, binary: bool) -> Samples {
+        let mut s = Samples::default();
+        for _ in 0..len {
+            let d = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
+            // Weights from 1e-7 sr (a texel at R = 1024) to 0.03 sr (beyond
+            // a texel at R = 16), so that even 2,000 of them stay under the
+            // quantum's 128 sr bound on the sums.
+            let w = 10f64.powf(-7.0 + 5.5 * rng.next_f64());
+            let v =
+                if binary { f64::from(u8::from(rng.next_f64() < 0.5)) } else { (rng.next_f64() * 16.0).floor() / 16.0 };
+            s.push(d, w, v, 0);
+        }
+        s
+    }
+
+    #[test]
+    fn lane_moments_equal_a_sequential_sum_bit_for_bit() {
+        let mut rng = Pcg32::new(7, 3);
+        for len in (0..12).chain([63, 64, 65, 257, 1000]) {
+            for binary in [true, false] {
+                let s = samples(&mut rng, len, binary);
+                for _ in 0..8 {
+                    let n = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5);
+                    // Every start and length, so every lane/remainder split.
+                    for start in 0..len.min(5) {
+                        let r = start..len;
+                        let want = sequential(n, &s, r.clone());
+                        let q = (!binary).then(|| &s.wvv[r.clone()]);
+                        let d = [&s.x[r.clone()], &s.y[r.clone()], &s.z[r.clone()]];
+                        let got = positive_moments(n, d, &s.w[r.clone()], &s.wv[r.clone()], q);
+                        let fused =
+                            dispatch(PositiveMoments { n, d, w: &s.w[r.clone()], wv: &s.wv[r.clone()], wvv: q });
+                        for m in [got, fused] {
+                            assert_eq!(m.count, want.count, "len {len} start {start}");
+                            assert_eq!(m.w.to_bits(), want.w.to_bits(), "len {len} start {start}");
+                            assert_eq!(m.s.to_bits(), want.s.to_bits(), "len {len} start {start}");
+                            assert_eq!(m.q.to_bits(), want.q.to_bits(), "len {len} start {start} binary {binary}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn quantised_sums_do_not_depend_on_the_order() {
+        // The premise of the lanes: sums of quantised weights are exact, so
+        // any order (here: forwards, backwards, shuffled) gives the same bits.
+        let mut rng = Pcg32::new(11, 5);
+        let s = samples(&mut rng, 2000, false);
+        let total =
+            |idx: &[usize]| idx.iter().fold((0.0, 0.0, 0.0), |a, &k| (a.0 + s.w[k], a.1 + s.wv[k], a.2 + s.wvv[k]));
+        let mut idx: Vec<usize> = (0..s.len()).collect();
+        let fwd = total(&idx);
+        idx.reverse();
+        assert_eq!(total(&idx), fwd);
+        for k in (1..idx.len()).rev() {
+            idx.swap(k, (rng.next_u32() as usize) % (k + 1));
+        }
+        assert_eq!(total(&idx), fwd);
+        // And the rounding moved no weight by more than half a quantum.
+        for k in 0..s.len() {
+            assert_eq!(s.w[k] % WEIGHT_QUANTUM, 0.0);
+            assert!(s.wvv[k] <= s.wv[k] && s.wv[k] <= s.w[k]);
+        }
+    }
+
+    #[test]
+    fn the_weight_bound_of_the_quantum_holds_at_every_resolution() {
+        // WEIGHT_QUANTUM's docs: a face's samples weigh < 67 sr < 2⁵³ quanta.
+        for r in [2usize, 16, super::super::precompute::MAX_RESOLUTION] {
+            let table = TexelTable::new(r);
+            let max_texel = (0..r * r).map(|t| table.solid_angle(t)).fold(0.0, f64::max);
+            assert!(max_texel <= 4.0 / (r * r) as f64);
+            let extras = (2 * r * (r - 1) * MAX_REFINE_STEPS) as f64 * EXTRA_SAMPLE_WEIGHT * max_texel;
+            let face = 4.0 * std::f64::consts::PI / 6.0;
+            assert!(face + extras < 67.0 && 67.0 < 2f64.powi(53) * WEIGHT_QUANTUM, "R = {r}");
+        }
+    }
 }

@@ -169,7 +169,32 @@ fn wrap_pi(t: f64) -> f64 {
 /// Convenience wrapper around [`LineDetector`].
 #[must_use]
 pub fn detect_lines(points: &[BoundaryTexel], r: usize, settings: &EdgeSettings) -> Vec<FaceLine> {
-    LineDetector::new(r, settings).detect(points)
+    with_detector(r, settings, |d| d.detect(points))
+}
+
+thread_local! {
+    /// This thread's detector, kept while the resolution and settings stay
+    /// the same: its tables cost `theta_bins` sines and cosines and its
+    /// accumulator `theta_bins × nc` zeroed counters, which the
+    /// precomputation would otherwise pay for every face it splits.
+    static DETECTOR: std::cell::RefCell<Option<LineDetector>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Runs `f` with this thread's [`LineDetector`] for `r` and `settings`
+/// (made when there is none for them yet). A detector's answers do not
+/// depend on its earlier calls (`detect` leaves the accumulator zeroed), so
+/// sharing it changes no result.
+pub fn with_detector<T>(r: usize, settings: &EdgeSettings, f: impl FnOnce(&mut LineDetector) -> T) -> T {
+    DETECTOR.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => {
+            if !slot.as_ref().is_some_and(|d| d.r == r && d.settings == *settings) {
+                *slot = None;
+            }
+            f(slot.get_or_insert_with(|| LineDetector::new(r, settings)))
+        }
+        // A nested call (none today) gets a detector of its own.
+        Err(_) => f(&mut LineDetector::new(r, settings)),
+    })
 }
 
 /// The line detector with its tables and accumulator, reusable across calls

@@ -28,7 +28,11 @@ use rayon::prelude::*;
 /// normalisation, interior and hemisphere margins) changes the solid angle of
 /// a few nearly degenerate cells, and so a few trees (full dragon: 26,426,258
 /// → 26,426,274 nodes).
-pub const PRECOMPUTE_VERSION: u32 = 2;
+///
+/// 3: sample weights rounded to [`super::bspvt::WEIGHT_QUANTUM`] so that the
+/// split costs are exact sums (added in SIMD lanes); a few near-tied splits
+/// change.
+pub const PRECOMPUTE_VERSION: u32 = 3;
 
 /// Vertices per parallel work item (and per progress increment).
 pub const VERTEX_CHUNK: usize = 64;
