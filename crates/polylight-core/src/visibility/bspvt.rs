@@ -224,9 +224,9 @@ const NO_TEXEL: u32 = u32::MAX;
 /// `4π/6` sr of texel centres plus, with boundary refinement, at most
 /// `2R(R−1)·`[`MAX_REFINE_STEPS`] bisection
 /// samples of at most a texel's `4/R²` sr each (× [`EXTRA_SAMPLE_WEIGHT`]),
-/// i.e. below 67 sr. The rounding changes a texel's weight by at most
-/// `2⁻⁴⁷` sr, a relative `2·10⁻⁹` even at the largest resolution
-/// ([`super::precompute::MAX_RESOLUTION`]).
+/// i.e. below 67 sr. The rounding changes a weight by at most `2⁻⁴⁷` sr,
+/// a relative `10⁻⁸` even for the smallest texel (a corner one, 7·10⁻⁷ sr)
+/// at the largest resolution ([`super::precompute::MAX_RESOLUTION`]).
 pub const WEIGHT_QUANTUM: f64 = 1.0 / (1u64 << 46) as f64;
 
 /// `x` rounded to the nearest multiple of [`WEIGHT_QUANTUM`] (exact: scaling
@@ -251,6 +251,13 @@ impl Samples {
 
     fn len(&self) -> usize {
         self.x.len()
+    }
+
+    fn clear(&mut self) {
+        for f in [&mut self.x, &mut self.y, &mut self.z, &mut self.w, &mut self.wv, &mut self.wvv, &mut self.v] {
+            f.clear();
+        }
+        self.texel.clear();
     }
 
     /// `N·d` of sample `k`, in the order of `DVec3::dot`.
@@ -329,7 +336,10 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
         out.push(leaf(snap_mean(f64::from(first), settings.snap)));
         return root;
     }
-    let mut samples = Samples::default();
+    // The buffers of the previous face tree built on this thread.
+    let mut bufs = BUFFERS.with(std::cell::RefCell::take);
+    let mut samples = std::mem::take(&mut bufs.samples);
+    samples.clear();
     for t in 0..n {
         samples.push(input.table.dir(base + t), input.table.solid_angle(t), f64::from(input.values[t]), t as u32);
     }
@@ -339,20 +349,37 @@ pub fn build_face_tree(input: &FaceInput<'_>, settings: &TreeSettings, out: &mut
     }
     let count = samples.len();
     let binary = samples.v.iter().all(|&v| v == 0.0 || v == 1.0);
-    let mut b = Builder {
-        binary,
-        input,
-        settings,
-        samples,
-        in_region: vec![false; n],
-        scratch: Scratch::default(),
-        planes: input.candidates.iter().map(|l| rounded_plane(l, input.face)).collect(),
-        nodes: vec![leaf(0.0)],
-    };
+    let (mut in_region, mut planes, mut nodes) = (bufs.in_region, bufs.planes, bufs.nodes);
+    in_region.clear();
+    in_region.resize(n, false);
+    planes.clear();
+    planes.extend(input.candidates.iter().map(|l| rounded_plane(l, input.face)));
+    nodes.clear();
+    nodes.push(leaf(0.0));
+    let mut b = Builder { binary, input, settings, samples, in_region, scratch: bufs.scratch, planes, nodes };
     let all = b.planes.len();
     b.build(0, 0..count, 0..all, 0);
-    out.extend(b.nodes.into_iter().map(|nd| nd.shifted(root)));
+    out.extend(b.nodes.iter().map(|nd| nd.shifted(root)));
+    let bufs =
+        Buffers { samples: b.samples, in_region: b.in_region, scratch: b.scratch, planes: b.planes, nodes: b.nodes };
+    BUFFERS.with(|cell| *cell.borrow_mut() = bufs);
     root
+}
+
+/// [`Builder`]'s buffers, kept per thread from one face tree to the next so
+/// that building allocates nothing once they have grown (the results do not
+/// depend on them: every buffer is cleared or overwritten before use).
+#[derive(Default)]
+struct Buffers {
+    samples: Samples,
+    in_region: Vec<bool>,
+    scratch: Scratch,
+    planes: Vec<Plane>,
+    nodes: Vec<PlaneNode>,
+}
+
+thread_local! {
+    static BUFFERS: std::cell::RefCell<Buffers> = std::cell::RefCell::new(Buffers::default());
 }
 
 #[derive(Clone, Copy)]
@@ -934,7 +961,10 @@ mod tests {
         for r in [2usize, 16, super::super::precompute::MAX_RESOLUTION] {
             let table = TexelTable::new(r);
             let max_texel = (0..r * r).map(|t| table.solid_angle(t)).fold(0.0, f64::max);
+            let min_texel = (0..r * r).map(|t| table.solid_angle(t)).fold(f64::INFINITY, f64::min);
             assert!(max_texel <= 4.0 / (r * r) as f64);
+            // The rounding's relative change of the smallest weight.
+            assert!(0.5 * WEIGHT_QUANTUM / min_texel <= 1e-8, "R = {r}: {min_texel}");
             let extras = (2 * r * (r - 1) * MAX_REFINE_STEPS) as f64 * EXTRA_SAMPLE_WEIGHT * max_texel;
             let face = 4.0 * std::f64::consts::PI / 6.0;
             assert!(face + extras < 67.0 && 67.0 < 2f64.powi(53) * WEIGHT_QUANTUM, "R = {r}");

@@ -13,7 +13,7 @@ use super::bspvt::{Bspvt, FaceInput, MAX_REFINE_STEPS, TreeSettings, build_face_
 use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
 use super::edges::{FaceLine, boundary_texels, detect_lines};
 use super::exact::silhouette_lines;
-use super::refine::{FaceRefinement, refine_face};
+use super::refine::refine_face;
 use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_map};
 use crate::progress::Progress;
 use glam::DVec3;
@@ -329,28 +329,28 @@ pub fn build_vertex_trees<O: Occluder + ?Sized>(
     let mut out = VertexTrees { nodes: Vec::new(), roots: [0; 6], extra_rays: 0, split_faces: 0 };
     for face in 0..6 {
         let values = map.face(face);
-        let uniform = values.iter().all(|&v| v == values[0]);
-        let (boundary, candidates, refined) = if uniform {
-            (Vec::new(), Vec::new(), FaceRefinement::default())
-        } else {
-            out.split_faces += 1;
-            let b = boundary_texels(values, r, |i| table.coord(i));
-            let refined = refine_face(occluder, origin, normal, face, values, table, &b, settings.tree.refine_steps);
-            out.extra_rays += refined.rays;
-            // Lines are fitted to the refined crossings where there are any.
-            let points = if refined.crossings.is_empty() { b.clone() } else { refined.crossings.clone() };
-            let c =
-                face_candidates(occluder, origin, normal, face, map, table, &b, &points, settings, &mut out.extra_rays);
-            (points, c, refined)
-        };
+        if values.iter().all(|&v| v == values[0]) {
+            let input = FaceInput { face, values, table, candidates: &[], boundary: &[], extra: &[], crossings: false };
+            out.roots[face] = build_face_tree(&input, &settings.tree, &mut out.nodes);
+            continue;
+        }
+        out.split_faces += 1;
+        let b = boundary_texels(values, r, |i| table.coord(i));
+        let refined = refine_face(occluder, origin, normal, face, values, table, &b, settings.tree.refine_steps);
+        out.extra_rays += refined.rays;
+        // Lines are fitted to the refined crossings where there are any.
+        let crossings = !refined.crossings.is_empty();
+        let points = if crossings { &refined.crossings } else { &b };
+        let candidates =
+            face_candidates(occluder, origin, normal, face, map, table, &b, points, settings, &mut out.extra_rays);
         let input = FaceInput {
             face,
             values,
             table,
             candidates: &candidates,
-            boundary: &boundary,
+            boundary: points,
             extra: &refined.samples,
-            crossings: !refined.crossings.is_empty(),
+            crossings,
         };
         out.roots[face] = build_face_tree(&input, &settings.tree, &mut out.nodes);
     }
