@@ -219,8 +219,9 @@ const NO_TEXEL: u32 = u32::MAX;
 /// Sample weights and their products with `V` are rounded to multiples of
 /// this, `2⁻⁴⁶` sr, so that every moment sum of the construction is exact in
 /// `f64` and therefore independent of the order it is added in (which lets
-/// [`Builder::moments`] add in SIMD lanes). Exactness holds while partial sums
-/// stay below `2⁵³` quanta = 128 sr: a face's samples weigh at most its
+/// the tree builder add its split sums in SIMD lanes). Exactness holds
+/// while partial sums stay below `2⁵³` quanta = 128 sr: a face's samples
+/// weigh at most its
 /// `4π/6` sr of texel centres plus, with boundary refinement, at most
 /// `2R(R−1)·`[`MAX_REFINE_STEPS`] bisection
 /// samples of at most a texel's `4/R²` sr each (× [`EXTRA_SAMPLE_WEIGHT`]),
