@@ -560,7 +560,7 @@ impl Builder<'_> {
         let r = self.input.table.resolution();
         let mut lines = with_detector(r, &self.settings.edges, |d| d.detect(&local));
         if self.input.crossings && local.len() <= CHORD_MAX_POINTS {
-            let texel = 2.0 / self.input.table.resolution() as f64;
+            let texel = 2.0 / r as f64;
             let max2 = (CHORD_MAX_TEXELS * texel).powi(2);
             for (k, a) in local.iter().enumerate() {
                 for b in &local[k + 1..] {
