@@ -37,7 +37,7 @@ use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{
-    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache, read_bspvt_key, write_bspvt_cache,
+    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache_checked, write_bspvt_cache,
 };
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
@@ -496,17 +496,12 @@ impl Renderer {
             return Err(EngineError::NoVisibilityCache { path: path.to_path_buf(), scene: self.scene_path.clone() });
         }
         let n = self.geometry().positions().len();
-        let (settings, refine) = match settings {
-            Some(s) => s,
-            None => {
-                // Take the stored settings (from the header alone), but still
-                // check geometry and points.
-                let stored = read_bspvt_key(path)?;
-                (stored.settings, stored.refine)
-            }
-        };
-        let expected = self.visibility_key(settings, refine, 0..n);
-        let (pre, key, parts) = read_bspvt_cache(path, Some(&expected))?;
+        // Without settings, take the stored ones, but still check geometry
+        // and points.
+        let (pre, key, parts) = read_bspvt_cache_checked(path, |stored| {
+            let (settings, refine) = settings.unwrap_or((stored.settings, stored.refine));
+            stored.serves(&self.visibility_key(settings, refine, 0..n))
+        })?;
         let shading = match parts {
             Some(parts) => ShadingMesh::from_parts(self.geometry(), parts).map_err(|reason| {
                 EngineError::VisibilityCache(BspvtCacheError::Malformed { path: path.to_path_buf(), reason })

@@ -464,18 +464,22 @@ pub fn decode(data: &[u8]) -> Result<Decoded, String> {
     decode_in(data, None)
 }
 
-/// [`decode`] of a checked payload, whose trees and SH visibility are then
-/// used where they lie (a memory-mapped file, or the buffer the file was
-/// read into) instead of being copied.
-///
-/// # Errors
-/// As [`decode`].
-pub fn decode_payload(payload: &Payload) -> Result<Decoded, String> {
-    decode_in(payload, Some(payload.source()))
-}
-
+/// [`decode`], viewing the trees and SH visibility in `shared` (the buffer
+/// or file map `data` lies in, and its offset there) where they are aligned
+/// instead of copying them.
 fn decode_in(data: &[u8], shared: Option<(&ByteSource, usize)>) -> Result<Decoded, String> {
     let (header, pos) = decode_header(data)?;
+    decode_body(data, header, pos, shared)
+}
+
+/// The arrays after the header (`header` decoded from `data`, ending at
+/// byte `pos`).
+fn decode_body(
+    data: &[u8],
+    header: Header,
+    pos: usize,
+    shared: Option<(&ByteSource, usize)>,
+) -> Result<Decoded, String> {
     let mut r = Reader { data, pos, shared };
     let refined = header.refined_points;
     if (refined > 0) != header.key.refine.is_some() || (refined > 0) != (header.shading_triangles > 0) {
@@ -557,19 +561,6 @@ fn key_hash(key: &VisibilityKey) -> [u8; 32] {
     InputHasher::new().bytes("key", &serde_json::to_vec(key).expect("the key serialises")).finish()
 }
 
-/// The key a cache file records, after checking its container (kind,
-/// version, checksum) and its header, without decoding the trees: what a
-/// caller needs to learn the stored settings before [`read_bspvt_cache`].
-///
-/// # Errors
-/// Missing, foreign, corrupted files or a malformed header.
-pub fn read_bspvt_key(path: &Path) -> Result<VisibilityKey, BspvtCacheError> {
-    let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
-    let (header, _) =
-        decode_header(&data).map_err(|reason| BspvtCacheError::Malformed { path: path.to_path_buf(), reason })?;
-    Ok(header.key)
-}
-
 /// Reads a cache and its key, rejecting it unless kind, version and checksum
 /// are right and, if `expected` is given, the stored key serves it
 /// ([`VisibilityKey::serves`]).
@@ -577,8 +568,23 @@ pub fn read_bspvt_key(path: &Path) -> Result<VisibilityKey, BspvtCacheError> {
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
 pub fn read_bspvt_cache(path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
+    read_bspvt_cache_checked(path, |stored| expected.map_or(Ok(()), |e| stored.serves(e)))
+}
+
+/// [`read_bspvt_cache`] with the staleness test `check` given the stored
+/// key (from the header, before any array is decoded): for a caller whose
+/// expected key depends on the stored one, e.g. on its settings. The file
+/// is read (or mapped) and checksummed once. An `Err(reason)` of `check`
+/// becomes [`BspvtCacheError::Stale`].
+///
+/// # Errors
+/// Missing, stale, foreign, corrupted or malformed files.
+pub fn read_bspvt_cache_checked(
+    path: &Path,
+    check: impl FnOnce(&VisibilityKey) -> Result<(), String>,
+) -> Result<Decoded, BspvtCacheError> {
     let (_, data) = read_cache_any_inputs(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
-    decode_checked(&data, path, expected)
+    decode_checked(&data, path, check)
 }
 
 /// [`read_bspvt_cache`] of a file already in memory (`data`, as
@@ -592,17 +598,20 @@ pub fn parse_bspvt_cache(
     expected: Option<&VisibilityKey>,
 ) -> Result<Decoded, BspvtCacheError> {
     let (_, data) = parse_cache_any_inputs(data, name, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
-    decode_checked(&data, name, expected)
+    decode_checked(&data, name, |stored| expected.map_or(Ok(()), |e| stored.serves(e)))
 }
 
-fn decode_checked(data: &Payload, path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
+fn decode_checked(
+    data: &Payload,
+    path: &Path,
+    check: impl FnOnce(&VisibilityKey) -> Result<(), String>,
+) -> Result<Decoded, BspvtCacheError> {
     let malformed = |reason: String| BspvtCacheError::Malformed { path: path.to_path_buf(), reason };
-    // Judge staleness from the header before decoding (and allocating) the arrays.
-    let (header, _) = decode_header(data).map_err(malformed)?;
-    if let Some(e) = expected {
-        header.key.serves(e).map_err(|reason| BspvtCacheError::Stale { path: path.to_path_buf(), reason })?;
-    }
-    decode_payload(data).map_err(malformed)
+    // Judge staleness from the header before decoding (and allocating) the
+    // arrays; the header is parsed once.
+    let (header, pos) = decode_header(data).map_err(malformed)?;
+    check(&header.key).map_err(|reason| BspvtCacheError::Stale { path: path.to_path_buf(), reason })?;
+    decode_body(data, header, pos, Some(data.source())).map_err(malformed)
 }
 
 #[cfg(test)]
@@ -642,7 +651,16 @@ mod tests {
             write_bspvt_cache(&p, &pre, &key, None).unwrap();
             assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone(), None));
             assert_eq!(read_bspvt_cache(&p, None).unwrap().0, pre);
-            assert_eq!(read_bspvt_key(&p).unwrap(), key);
+            // The check sees the stored key; its refusal makes the cache stale.
+            let mut seen = None;
+            let (got, _, _) = read_bspvt_cache_checked(&p, |k| {
+                seen = Some(k.clone());
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!((seen.as_ref(), &got), (Some(&key), &pre));
+            let e = read_bspvt_cache_checked(&p, |_| Err("not wanted".into())).unwrap_err();
+            assert!(matches!(&e, BspvtCacheError::Stale { reason, .. } if reason == "not wanted"), "{e}");
         }
     }
 
