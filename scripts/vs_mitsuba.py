@@ -646,6 +646,8 @@ def main(argv=None):
     ap.add_argument("--orders", default="4,8,16")
     ap.add_argument("--shadings", default="vertex,pixel")
     ap.add_argument("--timed-frames", type=int, default=3, help="timed frames per polylight method [3]")
+    ap.add_argument("--pixel-samples", type=int, default=4,
+                    help="samples per pixel of the SH methods' image formation, a square (polylight's default) [4]")
     ap.add_argument("--refine", action="store_true",
                     help="precompute with --refine: the SH methods shade the refined mesh (same surface)")
     ap.add_argument("--agree", action="store_true", help="the agreement test only (see the module docs)")
@@ -777,6 +779,7 @@ def main(argv=None):
                 name = f"{meth}_n{n}_{sh}"
                 img, st, err_text = pl_render(exe, scene_toml, out, name,
                                               ["--method", meth, "--order", n, "--shading", sh,
+                                               "--pixel-samples", args.pixel_samples,
                                                "--timed-frames", args.timed_frames], args.threads)
                 pre["brdf_projection_seconds"] += sum(
                     float(l.split("projected in ")[1].split(" s")[0]) for l in err_text.splitlines()
@@ -784,7 +787,7 @@ def main(argv=None):
                 e = rel_rmse(img, ref)
                 frames = st["timed_frame_seconds"] or [st["frame_seconds"]]
                 cpus = [c for c in (st["timed_frame_cpu_seconds"] or [st["frame_cpu_seconds"]]) if c is not None]
-                rows.append({"method": meth, "order": n, "shading": sh,
+                rows.append({"method": meth, "order": n, "shading": sh, "pixel_samples": args.pixel_samples,
                              "frame_seconds": float(np.median(frames)),
                              "frame_cpu_seconds": float(np.median(cpus)) if cpus else None,
                              "first_frame_seconds": st["frame_seconds"],
@@ -835,7 +838,7 @@ def main(argv=None):
 
 
 # The polylight measurements of a row (--reuse); Mitsuba's columns are recomputed.
-REUSED_ROW_KEYS = ("method", "order", "shading", "frame_seconds", "frame_cpu_seconds", "first_frame_seconds",
+REUSED_ROW_KEYS = ("method", "order", "shading", "pixel_samples", "frame_seconds", "frame_cpu_seconds", "first_frame_seconds",
                    "primary_seconds", "visible_vertices", "rel_rmse", "rel_rmse_without_ref_noise")
 
 
@@ -865,7 +868,8 @@ def markdown(rep: dict) -> str:
         gain = r["mitsuba_cpu_seconds_same_error"] - fc
         amort = f"{math.ceil(pre_total / gain)}" if gain > 0 else "never"
         lines.append(
-            f"| {r['method']} | {r['order']} | {r['shading']} | {fc * 1e3:.1f} ms ({r['frame_seconds'] * 1e3:.1f}) | "
+            f"| {r['method']} | {r['order']} | {r['shading']}, S = {r.get('pixel_samples', 4)} | "
+            f"{fc * 1e3:.1f} ms ({r['frame_seconds'] * 1e3:.1f}) | "
             f"{r['rel_rmse_without_ref_noise']:.3e} | {r['mitsuba_spp_same_error']:.3g}{mark} | "
             f"{r['mitsuba_cpu_seconds_same_error']:.3g}{mark} | "
             f"{(r['speedup_cpu'] or float('nan')):.3g}× | {amort} |")

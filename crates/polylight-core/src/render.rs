@@ -536,7 +536,7 @@ pub fn view_step(
 }
 
 mod pixel;
-pub use pixel::{PIXEL_ROWS, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
+pub use pixel::{PIXEL_ROWS, SampleShading, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
 
 #[cfg(test)]
 mod tests;

@@ -101,7 +101,8 @@ pub struct PaperSettings {
     /// run every method on that mesh (the comparison at equal points).
     pub uniform: bool,
     /// Shading modes to run every method in (vertex: the paper; pixel: the
-    /// BRDF side per pixel sample). The light step is shared.
+    /// BRDF side per pixel and triangle; sample: per pixel sample). The
+    /// light step is shared.
     pub shadings: Vec<ShadingMode>,
     /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
     pub crop: Option<[usize; 4]>,
@@ -859,9 +860,10 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                         }
                         (Some(compare(&m.image, &pv_img, &tone)?.linear.rmse), Some(VertexErrors::from(stats)))
                     }
-                    ShadingMode::Pixel => (None, None),
+                    ShadingMode::Pixel | ShadingMode::Sample => (None, None),
                 };
-                let mode = if m.shading == ShadingMode::Pixel { "_pixel" } else { "" };
+                let mode =
+                    if m.shading == ShadingMode::Vertex { String::new() } else { format!("_{}", m.shading.name()) };
                 let name = format!("{}_n{order}{suffix}{mode}.exr", m.method.name());
                 write_exr(&out.join(&name), &m.image)?;
                 write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;

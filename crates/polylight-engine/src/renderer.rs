@@ -57,8 +57,9 @@ pub struct RendererOptions {
     pub brdf_bins: usize,
     /// Pixel filter and samples per pixel of the image formation.
     pub film: FilmSettings,
-    /// Where the BRDF side is evaluated: per shading point (the paper) or
-    /// per pixel sample (`ARCHITECTURE.md` § Per-pixel shading).
+    /// Where the BRDF side is evaluated: per shading point (the paper), per
+    /// pixel and triangle, or per pixel sample (`ARCHITECTURE.md` §
+    /// Per-pixel shading).
     pub shading: ShadingMode,
 }
 
@@ -731,9 +732,20 @@ impl Renderer {
                     radiance[v as usize] = *s;
                 }
             }
-            ShadingMode::Pixel => {
+            mode @ (ShadingMode::Pixel | ShadingMode::Sample) => {
                 let triangles = scene.shading().triangles();
-                pixel_view_step(points, triangles, &tables, scene.lights(), cache, eye, &view.hits, pixel_image)?;
+                let samples = mode.samples().expect("a per-pixel mode");
+                pixel_view_step(
+                    points,
+                    triangles,
+                    &tables,
+                    scene.lights(),
+                    cache,
+                    eye,
+                    &view.hits,
+                    samples,
+                    pixel_image,
+                )?;
             }
         }
         let view_s = t.elapsed().as_secs_f64();
@@ -784,7 +796,7 @@ impl Renderer {
                 let plan = view.plan.get_or_init(|| GatherPlan::new(&view.hits, self.scene.shading().triangles()));
                 plan.gather_into(&self.radiance, img);
             }
-            ShadingMode::Pixel => img.clone_from(&self.pixel_image),
+            ShadingMode::Pixel | ShadingMode::Sample => img.clone_from(&self.pixel_image),
         }
     }
 
@@ -794,8 +806,8 @@ impl Renderer {
         self.options.shading
     }
 
-    /// Evaluates the BRDF side per shading point or per pixel sample from
-    /// the next frame on (the light cache is kept: a mode change is a
+    /// Evaluates the BRDF side per shading point, per pixel or per pixel
+    /// sample from the next frame on (the light cache is kept: a mode change is a
     /// view step).
     pub fn set_shading_mode(&mut self, mode: ShadingMode) {
         self.options.shading = mode;

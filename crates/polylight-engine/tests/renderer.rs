@@ -374,3 +374,72 @@ fn mapped_caches_render_like_the_trees_they_hold() {
         assert!(bits(&made) == bits(&loaded), "{method:?} n = {order}");
     }
 }
+
+/// Relative RMS difference of two images' linear RGB.
+fn rel_difference(a: &polylight_core::film::Image, b: &polylight_core::film::Image) -> f64 {
+    let (mut d, mut n) = (0.0f64, 0.0f64);
+    for (x, y) in a.pixels.iter().flatten().zip(b.pixels.iter().flatten()) {
+        d += (f64::from(*x) - f64::from(*y)).powi(2);
+        n += f64::from(*y).powi(2);
+    }
+    (d / n).sqrt()
+}
+
+/// Pixel shading shades the samples a pixel has on one triangle once, at
+/// their weighted centroid; sample shading shades each. With one sample
+/// per pixel they are the same bit for bit. Where the radiance is linear in
+/// the barycentrics (the blocker scene's flat Lambertian triangles) they
+/// agree to rounding. On a glossy floor the difference is the centroid
+/// rule's second-order term in the pixel footprint `h`, so doubling the
+/// resolution cuts it towards fourfold (`h²`; measured 3.2× from 64×48 to
+/// 128×96 and 3.3× on to 256×192 at this roughness): it must fall at least
+/// `SECOND_ORDER_FALL`-fold, which a first-order error (2×) would not.
+#[test]
+fn pixel_shading_matches_sample_shading_to_second_order() {
+    use polylight_core::film::{FilmSettings, PixelFilter};
+    use polylight_core::render::ShadingMode;
+    /// Least fall of the difference when the resolution doubles: between
+    /// first order (2) and the measured 3.2.
+    const SECOND_ORDER_FALL: f64 = 2.5;
+    let dir = tempfile::tempdir().unwrap();
+    let both = |r: &mut Renderer| {
+        r.set_shading_mode(ShadingMode::Pixel);
+        r.frame(ShMethod::Bspvt, 8).unwrap();
+        let p = r.image();
+        r.set_shading_mode(ShadingMode::Sample);
+        let s = r.frame(ShMethod::Bspvt, 8).unwrap();
+        assert_eq!(s.light_points, 0, "pixel → sample shading is a view step");
+        (p, r.image())
+    };
+    let mut r = renderer(dir.path());
+    r.set_film(FilmSettings::point()).unwrap();
+    let (p, s) = both(&mut r);
+    assert_eq!(p, s, "one sample per pixel: the same evaluations");
+
+    r.set_film(FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 }).unwrap();
+    let (p, s) = both(&mut r);
+    assert_eq!(p.alpha, s.alpha);
+    let d = rel_difference(&p, &s);
+    assert!(d < 1e-6, "flat Lambertian triangles: {d:e}");
+
+    r.set_material("white", MaterialDesc::Ggx { roughness: 0.15, specular: Some([0.9; 3]), eta: None, k: None })
+        .unwrap();
+    let camera = *r.scene().camera();
+    let mut diffs = Vec::new();
+    for scale in [1, 2] {
+        let c = Camera::look_at(
+            DVec3::new(0.0, 2.2, 2.4),
+            DVec3::ZERO,
+            DVec3::Y,
+            45.0,
+            camera.width() * scale,
+            camera.height() * scale,
+        )
+        .unwrap();
+        r.set_camera(c);
+        let (p, s) = both(&mut r);
+        diffs.push(rel_difference(&p, &s));
+    }
+    eprintln!("glossy floor, pixel vs sample shading, 64×48 and 128×96: {diffs:?}");
+    assert!(diffs[0] > 0.0 && diffs[1] * SECOND_ORDER_FALL <= diffs[0], "{diffs:?}");
+}

@@ -4,8 +4,8 @@
 //! view step = new camera), each frame repeated with the methods interleaved
 //! and the median reported; all ratios come from this one run. Every
 //! shading mode of `--shading` is timed (the pixel mode's light step is the
-//! vertex mode's; its view step runs per pixel sample, and its "gather"
-//! column is a copy of the finished image).
+//! vertex mode's; its view step runs per pixel — per sample in `sample`
+//! mode — and its "gather" column is a copy of the finished image).
 
 use crate::choice;
 use crate::cmd::paper::PaperArgs;

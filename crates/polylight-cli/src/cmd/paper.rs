@@ -67,8 +67,9 @@ pub struct PaperArgs {
     #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
     pub refine_threshold: f64,
     /// Shading modes to run every method in: `vertex` (the paper: radiance
-    /// at the points, interpolated) and `pixel` (the BRDF side at every
-    /// pixel sample from the per-point light step).
+    /// at the points, interpolated), `pixel` (the BRDF side per pixel from
+    /// the per-point light step, once per triangle the pixel's samples hit)
+    /// and `sample` (at every pixel sample).
     #[arg(long, value_delimiter = ',', value_parser = crate::choice::parser::<ShadingMode>(), default_value = "vertex,pixel")]
     pub shading: Vec<ShadingMode>,
     /// No progress bars.

@@ -76,9 +76,10 @@ pub struct RenderArgs {
     #[command(flatten)]
     pub film: FilmArgs,
     /// SH methods: evaluate the BRDF side at the shading points and
-    /// interpolate their radiance (`vertex`, the paper), or at every pixel
-    /// sample from the points' light steps (`pixel`; visibility stays per
-    /// point).
+    /// interpolate their radiance (`vertex`, the paper), or per pixel from
+    /// the points' light steps: once per triangle the pixel's samples hit,
+    /// at their weighted centroid (`pixel`), or at every sample (`sample`,
+    /// cost ∝ --pixel-samples); visibility stays per point.
     #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "vertex")]
     pub shading: ShadingMode,
     /// SH methods: after the output frame, time this many more frames, each

@@ -29,6 +29,20 @@
 //! vertex mode. Cost: `O(n²)` per corner and sample and light — a
 //! blend of three z-rotated vectors and one BRDF dot product — plus
 //! three projections, no trigonometry besides one `acos`.
+//!
+//! **Samples of one triangle** ([`ShadingMode::Pixel`]). The samples of a
+//! pixel that hit the same triangle are shaded once, at their
+//! filter-weighted centroid (the weighted mean of their barycentrics, a
+//! point of the triangle as the weights are non-negative), and count with
+//! their summed weight: coverage (the silhouettes, the pixel filter) comes
+//! from all `S` samples, the shading from one evaluation per triangle and
+//! pixel — multisample anti-aliasing. It replaces the mean of `L` over the
+//! samples by `L` at their mean, a second-order error in the pixel's
+//! footprint on the triangle (exact where `L` is linear in the
+//! barycentrics, e.g. a flat Lambertian triangle), and makes the cost
+//! grow with the triangles per pixel instead of with `S`.
+//! [`ShadingMode::Sample`] shades every sample (cost ∝ `S`): the
+//! supersampled result pixel mode approximates.
 
 use super::{LightCache, RenderError, ShadingPoints, check_view};
 use crate::brdf::sh_projection::BrdfShTable;
@@ -50,13 +64,15 @@ pub enum ShadingMode {
     /// At the shading points; radiance interpolated over triangles (the paper).
     #[default]
     Vertex,
-    /// At every pixel sample (module docs).
+    /// At every pixel, once per triangle its samples hit (module docs).
     Pixel,
+    /// At every pixel sample: supersampled per-pixel shading (module docs).
+    Sample,
 }
 
 impl ShadingMode {
     /// Every mode.
-    pub const ALL: [Self; 2] = [Self::Vertex, Self::Pixel];
+    pub const ALL: [Self; 3] = [Self::Vertex, Self::Pixel, Self::Sample];
 
     /// The command-line name.
     #[must_use]
@@ -64,8 +80,29 @@ impl ShadingMode {
         match self {
             Self::Vertex => "vertex",
             Self::Pixel => "pixel",
+            Self::Sample => "sample",
         }
     }
+
+    /// How [`pixel_view_step`] groups a pixel's samples in this mode
+    /// (`None`: vertex shading, no per-pixel view step).
+    #[must_use]
+    pub fn samples(&self) -> Option<SampleShading> {
+        match self {
+            Self::Vertex => None,
+            Self::Pixel => Some(SampleShading::PerTriangle),
+            Self::Sample => Some(SampleShading::PerSample),
+        }
+    }
+}
+
+/// Which samples of a pixel [`pixel_view_step`] shades (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SampleShading {
+    /// Once per triangle, at the weighted centroid of its samples.
+    PerTriangle,
+    /// Every sample.
+    PerSample,
 }
 
 impl std::fmt::Display for ShadingMode {
@@ -76,7 +113,7 @@ impl std::fmt::Display for ShadingMode {
 
 /// A name that is no [`ShadingMode`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown shading mode `{0}` (expected `vertex` or `pixel`)")]
+#[error("unknown shading mode `{0}` (expected `vertex`, `pixel` or `sample`)")]
 pub struct UnknownShadingMode(pub String);
 
 impl std::str::FromStr for ShadingMode {
@@ -163,12 +200,13 @@ fn sample_view_in(corners: &[Corner; 3], b: [f64; 2], eye: DVec3) -> Option<Samp
 /// Rows of pixels per parallel work item of [`pixel_view_step`].
 pub const PIXEL_ROWS: usize = 4;
 
-/// The per-pixel view step: the image of every sample of `hits` (located
-/// in `triangles`, the shading triangles) from the light cache — which must
-/// hold every corner of every hit triangle — the BRDF tables and the lights'
-/// radiance; pixels are filter-weighted sums of their samples, alpha as in
-/// vertex mode. Radiance is clamped at zero per sample. Deterministic for
-/// any thread count (each pixel depends on its own samples only).
+/// The per-pixel view step: the image of the samples of `hits` (located in
+/// `triangles`, the shading triangles), shaded as `shading` says, from the
+/// light cache — which must hold every corner of every hit triangle — the
+/// BRDF tables and the lights' radiance; pixels are filter-weighted sums
+/// of their samples, alpha as in vertex mode. Radiance is clamped at zero
+/// per evaluation. Deterministic for any thread count (each pixel depends
+/// on its own samples only).
 ///
 /// # Errors
 /// As [`super::view_step`]: missing or low-order BRDF tables, lights other
@@ -181,6 +219,7 @@ pub fn pixel_view_step(
     cache: &LightCache,
     eye: DVec3,
     hits: &PrimaryHits,
+    shading: SampleShading,
     out: &mut Image,
 ) -> Result<(), RenderError> {
     check_view(points, tables, lights, cache)?;
@@ -193,7 +232,8 @@ pub fn pixel_view_step(
     let axes: Vec<[DVec3; 2]> = cache.points.par_iter().map(|&p| tangent_axes(points.normals[p as usize])).collect();
     let missing = AtomicU32::new(u32::MAX);
     let rows = w.max(1) * PIXEL_ROWS;
-    let view = PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, spp, missing: &missing };
+    let view =
+        PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, spp, shading, missing: &missing };
     out.pixels
         .par_chunks_mut(rows)
         .zip(out.alpha.par_chunks_mut(rows))
@@ -217,6 +257,7 @@ struct PixelView<'a> {
     /// [`tangent_axes`] of every cached point, by slot.
     axes: &'a [[DVec3; 2]],
     spp: usize,
+    shading: SampleShading,
     /// The smallest corner the cache lacks (`u32::MAX`: none).
     missing: &'a AtomicU32,
 }
@@ -243,19 +284,25 @@ impl Kernel for PixelRows<'_, '_> {
         let stride = nl * n2;
         let coeffs = &cache.coeffs;
         let (positions, normals) = (v.points.positions, v.points.normals);
+        // The evaluations of one pixel: (triangle, summed weight, first
+        // barycentrics, weighted barycentric sum, samples).
+        let mut groups: Vec<Group> = Vec::with_capacity(v.spp);
         for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(v.spp)) {
             let (mut acc, mut cover) = ([0.0f64; 3], 0.0f32);
             for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
                 cover += hit.weight;
-                let tri = v.triangles[hit.triangle as usize];
+            }
+            group_samples(samples, v.shading, &mut groups);
+            for g in &groups {
+                let tri = v.triangles[g.triangle as usize];
                 let (Some(s0), Some(s1), Some(s2)) = (cache.slot(tri[0]), cache.slot(tri[1]), cache.slot(tri[2]))
                 else {
                     let first = tri.into_iter().find(|&p| cache.slot(p).is_none()).unwrap_or(0);
                     v.missing.fetch_min(first, Ordering::Relaxed);
                     continue;
                 };
+                let Some(b) = g.centroid() else { continue };
                 let slots = [s0, s1, s2];
-                let b = hit.barycentric.map(f64::from);
                 let corner_data: [Corner; 3] =
                     std::array::from_fn(|i| (positions[tri[i] as usize], normals[tri[i] as usize], v.axes[slots[i]]));
                 let Some(view) = sample_view_in(&corner_data, b, v.eye) else { continue };
@@ -277,14 +324,64 @@ impl Kernel for PixelRows<'_, '_> {
                         l[c] = M::madd(le[c], r[c], l[c]);
                     }
                 }
-                let wgt = f64::from(hit.weight);
                 for c in 0..3 {
-                    acc[c] = M::madd(wgt, l[c].max(0.0), acc[c]);
+                    acc[c] = M::madd(g.weight, l[c].max(0.0), acc[c]);
                 }
             }
             *px = acc.map(|v| v as f32);
             *a = cover;
         }
+    }
+}
+
+/// Groups the samples of one pixel into `groups` (cleared first), one per
+/// evaluation of [`pixel_view_step`]: every sample that hits a triangle its
+/// own group ([`SampleShading::PerSample`]), or one group per triangle hit,
+/// in the order of their first samples ([`SampleShading::PerTriangle`]).
+fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec<Group>) {
+    groups.clear();
+    for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
+        let (w, b) = (f64::from(hit.weight), hit.barycentric.map(f64::from));
+        let same = match shading {
+            SampleShading::PerTriangle => groups.iter_mut().find(|g| g.triangle == hit.triangle),
+            SampleShading::PerSample => None,
+        };
+        match same {
+            Some(g) => g.add(w, b),
+            None => groups.push(Group { triangle: hit.triangle, weight: w, first: b, sum: b.map(|b| w * b), n: 1 }),
+        }
+    }
+}
+
+/// The samples of one pixel shaded by one evaluation ([`pixel_view_step`]).
+#[derive(Debug, Clone, PartialEq)]
+struct Group {
+    triangle: u32,
+    /// Summed filter weight.
+    weight: f64,
+    /// The first sample's barycentrics (the evaluation point of a group of
+    /// one, bit for bit).
+    first: [f64; 2],
+    /// `Σ w·b`.
+    sum: [f64; 2],
+    n: u32,
+}
+
+impl Group {
+    fn add(&mut self, w: f64, b: [f64; 2]) {
+        self.weight += w;
+        self.sum[0] += w * b[0];
+        self.sum[1] += w * b[1];
+        self.n += 1;
+    }
+
+    /// Where the group is shaded: its sample, or the weighted mean of its
+    /// samples (`None` when they all weigh nothing: they add nothing).
+    fn centroid(&self) -> Option<[f64; 2]> {
+        if self.n == 1 {
+            return Some(self.first);
+        }
+        (self.weight > 0.0).then(|| self.sum.map(|s| s / self.weight))
     }
 }
 

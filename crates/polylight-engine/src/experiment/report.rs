@@ -159,10 +159,10 @@ pub fn markdown(results: &PaperResults) -> String {
             sci(w.rmse_vs_per_vertex_reference)
         );
     }
-    if results.shadings().contains(&ShadingMode::Pixel) {
+    if results.shadings().iter().any(|s| *s != ShadingMode::Vertex) {
         let _ = writeln!(
             r,
-            "\n*Pixel* shading evaluates the BRDF side at every pixel sample from the per-point light step (visibility stays per point; `ARCHITECTURE.md` § Per-pixel shading). Its image formation differs from the per-vertex reference's, so that comparison is left out (—)."
+            "\n*Pixel* shading evaluates the BRDF side per pixel from the per-point light step, once per triangle a pixel's samples hit, at their weighted centroid; *sample* shading at every pixel sample (visibility stays per point in both; `ARCHITECTURE.md` § Per-pixel shading). Their image formation differs from the per-vertex reference's, so that comparison is left out (—)."
         );
         if shading_pair(results).is_some() {
             let _ = writeln!(r, "\n![vertex vs pixel shading](figure_shading.png)");

@@ -255,3 +255,60 @@ fn dispatched_kernel_matches_the_baseline() {
         }
     }
 }
+
+fn hit(triangle: u32, b: [f32; 2], weight: f32) -> SampleHit {
+    SampleHit { triangle, barycentric: b, weight }
+}
+
+/// Per triangle: one group per triangle hit, in the order of first hits,
+/// with the summed weight and the weighted mean of the barycentrics (here
+/// against the mean computed directly); a group of one keeps its sample's
+/// barycentrics bit for bit; misses are no group. Per sample: every hit its
+/// own group, bit for bit.
+#[test]
+fn samples_are_grouped_by_triangle_at_their_weighted_centroid() {
+    let mut rng = Pcg32::new(5, 11);
+    let samples: Vec<SampleHit> = (0..16)
+        .map(|k| {
+            let b = random_barycentric(&mut rng).map(|x| x as f32);
+            let w = rng.next_f64() as f32;
+            match k % 5 {
+                0 => hit(SampleHit::MISS, [0.0; 2], w),
+                1 | 3 => hit(7, b, w),
+                2 => hit(2, b, w),
+                _ => hit(9, b, w),
+            }
+        })
+        .chain(std::iter::once(hit(4, [0.1, 0.3], 0.25)))
+        .collect();
+    let mut groups = Vec::new();
+    group_samples(&samples, SampleShading::PerTriangle, &mut groups);
+    assert_eq!(groups.iter().map(|g| g.triangle).collect::<Vec<_>>(), [7, 2, 9, 4]);
+    for g in &groups {
+        let of: Vec<&SampleHit> = samples.iter().filter(|s| s.triangle == g.triangle).collect();
+        let w: f64 = of.iter().map(|s| f64::from(s.weight)).sum();
+        let mean =
+            [0, 1].map(|i| of.iter().map(|s| f64::from(s.weight) * f64::from(s.barycentric[i])).sum::<f64>() / w);
+        assert_eq!(g.n as usize, of.len());
+        assert!((g.weight - w).abs() <= REORDER_TOLERANCE, "{} vs {w}", g.weight);
+        let c = g.centroid().unwrap();
+        assert!((c[0] - mean[0]).abs() <= REORDER_TOLERANCE && (c[1] - mean[1]).abs() <= REORDER_TOLERANCE);
+        assert!(c[0] >= 0.0 && c[1] >= 0.0 && c[0] + c[1] <= 1.0, "the centroid is in the triangle: {c:?}");
+    }
+    assert_eq!(groups[3].centroid(), Some([0.1f32, 0.3f32].map(f64::from)), "a group of one is its sample");
+
+    group_samples(&samples, SampleShading::PerSample, &mut groups);
+    let hits: Vec<&SampleHit> = samples.iter().filter(|s| s.triangle != SampleHit::MISS).collect();
+    assert_eq!(groups.len(), hits.len());
+    for (g, s) in groups.iter().zip(hits) {
+        assert_eq!(
+            (g.triangle, g.weight, g.centroid()),
+            (s.triangle, f64::from(s.weight), Some(s.barycentric.map(f64::from)))
+        );
+    }
+
+    // Samples that weigh nothing add nothing.
+    group_samples(&[hit(3, [0.2, 0.2], 0.0), hit(3, [0.5, 0.1], 0.0)], SampleShading::PerTriangle, &mut groups);
+    assert_eq!(groups.len(), 1);
+    assert_eq!(groups[0].centroid(), None);
+}
