@@ -83,7 +83,7 @@ def test_precompute_defaults_are_the_clis(cli, param, flag):
 @pytest.mark.parametrize(
     "param, flag",
     [("order", "--order"), ("spp", "--spp"), ("pixel_filter", "--pixel-filter"), ("seed", "--seed"),
-     ("visibility", "--visibility")],
+     ("visibility", "--visibility"), ("shading", "--shading")],
 )
 def test_render_defaults_are_the_clis(cli, param, flag):
     default = inspect.signature(polylight.Scene.render).parameters[param].default

@@ -73,6 +73,8 @@ fn rmse(a: &Path, b: &Path) -> (f64, f64) {
 /// must land between `bspvt` and `unshadowed` (paper Fig. 2).
 const BSPVT_TOLERANCE: f64 = 0.04;
 
+/// Vertex shading (the per-vertex reference's image formation; `render`'s
+/// default is pixel shading).
 #[test]
 fn sh_methods_render_the_blocker_scene_and_match_their_snapshot() {
     let dir = tempfile::tempdir().unwrap();
@@ -92,6 +94,8 @@ fn sh_methods_render_the_blocker_scene_and_match_their_snapshot() {
             method,
             "--order",
             "4",
+            "--shading",
+            "vertex",
             "--cache",
             s(&cache),
             "--stats",
@@ -114,6 +118,8 @@ fn sh_methods_render_the_blocker_scene_and_match_their_snapshot() {
             method,
             "--order",
             "4",
+            "--shading",
+            "vertex",
             "--cache",
             s(&cache),
             "--threads",

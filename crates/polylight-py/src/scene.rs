@@ -18,6 +18,7 @@ use polylight_core::integrator::reference::{
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::light::PolygonLight;
 use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
+use polylight_core::render::ShadingMode;
 use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::bspvt::MAX_REFINE_STEPS;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
@@ -552,7 +553,9 @@ supersampling=1, refine_steps=2)"
     ///
     /// `pixel_filter` (`"box"`, `"gaussian"` or `"point"`) and
     /// `pixel_samples` (a perfect square; default 4, 1 with `"point"`) set
-    /// the film. A progress bar on a terminal when `progress`.
+    /// the film; `shading` (`"pixel"`, `"vertex"` or `"sample"`, as the
+    /// CLI's `--shading`) where the SH methods evaluate the BRDF. Both stay
+    /// set for later frames. A progress bar on a terminal when `progress`.
     #[pyo3(signature = (
         method,
         order = 4,
@@ -560,6 +563,7 @@ supersampling=1, refine_steps=2)"
         pixel_filter = "box",
         pixel_samples = None,
         *,
+        shading = "pixel",
         seed = 0,
         visibility = "infinity",
         per_vertex = false,
@@ -574,6 +578,7 @@ supersampling=1, refine_steps=2)"
         spp: u32,
         pixel_filter: &str,
         pixel_samples: Option<u32>,
+        shading: &str,
         seed: u64,
         visibility: &str,
         per_vertex: bool,
@@ -585,6 +590,7 @@ supersampling=1, refine_steps=2)"
         let default_samples = if filter == PixelFilter::Point { 1 } else { 4 };
         let film = FilmSettings { filter, samples: pixel_samples.unwrap_or(default_samples), seed: 0 };
         film.strata().map_err(|e| value_error(format!("pixel_samples: {e}")))?;
+        let shading: ShadingMode = shading.parse().map_err(|e| value_error(format!("shading: {e}")))?;
         match method {
             Method::Reference => {
                 strata(spp).map_err(|e| value_error(format!("spp: {e}")))?;
@@ -602,6 +608,7 @@ supersampling=1, refine_steps=2)"
                 self.load_visibility_for(py, m, cache)?;
                 let missing = self.with(py, |r| {
                     r.set_film(film)?;
+                    r.set_shading_mode(shading);
                     let loaded = r.brdf_tables().is_some_and(|t| t.iter().all(|t| t.order() >= order));
                     Ok::<_, EngineError>((!loaded).then(|| (self.bins * r.scene().materials().len()) as u64))
                 });

@@ -75,12 +75,14 @@ pub struct RenderArgs {
     pub bins: usize,
     #[command(flatten)]
     pub film: FilmArgs,
-    /// SH methods: evaluate the BRDF side at the shading points and
-    /// interpolate their radiance (`vertex`, the paper), or per pixel from
-    /// the points' light steps: once per triangle the pixel's samples hit,
-    /// at their weighted centroid (`pixel`), or at every sample (`sample`,
-    /// cost ∝ --pixel-samples); visibility stays per point.
-    #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "vertex")]
+    /// SH methods: evaluate the BRDF side per pixel from the points' light
+    /// steps, once per triangle the pixel's samples hit, at their weighted
+    /// centroid (`pixel`, the default: on the glossy scene it is about twice
+    /// as accurate as `vertex` at equal frame time, README § Measured), at
+    /// every sample (`sample`, cost ∝ --pixel-samples), or at the shading
+    /// points with their radiance interpolated (`vertex`, the paper);
+    /// visibility stays per point.
+    #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "pixel")]
     pub shading: ShadingMode,
     /// SH methods: after the output frame, time this many more frames, each
     /// from an emptied light cache (light step + view step + gather of every
