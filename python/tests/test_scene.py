@@ -183,7 +183,18 @@ def test_frame_is_incremental_and_image_equals_render(blocker_precomputed):
     again = s.frame("bspvt", 4)
     assert again.light_points == 0 and again.primary_s == 0.0 and again.visible_points == first.visible_points
     img = s.image()
-    np.testing.assert_array_equal(img, polylight.Scene.load(blocker_precomputed).render("bspvt", 4, progress=False))
+    assert s.shading == "vertex", "frames default to vertex shading"
+    fresh = polylight.Scene.load(blocker_precomputed)
+    np.testing.assert_array_equal(img, fresh.render("bspvt", 4, shading="vertex", progress=False))
+    # render's default, pixel shading, stays set; switching is a view step.
+    pixel = fresh.render("bspvt", 4, progress=False)
+    assert fresh.shading == "pixel"
+    s.shading = "pixel"
+    assert s.frame("bspvt", 4).light_points == 0
+    np.testing.assert_array_equal(s.image(), pixel)
+    with pytest.raises(ValueError, match="shading"):
+        s.shading = "per-texel"
+    s.shading = "vertex"
     # Radiance only: no light step. New polygon: every visible point again.
     light = s.lights[0]
     s.set_light(0, light["vertices"], [1.0, 1.0, 1.0])

@@ -273,6 +273,23 @@ impl Scene {
         self.with(py, |r| r.visibility().is_some())
     }
 
+    /// Where the SH methods evaluate the BRDF in `frame()`: `"vertex"`
+    /// (frames' default: at the shading points, interpolated), `"pixel"`
+    /// (once per triangle and pixel) or `"sample"` (every pixel sample), as
+    /// the CLI's `--shading`. `render` sets it; changing it keeps the light
+    /// steps (the next frame is a view step).
+    #[getter]
+    fn shading(&self, py: Python<'_>) -> &'static str {
+        self.with(py, |r| r.shading_mode().name())
+    }
+
+    #[setter]
+    fn set_shading(&self, py: Python<'_>, mode: &str) -> PyResult<()> {
+        let mode: ShadingMode = mode.parse().map_err(|e| value_error(format!("shading: {e}")))?;
+        self.with(py, |r| r.set_shading_mode(mode));
+        Ok(())
+    }
+
     /// One line per material saying what it is (stand-ins say so).
     #[getter]
     fn material_notes(&self, py: Python<'_>) -> Vec<String> {
