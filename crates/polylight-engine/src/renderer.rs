@@ -724,17 +724,16 @@ impl Renderer {
         let light_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let eye = scene.camera().eye();
-        match options.shading {
-            ShadingMode::Vertex => {
+        match options.shading.samples() {
+            None => {
                 shaded.resize(view.visible.len(), [0.0; 3]);
                 view_step(points, &tables, scene.lights(), cache, eye, &view.visible, shaded)?;
                 for (&v, s) in view.visible.iter().zip(shaded.iter()) {
                     radiance[v as usize] = *s;
                 }
             }
-            mode @ (ShadingMode::Pixel | ShadingMode::Sample) => {
+            Some(samples) => {
                 let triangles = scene.shading().triangles();
-                let samples = mode.samples().expect("a per-pixel mode");
                 pixel_view_step(
                     points,
                     triangles,
@@ -791,12 +790,12 @@ impl Renderer {
     /// If no frame was rendered since the camera was set.
     pub fn image_into(&self, img: &mut Image) {
         let view = self.view.as_ref().expect("render a frame first");
-        match self.options.shading {
-            ShadingMode::Vertex => {
+        match self.options.shading.samples() {
+            None => {
                 let plan = view.plan.get_or_init(|| GatherPlan::new(&view.hits, self.scene.shading().triangles()));
                 plan.gather_into(&self.radiance, img);
             }
-            ShadingMode::Pixel | ShadingMode::Sample => img.clone_from(&self.pixel_image),
+            Some(_) => img.clone_from(&self.pixel_image),
         }
     }
 

@@ -568,7 +568,13 @@ fn key_hash(key: &VisibilityKey) -> [u8; 32] {
 /// # Errors
 /// Missing, stale, foreign, corrupted or malformed files.
 pub fn read_bspvt_cache(path: &Path, expected: Option<&VisibilityKey>) -> Result<Decoded, BspvtCacheError> {
-    read_bspvt_cache_checked(path, |stored| expected.map_or(Ok(()), |e| stored.serves(e)))
+    read_bspvt_cache_checked(path, serves(expected))
+}
+
+/// The staleness test of an optional expected key: the stored key must
+/// serve it ([`VisibilityKey::serves`]); none expected, anything goes.
+fn serves(expected: Option<&VisibilityKey>) -> impl FnOnce(&VisibilityKey) -> Result<(), String> + '_ {
+    move |stored| expected.map_or(Ok(()), |e| stored.serves(e))
 }
 
 /// [`read_bspvt_cache`] with the staleness test `check` given the stored
@@ -598,7 +604,7 @@ pub fn parse_bspvt_cache(
     expected: Option<&VisibilityKey>,
 ) -> Result<Decoded, BspvtCacheError> {
     let (_, data) = parse_cache_any_inputs(data, name, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION)?;
-    decode_checked(&data, name, |stored| expected.map_or(Ok(()), |e| stored.serves(e)))
+    decode_checked(&data, name, serves(expected))
 }
 
 fn decode_checked(

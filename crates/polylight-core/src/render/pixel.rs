@@ -284,15 +284,11 @@ impl Kernel for PixelRows<'_, '_> {
         let stride = nl * n2;
         let coeffs = &cache.coeffs;
         let (positions, normals) = (v.points.positions, v.points.normals);
-        // The evaluations of one pixel: (triangle, summed weight, first
-        // barycentrics, weighted barycentric sum, samples).
+        // The evaluations of one pixel (`group_samples`).
         let mut groups: Vec<Group> = Vec::with_capacity(v.spp);
         for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(v.spp)) {
-            let (mut acc, mut cover) = ([0.0f64; 3], 0.0f32);
-            for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
-                cover += hit.weight;
-            }
-            group_samples(samples, v.shading, &mut groups);
+            let mut acc = [0.0f64; 3];
+            let cover = group_samples(samples, v.shading, &mut groups);
             for g in &groups {
                 let tri = v.triangles[g.triangle as usize];
                 let (Some(s0), Some(s1), Some(s2)) = (cache.slot(tri[0]), cache.slot(tri[1]), cache.slot(tri[2]))
@@ -338,9 +334,12 @@ impl Kernel for PixelRows<'_, '_> {
 /// evaluation of [`pixel_view_step`]: every sample that hits a triangle its
 /// own group ([`SampleShading::PerSample`]), or one group per triangle hit,
 /// in the order of their first samples ([`SampleShading::PerTriangle`]).
-fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec<Group>) {
+/// Returns the pixel's coverage: the summed weight of its samples that hit.
+fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec<Group>) -> f32 {
     groups.clear();
+    let mut cover = 0.0f32;
     for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
+        cover += hit.weight;
         let (w, b) = (f64::from(hit.weight), hit.barycentric.map(f64::from));
         let same = match shading {
             SampleShading::PerTriangle => groups.iter_mut().find(|g| g.triangle == hit.triangle),
@@ -351,6 +350,7 @@ fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec
             None => groups.push(Group { triangle: hit.triangle, weight: w, first: b, sum: b.map(|b| w * b), n: 1 }),
         }
     }
+    cover
 }
 
 /// The samples of one pixel shaded by one evaluation ([`pixel_view_step`]).

@@ -282,7 +282,9 @@ fn samples_are_grouped_by_triangle_at_their_weighted_centroid() {
         .chain(std::iter::once(hit(4, [0.1, 0.3], 0.25)))
         .collect();
     let mut groups = Vec::new();
-    group_samples(&samples, SampleShading::PerTriangle, &mut groups);
+    let cover = group_samples(&samples, SampleShading::PerTriangle, &mut groups);
+    let hit_weight = samples.iter().filter(|s| s.triangle != SampleHit::MISS).fold(0.0f32, |c, s| c + s.weight);
+    assert_eq!(cover, hit_weight, "coverage: the weight of the samples that hit");
     assert_eq!(groups.iter().map(|g| g.triangle).collect::<Vec<_>>(), [7, 2, 9, 4]);
     for g in &groups {
         let of: Vec<&SampleHit> = samples.iter().filter(|s| s.triangle == g.triangle).collect();
@@ -297,7 +299,7 @@ fn samples_are_grouped_by_triangle_at_their_weighted_centroid() {
     }
     assert_eq!(groups[3].centroid(), Some([0.1f32, 0.3f32].map(f64::from)), "a group of one is its sample");
 
-    group_samples(&samples, SampleShading::PerSample, &mut groups);
+    assert_eq!(group_samples(&samples, SampleShading::PerSample, &mut groups), hit_weight);
     let hits: Vec<&SampleHit> = samples.iter().filter(|s| s.triangle != SampleHit::MISS).collect();
     assert_eq!(groups.len(), hits.len());
     for (g, s) in groups.iter().zip(hits) {
