@@ -334,7 +334,11 @@ fn mesh_label(v: MeshVariant) -> &'static str {
 ///
 /// # Errors
 /// Nothing to plot (no finite values).
+/// Time and error against the order, of the runs in one shading mode: the
+/// first that ran (vertex shading, the paper's, when it did), so that each
+/// line joins one mode's runs.
 fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
+    let shading = results.shadings().first().copied().unwrap_or_default();
     let mut orders: Vec<f64> = results.orders.iter().map(|&n| n as f64).collect();
     orders.sort_by(f64::total_cmp);
     let n_axis = Axis::linear("SH order n", "").with_ticks_at(&orders);
@@ -349,7 +353,7 @@ fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
                 let mut points: Vec<(f64, f64)> = results
                     .runs
                     .iter()
-                    .filter(|r| r.method == m && r.mesh == mesh)
+                    .filter(|r| r.method == m && r.mesh == mesh && r.shading == shading)
                     .map(|r| (r.order as f64, value(r)))
                     .filter(|(_, v)| v.is_finite() && *v > 0.0)
                     .collect();
@@ -370,14 +374,14 @@ fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
         out
     };
     let time = LinePlot {
-        title: "time per frame (light + view step)".into(),
+        title: format!("time per frame (light + view step), {shading} shading"),
         x: n_axis.clone(),
         y: Axis::log10("frame time", "ms"),
         series: series(|r| r.frame_ms),
         size: (520, 360),
     };
     let error = LinePlot {
-        title: "error against the Monte Carlo reference".into(),
+        title: format!("error against the Monte Carlo reference, {shading} shading"),
         x: n_axis,
         y: Axis::linear("RMSE", "linear RGB"),
         series: series(|r| r.rmse_linear),
@@ -491,6 +495,15 @@ mod tests {
         if let Ok(dir) = std::env::var("POLYLIGHT_PLOT_SAMPLES") {
             polylight_io::image::write_rgb8_png(&Path::new(&dir).join("order_plot.png"), &plot).unwrap();
         }
+        // Runs in a second shading mode do not join the vertex-shading lines.
+        let mut both = results();
+        let pixel: Vec<Run> = both
+            .runs
+            .iter()
+            .map(|x| Run { shading: ShadingMode::Pixel, frame_ms: 40.0 * x.frame_ms, ..x.clone() })
+            .collect();
+        both.runs.extend(pixel);
+        assert!(plot_vs_order(&both).unwrap() == plot, "the plot shows one shading mode");
         let md = markdown(&r);
         for n in [4, 8, 16] {
             assert_eq!(md.matches(&format!("\n| input | vertex | {n} |")).count(), 2, "{md}");
