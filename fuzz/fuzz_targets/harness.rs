@@ -303,21 +303,21 @@ pub fn view(data: &[u8]) -> Result<(), String> {
     }
     match protocol::parse_message(text, &rules).map_err(|e| e.to_string())? {
         Request::Update(c) => {
-            if let Some(ls) = &c.lights {
+            if let Some(ls) = &c.change.lights {
                 assert!(!ls.is_empty() && ls.len() <= MAX_LIGHTS);
                 for l in ls {
                     assert!(l.vertices().len() <= MAX_LIGHT_VERTICES);
                     light_promises(l);
                 }
             }
-            if let Some(cam) = &c.camera {
+            if let Some(cam) = &c.change.camera {
                 assert!(cam.width() * cam.height() <= MAX_CAMERA_PIXELS);
                 camera_promises(cam);
             }
-            if let Some(o) = c.order {
+            if let Some(o) = c.change.order {
                 assert!(rules.orders.contains(&o));
             }
-            for (slot, desc) in &c.materials {
+            for (slot, desc) in &c.change.materials {
                 assert!(rules.materials.contains_key(slot));
                 if let polylight_io::scene_desc::MaterialDesc::Merl { file } = desc {
                     assert!(file.starts_with(rules.brdf_dir.as_ref().expect("a --brdf-dir")), "{file:?}");

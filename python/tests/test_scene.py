@@ -120,7 +120,9 @@ def test_precompute_replaces_a_stale_cache(tmp_path, cli):
     scene = copy_blocker(tmp_path / "s")
     cli("precompute", scene, "--resolution", "8", "-q")
     r = polylight.Scene.load(scene).precompute(resolution=16, progress=False)
-    assert r["cached"] is False and r["replaced"] and "stale" in r["replaced"].lower() or "settings" in r["replaced"]
+    assert r["cached"] is False, r
+    # The reason names what changed: the resolution, 8 → 16.
+    assert r["replaced"] and "precomputed with R=8 " in r["replaced"] and "but R=16 " in r["replaced"], r
 
 
 def test_precompute_to_another_file(tmp_path, blocker):

@@ -9,6 +9,7 @@ use polylight_core::integrator::reference::Visibility;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::render::ShadingMode;
 use polylight_core::visibility::CandidateMode;
+use polylight_engine::{Method, SettingsError};
 use std::str::FromStr;
 
 /// A core enum usable as a command-line value.
@@ -86,26 +87,19 @@ impl FilmArgs {
     }
 }
 
-/// `polylight render --method`: the reference or an SH method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RenderMethod {
-    /// The Monte Carlo ground truth.
-    Reference,
-    /// A per-point SH method.
-    Sh(ShMethod),
-}
-
-impl FromStr for RenderMethod {
-    type Err = polylight_core::integrator::sh::UnknownMethod;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        if s == "reference" { Ok(Self::Reference) } else { s.parse().map(Self::Sh) }
-    }
-}
-
-impl Choice for RenderMethod {
+impl Choice for Method {
     fn names() -> Vec<&'static str> {
-        let mut v = vec!["reference"];
-        v.extend(ShMethod::names());
-        v
+        Method::names()
     }
+}
+
+/// A settings error in the words of the command line: the flag first.
+#[must_use]
+pub fn flag_error(e: &SettingsError) -> String {
+    let flag = match e {
+        SettingsError::Order(_) => "--order",
+        SettingsError::PixelSamples(_) => "--pixel-samples",
+        SettingsError::Spp(_) => "--spp",
+    };
+    format!("{flag}: {e}")
 }

@@ -66,6 +66,7 @@ fn render_reports_bad_input() {
 fn sh_render_stats_time_the_frame_and_extra_frames() {
     let dir = tempfile::tempdir().unwrap();
     let stats = dir.path().join("u.json");
+    let started = std::time::Instant::now();
     let o = Command::new(env!("CARGO_BIN_EXE_polylight"))
         .arg("render")
         .arg(scene())
@@ -75,13 +76,18 @@ fn sh_render_stats_time_the_frame_and_extra_frames() {
         .arg(&stats)
         .output()
         .unwrap();
+    let wall = started.elapsed().as_secs_f64();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let f = |k: &str| json[k].as_f64().unwrap();
     assert!(f("primary_seconds") > 0.0);
-    let frame = f("light_step_seconds") + f("view_step_seconds") + f("gather_seconds");
-    assert!((f("frame_seconds") - frame).abs() <= 1e-12 * frame.max(1.0));
+    // The frame is timed around its parts, inside the process's run.
+    let parts = f("light_step_seconds") + f("view_step_seconds") + f("gather_seconds");
+    assert!(parts <= f("frame_seconds") && f("frame_seconds") < wall, "{parts} ≤ {} < {wall}", f("frame_seconds"));
+    assert!(f("frame_seconds") + f("primary_seconds") < wall);
     assert!(f("frame_cpu_seconds") <= f("cpu_seconds"));
-    assert_eq!(json["timed_frame_seconds"].as_array().unwrap().len(), 2);
+    let timed: Vec<f64> = json["timed_frame_seconds"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(timed.len(), 2);
+    assert!(timed.iter().all(|&t| t > 0.0) && timed.iter().sum::<f64>() + f("frame_seconds") < wall, "{timed:?}");
     assert_eq!(json["timed_frame_cpu_seconds"].as_array().unwrap().len(), 2);
 }

@@ -8,6 +8,13 @@ pub trait Progress: Sync {
     /// `n` more units are done.
     fn inc(&self, n: u64);
 
+    /// A new stage of `total` units (0: unknown) named `what` begins; the
+    /// units of [`Self::inc`] count towards it from now on. Computations of
+    /// one stage need not call it (the shell named the stage).
+    fn stage(&self, what: &str, total: u64) {
+        let _ = (what, total);
+    }
+
     /// Whether the computation should stop early (checked between work
     /// items; a cancelled computation returns an error, never a partial
     /// result).

@@ -16,7 +16,7 @@
 //! per-vertex reference and the visibility are cached in `--out`.
 
 use polylight_core::film::{FilmSettings, PixelFilter};
-use polylight_core::integrator::reference::{ReferenceSettings, render_per_vertex};
+use polylight_core::integrator::reference::ReferenceSettings;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::metrics::compare;
 use polylight_core::progress::NoProgress;
@@ -113,7 +113,7 @@ fn parse() -> Res<Args> {
 /// Per-vertex reference radiance, its per-vertex variance, and its image.
 type Reference = (Vec<[f64; 3]>, Vec<[f64; 3]>, polylight_core::film::Image);
 
-fn reference(r: &Renderer, a: &Args) -> Res<Reference> {
+fn reference(r: &mut Renderer, a: &Args) -> Res<Reference> {
     let film = match a.film.filter {
         PixelFilter::Point => "point",
         _ => "box",
@@ -133,10 +133,17 @@ fn reference(r: &Renderer, a: &Args) -> Res<Reference> {
     }
     let t = Instant::now();
     let s = ReferenceSettings { spp: a.ref_spp, seed: a.ref_seed, ..ReferenceSettings::default() };
-    let pv = render_per_vertex(r.scene(), hits, &s, &NoProgress)?;
+    r.apply(polylight_engine::Change {
+        method: Some(polylight_engine::Method::Reference),
+        reference: Some(s),
+        per_vertex: Some(true),
+        ..polylight_engine::Change::default()
+    })?;
+    let frame = r.reference(&NoProgress)?;
+    let pv = frame.point_values.expect("a per-vertex reference");
     eprintln!("per-vertex reference {} spp ({film} film): {:.1} s", a.ref_spp, t.elapsed().as_secs_f64());
     let mut bytes = Vec::with_capacity(n * 48);
-    for x in pv.vertex_radiance.iter().chain(&pv.vertex_variance) {
+    for x in pv.mean.iter().chain(&pv.variance) {
         for c in x {
             bytes.extend_from_slice(&c.to_le_bytes());
         }
@@ -144,7 +151,7 @@ fn reference(r: &Renderer, a: &Args) -> Res<Reference> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, &path)?;
-    Ok((pv.vertex_radiance, pv.vertex_variance, pv.image.image))
+    Ok((pv.mean, pv.variance, frame.image))
 }
 
 /// Per vertex: `∫_light cos·(V̄_tree − V) / ∫_light cos` over `k²` stratified
@@ -256,7 +263,11 @@ fn main() -> Res<()> {
 }
 
 fn run(a: &Args) -> Res<()> {
-    let options = RendererOptions { cache_dir: Some(a.out.clone()), film: a.film, ..RendererOptions::default() };
+    let options = RendererOptions {
+        cache_dir: Some(a.out.clone()),
+        settings: polylight_engine::RenderSettings { film: a.film, ..Default::default() },
+        ..RendererOptions::default()
+    };
     let mut r = Renderer::open(&a.scene, options)?;
     println!("settings: {}", a.settings);
     let vis_path: &Path = &a.out.join(format!("vis_{}.bspvt", if a.tag.is_empty() { "default" } else { &a.tag }));
@@ -277,7 +288,7 @@ fn run(a: &Args) -> Res<()> {
         pre.stats.rays as f64 / st.vertices.max(1) as f64
     );
     r.ensure_view()?;
-    let (rad, var, ref_img) = reference(&r, a)?;
+    let (rad, var, ref_img) = reference(&mut r, a)?;
     let g = r.geometry().clone();
     let seen = r.primary_hits().unwrap().visible_vertices(g.triangles(), g.positions().len());
     let floor_mat = r.desc().materials.keys().position(|k| k == "floor").map(|m| m as u32);
@@ -335,8 +346,8 @@ fn run(a: &Args) -> Res<()> {
     for &n in &a.orders {
         for method in [ShMethod::Bspvt, ShMethod::Wang] {
             r.invalidate_light_cache();
-            let fs = r.frame(method, n)?;
-            let e = d_all.errors(r.radiance(), &rad)?;
+            let fs = sh_frame(&mut r, method, n)?;
+            let e = d_all.errors(r.radiance().unwrap(), &rad)?;
             let s_all = d_all.stats(&e, Some(&var))?;
             let s_floor = d_floor.stats(&e, Some(&var))?;
             let s_dragon = d_dragon.stats(&e, Some(&var))?;
@@ -372,4 +383,19 @@ fn run(a: &Args) -> Res<()> {
         write_png(&a.out.join("pvref.png"), &ref_img, &tone)?;
     }
     Ok(())
+}
+
+/// A frame of SH method `method` at `order` (the renderer's settings changed
+/// to them first).
+fn sh_frame(
+    r: &mut polylight_engine::Renderer,
+    method: polylight_core::integrator::sh::ShMethod,
+    order: usize,
+) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
+    r.apply(polylight_engine::Change {
+        method: Some(polylight_engine::Method::Sh(method)),
+        order: Some(order),
+        ..polylight_engine::Change::default()
+    })?;
+    r.frame()
 }

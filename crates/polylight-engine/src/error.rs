@@ -116,4 +116,22 @@ pub enum EngineError {
     /// Invalid settings of an engine operation.
     #[error("{0}")]
     Settings(String),
+    /// Invalid render settings, naming the field.
+    #[error(transparent)]
+    RenderSettings(#[from] crate::settings::SettingsError),
+    /// [`crate::Renderer::frame`] was asked for the reference, which is not
+    /// incremental.
+    #[error("the reference has no incremental frames; render it with `Renderer::render`")]
+    NotIncremental,
+    /// The visibility a method needs cannot be loaded.
+    #[error("loading precomputed visibility {} (rerun `polylight precompute {}`)", path.display(), scene.display())]
+    LoadVisibility {
+        /// The cache file.
+        path: PathBuf,
+        /// The scene file.
+        scene: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<EngineError>,
+    },
 }

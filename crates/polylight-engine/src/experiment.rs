@@ -13,11 +13,9 @@
 pub mod report;
 
 use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image, error_magnitude};
-use crate::{EngineError, FrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use crate::{Change, EngineError, FrameStats, Method, RenderSettings, Renderer, RendererOptions, VisibilityOutcome};
 use polylight_core::film::{FilmSettings, Image};
-use polylight_core::integrator::reference::{
-    REFERENCE_VERSION, ReferenceSettings, render_per_pixel, render_per_vertex,
-};
+use polylight_core::integrator::reference::{REFERENCE_VERSION, ReferenceSettings};
 use polylight_core::integrator::sh::{LightStepStats, ShMethod};
 use polylight_core::metrics::compare;
 use polylight_core::progress::Progress;
@@ -436,8 +434,11 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     let scene_text = format!("# Scene rendered by `polylight paper` (from {}).\n{toml}", settings.scene.display());
     let scene_path = settings.out.join("scene.toml");
     write_bytes_atomic(&scene_path, scene_text.as_bytes())?;
-    let options =
-        RendererOptions { cache_dir: Some(settings.out.clone()), film: settings.film, ..RendererOptions::default() };
+    let options = RendererOptions {
+        cache_dir: Some(settings.out.clone()),
+        settings: RenderSettings { film: settings.film, ..RenderSettings::default() },
+        ..RendererOptions::default()
+    };
     let mut renderer = Renderer::from_desc(desc, &scene_path, &scene_text, options)?;
     let g = renderer.geometry();
     reporter.note(&format!(
@@ -568,15 +569,20 @@ pub fn time_frames(
     frames: usize,
     shadings: &[ShadingMode],
 ) -> Result<Vec<MethodFrames>, EngineError> {
-    let before = renderer.shading_mode();
+    let before = *renderer.settings();
     let mut out: Vec<Option<MethodFrames>> = (0..methods.len() * shadings.len()).map(|_| None).collect();
     for _ in 0..frames.max(1) {
         for (k, &method) in methods.iter().enumerate() {
             renderer.invalidate_light_cache();
             let mut first = None;
             for (i, &shading) in shadings.iter().enumerate() {
-                renderer.set_shading_mode(shading);
-                let mut stats = renderer.frame(method, order)?;
+                renderer.apply(Change {
+                    method: Some(Method::Sh(method)),
+                    order: Some(order),
+                    shading: Some(shading),
+                    ..Change::default()
+                })?;
+                let mut stats = renderer.frame()?;
                 // The modes share the light step: the first one runs it, the
                 // others report its time and work.
                 match first {
@@ -603,12 +609,17 @@ pub fn time_frames(
                 m.image = image;
                 if shading == ShadingMode::Vertex {
                     m.radiance.clear();
-                    m.radiance.extend_from_slice(renderer.radiance());
+                    m.radiance.extend_from_slice(renderer.radiance().expect("a vertex-shaded frame"));
                 }
             }
         }
     }
-    renderer.set_shading_mode(before);
+    renderer.apply(Change {
+        method: Some(before.method),
+        order: Some(before.order),
+        shading: Some(before.shading),
+        ..Change::default()
+    })?;
     Ok(out.into_iter().map(|m| m.expect("at least one frame")).collect())
 }
 
@@ -633,7 +644,7 @@ struct ReferenceOut {
 /// from its cache when it was made from the same scene (text and every
 /// referenced file), settings and estimator version.
 fn reference(
-    prepared: &Prepared,
+    prepared: &mut Prepared,
     settings: &ReferenceSettings,
     film: &FilmSettings,
     per_vertex: Option<MeshVariant>,
@@ -670,19 +681,20 @@ fn reference(
             }
         }
     }
-    let r = &prepared.renderer;
-    let t = Instant::now();
-    let (image, values) = if per_vertex.is_some() {
-        let hits = r.primary_hits().expect("prepared traces the primary hits");
-        let bar = reporter.progress("per-vertex reference", r.scene().shading().len() as u64);
-        let pv = render_per_vertex(r.scene(), hits, settings, bar.as_ref())?;
-        (pv.image.image, Some((pv.vertex_radiance, pv.vertex_variance)))
-    } else {
-        let cam = r.scene().camera();
-        let bar = reporter.progress("reference", (cam.width() * cam.height()) as u64);
-        (render_per_pixel(r.scene(), settings, film, bar.as_ref())?.image, None)
-    };
-    let seconds = t.elapsed().as_secs_f64();
+    let r = &mut prepared.renderer;
+    r.apply(Change {
+        method: Some(Method::Reference),
+        reference: Some(*settings),
+        film: Some(*film),
+        per_vertex: Some(per_vertex.is_some()),
+        ..Change::default()
+    })?;
+    let what = if per_vertex.is_some() { "per-vertex reference" } else { "reference" };
+    let bar = reporter.progress(what, 0);
+    let frame = r.reference(bar.as_ref())?;
+    drop(bar);
+    let (image, seconds) = (frame.image, frame.seconds);
+    let values = frame.point_values.map(|p| (p.mean, p.variance));
     let exr = out.join(format!("{kind}.exr"));
     write_exr(&exr, &image)?;
     write_png(&exr.with_extension("png"), &image, &ToneMap::default())?;
@@ -788,7 +800,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let out = &settings.out;
     let ref_settings = ReferenceSettings { spp: settings.spp, ..ReferenceSettings::default() };
     let ReferenceOut { image: reference_img, seconds: ref_secs, cached: ref_cached, .. } =
-        reference(&prepared, &ref_settings, &settings.film, None, out, reporter)?;
+        reference(&mut prepared, &ref_settings, &settings.film, None, out, reporter)?;
     reporter.note(&format!(
         "reference: {} spp per pixel, {ref_secs:.1} s{}",
         settings.spp,
@@ -820,7 +832,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         }
         prepared.renderer.ensure_view()?;
         let pv_settings = ReferenceSettings { spp: pv_spp, ..ReferenceSettings::default() };
-        let pv = reference(&prepared, &pv_settings, &settings.film, Some(variant), out, reporter)?;
+        let pv = reference(&mut prepared, &pv_settings, &settings.film, Some(variant), out, reporter)?;
         let (pv_img, pv_secs) = (pv.image, pv.seconds);
         let pv_values = pv.values.expect("a per-vertex reference has values");
         let interpolation = compare(&pv_img, &reference_img, &tone)?.linear.rmse;

@@ -21,6 +21,11 @@ pub mod diagnostics;
 mod error;
 pub mod experiment;
 pub mod renderer;
+pub mod settings;
 
 pub use error::EngineError;
-pub use renderer::{FrameStats, RefineReport, Renderer, RendererOptions, TableNote, VisibilityOutcome};
+pub use renderer::{
+    Frame, FrameKind, FrameStats, PointValues, ReferenceFrame, RefineReport, Renderer, RendererOptions, TableNote,
+    VisibilityOutcome,
+};
+pub use settings::{Change, Invalidated, Method, RenderSettings, SettingsError};

@@ -4,13 +4,26 @@
 //! What changes, and what each change invalidates (`ARCHITECTURE.md`
 //! § Live scenes):
 //!
+//! Every change goes through [`Renderer::apply`] (the `set_*` methods are
+//! shorthands for one field of a [`Change`]), which returns what it
+//! [`Invalidated`]:
+//!
 //! | change | invalidates | next frame costs |
 //! |---|---|---|
-//! | [`Renderer::set_lights`] (polygons) | the light cache | light step + view step |
-//! | [`Renderer::set_lights`] (radiance only) | nothing | view step |
-//! | [`Renderer::set_camera`] | the primary hits | primary rays, the light step of newly seen points, view step |
-//! | [`Renderer::set_material`] | that material's BRDF table | its projection (cached on disk) + view step |
+//! | `lights` (polygons) | the light cache | light step + view step |
+//! | `lights` (radiance only) | nothing | view step |
+//! | `camera` | the primary hits | primary rays, the light step of newly seen points, view step |
+//! | `materials` | those materials' BRDF tables | their projection (cached on disk) + view step |
+//! | `method`, `order` | the light cache (it is keyed by both) | light step + view step |
+//! | `shading` | nothing | view step |
+//! | `film` | the primary hits | primary rays + view step |
+//! | `reference`, `per_vertex` | nothing | the reference |
 //! | [`Renderer::set_visibility`] | the light cache | light step + view step |
+//!
+//! [`Renderer::render`] renders a whole frame of the current settings, the
+//! SH methods and the Monte Carlo reference alike, and is what every shell
+//! calls; [`Renderer::frame`] is its incremental SH part for interactive
+//! loops, read with [`Renderer::image_into`].
 //!
 //! The geometry and its BVH are built once, when the renderer is opened.
 //! Scratch buffers (light cache, lane buffers, radiance) live here, so a
@@ -19,10 +32,12 @@
 //! The renderer never creates threads: it runs on the caller's rayon pool.
 
 use crate::EngineError;
+use crate::settings::{Change, Invalidated, Method, RenderSettings};
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::camera::Camera;
 use polylight_core::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
+use polylight_core::integrator::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
 use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
 use polylight_core::light::PolygonLight;
 use polylight_core::progress::{NoProgress, Progress};
@@ -47,30 +62,22 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Where the renderer keeps its caches, how it projects BRDFs and how it
-/// forms images.
+/// Where the renderer keeps its caches, how it projects BRDFs, and the
+/// render settings it starts with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RendererOptions {
     /// Folder of the BRDF table caches (default: the scene file's folder).
     pub cache_dir: Option<PathBuf>,
     /// θo bins of the BRDF tables.
     pub brdf_bins: usize,
-    /// Pixel filter and samples per pixel of the image formation.
-    pub film: FilmSettings,
-    /// Where the BRDF side is evaluated: per shading point (the paper), per
-    /// pixel and triangle, or per pixel sample (`ARCHITECTURE.md` §
-    /// Per-pixel shading).
-    pub shading: ShadingMode,
+    /// Method, order, shading, film and reference of the first frame
+    /// (changed later with [`Renderer::apply`]).
+    pub settings: RenderSettings,
 }
 
 impl Default for RendererOptions {
     fn default() -> Self {
-        Self {
-            cache_dir: None,
-            brdf_bins: ProjectionSettings::default().bins,
-            film: FilmSettings::default(),
-            shading: ShadingMode::default(),
-        }
+        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins, settings: RenderSettings::default() }
     }
 }
 
@@ -90,6 +97,14 @@ struct MaterialSlot {
     note: String,
     /// The projected table, of at least the highest order asked so far.
     table: Option<Arc<BrdfShTable>>,
+}
+
+/// A material built from its description, checked and ready to install.
+struct BuiltMaterial {
+    index: usize,
+    material: Material,
+    slot: MaterialSlot,
+    desc: MaterialDesc,
 }
 
 /// What happened to a BRDF table the renderer needed.
@@ -136,6 +151,10 @@ pub struct FrameStats {
     pub light_s: f64,
     /// View step of every visible point, seconds.
     pub view_s: f64,
+    /// Image formation of [`Renderer::render`] (the gather of interpolated
+    /// radiance, or the copy of the per-pixel image), seconds; 0 from
+    /// [`Renderer::frame`].
+    pub gather_s: f64,
     /// Points the camera sees.
     pub visible_points: usize,
     /// Points whose light step this frame computed.
@@ -173,6 +192,9 @@ pub struct Renderer {
     shaded: Vec<[f32; 3]>,
     /// The image of the last pixel-mode frame.
     pixel_image: Image,
+    /// The shading mode of the last frame (`None` before the first one of
+    /// the current camera).
+    last_shading: Option<ShadingMode>,
     table_notes: Vec<TableNote>,
 }
 
@@ -228,6 +250,7 @@ impl Renderer {
             radiance: vec![[0.0; 3]; n],
             shaded: Vec::new(),
             pixel_image: Image::new(0, 0),
+            last_shading: None,
             table_notes: Vec::new(),
         })
     }
@@ -255,6 +278,7 @@ impl Renderer {
             radiance: vec![[0.0; 3]; self.scene.shading().len()],
             shaded: Vec::new(),
             pixel_image: Image::new(0, 0),
+            last_shading: None,
             table_notes: Vec::new(),
         }
     }
@@ -294,52 +318,122 @@ impl Renderer {
         std::mem::take(&mut self.table_notes)
     }
 
-    /// Replaces the lights. A change of polygons recomputes the light step at
-    /// the next frame; a change of radiance only the view step.
+    // ---- changes ----
+
+    /// The settings the next frame is rendered with.
+    #[must_use]
+    pub fn settings(&self) -> &RenderSettings {
+        &self.options.settings
+    }
+
+    /// Applies a change of lights, camera, materials or settings and says
+    /// what it invalidated (module docs). The change is checked whole before
+    /// anything changes: an invalid one changes nothing.
+    ///
+    /// # Errors
+    /// Invalid settings (naming the field), an empty light list, an unknown
+    /// material or an invalid material description.
+    pub fn apply(&mut self, change: Change) -> Result<Invalidated, EngineError> {
+        let Change { lights, camera, method, order, shading, film, reference, per_vertex, materials } = change;
+        let old = self.options.settings;
+        let mut settings = old;
+        settings.method = method.unwrap_or(old.method);
+        settings.order = order.unwrap_or(old.order);
+        settings.shading = shading.unwrap_or(old.shading);
+        settings.film = film.unwrap_or(old.film);
+        settings.reference = reference.unwrap_or(old.reference);
+        settings.per_vertex = per_vertex.unwrap_or(old.per_vertex);
+        settings.validate()?;
+        if lights.as_ref().is_some_and(Vec::is_empty) {
+            return Err(polylight_core::scene::SceneError::NoLights.into());
+        }
+        let materials = materials
+            .into_iter()
+            .map(|(name, desc)| self.build_material(&name, desc))
+            .collect::<Result<Vec<_>, _>>()?;
+        // Nothing below fails.
+        let mut done = Invalidated::default();
+        if let Some(lights) = lights {
+            let polygons_changed = self.scene.lights().len() != lights.len()
+                || self
+                    .scene
+                    .lights()
+                    .iter()
+                    .zip(&lights)
+                    .any(|(a, b)| a.vertices() != b.vertices() || a.two_sided() != b.two_sided());
+            self.scene.set_lights(lights)?;
+            done.light_cache |= polygons_changed;
+            done.view = true;
+        }
+        if let Some(camera) = camera
+            && *self.scene.camera() != camera
+        {
+            self.scene.set_camera(camera);
+            self.drop_view();
+            done.primary_hits = true;
+        }
+        if settings.film != old.film {
+            self.drop_view();
+            done.primary_hits = true;
+        }
+        for built in materials {
+            self.install_material(built)?;
+            done.brdf_tables = true;
+        }
+        // The light cache is keyed by method, order and light polygons, so
+        // it notices these changes itself; this says what they cost.
+        done.light_cache |= settings.method != old.method || settings.order != old.order;
+        done.view |= settings != old;
+        self.options.settings = settings;
+        Ok(done)
+    }
+
+    /// Replaces the lights: [`Self::apply`] of `Change { lights, .. }`. A
+    /// change of polygons recomputes the light step at the next frame; a
+    /// change of radiance only the view step.
     ///
     /// # Errors
     /// An empty list.
-    pub fn set_lights(&mut self, lights: Vec<PolygonLight>) -> Result<(), EngineError> {
-        self.scene.set_lights(lights)?;
-        Ok(())
+    pub fn set_lights(&mut self, lights: Vec<PolygonLight>) -> Result<Invalidated, EngineError> {
+        self.apply(Change { lights: Some(lights), ..Change::default() })
     }
 
     /// The image formation's pixel filter and samples.
     #[must_use]
     pub fn film(&self) -> &FilmSettings {
-        &self.options.film
+        &self.options.settings.film
     }
 
-    /// Replaces the pixel filter or samples per pixel: the next frame traces
-    /// new primary hits (the light cache stays valid).
+    /// Replaces the pixel filter or samples per pixel: [`Self::apply`] of
+    /// `Change { film, .. }`. The next frame traces new primary hits (the
+    /// light cache stays valid).
     ///
     /// # Errors
     /// Invalid film settings.
-    pub fn set_film(&mut self, film: FilmSettings) -> Result<(), EngineError> {
-        film.strata()?;
-        if self.options.film != film {
-            self.options.film = film;
-            self.view = None;
-        }
-        Ok(())
+    pub fn set_film(&mut self, film: FilmSettings) -> Result<Invalidated, EngineError> {
+        self.apply(Change { film: Some(film), ..Change::default() })
     }
 
-    /// Replaces the camera: the next frame traces new primary hits and
-    /// computes the light step only of points it did not see before.
-    pub fn set_camera(&mut self, camera: Camera) {
-        if *self.scene.camera() != camera {
-            self.scene.set_camera(camera);
-            self.view = None;
-        }
+    /// Replaces the camera: [`Self::apply`] of `Change { camera, .. }`. The
+    /// next frame traces new primary hits and computes the light step only
+    /// of points it did not see before.
+    pub fn set_camera(&mut self, camera: Camera) -> Invalidated {
+        self.apply(Change { camera: Some(camera), ..Change::default() }).expect("a camera change cannot fail")
     }
 
     /// Replaces material `name` by the description `desc` (paths relative
-    /// to the scene file's folder). Its BRDF table is projected (or loaded
-    /// from the cache) at the next frame; the light cache stays valid.
+    /// to the scene file's folder): [`Self::apply`] of `Change { materials,
+    /// .. }`. Its BRDF table is projected (or loaded from the cache) at the
+    /// next frame; the light cache stays valid.
     ///
     /// # Errors
     /// An unknown material name or an invalid description.
-    pub fn set_material(&mut self, name: &str, desc: MaterialDesc) -> Result<(), EngineError> {
+    pub fn set_material(&mut self, name: &str, desc: MaterialDesc) -> Result<Invalidated, EngineError> {
+        self.apply(Change { materials: BTreeMap::from([(name.to_string(), desc)]), ..Change::default() })
+    }
+
+    /// A material built from `desc`, not yet installed.
+    fn build_material(&self, name: &str, desc: MaterialDesc) -> Result<BuiltMaterial, EngineError> {
         let index = self
             .desc
             .materials
@@ -354,9 +448,20 @@ impl Renderer {
             _ => BrdfOrigin::Analytic,
         };
         let note = material_note(name, &desc, brdf.as_ref());
-        self.scene.set_material(index, Material { name: name.to_string(), brdf })?;
-        self.materials[index] = MaterialSlot { origin, note, table: None };
-        if let Some(m) = self.desc.materials.get_mut(name) {
+        Ok(BuiltMaterial {
+            index,
+            material: Material { name: name.to_string(), brdf },
+            slot: MaterialSlot { origin, note, table: None },
+            desc,
+        })
+    }
+
+    fn install_material(&mut self, built: BuiltMaterial) -> Result<(), EngineError> {
+        let BuiltMaterial { index, material, slot, desc } = built;
+        let name = material.name.clone();
+        self.scene.set_material(index, material)?;
+        self.materials[index] = slot;
+        if let Some(m) = self.desc.materials.get_mut(&name) {
             *m.get_mut() = desc;
         }
         Ok(())
@@ -476,7 +581,7 @@ impl Renderer {
         }
         self.scene.set_shading(shading)?;
         self.radiance = vec![[0.0; 3]; self.scene.shading().len()];
-        self.view = None;
+        self.drop_view();
         self.visibility = None;
         self.set_visibility(pre)
     }
@@ -511,6 +616,36 @@ impl Renderer {
         };
         self.set_shading(Arc::new(shading), Arc::new(pre))?;
         Ok(key)
+    }
+
+    /// The visibility cache `polylight precompute` writes for this scene by
+    /// default: the scene file with extension `.bspvt`.
+    #[must_use]
+    pub fn default_cache_path(&self) -> PathBuf {
+        self.scene_path.with_extension("bspvt")
+    }
+
+    /// Makes sure the current method has the visibility it needs: loads it
+    /// from `cache` when given, else from [`Self::default_cache_path`] unless
+    /// visibility is already loaded. For the per-vertex reference a given
+    /// `cache` installs its (possibly refined) shading mesh; other methods
+    /// need nothing. Never computes.
+    ///
+    /// # Errors
+    /// [`EngineError::LoadVisibility`]: a missing, stale or corrupt cache,
+    /// with what to run.
+    pub fn load_visibility_for_method(&mut self, cache: Option<&Path>) -> Result<(), EngineError> {
+        let s = self.options.settings;
+        let needed = s.method.needs_visibility() || (s.method == Method::Reference && s.per_vertex);
+        if !needed || (cache.is_none() && (self.visibility.is_some() || !s.method.needs_visibility())) {
+            return Ok(());
+        }
+        let path = cache.map_or_else(|| self.default_cache_path(), Path::to_path_buf);
+        self.load_visibility(&path, None).map(|_| ()).map_err(|e| EngineError::LoadVisibility {
+            path,
+            scene: self.scene_path.clone(),
+            source: Box::new(e),
+        })
     }
 
     /// Writes the current visibility (and shading mesh, when refined) to
@@ -642,6 +777,14 @@ impl Renderer {
         Arc::clone(self.gaunt.entry(order).or_insert_with(|| Arc::new(GauntTable::new(order))))
     }
 
+    /// Builds the order-dependent SH tables of `order` (the Gaunt table of
+    /// the Wang et al. baseline) now rather than in the first frame of that
+    /// order; forks made afterwards share them. (BRDF tables:
+    /// [`Self::ensure_brdf_tables`].)
+    pub fn ensure_sh_tables(&mut self, order: usize) {
+        self.gaunt(order);
+    }
+
     /// The light-step kernel of `method` at `order`, with its data.
     fn kernel<'a>(
         visibility: Option<&'a Precomputed>,
@@ -674,7 +817,7 @@ impl Renderer {
             return Ok(0.0);
         }
         let t = Instant::now();
-        let hits = PrimaryHits::trace(&self.scene, &self.options.film)?;
+        let hits = PrimaryHits::trace(&self.scene, &self.options.settings.film)?;
         let sm = self.scene.shading();
         let visible = hits
             .visible_vertices(sm.triangles(), sm.len())
@@ -695,27 +838,36 @@ impl Renderer {
         Ok(&self.view.as_ref().expect("just traced").visible)
     }
 
+    /// Forgets the primary hits and the image of the last frame.
+    fn drop_view(&mut self) {
+        self.view = None;
+        self.last_shading = None;
+    }
+
     /// Forgets the light cache, so the next frame runs the light step of
     /// every visible point (as after a light move; benchmarks time it).
     pub fn invalidate_light_cache(&mut self) {
         self.cache.invalidate();
     }
 
-    /// Renders a frame of `method` at SH order `order`: primary hits (if the
-    /// camera changed), BRDF tables (if missing), the light step of the
-    /// visible points not in the light cache, and the view step of every
-    /// visible point. The result is read with [`Self::radiance`] and
-    /// [`Self::image`].
+    /// Renders the SH part of a frame of the current settings' SH method and
+    /// order, incrementally: primary hits (if the camera or film changed),
+    /// BRDF tables (if missing), the light step of the visible points not in
+    /// the light cache, and the view step of every visible point (per point,
+    /// or per pixel in the pixel shading modes). Read the image with
+    /// [`Self::image_into`]; [`Self::render`] does both.
     ///
     /// # Errors
-    /// Missing precomputed data for the method, an order out of range, or
-    /// BRDF table failures.
-    pub fn frame(&mut self, method: ShMethod, order: usize) -> Result<FrameStats, EngineError> {
+    /// The reference as method ([`Self::render`] renders it), missing
+    /// precomputed data for the method, or BRDF table failures.
+    pub fn frame(&mut self) -> Result<FrameStats, EngineError> {
+        let RenderSettings { method, order, shading, .. } = self.options.settings;
+        let method = method.sh().ok_or(EngineError::NotIncremental)?;
         let primary_s = self.ensure_view()?;
         self.ensure_brdf_tables(order, &NoProgress)?;
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");
-        let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, options, .. } = self;
+        let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, .. } = self;
         let view = view.as_ref().expect("just traced");
         let points = ShadingPoints::of(scene);
         let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
@@ -724,7 +876,7 @@ impl Renderer {
         let light_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let eye = scene.camera().eye();
-        match options.shading.samples() {
+        match shading.samples() {
             None => {
                 shaded.resize(view.visible.len(), [0.0; 3]);
                 view_step(points, &tables, scene.lights(), cache, eye, &view.visible, shaded)?;
@@ -748,21 +900,85 @@ impl Renderer {
             }
         }
         let view_s = t.elapsed().as_secs_f64();
+        self.last_shading = Some(shading);
         Ok(FrameStats {
             primary_s,
             light_s,
             view_s,
+            gather_s: 0.0,
             visible_points: view.visible.len(),
             light_points: cache.last_computed(),
             light,
         })
     }
 
-    /// Per-point (vertex) radiance of the last frame; entries of points the
-    /// camera does not see are stale.
+    /// Renders a whole frame of the current settings: an SH frame
+    /// ([`Self::frame`] and its image) or the Monte Carlo reference
+    /// ([`Self::reference`]), with progress (the reference reports one stage
+    /// of pixels or shading points; SH frames report nothing) and
+    /// cancellation. Methods that need precomputed visibility need it loaded
+    /// ([`Self::load_visibility`], [`Self::ensure_visibility`]).
+    ///
+    /// # Errors
+    /// As [`Self::frame`] and [`Self::reference`].
+    pub fn render(&mut self, progress: &dyn Progress) -> Result<Frame, EngineError> {
+        if self.options.settings.method == Method::Reference {
+            let r = self.reference(progress)?;
+            return Ok(Frame { image: r.image, stats: FrameKind::Reference { stats: r.stats, seconds: r.seconds } });
+        }
+        let mut stats = self.frame()?;
+        let t = Instant::now();
+        let mut image = Image::new(0, 0);
+        self.image_into(&mut image);
+        stats.gather_s = t.elapsed().as_secs_f64();
+        Ok(Frame { image, stats: FrameKind::Sh(stats) })
+    }
+
+    /// The Monte Carlo reference of the current scene and settings
+    /// (`settings().reference`, `film` and `per_vertex`): per pixel, each
+    /// sample at its own sub-pixel position; or per shading point (the
+    /// points the camera sees, of the refined shading mesh when one is
+    /// loaded), interpolated as the per-point methods form their images.
+    /// Bit-identical for any thread count. Reports one progress stage.
+    ///
+    /// # Errors
+    /// Invalid reference settings or film.
+    pub fn reference(&self, progress: &dyn Progress) -> Result<ReferenceFrame, EngineError> {
+        let RenderSettings { reference, film, per_vertex, .. } = self.options.settings;
+        let scene = &self.scene;
+        let t = Instant::now();
+        if per_vertex {
+            let traced;
+            let hits = match &self.view {
+                Some(v) => &v.hits,
+                None => {
+                    traced = PrimaryHits::trace(scene, &film)?;
+                    &traced
+                }
+            };
+            let sm = scene.shading();
+            let seen = hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count();
+            progress.stage("shading points", seen as u64);
+            let r = render_per_vertex(scene, hits, &reference, progress)?;
+            return Ok(ReferenceFrame {
+                image: r.image.image,
+                stats: r.image.stats,
+                seconds: t.elapsed().as_secs_f64(),
+                point_values: Some(PointValues { mean: r.vertex_radiance, variance: r.vertex_variance }),
+            });
+        }
+        let cam = scene.camera();
+        progress.stage("pixels", (cam.width() * cam.height()) as u64);
+        let r = render_per_pixel(scene, &reference, &film, progress)?;
+        Ok(ReferenceFrame { image: r.image, stats: r.stats, seconds: t.elapsed().as_secs_f64(), point_values: None })
+    }
+
+    /// Per-point radiance of the last frame, when it was vertex shaded
+    /// (`None` after a pixel- or sample-shaded frame, which shades pixels,
+    /// not points); entries of points the camera does not see are stale.
     #[must_use]
-    pub fn radiance(&self) -> &[[f32; 3]] {
-        &self.radiance
+    pub fn radiance(&self) -> Option<&[[f32; 3]]> {
+        (self.last_shading == Some(ShadingMode::Vertex)).then_some(&self.radiance[..])
     }
 
     /// The light cache (for statistics).
@@ -771,8 +987,9 @@ impl Renderer {
         &self.cache
     }
 
-    /// The image of the last frame: per-vertex radiance interpolated over
-    /// the triangles each pixel sees.
+    /// The image of the last [`Self::frame`]: in vertex shading the
+    /// per-point radiance interpolated over the triangles each pixel sample
+    /// sees, in pixel and sample shading the per-pixel image it shaded.
     ///
     /// # Panics
     /// If no frame was rendered since the camera was set.
@@ -790,7 +1007,7 @@ impl Renderer {
     /// If no frame was rendered since the camera was set.
     pub fn image_into(&self, img: &mut Image) {
         let view = self.view.as_ref().expect("render a frame first");
-        match self.options.shading.samples() {
+        match self.last_shading.expect("render a frame first").samples() {
             None => {
                 let plan = view.plan.get_or_init(|| GatherPlan::new(&view.hits, self.scene.shading().triangles()));
                 plan.gather_into(&self.radiance, img);
@@ -799,17 +1016,24 @@ impl Renderer {
         }
     }
 
-    /// Where the BRDF side is evaluated.
+    /// Where the BRDF side is evaluated (`settings().shading`).
     #[must_use]
     pub fn shading_mode(&self) -> ShadingMode {
-        self.options.shading
+        self.options.settings.shading
     }
 
     /// Evaluates the BRDF side per shading point, per pixel or per pixel
-    /// sample from the next frame on (the light cache is kept: a mode change is a
-    /// view step).
-    pub fn set_shading_mode(&mut self, mode: ShadingMode) {
-        self.options.shading = mode;
+    /// sample from the next frame on: [`Self::apply`] of `Change { shading,
+    /// .. }` (the light cache is kept: a mode change is a view step).
+    pub fn set_shading_mode(&mut self, mode: ShadingMode) -> Invalidated {
+        self.apply(Change { shading: Some(mode), ..Change::default() }).expect("a shading mode is always valid")
+    }
+
+    /// Whether a frame of the current camera and film was rendered, so that
+    /// [`Self::image`] has an image.
+    #[must_use]
+    pub fn has_frame(&self) -> bool {
+        self.view.is_some() && self.last_shading.is_some()
     }
 
     /// The primary hits of the current camera, if traced.
@@ -817,6 +1041,52 @@ impl Renderer {
     pub fn primary_hits(&self) -> Option<&PrimaryHits> {
         self.view.as_ref().map(|v| &v.hits)
     }
+}
+
+/// A frame of [`Renderer::render`].
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Linear RGB radiance and filter-weighted coverage.
+    pub image: Image,
+    /// What it cost.
+    pub stats: FrameKind,
+}
+
+/// Timings and counters of a frame, by kind of method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameKind {
+    /// An SH frame.
+    Sh(FrameStats),
+    /// A reference.
+    Reference {
+        /// Rays and shaded points.
+        stats: ReferenceStats,
+        /// Wall seconds.
+        seconds: f64,
+    },
+}
+
+/// Per-point estimates of a per-vertex reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointValues {
+    /// Mean outgoing radiance towards the eye at every shading point (zero
+    /// where unseen).
+    pub mean: Vec<[f64; 3]>,
+    /// Variance of each mean.
+    pub variance: Vec<[f64; 3]>,
+}
+
+/// A reference of [`Renderer::reference`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceFrame {
+    /// Linear RGB radiance and filter-weighted coverage.
+    pub image: Image,
+    /// Rays and shaded points.
+    pub stats: ReferenceStats,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// Per-vertex references: the values at the shading points.
+    pub point_values: Option<PointValues>,
 }
 
 /// What [`Renderer::refine`] did.

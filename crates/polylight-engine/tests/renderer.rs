@@ -51,39 +51,39 @@ fn moved(lights: &[PolygonLight], dx: f64) -> Vec<PolygonLight> {
 fn each_change_invalidates_what_it_must_and_no_more() {
     let dir = tempfile::tempdir().unwrap();
     let mut r = renderer(dir.path());
-    let first = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let first = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(first.light_points, first.visible_points, "the first frame computes every visible point");
     assert!(first.primary_s > 0.0);
     let image = bits(&r);
     // Same state: no light step, no primary rays, same image.
-    let again = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let again = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!((again.light_points, again.primary_s), (0, 0.0));
     assert_eq!(bits(&r), image);
     // A light move recomputes every point; moving back restores the frame exactly.
     let original = r.scene().lights().to_vec();
     r.set_lights(moved(&original, 0.2)).unwrap();
-    let m = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let m = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(m.light_points, m.visible_points);
     assert_ne!(bits(&r), image);
     r.set_lights(original.clone()).unwrap();
-    r.frame(ShMethod::Bspvt, 4).unwrap();
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(bits(&r), image, "moving the light back returns the first frame");
     // Radiance only: no light step, and the radiance scales exactly.
     let brighter: Vec<PolygonLight> = original
         .iter()
         .map(|l| PolygonLight::new(l.vertices().to_vec(), l.radiance().map(|c| 2.0 * c), l.two_sided()).unwrap())
         .collect();
-    let before: Vec<[f32; 3]> = r.radiance().to_vec();
+    let before: Vec<[f32; 3]> = r.radiance().unwrap().to_vec();
     r.set_lights(brighter).unwrap();
-    let b = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let b = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(b.light_points, 0, "a colour change is a view step");
-    for (x, y) in before.iter().zip(r.radiance()) {
+    for (x, y) in before.iter().zip(r.radiance().unwrap()) {
         assert_eq!(x.map(|c| 2.0 * c), *y);
     }
     r.set_lights(original).unwrap();
     // A material change re-projects its table and reruns only the view step.
     r.set_material("white", MaterialDesc::Lambert { albedo: [0.4; 3] }).unwrap();
-    let mat = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let mat = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(mat.light_points, 0);
     let notes = r.take_table_notes();
     assert!(notes.iter().any(|n| n.material == "white"), "{notes:?}");
@@ -93,11 +93,11 @@ fn each_change_invalidates_what_it_must_and_no_more() {
     let closer =
         Camera::look_at(DVec3::new(0.6, 1.6, 1.6), DVec3::ZERO, DVec3::Y, 45.0, cam.width(), cam.height()).unwrap();
     r.set_camera(closer);
-    let c = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let c = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert!(c.primary_s > 0.0);
     assert!(c.light_points < c.visible_points, "{c:?}");
     // Another method recomputes.
-    let w = r.frame(ShMethod::Wang, 4).unwrap();
+    let w = sh_frame(&mut r, ShMethod::Wang, 4).unwrap();
     assert_eq!(w.light_points, w.visible_points);
     // Unknown material names are errors.
     assert!(matches!(r.set_material("nope", MaterialDesc::Fruitwood {}), Err(EngineError::NoSuchMaterial(_))));
@@ -107,9 +107,9 @@ fn each_change_invalidates_what_it_must_and_no_more() {
 fn visibility_is_cached_keyed_and_never_computed_inside_a_frame() {
     let dir = tempfile::tempdir().unwrap();
     let mut plain = Renderer::open(&scene(), options(dir.path())).unwrap();
-    let e = plain.frame(ShMethod::Bspvt, 4).unwrap_err();
+    let e = sh_frame(&mut plain, ShMethod::Bspvt, 4).unwrap_err();
     assert!(e.to_string().contains("polylight precompute"), "{e}");
-    plain.frame(ShMethod::Unshadowed, 4).unwrap();
+    sh_frame(&mut plain, ShMethod::Unshadowed, 4).unwrap();
     let mut r = renderer(dir.path());
     let path = dir.path().join("b.bspvt");
     // Second time: from the cache.
@@ -123,7 +123,7 @@ fn visibility_is_cached_keyed_and_never_computed_inside_a_frame() {
         other => panic!("{other:?}"),
     }
     // Wang beyond the stored SH order names the fix.
-    let e = r.frame(ShMethod::Wang, 6).unwrap_err();
+    let e = sh_frame(&mut r, ShMethod::Wang, 6).unwrap_err();
     assert!(e.to_string().contains("--sh-orders 6"), "{e}");
     // A range precomputation equals the matching part of the whole.
     let n = r.geometry().positions().len();
@@ -167,17 +167,25 @@ fn precomputation_can_be_cancelled() {
 #[test]
 fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
     use polylight_core::film::{FilmSettings, PixelFilter};
-    use polylight_core::integrator::reference::{ReferenceSettings, render_per_pixel, render_per_vertex};
+    use polylight_core::integrator::reference::ReferenceSettings;
     use polylight_core::metrics::compare;
     use polylight_core::refine::RefineSettings;
     use polylight_core::tonemap::ToneMap;
+    use polylight_engine::{Change, Method, RenderSettings};
     let dir = tempfile::tempdir().unwrap();
     let film = FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 };
-    let mut r = Renderer::open(&scene(), RendererOptions { film, ..options(dir.path()) }).unwrap();
-    let reference =
-        render_per_pixel(r.scene(), &ReferenceSettings { spp: 4096, ..Default::default() }, &film, &NoProgress)
-            .unwrap()
-            .image;
+    let settings_of = |spp, per_vertex| RenderSettings {
+        method: Method::Reference,
+        film,
+        reference: ReferenceSettings { spp, ..Default::default() },
+        per_vertex,
+        ..RenderSettings::default()
+    };
+    let opened = RendererOptions { settings: settings_of(4096, false), ..options(dir.path()) };
+    let mut r = Renderer::open(&scene(), opened).unwrap();
+    let reference = r.reference(&NoProgress).unwrap().image;
+    r.apply(Change { reference: Some(settings_of(1024, true).reference), per_vertex: Some(true), ..Change::default() })
+        .unwrap();
     let n = r.geometry().positions().len();
     let mut errors = Vec::new();
     for budget in [n, 2 * n, 4 * n] {
@@ -187,19 +195,13 @@ fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
         let points = r.scene().shading().len();
         assert!(points <= budget.max(n) && (budget == n || points > n), "{points} points for budget {budget}");
         r.ensure_view().unwrap();
-        let pv = render_per_vertex(
-            r.scene(),
-            r.primary_hits().unwrap(),
-            &ReferenceSettings { spp: 1024, ..Default::default() },
-            &NoProgress,
-        )
-        .unwrap();
-        errors.push((points, compare(&pv.image.image, &reference, &ToneMap::default()).unwrap().linear.rmse));
+        let pv = r.reference(&NoProgress).unwrap();
+        errors.push((points, compare(&pv.image, &reference, &ToneMap::default()).unwrap().linear.rmse));
         // The refined mesh comes back from its cache, with its trees.
         let mut again = Renderer::open(&scene(), options(dir.path())).unwrap();
         again.load_visibility(&path, None).unwrap();
         assert_eq!(again.scene().shading().as_ref(), r.scene().shading().as_ref());
-        again.frame(ShMethod::Bspvt, 4).unwrap();
+        sh_frame(&mut again, ShMethod::Bspvt, 4).unwrap();
     }
     eprintln!("(points, per-vertex MC RMSE): {errors:?}");
     assert!(errors.windows(2).all(|w| w[1].1 < w[0].1), "{errors:?}");
@@ -211,19 +213,19 @@ fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
 fn forks_render_alike_and_change_alone() {
     let dir = tempfile::tempdir().unwrap();
     let mut a = renderer(dir.path());
-    a.frame(ShMethod::Bspvt, 4).unwrap();
+    sh_frame(&mut a, ShMethod::Bspvt, 4).unwrap();
     let image = bits(&a);
     let mut b = a.fork();
     assert!(std::sync::Arc::ptr_eq(a.visibility().unwrap(), b.visibility().unwrap()));
-    let first = b.frame(ShMethod::Bspvt, 4).unwrap();
+    let first = sh_frame(&mut b, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(first.light_points, first.visible_points, "a fork starts with an empty light cache");
     assert_eq!(first.primary_s, 0.0, "a fork shares the primary hits of the current camera");
     assert_eq!(bits(&b), image);
     let original = b.scene().lights().to_vec();
     b.set_lights(moved(&original, 0.3)).unwrap();
-    b.frame(ShMethod::Bspvt, 4).unwrap();
+    sh_frame(&mut b, ShMethod::Bspvt, 4).unwrap();
     assert_ne!(bits(&b), image);
-    a.frame(ShMethod::Bspvt, 4).unwrap();
+    sh_frame(&mut a, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(bits(&a), image, "the original is unchanged by its fork");
 }
 
@@ -236,10 +238,10 @@ fn pixel_shading_is_a_view_step_and_deterministic() {
     use polylight_core::render::ShadingMode;
     let dir = tempfile::tempdir().unwrap();
     let mut r = renderer(dir.path());
-    r.frame(ShMethod::Bspvt, 4).unwrap();
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     let vertex = r.image();
     r.set_shading_mode(ShadingMode::Pixel);
-    let p = r.frame(ShMethod::Bspvt, 4).unwrap();
+    let p = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(p.light_points, 0, "switching to pixel shading reuses the light steps");
     let pixel = r.image();
     assert_eq!(pixel.alpha, vertex.alpha);
@@ -255,7 +257,7 @@ fn pixel_shading_is_a_view_step_and_deterministic() {
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut f = r.fork();
     let single = one.install(|| {
-        f.frame(ShMethod::Bspvt, 4).unwrap();
+        sh_frame(&mut f, ShMethod::Bspvt, 4).unwrap();
         bits(&f)
     });
     assert_eq!(single, bits(&r));
@@ -368,8 +370,8 @@ fn mapped_caches_render_like_the_trees_they_hold() {
     assert!(pre.trees.is_shared() && pre.sh.as_ref().unwrap().is_shared(), "the loaded cache is used in place");
     assert_eq!(**pre, **made.visibility().unwrap());
     for (method, order) in [(ShMethod::Bspvt, 8), (ShMethod::Wang, 4), (ShMethod::Bspvt, 16)] {
-        made.frame(method, order).unwrap();
-        loaded.frame(method, order).unwrap();
+        sh_frame(&mut made, method, order).unwrap();
+        sh_frame(&mut loaded, method, order).unwrap();
         assert!(bits(&made).iter().any(|&b| b != 0), "{method:?} n = {order}: a black frame");
         assert!(bits(&made) == bits(&loaded), "{method:?} n = {order}");
     }
@@ -404,10 +406,10 @@ fn pixel_shading_matches_sample_shading_to_second_order() {
     let dir = tempfile::tempdir().unwrap();
     let both = |r: &mut Renderer| {
         r.set_shading_mode(ShadingMode::Pixel);
-        r.frame(ShMethod::Bspvt, 8).unwrap();
+        sh_frame(r, ShMethod::Bspvt, 8).unwrap();
         let p = r.image();
         r.set_shading_mode(ShadingMode::Sample);
-        let s = r.frame(ShMethod::Bspvt, 8).unwrap();
+        let s = sh_frame(r, ShMethod::Bspvt, 8).unwrap();
         assert_eq!(s.light_points, 0, "pixel → sample shading is a view step");
         (p, r.image())
     };
@@ -442,4 +444,19 @@ fn pixel_shading_matches_sample_shading_to_second_order() {
     }
     eprintln!("glossy floor, pixel vs sample shading, 64×48 and 128×96: {diffs:?}");
     assert!(diffs[0] > 0.0 && diffs[1] * SECOND_ORDER_FALL <= diffs[0], "{diffs:?}");
+}
+
+/// A frame of SH method `method` at `order` (the renderer's settings changed
+/// to them first).
+fn sh_frame(
+    r: &mut polylight_engine::Renderer,
+    method: polylight_core::integrator::sh::ShMethod,
+    order: usize,
+) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
+    r.apply(polylight_engine::Change {
+        method: Some(polylight_engine::Method::Sh(method)),
+        order: Some(order),
+        ..polylight_engine::Change::default()
+    })?;
+    r.frame()
 }

@@ -53,10 +53,12 @@ fn kind_of(e: &(dyn std::error::Error + 'static)) -> Option<Kind> {
     if let Some(e) = e.downcast_ref::<EngineError>() {
         return match e {
             EngineError::NoVisibilityCache { .. } => Some(Kind::NotFound),
+            EngineError::LoadVisibility { source, .. } => kind_of(source.as_ref()),
             EngineError::SceneFile(SceneFileError::Io { source, .. })
             | EngineError::Image(ImageError::Io { source, .. })
             | EngineError::Io { source, .. } => Some(io_kind(source)),
             EngineError::Film(_)
+            | EngineError::RenderSettings(_)
             | EngineError::Reference(_)
             | EngineError::Settings(_)
             | EngineError::Render(RenderError::Order(_))

@@ -41,19 +41,15 @@ impl Bar {
             ProgressBar::hidden()
         } else {
             let b = ProgressBar::new(total);
-            if let Ok(s) = ProgressStyle::with_template(&format!(
-                "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta_precise}}]"
-            )) {
+            if let Ok(s) =
+                ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed_precise} < {eta_precise}]")
+            {
                 b.set_style(s);
             }
+            b.set_message(what.to_string());
             b
         };
         Self { bar, cancel: AtomicBool::new(false) }
-    }
-
-    /// Sets the total once it is known.
-    pub fn set_total(&self, total: u64) {
-        self.bar.set_length(total);
     }
 
     /// Asks the computation to stop.
@@ -65,6 +61,12 @@ impl Bar {
 impl Progress for Bar {
     fn inc(&self, n: u64) {
         self.bar.inc(n);
+    }
+
+    fn stage(&self, what: &str, total: u64) {
+        self.bar.set_message(what.to_string());
+        self.bar.set_length(total);
+        self.bar.reset();
     }
 
     fn cancelled(&self) -> bool {

@@ -11,11 +11,8 @@ use crate::errors::{Error, plain, value_error, with_context};
 use crate::progress::{self, Bar};
 use numpy::{PyArray1, PyArray3};
 use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, PixelFilter, PrimaryHits};
-use polylight_core::integrator::reference::{
-    ReferenceSettings, Visibility, render_per_pixel, render_per_vertex, strata,
-};
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::film::{FilmSettings, PixelFilter};
+use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
 use polylight_core::light::PolygonLight;
 use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
 use polylight_core::render::ShadingMode;
@@ -24,41 +21,37 @@ use polylight_core::visibility::bspvt::MAX_REFINE_STEPS;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, TreeSettings};
-use polylight_engine::{EngineError, FrameStats as EngineFrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_engine::settings::{UnknownRenderMethod, validate_order};
+use polylight_engine::{
+    Change, EngineError, FrameStats as EngineFrameStats, Method, RenderSettings, Renderer, RendererOptions,
+    SettingsError, VisibilityOutcome,
+};
 use polylight_io::bspvt_cache::{
     bspvt_cache_bytes, merge_parts, parse_bspvt_cache, read_bspvt_cache, shard_range, write_bspvt_cache,
 };
-use polylight_math::sh::MAX_ORDER;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use rayon::ThreadPool;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-/// `polylight render --method`: the reference or an SH method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Method {
-    Reference,
-    Sh(ShMethod),
-}
-
 fn parse_method(s: &str) -> PyResult<Method> {
-    if s == "reference" {
-        return Ok(Method::Reference);
-    }
-    s.parse().map(Method::Sh).map_err(|_| {
-        let names: Vec<&str> = ShMethod::ALL.iter().map(ShMethod::name).collect();
-        value_error(format!("unknown method `{s}` (expected reference, {})", names.join(", ")))
-    })
+    s.parse().map_err(|e: UnknownRenderMethod| value_error(e.to_string()))
 }
 
 /// `ValueError` unless `1 ≤ order ≤ MAX_ORDER`.
 pub fn check_order(order: usize) -> PyResult<()> {
-    if (1..=MAX_ORDER).contains(&order) {
-        Ok(())
-    } else {
-        Err(value_error(format!("order must be between 1 and {MAX_ORDER}, got {order}")))
-    }
+    validate_order(order).map_err(|e| value_error(e.to_string()))
+}
+
+/// A settings error as `ValueError`, with the keyword it is about first.
+fn settings_error(e: &SettingsError) -> PyErr {
+    let keyword = match e {
+        SettingsError::Order(_) => return value_error(e.to_string()),
+        SettingsError::PixelSamples(_) => "pixel_samples",
+        SettingsError::Spp(_) => "spp",
+    };
+    value_error(format!("{keyword}: {e}"))
 }
 
 /// The precomputation settings of `Scene.precompute`'s arguments (those of
@@ -605,40 +598,47 @@ supersampling=1, refine_steps=2)"
         let method = parse_method(method)?;
         let filter: PixelFilter = pixel_filter.parse().map_err(|e| value_error(format!("pixel_filter: {e}")))?;
         let default_samples = if filter == PixelFilter::Point { 1 } else { 4 };
-        let film = FilmSettings { filter, samples: pixel_samples.unwrap_or(default_samples), seed: 0 };
-        film.strata().map_err(|e| value_error(format!("pixel_samples: {e}")))?;
-        let shading: ShadingMode = shading.parse().map_err(|e| value_error(format!("shading: {e}")))?;
-        match method {
-            Method::Reference => {
-                strata(spp).map_err(|e| value_error(format!("spp: {e}")))?;
-                let visibility: Visibility = visibility.parse().map_err(|e| value_error(format!("visibility: {e}")))?;
-                let settings = ReferenceSettings { spp, seed, visibility };
-                if let (true, Some(cache)) = (per_vertex, &cache) {
-                    // As `polylight render --per-vertex --cache`: shade that cache's shading mesh.
-                    self.with(py, |r| r.load_visibility(cache, None).map(|_| ()))
-                        .map_err(|e| with_context(format!("loading the shading mesh of {}", cache.display()), e))?;
-                }
-                self.render_reference(py, film, &settings, per_vertex, progress)
-            }
-            Method::Sh(m) => {
-                check_order(order)?;
-                self.load_visibility_for(py, m, cache)?;
-                let missing = self.with(py, |r| {
-                    r.set_film(film)?;
-                    r.set_shading_mode(shading);
-                    let loaded = r.brdf_tables().is_some_and(|t| t.iter().all(|t| t.order() >= order));
-                    Ok::<_, EngineError>((!loaded).then(|| (self.bins * r.scene().materials().len()) as u64))
-                });
-                if let Some(bins_total) = missing.map_err(plain)? {
-                    // Projected (or read from their cache files) once per order.
-                    let bar = Bar::new("BRDF projection", bins_total, progress);
-                    progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| r.ensure_brdf_tables(order, &bar))?
-                        .map_err(plain)?;
-                }
-                self.frame_inner(py, m, order)?;
-                self.image(py)
-            }
+        let visibility: Visibility = visibility.parse().map_err(|e| value_error(format!("visibility: {e}")))?;
+        let settings = RenderSettings {
+            method,
+            order,
+            shading: shading.parse().map_err(|e| value_error(format!("shading: {e}")))?,
+            film: FilmSettings { filter, samples: pixel_samples.unwrap_or(default_samples), seed: 0 },
+            reference: ReferenceSettings { spp, seed, visibility },
+            per_vertex,
+        };
+        settings.validate().map_err(|e| settings_error(&e))?;
+        let change = Change {
+            method: Some(settings.method),
+            order: Some(settings.order),
+            shading: Some(settings.shading),
+            film: Some(settings.film),
+            reference: Some(settings.reference),
+            per_vertex: Some(settings.per_vertex),
+            ..Change::default()
+        };
+        let missing = self.with(py, |r| {
+            r.apply(change)?;
+            r.load_visibility_for_method(cache.as_deref())?;
+            let loaded = r.brdf_tables().is_some_and(|t| t.iter().all(|t| t.order() >= order));
+            let sh = method != Method::Reference;
+            Ok::<_, EngineError>((sh && !loaded).then(|| (self.bins * r.scene().materials().len()) as u64))
+        });
+        if let Some(bins_total) = missing.map_err(plain)? {
+            // Projected (or read from their cache files) once per order.
+            let bar = Bar::new("BRDF projection", bins_total, progress);
+            progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| r.ensure_brdf_tables(order, &bar))?
+                .map_err(plain)?;
         }
+        let bar = Bar::new("", 0, progress);
+        let frame = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
+            let frame = r.render(&bar);
+            r.take_table_notes();
+            frame
+        })?
+        .map_err(plain)?;
+        drop(bar);
+        Ok(image_array(py, &frame.image))
     }
 
     /// Renders a frame of SH method `method` (`"bspvt"`, `"wang"` or
@@ -655,14 +655,20 @@ supersampling=1, refine_steps=2)"
     /// timings and counters.
     #[pyo3(signature = (method, order = 4))]
     fn frame(&self, py: Python<'_>, method: &str, order: usize) -> PyResult<FrameStats> {
-        let Method::Sh(m) = parse_method(method)? else {
+        let m @ Method::Sh(_) = parse_method(method)? else {
             return Err(value_error(
                 "frame() runs the SH methods (bspvt, wang, unshadowed); use render(\"reference\") for the reference",
             ));
         };
         check_order(order)?;
-        self.load_visibility_for(py, m, None)?;
-        self.frame_inner(py, m, order)
+        let stats = self.with(py, |r| {
+            r.apply(Change { method: Some(m), order: Some(order), ..Change::default() })?;
+            r.load_visibility_for_method(None)?;
+            let stats = r.frame();
+            r.take_table_notes();
+            stats
+        });
+        Ok(stats.map_err(plain)?.into())
     }
 
     /// The image of the last frame as an `(height, width, 4)` `float32`
@@ -672,7 +678,7 @@ supersampling=1, refine_steps=2)"
     /// Raises `polylight.Error` when no frame was rendered since the camera
     /// or film changed.
     fn image<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let img = self.with(py, |r| r.primary_hits().is_some().then(|| r.image()));
+        let img = self.with(py, |r| r.has_frame().then(|| r.image()));
         let img = img.ok_or_else(|| {
             Error::new_err("no frame since the camera or film changed: call frame() (or render()) first")
         })?;
@@ -681,10 +687,15 @@ supersampling=1, refine_steps=2)"
 
     /// The radiance towards the eye of every shading point in the last
     /// frame, `(num_points, 3)` `float32` (rows of points the camera does
-    /// not see are stale).
-    fn radiance<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f32>> {
-        let rows = self.with(py, |r| r.radiance().to_vec());
-        rows_array(py, rows)
+    /// not see are stale). Only vertex-shaded frames shade points: raises
+    /// `polylight.Error` after a frame with `shading` `"pixel"` or
+    /// `"sample"`, or before the first frame.
+    fn radiance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f32>>> {
+        let rows = self.with(py, |r| r.radiance().map(<[[f32; 3]]>::to_vec));
+        let rows = rows.ok_or_else(|| {
+            Error::new_err("radiance() holds the per-point radiance of vertex-shaded frames; set shading = \"vertex\" and call frame()")
+        })?;
+        Ok(rows_array(py, rows))
     }
 
     /// The shading points the current camera sees, in increasing order
@@ -719,7 +730,7 @@ supersampling=1, refine_steps=2)"
                 .get_mut(index)
                 .ok_or_else(|| value_error(format!("light index {index} is out of range ({count} lights)")))?;
             *slot = light;
-            r.set_lights(lights).map_err(plain)
+            r.set_lights(lights).map(|_| ()).map_err(plain)
         })
     }
 
@@ -801,73 +812,4 @@ fn merge_into(r: &mut Renderer, parts: Vec<Part>, settings: &PrecomputeSettings,
     let shading = Arc::new(ShadingMesh::identity(r.geometry()));
     r.set_shading(shading, Arc::new(pre)).map_err(plain)?;
     Ok(r.scene().shading().len())
-}
-
-impl Scene {
-    /// Loads precomputed visibility for `method` if it needs it: from
-    /// `cache` if given, else from the default file unless already loaded —
-    /// with `polylight render`'s message when that fails.
-    fn load_visibility_for(&self, py: Python<'_>, method: ShMethod, cache: Option<PathBuf>) -> PyResult<()> {
-        if method == ShMethod::Unshadowed {
-            return Ok(());
-        }
-        let scene = &self.path;
-        self.with(py, |r| {
-            if cache.is_none() && r.visibility().is_some() {
-                return Ok(());
-            }
-            let path = cache.unwrap_or_else(|| default_cache_path(scene));
-            r.load_visibility(&path, None).map(|_| ()).map_err(|e| {
-                with_context(
-                    format!(
-                        "loading precomputed visibility {} (rerun `polylight precompute {}`)",
-                        path.display(),
-                        scene.display()
-                    ),
-                    e,
-                )
-            })
-        })
-    }
-
-    fn frame_inner(&self, py: Python<'_>, method: ShMethod, order: usize) -> PyResult<FrameStats> {
-        let stats = self.with(py, |r| {
-            let stats = r.frame(method, order);
-            r.take_table_notes();
-            stats
-        });
-        Ok(stats.map_err(plain)?.into())
-    }
-
-    fn render_reference<'py>(
-        &self,
-        py: Python<'py>,
-        film: FilmSettings,
-        settings: &ReferenceSettings,
-        per_vertex: bool,
-        progress: bool,
-    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let total = self.with(py, |r| {
-            r.set_film(film)?;
-            let c = r.scene().camera();
-            Ok::<_, EngineError>((c.width() * c.height()) as u64)
-        });
-        let total = total.map_err(plain)?;
-        let bar =
-            Bar::new(if per_vertex { "vertices" } else { "pixels" }, if per_vertex { 0 } else { total }, progress);
-        let image = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
-            let scene = r.scene();
-            if per_vertex {
-                let hits = PrimaryHits::trace(scene, r.film())?;
-                let sm = scene.shading();
-                bar.set_total(hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count() as u64);
-                Ok::<_, EngineError>(render_per_vertex(scene, &hits, settings, &bar)?.image.image)
-            } else {
-                Ok(render_per_pixel(scene, settings, r.film(), &bar)?.image)
-            }
-        })?
-        .map_err(plain)?;
-        drop(bar);
-        Ok(image_array(py, &image))
-    }
 }

@@ -9,6 +9,7 @@ use glam::DVec3;
 use polylight_core::camera::Camera;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::light::PolygonLight;
+use polylight_engine::{Change, Method};
 use polylight_io::scene_desc::MaterialDesc;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -118,7 +119,7 @@ pub enum ClientMessage {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
     /// A change of the client's state.
-    Update(Change),
+    Update(Box<Update>),
     /// A ground-truth check.
     Reference {
         /// Samples per pixel.
@@ -157,40 +158,21 @@ impl Rules {
     }
 }
 
-/// A validated update; `None` fields are unchanged.
+/// A validated update: the engine's typed [`Change`] (`None` fields are
+/// unchanged) and how many client messages it stands for.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Change {
-    /// New lights.
-    pub lights: Option<Vec<PolygonLight>>,
-    /// New camera.
-    pub camera: Option<Camera>,
-    /// New method.
-    pub method: Option<ShMethod>,
-    /// New order.
-    pub order: Option<usize>,
-    /// Material slot → new description.
-    pub materials: BTreeMap<String, MaterialDesc>,
-    /// Client messages merged into this change ("latest wins").
+pub struct Update {
+    /// What changes.
+    pub change: Change,
+    /// Client messages merged into this update ("latest wins").
     pub messages: u32,
 }
 
-impl Change {
-    /// Folds a newer change into this pending one: every field the newer
+impl Update {
+    /// Folds a newer update into this pending one: every field the newer
     /// one sets replaces this one's (the single pending slot of a client).
-    pub fn merge(&mut self, newer: Change) {
-        if newer.lights.is_some() {
-            self.lights = newer.lights;
-        }
-        if newer.camera.is_some() {
-            self.camera = newer.camera;
-        }
-        if newer.method.is_some() {
-            self.method = newer.method;
-        }
-        if newer.order.is_some() {
-            self.order = newer.order;
-        }
-        self.materials.extend(newer.materials);
+    pub fn merge(&mut self, newer: Update) {
+        self.change.merge(newer.change);
         self.messages += newer.messages;
     }
 }
@@ -283,7 +265,7 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> 
             "update: give at least one of `lights`, `camera`, `method`, `order`, `materials`",
         ));
     }
-    let mut change = Change { messages: 1, ..Change::default() };
+    let mut change = Change::default();
     if let Some(lights) = lights {
         change.lights = Some(validate_lights(&lights)?);
     }
@@ -292,10 +274,10 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> 
     }
     if let Some(m) = method {
         let known: Vec<&str> = ShMethod::ALL.iter().map(ShMethod::name).collect();
-        change.method = Some(
+        change.method = Some(Method::Sh(
             m.parse::<ShMethod>()
                 .map_err(|_| ClientError::invalid(format!("method: unknown method `{m}` (known: {known:?})")))?,
-        );
+        ));
     }
     if let Some(o) = order {
         if !rules.orders.contains(&o) {
@@ -315,7 +297,7 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> 
             material_choice(&choice, rules).map_err(|why| ClientError::invalid(format!("materials.{slot}: {why}")))?;
         change.materials.insert(slot, desc);
     }
-    Ok(Request::Update(change))
+    Ok(Request::Update(Box::new(Update { change, messages: 1 })))
 }
 
 /// The lights of an update, validated as a scene file's `[[lights]]`
@@ -485,9 +467,9 @@ mod tests {
         Rules { points: 10, orders: vec![4, 8], materials, brdf_files: vec!["a.binary".into()], brdf_dir: None }
     }
 
-    fn parse(text: &str, r: &Rules) -> Result<Change, ClientError> {
+    fn parse(text: &str, r: &Rules) -> Result<Update, ClientError> {
         parse_message(text, r).map(|q| match q {
-            Request::Update(c) => c,
+            Request::Update(c) => *c,
             other => panic!("{other:?}"),
         })
     }
@@ -499,8 +481,8 @@ mod tests {
     fn a_good_update_parses() {
         let t = format!(r#"{{"type":"update","lights":[{QUAD}],"method":"wang","order":8}}"#);
         let c = parse(&t, &rules()).unwrap();
-        assert_eq!(c.lights.unwrap().len(), 1);
-        assert_eq!((c.method, c.order), (Some(ShMethod::Wang), Some(8)));
+        assert_eq!(c.change.lights.unwrap().len(), 1);
+        assert_eq!((c.change.method, c.change.order), (Some(Method::Sh(ShMethod::Wang)), Some(8)));
     }
 
     #[test]
@@ -580,6 +562,6 @@ mod tests {
         let r = rules();
         let mut a = parse(r#"{"type":"update","order":4,"method":"wang"}"#, &r).unwrap();
         a.merge(parse(r#"{"type":"update","order":8}"#, &r).unwrap());
-        assert_eq!((a.order, a.method, a.messages), (Some(8), Some(ShMethod::Wang), 2));
+        assert_eq!((a.change.order, a.change.method, a.messages), (Some(8), Some(Method::Sh(ShMethod::Wang)), 2));
     }
 }

@@ -5,12 +5,13 @@
 //! heatmap). Cancellable between passes.
 
 use crate::protocol::REFERENCE_MAGIC;
-use polylight_core::film::{FilmSettings, Image};
-use polylight_core::integrator::reference::{ReferenceSettings, Visibility, render_per_pixel};
+use polylight_core::film::Image;
+use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
 use polylight_core::metrics::{compare, error_heatmap};
 use polylight_core::progress::Progress;
 use polylight_core::scene::Scene;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
+use polylight_engine::{Change, Method, Renderer};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -91,8 +92,7 @@ pub(crate) fn image_message(kind: u32, spp: u32, png: &[u8]) -> Vec<u8> {
 
 /// Runs the passes; `send` gets each finished pass and returns false to stop.
 pub(crate) fn run(
-    scene: &Scene,
-    film: &FilmSettings,
+    mut renderer: Renderer,
     sh: &Image,
     spp: u32,
     exposure: f64,
@@ -105,8 +105,14 @@ pub(crate) fn run(
             return;
         }
         let settings = ReferenceSettings { spp: pass, seed: 0, visibility: Visibility::ToInfinity };
+        let change = Change {
+            method: Some(Method::Reference),
+            reference: Some(settings),
+            per_vertex: Some(false),
+            ..Change::default()
+        };
         let t = Instant::now();
-        let json = match render_per_pixel(scene, &settings, film, progress) {
+        let json = match renderer.apply(change).and_then(|_| renderer.reference(progress)) {
             Ok(r) => match (compare(sh, &r.image, &tone), error_heatmap(sh, &r.image, None)) {
                 (Ok(c), Ok((heat, scale))) => {
                     let msg = serde_json::json!({

@@ -2,8 +2,8 @@
 //! one [`Renderer::fork`] per client, frames on the rayon pool.
 
 use crate::protocol::{
-    self, Change, ClientError, ErrorKind, HARD_MAX_MESSAGE_BYTES, MAX_CAMERA_PIXELS, MAX_LIGHT_VERTICES, MAX_LIGHTS,
-    MAX_MESSAGE_BYTES, MAX_MESSAGES_PER_SECOND, Request, Rules,
+    self, ClientError, ErrorKind, HARD_MAX_MESSAGE_BYTES, MAX_CAMERA_PIXELS, MAX_LIGHT_VERTICES, MAX_LIGHTS,
+    MAX_MESSAGE_BYTES, MAX_MESSAGES_PER_SECOND, Request, Rules, Update,
 };
 use axum::Router;
 use axum::extract::State;
@@ -14,9 +14,10 @@ use axum::routing::get;
 use polylight_core::film::FilmSettings;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::progress::Progress;
+use polylight_core::render::ShadingMode;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
-use polylight_engine::{FrameStats, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_engine::{Change, FrameStats, Method, Renderer, RendererOptions, VisibilityOutcome};
 use serde_json::json;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -360,8 +361,8 @@ fn prepare(s: &Shared) -> Result<Base, String> {
     r.ensure_brdf_tables(max_order, p).map_err(|e| e.to_string())?;
     p.start("building SH tables", c.orders.len() as u64);
     for &o in &c.orders {
-        // Builds and keeps the Gaunt table of `o` (forks share it).
-        r.frame(ShMethod::Unshadowed, o).map_err(|e| e.to_string())?;
+        // Forks share the tables.
+        r.ensure_sh_tables(o);
         p.inc(1);
     }
     let brdf_files = match &c.brdf_dir {
@@ -494,7 +495,7 @@ impl RateLimit {
 /// The result of one frame.
 struct FrameOut {
     stats: FrameStats,
-    method: ShMethod,
+    method: Method,
     order: usize,
     frame: u32,
     bytes: Vec<u8>,
@@ -504,57 +505,36 @@ struct FrameOut {
     snapshot: Option<Snapshot>,
 }
 
-/// What a reference of a frame's view needs.
+/// What a reference of a frame's view needs: a fork of the frame's
+/// renderer (its scene and film) and the frame's SH image.
 struct Snapshot {
-    scene: polylight_core::scene::Scene,
-    film: FilmSettings,
+    renderer: Renderer,
     sh: polylight_core::film::Image,
 }
 
-/// Applies a change and renders a frame (on the rayon pool); with
+/// Applies an update and renders a frame (on the rayon pool); with
 /// `snapshot`, also the frame's image (for a reference).
-fn render(
-    r: &mut Renderer,
-    view_film: FilmSettings,
-    change: Change,
-    method: &mut ShMethod,
-    order: &mut usize,
-    frame: u32,
-    snapshot: bool,
-) -> Result<FrameOut, String> {
+fn render(r: &mut Renderer, update: Update, frame: u32, snapshot: bool) -> Result<FrameOut, String> {
     let t = Instant::now();
-    if let Some(l) = change.lights {
-        r.set_lights(l).map_err(|e| format!("lights: {e}"))?;
-    }
-    if let Some(c) = change.camera {
-        r.set_film(view_film).map_err(|e| format!("film: {e}"))?;
-        r.set_camera(c);
-    }
-    for (slot, desc) in change.materials {
-        r.set_material(&slot, desc).map_err(|e| format!("materials.{slot}: {e}"))?;
-    }
-    if let Some(m) = change.method {
-        *method = m;
-    }
-    if let Some(o) = change.order {
-        *order = o;
-    }
-    let stats = r.frame(*method, *order).map_err(|e| e.to_string())?;
-    let bytes = protocol::encode_frame(frame, r.radiance());
-    let snapshot = snapshot.then(|| Snapshot { scene: r.scene().clone(), film: *r.film(), sh: r.image() });
+    r.apply(update.change).map_err(|e| e.to_string())?;
+    let stats = r.frame().map_err(|e| e.to_string())?;
+    let radiance = r.radiance().ok_or("the viewer's frames are vertex shaded")?;
+    let bytes = protocol::encode_frame(frame, radiance);
+    let snapshot = snapshot.then(|| Snapshot { renderer: r.fork(), sh: r.image() });
+    let settings = r.settings();
     Ok(FrameOut {
         stats,
-        method: *method,
-        order: *order,
+        method: settings.method,
+        order: settings.order,
         frame,
         bytes,
         server_s: t.elapsed().as_secs_f64(),
-        merged: change.messages,
+        merged: update.messages,
         snapshot,
     })
 }
 
-type Job = tokio::task::JoinHandle<(Renderer, ShMethod, usize, Result<(FrameOut, Option<(u32, f64)>), String>)>;
+type Job = tokio::task::JoinHandle<(Renderer, Result<(FrameOut, Option<(u32, f64)>), String>)>;
 
 /// A running ground-truth check of one session.
 struct RefJob {
@@ -593,13 +573,13 @@ async fn vertex_picture(
 
 /// Starts the reference of a frame's view.
 fn start_reference(shared: &Arc<Shared>, snapshot: Snapshot, spp: u32, exposure: f64) -> RefJob {
-    let Snapshot { scene, film, sh } = snapshot;
-    let progress = Arc::new(crate::reference::RefProgress::new(crate::reference::total_units(&scene, spp)));
+    let Snapshot { renderer, sh } = snapshot;
+    let progress = Arc::new(crate::reference::RefProgress::new(crate::reference::total_units(renderer.scene(), spp)));
     let (tx, passes) = tokio::sync::mpsc::channel(1);
     let (s, p) = (Arc::clone(shared), Arc::clone(&progress));
     tokio::task::spawn_blocking(move || {
         s.pool.install(|| {
-            crate::reference::run(&scene, &film, &sh, spp, exposure, &p, &mut |pass| tx.blocking_send(pass).is_ok());
+            crate::reference::run(renderer, &sh, spp, exposure, &p, &mut |pass| tx.blocking_send(pass).is_ok());
         });
     });
     RefJob { progress, passes }
@@ -642,10 +622,15 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
     let mut renderer = Some(base.renderer.fork());
     // The lights of the latest accepted update (for the vertex pictures).
     let mut lights: Vec<polylight_core::light::PolygonLight> = base.renderer.scene().lights().to_vec();
-    let mut method = ShMethod::Bspvt;
-    let mut order = base.rules.orders[0];
-    // The first frame: the scene as loaded.
-    let mut pending: Option<Change> = Some(Change::default());
+    // The first frame: the scene as loaded, with the session's defaults.
+    let first = Change {
+        method: Some(Method::Sh(ShMethod::Bspvt)),
+        order: Some(base.rules.orders[0]),
+        shading: Some(ShadingMode::Vertex),
+        film: Some(shared.config.view_film),
+        ..Change::default()
+    };
+    let mut pending: Option<Update> = Some(Update { change: first, messages: 0 });
     let mut running: Option<Job> = None;
     let mut limit = RateLimit::new();
     let mut frame: u32 = 0;
@@ -663,12 +648,11 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
             let request = reference_request.take();
             let mut r = renderer.take().expect("renderer is home when no frame runs");
             let s = Arc::clone(shared);
-            let (mut m, mut o) = (method, order);
             frame += 1;
             let k = frame;
             running = Some(tokio::task::spawn_blocking(move || {
-                let out = s.pool.install(|| render(&mut r, s.config.view_film, change, &mut m, &mut o, k, snapshot));
-                (r, m, o, out.map(|f| (f, request)))
+                let out = s.pool.install(|| render(&mut r, change, k, snapshot));
+                (r, out.map(|f| (f, request)))
             }));
         }
         tokio::select! {
@@ -690,12 +674,12 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                 }
                 match protocol::parse_message(text.as_str(), &base.rules) {
                     Ok(Request::Update(change)) => {
-                        if let Some(l) = &change.lights {
+                        if let Some(l) = &change.change.lights {
                             lights.clone_from(l);
                         }
                         match &mut pending {
-                            Some(p) => p.merge(change),
-                            None => pending = Some(change),
+                            Some(p) => p.merge(*change),
+                            None => pending = Some(*change),
                         }
                     }
                     Ok(Request::Vertex(index)) => {
@@ -706,7 +690,7 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                     Ok(Request::Reference { spp, exposure }) => {
                         // Rendered after a frame of the current state (an empty change if none is pending).
                         reference_request = Some((spp, exposure));
-                        pending.get_or_insert_with(Change::default);
+                        pending.get_or_insert_with(Update::default);
                     }
                     Ok(Request::CancelReference) => {
                         reference_request = None;
@@ -744,7 +728,7 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
             }
             joined = async { running.as_mut().expect("guarded").await }, if running.is_some() => {
                 running = None;
-                let (r, m, o, out) = match joined {
+                let (r, out) = match joined {
                     Ok(j) => j,
                     Err(e) => {
                         // A panic in a frame: this session cannot continue.
@@ -754,7 +738,6 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                     }
                 };
                 renderer = Some(r);
-                (method, order) = (m, o);
                 match out {
                     Ok((mut f, request)) => {
                         if let (Some((spp, exposure)), Some(snapshot)) = (request, f.snapshot.take()) {

@@ -197,8 +197,8 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
 
     // The engine, as `polylight render SCENE --method bspvt --order 4` runs it.
     let mut r = engine(&f);
-    let e = r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&first), bits(r.radiance()), "first frame = the engine's per-vertex radiance");
+    let e = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(r.radiance().unwrap()), "first frame = the engine's per-vertex radiance");
     assert_eq!(stats["points_shaded"].as_u64(), Some(e.visible_points as u64));
     assert!(first.iter().any(|c| c[0] > 0.0));
 
@@ -208,8 +208,8 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     assert_ne!(bits(&moved), bits(&first));
     assert!(s["light_points"].as_u64().unwrap() > 0, "{s}");
     r.set_lights(vec![polygon_light(&light(0.3))]).unwrap();
-    r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&moved), bits(r.radiance()));
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&moved), bits(r.radiance().unwrap()));
     send(&mut ws, json!({"type": "update", "lights": hello["lights"]})).await;
     let (_, back) = frame(&mut ws).await;
     assert_eq!(bits(&back), bits(&first), "moving the light back returns the first frame");
@@ -219,8 +219,8 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     let (s, wang) = frame(&mut ws).await;
     assert_eq!((s["method"].as_str(), s["order"].as_u64()), (Some("wang"), Some(8)));
     r.set_lights(vec![polygon_light(&hello["lights"][0])]).unwrap();
-    r.frame(ShMethod::Wang, 8).unwrap();
-    assert_eq!(bits(&wang), bits(r.radiance()));
+    sh_frame(&mut r, ShMethod::Wang, 8).unwrap();
+    assert_eq!(bits(&wang), bits(r.radiance().unwrap()));
 
     // A camera-only change: no light step for points already cached.
     send(&mut ws, json!({"type": "update", "method": "bspvt", "order": 4})).await;
@@ -238,8 +238,8 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     r.set_film(polylight_core::film::FilmSettings::point()).unwrap();
     r.set_camera(polylight_view::protocol::validate_camera(&serde_json::from_value(cam).unwrap()).unwrap());
     r.set_material("grey", white).unwrap();
-    r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&mat), bits(r.radiance()));
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&mat), bits(r.radiance().unwrap()));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -264,8 +264,8 @@ async fn four_concurrent_clients_get_their_own_frames() {
     let mut r = engine(&f);
     for (dx, got) in shifts.iter().zip(&frames) {
         r.set_lights(vec![polygon_light(&light(*dx))]).unwrap();
-        r.frame(ShMethod::Bspvt, 4).unwrap();
-        assert_eq!(bits(got), bits(r.radiance()), "client with light shifted by {dx}");
+        sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+        assert_eq!(bits(got), bits(r.radiance().unwrap()), "client with light shifted by {dx}");
     }
     for a in 0..4 {
         for b in a + 1..4 {
@@ -288,8 +288,8 @@ async fn a_client_leaving_mid_frame_leaves_the_server_healthy() {
     handshake(&mut ws).await;
     let (_, first) = frame(&mut ws).await;
     let mut r = engine(&f);
-    r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&first), bits(r.radiance()));
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(r.radiance().unwrap()));
     drop(ws);
     for _ in 0..100 {
         if f.handle.sessions() == 0 {
@@ -352,8 +352,8 @@ async fn every_bad_input_gets_an_error_and_the_connection_stays_usable() {
     let (s, got) = frame(&mut ws).await;
     let mut r = engine(&f);
     r.set_lights(vec![polygon_light(&light(-0.2))]).unwrap();
-    r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&got), bits(r.radiance()), "{s}");
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&got), bits(r.radiance().unwrap()), "{s}");
     assert!(f.handle.frames() >= 3);
 }
 
@@ -436,8 +436,8 @@ async fn a_stale_cache_is_rebuilt_never_used() {
         e.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap(),
         VisibilityOutcome::Cached
     );
-    e.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&first), bits(e.radiance()));
+    sh_frame(&mut e, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(e.radiance().unwrap()));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -529,8 +529,8 @@ async fn a_merl_file_from_the_brdf_folder_is_used_by_name() {
     let settings = PrecomputeSettings { sh_order: 4, ..precompute_settings() };
     r.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap();
     r.set_material("grey", polylight_io::scene_desc::MaterialDesc::Merl { file: brdf_dir.join(name) }).unwrap();
-    r.frame(ShMethod::Bspvt, 4).unwrap();
-    assert_eq!(bits(&got), bits(r.radiance()));
+    sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&got), bits(r.radiance().unwrap()));
     // A path is refused even if it names the same file.
     let path = format!("merl:{}", brdf_dir.join(name).display());
     send(&mut ws, json!({"type": "update", "materials": {"grey": path}})).await;
@@ -552,4 +552,19 @@ async fn a_vertex_cube_map_is_sent_on_request() {
     assert_eq!(u32::from_le_bytes(b[4..8].try_into().unwrap()), 3);
     send(&mut ws, json!({"type": "vertex", "index": n})).await;
     assert!(error(&mut ws).await["message"].as_str().unwrap().contains("out of range"));
+}
+
+/// A frame of SH method `method` at `order` (the renderer's settings changed
+/// to them first).
+fn sh_frame(
+    r: &mut polylight_engine::Renderer,
+    method: polylight_core::integrator::sh::ShMethod,
+    order: usize,
+) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
+    r.apply(polylight_engine::Change {
+        method: Some(polylight_engine::Method::Sh(method)),
+        order: Some(order),
+        ..polylight_engine::Change::default()
+    })?;
+    r.frame()
 }

@@ -5,18 +5,17 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::choice::{self, FilmArgs, RenderMethod};
+use crate::choice::{self, FilmArgs};
 use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use polylight_core::film::{Image, PrimaryHits};
-use polylight_core::integrator::reference::{
-    ReferenceSettings, ReferenceStats, Visibility, render_per_pixel, render_per_vertex, strata,
-};
+use polylight_core::film::Image;
+use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
 use polylight_core::integrator::sh::ShMethod;
+use polylight_core::progress::NoProgress;
 use polylight_core::render::ShadingMode;
 use polylight_core::tonemap::ToneMap;
-use polylight_engine::{Renderer, RendererOptions};
+use polylight_engine::{FrameKind, Method, RenderSettings, Renderer, RendererOptions};
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::image::{png_beside, write_exr, write_png};
 use serde::Serialize;
@@ -29,8 +28,8 @@ pub struct RenderArgs {
     /// (proposed: BSPVT visibility + SH BRDF, paper eq. 5), `wang` (SH
     /// visibility × SH BRDF × SH light, triple products) or `unshadowed`
     /// (SH shading with V ≡ 1).
-    #[arg(long, value_parser = choice::parser::<RenderMethod>(), default_value = "reference")]
-    pub method: RenderMethod,
+    #[arg(long, value_parser = choice::parser::<Method>(), default_value = "reference")]
+    pub method: Method,
     /// Samples per pixel (or per vertex) and per light of the reference: a perfect square.
     #[arg(long, default_value_t = 1024)]
     pub spp: u32,
@@ -77,9 +76,7 @@ pub struct RenderArgs {
     pub film: FilmArgs,
     /// SH methods: evaluate the BRDF side per pixel from the points' light
     /// steps, once per triangle the pixel's samples hit, at their weighted
-    /// centroid (`pixel`, the default: on the glossy scene it is about twice
-    /// as accurate as `vertex` at equal frame time, README § Measured), at
-    /// every sample (`sample`, cost ∝ --pixel-samples), or at the shading
+    /// centroid (`pixel`, the default), at every sample (`sample`, cost ∝ --pixel-samples), or at the shading
     /// points with their radiance interpolated (`vertex`, the paper);
     /// visibility stays per point.
     #[arg(long, value_parser = choice::parser::<ShadingMode>(), default_value = "pixel")]
@@ -140,8 +137,9 @@ struct ShReport<'a> {
     light_step_seconds: f64,
     view_step_seconds: f64,
     gather_seconds: f64,
-    /// Wall time of the frame: light step + view step + gather (image
-    /// formation), without loading, precomputation or primary rays.
+    /// Wall time of the frame, measured around it: light step + view step +
+    /// gather (image formation), without loading, precomputation or primary
+    /// rays.
     frame_seconds: f64,
     /// User + system CPU time of the process over the same span.
     frame_cpu_seconds: Option<f64>,
@@ -167,11 +165,23 @@ pub fn run(args: RenderArgs) -> Result<()> {
     pool.install(|| render(&args, threads))
 }
 
+/// The render settings the arguments ask for.
+fn settings(args: &RenderArgs) -> RenderSettings {
+    RenderSettings {
+        method: args.method,
+        order: args.order,
+        shading: args.shading,
+        film: args.film.film(),
+        reference: ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility },
+        per_vertex: args.per_vertex,
+    }
+}
+
 fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t0 = Instant::now();
-    let film = args.film.film();
-    film.strata().map_err(|e| anyhow::anyhow!("--pixel-samples: {e}"))?;
-    let options = RendererOptions { brdf_bins: args.bins, film, shading: args.shading, ..RendererOptions::default() };
+    let settings = settings(args);
+    settings.validate().map_err(|e| anyhow::anyhow!("{}", choice::flag_error(&e)))?;
+    let options = RendererOptions { brdf_bins: args.bins, settings, ..RendererOptions::default() };
     let mut renderer =
         Renderer::open(&args.scene, options).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let load_s = t0.elapsed().as_secs_f64();
@@ -179,26 +189,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     for note in &notes {
         eprintln!("material {note}");
     }
-    let method = match args.method {
-        RenderMethod::Reference => {
-            if let (true, Some(cache)) = (args.per_vertex, &args.cache) {
-                renderer
-                    .load_visibility(cache, None)
-                    .with_context(|| format!("loading the shading mesh of {}", cache.display()))?;
-            }
-            return render_reference(args, &renderer, &notes, threads, load_s);
-        }
-        RenderMethod::Sh(m) => m,
-    };
-    if method != ShMethod::Unshadowed {
-        let cache = args.cache.clone().unwrap_or_else(|| crate::cmd::precompute::default_cache_path(&args.scene));
-        renderer.load_visibility(&cache, None).with_context(|| {
-            format!(
-                "loading precomputed visibility {} (rerun `polylight precompute {}`)",
-                cache.display(),
-                args.scene.display()
-            )
-        })?;
+    renderer.load_visibility_for_method(args.cache.as_deref())?;
+    if args.method == Method::Reference {
+        return render_reference(args, &mut renderer, &notes, threads, load_s);
     }
     renderer.ensure_brdf_tables(args.order, &Bar::new("BRDF projection", 0, true))?;
     for t in renderer.take_table_notes() {
@@ -207,33 +200,32 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     // Primary hits first, so the frame's CPU time below is the frame's alone.
     let primary_s = renderer.ensure_view()?;
     let cpu0 = process_cpu_seconds();
-    let stats = renderer.frame(method, args.order)?;
     let t = Instant::now();
-    let image = renderer.image();
-    let gather_s = t.elapsed().as_secs_f64();
+    let frame = renderer.render(&NoProgress)?;
+    let frame_s = t.elapsed().as_secs_f64();
+    let FrameKind::Sh(stats) = frame.stats else { unreachable!("an SH method renders SH frames") };
     let frame_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let (mut timed, mut timed_cpu) = (Vec::new(), Vec::new());
-    let mut scratch = image.clone();
     for _ in 0..args.timed_frames {
         renderer.invalidate_light_cache();
         let cpu0 = process_cpu_seconds();
         let t = Instant::now();
-        renderer.frame(method, args.order)?;
-        renderer.image_into(&mut scratch);
+        renderer.render(&NoProgress)?;
         timed.push(t.elapsed().as_secs_f64());
         timed_cpu.push(process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a));
     }
-    write_outputs(args, &image)?;
+    write_outputs(args, &frame.image)?;
     let png = png_beside(&args.output);
     let work = stats.light;
     eprintln!(
-        "{method} n={} ({} shading): {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
+        "{} n={} ({} shading): {} visible vertices, light step {:.1} ms, view step {:.1} ms, gather {:.1} ms ({threads} threads; {} pieces, {} integrated) → {}, {}",
+        args.method,
         args.order,
         args.shading,
         stats.visible_points,
         stats.light_s * 1e3,
         stats.view_s * 1e3,
-        gather_s * 1e3,
+        stats.gather_s * 1e3,
         work.pieces,
         work.integrated,
         args.output.display(),
@@ -243,7 +235,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         let g = renderer.geometry();
         let report = ShReport {
             scene: args.scene.display().to_string(),
-            method,
+            method: args.method.sh().expect("an SH method"),
             shading: args.shading,
             order: args.order,
             threads,
@@ -253,8 +245,8 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             primary_seconds: primary_s,
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
-            gather_seconds: gather_s,
-            frame_seconds: stats.light_s + stats.view_s + gather_s,
+            gather_seconds: stats.gather_s,
+            frame_seconds: frame_s,
             frame_cpu_seconds: frame_cpu,
             timed_frame_seconds: timed,
             timed_frame_cpu_seconds: timed_cpu,
@@ -272,33 +264,23 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
 
 fn render_reference(
     args: &RenderArgs,
-    renderer: &Renderer,
+    renderer: &mut Renderer,
     notes: &[String],
     threads: usize,
     load_s: f64,
 ) -> Result<()> {
-    strata(args.spp).map_err(|e| anyhow::anyhow!("--spp: {e}"))?;
-    let settings = ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility };
+    let cpu0 = process_cpu_seconds();
+    let bar = Bar::new("", 0, args.quiet);
+    let frame = renderer.render(&bar)?;
+    drop(bar);
+    let render_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
+    let FrameKind::Reference { stats: s, seconds: render_s } = frame.stats else {
+        unreachable!("the reference renders reference frames")
+    };
     let scene = renderer.scene();
     let g = scene.geometry();
     let (w, h) = (scene.camera().width(), scene.camera().height());
-    let cpu0 = process_cpu_seconds();
-    let t1 = Instant::now();
-    let (image, s): (Image, ReferenceStats) = if args.per_vertex {
-        let hits = PrimaryHits::trace(scene, renderer.film())?;
-        let sm = scene.shading();
-        let seen = hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count();
-        let bar = Bar::new("vertices", seen as u64, args.quiet);
-        let r = render_per_vertex(scene, &hits, &settings, &bar)?;
-        (r.image.image, r.image.stats)
-    } else {
-        let bar = Bar::new("pixels", (w * h) as u64, args.quiet);
-        let r = render_per_pixel(scene, &settings, renderer.film(), &bar)?;
-        (r.image, r.stats)
-    };
-    let render_s = t1.elapsed().as_secs_f64();
-    let render_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
-    write_outputs(args, &image)?;
+    write_outputs(args, &frame.image)?;
     let png = png_beside(&args.output);
     eprintln!(
         "{w} × {h}, {} spp, {} points shaded, {} shadow rays in {render_s:.2} s ({:.2} M shadow rays/s, {threads} threads) → {}, {}",

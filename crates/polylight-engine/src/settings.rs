@@ -1,0 +1,297 @@
+//! What a frame is rendered with, as one value ([`RenderSettings`]), and
+//! the typed change of a live renderer's state ([`Change`]) with what it
+//! invalidated ([`Invalidated`]).
+//!
+//! Every shell builds these from its own input (arguments, keywords, a
+//! viewer message) and validates them here, once.
+
+use polylight_core::camera::Camera;
+use polylight_core::film::FilmSettings;
+use polylight_core::integrator::reference::{ReferenceSettings, strata};
+use polylight_core::integrator::sh::{ShMethod, UnknownMethod};
+use polylight_core::light::PolygonLight;
+use polylight_core::render::ShadingMode;
+use polylight_io::scene_desc::MaterialDesc;
+use polylight_math::sh::MAX_ORDER;
+use std::collections::BTreeMap;
+
+/// A rendering method: the Monte Carlo reference or a per-point SH method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub enum Method {
+    /// The Monte Carlo ground truth (`polylight_core::integrator::reference`).
+    Reference,
+    /// A per-point SH method (paper eq. 5 and its baselines).
+    Sh(ShMethod),
+}
+
+impl Method {
+    /// Every method, the reference first.
+    pub const ALL: [Self; 4] =
+        [Self::Reference, Self::Sh(ShMethod::Bspvt), Self::Sh(ShMethod::Wang), Self::Sh(ShMethod::Unshadowed)];
+
+    /// The name the CLI, Python and the viewer use.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Reference => "reference",
+            Self::Sh(m) => m.name(),
+        }
+    }
+
+    /// Every name, in [`Self::ALL`]'s order.
+    #[must_use]
+    pub fn names() -> Vec<&'static str> {
+        Self::ALL.iter().map(Self::name).collect()
+    }
+
+    /// The SH method, if this is one.
+    #[must_use]
+    pub fn sh(&self) -> Option<ShMethod> {
+        match self {
+            Self::Reference => None,
+            Self::Sh(m) => Some(*m),
+        }
+    }
+
+    /// Whether frames of this method need precomputed visibility.
+    #[must_use]
+    pub fn needs_visibility(&self) -> bool {
+        matches!(self, Self::Sh(ShMethod::Bspvt | ShMethod::Wang))
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown method name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method `{0}` (expected one of reference, bspvt, wang, unshadowed)")]
+pub struct UnknownRenderMethod(pub String);
+
+impl From<UnknownMethod> for UnknownRenderMethod {
+    fn from(e: UnknownMethod) -> Self {
+        Self(e.0)
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = UnknownRenderMethod;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownRenderMethod(s.to_string()))
+    }
+}
+
+impl From<Method> for String {
+    fn from(m: Method) -> Self {
+        m.name().to_string()
+    }
+}
+
+impl TryFrom<String> for Method {
+    type Error = UnknownRenderMethod;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        s.parse()
+    }
+}
+
+impl From<ShMethod> for Method {
+    fn from(m: ShMethod) -> Self {
+        Self::Sh(m)
+    }
+}
+
+/// Everything a frame is rendered with, besides the scene itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSettings {
+    /// The method.
+    pub method: Method,
+    /// SH order n (bands `0 … n−1`) of the SH methods.
+    pub order: usize,
+    /// Where the SH methods evaluate the BRDF side (`ARCHITECTURE.md` §
+    /// Per-pixel shading).
+    pub shading: ShadingMode,
+    /// Pixel filter and samples of the SH methods' image formation (the
+    /// reference places each of its samples at its own sub-pixel position
+    /// and uses only the filter).
+    pub film: FilmSettings,
+    /// Samples, seed and shadow-ray definition of the reference.
+    pub reference: ReferenceSettings,
+    /// Reference only: shade the shading points and interpolate, as the
+    /// per-point methods form their images.
+    pub per_vertex: bool,
+}
+
+impl Default for RenderSettings {
+    /// The proposed method at n = 4, vertex shading (the paper), the default
+    /// film and reference.
+    fn default() -> Self {
+        Self {
+            method: Method::Sh(ShMethod::Bspvt),
+            order: 4,
+            shading: ShadingMode::Vertex,
+            film: FilmSettings::default(),
+            reference: ReferenceSettings::default(),
+            per_vertex: false,
+        }
+    }
+}
+
+/// Settings that cannot be rendered, naming the field.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SettingsError {
+    /// An SH order outside `1 ..= MAX_ORDER`.
+    #[error("order must be between 1 and {MAX_ORDER}, got {0}")]
+    Order(usize),
+    /// Pixel samples that are not a valid perfect square.
+    #[error("pixel samples: {0}")]
+    PixelSamples(String),
+    /// Reference samples that are not a positive perfect square.
+    #[error("samples per pixel: {0}")]
+    Spp(String),
+}
+
+/// `Ok` for an SH order of `1 ..= MAX_ORDER`.
+///
+/// # Errors
+/// [`SettingsError::Order`].
+pub fn validate_order(order: usize) -> Result<(), SettingsError> {
+    if (1..=MAX_ORDER).contains(&order) { Ok(()) } else { Err(SettingsError::Order(order)) }
+}
+
+impl RenderSettings {
+    /// Checks every field (the order only for SH methods, the reference's
+    /// samples only for the reference).
+    ///
+    /// # Errors
+    /// The first invalid field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        self.film.strata().map_err(|e| SettingsError::PixelSamples(e.to_string()))?;
+        match self.method {
+            Method::Reference => strata(self.reference.spp).map(|_| ()).map_err(|e| SettingsError::Spp(e.to_string())),
+            Method::Sh(_) => validate_order(self.order),
+        }
+    }
+}
+
+/// A change of a live renderer's state: every field that is `Some` (or
+/// non-empty) replaces the current value. Two changes merge with the later
+/// one winning field by field ([`Change::merge`]), which is how the viewer
+/// coalesces the updates that arrive while a frame renders.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Change {
+    /// New lights (all of them: the list replaces the scene's).
+    pub lights: Option<Vec<PolygonLight>>,
+    /// A new camera.
+    pub camera: Option<Camera>,
+    /// A new method.
+    pub method: Option<Method>,
+    /// A new SH order.
+    pub order: Option<usize>,
+    /// A new shading mode.
+    pub shading: Option<ShadingMode>,
+    /// New film settings.
+    pub film: Option<FilmSettings>,
+    /// New reference settings.
+    pub reference: Option<ReferenceSettings>,
+    /// Whether the reference is per vertex.
+    pub per_vertex: Option<bool>,
+    /// Materials replaced by name.
+    pub materials: BTreeMap<String, MaterialDesc>,
+}
+
+impl Change {
+    /// Folds a later change into this one (the later wins field by field;
+    /// materials merge by name).
+    pub fn merge(&mut self, later: Self) {
+        let Self { lights, camera, method, order, shading, film, reference, per_vertex, materials } = later;
+        self.lights = lights.or(self.lights.take());
+        self.camera = camera.or(self.camera.take());
+        self.method = method.or(self.method);
+        self.order = order.or(self.order);
+        self.shading = shading.or(self.shading);
+        self.film = film.or(self.film);
+        self.reference = reference.or(self.reference);
+        self.per_vertex = per_vertex.or(self.per_vertex);
+        self.materials.extend(materials);
+    }
+
+    /// Whether the change changes nothing.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// What a change invalidated, so that a shell can say what the next frame
+/// costs (`renderer` module docs have the table).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Invalidated {
+    /// The light cache: the next SH frame runs the light step of every seen point.
+    pub light_cache: bool,
+    /// The primary hits: the next frame traces them again.
+    pub primary_hits: bool,
+    /// At least one BRDF table: it is projected (or loaded) again.
+    pub brdf_tables: bool,
+    /// The radiance only: the next SH frame is a view step.
+    pub view: bool,
+}
+
+impl Invalidated {
+    /// Either side's invalidations.
+    #[must_use]
+    pub fn or(self, o: Self) -> Self {
+        Self {
+            light_cache: self.light_cache || o.light_cache,
+            primary_hits: self.primary_hits || o.primary_hits,
+            brdf_tables: self.brdf_tables || o.brdf_tables,
+            view: self.view || o.view,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn method_names_round_trip_and_unknown_names_are_refused() {
+        for m in Method::ALL {
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+            let json = serde_json::to_string(&m).unwrap();
+            assert_eq!(serde_json::from_str::<Method>(&json).unwrap(), m);
+        }
+        assert_eq!("ratio".parse::<Method>(), Err(UnknownRenderMethod("ratio".into())));
+        assert_eq!(Method::names(), ["reference", "bspvt", "wang", "unshadowed"]);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let ok = RenderSettings::default();
+        assert_eq!(ok.validate(), Ok(()));
+        let bad_order = RenderSettings { order: MAX_ORDER + 1, ..ok };
+        assert_eq!(bad_order.validate(), Err(SettingsError::Order(MAX_ORDER + 1)));
+        assert_eq!(RenderSettings { order: 0, ..ok }.validate(), Err(SettingsError::Order(0)));
+        // The order is not checked for the reference, the spp is.
+        let reference = RenderSettings { method: Method::Reference, order: 0, ..ok };
+        assert_eq!(reference.validate(), Ok(()));
+        let spp = RenderSettings { reference: ReferenceSettings { spp: 5, ..ok.reference }, ..reference };
+        assert!(matches!(spp.validate(), Err(SettingsError::Spp(_))));
+        let film = RenderSettings { film: FilmSettings { samples: 3, ..ok.film }, ..ok };
+        assert!(matches!(film.validate(), Err(SettingsError::PixelSamples(_))));
+    }
+
+    #[test]
+    fn a_later_change_wins_field_by_field() {
+        let mut a = Change { method: Some(Method::Reference), order: Some(8), ..Change::default() };
+        a.merge(Change { order: Some(16), shading: Some(ShadingMode::Pixel), ..Change::default() });
+        assert_eq!(a.method, Some(Method::Reference));
+        assert_eq!(a.order, Some(16));
+        assert_eq!(a.shading, Some(ShadingMode::Pixel));
+        assert!(!a.is_empty());
+        assert!(Change::default().is_empty());
+    }
+}
