@@ -8,7 +8,7 @@ per position with the proposed method (BSPVT visibility + SH BRDF). Each
 frame is tone-mapped exactly like the PNGs of the `polylight` CLI and saved
 with matplotlib; a plot of the frame times ends the run.
 
-    pip install .                      # in the repository root
+    pip install ".[examples]"          # in the repository root: polylight and matplotlib
     python examples/relight.py         # → out/relight/frame_00.png …, frames.png, frame_times.png
 
 Options: --frames N (24), --order n (4), --width W (256 pixels; the scene

@@ -16,6 +16,8 @@
 # `polylight render`); the viewer server's own tests are in the Rust suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+echo "== docs/results.md is generated from docs/results.json"
+python3 scripts/results.py --check
 echo "== Rust: cargo test --workspace"
 cargo test --workspace --locked
 scripts/test_python.sh
