@@ -4,7 +4,7 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use polylight_core::progress::Progress;
-use polylight_engine::experiment::Reporter;
+use polylight_lab::experiment::Reporter;
 use std::io::IsTerminal;
 
 /// A progress bar on stderr when it is a terminal (and `quiet` is off);

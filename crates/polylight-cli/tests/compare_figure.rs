@@ -3,8 +3,8 @@
 
 use polylight_core::film::Image;
 use polylight_core::tonemap::ToneMap;
-use polylight_io::figure::{label_height, text_width};
 use polylight_io::image::{read_png_rgb8, write_exr, write_png};
+use polylight_plot::figure::{label_height, text_width};
 use std::path::Path;
 use std::process::Command;
 

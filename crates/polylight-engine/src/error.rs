@@ -110,9 +110,6 @@ pub enum EngineError {
     /// Invalid film settings.
     #[error(transparent)]
     Film(#[from] polylight_core::film::FilmError),
-    /// A per-vertex diagnostic cannot be computed.
-    #[error("per-vertex diagnostics: {0}")]
-    Diagnostics(#[from] crate::diagnostics::DiagnosticsError),
     /// Invalid settings of an engine operation.
     #[error("{0}")]
     Settings(String),

@@ -6,20 +6,21 @@
 //! * [`Renderer`] — a live scene (static geometry and BVH; replaceable
 //!   lights, camera and materials), its precomputed visibility, BRDF tables
 //!   by material, Gaunt tables by order, primary hits and an incremental
-//!   light cache; frames by method and order; precomputation by point range
-//!   with progress and cancellation; all caches versioned and keyed.
-//! * [`diagnostics`] — per-vertex errors against the per-vertex reference:
-//!   RMSE, vertex-to-vertex noise (mottling) and an error image.
-//! * [`experiment`] — the paper's experiment (Fig. 2, Table 1) as typed
-//!   settings and results.
+//!   light cache; whole frames of the SH methods and the Monte Carlo
+//!   reference ([`Renderer::render`]); precomputation by point range with
+//!   progress and cancellation; all caches versioned and keyed.
+//! * [`settings`] — what a frame is rendered with ([`RenderSettings`],
+//!   validated once) and the typed change of a renderer's state
+//!   ([`Change`] → [`Invalidated`]).
+//!
+//! The paper's experiment and the diagnostics that measure the renderer live
+//! apart, in `polylight-lab`.
 //!
 //! The engine never prints and never creates threads: it reports through
 //! [`polylight_core::progress::Progress`] and runs on the caller's rayon
 //! pool.
 
-pub mod diagnostics;
 mod error;
-pub mod experiment;
 pub mod renderer;
 pub mod settings;
 

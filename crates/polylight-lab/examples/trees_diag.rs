@@ -1,8 +1,8 @@
 //! Per-vertex diagnostics of the BSPVT and Wang et al. visibility against the
-//! per-vertex Monte Carlo reference ([`polylight_engine::diagnostics`]).
+//! per-vertex Monte Carlo reference ([`polylight_lab::diagnostics`]).
 //!
 //! ```text
-//! cargo run --release -p polylight-engine --example trees_diag -- \
+//! cargo run --release -p polylight-lab --example trees_diag -- \
 //!     --scene scenes/dragon_quick.toml --out /tmp/diag [--resolution 8] [--supersampling 1] \
 //!     [--threshold 1e-3] [--mode image|exact] [--orders 4,8,16] [--ref-spp 1024] [--ref-seed 0] \
 //!     [--threads 2] [--images] [--scale 0.05] [--vis-spp 256] [--tag NAME] [--film box|point]
@@ -23,9 +23,9 @@ use polylight_core::progress::NoProgress;
 use polylight_core::sampling::SphericalPolygonSampler;
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, scene_ray_origins};
-use polylight_engine::diagnostics::{VertexDiagnostics, VertexErrorStats, error_image};
 use polylight_engine::{Renderer, RendererOptions, VisibilityOutcome};
 use polylight_io::image::{write_png, write_rgb8_png};
+use polylight_lab::diagnostics::{VertexDiagnostics, VertexErrorStats, error_image};
 use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};

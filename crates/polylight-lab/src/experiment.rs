@@ -12,8 +12,8 @@
 
 pub mod report;
 
+use crate::LabError;
 use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image, error_magnitude};
-use crate::{Change, EngineError, FrameStats, Method, RenderSettings, Renderer, RendererOptions, VisibilityOutcome};
 use polylight_core::film::{FilmSettings, Image};
 use polylight_core::integrator::reference::{REFERENCE_VERSION, ReferenceSettings};
 use polylight_core::integrator::sh::{LightStepStats, ShMethod};
@@ -25,14 +25,17 @@ use polylight_core::shading::ShadingMesh;
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
+use polylight_engine::{
+    Change, EngineError, FrameStats, Method, RenderSettings, Renderer, RendererOptions, VisibilityOutcome,
+};
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::cache::{InputHasher, hex};
-use polylight_io::figure::{FigureStyle, Panel, compose};
 use polylight_io::image::{write_exr, write_png, write_rgb8_png};
 use polylight_io::image_cache::{
     VertexValues, read_image_cache, read_vertex_values_cache, write_image_cache, write_vertex_values_cache,
 };
 use polylight_io::scene_desc::{MaterialDesc, SceneDesc, read_scene_desc};
+use polylight_plot::figure::{FigureStyle, Panel, compose};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -794,7 +797,7 @@ fn referenced_files(desc: &SceneDesc) -> Vec<PathBuf> {
 ///
 /// # Errors
 /// Any failure of the steps.
-pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) -> Result<PaperResults, EngineError> {
+pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) -> Result<PaperResults, LabError> {
     let t_all = Instant::now();
     let mut prepared = prepare(settings, reporter)?;
     let out = &settings.out;

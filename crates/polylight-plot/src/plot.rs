@@ -33,7 +33,7 @@
 //! # Example: time and RMSE vs SH order, side by side
 //!
 //! ```
-//! use polylight_io::plot::{Axis, LinePlot, PALETTE, Series, render_row};
+//! use polylight_plot::plot::{Axis, LinePlot, PALETTE, Series, render_row};
 //! let orders = [4.0, 8.0, 16.0];
 //! let ms = [("proposed", [3.1, 12.0, 45.0]), ("Wang et al.", [9.0, 140.0, 1300.0])];
 //! let rmse = [("proposed", [0.0042, 0.0021, 0.0012]), ("Wang et al.", [0.0061, 0.0035, 0.0019])];
@@ -63,7 +63,7 @@
 //! let img = render_row(&[time, error], 16)?; // an Rgb8Image, 976 × 340
 //! assert_eq!((img.width, img.height), (976, 340));
 //! // polylight_io::image::write_rgb8_png(path, &img)?;
-//! # Ok::<(), polylight_io::plot::PlotError>(())
+//! # Ok::<(), polylight_plot::plot::PlotError>(())
 //! ```
 
 use crate::figure::MAX_FIGURE_SIDE;
@@ -1783,7 +1783,7 @@ mod tests {
             ],
             size: (480, 340),
         };
-        crate::image::write_rgb8_png(&dir.join("lineplot_log_y.png"), &time.render().unwrap()).unwrap();
+        polylight_io::image::write_rgb8_png(&dir.join("lineplot_log_y.png"), &time.render().unwrap()).unwrap();
         let small = LinePlot {
             title: "RMSE vs SH order".into(),
             size: (360, 240),
@@ -1794,7 +1794,8 @@ mod tests {
             ],
             ..time.clone()
         };
-        crate::image::write_rgb8_png(&dir.join("lineplot_small_factor.png"), &small.render().unwrap()).unwrap();
-        crate::image::write_rgb8_png(&dir.join("lineplot_row.png"), &render_row(&[time, rmse], 16).unwrap()).unwrap();
+        polylight_io::image::write_rgb8_png(&dir.join("lineplot_small_factor.png"), &small.render().unwrap()).unwrap();
+        polylight_io::image::write_rgb8_png(&dir.join("lineplot_row.png"), &render_row(&[time, rmse], 16).unwrap())
+            .unwrap();
     }
 }

@@ -13,7 +13,7 @@ use crate::progress::Stderr;
 use anyhow::Result;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::render::ShadingMode;
-use polylight_engine::experiment::{self, MethodFrames, median};
+use polylight_lab::experiment::{self, MethodFrames, median};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {

@@ -16,7 +16,7 @@ use polylight_core::progress::NoProgress;
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::image::write_rgb8_png;
 use polylight_io::merl::{provenance_note, read_merl, write_merl};
-use polylight_io::plot::{self, LegendEntry, PALETTE, PolarPlot, Ray, Series};
+use polylight_plot::plot::{self, LegendEntry, PALETTE, PolarPlot, Ray, Series};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

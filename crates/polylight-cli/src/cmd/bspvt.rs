@@ -36,11 +36,11 @@ use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::cubemap::trace_cube_map;
 use polylight_core::visibility::precompute::{build_vertex_trees, validate_settings};
 use polylight_core::visibility::{TexelTable, scene_ray_origins};
-use polylight_io::figure::text::{self, HAlign, PixelRect, TextStyle, VAlign};
 use polylight_io::image::write_rgb8_png;
-use polylight_io::plot::{self, LineStyle, clip_segment};
 use polylight_io::scene_desc::load_scene;
 use polylight_math::cubemap::{FACE_NAMES, omega, project};
+use polylight_plot::figure::text::{self, HAlign, PixelRect, TextStyle, VAlign};
+use polylight_plot::plot::{self, LineStyle, clip_segment};
 use std::path::PathBuf;
 
 #[derive(Debug, Subcommand)]

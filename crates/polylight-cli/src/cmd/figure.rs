@@ -1,5 +1,5 @@
 //! `polylight figure`: labelled side-by-side figures with an optional
-//! zoomed crop (layout in `polylight_io::figure`).
+//! zoomed crop (layout in `polylight_plot::figure`).
 //!
 //! ```text
 //! polylight figure --out fig.png --label Reference ref.png --label Proposed ours.exr \
@@ -11,8 +11,8 @@
 use anyhow::{Result, bail};
 use clap::Args;
 use polylight_core::tonemap::ToneMap;
-use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
 use polylight_io::image::{read_exr, read_png_rgb8, write_rgb8_png};
+use polylight_plot::figure::{Crop, FigureStyle, Panel, compose};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]

@@ -1,5 +1,5 @@
 //! `polylight paper`: the paper's experiment as one command (paper §4,
-//! Fig. 2 and Table 1) — a thin shell over `polylight_engine::experiment`.
+//! Fig. 2 and Table 1) — a thin shell over `polylight_lab::experiment`.
 
 use crate::choice::FilmArgs;
 use crate::cmd::precompute::VisibilityArgs;
@@ -9,7 +9,7 @@ use clap::Args;
 use polylight_core::refine::RefineSettings;
 use polylight_core::render::ShadingMode;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
-use polylight_engine::experiment::{self, PaperSettings};
+use polylight_lab::experiment::{self, PaperSettings};
 use std::path::PathBuf;
 
 /// The default scene and its `--quick` variant.

@@ -9,16 +9,16 @@
 //! time and RMSE against the order.
 
 use super::{MeshVariant, PAPER_TABLE1, PaperResults, PaperSettings, Run};
-use crate::EngineError;
 use polylight_core::film::Image;
 use polylight_core::integrator::sh::ShMethod;
 use polylight_core::metrics::error_heatmap;
 use polylight_core::render::ShadingMode;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
+use polylight_engine::EngineError;
 use polylight_io::atomic::write_bytes_atomic;
-use polylight_io::figure::{Crop, FigureStyle, Panel, compose};
 use polylight_io::image::{read_exr, write_rgb8_png};
-use polylight_io::plot::{Axis, LinePlot, PALETTE, PlotError, Series, render_row};
+use polylight_plot::figure::{Crop, FigureStyle, Panel, compose};
+use polylight_plot::plot::{Axis, LinePlot, PALETTE, PlotError, Series, render_row};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -364,7 +364,7 @@ fn plot_vs_order(results: &PaperResults) -> Result<Rgb8Image, PlotError> {
                     Series::new(method_label(m), c, points)
                 };
                 if mesh == MeshVariant::Refined {
-                    s.line = polylight_io::plot::LineStyle::Dashed;
+                    s.line = polylight_plot::plot::LineStyle::Dashed;
                 }
                 if !s.points.is_empty() {
                     out.push(s);
