@@ -5,7 +5,7 @@
 #   scripts/test.sh            all suites
 #
 # Rust: the whole workspace (unit, integration and doc tests). Tests that need
-# the data in ../shared/data print a notice and skip when it is absent.
+# the Stanford data (or MERL files) print a notice and skip when it is absent.
 # Python: the bindings' tests (scripts/test_python.sh: a cached virtualenv with
 # pinned packages, `pip install .`, pytest python/tests).
 # Mitsuba 3: polylight against an independent renderer on the blocker scene

@@ -4,8 +4,14 @@
 // WebGL), waits for the first frames, compares the canvas with the PNG of
 // `polylight render` of the same view, moves the light through the gizmo
 // API and checks that the shadow moves the other way (and matches the
-// render of the moved light). Screenshots go to $OUT (default
-// out/test_view).
+// render of the moved light). A second part serves
+// scenes/blocker_two_lights.toml: the page must show both lights, pick light 1
+// (the second), drag it with real mouse events on the gizmo's X arrow, send
+// BOTH lights in every update (light 0 exactly as the server described it),
+// settle on the image of `polylight render` with light 1 moved and light 0
+// unchanged, and come back to that image after the server is restarted on
+// the same port (reconnect with backoff, state re-sent). Screenshots go to
+// $OUT (default out/test_view).
 //
 // Usage: node web/tests/browser.mjs   (from the repository root or web/)
 
@@ -29,6 +35,13 @@ export const CANVAS_RMSE_TOLERANCE = 0.03;
 export const CHANGED_PIXEL_STEPS = 8;
 /** Light move along +x (m) of the drag test; the blocker's shadow must move along −x. */
 export const LIGHT_SHIFT = 0.4;
+/** Mouse pixels the two-light test drags the gizmo's X arrow of light 1 (to the left, −x). */
+export const DRAG_PIXELS = 40;
+/** The canvas's change under a light move must match the render's change within this
+ *  fraction of the render's change (RMSE of the difference of the two changes). */
+export const CHANGE_AGREEMENT = 0.5;
+/** A frame is "settled" when no other frame has arrived for this long (ms). */
+export const SETTLE_MS = 600;
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const root = path.resolve(here, '../..');
@@ -116,6 +129,13 @@ function readPng(file) {
   return { width, height, rgb };
 }
 
+/** RMSE between the change b − a of one image pair and the change d − c of another. */
+function changeRmse(a, b, c, d) {
+  let s = 0;
+  for (let k = 0; k < a.length; k++) s += ((b[k] - a[k] - (d[k] - c[k])) / 255) ** 2;
+  return Math.sqrt(s / a.length);
+}
+
 function rmse(a, b) {
   let s = 0;
   for (let k = 0; k < a.length; k++) s += ((a[k] - b[k]) / 255) ** 2;
@@ -138,9 +158,261 @@ function shadowCentroid(rgb) {
   return { x: sx / Math.max(n, 1), n };
 }
 
+/** The two-light scene's text with its camera at W × H and light `index`'s
+ *  vertices replaced (none when `vertices` is null), for `polylight render`. */
+function twoLightToml(text, index, vertices) {
+  let out = text.replace(/^width = \d+$/m, `width = ${W}`).replace(/^height = \d+$/m, `height = ${H}`);
+  if (vertices) {
+    const parts = out.split('[[lights]]');
+    if (parts.length < index + 2) throw new Error(`the scene has no light ${index}`);
+    const v = vertices.map((p) => `[${p.map((x) => x.toPrecision(17)).join(', ')}]`).join(', ');
+    const block = parts[index + 1].replace(/^vertices = .*$/m, `vertices = [${v}]`);
+    if (block === parts[index + 1]) throw new Error(`light ${index} has no vertices line`);
+    parts[index + 1] = block;
+    out = parts.join('[[lights]]');
+  }
+  return out;
+}
+
+/** Starts `polylight view` on `scene` (127.0.0.1, `port`, 0 = ephemeral); resolves with the process and its URL. */
+function startServer(scene, port = 0) {
+  const server = spawn(bin, ['view', scene, '--host', '127.0.0.1', '--port', String(port), '--no-open', '--orders', '4', '--resolution', '8', '--web-dir', path.join(root, 'web/dist'), '-q'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  const url = new Promise((resolve, reject) => {
+    let text = '';
+    server.stdout.on('data', (d) => { text += d; const m = text.match(/http:\/\/\S+/); if (m) resolve(m[0]); });
+    server.on('exit', (c) => reject(new Error(`server exited with ${c}`)));
+    setTimeout(() => reject(new Error('no URL from the server in 60 s')), 60000);
+  });
+  return { server, url };
+}
+
+/** Stops a server and waits for it to exit. */
+function stopServer(server) {
+  if (server.exitCode !== null || server.signalCode !== null) return Promise.resolve();
+  return new Promise((resolve) => {
+    server.once('exit', () => resolve());
+    server.kill('SIGINT');
+    setTimeout(() => { server.kill('SIGKILL'); resolve(); }, 10000);
+  });
+}
+
+/** Waits until a frame newer than `frames` has arrived and no other one for SETTLE_MS. */
+async function settle(page, frames, timeout = 60000) {
+  await page.waitForFunction((f) => window.polylight.state.frames > f, frames, { timeout });
+  let last = -1;
+  for (;;) {
+    const now = await page.evaluate(() => window.polylight.state.frames);
+    if (now === last) return now;
+    last = now;
+    await page.waitForTimeout(SETTLE_MS);
+  }
+}
+
 function render(scene, png) {
   execFileSync(bin, ['render', scene, '--method', 'bspvt', '--order', '4', '-q', '-o', png.replace(/\.png$/, '.exr')], { stdio: ['ignore', 'ignore', 'inherit'] });
   return readPng(png);
+}
+
+const TWO_LIGHTS = path.join(root, 'scenes/blocker_two_lights.toml');
+
+/** A JSON value with every object's keys sorted (the server's JSON objects come in another key order). */
+function canonical(v) {
+  if (Array.isArray(v)) return v.map(canonical);
+  if (v && typeof v === 'object') return Object.fromEntries(Object.keys(v).sort().map((k) => [k, canonical(v[k])]));
+  return v;
+}
+
+/** Whether two JSON values are equal (numbers exactly, key order ignored). */
+function sameJson(a, b) {
+  return JSON.stringify(canonical(a)) === JSON.stringify(canonical(b));
+}
+
+/** Starts a server on `port`, retrying while the port is still held by a server just stopped. */
+async function restartServer(scene, port) {
+  for (let k = 0; ; k++) {
+    const s = startServer(scene, port);
+    try {
+      await s.url;
+      return s.server;
+    } catch (e) {
+      if (k >= 10) throw e;
+      await new Promise((r) => setTimeout(r, 500));
+    }
+  }
+}
+
+/** Opens the page at W × H without multisampling, recording every text message it sends as `window.__sent`. */
+async function openRecordingPage(context, url, check) {
+  const page = await context.newPage();
+  page.on('console', (m) => { if (m.type() === 'error' && !/WebSocket/.test(m.text())) console.log(`page: ${m.text()}`); });
+  page.on('pageerror', (e) => check(false, `page error: ${e}`));
+  await page.addInitScript(() => {
+    window.__sent = [];
+    const send = WebSocket.prototype.send;
+    WebSocket.prototype.send = function (data) {
+      if (typeof data === 'string') window.__sent.push(JSON.parse(data));
+      return send.call(this, data);
+    };
+  });
+  await page.goto(`${url}?width=${W}&height=${H}&aa=0`);
+  return page;
+}
+
+/** Renders the two-light scene with light 1 at `vertices` (null: as in the file) at W × H. */
+function renderTwoLights(dir, text, served, name, vertices) {
+  const toml = path.join(dir, `${name}.toml`);
+  fs.writeFileSync(toml, twoLightToml(text, 1, vertices));
+  fs.copyFileSync(served.replace(/\.toml$/, '.bspvt'), toml.replace(/\.toml$/, '.bspvt'));
+  const png = path.join(dir, `${name}.png`);
+  const img = render(toml, png);
+  fs.copyFileSync(png, path.join(out, `${name}.png`));
+  return img;
+}
+
+/** Part two: both lights of scenes/blocker_two_lights.toml, a real gizmo drag of light 1, and a reconnect. */
+async function twoLights(context, check, servers) {
+  const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'polylight-view-two-'));
+  for (const f of ['blocker_floor.obj', 'blocker_square.obj']) fs.copyFileSync(path.join(root, 'scenes', f), path.join(dir, f));
+  const text = fs.readFileSync(TWO_LIGHTS, 'utf8');
+  // A copy of the scene file: the server writes its caches beside the scene, not into scenes/.
+  const scene = path.join(dir, 'blocker_two_lights.toml');
+  fs.writeFileSync(scene, text);
+  const first = startServer(scene);
+  servers.push(first.server);
+  const url = await first.url;
+  const port = Number(new URL(url).port);
+  const page = await openRecordingPage(context, url, check);
+  const pixels = async () => Uint8Array.from(await page.evaluate(() => window.polylight.pixels()));
+  await page.waitForFunction(() => window.polylight && window.polylight.state.frames >= 2, null, { timeout: 120000 });
+  await settle(page, 1);
+  await page.screenshot({ path: path.join(out, 'two_lights.png') });
+
+  // The page shows both lights and a picker for them.
+  const hello = await page.evaluate(() => window.polylight.state.hello.lights);
+  const shown = await page.evaluate(() => ({
+    count: window.polylight.lightCount(),
+    drawn: window.polylight.view.lights.filter((l) => l.root.visible && l.root.parent === window.polylight.view.scene).length,
+    options: [...document.querySelectorAll('#light-pick option')].map((o) => o.textContent),
+    visible: !document.getElementById('light-pick-row').hidden,
+    enabled: !document.getElementById('light-pick').disabled,
+  }));
+  check(hello.length === 2 && shown.count === 2 && shown.drawn === 2, `the page keeps and draws both lights of hello (${shown.count} kept, ${shown.drawn} drawn)`);
+  check(shown.visible && shown.enabled && sameJson(shown.options, ['Light 1', 'Light 2']), `the light picker is shown with ${JSON.stringify(shown.options)}`);
+  const canvas0 = await pixels();
+  const ref0 = renderTwoLights(dir, text, scene, 'render_two0', null);
+  const e0 = rmse(canvas0, ref0.rgb);
+  check(e0 <= CANVAS_RMSE_TOLERANCE, `two lights: canvas vs polylight render RMSE ${e0.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+
+  // Pick light 1 (the second) in the panel.
+  await page.selectOption('#light-pick', '1');
+  const picked = await page.evaluate(() => ({
+    selected: window.polylight.selectedLight,
+    attached: window.polylight.gizmo.object === window.polylight.view.lights[1].root,
+    intensity: Number(document.getElementById('intensity').value),
+    colour: document.getElementById('colour').value,
+  }));
+  check(picked.selected === 1 && picked.attached && picked.intensity === Math.max(...hello[1].radiance), `"Light 2" selects light 1 for the gizmo and the controls (intensity ${picked.intensity}, colour ${picked.colour})`);
+
+  // Drag its gizmo's X arrow to the left with real mouse events.
+  const before = await page.evaluate(() => ({ frames: window.polylight.state.frames, sent: window.__sent.length, v1: window.polylight.lightVertices(1), cam: window.polylight.view.cameraDesc(1, 1) }));
+  const handle = await page.evaluate(() => window.polylight.gizmoHandle('X'));
+  await page.mouse.move(handle.x, handle.y);
+  const axis = await page.evaluate(() => window.polylight.gizmo.axis);
+  check(axis === 'X', `the mouse at (${handle.x.toFixed(0)}, ${handle.y.toFixed(0)}) is on the gizmo's X arrow (hovered axis ${axis})`);
+  if (axis === 'X') {
+    await page.mouse.down();
+    await page.mouse.move(handle.x - DRAG_PIXELS, handle.y, { steps: 10 });
+    await page.mouse.up();
+  } else {
+    console.log('notice: no gizmo under the mouse; moving light 1 through the gizmo API instead');
+    await page.evaluate((dx) => window.polylight.moveLight(dx, 0, 0), -LIGHT_SHIFT);
+  }
+  await settle(page, before.frames);
+  await page.screenshot({ path: path.join(out, 'two_lights_dragged.png') });
+  const after = await page.evaluate((k) => ({ sent: window.__sent.slice(k), v1: window.polylight.lightVertices(1), cam: window.polylight.view.cameraDesc(1, 1), errors: window.polylight.state.errors }), before.sent);
+  const dx = after.v1[0][0] - before.v1[0][0];
+  const yzKept = after.v1.every((p, k) => Math.abs(p[1] - before.v1[k][1]) < 1e-9 && Math.abs(p[2] - before.v1[k][2]) < 1e-9);
+  check(dx < -0.05 && yzKept, `the drag moved light 1 by dx = ${dx.toFixed(3)} m (y and z kept)`);
+  check(sameJson(after.cam, before.cam), 'the drag did not move the camera');
+
+  // (a) Every update sent both lights: light 0 exactly as hello, light 1 moved with its own radiance.
+  const updates = after.sent.filter((m) => m.type === 'update' && m.lights);
+  check(updates.length > 0 && updates.every((m) => m.lights.length === 2), `${updates.length} light updates sent during the drag, each with ${[...new Set(updates.map((m) => m.lights.length))].join('/')} lights`);
+  check(updates.every((m) => sameJson(m.lights[0], hello[0])), 'light 0 sent exactly as the server described it (vertices, radiance, two_sided)');
+  check(updates.every((m) => sameJson(m.lights[1].radiance, hello[1].radiance) && m.lights[1].two_sided === hello[1].two_sided), `light 1 sent with its own radiance ${JSON.stringify(hello[1].radiance)} and two_sided = ${hello[1].two_sided}`);
+  const last = updates[updates.length - 1];
+  check(last && sameJson(last.lights[1].vertices, after.v1), 'the last update has light 1 where the page shows it');
+
+  // (b) The settled canvas is `polylight render` of light 1 moved, light 0 unchanged.
+  const canvas1 = await pixels();
+  let changed = 0;
+  for (let k = 0; k < W * H; k++) {
+    if ([0, 1, 2].some((c) => Math.abs(canvas1[3 * k + c] - canvas0[3 * k + c]) > CHANGED_PIXEL_STEPS)) changed++;
+  }
+  check(changed > 0.01 * W * H, `dragging light 1 changed ${changed} pixels`);
+  const ref1 = renderTwoLights(dir, text, scene, 'render_two1', after.v1);
+  const e1 = rmse(canvas1, ref1.rgb);
+  check(e1 <= CANVAS_RMSE_TOLERANCE, `light 1 moved: canvas vs polylight render RMSE ${e1.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+  // The move's own effect can be near CANVAS_RMSE_TOLERANCE, so also compare the changes: the
+  // pixel-filter differences cancel, a move the server ignored would leave the whole render change.
+  const renderChange = rmse(ref1.rgb, ref0.rgb);
+  const dd = changeRmse(canvas0, canvas1, ref0.rgb, ref1.rgb);
+  check(dd <= CHANGE_AGREEMENT * renderChange, `the canvas changed as the render did: RMSE of (canvas change − render change) ${dd.toFixed(4)} ≤ ${CHANGE_AGREEMENT} × the render's change ${renderChange.toFixed(4)}`);
+
+  // Reconnect: stop the server, the HUD says so; restart it on the same port, the page re-sends its state.
+  console.log('-- reconnect: the server stops and comes back on the same port');
+  await stopServer(first.server);
+  await page.waitForFunction(() => /reconnecting in/.test(document.getElementById('hud').textContent), null, { timeout: 15000 });
+  const down = (await page.textContent('#hud')).split('\n')[0];
+  check(/disconnected/.test(down), `the HUD says so: "${down}"`);
+  await page.screenshot({ path: path.join(out, 'two_lights_disconnected.png') });
+  await page.waitForTimeout(1500); // a few failed retries (backoff)
+  const mark = await page.evaluate(() => ({ frames: window.polylight.state.frames, sent: window.__sent.length }));
+  servers.push(await restartServer(scene, port));
+  // The scene as loaded, then the page's state.
+  await page.waitForFunction((f) => window.polylight.state.ready && window.polylight.state.frames >= f + 2, mark.frames, { timeout: 60000 });
+  await settle(page, mark.frames + 1);
+  await page.screenshot({ path: path.join(out, 'two_lights_reconnected.png') });
+  const back = await page.evaluate((k) => ({ sent: window.__sent.slice(k), attempts: window.polylight.state.reconnects, hud: document.getElementById('hud').textContent, log: document.getElementById('log').textContent }), mark.sent);
+  const resent = back.sent.find((m) => m.type === 'update' && m.lights && m.camera);
+  check(!!resent && resent.lights.length === 2 && sameJson(resent.lights[0], hello[0]) && sameJson(resent.lights[1].vertices, after.v1) && resent.method === 'bspvt' && resent.order === 4, `after ${back.attempts} retries the page re-sent camera, both lights (light 1 moved), method and order in one update`);
+  check(!/disconnected/.test(back.hud) && /light step/.test(back.hud), 'the HUD is back to the frame timings');
+  const canvas2 = await pixels();
+  const e2 = rmse(canvas2, ref1.rgb);
+  check(e2 <= CANVAS_RMSE_TOLERANCE, `after the reconnect the view came back: canvas vs the moved render RMSE ${e2.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+  const errors = await page.evaluate(() => window.polylight.state.errors);
+  check(errors.length === 0, `no error messages (${errors.join('; ')})`);
+  await page.close();
+
+  // The header version check: a page that receives a mesh of binary version 2 says so and stops.
+  console.log('-- binary version check: the mesh header claims version 2');
+  const bad = await context.newPage();
+  bad.on('pageerror', (e) => check(false, `page error: ${e}`));
+  await bad.addInitScript(() => {
+    const desc = Object.getOwnPropertyDescriptor(WebSocket.prototype, 'onmessage');
+    Object.defineProperty(WebSocket.prototype, 'onmessage', {
+      get() { return desc.get.call(this); },
+      set(handler) {
+        desc.set.call(this, (e) => {
+          if (e.data instanceof ArrayBuffer && String.fromCharCode(...new Uint8Array(e.data, 0, 4)) === 'PLVM') {
+            const copy = e.data.slice(0);
+            new DataView(copy).setUint32(4, 2, true);
+            return handler.call(this, { data: copy });
+          }
+          return handler.call(this, e);
+        });
+      },
+    });
+  });
+  await bad.goto(`${url}?width=${W}&height=${H}&aa=0`);
+  await bad.waitForFunction(() => window.polylight && window.polylight.state.errors.length > 0, null, { timeout: 30000 });
+  await bad.waitForTimeout(1500);
+  const v = await bad.evaluate(() => ({ errors: window.polylight.state.errors, status: window.polylight.state.status, frames: window.polylight.state.frames, retries: window.polylight.state.reconnects, log: document.getElementById('log').textContent }));
+  await bad.screenshot({ path: path.join(out, 'version_mismatch.png') });
+  await bad.locator('#log').screenshot({ path: path.join(out, 'version_mismatch_log.png') });
+  check(v.errors.length === 1 && /version 2/.test(v.errors[0]) && /version 1/.test(v.errors[0]) && v.log.includes(v.errors[0]), `the page shows "${v.errors[0]}"`);
+  check(/^stopped/.test(v.status) && v.frames === 0 && v.retries === 0, `and stops: no frame drawn, no retries (HUD "${(v.status || '').slice(0, 40)}…")`);
+  await bad.close();
 }
 
 async function main() {
@@ -150,17 +422,13 @@ async function main() {
   const scene = path.join(dir, 'tiny.toml');
   fs.writeFileSync(scene, sceneToml(light0));
 
-  const server = spawn(bin, ['view', scene, '--port', '0', '--no-open', '--orders', '4', '--resolution', '8', '--web-dir', path.join(root, 'web/dist'), '-q'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  const { server, url: served } = startServer(scene);
+  const servers = [server];
   let failed = false;
   const check = (ok, what) => { console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`); if (!ok) failed = true; };
   let context;
   try {
-    const url = await new Promise((resolve, reject) => {
-      let text = '';
-      server.stdout.on('data', (d) => { text += d; const m = text.match(/http:\/\/\S+/); if (m) resolve(m[0]); });
-      server.on('exit', (c) => reject(new Error(`server exited with ${c}`)));
-      setTimeout(() => reject(new Error('no URL from the server in 60 s')), 60000);
-    });
+    const url = await served;
     const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'polylight-chromium-'));
     context = await chromium.launchPersistentContext(profile, {
       executablePath: chromiumPath,
@@ -228,9 +496,14 @@ async function main() {
     check(vtx.w === 4 * vtx.v.face_pixels && Math.abs(vtx.v.position[1]) < 1e-6, `clicking the floor shows vertex ${vtx.v.index}'s cube map (${vtx.w} px wide)`);
     const errors = await page.evaluate(() => window.polylight.state.errors);
     check(errors.length === 0, `no error messages (${errors.join('; ')})`);
+    await page.close();
+    await stopServer(server);
+
+    console.log('-- two lights: scenes/blocker_two_lights.toml');
+    await twoLights(context, check, servers);
   } finally {
     if (context) await context.close();
-    server.kill('SIGINT');
+    for (const s of servers) await stopServer(s);
   }
   console.log(failed ? 'browser test FAILED' : `browser test passed (screenshots in ${out})`);
   process.exit(failed ? 1 : 0);
