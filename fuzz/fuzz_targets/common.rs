@@ -1,7 +1,7 @@
 //! Checks shared by the mesh targets: whatever the input, a mesh that
 //! parses must satisfy the invariants `TriangleMesh::new` promises.
 
-use polylight_core::geometry::TriangleMesh;
+use polylight_core::scene::geometry::TriangleMesh;
 
 /// Largest deviation of a vertex normal's length from 1.
 const UNIT_NORMAL_TOL: f64 = 1e-9;

@@ -12,7 +12,7 @@
 #![allow(dead_code)]
 
 use glam::DVec3;
-use polylight_core::light::PolygonLight;
+use polylight_core::scene::light::PolygonLight;
 use polylight_io::brdf_cache;
 use polylight_io::bspvt_cache::{self, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, Decoded};
 use polylight_io::cache::{cache_bytes, parse_cache_any_inputs};
@@ -87,7 +87,7 @@ pub fn scene(data: &[u8]) -> Result<(), String> {
 
 /// What a validated camera promises: unit primary rays through every
 /// corner, and the point ahead projects back into the image.
-fn camera_promises(c: &polylight_core::camera::Camera) {
+fn camera_promises(c: &polylight_core::scene::camera::Camera) {
     let (w, h) = (c.width(), c.height());
     for (x, y) in [(0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1), (w / 2, h / 2)] {
         let d = c.pixel_direction(x, y);
@@ -100,7 +100,7 @@ fn camera_promises(c: &polylight_core::camera::Camera) {
 /// (one-sided) it lights a point ahead of it.
 fn light_promises(l: &PolygonLight) {
     let v = l.vertices();
-    assert!(v.len() >= 3 && v.len() <= polylight_core::light::MAX_POLYGON_LIGHT_VERTICES);
+    assert!(v.len() >= 3 && v.len() <= polylight_core::scene::light::MAX_POLYGON_LIGHT_VERTICES);
     assert!(unit(l.normal()), "normal {:?}", l.normal());
     assert!(l.area().is_finite() && l.area() > 0.0, "area {}", l.area());
     assert!(l.radiance().iter().all(|r| r.is_finite() && *r >= 0.0));

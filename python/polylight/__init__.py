@@ -24,6 +24,7 @@ index ``k = l² + l + m``, images are linear RGB + alpha with row 0 at the top.
 
 from ._polylight import (
     MAX_ORDER,
+    METHODS,
     SHARD_CHUNK,
     Brdf,
     Error,
@@ -37,6 +38,7 @@ from ._polylight import (
 
 __all__ = [
     "MAX_ORDER",
+    "METHODS",
     "SHARD_CHUNK",
     "Brdf",
     "Error",

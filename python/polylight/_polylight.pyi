@@ -21,6 +21,7 @@ __all__ = [
     "Error",
     "FrameStats",
     "MAX_ORDER",
+    "METHODS",
     "SHARD_CHUNK",
     "Scene",
     "__version__",
@@ -31,6 +32,10 @@ __all__ = [
 
 MAX_ORDER: int
 """Highest supported SH order (bands 0 … MAX_ORDER − 1)."""
+
+METHODS: list[tuple[str, str]]
+"""Every rendering method as ``(name, role)``, the reference first: roles are
+``"reference"``, ``"proposed"``, ``"baseline"`` and ``"floor"``."""
 
 SHARD_CHUNK: int
 """Vertices per chunk of a sharded precomputation (shards are whole chunks)."""
@@ -273,9 +278,12 @@ class Scene:
         """One frame of an SH method with the current lights and camera
         (incremental: only what changed is recomputed)."""
     def image(self) -> npt.NDArray[np.float32]:
-        """The last frame's image, ``(height, width, 4)`` float32."""
+        """The last frame's image, ``(height, width, 4)`` float32: per-point
+        radiance interpolated (``shading = "vertex"``) or shaded per pixel."""
     def radiance(self) -> npt.NDArray[np.float32]:
-        """The last frame's radiance per shading point, ``(num_points, 3)``."""
+        """The last frame's radiance per shading point, ``(num_points, 3)``;
+        raises ``polylight.Error`` unless that frame was vertex shaded and the
+        camera and film have not changed since."""
     def visible_points(self) -> npt.NDArray[np.uint32]:
         """The shading points the camera sees."""
     def set_light(self, index: int, vertices: _Floats, radiance: _Floats, two_sided: bool = False) -> None:

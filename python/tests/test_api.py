@@ -6,7 +6,9 @@ import inspect
 import re
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 import polylight
@@ -88,3 +90,36 @@ def test_precompute_defaults_are_the_clis(cli, param, flag):
 def test_render_defaults_are_the_clis(cli, param, flag):
     default = inspect.signature(polylight.Scene.render).parameters[param].default
     assert str(default) == cli_default(cli, "render", flag)
+
+
+def test_methods_are_the_engines_and_the_stubs_and_cli_list_them(cli):
+    names = [name for name, _ in polylight.METHODS]
+    roles = dict(polylight.METHODS)
+    assert names[0] == "reference" and roles["reference"] == "reference"
+    assert roles["bspvt"] == "proposed" and roles["wang"] == "baseline" and roles["unshadowed"] == "floor"
+    stub = (Path(polylight.__file__).parent / "_polylight.pyi").read_text()
+
+    def literal(name):
+        body = re.search(rf"^{name} = Literal\[(.*?)\]$", stub, re.M).group(1)
+        return [s.strip().strip('"') for s in body.split(",")]
+
+    assert literal("_Method") == names
+    assert literal("_ShMethod") == names[1:]
+    # `polylight render --method` accepts exactly these.
+    help_text = cli("render", "--help").stdout
+    block = help_text[help_text.index("--method"):]
+    values = re.search(r"\[possible values: ([^\]]+)\]", block).group(1)
+    assert [v.strip() for v in values.split(",")] == names
+
+
+def test_render_without_keywords_is_the_cli_without_flags(cli, tmp_path, blocker_precomputed):
+    # The defaults as they act, not as the signature says: every keyword left
+    # out renders what `polylight render` renders with every flag left out.
+    s = polylight.Scene.load(blocker_precomputed)
+    for method in ("bspvt", "reference"):
+        out = tmp_path / f"{method}.exr"
+        cli("render", blocker_precomputed, "--method", method, "-o", out, "-q")
+        img = s.render(method, progress=False)
+        ref = polylight._read_exr(out)
+        img[..., 3] = np.clip(img[..., 3], 0.0, 1.0)
+        np.testing.assert_array_equal(img, ref, err_msg=method)

@@ -56,7 +56,7 @@ def test_no_leak_over_1000_renders(precomputed):
     def step(i):
         # A light move (light step), a render, and the per-point radiance.
         s.set_light(0, quad + [0.001 * (i % 7), 0.0, 0.0], [4.0, 4.0, 4.0])
-        img = s.render("bspvt", 4, progress=False)
+        img = s.render("bspvt", 4, shading="vertex", progress=False)
         rad = s.radiance()
         return img, rad
 
@@ -95,6 +95,9 @@ def test_same_bits_for_one_and_two_threads(tmp_path):
     assert (tmp_path / "a" / "blocker.bspvt").read_bytes() == (tmp_path / "b" / "blocker.bspvt").read_bytes()
     for method in ("bspvt", "wang", "unshadowed"):
         np.testing.assert_array_equal(a.render(method, progress=False), b.render(method, progress=False))
+    for s in (a, b):
+        s.shading = "vertex"
+        s.frame("bspvt", 4)
     np.testing.assert_array_equal(a.radiance(), b.radiance())
     ref = dict(spp=16, progress=False)
     np.testing.assert_array_equal(a.render("reference", **ref), b.render("reference", **ref))

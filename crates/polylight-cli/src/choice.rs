@@ -4,10 +4,10 @@
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use polylight_core::brdf::MerlLookup;
-use polylight_core::film::PixelFilter;
-use polylight_core::integrator::reference::Visibility;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::render::ShadingMode;
+use polylight_core::render::film::PixelFilter;
+use polylight_core::render::reference::Visibility;
 use polylight_core::visibility::CandidateMode;
 use polylight_engine::{Method, SettingsError};
 use std::str::FromStr;
@@ -77,9 +77,9 @@ pub struct FilmArgs {
 impl FilmArgs {
     /// The film settings.
     #[must_use]
-    pub fn film(&self) -> polylight_core::film::FilmSettings {
+    pub fn film(&self) -> polylight_core::render::film::FilmSettings {
         let default = if self.pixel_filter == PixelFilter::Point { 1 } else { 4 };
-        polylight_core::film::FilmSettings {
+        polylight_core::render::film::FilmSettings {
             filter: self.pixel_filter,
             samples: self.pixel_samples.unwrap_or(default),
             seed: 0,

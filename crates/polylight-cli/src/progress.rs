@@ -8,11 +8,14 @@ use polylight_lab::experiment::Reporter;
 use std::io::IsTerminal;
 
 /// A progress bar on stderr when it is a terminal (and `quiet` is off);
-/// otherwise a sink. A bar of unknown length (total 0) stays hidden until a
-/// [`Progress::stage`] gives it one. The bar clears itself when dropped.
+/// otherwise a sink. A [`Self::deferred`] bar stays hidden until a
+/// [`Progress::stage`] names it and gives it a length. The bar clears itself
+/// when dropped.
 #[derive(Debug)]
 pub struct Bar {
     bar: ProgressBar,
+    /// The shell's name for the computation; stages are named after it.
+    label: String,
     /// On a terminal and not quiet.
     shown: bool,
 }
@@ -21,16 +24,29 @@ impl Bar {
     /// A bar for `total` units of `what`.
     #[must_use]
     pub fn new(what: &str, total: u64, quiet: bool) -> Self {
-        let shown = !quiet && std::io::stderr().is_terminal();
+        Self::make(what, total, !quiet, !quiet)
+    }
+
+    /// A bar that appears at the computation's first [`Progress::stage`]
+    /// (for computations that name their own stages and totals).
+    #[must_use]
+    pub fn deferred(quiet: bool) -> Self {
+        Self::make("", 0, false, !quiet)
+    }
+
+    /// A bar drawn now (`draw`) or at the first stage (`shown`), on a
+    /// terminal only.
+    fn make(what: &str, total: u64, draw: bool, shown: bool) -> Self {
+        let terminal = std::io::stderr().is_terminal();
         let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
         if let Ok(s) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed_precise} < {eta_precise}]") {
             bar.set_style(s);
         }
         bar.set_message(what.to_string());
-        if shown && total > 0 {
+        if draw && terminal {
             bar.set_draw_target(ProgressDrawTarget::stderr());
         }
-        Self { bar, shown }
+        Self { bar, label: what.to_string(), shown: shown && terminal }
     }
 }
 
@@ -40,7 +56,11 @@ impl Progress for Bar {
     }
 
     fn stage(&self, what: &str, total: u64) {
-        self.bar.set_message(what.to_string());
+        match (self.label.is_empty(), what.is_empty()) {
+            (_, true) => {}
+            (true, false) => self.bar.set_message(what.to_string()),
+            (false, false) => self.bar.set_message(format!("{}: {what}", self.label)),
+        }
         self.bar.set_length(total);
         self.bar.reset();
         if self.shown && total > 0 {
@@ -64,7 +84,8 @@ pub struct Stderr {
 
 impl Reporter for Stderr {
     fn progress(&self, what: &str, total: u64) -> Box<dyn Progress + '_> {
-        Box::new(Bar::new(what, total, self.quiet))
+        // A bar of unknown length appears once a stage gives it one.
+        Box::new(Bar::make(what, total, !self.quiet && total > 0, !self.quiet))
     }
 
     fn note(&self, line: &str) {

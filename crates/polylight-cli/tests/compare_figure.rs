@@ -1,7 +1,7 @@
 //! End-to-end tests of `polylight compare` and `polylight figure` through the
 //! built binary, on synthetic images whose metrics are known in closed form.
 
-use polylight_core::film::Image;
+use polylight_core::render::film::Image;
 use polylight_core::tonemap::ToneMap;
 use polylight_io::image::{read_png_rgb8, write_exr, write_png};
 use polylight_plot::figure::{label_height, text_width};

@@ -13,10 +13,10 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use polylight_core::brdf::{Brdf, Lambert};
-use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, GatherPlan, PixelFilter, PrimaryHits};
-use polylight_core::geometry::TriangleMesh;
-use polylight_core::light::PolygonLight;
+use polylight_core::render::film::{FilmSettings, GatherPlan, PixelFilter, PrimaryHits};
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::geometry::TriangleMesh;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
 use std::hint::black_box;
 

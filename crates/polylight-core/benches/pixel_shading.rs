@@ -1,6 +1,6 @@
 //! The per-pixel view step's kernel (`cargo bench -p polylight-core --bench
 //! pixel_shading`): one sample of a three-corner triangle and one light,
-//! `integrator::sh::shade_view_corners_with`, at n = 4, 8, 16, as the
+//! `methods::sh::shade_view_corners_with`, at n = 4, 8, 16, as the
 //! renderer runs it (inside `polylight_math::simd::dispatch`, fused on
 //! machines with AVX2 and FMA). Each iteration shades `SAMPLES` samples whose corners
 //! are drawn from a pool of `POOL` light vectors (so they come from L2, as
@@ -9,7 +9,7 @@
 //! by `polylight bench`; this isolates the kernel's share.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use polylight_core::integrator::sh::{ViewCorner, shade_view_corners_with};
+use polylight_core::methods::sh::{ViewCorner, shade_view_corners_with};
 use polylight_math::rng::Pcg32;
 use polylight_math::simd::{Kernel, Madd, dispatch};
 use std::hint::black_box;

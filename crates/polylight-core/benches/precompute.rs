@@ -16,9 +16,9 @@
 //! mode and SH-visibility cost at the default R. Runs on a 2-thread pool (the
 //! target machine). Without the data it prints a notice and exits.
 
-use polylight_core::geometry::TriangleMesh;
 use polylight_core::progress::NoProgress;
 use polylight_core::scene::Geometry;
+use polylight_core::scene::geometry::TriangleMesh;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::{
     CandidateMode, Occluder, PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins,

@@ -19,7 +19,7 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
-use polylight_core::geometry::{Accel, TriangleMesh, offset_ray_origin};
+use polylight_core::scene::geometry::{Accel, TriangleMesh, offset_ray_origin};
 use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
@@ -87,7 +87,7 @@ fn bench(c: &mut Criterion) {
         .collect();
     // The reference's pattern: primary hits of the scenes/dragon.toml camera
     // (320 × 180) in pixel order, 8 light samples each.
-    let cam = polylight_core::camera::Camera::look_at(
+    let cam = polylight_core::scene::camera::Camera::look_at(
         DVec3::new(0.35, 0.5 + y0, 1.35),
         DVec3::new(-0.02, 0.3 + y0, 0.0),
         DVec3::Y,

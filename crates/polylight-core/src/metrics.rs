@@ -33,7 +33,7 @@
 //! with monotonically increasing perceived brightness, so it stays readable
 //! in greyscale. Uncovered pixels are a dark grey checkerboard.
 
-use crate::film::Image;
+use crate::render::film::Image;
 use crate::tonemap::{Rgb8Image, ToneMap};
 
 /// Why two images cannot be compared.

@@ -1,5 +1,5 @@
 //! Whole frames of per-point SH shading (paper §3.3, eq. 5): the kernels of
-//! [`crate::integrator::sh`] run over many shading points in parallel.
+//! [`crate::methods::sh`] run over many shading points in parallel.
 //!
 //! * [`light_step`] (per light configuration; the expensive,
 //!   method-specific part: BSPVT traversal and polygon integrals, or the
@@ -23,16 +23,15 @@
 //! thread count and any chunking.
 
 use crate::brdf::sh_projection::BrdfShTable;
-use crate::integrator::sh::{
-    LightKernel, LightStepScratch, LightStepStats, ShMethod, WangLanes, ZonalLanes, light_zonal_bspvt,
-    light_zonal_unshadowed, shade_view, view_angles,
-};
-use crate::light::PolygonLight;
+use crate::methods::sh::{LightStepStats, shade_view, view_angles};
+use crate::methods::{KernelFn, LightKernel, LightMethod, ShMethod, SharedLanes};
 use crate::scene::Scene;
+use crate::scene::light::PolygonLight;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::MAX_ORDER;
 use rayon::prelude::*;
+use std::any::Any;
 use std::sync::{Arc, Mutex, PoisonError};
 
 /// Points per parallel work item: large enough to amortise scheduling,
@@ -131,36 +130,6 @@ pub enum RenderError {
         /// Lights given.
         given: usize,
     },
-}
-
-/// Checks that `kernel` can serve `points` at `order`.
-fn check_kernel(kernel: &LightKernel<'_>, points: usize, order: usize) -> Result<(), RenderError> {
-    if !(1..=MAX_ORDER).contains(&order) {
-        return Err(RenderError::Order(order));
-    }
-    match kernel {
-        LightKernel::Unshadowed => Ok(()),
-        LightKernel::Bspvt(trees) if trees.num_vertices() != points => {
-            Err(RenderError::PointCount { what: "the visibility trees", expected: points, found: trees.num_vertices() })
-        }
-        LightKernel::Bspvt(_) => Ok(()),
-        LightKernel::Wang { visibility, gaunt } => {
-            if visibility.num_vertices() != points {
-                return Err(RenderError::PointCount {
-                    what: "the SH visibility",
-                    expected: points,
-                    found: visibility.num_vertices(),
-                });
-            }
-            if visibility.order() < order {
-                return Err(RenderError::WangOrder { order, what: "SH visibility", found: visibility.order() });
-            }
-            if gaunt.order() < order {
-                return Err(RenderError::WangOrder { order, what: "Gaunt coefficients", found: gaunt.order() });
-            }
-            Ok(())
-        }
-    }
 }
 
 const NOT_CACHED: u32 = u32::MAX;
@@ -281,17 +250,18 @@ impl LightCache {
     }
 }
 
-/// Per-chunk scratch of the light step.
+/// Per-chunk scratch of the light step: the shared buffers and the
+/// method's own lanes.
 #[derive(Debug)]
 struct ChunkScratch {
     order: usize,
-    step: LightStepScratch,
-    zonal: ZonalLanes,
-    wang: WangLanes,
+    method: ShMethod,
+    shared: SharedLanes,
+    lanes: Box<dyn Any + Send>,
 }
 
 /// Reusable light-step scratch for concurrently running chunks: after the
-/// first frame at an order, a light step allocates none.
+/// first frame of a method at an order, a light step allocates none.
 #[derive(Debug, Default)]
 pub struct ScratchPool {
     free: Mutex<Vec<ChunkScratch>>,
@@ -304,16 +274,12 @@ impl ScratchPool {
         Self::default()
     }
 
-    fn take(&self, order: usize) -> ChunkScratch {
+    fn take(&self, kernel: &LightKernel<'_>, order: usize) -> ChunkScratch {
+        let method = kernel.method();
         let mut free = self.free.lock().unwrap_or_else(PoisonError::into_inner);
-        match free.iter().position(|s| s.order == order) {
+        match free.iter().position(|s| s.order == order && s.method == method) {
             Some(i) => free.swap_remove(i),
-            None => ChunkScratch {
-                order,
-                step: LightStepScratch::new(order),
-                zonal: ZonalLanes::new(order),
-                wang: WangLanes::new(order),
-            },
+            None => ChunkScratch { order, method, shared: SharedLanes::new(order), lanes: kernel.lanes(order) },
         }
     }
 
@@ -340,7 +306,7 @@ pub fn light_step(
     cache: &mut LightCache,
     pool: &ScratchPool,
 ) -> Result<LightStepStats, RenderError> {
-    check_kernel(&kernel, points.len(), order)?;
+    kernel.check(points.len(), order)?;
     if let Some(&point) = ids.iter().find(|&&p| p as usize >= points.len()) {
         return Err(RenderError::NoSuchPoint { point, count: points.len() });
     }
@@ -381,8 +347,9 @@ pub fn light_step(
         .zip(lit[first * nl..end * nl].par_chunks_mut(POINT_CHUNK * nl))
         .zip(added.par_chunks(POINT_CHUNK))
         .map(|((out, lit), chunk)| {
-            let mut scratch = pool.take(order);
-            let stats = light_step_chunk(points, lights, &kernel, order, chunk, out, lit, &mut scratch);
+            let mut scratch = pool.take(&kernel, order);
+            let chunk = Chunk { points, lights, order, ids: chunk, out, lit, scratch: &mut scratch };
+            let stats = kernel.dispatch(chunk);
             pool.give(scratch);
             stats
         })
@@ -392,54 +359,46 @@ pub fn light_step(
     Ok(stats)
 }
 
-/// The light step of one chunk of points into its slice of the cache.
-fn light_step_chunk(
-    points: ShadingPoints<'_>,
-    lights: &[PolygonLight],
-    kernel: &LightKernel<'_>,
+/// The light step of one chunk of points into its slice of the cache, for
+/// [`LightKernel::dispatch`]: instantiated once per method.
+struct Chunk<'c, 'p> {
+    points: ShadingPoints<'p>,
+    lights: &'c [PolygonLight],
     order: usize,
-    chunk: &[u32],
-    out: &mut [f64],
-    lit: &mut [bool],
-    scratch: &mut ChunkScratch,
-) -> LightStepStats {
-    let (nl, n2) = (lights.len(), order * order);
-    let stride = nl * n2;
-    let ChunkScratch { step, zonal, wang, .. } = scratch;
-    let mut stats = LightStepStats::default();
-    for (s, &v) in chunk.iter().enumerate() {
-        let v = v as usize;
-        let x = points.positions[v];
-        let frame = Frame::from_normal(points.normals[v]);
-        for (j, light) in lights.iter().enumerate() {
-            let slot = s * stride + j * n2;
-            lit[s * nl + j] = light.illuminates(x);
-            if !lit[s * nl + j] {
-                out[slot..slot + n2].fill(0.0);
-                continue;
-            }
-            stats = stats
-                + match kernel {
-                    LightKernel::Unshadowed | LightKernel::Wang { .. } => {
-                        light_zonal_unshadowed(x, &frame, light.vertices(), step)
-                    }
-                    LightKernel::Bspvt(trees) => {
-                        let roots = std::array::from_fn(|f| trees.root(v, f));
-                        light_zonal_bspvt(x, &frame, light.vertices(), trees.nodes(), &roots, step)
-                    }
-                };
-            zonal.push(step.zonal(), slot, out);
-            if matches!(kernel, LightKernel::Wang { .. }) {
-                // ℓ once transformed; the Gaunt product for WANG_LANES pairs at once below.
-                wang.push(slot, v);
+    ids: &'c [u32],
+    out: &'c mut [f64],
+    lit: &'c mut [bool],
+    scratch: &'c mut ChunkScratch,
+}
+
+impl<'a> KernelFn<'a, LightStepStats> for Chunk<'_, '_> {
+    fn call<M: LightMethod<'a>>(self, kernel: &M) -> LightStepStats {
+        let Self { points, lights, order, ids, out, lit, scratch } = self;
+        let (nl, n2) = (lights.len(), order * order);
+        let stride = nl * n2;
+        let SharedLanes { step, zonal } = &mut scratch.shared;
+        let lanes = scratch.lanes.downcast_mut::<M::Lanes>().expect("the pool keys lanes by method");
+        let mut stats = LightStepStats::default();
+        for (s, &v) in ids.iter().enumerate() {
+            let v = v as usize;
+            let x = points.positions[v];
+            let frame = Frame::from_normal(points.normals[v]);
+            for (j, light) in lights.iter().enumerate() {
+                let slot = s * stride + j * n2;
+                lit[s * nl + j] = light.illuminates(x);
+                if !lit[s * nl + j] {
+                    out[slot..slot + n2].fill(0.0);
+                    continue;
+                }
+                stats = stats + kernel.zonal(v, x, &frame, light.vertices(), step);
+                zonal.push(step.zonal(), slot, out);
+                kernel.queued(lanes, slot, v);
             }
         }
+        zonal.flush(out);
+        kernel.finish(lanes, out);
+        stats
     }
-    zonal.flush(out);
-    if let LightKernel::Wang { visibility, gaunt } = kernel {
-        wang.finish(visibility, gaunt, out);
-    }
-    stats
 }
 
 /// Checks what every view step needs: a BRDF table per material of at
@@ -535,7 +494,9 @@ pub fn view_step(
     Ok(())
 }
 
+pub mod film;
 mod pixel;
+pub mod reference;
 pub use pixel::{PIXEL_ROWS, SampleShading, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
 
 #[cfg(test)]

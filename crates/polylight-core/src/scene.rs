@@ -12,10 +12,14 @@
 //! `triangle_range(k)`; the global triangle list refers to global vertex
 //! indices. Per-vertex methods (BSPVT, SH shading, the per-vertex reference)
 //! compute one value per global vertex and hand the array to
-//! [`crate::film::PrimaryHits::gather`].
+//! [`crate::render::film::PrimaryHits::gather`].
 //!
 //! Lights are not in the BVH, so a ray "to infinity" is blocked only by
 //! scene geometry (`docs/method.md` §7).
+
+pub mod camera;
+pub mod geometry;
+pub mod light;
 
 use std::ops::Range;
 use std::sync::Arc;
@@ -23,10 +27,10 @@ use std::sync::Arc;
 use glam::DVec3;
 
 use crate::brdf::Brdf;
-use crate::camera::Camera;
-use crate::geometry::{Accel, Hit, TriangleMesh, offset_ray_origin};
-use crate::light::PolygonLight;
-use crate::shading::ShadingMesh;
+use crate::mesh::ShadingMesh;
+use crate::scene::camera::Camera;
+use crate::scene::geometry::{Accel, Hit, TriangleMesh, offset_ray_origin};
+use crate::scene::light::PolygonLight;
 
 /// A named material.
 #[derive(Debug, Clone)]
@@ -229,7 +233,7 @@ impl Geometry {
 
     /// The offset origin for a ray leaving global vertex `v` in direction
     /// `dir`: moved along the vertex normal, towards `dir`'s side, by the
-    /// error bound of [`crate::geometry`] (extent = longest incident edge).
+    /// error bound of [`crate::scene::geometry`] (extent = longest incident edge).
     #[must_use]
     pub fn vertex_ray_origin(&self, v: usize, dir: DVec3) -> DVec3 {
         offset_ray_origin(self.positions[v], self.normals[v], self.vertex_extent[v], dir)

@@ -15,7 +15,7 @@
 //! always gives the same PNG value, so PNGs of different methods are
 //! comparable, and "tone-mapped" metrics ([`crate::metrics`]) use steps 1–3.
 
-use crate::film::Image;
+use crate::render::film::Image;
 
 /// Linear values at or below this use the linear segment of the sRGB OETF
 /// (IEC 61966-2-1).

@@ -7,12 +7,12 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use polylight_core::brdf::{Brdf, Lambert};
-use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, GatherPlan, PixelFilter, PrimaryHits};
-use polylight_core::geometry::TriangleMesh;
-use polylight_core::integrator::reference::{ReferenceSettings, Visibility, render_per_pixel, render_per_vertex};
-use polylight_core::light::PolygonLight;
 use polylight_core::progress::NoProgress;
+use polylight_core::render::film::{FilmSettings, GatherPlan, PixelFilter, PrimaryHits};
+use polylight_core::render::reference::{ReferenceSettings, Visibility, render_per_pixel, render_per_vertex};
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::geometry::TriangleMesh;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
 use polylight_math::robust::angle_between;
 use polylight_math::sphere::SphericalPolygon;
@@ -386,7 +386,7 @@ fn gather_plan_matches_direct_gather() {
         }
         // Fewer terms than corner lookups: samples of a pixel share corners.
         assert!(plan.terms() < 3 * hits.hits().iter().filter(|h| h.triangle != u32::MAX).count());
-        let mut again = polylight_core::film::Image::new(1, 1);
+        let mut again = polylight_core::render::film::Image::new(1, 1);
         plan.gather_into(&lin, &mut again);
         assert_eq!(again, img);
     }

@@ -1,10 +1,10 @@
 //! The engine's one error type: every failure below it, with what the user
 //! should do about it.
 
-use polylight_core::integrator::reference::ReferenceError;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::metrics::MetricsError;
 use polylight_core::render::RenderError;
+use polylight_core::render::reference::ReferenceError;
 use polylight_core::scene::SceneError;
 use polylight_core::visibility::precompute::PrecomputeError;
 use polylight_io::atomic::AtomicWriteError;
@@ -109,7 +109,7 @@ pub enum EngineError {
     },
     /// Invalid film settings.
     #[error(transparent)]
-    Film(#[from] polylight_core::film::FilmError),
+    Film(#[from] polylight_core::render::film::FilmError),
     /// Invalid settings of an engine operation.
     #[error("{0}")]
     Settings(String),
@@ -120,6 +120,15 @@ pub enum EngineError {
     /// incremental.
     #[error("the reference has no incremental frames; render it with `Renderer::render`")]
     NotIncremental,
+    /// The shading mesh of a per-vertex reference cannot be loaded.
+    #[error("loading the shading mesh of {}", path.display())]
+    LoadShadingMesh {
+        /// The cache file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<EngineError>,
+    },
     /// The visibility a method needs cannot be loaded.
     #[error("loading precomputed visibility {} (rerun `polylight precompute {}`)", path.display(), scene.display())]
     LoadVisibility {

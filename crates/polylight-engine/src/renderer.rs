@@ -21,9 +21,11 @@
 //! | [`Renderer::set_visibility`] | the light cache | light step + view step |
 //!
 //! [`Renderer::render`] renders a whole frame of the current settings, the
-//! SH methods and the Monte Carlo reference alike, and is what every shell
-//! calls; [`Renderer::frame`] is its incremental SH part for interactive
-//! loops, read with [`Renderer::image_into`].
+//! SH methods and the Monte Carlo reference alike (the CLI and Python call
+//! it); [`Renderer::frame`] is its incremental SH part for interactive
+//! loops, read with [`Renderer::image_into`] or [`Renderer::radiance`] (the
+//! viewer), and [`Renderer::reference`] the reference with its per-point
+//! values (the lab, the viewer's ground-truth check).
 //!
 //! The geometry and its BVH are built once, when the renderer is opened.
 //! Scratch buffers (light cache, lane buffers, radiance) live here, so a
@@ -35,20 +37,21 @@ use crate::EngineError;
 use crate::settings::{Change, Invalidated, Method, RenderSettings};
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
-use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
-use polylight_core::integrator::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
-use polylight_core::integrator::sh::{LightKernel, LightStepStats, ShMethod};
-use polylight_core::light::PolygonLight;
-use polylight_core::progress::{NoProgress, Progress};
-use polylight_core::refine::{
+use polylight_core::mesh::ShadingMesh;
+use polylight_core::mesh::refine::{
     REFINE_VERSION, RefineMode, RefineSettings, Signatures, round_cap, triangles_by_size, triangles_to_refine,
 };
+use polylight_core::methods::sh::LightStepStats;
+use polylight_core::methods::{LightKernel, MethodData, MissingData, ShMethod};
+use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::render::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
+use polylight_core::render::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
 use polylight_core::render::{
     LightCache, ScratchPool, ShadingMode, ShadingPoints, light_step, pixel_view_step, view_step,
 };
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::scene::{Geometry, Material, Scene};
-use polylight_core::shading::ShadingMesh;
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{
@@ -203,7 +206,7 @@ impl Renderer {
     /// and its BVH. Nothing is projected or precomputed yet.
     ///
     /// # Errors
-    /// Any scene file error, with file, line and column.
+    /// Any scene file error, with file, line and column; invalid settings.
     pub fn open(scene_path: &Path, options: RendererOptions) -> Result<Self, EngineError> {
         let (desc, text) = polylight_io::scene_desc::read_scene_desc(scene_path)?;
         Self::from_desc(desc, scene_path, &text, options)
@@ -220,6 +223,7 @@ impl Renderer {
         text: &str,
         options: RendererOptions,
     ) -> Result<Self, EngineError> {
+        options.settings.validate()?;
         let LoadedScene { scene, desc, material_notes } = build_scene(desc, scene_path, text)?;
         let base = scene_path.parent().unwrap_or(Path::new(".")).to_path_buf();
         let materials = desc
@@ -625,19 +629,26 @@ impl Renderer {
         self.scene_path.with_extension("bspvt")
     }
 
-    /// Makes sure the current method has the visibility it needs: loads it
-    /// from `cache` when given, else from [`Self::default_cache_path`] unless
-    /// visibility is already loaded. For the per-vertex reference a given
-    /// `cache` installs its (possibly refined) shading mesh; other methods
-    /// need nothing. Never computes.
+    /// Makes sure frames of `settings` have the visibility they need
+    /// (call it before [`Self::apply`]ing them, so that a failure changes
+    /// nothing): an SH method that needs visibility loads it from `cache`
+    /// when given, else from [`Self::default_cache_path`] unless visibility
+    /// is already loaded; the per-vertex reference with a `cache` installs
+    /// that cache's (possibly refined) shading mesh; everything else needs
+    /// nothing. Never computes.
     ///
     /// # Errors
-    /// [`EngineError::LoadVisibility`]: a missing, stale or corrupt cache,
-    /// with what to run.
-    pub fn load_visibility_for_method(&mut self, cache: Option<&Path>) -> Result<(), EngineError> {
-        let s = self.options.settings;
-        let needed = s.method.needs_visibility() || (s.method == Method::Reference && s.per_vertex);
-        if !needed || (cache.is_none() && (self.visibility.is_some() || !s.method.needs_visibility())) {
+    /// [`EngineError::LoadVisibility`] (with what to run) or
+    /// [`EngineError::LoadShadingMesh`]: a missing, stale or corrupt cache.
+    pub fn load_visibility_for(&mut self, settings: &RenderSettings, cache: Option<&Path>) -> Result<(), EngineError> {
+        if settings.method == Method::Reference {
+            let Some(path) = cache.filter(|_| settings.per_vertex) else { return Ok(()) };
+            return self
+                .load_visibility(path, None)
+                .map(|_| ())
+                .map_err(|e| EngineError::LoadShadingMesh { path: path.to_path_buf(), source: Box::new(e) });
+        }
+        if !settings.method.needs_visibility() || (cache.is_none() && self.visibility.is_some()) {
             return Ok(());
         }
         let path = cache.map_or_else(|| self.default_cache_path(), Path::to_path_buf);
@@ -722,7 +733,7 @@ impl Renderer {
     }
 
     /// Refines the shading mesh where per-vertex shading cannot be
-    /// interpolated (`polylight_core::refine`): rounds of the criterion on
+    /// interpolated (`polylight_core::mesh::refine`): rounds of the criterion on
     /// every edge, longest-edge bisection of the triangles it marks, and
     /// trees for the new points, until no edge exceeds the threshold, the
     /// point budget is spent or `settings.max_rounds` rounds ran. Needs the
@@ -792,19 +803,10 @@ impl Renderer {
         method: ShMethod,
         order: usize,
     ) -> Result<LightKernel<'a>, EngineError> {
-        match method {
-            ShMethod::Unshadowed => Ok(LightKernel::Unshadowed),
-            ShMethod::Bspvt => {
-                visibility.map(|v| LightKernel::Bspvt(&v.trees)).ok_or(EngineError::NoVisibility { method })
-            }
-            ShMethod::Wang => {
-                let v = visibility.ok_or(EngineError::NoVisibility { method })?;
-                let have = v.sh.as_ref().map_or(0, |s| s.order());
-                let sh =
-                    v.sh.as_ref().filter(|s| s.order() >= order).ok_or(EngineError::NoShVisibility { order, have })?;
-                Ok(LightKernel::Wang { visibility: sh, gaunt })
-            }
-        }
+        LightKernel::new(method, MethodData { visibility, gaunt }, order).map_err(|missing| match missing {
+            MissingData::Visibility => EngineError::NoVisibility { method },
+            MissingData::ShVisibility { order, have } => EngineError::NoShVisibility { order, have },
+        })
     }
 
     /// Traces the primary hits of the current camera if they are not cached.
@@ -992,7 +994,8 @@ impl Renderer {
     /// sees, in pixel and sample shading the per-pixel image it shaded.
     ///
     /// # Panics
-    /// If no frame was rendered since the camera was set.
+    /// Unless [`Self::has_frame`]: no frame since the camera or film
+    /// changed, or none yet in this fork.
     #[must_use]
     pub fn image(&self) -> Image {
         let mut img = Image::new(0, 0);
@@ -1004,7 +1007,7 @@ impl Renderer {
     /// matches), for interactive loops.
     ///
     /// # Panics
-    /// If no frame was rendered since the camera was set.
+    /// Unless [`Self::has_frame`].
     pub fn image_into(&self, img: &mut Image) {
         let view = self.view.as_ref().expect("render a frame first");
         match self.last_shading.expect("render a frame first").samples() {

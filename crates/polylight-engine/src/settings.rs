@@ -5,12 +5,12 @@
 //! Every shell builds these from its own input (arguments, keywords, a
 //! viewer message) and validates them here, once.
 
-use polylight_core::camera::Camera;
-use polylight_core::film::FilmSettings;
-use polylight_core::integrator::reference::{ReferenceSettings, strata};
-use polylight_core::integrator::sh::{ShMethod, UnknownMethod};
-use polylight_core::light::PolygonLight;
+use polylight_core::methods::{ShMethod, UnknownMethod};
 use polylight_core::render::ShadingMode;
+use polylight_core::render::film::FilmSettings;
+use polylight_core::render::reference::{ReferenceSettings, strata};
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::light::PolygonLight;
 use polylight_io::scene_desc::MaterialDesc;
 use polylight_math::sh::MAX_ORDER;
 use std::collections::BTreeMap;
@@ -19,7 +19,7 @@ use std::collections::BTreeMap;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(into = "String", try_from = "String")]
 pub enum Method {
-    /// The Monte Carlo ground truth (`polylight_core::integrator::reference`).
+    /// The Monte Carlo ground truth (`polylight_core::render::reference`).
     Reference,
     /// A per-point SH method (paper eq. 5 and its baselines).
     Sh(ShMethod),
@@ -69,7 +69,7 @@ impl std::fmt::Display for Method {
 
 /// An unknown method name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{0}` (expected one of reference, bspvt, wang, unshadowed)")]
+#[error("unknown method `{0}` (expected {names})", names = Method::names().join(", "))]
 pub struct UnknownRenderMethod(pub String);
 
 impl From<UnknownMethod> for UnknownRenderMethod {
@@ -147,10 +147,10 @@ pub enum SettingsError {
     #[error("order must be between 1 and {MAX_ORDER}, got {0}")]
     Order(usize),
     /// Pixel samples that are not a valid perfect square.
-    #[error("pixel samples: {0}")]
+    #[error("{0}")]
     PixelSamples(String),
     /// Reference samples that are not a positive perfect square.
-    #[error("samples per pixel: {0}")]
+    #[error("{0}")]
     Spp(String),
 }
 

@@ -3,12 +3,14 @@
 //! caches, cancellation, and clear errors for missing data.
 
 use glam::DVec3;
-use polylight_core::camera::Camera;
-use polylight_core::integrator::sh::ShMethod;
-use polylight_core::light::PolygonLight;
+use polylight_core::methods::ShMethod;
 use polylight_core::progress::{NoProgress, Progress};
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::visibility::PrecomputeSettings;
-use polylight_engine::{EngineError, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_engine::{
+    Change, EngineError, FrameKind, Invalidated, Method, RenderSettings, Renderer, RendererOptions, VisibilityOutcome,
+};
 use polylight_io::scene_desc::MaterialDesc;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -61,7 +63,8 @@ fn each_change_invalidates_what_it_must_and_no_more() {
     assert_eq!(bits(&r), image);
     // A light move recomputes every point; moving back restores the frame exactly.
     let original = r.scene().lights().to_vec();
-    r.set_lights(moved(&original, 0.2)).unwrap();
+    let inv = r.set_lights(moved(&original, 0.2)).unwrap();
+    assert_eq!(inv, Invalidated { light_cache: true, view: true, ..Invalidated::default() });
     let m = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(m.light_points, m.visible_points);
     assert_ne!(bits(&r), image);
@@ -74,7 +77,8 @@ fn each_change_invalidates_what_it_must_and_no_more() {
         .map(|l| PolygonLight::new(l.vertices().to_vec(), l.radiance().map(|c| 2.0 * c), l.two_sided()).unwrap())
         .collect();
     let before: Vec<[f32; 3]> = r.radiance().unwrap().to_vec();
-    r.set_lights(brighter).unwrap();
+    let inv = r.set_lights(brighter).unwrap();
+    assert_eq!(inv, Invalidated { view: true, ..Invalidated::default() }, "radiance only");
     let b = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(b.light_points, 0, "a colour change is a view step");
     for (x, y) in before.iter().zip(r.radiance().unwrap()) {
@@ -82,7 +86,8 @@ fn each_change_invalidates_what_it_must_and_no_more() {
     }
     r.set_lights(original).unwrap();
     // A material change re-projects its table and reruns only the view step.
-    r.set_material("white", MaterialDesc::Lambert { albedo: [0.4; 3] }).unwrap();
+    let inv = r.set_material("white", MaterialDesc::Lambert { albedo: [0.4; 3] }).unwrap();
+    assert_eq!(inv, Invalidated { brdf_tables: true, ..Invalidated::default() });
     let mat = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(mat.light_points, 0);
     let notes = r.take_table_notes();
@@ -92,7 +97,8 @@ fn each_change_invalidates_what_it_must_and_no_more() {
     let cam = *r.scene().camera();
     let closer =
         Camera::look_at(DVec3::new(0.6, 1.6, 1.6), DVec3::ZERO, DVec3::Y, 45.0, cam.width(), cam.height()).unwrap();
-    r.set_camera(closer);
+    assert_eq!(r.set_camera(closer), Invalidated { primary_hits: true, ..Invalidated::default() });
+    assert_eq!(r.set_camera(closer), Invalidated::default(), "the same camera changes nothing");
     let c = sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert!(c.primary_s > 0.0);
     assert!(c.light_points < c.visible_points, "{c:?}");
@@ -166,10 +172,10 @@ fn precomputation_can_be_cancelled() {
 /// mesh round-trips through its cache, and frames render on it.
 #[test]
 fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
-    use polylight_core::film::{FilmSettings, PixelFilter};
-    use polylight_core::integrator::reference::ReferenceSettings;
+    use polylight_core::mesh::refine::RefineSettings;
     use polylight_core::metrics::compare;
-    use polylight_core::refine::RefineSettings;
+    use polylight_core::render::film::{FilmSettings, PixelFilter};
+    use polylight_core::render::reference::ReferenceSettings;
     use polylight_core::tonemap::ToneMap;
     use polylight_engine::{Change, Method, RenderSettings};
     let dir = tempfile::tempdir().unwrap();
@@ -378,7 +384,7 @@ fn mapped_caches_render_like_the_trees_they_hold() {
 }
 
 /// Relative RMS difference of two images' linear RGB.
-fn rel_difference(a: &polylight_core::film::Image, b: &polylight_core::film::Image) -> f64 {
+fn rel_difference(a: &polylight_core::render::film::Image, b: &polylight_core::render::film::Image) -> f64 {
     let (mut d, mut n) = (0.0f64, 0.0f64);
     for (x, y) in a.pixels.iter().flatten().zip(b.pixels.iter().flatten()) {
         d += (f64::from(*x) - f64::from(*y)).powi(2);
@@ -398,8 +404,8 @@ fn rel_difference(a: &polylight_core::film::Image, b: &polylight_core::film::Ima
 /// `SECOND_ORDER_FALL`-fold, which a first-order error (2×) would not.
 #[test]
 fn pixel_shading_matches_sample_shading_to_second_order() {
-    use polylight_core::film::{FilmSettings, PixelFilter};
     use polylight_core::render::ShadingMode;
+    use polylight_core::render::film::{FilmSettings, PixelFilter};
     /// Least fall of the difference when the resolution doubles: between
     /// first order (2) and the measured 3.2.
     const SECOND_ORDER_FALL: f64 = 2.5;
@@ -446,11 +452,103 @@ fn pixel_shading_matches_sample_shading_to_second_order() {
     assert!(diffs[0] > 0.0 && diffs[1] * SECOND_ORDER_FALL <= diffs[0], "{diffs:?}");
 }
 
+/// The typed change: an invalid one changes nothing; `render` covers the SH
+/// methods and the reference; `radiance` is only there after vertex-shaded
+/// frames; visibility is loaded for the methods that need it.
+#[test]
+fn changes_are_checked_whole_and_render_covers_every_method() {
+    use polylight_core::render::ShadingMode;
+    use polylight_core::render::reference::ReferenceSettings;
+    let dir = tempfile::tempdir().unwrap();
+    // Loading what a method needs, before any change: a missing cache names
+    // the file and what to run, and leaves the renderer as it was.
+    let mut fresh = Renderer::open(&scene(), options(dir.path())).unwrap();
+    let wang = RenderSettings { method: Method::Sh(ShMethod::Wang), ..RenderSettings::default() };
+    let e = fresh.load_visibility_for(&wang, None).unwrap_err();
+    assert!(
+        matches!(e, EngineError::LoadVisibility { .. }) && e.to_string().contains("rerun `polylight precompute"),
+        "{e}"
+    );
+    let unshadowed = RenderSettings { method: Method::Sh(ShMethod::Unshadowed), ..RenderSettings::default() };
+    fresh.load_visibility_for(&unshadowed, None).unwrap();
+    assert!(fresh.visibility().is_none(), "unshadowed needs no visibility");
+
+    let mut r = renderer(dir.path());
+    let before = *r.settings();
+    let lights = r.scene().lights().to_vec();
+    // A change with one bad field changes nothing, not even its good fields.
+    let bad = Change {
+        lights: Some(moved(&lights, 0.3)),
+        shading: Some(ShadingMode::Pixel),
+        order: Some(0),
+        ..Change::default()
+    };
+    assert!(matches!(r.apply(bad), Err(EngineError::RenderSettings(_))));
+    let unknown = Change {
+        lights: Some(moved(&lights, 0.3)),
+        materials: [("nope".to_string(), MaterialDesc::Fruitwood {})].into(),
+        ..Change::default()
+    };
+    assert!(matches!(r.apply(unknown), Err(EngineError::NoSuchMaterial(_))));
+    assert_eq!(*r.settings(), before);
+    assert!(r.scene().lights().iter().zip(&lights).all(|(a, b)| a.vertices() == b.vertices()));
+    assert!(!r.has_frame());
+
+    // render() of an SH method = frame() + image(); radiance only after a
+    // vertex-shaded frame.
+    r.apply(Change { method: Some(Method::Sh(ShMethod::Bspvt)), order: Some(4), ..Change::default() }).unwrap();
+    let f = r.render(&NoProgress).unwrap();
+    assert!(matches!(f.stats, FrameKind::Sh(s) if s.visible_points > 0));
+    assert_eq!(f.image.pixels, r.image().pixels);
+    assert!(r.has_frame() && r.radiance().is_some());
+    let inv = r.apply(Change { shading: Some(ShadingMode::Pixel), ..Change::default() }).unwrap();
+    assert_eq!(inv, Invalidated { view: true, ..Invalidated::default() }, "a shading change is a view step");
+    let p = r.render(&NoProgress).unwrap();
+    assert!(matches!(p.stats, FrameKind::Sh(s) if s.light_points == 0), "the light steps were kept");
+    assert!(r.radiance().is_none(), "a pixel-shaded frame shades no points");
+    r.frame().unwrap();
+
+    // The reference through render() is reference(): per pixel, and per
+    // vertex with the values at the points.
+    let reference = ReferenceSettings { spp: 4, ..ReferenceSettings::default() };
+    let change = Change { method: Some(Method::Reference), reference: Some(reference), ..Change::default() };
+    assert!(r.apply(change).unwrap().light_cache, "another method: other light steps");
+    assert!(matches!(r.frame(), Err(EngineError::NotIncremental)));
+    let FrameKind::Reference { stats, .. } = r.render(&NoProgress).unwrap().stats else { panic!("a reference") };
+    let direct = r.reference(&NoProgress).unwrap();
+    assert_eq!((direct.stats, direct.point_values.is_none()), (stats, true));
+    r.apply(Change { per_vertex: Some(true), ..Change::default() }).unwrap();
+    let pv = r.render(&NoProgress).unwrap();
+    let values = r.reference(&NoProgress).unwrap().point_values.unwrap();
+    assert_eq!(values.mean.len(), r.scene().shading().len());
+    assert!(values.mean.iter().any(|m| m.iter().any(|&c| c > 0.0)));
+    assert_eq!(pv.image.pixels, r.reference(&NoProgress).unwrap().image.pixels, "bit-identical reruns");
+    // Stages: the reference names its one stage and its total.
+    #[derive(Default)]
+    struct Stages(std::sync::Mutex<Vec<(String, u64)>>, AtomicU64);
+    impl Progress for Stages {
+        fn inc(&self, n: u64) {
+            self.1.fetch_add(n, Ordering::Relaxed);
+        }
+        fn stage(&self, what: &str, total: u64) {
+            self.0.lock().unwrap().push((what.to_string(), total));
+        }
+    }
+    let stages = Stages::default();
+    r.render(&stages).unwrap();
+    let seen = stats.shaded_points;
+    let got = stages.0.lock().unwrap().clone();
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert_eq!(got[0].0, "shading points");
+    assert_eq!(stages.1.load(Ordering::Relaxed), got[0].1, "the units add up to the stage's total");
+    assert!(seen > 0);
+}
+
 /// A frame of SH method `method` at `order` (the renderer's settings changed
 /// to them first).
 fn sh_frame(
     r: &mut polylight_engine::Renderer,
-    method: polylight_core::integrator::sh::ShMethod,
+    method: polylight_core::methods::ShMethod,
     order: usize,
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
     r.apply(polylight_engine::Change {

@@ -41,8 +41,8 @@ use crate::cache::{
     CacheError, InputHasher, Payload, cache_bytes, hex, parse_cache_any_inputs, read_cache_any_inputs, write_cache,
 };
 use glam::DVec3;
-use polylight_core::refine::RefineSettings;
-use polylight_core::shading::{RefinedPoint, ShadingParts};
+use polylight_core::mesh::refine::RefineSettings;
+use polylight_core::mesh::{RefinedPoint, ShadingParts};
 use polylight_core::storage::{ByteSource, Slab};
 use polylight_core::visibility::bspvt::Bspvt;
 use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
@@ -57,7 +57,7 @@ pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 
 /// Payload format version; bump on any layout or semantic change. Format 6:
 /// the key's tree settings carry `refine_steps` (boundary refinement,
-/// `polylight_core::visibility::refine`), and the default settings build
+/// `polylight_core::visibility::boundary`), and the default settings build
 /// other trees than format 5's, so every older file is refused by version.
 /// Format 7: the container's checksum is XXH3-128 (`crate::cache`), and
 /// large files are memory-mapped (the layout was already aligned for it).

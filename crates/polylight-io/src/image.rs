@@ -14,7 +14,7 @@
 //! Every writer is atomic ([`crate::atomic`]); every error names the file.
 
 use crate::atomic::{AtomicWriteError, write_bytes_atomic};
-use polylight_core::film::Image;
+use polylight_core::render::film::Image;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use std::path::{Path, PathBuf};
 

@@ -13,7 +13,7 @@
 //! RGB `f64` means, then `count` RGB `f64` variances of the mean.
 
 use crate::cache::{CacheError, read_cache, write_cache};
-use polylight_core::film::Image;
+use polylight_core::render::film::Image;
 use std::path::{Path, PathBuf};
 
 /// Cache kind tag.

@@ -17,7 +17,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
-use polylight_core::geometry::{MeshError, TriangleMesh};
+use polylight_core::scene::geometry::{MeshError, TriangleMesh};
 
 /// Why a mesh file cannot be read.
 #[derive(Debug, thiserror::Error)]

@@ -43,8 +43,8 @@ use std::sync::Arc;
 
 use glam::{DMat3, DVec3};
 use polylight_core::brdf::{Brdf, Fresnel, Ggx, Lambert, MerlLookup, NganFit};
-use polylight_core::camera::{Camera, CameraError};
-use polylight_core::light::PolygonLight;
+use polylight_core::scene::camera::{Camera, CameraError};
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::scene::{Material, Scene};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
@@ -463,7 +463,7 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
         let ld = l.get_ref();
         let verts: Vec<DVec3> = ld.vertices.get_ref().iter().map(|v| DVec3::from_array(*v)).collect();
         let light = PolygonLight::new(verts, *ld.radiance.get_ref(), ld.two_sided).map_err(|e| {
-            let span = if matches!(e, polylight_core::light::LightError::BadRadiance(_)) {
+            let span = if matches!(e, polylight_core::scene::light::LightError::BadRadiance(_)) {
                 ld.radiance.span()
             } else {
                 ld.vertices.span()

@@ -25,7 +25,7 @@ mod harness;
 use glam::DVec3;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::brdf::{Lambert, MERL_SAMPLES, MerlLookup, MerlTable};
-use polylight_core::film::Image;
+use polylight_core::render::film::Image;
 use polylight_io::image::{decode_exr, write_exr};
 use polylight_io::merl::{merl_bytes, parse_merl_bytes};
 use polylight_io::mesh::parse_mesh_bytes;
@@ -295,7 +295,7 @@ fn bspvt_sample(
 ) -> (
     polylight_core::visibility::Precomputed,
     polylight_io::bspvt_cache::VisibilityKey,
-    Option<polylight_core::shading::ShadingParts>,
+    Option<polylight_core::mesh::ShadingParts>,
 ) {
     use polylight_core::progress::NoProgress;
     use polylight_core::visibility::{PrecomputeSettings, VertexInput, precompute};
@@ -307,14 +307,14 @@ fn bspvt_sample(
     let pre = precompute(&Cone, input, &settings, &NoProgress).unwrap();
     let mut key = polylight_io::bspvt_cache::VisibilityKey::new(settings, [7; 32], &origins[..3], &normals[..3], 0..3);
     let parts = refined.then(|| {
-        key.refine = Some(polylight_core::refine::RefineSettings::with_budget(1));
-        key.versions[1] = polylight_core::refine::REFINE_VERSION;
-        polylight_core::shading::ShadingParts {
+        key.refine = Some(polylight_core::mesh::refine::RefineSettings::with_budget(1));
+        key.versions[1] = polylight_core::mesh::refine::REFINE_VERSION;
+        polylight_core::mesh::ShadingParts {
             positions: vec![origins[3]],
             normals: vec![normals[3]],
             materials: vec![0],
             extents: vec![0.1],
-            refined: vec![polylight_core::shading::RefinedPoint { triangle: 0, barycentric: [0.3, 0.3] }],
+            refined: vec![polylight_core::mesh::RefinedPoint { triangle: 0, barycentric: [0.3, 0.3] }],
             triangles: vec![[0, 1, 3], [0, 3, 2], [3, 1, 2]],
             parents: vec![0, 0, 0],
             corners: vec![[[0.0, 0.0], [1.0, 0.0], [0.3, 0.3]]; 3],

@@ -15,11 +15,11 @@
 //! (`∫_light cos·(V̄_tree − V) / ∫_light cos`, stratified directions). The
 //! per-vertex reference and the visibility are cached in `--out`.
 
-use polylight_core::film::{FilmSettings, PixelFilter};
-use polylight_core::integrator::reference::ReferenceSettings;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::metrics::compare;
 use polylight_core::progress::NoProgress;
+use polylight_core::render::film::{FilmSettings, PixelFilter};
+use polylight_core::render::reference::ReferenceSettings;
 use polylight_core::sampling::SphericalPolygonSampler;
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, scene_ray_origins};
@@ -111,7 +111,7 @@ fn parse() -> Res<Args> {
 
 /// The per-vertex reference, cached as raw little-endian f64.
 /// Per-vertex reference radiance, its per-vertex variance, and its image.
-type Reference = (Vec<[f64; 3]>, Vec<[f64; 3]>, polylight_core::film::Image);
+type Reference = (Vec<[f64; 3]>, Vec<[f64; 3]>, polylight_core::render::film::Image);
 
 fn reference(r: &mut Renderer, a: &Args) -> Res<Reference> {
     let film = match a.film.filter {
@@ -389,7 +389,7 @@ fn run(a: &Args) -> Res<()> {
 /// to them first).
 fn sh_frame(
     r: &mut polylight_engine::Renderer,
-    method: polylight_core::integrator::sh::ShMethod,
+    method: polylight_core::methods::ShMethod,
     order: usize,
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
     r.apply(polylight_engine::Change {

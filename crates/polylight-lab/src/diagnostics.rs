@@ -1,6 +1,6 @@
 //! Per-vertex error diagnostics of the per-vertex methods against the
 //! per-vertex Monte Carlo reference
-//! ([`polylight_core::integrator::reference::render_per_vertex`]).
+//! ([`polylight_core::render::reference::render_per_vertex`]).
 //!
 //! Comparing per-vertex radiance instead of images measures each method's
 //! own error without the interpolation error both share, and lets the error
@@ -32,8 +32,8 @@
 //! triangle the primary hit sees (as the methods' images), per pixel the
 //! filter-weighted sum, then Green's cubehelix map on a fixed scale.
 
-use polylight_core::film::PrimaryHits;
 use polylight_core::metrics::{HEATMAP_CHECKER, cubehelix};
+use polylight_core::render::film::PrimaryHits;
 use polylight_core::tonemap::Rgb8Image;
 
 /// Why a diagnostic cannot be computed.
@@ -364,10 +364,10 @@ mod tests {
     fn error_image_colours_covered_pixels_on_the_fixed_scale() {
         use glam::DVec3;
         use polylight_core::brdf::Lambert;
-        use polylight_core::camera::Camera;
-        use polylight_core::film::FilmSettings;
-        use polylight_core::geometry::TriangleMesh;
-        use polylight_core::light::PolygonLight;
+        use polylight_core::render::film::FilmSettings;
+        use polylight_core::scene::camera::Camera;
+        use polylight_core::scene::geometry::TriangleMesh;
+        use polylight_core::scene::light::PolygonLight;
         use polylight_core::scene::{Material, Scene};
         let p = vec![
             DVec3::new(-0.5, -0.5, 0.0),

@@ -14,14 +14,15 @@ pub mod report;
 
 use crate::LabError;
 use crate::diagnostics::{DiagnosticsError, VertexDiagnostics, VertexErrorStats, error_image, error_magnitude};
-use polylight_core::film::{FilmSettings, Image};
-use polylight_core::integrator::reference::{REFERENCE_VERSION, ReferenceSettings};
-use polylight_core::integrator::sh::{LightStepStats, ShMethod};
+use polylight_core::mesh::ShadingMesh;
+use polylight_core::mesh::refine::RefineSettings;
+use polylight_core::methods::ShMethod;
+use polylight_core::methods::sh::LightStepStats;
 use polylight_core::metrics::compare;
 use polylight_core::progress::Progress;
-use polylight_core::refine::RefineSettings;
 use polylight_core::render::ShadingMode;
-use polylight_core::shading::ShadingMesh;
+use polylight_core::render::film::{FilmSettings, Image};
+use polylight_core::render::reference::{REFERENCE_VERSION, ReferenceSettings};
 use polylight_core::tonemap::ToneMap;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
@@ -93,7 +94,7 @@ pub struct PaperSettings {
     /// Pixel filter and samples per pixel: the methods' image formation uses
     /// both, the reference its filter (its samples are its positions).
     pub film: FilmSettings,
-    /// Also refine the shading mesh (`polylight_core::refine`) and run every
+    /// Also refine the shading mesh (`polylight_core::mesh::refine`) and run every
     /// method on the refined mesh too. `max_points = 0` means the input's
     /// points plus as many as the camera sees (at most twice the shaded
     /// points).
@@ -133,7 +134,7 @@ impl PaperSettings {
         if self.shadings.is_empty() {
             return Err(EngineError::Settings("at least one shading mode is needed".into()));
         }
-        polylight_core::integrator::reference::strata(self.spp)?;
+        polylight_core::render::reference::strata(self.spp)?;
         Ok(())
     }
 

@@ -9,7 +9,7 @@ use crate::errors::value_error;
 use glam::DVec3;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArray3, PyArrayLikeDyn, PyUntypedArrayMethods};
-use polylight_core::film::Image;
+use polylight_core::render::film::Image;
 use pyo3::prelude::*;
 
 /// A float array-like argument of any shape.

@@ -11,11 +11,11 @@
 //! * [`Error`] (`polylight.Error`) — everything else (a malformed file, a
 //!   stale cache, missing precomputation, I/O failures).
 
-use polylight_core::camera::CameraError;
-use polylight_core::film::FilmError;
-use polylight_core::integrator::reference::ReferenceError;
-use polylight_core::light::LightError;
 use polylight_core::render::RenderError;
+use polylight_core::render::film::FilmError;
+use polylight_core::render::reference::ReferenceError;
+use polylight_core::scene::camera::CameraError;
+use polylight_core::scene::light::LightError;
 use polylight_core::visibility::precompute::PrecomputeError;
 use polylight_engine::EngineError;
 use polylight_io::bspvt_cache::BspvtCacheError;
@@ -53,7 +53,9 @@ fn kind_of(e: &(dyn std::error::Error + 'static)) -> Option<Kind> {
     if let Some(e) = e.downcast_ref::<EngineError>() {
         return match e {
             EngineError::NoVisibilityCache { .. } => Some(Kind::NotFound),
-            EngineError::LoadVisibility { source, .. } => kind_of(source.as_ref()),
+            EngineError::LoadVisibility { source, .. } | EngineError::LoadShadingMesh { source, .. } => {
+                kind_of(source.as_ref())
+            }
             EngineError::SceneFile(SceneFileError::Io { source, .. })
             | EngineError::Image(ImageError::Io { source, .. })
             | EngineError::Io { source, .. } => Some(io_kind(source)),

@@ -126,6 +126,21 @@ mod _polylight {
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
-        m.add("__version__", env!("CARGO_PKG_VERSION"))
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        // The engine's registered methods, the reference first, with their
+        // roles (the stubs' `_Method` literal is checked against them).
+        let roles: Vec<(&str, &str)> = polylight_engine::Method::ALL
+            .iter()
+            .map(|m| (m.name(), m.sh().map_or("reference", |s| role_name(s.role()))))
+            .collect();
+        m.add("METHODS", roles)
+    }
+
+    fn role_name(role: polylight_core::methods::Role) -> &'static str {
+        match role {
+            polylight_core::methods::Role::Proposed => "proposed",
+            polylight_core::methods::Role::Baseline => "baseline",
+            polylight_core::methods::Role::Floor => "floor",
+        }
     }
 }

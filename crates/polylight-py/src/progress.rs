@@ -11,7 +11,7 @@
 //! next chunk of points) and re-raises `KeyboardInterrupt` once the
 //! computation has returned.
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use polylight_core::progress::Progress;
 use pyo3::prelude::*;
 use rayon::ThreadPool;
@@ -25,11 +25,16 @@ use std::time::Duration;
 pub const SIGNAL_POLL: Duration = Duration::from_millis(50);
 
 /// A progress bar on stderr when it is a terminal (and `show` is on),
-/// otherwise a sink; and a cancellation flag. The bar clears itself when
-/// dropped.
+/// otherwise a sink; and a cancellation flag. A [`Self::deferred`] bar
+/// appears at the computation's first [`Progress::stage`]. The bar clears
+/// itself when dropped.
 #[derive(Debug)]
 pub struct Bar {
     bar: ProgressBar,
+    /// The shell's name for the computation; stages are named after it.
+    label: String,
+    /// Drawn once a stage gives it a length.
+    shown: bool,
     cancel: AtomicBool,
 }
 
@@ -37,19 +42,26 @@ impl Bar {
     /// A bar for `total` units of `what` (0: unknown total).
     #[must_use]
     pub fn new(what: &str, total: u64, show: bool) -> Self {
-        let bar = if !show || !std::io::stderr().is_terminal() {
-            ProgressBar::hidden()
-        } else {
-            let b = ProgressBar::new(total);
-            if let Ok(s) =
-                ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed_precise} < {eta_precise}]")
-            {
-                b.set_style(s);
-            }
-            b.set_message(what.to_string());
-            b
-        };
-        Self { bar, cancel: AtomicBool::new(false) }
+        Self::make(what, total, show, show)
+    }
+
+    /// A bar that appears at the computation's first stage.
+    #[must_use]
+    pub fn deferred(show: bool) -> Self {
+        Self::make("", 0, false, show)
+    }
+
+    fn make(what: &str, total: u64, draw: bool, shown: bool) -> Self {
+        let terminal = std::io::stderr().is_terminal();
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+        if let Ok(s) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed_precise} < {eta_precise}]") {
+            bar.set_style(s);
+        }
+        bar.set_message(what.to_string());
+        if draw && terminal {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+        Self { bar, label: what.to_string(), shown: shown && terminal, cancel: AtomicBool::new(false) }
     }
 
     /// Asks the computation to stop.
@@ -64,9 +76,16 @@ impl Progress for Bar {
     }
 
     fn stage(&self, what: &str, total: u64) {
-        self.bar.set_message(what.to_string());
+        match (self.label.is_empty(), what.is_empty()) {
+            (_, true) => {}
+            (true, false) => self.bar.set_message(what.to_string()),
+            (false, false) => self.bar.set_message(format!("{}: {what}", self.label)),
+        }
         self.bar.set_length(total);
         self.bar.reset();
+        if self.shown && total > 0 {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
     }
 
     fn cancelled(&self) -> bool {

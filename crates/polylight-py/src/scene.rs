@@ -10,13 +10,13 @@ use crate::arrays::{FloatArray, dvec3s, image_array, rows_array, rows3, triple};
 use crate::errors::{Error, plain, value_error, with_context};
 use crate::progress::{self, Bar};
 use numpy::{PyArray1, PyArray3};
-use polylight_core::camera::Camera;
-use polylight_core::film::{FilmSettings, PixelFilter};
-use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
-use polylight_core::light::PolygonLight;
-use polylight_core::refine::{DEFAULT_THRESHOLD, RefineSettings};
+use polylight_core::mesh::ShadingMesh;
+use polylight_core::mesh::refine::{DEFAULT_THRESHOLD, RefineSettings};
 use polylight_core::render::ShadingMode;
-use polylight_core::shading::ShadingMesh;
+use polylight_core::render::film::{FilmSettings, PixelFilter};
+use polylight_core::render::reference::{ReferenceSettings, Visibility};
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::visibility::bspvt::MAX_REFINE_STEPS;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
@@ -618,8 +618,9 @@ supersampling=1, refine_steps=2)"
             ..Change::default()
         };
         let missing = self.with(py, |r| {
+            // Loaded first: a failure changes nothing.
+            r.load_visibility_for(&settings, cache.as_deref())?;
             r.apply(change)?;
-            r.load_visibility_for_method(cache.as_deref())?;
             let loaded = r.brdf_tables().is_some_and(|t| t.iter().all(|t| t.order() >= order));
             let sh = method != Method::Reference;
             Ok::<_, EngineError>((sh && !loaded).then(|| (self.bins * r.scene().materials().len()) as u64))
@@ -630,7 +631,7 @@ supersampling=1, refine_steps=2)"
             progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| r.ensure_brdf_tables(order, &bar))?
                 .map_err(plain)?;
         }
-        let bar = Bar::new("", 0, progress);
+        let bar = Bar::deferred(progress);
         let frame = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
             let frame = r.render(&bar);
             r.take_table_notes();
@@ -662,8 +663,9 @@ supersampling=1, refine_steps=2)"
         };
         check_order(order)?;
         let stats = self.with(py, |r| {
+            let settings = RenderSettings { method: m, order, ..*r.settings() };
+            r.load_visibility_for(&settings, None)?;
             r.apply(Change { method: Some(m), order: Some(order), ..Change::default() })?;
-            r.load_visibility_for_method(None)?;
             let stats = r.frame();
             r.take_table_notes();
             stats
@@ -672,8 +674,9 @@ supersampling=1, refine_steps=2)"
     }
 
     /// The image of the last frame as an `(height, width, 4)` `float32`
-    /// array (linear RGB and alpha): the per-point radiance interpolated
-    /// over the triangles each pixel's samples hit.
+    /// array (linear RGB and alpha): with `shading = "vertex"` the per-point
+    /// radiance interpolated over the triangles each pixel's samples hit,
+    /// otherwise the image shaded per pixel.
     ///
     /// Raises `polylight.Error` when no frame was rendered since the camera
     /// or film changed.
@@ -693,7 +696,10 @@ supersampling=1, refine_steps=2)"
     fn radiance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f32>>> {
         let rows = self.with(py, |r| r.radiance().map(<[[f32; 3]]>::to_vec));
         let rows = rows.ok_or_else(|| {
-            Error::new_err("radiance() holds the per-point radiance of vertex-shaded frames; set shading = \"vertex\" and call frame()")
+            Error::new_err(
+                "radiance() holds the per-point radiance of the last frame when it was vertex shaded; there is none \
+(the last frame was shaded per pixel, or the camera or film changed since): set shading = \"vertex\" and call frame()",
+            )
         })?;
         Ok(rows_array(py, rows))
     }

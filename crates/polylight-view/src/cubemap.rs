@@ -12,7 +12,7 @@
 //! ```
 
 use glam::DVec3;
-use polylight_core::light::PolygonLight;
+use polylight_core::scene::light::PolygonLight;
 use polylight_core::tonemap::Rgb8Image;
 use polylight_core::visibility::Bspvt;
 use polylight_math::cubemap::omega;

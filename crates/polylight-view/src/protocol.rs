@@ -6,9 +6,9 @@
 //! without a server.
 
 use glam::DVec3;
-use polylight_core::camera::Camera;
-use polylight_core::integrator::sh::ShMethod;
-use polylight_core::light::PolygonLight;
+use polylight_core::methods::ShMethod;
+use polylight_core::scene::camera::Camera;
+use polylight_core::scene::light::PolygonLight;
 use polylight_engine::{Change, Method};
 use polylight_io::scene_desc::MaterialDesc;
 use serde::{Deserialize, Serialize};

@@ -5,10 +5,10 @@
 //! heatmap). Cancellable between passes.
 
 use crate::protocol::REFERENCE_MAGIC;
-use polylight_core::film::Image;
-use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
 use polylight_core::metrics::{compare, error_heatmap};
 use polylight_core::progress::Progress;
+use polylight_core::render::film::Image;
+use polylight_core::render::reference::{ReferenceSettings, Visibility};
 use polylight_core::scene::Scene;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_engine::{Change, Method, Renderer};

@@ -11,10 +11,10 @@ use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use polylight_core::film::FilmSettings;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::progress::Progress;
 use polylight_core::render::ShadingMode;
+use polylight_core::render::film::FilmSettings;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_engine::{Change, FrameStats, Method, Renderer, RendererOptions, VisibilityOutcome};
@@ -509,13 +509,26 @@ struct FrameOut {
 /// renderer (its scene and film) and the frame's SH image.
 struct Snapshot {
     renderer: Renderer,
-    sh: polylight_core::film::Image,
+    sh: polylight_core::render::film::Image,
 }
 
 /// Applies an update and renders a frame (on the rayon pool); with
 /// `snapshot`, also the frame's image (for a reference).
-fn render(r: &mut Renderer, update: Update, frame: u32, snapshot: bool) -> Result<FrameOut, String> {
+///
+/// The first frame uses the scene's own film (as `polylight render`); a
+/// client's camera comes with the viewer's `view_film`. An update is applied
+/// whole or refused whole (`Renderer::apply`).
+fn render(
+    r: &mut Renderer,
+    view_film: FilmSettings,
+    mut update: Update,
+    frame: u32,
+    snapshot: bool,
+) -> Result<FrameOut, String> {
     let t = Instant::now();
+    if update.change.camera.is_some() {
+        update.change.film = Some(view_film);
+    }
     r.apply(update.change).map_err(|e| e.to_string())?;
     let stats = r.frame().map_err(|e| e.to_string())?;
     let radiance = r.radiance().ok_or("the viewer's frames are vertex shaded")?;
@@ -553,7 +566,7 @@ impl Drop for RefJob {
 async fn vertex_picture(
     base: &Arc<Base>,
     index: usize,
-    lights: Vec<polylight_core::light::PolygonLight>,
+    lights: Vec<polylight_core::scene::light::PolygonLight>,
 ) -> (String, Vec<u8>) {
     let b = Arc::clone(base);
     let job = tokio::task::spawn_blocking(move || {
@@ -621,13 +634,12 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
 
     let mut renderer = Some(base.renderer.fork());
     // The lights of the latest accepted update (for the vertex pictures).
-    let mut lights: Vec<polylight_core::light::PolygonLight> = base.renderer.scene().lights().to_vec();
+    let mut lights: Vec<polylight_core::scene::light::PolygonLight> = base.renderer.scene().lights().to_vec();
     // The first frame: the scene as loaded, with the session's defaults.
     let first = Change {
         method: Some(Method::Sh(ShMethod::Bspvt)),
         order: Some(base.rules.orders[0]),
         shading: Some(ShadingMode::Vertex),
-        film: Some(shared.config.view_film),
         ..Change::default()
     };
     let mut pending: Option<Update> = Some(Update { change: first, messages: 0 });
@@ -651,7 +663,7 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
             frame += 1;
             let k = frame;
             running = Some(tokio::task::spawn_blocking(move || {
-                let out = s.pool.install(|| render(&mut r, change, k, snapshot));
+                let out = s.pool.install(|| render(&mut r, s.config.view_film, change, k, snapshot));
                 (r, out.map(|f| (f, request)))
             }));
         }
@@ -737,6 +749,11 @@ async fn session(mut socket: WebSocket, shared: &Arc<Shared>) -> Result<(), axum
                         return socket.send(Message::Close(None)).await;
                     }
                 };
+                if out.is_err() && pending.is_none() {
+                    // A refused update changed nothing: the vertex pictures'
+                    // lights are the renderer's again.
+                    lights.clone_from(&r.scene().lights().to_vec());
+                }
                 renderer = Some(r);
                 match out {
                     Ok((mut f, request)) => {

@@ -5,7 +5,7 @@
 //! only the page's folder is served.
 
 use futures_util::{SinkExt, StreamExt};
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::progress::NoProgress;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_engine::{Renderer, RendererOptions, VisibilityOutcome};
@@ -180,7 +180,7 @@ fn light(dx: f64) -> Value {
     json!({"vertices": v, "radiance": [4.0, 4.0, 4.0], "two_sided": false})
 }
 
-fn polygon_light(l: &Value) -> polylight_core::light::PolygonLight {
+fn polygon_light(l: &Value) -> polylight_core::scene::light::PolygonLight {
     let m: protocol::LightMsg = serde_json::from_value(l.clone()).unwrap();
     protocol::validate_lights(&[m]).unwrap().remove(0)
 }
@@ -235,7 +235,7 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     send(&mut ws, json!({"type": "update", "materials": {"grey": "scene:white"}})).await;
     let (_, mat) = frame(&mut ws).await;
     let white = r.desc().materials["white"].get_ref().clone();
-    r.set_film(polylight_core::film::FilmSettings::point()).unwrap();
+    r.set_film(polylight_core::render::film::FilmSettings::point()).unwrap();
     r.set_camera(polylight_view::protocol::validate_camera(&serde_json::from_value(cam).unwrap()).unwrap());
     r.set_material("grey", white).unwrap();
     sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
@@ -558,7 +558,7 @@ async fn a_vertex_cube_map_is_sent_on_request() {
 /// to them first).
 fn sh_frame(
     r: &mut polylight_engine::Renderer,
-    method: polylight_core::integrator::sh::ShMethod,
+    method: polylight_core::methods::ShMethod,
     order: usize,
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
     r.apply(polylight_engine::Change {

@@ -11,7 +11,7 @@ use crate::choice;
 use crate::cmd::paper::PaperArgs;
 use crate::progress::Stderr;
 use anyhow::Result;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::{Role, ShMethod};
 use polylight_core::render::ShadingMode;
 use polylight_lab::experiment::{self, MethodFrames, median};
 
@@ -61,13 +61,19 @@ pub fn run(args: BenchArgs) -> Result<()> {
         Ok((rows, r.visible_points()?.len(), vertices, (cam.width(), cam.height())))
     })?;
     println!("{visible} vertices seen of {vertices}, {w}×{h}, {threads} threads, median of {} frames", settings.frames);
+    // The ratio columns: against the first registered baseline and floor.
+    let baseline = ShMethod::with_role(Role::Baseline).next();
+    let floor = ShMethod::with_role(Role::Floor).next();
+    let name = |m: Option<ShMethod>| m.map_or("–", |m| m.name());
     println!(
-        "| method | shading | n | light step | view step | frame | gather | frame / Wang | frame / unshadowed | pieces / vertex | integrated / vertex | edges / vertex |"
+        "| method | shading | n | light step | view step | frame | gather | frame / {} | frame / {} | pieces / vertex | integrated / vertex | edges / vertex |",
+        name(baseline),
+        name(floor)
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let frame = |r: &Row| median(&r.frames.light_s) * 1e3 + median(&r.frames.view_s) * 1e3;
-    let of = |m: ShMethod, s: ShadingMode, n: usize| {
-        rows.iter().find(|r| r.frames.method == m && r.frames.shading == s && r.order == n).map(frame)
+    let of = |m: Option<ShMethod>, s: ShadingMode, n: usize| {
+        rows.iter().find(|r| Some(r.frames.method) == m && r.frames.shading == s && r.order == n).map(frame)
     };
     let nv = visible.max(1) as f64;
     for r in &rows {
@@ -82,8 +88,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             median(&r.frames.view_s) * 1e3,
             f,
             median(&r.frames.gather_s) * 1e3,
-            ratio(f, of(ShMethod::Wang, r.frames.shading, r.order), 3),
-            ratio(f, of(ShMethod::Unshadowed, r.frames.shading, r.order), 2),
+            ratio(f, of(baseline, r.frames.shading, r.order), 3),
+            ratio(f, of(floor, r.frames.shading, r.order), 2),
             f64::from(work.pieces) / nv,
             f64::from(work.integrated) / nv,
             f64::from(work.edges) / nv

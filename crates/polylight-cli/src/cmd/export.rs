@@ -7,7 +7,7 @@
 //!   transforming and computing normals — per vertex `x y z nx ny nz` as
 //!   `float` (the engine's `f64` positions and unit normals rounded to
 //!   `f32`), and its triangles with vertex indices local to the mesh.
-//!   Degenerate triangles (`polylight_core::geometry::is_degenerate`, which
+//!   Degenerate triangles (`polylight_core::scene::geometry::is_degenerate`, which
 //!   the BVH skips) are dropped and counted; every vertex is kept, so vertex
 //!   `i` of `mesh<k>.ply` is engine vertex `vertex_offset + i`.
 //! * `scene.json`: the camera (eye, target, up, `fov_y` in degrees, width,
@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use polylight_core::brdf::{MERL_SCALE, MerlLookup, NganFit};
-use polylight_core::geometry::is_degenerate;
+use polylight_core::scene::geometry::is_degenerate;
 use polylight_engine::{Renderer, RendererOptions};
 use polylight_io::atomic::write_bytes_atomic;
 use polylight_io::mesh::write_ply;

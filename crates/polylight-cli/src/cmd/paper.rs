@@ -6,7 +6,7 @@ use crate::cmd::precompute::VisibilityArgs;
 use crate::progress::Stderr;
 use anyhow::{Result, bail};
 use clap::Args;
-use polylight_core::refine::RefineSettings;
+use polylight_core::mesh::refine::RefineSettings;
 use polylight_core::render::ShadingMode;
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_lab::experiment::{self, PaperSettings};
@@ -64,7 +64,7 @@ pub struct PaperArgs {
     #[arg(long)]
     pub max_vertices: Option<usize>,
     /// Refinement threshold (sr), see `polylight precompute --refine-threshold`.
-    #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
+    #[arg(long, default_value_t = polylight_core::mesh::refine::DEFAULT_THRESHOLD)]
     pub refine_threshold: f64,
     /// Shading modes to run every method in: `vertex` (the paper: radiance
     /// at the points, interpolated), `pixel` (the BRDF side per pixel from

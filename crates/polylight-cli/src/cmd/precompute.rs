@@ -5,7 +5,7 @@ use crate::choice;
 use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use polylight_core::refine::RefineSettings;
+use polylight_core::mesh::refine::RefineSettings;
 use polylight_core::visibility::bspvt::{DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
@@ -131,7 +131,7 @@ pub struct RefineArgs {
     pub max_vertices: Option<usize>,
     /// Split an edge whose endpoints' visibility differs on more than this
     /// solid angle (sr).
-    #[arg(long, default_value_t = polylight_core::refine::DEFAULT_THRESHOLD)]
+    #[arg(long, default_value_t = polylight_core::mesh::refine::DEFAULT_THRESHOLD)]
     pub refine_threshold: f64,
 }
 

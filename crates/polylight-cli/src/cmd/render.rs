@@ -9,11 +9,11 @@ use crate::choice::{self, FilmArgs};
 use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use polylight_core::film::Image;
-use polylight_core::integrator::reference::{ReferenceSettings, Visibility};
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::progress::NoProgress;
 use polylight_core::render::ShadingMode;
+use polylight_core::render::film::Image;
+use polylight_core::render::reference::{ReferenceSettings, Visibility};
 use polylight_core::tonemap::ToneMap;
 use polylight_engine::{FrameKind, Method, RenderSettings, Renderer, RendererOptions};
 use polylight_io::atomic::write_bytes_atomic;
@@ -189,7 +189,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     for note in &notes {
         eprintln!("material {note}");
     }
-    renderer.load_visibility_for_method(args.cache.as_deref())?;
+    renderer.load_visibility_for(&settings, args.cache.as_deref())?;
     if args.method == Method::Reference {
         return render_reference(args, &mut renderer, &notes, threads, load_s);
     }
@@ -206,11 +206,15 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let FrameKind::Sh(stats) = frame.stats else { unreachable!("an SH method renders SH frames") };
     let frame_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let (mut timed, mut timed_cpu) = (Vec::new(), Vec::new());
+    let mut scratch = frame.image.clone();
     for _ in 0..args.timed_frames {
         renderer.invalidate_light_cache();
         let cpu0 = process_cpu_seconds();
         let t = Instant::now();
-        renderer.render(&NoProgress)?;
+        // As an interactive loop does: the frame and its image, into a
+        // buffer that is reused.
+        renderer.frame()?;
+        renderer.image_into(&mut scratch);
         timed.push(t.elapsed().as_secs_f64());
         timed_cpu.push(process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a));
     }
@@ -270,7 +274,7 @@ fn render_reference(
     load_s: f64,
 ) -> Result<()> {
     let cpu0 = process_cpu_seconds();
-    let bar = Bar::new("", 0, args.quiet);
+    let bar = Bar::deferred(args.quiet);
     let frame = renderer.render(&bar)?;
     drop(bar);
     let render_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);

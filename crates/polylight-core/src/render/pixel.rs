@@ -46,9 +46,9 @@
 
 use super::{LightCache, RenderError, ShadingPoints, check_view};
 use crate::brdf::sh_projection::BrdfShTable;
-use crate::film::{Image, PrimaryHits, SampleHit};
-use crate::integrator::sh::{ViewCorner, shade_view_corners_with};
-use crate::light::PolygonLight;
+use crate::methods::sh::{ViewCorner, shade_view_corners_with};
+use crate::render::film::{Image, PrimaryHits, SampleHit};
+use crate::scene::light::PolygonLight;
 use glam::DVec3;
 use polylight_math::frame::{Frame, VIEW_TANGENT_EPSILON};
 use polylight_math::robust::safe_acos;

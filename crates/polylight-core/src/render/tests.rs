@@ -5,15 +5,16 @@
 use super::*;
 use crate::brdf::Lambert;
 use crate::brdf::sh_projection::ProjectionSettings;
-use crate::camera::Camera;
-use crate::film::PrimaryHits;
-use crate::geometry::TriangleMesh;
-use crate::integrator::reference::{ReferenceSettings, render_per_vertex};
-use crate::integrator::sh::WANG_LANES;
-use crate::light::PolygonLight;
+use crate::methods::sh::WANG_LANES;
+use crate::methods::{bspvt, unshadowed, wang};
 use crate::progress::NoProgress;
+use crate::render::film::PrimaryHits;
+use crate::render::reference::{ReferenceSettings, render_per_vertex};
 use crate::scene::Material;
 use crate::scene::Scene;
+use crate::scene::camera::Camera;
+use crate::scene::geometry::TriangleMesh;
+use crate::scene::light::PolygonLight;
 use crate::visibility::ShVisibility;
 use crate::visibility::precompute::{CandidateMode, PrecomputeSettings, precompute};
 use crate::visibility::scene_occluder::{scene_ray_origins, scene_vertex_input};
@@ -180,9 +181,9 @@ fn unoccluded_scene_all_methods_agree() {
     let vis = ShVisibility::from_parts(order, ones).unwrap();
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
-    let (cu, ru) = radiance(&sc, &tables, LightKernel::Unshadowed, order);
-    let (cb, rb) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
-    let (cw, rw) = radiance(&sc, &tables, LightKernel::Wang { visibility: &vis, gaunt: &gaunt }, order);
+    let (cu, ru) = radiance(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order);
+    let (cb, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
+    let (cw, rw) = radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: &vis, gaunt: &gaunt }), order);
     for s in 0..81u32 {
         let s_ = s as usize;
         let c = |cache: &LightCache| cache.coefficients(s, 0).unwrap().to_vec();
@@ -206,7 +207,7 @@ fn lambert_floor_converges_to_exact() {
     let mut worst = Vec::new();
     for order in [2usize, 4, 8, 16] {
         let tables = vec![lambert_table(order)];
-        let (_, r) = radiance(&sc, &tables, LightKernel::Unshadowed, order);
+        let (_, r) = radiance(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order);
         let err = (0..81usize)
             .map(|v| {
                 let e = exact_lambert(&sc, sc.geometry().positions()[v], None);
@@ -225,7 +226,7 @@ fn fully_blocked_light_is_black() {
     let sc = scene(Some(-3.0));
     let pre = precomputed(&sc, CandidateMode::Image, 16, 0);
     let tables = vec![lambert_table(4)];
-    let (cache, r) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), 4);
+    let (cache, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), 4);
     for v in 0..81 {
         assert_eq!(r[v], [0.0; 3], "vertex {v}");
     }
@@ -256,7 +257,7 @@ fn half_blocked_light_matches_exact_clipped_polygon() {
     let tables = vec![lambert_table(order)];
     for (mode, tol) in [(CandidateMode::Exact, EXACT_MODE_TOLERANCE), (CandidateMode::Image, IMAGE_MODE_TOLERANCE)] {
         let pre = precomputed(&sc, mode, 32, 0);
-        let (_, r) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
+        let (_, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
         let mut partial = 0;
         for v in 0..81usize {
             let x = sc.geometry().positions()[v];
@@ -282,12 +283,12 @@ fn bspvt_matches_per_vertex_monte_carlo() {
     let order = 16;
     let tables = vec![lambert_table(order)];
     let pre = precomputed(&sc, CandidateMode::Exact, 32, 0);
-    let hits = PrimaryHits::trace(&sc, &crate::film::FilmSettings::point()).unwrap();
+    let hits = PrimaryHits::trace(&sc, &crate::render::film::FilmSettings::point()).unwrap();
     let settings = ReferenceSettings { spp: 4096, ..ReferenceSettings::default() };
     let mc = render_per_vertex(&sc, &hits, &settings, &NoProgress).unwrap();
     let vertices: Vec<u32> = (0..81u32).filter(|&v| mc.vertex_radiance[v as usize][0] > 0.0).collect();
     assert!(vertices.len() > 20);
-    let (_, r) = radiance_of(&sc, &tables, LightKernel::Bspvt(&pre.trees), order, &vertices);
+    let (_, r) = radiance_of(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order, &vertices);
     for &v in &vertices {
         let v = v as usize;
         let full = exact_lambert(&sc, sc.geometry().positions()[v], None);
@@ -313,8 +314,8 @@ fn wang_and_bspvt_agree_where_visibility_is_smooth() {
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
     let vis = pre.sh.as_ref().unwrap();
-    let (_, rb) = radiance(&sc, &tables, LightKernel::Bspvt(&pre.trees), order);
-    let (_, rw) = radiance(&sc, &tables, LightKernel::Wang { visibility: vis, gaunt: &gaunt }, order);
+    let (_, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
+    let (_, rw) = radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }), order);
     for v in 0..81 {
         let rel = (rb[v][0] - rw[v][0]).abs() / rb[v][0];
         assert!(rel < 0.03, "vertex {v}: bspvt {} vs wang {}", rb[v][0], rw[v][0]);
@@ -332,20 +333,33 @@ fn mismatched_inputs_are_clear_errors() {
     let mut cache = LightCache::new();
     let lights = sc.lights();
     let other = precomputed(&scene(Some(0.1)), CandidateMode::Image, 8, 4);
-    let e = light_step(points, lights, LightKernel::Bspvt(&other.trees), 4, &[0], &mut cache, &pool).unwrap_err();
+    let e = light_step(
+        points,
+        lights,
+        LightKernel::Bspvt(bspvt::Kernel { trees: &other.trees }),
+        4,
+        &[0],
+        &mut cache,
+        &pool,
+    )
+    .unwrap_err();
     assert!(matches!(e, RenderError::PointCount { .. }), "{e}");
     let pre = precomputed(&sc, CandidateMode::Image, 8, 4);
     let vis = pre.sh.as_ref().unwrap();
     let gaunt = GauntTable::new(8);
-    let wang = LightKernel::Wang { visibility: vis, gaunt: &gaunt };
+    let wang = LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt });
     let e = light_step(points, lights, wang, 8, &[0], &mut cache, &pool).unwrap_err();
     assert!(e.to_string().contains("SH visibility of at least"), "{e}");
-    let e = light_step(points, lights, LightKernel::Unshadowed, 0, &[0], &mut cache, &pool).unwrap_err();
+    let e = light_step(points, lights, LightKernel::Unshadowed(unshadowed::Kernel::new()), 0, &[0], &mut cache, &pool)
+        .unwrap_err();
     assert_eq!(e, RenderError::Order(0));
-    let e = light_step(points, lights, LightKernel::Unshadowed, 4, &[9999], &mut cache, &pool).unwrap_err();
+    let e =
+        light_step(points, lights, LightKernel::Unshadowed(unshadowed::Kernel::new()), 4, &[9999], &mut cache, &pool)
+            .unwrap_err();
     assert!(matches!(e, RenderError::NoSuchPoint { point: 9999, .. }), "{e}");
     assert!(cache.is_empty());
-    light_step(points, lights, LightKernel::Unshadowed, 4, &[0, 1], &mut cache, &pool).unwrap();
+    light_step(points, lights, LightKernel::Unshadowed(unshadowed::Kernel::new()), 4, &[0, 1], &mut cache, &pool)
+        .unwrap();
     let mut out = [[0.0f32; 3]; 3];
     let tables = vec![lambert_table(4)];
     let e = view_step(points, &tables, lights, &cache, sc.camera().eye(), &[0, 1, 2], &mut out).unwrap_err();
@@ -363,7 +377,7 @@ fn mismatched_inputs_are_clear_errors() {
 fn light_cache_is_incremental_and_keyed_by_the_light_step_inputs() {
     let mut sc = scene(Some(0.1));
     let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
-    let kernel = LightKernel::Bspvt(&pre.trees);
+    let kernel = LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees });
     let points = ShadingPoints::of(&sc);
     let pool = ScratchPool::new();
     let all = floor_vertices();
@@ -414,9 +428,11 @@ fn frames_are_bit_identical_for_any_thread_count() {
     let gaunt = GauntTable::new(4);
     let tables = vec![lambert_table(4)];
     let vis = pre.sh.as_ref().unwrap();
-    for kernel in
-        [LightKernel::Bspvt(&pre.trees), LightKernel::Wang { visibility: vis, gaunt: &gaunt }, LightKernel::Unshadowed]
-    {
+    for kernel in [
+        LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }),
+        LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }),
+        LightKernel::Unshadowed(unshadowed::Kernel::new()),
+    ] {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| radiance(&sc, &tables, kernel, 4).1)
@@ -440,8 +456,9 @@ fn batched_wang_light_step_equals_per_vertex_products() {
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
     let all: Vec<u32> = (0..sc.geometry().positions().len() as u32).collect();
-    let (wang, _) = radiance_of(&sc, &tables, LightKernel::Wang { visibility: vis, gaunt: &gaunt }, order, &all);
-    let (plain, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed, order, &all);
+    let (wang, _) =
+        radiance_of(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }), order, &all);
+    let (plain, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order, &all);
     let n2 = order * order;
     let mut want = vec![0.0; n2];
     let mut checked = 0;

@@ -5,7 +5,7 @@
 //!
 //! Per face, the samples `{(d_i, w_i, V_i)}` and candidate lines `L`. The
 //! samples are the texel centres (`w_i = dω_i`) and, with boundary
-//! refinement ([`TreeSettings::refine_steps`] > 0, [`super::refine`],
+//! refinement ([`TreeSettings::refine_steps`] > 0, [`super::boundary`],
 //! `docs/method.md` §2.4.6), the traced bisection points between disagreeing
 //! neighbours (`w_i =` [`EXTRA_SAMPLE_WEIGHT`] `·` the solid angle of the
 //! nearer texel). `build(Q, depth)` over the samples in the region `Q`:
@@ -40,9 +40,9 @@
 //! first float. The render-time traversal reads the same nodes
 //! (`polylight_math::sphere::TreeScratch::split`).
 
+use super::boundary::ExtraSample;
 use super::cubemap::TexelTable;
 use super::edges::{BoundaryTexel, EdgeSettings, FaceLine, with_detector};
-use super::refine::ExtraSample;
 use crate::storage::Slab;
 use glam::{DVec3, Vec3};
 use polylight_math::cubemap::{face_of, omega};
@@ -106,7 +106,7 @@ pub struct TreeSettings {
     /// Line detector parameters.
     pub edges: EdgeSettings,
     /// Boundary refinement: bisection rays per pair of disagreeing
-    /// 4-neighbour texels ([`super::refine`], `docs/method.md` §2.4.6); 0
+    /// 4-neighbour texels ([`super::boundary`], `docs/method.md` §2.4.6); 0
     /// builds from the cube map alone, as the paper. Absent from settings
     /// written before it existed, which were made without refinement: 0
     /// there.
@@ -167,7 +167,7 @@ pub struct FaceInput<'a> {
     pub candidates: &'a [FaceLine],
     /// The points the line detector fits when a region is re-detected
     /// locally: the face's boundary texels, or with boundary refinement its
-    /// crossings ([`super::refine`]); `id` is the face texel that owns each
+    /// crossings ([`super::boundary`]); `id` is the face texel that owns each
     /// (several points may share one).
     pub boundary: &'a [BoundaryTexel],
     /// The traced refinement samples (empty without refinement).

@@ -27,12 +27,12 @@
 //! Ray casting is abstracted by [`Occluder`], so everything here is tested
 //! with analytic occluders and runs on any scene that implements it.
 
+pub mod boundary;
 pub mod bspvt;
 pub mod cubemap;
 pub mod edges;
 pub mod exact;
 pub mod precompute;
-pub mod refine;
 pub mod scene_occluder;
 pub mod sh_visibility;
 

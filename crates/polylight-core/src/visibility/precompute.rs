@@ -9,11 +9,11 @@
 //! (libraries never build the global pool).
 
 use super::Occluder;
+use super::boundary::refine_face;
 use super::bspvt::{Bspvt, FaceInput, MAX_REFINE_STEPS, TreeSettings, build_face_tree};
 use super::cubemap::{TexelTable, VisibilityCubeMap, trace_cube_map};
 use super::edges::{FaceLine, boundary_texels, detect_lines};
 use super::exact::silhouette_lines;
-use super::refine::refine_face;
 use super::sh_visibility::{MAX_SH_VISIBILITY_ORDER, ShVisibility, project_cube_map};
 use crate::progress::Progress;
 use glam::DVec3;

@@ -1,5 +1,5 @@
 //! [`Occluder`] for the ray-traced scene [`Geometry`] (BVH of
-//! `crate::geometry`), and the per-vertex ray origins the stage needs.
+//! `crate::scene::geometry`), and the per-vertex ray origins the stage needs.
 
 use super::Occluder;
 use super::precompute::VertexInput;

@@ -339,8 +339,8 @@ fn tree_split_pieces_partition_a_light_polygon() {
 /// except for rays grazing triangle edges (f32 BVH vs f64 Möller–Trumbore).
 #[test]
 fn scene_occluder_matches_brute_force_triangles() {
-    use crate::geometry::TriangleMesh;
     use crate::scene::Geometry;
+    use crate::scene::geometry::TriangleMesh;
     let soup = scene();
     let mut positions = Vec::new();
     let mut tris = Vec::new();

@@ -9,10 +9,10 @@
 //! time and RMSE against the order.
 
 use super::{MeshVariant, PAPER_TABLE1, PaperResults, PaperSettings, Run};
-use polylight_core::film::Image;
-use polylight_core::integrator::sh::ShMethod;
+use polylight_core::methods::ShMethod;
 use polylight_core::metrics::error_heatmap;
 use polylight_core::render::ShadingMode;
+use polylight_core::render::film::Image;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_engine::EngineError;
 use polylight_io::atomic::write_bytes_atomic;
@@ -403,7 +403,7 @@ pub(crate) fn method_label(m: ShMethod) -> &'static str {
 mod tests {
     use super::*;
     use crate::experiment::{MeshInfo, PAPER_RMSE, PrecomputeInfo, ReferenceInfo, ReferenceNoise, VertexErrors};
-    use polylight_core::integrator::sh::LightStepStats;
+    use polylight_core::methods::sh::LightStepStats;
     use polylight_core::visibility::PrecomputeSettings;
 
     /// Results with plausible numbers at n = 4, 8, 16 for every method.
@@ -451,7 +451,7 @@ mod tests {
             threads: 2,
             frames: 3,
             orders: vec![4, 8, 16],
-            film: polylight_core::film::FilmSettings::default(),
+            film: polylight_core::render::film::FilmSettings::default(),
             reference: ReferenceInfo { spp: 256, seconds: 20.0, cached: false, per_vertex_spp: 1024 },
             meshes: vec![MeshInfo {
                 variant: MeshVariant::Input,

@@ -4,7 +4,7 @@
 //! Lambertian (zonal) BRDF.
 
 use super::*;
-use crate::integrator::sh::{shade_view, shade_view_corners, view_angles};
+use crate::methods::sh::{shade_view, shade_view_corners, view_angles};
 use polylight_math::rng::Pcg32;
 use polylight_math::sh::{index, legendre_index};
 use polylight_math::shint::integrate_sh;
@@ -233,7 +233,7 @@ fn dispatched_kernel_matches_the_baseline() {
         type Output = [f64; 3];
         #[inline(always)]
         fn run<M: Madd>(self) -> [f64; 3] {
-            crate::integrator::sh::shade_view_corners_with::<M, 3>(self.order, self.corners, self.fa, self.fb, self.u)
+            crate::methods::sh::shade_view_corners_with::<M, 3>(self.order, self.corners, self.fa, self.fb, self.u)
         }
     }
     let mut rng = Pcg32::new(78, 5);

@@ -25,8 +25,10 @@
 //! triangle containing it ([`ShadingMesh::locate`]) through each shading
 //! triangle's corners in its input triangle's barycentric coordinates.
 
-use crate::geometry::offset_ray_origin;
+pub mod refine;
+
 use crate::scene::Geometry;
+use crate::scene::geometry::offset_ray_origin;
 use glam::DVec3;
 use std::collections::HashMap;
 
@@ -486,7 +488,7 @@ impl<'a> Refiner<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::TriangleMesh;
+    use crate::scene::geometry::TriangleMesh;
     use polylight_math::rng::Pcg32;
 
     /// A closed octahedron with outward windings, and a flat 4 × 4 grid.

@@ -15,7 +15,7 @@
 //! point's horizon. `D` is the solid angle on which the two endpoints
 //! disagree about what they see: 0 for two points with the same view of the
 //! sky, up to 2π. An edge with `D` above [`RefineSettings::threshold`] is
-//! split (by longest-edge bisection, [`crate::shading`]), new points get
+//! split (by longest-edge bisection, [`crate::mesh`]), new points get
 //! their own trees, and the criterion runs again on the new edges, until no
 //! edge exceeds the threshold or the point budget is spent. Edges shorter
 //! than [`RefineSettings::min_edge`] are left alone.
@@ -24,8 +24,8 @@
 //! quantised to a byte per direction ([`SIGNATURE_LEVELS`]); an edge then
 //! costs one pass over two byte arrays.
 
+use crate::mesh::ShadingMesh;
 use crate::sampling::SphericalPolygonSampler;
-use crate::shading::ShadingMesh;
 use crate::visibility::Bspvt;
 use crate::visibility::cubemap::TexelTable;
 use polylight_math::cubemap::face_of;

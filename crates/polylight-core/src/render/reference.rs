@@ -36,8 +36,8 @@ use polylight_math::rng::Pcg32;
 use rayon::prelude::*;
 
 use crate::brdf::Brdf;
-use crate::film::{FilmSettings, Image, PixelFilter, PrimaryHits, view_direction};
 use crate::progress::Progress;
+use crate::render::film::{FilmSettings, Image, PixelFilter, PrimaryHits, view_direction};
 use crate::sampling::SphericalPolygonSampler;
 use crate::scene::Scene;
 

@@ -45,7 +45,7 @@
 //! piece is ever moved into `F` (`PieceIntegrator`).
 
 use super::plan::Plan;
-use crate::visibility::{Bspvt, ShVisibility};
+use crate::visibility::ShVisibility;
 use glam::DVec3;
 use polylight_math::cubemap;
 use polylight_math::frame::Frame;
@@ -56,90 +56,6 @@ use polylight_math::sphere::{
     BoundaryMerger, Labels, NO_LABEL, PlaneNode, TreeScratch, Verts, clean_clipped, clip_by_plane,
 };
 use smallvec::SmallVec;
-
-/// The per-point SH methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ShMethod {
-    /// Proposed: BSPVT visibility + SH BRDF (eq. 5).
-    Bspvt,
-    /// Wang et al. baseline: SH visibility × SH BRDF × SH light (triple products).
-    Wang,
-    /// The same SH shading with V ≡ 1 (the cost floor of any visibility method).
-    Unshadowed,
-}
-
-impl ShMethod {
-    /// Every method, in report order.
-    pub const ALL: [Self; 3] = [Self::Bspvt, Self::Wang, Self::Unshadowed];
-
-    /// The CLI / report name.
-    #[must_use]
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Bspvt => "bspvt",
-            Self::Wang => "wang",
-            Self::Unshadowed => "unshadowed",
-        }
-    }
-
-    /// One line for `--help` and reports.
-    #[must_use]
-    pub fn describe(&self) -> &'static str {
-        match self {
-            Self::Bspvt => "proposed: BSPVT visibility + SH BRDF, analytic SH over sub-polygons (paper eq. 5)",
-            Self::Wang => "Wang et al. baseline: SH visibility × SH BRDF × SH light (triple products)",
-            Self::Unshadowed => "SH shading with V ≡ 1 (no shadows; the cost floor of visibility methods)",
-        }
-    }
-}
-
-impl std::fmt::Display for ShMethod {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// An unknown method name.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{0}` (expected bspvt, wang or unshadowed)")]
-pub struct UnknownMethod(pub String);
-
-impl std::str::FromStr for ShMethod {
-    type Err = UnknownMethod;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownMethod(s.to_string()))
-    }
-}
-
-/// A method with the data its light step reads.
-#[derive(Debug, Clone, Copy)]
-pub enum LightKernel<'a> {
-    /// `unshadowed`: the light polygon above the horizon.
-    Unshadowed,
-    /// `bspvt`: the per-point visibility trees.
-    Bspvt(&'a Bspvt),
-    /// `wang`: SH visibility (at least the render order) and the Gaunt
-    /// coefficients of the render order.
-    Wang {
-        /// Per-point SH visibility in the fixed tangent frame.
-        visibility: &'a ShVisibility,
-        /// Real Gaunt coefficients.
-        gaunt: &'a GauntTable,
-    },
-}
-
-impl LightKernel<'_> {
-    /// The method this kernel runs.
-    #[must_use]
-    pub fn method(&self) -> ShMethod {
-        match self {
-            Self::Unshadowed => ShMethod::Unshadowed,
-            Self::Bspvt(_) => ShMethod::Bspvt,
-            Self::Wang { .. } => ShMethod::Wang,
-        }
-    }
-}
 
 /// Weighted zonal sums over world-space pieces (the integration half of the
 /// light step).
