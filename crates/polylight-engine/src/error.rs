@@ -113,6 +113,9 @@ pub enum EngineError {
     /// Invalid settings of an engine operation.
     #[error("{0}")]
     Settings(String),
+    /// Invalid refinement settings.
+    #[error(transparent)]
+    Refine(#[from] polylight_core::mesh::refine::RefineError),
     /// Invalid render settings, naming the field.
     #[error(transparent)]
     RenderSettings(#[from] crate::settings::SettingsError),
@@ -120,6 +123,21 @@ pub enum EngineError {
     /// incremental.
     #[error("the reference has no incremental frames; render it with `Renderer::render`")]
     NotIncremental,
+    /// A part of a sharded precomputation cannot be read.
+    #[error("reading {}{}", if *file { "part " } else { "" }, name.display())]
+    ReadPart {
+        /// The part file (or the name of its bytes).
+        name: PathBuf,
+        /// Whether it is a file (else bytes).
+        file: bool,
+        /// Why.
+        #[source]
+        source: Box<BspvtCacheError>,
+    },
+    /// The parts of a sharded precomputation do not fit together, or not
+    /// this scene.
+    #[error("merging: {0}")]
+    Merge(String),
     /// The shading mesh of a per-vertex reference cannot be loaded.
     #[error("loading the shading mesh of {}", path.display())]
     LoadShadingMesh {

@@ -55,7 +55,8 @@ use polylight_core::scene::{Geometry, Material, Scene};
 use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{
-    BspvtCacheError, VisibilityKey, light_hash, occluder_hash, read_bspvt_cache_checked, write_bspvt_cache,
+    BspvtCacheError, VisibilityKey, occluder_hash, parse_bspvt_cache, read_bspvt_cache, read_bspvt_cache_checked,
+    shard_range, write_bspvt_cache,
 };
 use polylight_io::scene_desc::{LoadedScene, MaterialDesc, SceneDesc, build_brdf, build_scene, material_note};
 use polylight_math::sh::GauntTable;
@@ -537,12 +538,8 @@ impl Renderer {
         let origins = scene_ray_origins(g);
         let key =
             VisibilityKey::new(settings, occluder_hash(g.positions(), g.triangles()), &origins, g.normals(), range);
-        let lights = refine.and_then(|r| r.light_fraction).map(|_| {
-            let l: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
-            polylight_io::cache::hex(&light_hash(&l))
-        });
         let versions = [key.versions[0], if refine.is_some() { REFINE_VERSION } else { 0 }];
-        VisibilityKey { refine, lights, versions, ..key }
+        VisibilityKey { refine, versions, ..key }
     }
 
     /// The loaded visibility, if any.
@@ -698,9 +695,10 @@ impl Renderer {
     }
 
     /// Loads the visibility of `settings` (and `refine`) from `path`, or —
-    /// when the file is missing or stale — precomputes it (and refines the
-    /// shading mesh), writes it atomically and uses it. Returns whether the
-    /// cache was used and, if not, why and how long it took.
+    /// when the file is missing or stale — computes it
+    /// ([`Self::compute_visibility`]). Returns whether the cache was used
+    /// and, if not, why and how long it took. What `polylight precompute`
+    /// (without `--force`), Python's `Scene.precompute` and the viewer do.
     ///
     /// # Errors
     /// Precomputation or write failures (an unusable cache is replaced, not an error).
@@ -716,12 +714,37 @@ impl Renderer {
             Err(EngineError::NoVisibilityCache { .. }) => None,
             Err(e) => Some(e.to_string()),
         };
+        let seconds = self.compute_visibility(path, settings, refine, progress)?;
+        Ok(VisibilityOutcome::Computed { seconds, replaced: stale })
+    }
+
+    /// Precomputes the visibility of every input point with `settings`
+    /// (reusing loaded input trees of the same settings), refines the
+    /// shading mesh with `refine`, writes the cache to `path` atomically and
+    /// uses it; returns the seconds of the computation. Progress: a stage of
+    /// input points, then one per refinement round.
+    ///
+    /// # Errors
+    /// Invalid settings, precomputation or write failures, cancellation.
+    pub fn compute_visibility(
+        &mut self,
+        path: &Path,
+        settings: &PrecomputeSettings,
+        refine: Option<RefineSettings>,
+        progress: &dyn Progress,
+    ) -> Result<f64, EngineError> {
+        if let Some(r) = &refine {
+            r.validate()?;
+        }
         let n = self.geometry().positions().len();
         let t = Instant::now();
         let unrefined = match &self.visibility {
             // Reuse loaded input trees of the same settings.
             Some(v) if !self.scene.shading().is_refined() && v.settings == *settings => Arc::clone(v),
-            _ => Arc::new(self.precompute(settings, 0..n, progress)?.0),
+            _ => {
+                progress.stage("points", n as u64);
+                Arc::new(self.precompute(settings, 0..n, progress)?.0)
+            }
         };
         self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), unrefined)?;
         if let Some(r) = refine {
@@ -729,7 +752,56 @@ impl Renderer {
         }
         let seconds = t.elapsed().as_secs_f64();
         self.write_visibility(path, refine)?;
-        Ok(VisibilityOutcome::Computed { seconds, replaced: stale })
+        Ok(seconds)
+    }
+
+    /// Precomputes shard `shard` of `shards` of the input points (a
+    /// contiguous range of whole chunks, `shard_range`): the part that
+    /// [`merge_parts`] joins, under the key of that range.
+    ///
+    /// # Errors
+    /// `shard ≥ shards`, invalid settings, cancellation.
+    pub fn precompute_shard(
+        &self,
+        settings: &PrecomputeSettings,
+        shard: usize,
+        shards: usize,
+        progress: &dyn Progress,
+    ) -> Result<(Precomputed, VisibilityKey), EngineError> {
+        if shard >= shards {
+            return Err(EngineError::Settings(format!("shard {shard} of {shards}: expected 0 ≤ shard < shards")));
+        }
+        let range = shard_range(shard, shards, self.geometry().positions().len());
+        progress.stage("points", range.len() as u64);
+        self.precompute(settings, range, progress)
+    }
+
+    /// Installs merged parts ([`merge_parts`]) as this scene's visibility:
+    /// checks that they were made with `settings` for this scene's geometry
+    /// and points, writes the cache to `path` atomically and uses it.
+    ///
+    /// # Errors
+    /// [`EngineError::Merge`] naming what differs; write failures.
+    pub fn install_merged(
+        &mut self,
+        merged: (Precomputed, VisibilityKey),
+        settings: &PrecomputeSettings,
+        path: &Path,
+    ) -> Result<(), EngineError> {
+        let (pre, key) = merged;
+        let n = self.geometry().positions().len();
+        let expected = self.visibility_key(*settings, None, 0..n);
+        if key.settings != expected.settings {
+            return Err(EngineError::Merge(format!(
+                "the parts were precomputed with {}, but {} is required",
+                key.settings, expected.settings
+            )));
+        }
+        key.serves(&expected).map_err(|why| {
+            EngineError::Merge(format!("the parts are not of this scene ({}): {why}", self.scene_path.display()))
+        })?;
+        write_bspvt_cache(path, &pre, &key, None)?;
+        self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), Arc::new(pre))
     }
 
     /// Refines the shading mesh where per-vertex shading cannot be
@@ -751,11 +823,10 @@ impl Renderer {
         if settings.mode == RefineMode::Visibility {
             signatures.extend_from(&pre.trees, 0);
         }
-        let lights: Vec<Vec<glam::DVec3>> = self.scene.lights().iter().map(|l| l.vertices().to_vec()).collect();
         let mut report = RefineReport { points_before: mesh.len(), ..RefineReport::default() };
         for _ in 0..settings.max_rounds {
             let marked = match settings.mode {
-                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, &pre.trees, &lights, settings),
+                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, settings),
                 RefineMode::Uniform => triangles_by_size(&mesh),
             };
             if marked.is_empty() || mesh.len() >= settings.max_points {
@@ -767,6 +838,7 @@ impl Renderer {
                 break;
             }
             let range = mesh.len()..next.len();
+            progress.stage("refined points", range.len() as u64);
             let origins = next.ray_origins();
             let new = precompute_points(&g, &origins, next.normals(), range, &pre.settings, progress)?;
             pre.append(&new).map_err(EngineError::Settings)?;
@@ -1114,6 +1186,52 @@ fn precompute_points(
 ) -> Result<Precomputed, EngineError> {
     let input = VertexInput { origins: &origins[range.clone()], normals: &normals[range] };
     Ok(precompute(g, input, settings, progress)?)
+}
+
+/// A part of a sharded precomputation: a file of `polylight precompute
+/// --shard`, or the bytes of one (named for messages, e.g. `parts[3]`).
+#[derive(Debug, Clone)]
+pub enum Part {
+    /// A part file.
+    File(PathBuf),
+    /// A part's bytes ([`polylight_io::bspvt_cache::bspvt_cache_bytes`]).
+    Bytes {
+        /// Its name in messages.
+        name: String,
+        /// The bytes.
+        bytes: Vec<u8>,
+    },
+}
+
+/// Reads the parts of a sharded precomputation and joins them in point
+/// order into the precomputation of the whole scene and its key: the bytes
+/// of an unsharded run once written. Checks that the parts are of one shard
+/// plan that covers every point once, made with the same settings for the
+/// same geometry (not that they are of a given scene:
+/// [`Renderer::install_merged`]).
+///
+/// # Errors
+/// An unreadable part (`reading part FILE` / `reading NAME`) or parts that
+/// do not fit together ([`EngineError::Merge`]).
+pub fn merge_parts(parts: Vec<Part>) -> Result<(Precomputed, VisibilityKey), EngineError> {
+    let mut decoded = Vec::with_capacity(parts.len());
+    for part in parts {
+        let (name, file, read) = match part {
+            Part::File(p) => {
+                let read = read_bspvt_cache(&p, None);
+                (p, true, read)
+            }
+            Part::Bytes { name, bytes } => {
+                let name = PathBuf::from(name);
+                let read = parse_bspvt_cache(bytes, &name, None);
+                (name, false, read)
+            }
+        };
+        let read =
+            read.map_err(|source| EngineError::ReadPart { name: name.clone(), file, source: Box::new(source) })?;
+        decoded.push((name, read));
+    }
+    polylight_io::bspvt_cache::merge_parts(decoded).map_err(EngineError::Merge)
 }
 
 /// What [`Renderer::ensure_visibility`] did.

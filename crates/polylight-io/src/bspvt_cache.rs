@@ -61,7 +61,10 @@ pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 /// other trees than format 5's, so every older file is refused by version.
 /// Format 7: the container's checksum is XXH3-128 (`crate::cache`), and
 /// large files are memory-mapped (the layout was already aligned for it).
-pub const BSPVT_CACHE_VERSION: u32 = 7;
+/// Format 8: the key has no light hash and its refinement settings no
+/// minimum edge or light fraction (a light-aware criterion that nothing
+/// used).
+pub const BSPVT_CACHE_VERSION: u32 = 8;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it ([`shard_range`]), so their keys concatenate to the key of the
@@ -100,9 +103,6 @@ pub struct VisibilityKey {
     pub settings: PrecomputeSettings,
     /// The refinement of the shading mesh, if any.
     pub refine: Option<RefineSettings>,
-    /// SHA-256 (hex) of the scene lights' polygons, when the refinement's
-    /// light-aware term used them ([`light_hash`]).
-    pub lights: Option<String>,
     /// Versions of the algorithms that made the file:
     /// `[PRECOMPUTE_VERSION, REFINE_VERSION]` (0 for an unrefined file).
     pub versions: [u32; 2],
@@ -154,7 +154,6 @@ impl VisibilityKey {
         Self {
             settings,
             refine: None,
-            lights: None,
             versions: [PRECOMPUTE_VERSION, 0],
             occluders: hex(&occluders),
             total: origins.len(),
@@ -195,9 +194,6 @@ impl VisibilityKey {
                 })
             };
             return Err(format!("made with {}, but {} is required", show(&self.refine), show(&expected.refine)));
-        }
-        if self.lights != expected.lights {
-            return Err("refined for other light polygons (its light-aware term depends on them)".to_string());
         }
         if self.occluders != expected.occluders {
             return Err(format!(
@@ -299,17 +295,6 @@ pub fn merge_parts(mut parts: Vec<(PathBuf, Decoded)>) -> Result<(Precomputed, V
     // the parts' files later.
     merged.make_owned();
     Ok((merged, key))
-}
-
-/// SHA-256 of light polygons (their vertices, in order).
-#[must_use]
-pub fn light_hash(lights: &[Vec<DVec3>]) -> [u8; 32] {
-    let mut h = InputHasher::new();
-    for l in lights {
-        let v: Vec<u8> = l.iter().flat_map(|p| p.to_array()).flat_map(f64::to_le_bytes).collect();
-        h.bytes("light", &v);
-    }
-    h.finish()
 }
 
 /// SHA-256 of the occluding geometry: every vertex position and triangle

@@ -567,7 +567,7 @@ fn exr_chunk_larger_than_the_block_limit() {
 /// in the header's reserved field): the container ignored the field, so
 /// files differing there read as the same cache (the `cache` target's
 /// round-trip check). The reader now requires it to be 0. (Its version
-/// field was later raised from 6 to 7 with the format, so that this check,
+/// field was later raised from 6 to 7, and to 8, with the format, so that this check,
 /// not the version's, is what refuses it.)
 #[test]
 fn cache_reserved_field_must_be_zero() {

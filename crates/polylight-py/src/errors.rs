@@ -56,11 +56,13 @@ fn kind_of(e: &(dyn std::error::Error + 'static)) -> Option<Kind> {
             EngineError::LoadVisibility { source, .. } | EngineError::LoadShadingMesh { source, .. } => {
                 kind_of(source.as_ref())
             }
+            EngineError::ReadPart { source, .. } => kind_of(source.as_ref()),
             EngineError::SceneFile(SceneFileError::Io { source, .. })
             | EngineError::Image(ImageError::Io { source, .. })
             | EngineError::Io { source, .. } => Some(io_kind(source)),
             EngineError::Film(_)
             | EngineError::RenderSettings(_)
+            | EngineError::Refine(_)
             | EngineError::Reference(_)
             | EngineError::Settings(_)
             | EngineError::Render(RenderError::Order(_))

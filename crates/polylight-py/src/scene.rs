@@ -10,7 +10,6 @@ use crate::arrays::{FloatArray, dvec3s, image_array, rows_array, rows3, triple};
 use crate::errors::{Error, plain, value_error, with_context};
 use crate::progress::{self, Bar};
 use numpy::{PyArray1, PyArray3};
-use polylight_core::mesh::ShadingMesh;
 use polylight_core::mesh::refine::{DEFAULT_THRESHOLD, RefineSettings};
 use polylight_core::render::ShadingMode;
 use polylight_core::render::film::{FilmSettings, PixelFilter};
@@ -23,17 +22,15 @@ use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, TreeSettings};
 use polylight_engine::settings::{UnknownRenderMethod, validate_order};
 use polylight_engine::{
-    Change, EngineError, FrameStats as EngineFrameStats, Method, RenderSettings, Renderer, RendererOptions,
-    SettingsError, VisibilityOutcome,
+    Change, EngineError, FrameStats as EngineFrameStats, Method, Part, RenderSettings, Renderer, RendererOptions,
+    SettingsError, VisibilityOutcome, merge_parts,
 };
-use polylight_io::bspvt_cache::{
-    bspvt_cache_bytes, merge_parts, parse_bspvt_cache, read_bspvt_cache, shard_range, write_bspvt_cache,
-};
+use polylight_io::bspvt_cache::{bspvt_cache_bytes, shard_range};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use rayon::ThreadPool;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 fn parse_method(s: &str) -> PyResult<Method> {
     s.parse().map_err(|e: UnknownRenderMethod| value_error(e.to_string()))
@@ -91,15 +88,6 @@ pub fn check_shard(shard: usize, shards: usize) -> PyResult<()> {
     } else {
         Err(value_error(format!("shard {shard} of {shards}: expected 0 ≤ shard < shards")))
     }
-}
-
-/// A part of a sharded precomputation given to `Scene.merge_shards`.
-#[derive(Debug)]
-enum Part {
-    /// The file's bytes (`Scene.precompute_shard`).
-    Bytes(Vec<u8>),
-    /// A file (`polylight precompute --shard`).
-    File(PathBuf),
 }
 
 /// The default cache path of a scene file (`polylight precompute`'s).
@@ -430,11 +418,9 @@ mode='image', supersampling=1, refine_steps=2)")]
     ) -> PyResult<Bound<'py, PyBytes>> {
         check_shard(shard, shards)?;
         let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
-        let nv = self.with(py, |r| r.geometry().positions().len());
-        let range = shard_range(shard, shards, nv);
-        let bar = Bar::new("vertices", range.len() as u64, progress);
+        let bar = Bar::new("vertices", 0, progress);
         let bytes = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
-            let (pre, key) = r.precompute(&settings, range, &bar)?;
+            let (pre, key) = r.precompute_shard(&settings, shard, shards, &bar)?;
             Ok::<_, EngineError>(bspvt_cache_bytes(&pre, &key, None))
         })?
         .map_err(|e| with_context("precomputing visibility", e))?;
@@ -486,7 +472,7 @@ supersampling=1, refine_steps=2, cache=None)")]
             .iter()
             .enumerate()
             .map(|(i, p)| match p.cast::<PyBytes>() {
-                Ok(b) => Ok(Part::Bytes(b.as_bytes().to_vec())),
+                Ok(b) => Ok(Part::Bytes { name: format!("parts[{i}]"), bytes: b.as_bytes().to_vec() }),
                 Err(_) => p.extract::<PathBuf>().map(Part::File).map_err(|_| {
                     value_error(format!(
                         "parts[{i}]: expected bytes (precompute_shard) or a path, got {}",
@@ -497,7 +483,14 @@ supersampling=1, refine_steps=2, cache=None)")]
             .collect::<PyResult<Vec<Part>>>()?;
         let count = parts.len();
         let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
-        let points = self.with(py, |r| merge_into(r, parts, &settings, &path))?;
+        let points = self.with(py, |r| {
+            r.install_merged(merge_parts(parts)?, &settings, &path)?;
+            Ok::<_, EngineError>(r.scene().shading().len())
+        });
+        let points = points.map_err(|e| match &e {
+            EngineError::Write(_) => with_context(format!("writing {}", path.display()), e),
+            _ => plain(e),
+        })?;
         let d = PyDict::new(py);
         d.set_item("parts", count)?;
         d.set_item("points", points)?;
@@ -778,44 +771,4 @@ supersampling=1, refine_steps=2)"
 /// The Python type name of `obj`, for messages.
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map_or_else(|_| "?".to_string(), |n| n.to_string())
-}
-
-/// `Scene.merge_shards` on the renderer: reads and joins `parts` (the CLI's
-/// `--merge`, `polylight_io::bspvt_cache::merge_parts`), checks that the
-/// result is this scene's visibility with `settings`, writes it atomically
-/// to `path` and installs it. Returns the number of shading points.
-fn merge_into(r: &mut Renderer, parts: Vec<Part>, settings: &PrecomputeSettings, path: &Path) -> PyResult<usize> {
-    let mut decoded = Vec::with_capacity(parts.len());
-    for (i, part) in parts.into_iter().enumerate() {
-        // Bytes are named by their index; a file keeps the CLI's context (`reading part PATH`).
-        let (name, context, read) = match part {
-            Part::Bytes(b) => {
-                let name = PathBuf::from(format!("parts[{i}]"));
-                let read = parse_bspvt_cache(b, &name, None);
-                (name, "reading", read)
-            }
-            Part::File(p) => {
-                let read = read_bspvt_cache(&p, None);
-                (p, "reading part", read)
-            }
-        };
-        let read = read.map_err(|e| with_context(format!("{context} {}", name.display()), e))?;
-        decoded.push((name, read));
-    }
-    let (pre, key) = merge_parts(decoded).map_err(|e| Error::new_err(format!("merging: {e}")))?;
-    let n = r.geometry().positions().len();
-    let expected = r.visibility_key(*settings, None, 0..n);
-    if key.settings != expected.settings {
-        return Err(Error::new_err(format!(
-            "merging: the parts were precomputed with {}, but {} is required",
-            key.settings, expected.settings
-        )));
-    }
-    key.serves(&expected).map_err(|why| {
-        Error::new_err(format!("merging: the parts are not of this scene ({}): {why}", r.scene_path().display()))
-    })?;
-    write_bspvt_cache(path, &pre, &key, None).map_err(|e| with_context(format!("writing {}", path.display()), e))?;
-    let shading = Arc::new(ShadingMesh::identity(r.geometry()));
-    r.set_shading(shading, Arc::new(pre)).map_err(plain)?;
-    Ok(r.scene().shading().len())
 }

@@ -41,7 +41,7 @@ pub struct PaperArgs {
     #[arg(long)]
     pub frames: Option<usize>,
     /// Small and fast: the res3 dragon at 480×270, 16 spp, cube maps R = 8
-    /// (each only where not given explicitly); under two minutes on 2 cores.
+    /// (each only where not given explicitly).
     #[arg(long)]
     pub quick: bool,
     /// Worker threads (0 = all cores).

@@ -10,8 +10,8 @@ use polylight_core::visibility::bspvt::{DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings};
-use polylight_engine::{Renderer, RendererOptions};
-use std::path::{Path, PathBuf};
+use polylight_engine::{Part, Renderer, RendererOptions, VisibilityOutcome, merge_parts};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Options shared by `precompute`, `paper`, `bench` and `bspvt show`.
@@ -88,6 +88,11 @@ pub struct PrecomputeArgs {
     /// settings, scenes or shard plans are refused.
     #[arg(long, num_args = 1.., value_name = "PART", conflicts_with_all = ["scene", "shard", "refine"])]
     pub merge: Vec<PathBuf>,
+    /// Recompute even when the cache is valid for these settings (without
+    /// it a valid cache is kept, as Python's `Scene.precompute` and the
+    /// viewer do).
+    #[arg(long, conflicts_with = "merge")]
+    pub force: bool,
 }
 
 /// Parses `K/N`.
@@ -104,13 +109,8 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
 /// `--merge`: reads every part and writes the joined cache.
 fn merge(args: &PrecomputeArgs) -> Result<()> {
     let Some(output) = &args.output else { bail!("--merge needs -o/--output for the joined cache") };
-    let mut parts = Vec::new();
-    for p in &args.merge {
-        let decoded = polylight_io::bspvt_cache::read_bspvt_cache(p, None)
-            .with_context(|| format!("reading part {}", p.display()))?;
-        parts.push((p.clone(), decoded));
-    }
-    let (pre, key) = polylight_io::bspvt_cache::merge_parts(parts).map_err(|e| anyhow::anyhow!("merging: {e}"))?;
+    let parts = args.merge.iter().cloned().map(Part::File).collect();
+    let (pre, key) = merge_parts(parts)?;
     polylight_io::bspvt_cache::write_bspvt_cache(output, &pre, &key, None)
         .with_context(|| format!("writing {}", output.display()))?;
     println!("merged {} parts: {} vertices → {}", args.merge.len(), key.total, output.display());
@@ -141,21 +141,14 @@ impl RefineArgs {
     /// # Errors
     /// A threshold that is not a finite, non-negative number.
     pub fn settings(&self, default_max: usize) -> Result<RefineSettings> {
-        if !(self.refine_threshold.is_finite() && self.refine_threshold >= 0.0) {
-            bail!("--refine-threshold must be a finite number ≥ 0, got {}", self.refine_threshold);
-        }
-        Ok(RefineSettings {
+        let s = RefineSettings {
             max_points: self.max_vertices.unwrap_or(default_max),
             threshold: self.refine_threshold,
             ..RefineSettings::with_budget(0)
-        })
+        };
+        s.validate().map_err(|e| anyhow::anyhow!("--refine-threshold: {e}"))?;
+        Ok(s)
     }
-}
-
-/// The default cache path of a scene file.
-#[must_use]
-pub fn default_cache_path(scene: &Path) -> PathBuf {
-    scene.with_extension("bspvt")
 }
 
 pub fn run(args: PrecomputeArgs) -> Result<()> {
@@ -165,27 +158,25 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     let scene = args.scene.clone().expect("clap requires a scene without --merge");
     let sh_order = args.sh_orders.iter().copied().max().unwrap_or(0) as usize;
     let settings = args.vis.settings(DEFAULT_RESOLUTION, sh_order);
-    let output = args.output.clone().unwrap_or_else(|| default_cache_path(&scene));
     let pool = crate::pool(args.threads)?;
     let t_load = Instant::now();
-    let renderer = Renderer::open(&scene, RendererOptions::default())
+    let mut renderer = Renderer::open(&scene, RendererOptions::default())
         .with_context(|| format!("loading scene {}", scene.display()))?;
-    let g = renderer.geometry();
-    let nv = g.positions().len();
+    let output = args.output.clone().unwrap_or_else(|| renderer.default_cache_path());
+    let nv = renderer.geometry().positions().len();
     if let Some(shard) = &args.shard {
         let (k, n) = parse_shard(shard)?;
-        let range = polylight_io::bspvt_cache::shard_range(k, n, nv);
-        let bar = Bar::new("vertices", range.len() as u64, args.quiet);
+        let bar = Bar::deferred(args.quiet);
         let t = Instant::now();
         let (pre, key) =
-            pool.install(|| renderer.precompute(&settings, range.clone(), &bar)).context("precomputing visibility")?;
+            pool.install(|| renderer.precompute_shard(&settings, k, n, &bar)).context("precomputing visibility")?;
         drop(bar);
         polylight_io::bspvt_cache::write_bspvt_cache(&output, &pre, &key, None)
             .with_context(|| format!("writing {}", output.display()))?;
         println!(
             "shard {k}/{n}: vertices {}..{} of {nv} in {:.2} s → {}",
-            range.start,
-            range.end,
+            key.start,
+            key.end,
             t.elapsed().as_secs_f64(),
             output.display()
         );
@@ -194,28 +185,41 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     eprintln!(
         "{}: {nv} vertices, {} triangles (loaded in {:.2} s)",
         scene.display(),
-        g.triangles().len(),
+        renderer.geometry().triangles().len(),
         t_load.elapsed().as_secs_f64()
     );
     eprintln!("settings: {settings}");
     let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
-    let mut renderer = renderer;
-    let t = Instant::now();
-    let (pre, _) = {
-        let bar = Bar::new("vertices", nv as u64, args.quiet);
-        pool.install(|| renderer.precompute(&settings, 0..nv, &bar)).context("precomputing visibility")?
+    let bar = Bar::deferred(args.quiet);
+    let outcome = pool.install(|| {
+        if args.force {
+            let seconds = renderer.compute_visibility(&output, &settings, refine, &bar)?;
+            Ok(VisibilityOutcome::Computed { seconds, replaced: None })
+        } else {
+            renderer.ensure_visibility(&output, &settings, refine, &bar)
+        }
+    });
+    drop(bar);
+    let secs = match outcome.context("precomputing visibility")? {
+        VisibilityOutcome::Cached => {
+            println!("{} is valid for these settings: kept (--force recomputes it)", output.display());
+            return Ok(());
+        }
+        VisibilityOutcome::Computed { seconds, replaced } => {
+            if let Some(why) = replaced {
+                eprintln!("replacing {}: {why}", output.display());
+            }
+            seconds
+        }
     };
-    renderer.set_visibility(std::sync::Arc::new(pre))?;
     if let Some(r) = &refine {
-        let bar = Bar::new("refined vertices", 0, args.quiet);
-        let report = pool.install(|| renderer.refine(r, &bar)).context("refining the shading mesh")?;
         println!(
-            "refined: {} → {} vertices in {} rounds (D > {} sr, at most {})",
-            report.points_before, report.points_after, report.rounds, r.threshold, r.max_points
+            "refined: {nv} → {} vertices (D > {} sr, at most {})",
+            renderer.scene().shading().len(),
+            r.threshold,
+            r.max_points
         );
     }
-    let secs = t.elapsed().as_secs_f64();
-    renderer.write_visibility(&output, refine).with_context(|| format!("writing {}", output.display()))?;
     let pre = renderer.visibility().expect("set above").clone();
     let nv = renderer.scene().shading().len();
     let st = pre.trees.stats();

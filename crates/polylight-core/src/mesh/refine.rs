@@ -17,15 +17,13 @@
 //! sky, up to 2π. An edge with `D` above [`RefineSettings::threshold`] is
 //! split (by longest-edge bisection, [`crate::mesh`]), new points get
 //! their own trees, and the criterion runs again on the new edges, until no
-//! edge exceeds the threshold or the point budget is spent. Edges shorter
-//! than [`RefineSettings::min_edge`] are left alone.
+//! edge exceeds the threshold or the point budget is spent.
 //!
 //! Each point's visibility at the `6 R²` directions is its **signature**,
 //! quantised to a byte per direction ([`SIGNATURE_LEVELS`]); an edge then
 //! costs one pass over two byte arrays.
 
 use crate::mesh::ShadingMesh;
-use crate::sampling::SphericalPolygonSampler;
 use crate::visibility::Bspvt;
 use crate::visibility::cubemap::TexelTable;
 use polylight_math::cubemap::face_of;
@@ -65,31 +63,30 @@ pub struct RefineSettings {
     /// An edge whose endpoints' visibility differs on more than this solid
     /// angle (sr) is split.
     pub threshold: f64,
-    /// Edges shorter than this (scene units) are not split.
-    pub min_edge: f64,
     /// Most rounds of criterion → bisection → new trees.
     pub max_rounds: usize,
-    /// The scene-light-aware term: also split an edge whose endpoints
-    /// disagree about the visibility of more than this fraction of a scene
-    /// light's solid angle (`None`: the light-independent criterion alone;
-    /// the refined mesh then serves any light equally).
-    #[serde(default)]
-    pub light_fraction: Option<f64>,
 }
 
 impl RefineSettings {
     /// The default criterion with a budget of `max_points`: threshold
-    /// [`DEFAULT_THRESHOLD`], no minimum edge, [`DEFAULT_ROUNDS`] rounds.
+    /// [`DEFAULT_THRESHOLD`], [`DEFAULT_ROUNDS`] rounds.
     #[must_use]
     pub fn with_budget(max_points: usize) -> Self {
-        Self {
-            mode: RefineMode::Visibility,
-            max_points,
-            threshold: DEFAULT_THRESHOLD,
-            min_edge: 0.0,
-            max_rounds: DEFAULT_ROUNDS,
-            light_fraction: None,
+        Self { mode: RefineMode::Visibility, max_points, threshold: DEFAULT_THRESHOLD, max_rounds: DEFAULT_ROUNDS }
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`RefineError`] naming the field.
+    pub fn validate(&self) -> Result<(), RefineError> {
+        if !(self.threshold.is_finite() && self.threshold >= 0.0) {
+            return Err(RefineError::Threshold(self.threshold));
         }
+        if self.max_rounds == 0 {
+            return Err(RefineError::Rounds);
+        }
+        Ok(())
     }
 
     /// Uniform refinement to `max_points` (threshold unused).
@@ -97,6 +94,17 @@ impl RefineSettings {
     pub fn uniform(max_points: usize) -> Self {
         Self { mode: RefineMode::Uniform, max_rounds: 64, ..Self::with_budget(max_points) }
     }
+}
+
+/// Refinement settings that cannot be used.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RefineError {
+    /// A threshold that is not a finite number ≥ 0.
+    #[error("refinement threshold must be a finite number ≥ 0, got {0}")]
+    Threshold(f64),
+    /// No rounds.
+    #[error("refinement needs at least one round")]
+    Rounds,
 }
 
 /// Default [`RefineSettings::threshold`]: about two signature texels.
@@ -216,53 +224,15 @@ pub fn round_cap(mode: RefineMode, len: usize, max_points: usize) -> usize {
     }
 }
 
-/// Stratified directions per light of the light-aware term (`k × k`).
-pub const LIGHT_SAMPLES_PER_AXIS: u32 = 4;
-
-/// The fraction of `light`'s solid angle, seen from the edge's midpoint, on
-/// which points `a` and `b` disagree about its visibility: `k²` stratified
-/// directions towards the light from the midpoint, each looked up in both
-/// points' trees.
-fn light_disagreement(mesh: &ShadingMesh, trees: &Bspvt, a: usize, b: usize, light: &[glam::DVec3]) -> f64 {
-    let m = 0.5 * (mesh.positions()[a] + mesh.positions()[b]);
-    let Some(sampler) = SphericalPolygonSampler::new(light, m) else { return 0.0 };
-    let k = LIGHT_SAMPLES_PER_AXIS;
-    let (mut differ, mut n) = (0.0, 0u32);
-    for j in 0..k {
-        for i in 0..k {
-            let u = [(f64::from(i) + 0.5) / f64::from(k), (f64::from(j) + 0.5) / f64::from(k)];
-            let Some(s) = sampler.sample(u) else { continue };
-            let v = |p: usize| {
-                let d = s.direction;
-                f64::from(trees.nodes()[trees.leaf_index_on_face(p, face_of(d), d) as usize].value())
-            };
-            differ += (v(a) - v(b)).abs();
-            n += 1;
-        }
-    }
-    if n == 0 { 0.0 } else { differ / f64::from(n) }
-}
-
 /// The shading triangles to refine, most urgent first: those with an edge
-/// whose `D` exceeds the threshold — or, with the light-aware term, whose
-/// endpoints disagree about more than `light_fraction` of a light in
-/// `lights` (polygons in world space) — and that is at least `min_edge`
-/// long; ordered by how far over its threshold the edge is, times its
-/// squared length: the error of interpolating across a triangle grows with
+/// whose `D` exceeds the threshold, ordered by how far over it the edge
+/// is, times its squared length: the error of interpolating across a triangle grows with
 /// the difference between its corners and with the area it spans, so a
 /// large triangle with a given disagreement is refined before a small one
 /// (ties by triangle id).
 #[must_use]
-pub fn triangles_to_refine(
-    mesh: &ShadingMesh,
-    signatures: &Signatures,
-    trees: &Bspvt,
-    lights: &[Vec<glam::DVec3>],
-    settings: &RefineSettings,
-) -> Vec<u32> {
+pub fn triangles_to_refine(mesh: &ShadingMesh, signatures: &Signatures, settings: &RefineSettings) -> Vec<u32> {
     let p = mesh.positions();
-    let min2 = settings.min_edge * settings.min_edge;
-    let lights = if settings.light_fraction.is_some() { lights } else { &[] };
     let mut scored: Vec<(f64, u32)> = mesh
         .triangles()
         .par_iter()
@@ -271,14 +241,8 @@ pub fn triangles_to_refine(
             let priority = (0..3)
                 .map(|i| (tri[i] as usize, tri[(i + 1) % 3] as usize))
                 .map(|(a, b)| (p[a].distance_squared(p[b]), a, b))
-                .filter(|&(l2, _, _)| l2 >= min2)
                 .map(|(l2, a, b)| {
-                    let mut over = signatures.difference(a, b) / settings.threshold;
-                    if let Some(f) = settings.light_fraction {
-                        for light in lights {
-                            over = over.max(light_disagreement(mesh, trees, a, b, light) / f);
-                        }
-                    }
+                    let over = signatures.difference(a, b) / settings.threshold;
                     if over > 1.0 { over * l2 } else { 0.0 }
                 })
                 .fold(0.0, f64::max);
