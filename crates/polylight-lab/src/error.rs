@@ -9,6 +9,9 @@ pub enum LabError {
     /// The renderer refused (scene, caches, settings, outputs).
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// A figure cannot be drawn.
+    #[error(transparent)]
+    Plot(#[from] polylight_plot::plot::PlotError),
     /// A per-vertex diagnostic cannot be computed.
     #[error("per-vertex diagnostics: {0}")]
     Diagnostics(#[from] crate::diagnostics::DiagnosticsError),

@@ -9,6 +9,8 @@
 //!   (`polylight paper`, `polylight bench`).
 //! * [`diagnostics`] — per-vertex errors against the per-vertex reference:
 //!   RMSE, vertex-to-vertex noise (mottling) and an error image.
+//! * [`tree_figure`] — one shading point's cube map and tree leaf cells
+//!   (`polylight bspvt show`).
 //!
 //! Like the engine, it never prints and never creates threads: it reports
 //! through [`experiment::Reporter`] and runs on the caller's rayon pool.
@@ -16,5 +18,6 @@
 pub mod diagnostics;
 mod error;
 pub mod experiment;
+pub mod tree_figure;
 
 pub use error::LabError;

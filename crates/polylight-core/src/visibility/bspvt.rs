@@ -726,6 +726,33 @@ impl Bspvt {
         self.roots.to_mut().extend(roots.iter().map(|r| r + base));
     }
 
+    /// Vertex `v`'s six face trees in local indices (the inverse of
+    /// [`Self::push_vertex`]): every node reachable from its roots, copied
+    /// with its children kept adjacent and after it.
+    #[must_use]
+    pub fn vertex_trees(&self, v: usize) -> (Vec<PlaneNode>, [u32; 6]) {
+        let mut nodes: Vec<PlaneNode> = Vec::new();
+        let mut roots = [0; 6];
+        let mut stack = Vec::new();
+        for (f, root) in roots.iter_mut().enumerate() {
+            *root = nodes.len() as u32;
+            nodes.push(self.nodes[self.root(v, f) as usize]);
+            stack.push((self.root(v, f), *root));
+            while let Some((src, dst)) = stack.pop() {
+                let node = self.nodes[src as usize];
+                if node.is_leaf() {
+                    continue;
+                }
+                let (data, link) = node.raw();
+                let first = nodes.len() as u32;
+                nodes[dst as usize] = PlaneNode::from_raw(data, first);
+                nodes.extend([self.nodes[link as usize], self.nodes[link as usize + 1]]);
+                stack.extend([(link, first), (link + 1, first + 1)]);
+            }
+        }
+        (nodes, roots)
+    }
+
     /// Appends the trees of `other`'s vertices after this one's.
     pub fn append(&mut self, other: &Bspvt) {
         let base = self.nodes.len() as u32;

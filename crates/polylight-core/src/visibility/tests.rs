@@ -394,3 +394,30 @@ fn leaf_cells_of_a_very_deep_tree_do_not_overflow_the_stack() {
     assert_eq!(cells.len(), 1);
     assert_eq!((cells[0].value, cells[0].depth), (1.0, DEPTH as usize));
 }
+
+#[test]
+fn one_vertex_s_trees_come_out_as_they_went_in() {
+    // The trees of every vertex of a precomputation, taken out one at a time
+    // and pushed into a tree set of their own, answer every direction as the
+    // whole set does (and have the same node count per vertex).
+    let pre = run(16, CandidateMode::Image, 0);
+    let mut rng = Pcg32::from_key(&[41, 7]);
+    let dirs: Vec<DVec3> = (0..256).map(|_| random_dir(&mut rng)).collect();
+    let mut reassembled = super::bspvt::Bspvt::default();
+    for v in 0..pre.trees.num_vertices() {
+        let (nodes, roots) = pre.trees.vertex_trees(v);
+        polylight_math::sphere::validate_nodes(&nodes).unwrap();
+        let mut one = super::bspvt::Bspvt::default();
+        one.push_vertex(&nodes, roots);
+        reassembled.push_vertex(&nodes, roots);
+        for &d in &dirs {
+            assert_eq!(one.visibility(0, d).to_bits(), pre.trees.visibility(v, d).to_bits(), "vertex {v}, {d}");
+        }
+    }
+    assert_eq!(reassembled.nodes().len(), pre.trees.nodes().len(), "no node lost or duplicated");
+    for v in 0..pre.trees.num_vertices() {
+        for &d in &dirs {
+            assert_eq!(reassembled.visibility(v, d).to_bits(), pre.trees.visibility(v, d).to_bits());
+        }
+    }
+}
