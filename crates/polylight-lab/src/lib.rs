@@ -9,6 +9,8 @@
 //!   (`polylight paper`, `polylight bench`).
 //! * [`diagnostics`] — per-vertex errors against the per-vertex reference:
 //!   RMSE, vertex-to-vertex noise (mottling) and an error image.
+//! * [`export`] — the scene as polylight loaded it, for other renderers
+//!   (`polylight export`).
 //! * [`tree_figure`] — one shading point's cube map and tree leaf cells
 //!   (`polylight bspvt show`).
 //!
@@ -18,6 +20,7 @@
 pub mod diagnostics;
 mod error;
 pub mod experiment;
+pub mod export;
 pub mod tree_figure;
 
 pub use error::LabError;
