@@ -110,7 +110,7 @@ QUAD = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]]
         (lambda s: s.precompute(sh_orders=[17], progress=False), "sh_orders: every order must be between 1 and 16"),
         (lambda s: s.precompute(mode="guess", progress=False), "mode: "),
         (lambda s: s.precompute(resolution=0, progress=False), "resolution"),
-        (lambda s: s.precompute(refine=True, refine_threshold=-1.0, progress=False), "refine_threshold must be"),
+        (lambda s: s.precompute(refine=True, refine_threshold=-1.0, progress=False), "refine_threshold: refinement threshold must be a finite number ≥ 0, got -1"),
         (lambda s: s.precompute(refine_steps=9, progress=False), "refine_steps: expected 0 ..= 8 bisection steps, got 9"),
         (lambda s: s.precompute_shard(0, 2, refine_steps=9), "refine_steps: expected 0 ..= 8"),
     ],

@@ -623,7 +623,14 @@ impl Renderer {
     /// default: the scene file with extension `.bspvt`.
     #[must_use]
     pub fn default_cache_path(&self) -> PathBuf {
-        self.scene_path.with_extension("bspvt")
+        Self::default_cache_path_of(&self.scene_path)
+    }
+
+    /// [`Self::default_cache_path`] of the scene file `scene`, before it is
+    /// opened.
+    #[must_use]
+    pub fn default_cache_path_of(scene: &Path) -> PathBuf {
+        scene.with_extension("bspvt")
     }
 
     /// Makes sure frames of `settings` have the visibility they need

@@ -92,7 +92,7 @@ pub fn check_shard(shard: usize, shards: usize) -> PyResult<()> {
 
 /// The default cache path of a scene file (`polylight precompute`'s).
 fn default_cache_path(scene: &Path) -> PathBuf {
-    scene.with_extension("bspvt")
+    Renderer::default_cache_path_of(scene)
 }
 
 /// Timings and counters of one frame (`Scene.frame`).
@@ -350,9 +350,8 @@ mode='image', supersampling=1, refine_steps=2, max_vertices=None, refine_thresho
         cache: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let settings = precompute_settings(resolution, threshold, &sh_orders, mode, supersampling, refine_steps)?;
-        if !(refine_threshold.is_finite() && refine_threshold >= 0.0) {
-            return Err(value_error(format!("refine_threshold must be a finite number ≥ 0, got {refine_threshold}")));
-        }
+        let checked = RefineSettings { threshold: refine_threshold, ..RefineSettings::with_budget(0) };
+        checked.validate().map_err(|e| value_error(format!("refine_threshold: {e}")))?;
         let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
         let nv = self.with(py, |r| r.geometry().positions().len());
         let refine = refine.then(|| RefineSettings {

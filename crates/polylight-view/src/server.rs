@@ -79,7 +79,7 @@ impl ViewerConfig {
     /// The visibility cache file.
     #[must_use]
     pub fn cache_path(&self) -> PathBuf {
-        self.cache.clone().unwrap_or_else(|| self.scene.with_extension("bspvt"))
+        self.cache.clone().unwrap_or_else(|| Renderer::default_cache_path_of(&self.scene))
     }
 }
 

@@ -332,8 +332,8 @@ const CURVE_SAMPLES: usize = 721;
 
 fn plot(file: Option<PathBuf>, orders: &[usize], thetas: &[f64], lookup: MerlLookup, output: &Path) -> Result<()> {
     let max_order = *orders.iter().max().context("--orders is empty")?;
-    if orders.iter().any(|&o| o == 0 || o > polylight_math::sh::MAX_ORDER) {
-        bail!("--orders must be between 1 and {}", polylight_math::sh::MAX_ORDER);
+    for &o in orders {
+        polylight_engine::settings::validate_order(o).map_err(|e| anyhow::anyhow!("--orders: {e}"))?;
     }
     if thetas.iter().any(|t| !t.is_finite()) {
         bail!("--theta-o: every angle must be a finite number of degrees");

@@ -1,9 +1,8 @@
 //! `polylight sh …`: spherical-harmonics tools for checking other code against ours.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Subcommand;
 use polylight_io::vertex_list::parse_vertex_list;
-use polylight_math::sh::MAX_ORDER;
 use polylight_math::shint::integrate_sh;
 use polylight_math::sphere::SphericalPolygon;
 
@@ -25,9 +24,7 @@ pub enum ShCommand {
 pub fn run(cmd: ShCommand) -> Result<()> {
     match cmd {
         ShCommand::Polygon { order, vertices } => {
-            if !(1..=MAX_ORDER).contains(&order) {
-                bail!("--order must be between 1 and {MAX_ORDER}, got {order}");
-            }
+            polylight_engine::settings::validate_order(order).map_err(|e| anyhow::anyhow!("--order: {e}"))?;
             let dirs = parse_vertex_list(&vertices)?;
             let poly = SphericalPolygon::new(&dirs).context("invalid --vertices")?;
             let coeffs = integrate_sh(&poly, order);
