@@ -463,6 +463,13 @@ impl ZonalLanes {
 /// memory bandwidth; 8 pairs' coefficients (2 × 16 KiB) stay in L1/L2.
 pub const WANG_LANES: usize = 8;
 
+/// One coefficient of [`WANG_LANES`] pairs, on a cache line of its own: the
+/// Gaunt product streams these rows, and an allocation that left them
+/// straddling cache lines made it measurably slower.
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(64))]
+struct Lanes8([f64; WANG_LANES]);
+
 /// The `wang` light step's second half, [`WANG_LANES`] pairs at a time:
 /// `out_k = Σ_ij γ_ijk ℓ_i v_j` — the O(n⁵) triple product of the light's SH
 /// vector `ℓ` with the point's SH visibility `v` (same fixed frame; bands
@@ -470,9 +477,9 @@ pub const WANG_LANES: usize = 8;
 #[derive(Debug)]
 pub struct WangLanes {
     order: usize,
-    ell: Vec<[f64; WANG_LANES]>,
-    vis: Vec<[f64; WANG_LANES]>,
-    prod: Vec<[f64; WANG_LANES]>,
+    ell: Vec<Lanes8>,
+    vis: Vec<Lanes8>,
+    prod: Vec<Lanes8>,
     /// `(slot in out, point id)` queued.
     pending: Vec<(usize, usize)>,
 }
@@ -484,9 +491,9 @@ impl WangLanes {
         let n2 = order * order;
         Self {
             order,
-            ell: vec![[0.0; WANG_LANES]; n2],
-            vis: vec![[0.0; WANG_LANES]; n2],
-            prod: vec![[0.0; WANG_LANES]; n2],
+            ell: vec![Lanes8::default(); n2],
+            vis: vec![Lanes8::default(); n2],
+            prod: vec![Lanes8::default(); n2],
             pending: Vec::new(),
         }
     }
@@ -507,19 +514,20 @@ impl WangLanes {
             for (lane, &(slot, point)) in block.iter().enumerate() {
                 let o = &out[slot..slot + n2];
                 for (k, c) in visibility.coefficients(point, order)[..n2].iter().enumerate() {
-                    ell[k][lane] = o[k];
-                    vis[k][lane] = f64::from(*c);
+                    ell[k].0[lane] = o[k];
+                    vis[k].0[lane] = f64::from(*c);
                 }
             }
             for lane in block.len()..WANG_LANES {
                 for k in 0..n2 {
-                    (ell[k][lane], vis[k][lane]) = (0.0, 0.0);
+                    (ell[k].0[lane], vis[k].0[lane]) = (0.0, 0.0);
                 }
             }
-            gaunt.product_lanes(ell, vis, prod);
+            let (a, b) = (bytemuck::cast_slice(ell), bytemuck::cast_slice(vis));
+            gaunt.product_lanes::<WANG_LANES>(a, b, bytemuck::cast_slice_mut(prod));
             for (lane, &(slot, _)) in block.iter().enumerate() {
                 for (o, p) in out[slot..slot + n2].iter_mut().zip(prod.iter()) {
-                    *o = p[lane];
+                    *o = p.0[lane];
                 }
             }
         }
