@@ -7,6 +7,8 @@
 //! * [`experiment`] — the paper's experiment (Fig. 2, Table 1) as typed
 //!   settings and results, its report, figures and cached references
 //!   (`polylight paper`, `polylight bench`).
+//! * [`brdf_plot`] — a BRDF's lobes and their SH reconstructions
+//!   (`polylight brdf plot`).
 //! * [`diagnostics`] — per-vertex errors against the per-vertex reference:
 //!   RMSE, vertex-to-vertex noise (mottling) and an error image.
 //! * [`export`] — the scene as polylight loaded it, for other renderers
@@ -17,6 +19,7 @@
 //! Like the engine, it never prints and never creates threads: it reports
 //! through [`experiment::Reporter`] and runs on the caller's rayon pool.
 
+pub mod brdf_plot;
 pub mod diagnostics;
 mod error;
 pub mod experiment;
