@@ -1,9 +1,9 @@
 //! Long computations from Python: a progress bar on a terminal, and Ctrl-C.
 //!
-//! [`Bar`] is the CLI's adapter (`polylight` crate, `progress.rs`): an
-//! `indicatif` bar on stderr when stderr is a terminal and progress is
-//! wanted, nothing otherwise. It also carries a cancellation flag that the
-//! engine polls ([`Progress::cancelled`]).
+//! [`Bar`] is the CLI's adapter too (`polylight_term`): an `indicatif` bar on
+//! stderr when stderr is a terminal and progress is wanted, nothing
+//! otherwise, with a cancellation flag that the engine polls
+//! (`Progress::cancelled`).
 //!
 //! [`run`] runs a computation on a [`ThreadPool`] with the GIL released. The
 //! calling (Python) thread waits for it and meanwhile checks for Python
@@ -11,12 +11,8 @@
 //! next chunk of points) and re-raises `KeyboardInterrupt` once the
 //! computation has returned.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use polylight_core::progress::Progress;
 use pyo3::prelude::*;
 use rayon::ThreadPool;
-use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError};
 use std::time::Duration;
 
@@ -24,80 +20,8 @@ use std::time::Duration;
 /// enough to feel immediate; the computation itself never waits for it.
 pub const SIGNAL_POLL: Duration = Duration::from_millis(50);
 
-/// A progress bar on stderr when it is a terminal (and `show` is on),
-/// otherwise a sink; and a cancellation flag. A [`Self::deferred`] bar
-/// appears at the computation's first [`Progress::stage`]. The bar clears
-/// itself when dropped.
-#[derive(Debug)]
-pub struct Bar {
-    bar: ProgressBar,
-    /// The shell's name for the computation; stages are named after it.
-    label: String,
-    /// Drawn once a stage gives it a length.
-    shown: bool,
-    cancel: AtomicBool,
-}
-
-impl Bar {
-    /// A bar for `total` units of `what` (0: unknown total).
-    #[must_use]
-    pub fn new(what: &str, total: u64, show: bool) -> Self {
-        Self::make(what, total, show, show)
-    }
-
-    /// A bar that appears at the computation's first stage.
-    #[must_use]
-    pub fn deferred(show: bool) -> Self {
-        Self::make("", 0, false, show)
-    }
-
-    fn make(what: &str, total: u64, draw: bool, shown: bool) -> Self {
-        let terminal = std::io::stderr().is_terminal();
-        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
-        if let Ok(s) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed_precise} < {eta_precise}]") {
-            bar.set_style(s);
-        }
-        bar.set_message(what.to_string());
-        if draw && terminal {
-            bar.set_draw_target(ProgressDrawTarget::stderr());
-        }
-        Self { bar, label: what.to_string(), shown: shown && terminal, cancel: AtomicBool::new(false) }
-    }
-
-    /// Asks the computation to stop.
-    pub fn cancel(&self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-}
-
-impl Progress for Bar {
-    fn inc(&self, n: u64) {
-        self.bar.inc(n);
-    }
-
-    fn stage(&self, what: &str, total: u64) {
-        match (self.label.is_empty(), what.is_empty()) {
-            (_, true) => {}
-            (true, false) => self.bar.set_message(what.to_string()),
-            (false, false) => self.bar.set_message(format!("{}: {what}", self.label)),
-        }
-        self.bar.set_length(total);
-        self.bar.reset();
-        if self.shown && total > 0 {
-            self.bar.set_draw_target(ProgressDrawTarget::stderr());
-        }
-    }
-
-    fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
-    }
-}
-
-impl Drop for Bar {
-    fn drop(&mut self) {
-        self.bar.finish_and_clear();
-    }
-}
+/// The shared terminal bar (with its cancellation flag).
+pub use polylight_term::Bar;
 
 /// Runs `f` on `pool` with the GIL released, and returns its result — or,
 /// if a Python signal handler raised meanwhile (Ctrl-C: `KeyboardInterrupt`),

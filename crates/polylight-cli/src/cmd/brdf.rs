@@ -245,7 +245,7 @@ fn project(
     let t0 = Instant::now();
     let loaded = load(file, lookup)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let bar = Bar::new("view bins", settings.bins as u64, false);
+    let bar = Bar::new("view bins", settings.bins as u64, true);
     let t1 = Instant::now();
     let table = match cache {
         None => BrdfShTable::project(loaded.brdf.as_ref(), settings, &bar)?,

@@ -166,7 +166,7 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     let nv = renderer.geometry().positions().len();
     if let Some(shard) = &args.shard {
         let (k, n) = parse_shard(shard)?;
-        let bar = Bar::deferred(args.quiet);
+        let bar = Bar::deferred(!args.quiet);
         let t = Instant::now();
         let (pre, key) =
             pool.install(|| renderer.precompute_shard(&settings, k, n, &bar)).context("precomputing visibility")?;
@@ -190,7 +190,7 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     );
     eprintln!("settings: {settings}");
     let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
-    let bar = Bar::deferred(args.quiet);
+    let bar = Bar::deferred(!args.quiet);
     let outcome = pool.install(|| {
         if args.force {
             let seconds = renderer.compute_visibility(&output, &settings, refine, &bar)?;

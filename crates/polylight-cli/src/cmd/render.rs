@@ -193,7 +193,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     if args.method == Method::Reference {
         return render_reference(args, &mut renderer, &notes, threads, load_s);
     }
-    renderer.ensure_brdf_tables(args.order, &Bar::new("BRDF projection", 0, true))?;
+    renderer.ensure_brdf_tables(args.order, &Bar::new("BRDF projection", 0, false))?;
     for t in renderer.take_table_notes() {
         eprintln!("{t}");
     }
@@ -274,7 +274,7 @@ fn render_reference(
     load_s: f64,
 ) -> Result<()> {
     let cpu0 = process_cpu_seconds();
-    let bar = Bar::deferred(args.quiet);
+    let bar = Bar::deferred(!args.quiet);
     let frame = renderer.render(&bar)?;
     drop(bar);
     let render_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
