@@ -1,5 +1,6 @@
 // The page of `polylight view` (docs/viewer.md § The page): wires the view
-// (scene.js), the HUD (hud.js), the controls (panels.js) and the WebSocket
+// (scene.js), the light's Shift-drag (lightdrag.js) and off-screen marker
+// (offscreen.js), the HUD (hud.js), the controls (panels.js) and the WebSocket
 // (connection.js, messages from protocol.js). The page keeps every light of
 // the scene; every light change sends all of them (the server's `lights`
 // replaces all lights). After an unexpected close it reconnects with backoff
@@ -10,6 +11,8 @@ import { Hud, RoundTrips } from './hud.js';
 import { Panels, colourToRadiance } from './panels.js';
 import { Connection, socketUrl } from './connection.js';
 import * as protocol from './protocol.js';
+import { LightDrag } from './lightdrag.js';
+import { OffscreenMarker } from './offscreen.js';
 
 const params = new URLSearchParams(location.search);
 // ?width=W&height=H fixes the canvas size in CSS pixels (the browser test);
@@ -20,7 +23,8 @@ const $ = (id) => document.getElementById(id);
 const view = new View($('view'), { fixedSize, antialias: params.get('aa') !== '0' });
 const hud = new Hud($);
 const roundTrips = new RoundTrips();
-view.onDraw = () => hud.render();
+const offscreen = new OffscreenMarker($('light-offscreen'), view);
+view.onDraw = () => { hud.render(); offscreen.update(); };
 
 const state = {
   hello: null,
@@ -260,6 +264,8 @@ const connection = new Connection(socketUrl(location), {
 // ---- view events ----
 
 view.gizmo.addEventListener('objectChange', () => sendLights());
+// Shift-drag on the canvas: the selected light in its plane, sent as a gizmo drag sends it.
+const lightDrag = new LightDrag(view, () => sendLights());
 view.orbit.addEventListener('change', () => { queueCamera(); view.draw(); });
 window.addEventListener('resize', () => { view.resize(); queueCamera(); });
 
@@ -310,6 +316,10 @@ window.polylight = {
   gizmoHandle: (axis) => view.gizmoHandle(axis),
   /** Client pixel of a world point. */
   screenPoint: (p) => view.screenPoint(p),
+  /** Whether a Shift-drag of the light is running. */
+  get lightDragging() { return lightDrag.active; },
+  /** The off-screen marker's placement (canvas pixels, angle) or null while the selected light is on screen. */
+  get offscreenMarker() { return offscreen.placed; },
   pickVertex,
   pixels: () => view.pixels(),
   draw: () => view.draw(),

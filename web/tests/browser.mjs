@@ -4,7 +4,13 @@
 // WebGL), waits for the first frames, compares the canvas with the PNG of
 // `polylight render` of the same view, moves the light through the gizmo
 // API and checks that the shadow moves the other way (and matches the
-// render of the moved light). A second part serves
+// render of the moved light). Then a Shift-drag with real mouse events: the
+// light's centre is above the opening view's frame, so the page shows the
+// off-screen marker at the top edge; the drag moves the light in its own
+// plane into the frame (every vertex by one vector perpendicular to the
+// light's normal, no camera change, the marker hidden, the canvas as the
+// render of the moved light), and Esc during a second drag restores the
+// light. A second part serves
 // scenes/blocker_two_lights.toml: the page must show both lights, pick light 1
 // (the second), drag it with real mouse events on the gizmo's X arrow, send
 // BOTH lights in every update (light 0 exactly as the server described it),
@@ -22,6 +28,9 @@ import os from 'node:os';
 import path from 'node:path';
 import zlib from 'node:zlib';
 import { fileURLToPath } from 'node:url';
+import * as THREE from 'three';
+import { dragPlane, PARALLEL_DOT_MIN } from '../src/lightdrag.js';
+import { edgeMarker, MARKER_MARGIN_PX } from '../src/offscreen.js';
 
 /** Tone-mapped RMSE (display values in [0, 1], RGB) allowed between the
  *  canvas and `polylight render`'s PNG of the same view. The CLI averages 4
@@ -42,6 +51,25 @@ export const DRAG_PIXELS = 40;
 export const CHANGE_AGREEMENT = 0.5;
 /** A frame is "settled" when no other frame has arrived for this long (ms). */
 export const SETTLE_MS = 600;
+/** Mouse path of the Shift-drag test, as fractions of the canvas `[x, y]`: from
+ *  near the top down to below the middle. In the blocker's opening view the
+ *  light's centre is above the top edge (off-screen); the drag pulls it
+ *  towards the camera, in its horizontal plane, into the frame. */
+export const SHIFT_DRAG_FROM = [0.8, 0.08];
+export const SHIFT_DRAG_TO = [0.4, 0.85];
+/** The Esc test's drag: from SHIFT_DRAG_TO this many canvas fractions `[x, y]` further. */
+export const ESC_DRAG = [0.15, -0.2];
+/** A Shift-drag translates the light in its plane: every vertex moved by the same
+ *  vector, perpendicular to the light's normal, within this fraction of the move. */
+export const IN_PLANE_TOLERANCE = 1e-9;
+/** The point of the light's plane under the mouse follows it: the light's move equals
+ *  the move of the plane's intersection with the mouse ray (from the drag's
+ *  first to its last mouse position) within this fraction of the move. */
+export const FOLLOW_TOLERANCE = 1e-6;
+/** The page's off-screen marker: its tooltip, and its centre's distance (CSS px)
+ *  from the nearest canvas edge (web/src/offscreen.js MARKER_MARGIN_PX), within 1 px. */
+export const OFFSCREEN_TITLE = 'light off-screen: Shift-drag to move it';
+export const MARKER_EDGE_PX = 14;
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const root = path.resolve(here, '../..');
@@ -241,11 +269,8 @@ async function restartServer(scene, port) {
   }
 }
 
-/** Opens the page at W × H without multisampling, recording every text message it sends as `window.__sent`. */
-async function openRecordingPage(context, url, check) {
-  const page = await context.newPage();
-  page.on('console', (m) => { if (m.type() === 'error' && !/WebSocket/.test(m.text())) console.log(`page: ${m.text()}`); });
-  page.on('pageerror', (e) => check(false, `page error: ${e}`));
+/** Makes a page record every text message it sends as `window.__sent` (before its scripts run). */
+async function recordSent(page) {
   await page.addInitScript(() => {
     window.__sent = [];
     const send = WebSocket.prototype.send;
@@ -254,8 +279,182 @@ async function openRecordingPage(context, url, check) {
       return send.call(this, data);
     };
   });
+}
+
+/** Opens the page at W × H without multisampling, recording every text message it sends as `window.__sent`. */
+async function openRecordingPage(context, url, check) {
+  const page = await context.newPage();
+  page.on('console', (m) => { if (m.type() === 'error' && !/WebSocket/.test(m.text())) console.log(`page: ${m.text()}`); });
+  page.on('pageerror', (e) => check(false, `page error: ${e}`));
+  await recordSent(page);
   await page.goto(`${url}?width=${W}&height=${H}&aa=0`);
   return page;
+}
+
+/** Unit Newell normal of a polygon. */
+function newellNormal(v) {
+  const n = [0, 0, 0];
+  for (let k = 0; k < v.length; k++) {
+    const [a, b] = [v[k], v[(k + 1) % v.length]];
+    n[0] += (a[1] - b[1]) * (a[2] + b[2]);
+    n[1] += (a[2] - b[2]) * (a[0] + b[0]);
+    n[2] += (a[0] - b[0]) * (a[1] + b[1]);
+  }
+  const l = Math.hypot(...n);
+  return n.map((x) => x / l);
+}
+
+/** Whether `after` is `before` translated by one vector lying in the plane of normal `n`
+ *  (within IN_PLANE_TOLERANCE of the move); returns the vector and the worst deviations. */
+function inPlaneTranslation(before, after, n) {
+  const d = after[0].map((x, c) => x - before[0][c]);
+  const len = Math.hypot(...d);
+  const spread = Math.max(...after.map((p, k) => Math.hypot(...p.map((x, c) => x - before[k][c] - d[c]))));
+  const normal = Math.abs(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]);
+  const ok = after.length === before.length && len > 0 && spread <= IN_PLANE_TOLERANCE * len && normal <= IN_PLANE_TOLERANCE * len;
+  return { ok, d, len, spread, normal };
+}
+
+/** The off-screen marker as the page shows it, the canvas and the selected light's client pixel. */
+function markerState(page) {
+  return page.evaluate(() => {
+    const el = document.getElementById('light-offscreen');
+    const r = el.getBoundingClientRect();
+    const c = window.polylight.view.canvas.getBoundingClientRect();
+    return {
+      shown: !el.hidden && getComputedStyle(el).display !== 'none' && r.width > 0,
+      title: el.title,
+      x: r.left + r.width / 2,
+      y: r.top + r.height / 2,
+      canvas: { x: c.left, y: c.top, w: c.width, h: c.height },
+      light: window.polylight.screenPoint(window.polylight.lightRoot.position.toArray()),
+    };
+  });
+}
+
+/** Whether a client pixel is inside the canvas rectangle. */
+const insideCanvas = (p, c) => p.x >= c.x && p.x <= c.x + c.w && p.y >= c.y && p.y <= c.y + c.h;
+
+/** The page's pure Shift-drag and marker geometry (node, no browser): which plane a
+ *  drag takes, and where the marker goes for points on screen, off it and behind the camera. */
+function pureGeometry(check) {
+  console.log('-- Shift-drag planes and marker placement (web/src/lightdrag.js, offscreen.js)');
+  const eye = new THREE.Vector3(0, 0, 0);
+  const forward = new THREE.Vector3(0, 0, -1);
+  const centre = new THREE.Vector3(0, 1, -2);
+  const down = new THREE.Vector3(0, -1, 0); // the light's plane y = 1, above the eye
+  const ray = (d) => new THREE.Ray(eye.clone(), new THREE.Vector3(...d).normalize());
+  const up = dragPlane(ray([0, 0.5, -1]), centre, down, eye, forward);
+  check(up.kind === 'light' && Math.abs(up.start.y - 1) < 1e-12 && Math.abs(up.start.z + 2) < 1e-12, `a ray up to the light's plane drags in it (start ${up.start.toArray().map((x) => x.toFixed(3))})`);
+  const s = Math.sin(0.9 * Math.asin(PARALLEL_DOT_MIN));
+  const grazing = dragPlane(ray([0, s, -Math.sqrt(1 - s * s)]), centre, down, eye, forward);
+  check(grazing.kind === 'camera' && Math.abs(grazing.start.z + 2) < 1e-12, `a ray at |cos| < PARALLEL_DOT_MIN = ${PARALLEL_DOT_MIN} to the normal falls back to the camera-facing plane through the centre (z = ${grazing.start.z.toFixed(3)})`);
+  const behind = dragPlane(ray([0, -0.3, -1]), centre, down, eye, forward);
+  check(behind.kind === 'camera' && Math.abs(behind.start.z + 2) < 1e-12, 'a ray meeting the light\'s plane behind the camera falls back too');
+  const back = dragPlane(ray([0, 0, -1]), new THREE.Vector3(0, 0, 3), new THREE.Vector3(1, 0, 0), eye, forward);
+  check(back.kind === 'camera' && Math.abs(back.start.z + 3) < 1e-12, 'a light behind the camera: the camera-facing plane at its distance in front');
+  const [w, h, m] = [320, 240, MARKER_MARGIN_PX];
+  check(edgeMarker({ x: 0, y: 0, z: -1 }, { x: 160, y: 120 }, w, h) === null, 'the marker is hidden for a point on screen');
+  const top = edgeMarker({ x: 0, y: 5, z: -1 }, { x: 160, y: -1000 }, w, h);
+  check(top && top.x === 160 && top.y === m && Math.abs(top.angle + Math.PI / 2) < 1e-12, `a point above the frame: marker at the top edge (${top && top.x}, ${top && top.y}) pointing up`);
+  const rear = edgeMarker({ x: -1, y: 0, z: 2 }, { x: 500, y: 120 }, w, h);
+  check(rear && rear.x === m && rear.y === 120 && Math.abs(Math.abs(rear.angle) - Math.PI) < 1e-12, 'a point behind the camera to the left: marker at the left edge pointing left (its projection is ignored)');
+}
+
+/** Part one's Shift-drag: the off-screen marker, a real Shift-drag of the light in its plane
+ *  (no orbit, the render of the moved light), and Esc during a drag. */
+async function shiftDrag(page, check, dir, pixels, refBefore) {
+  console.log('-- Shift-drag: the light in its plane, the off-screen marker');
+  const hint = await page.textContent('#shift-hint');
+  check(/Shift-drag: move the light in its plane/.test(hint), `the panel says "${hint}"`);
+
+  // (a) The light's centre is above the frame: the marker sits on the edge, pointing at it.
+  const m0 = await markerState(page);
+  await page.screenshot({ path: path.join(out, 'offscreen_marker.png') });
+  const c = m0.canvas;
+  const edge = Math.min(m0.x - c.x, c.x + c.w - m0.x, m0.y - c.y, c.y + c.h - m0.y);
+  const [mx, my, lx, ly] = [m0.x - (c.x + c.w / 2), m0.y - (c.y + c.h / 2), m0.light.x - (c.x + c.w / 2), m0.light.y - (c.y + c.h / 2)];
+  const cos = (mx * lx + my * ly) / (Math.hypot(mx, my) * Math.hypot(lx, ly));
+  check(!insideCanvas(m0.light, c), `the light's centre is off-screen at client (${m0.light.x.toFixed(0)}, ${m0.light.y.toFixed(0)}) of the ${c.w}×${c.h} canvas`);
+  check(m0.shown && m0.title === OFFSCREEN_TITLE, `the off-screen marker is shown, titled "${m0.title}"`);
+  check(m0.shown && insideCanvas(m0, c) && Math.abs(edge - MARKER_EDGE_PX) <= 1 && cos > 0.999, `it sits ${edge.toFixed(1)} px from the canvas edge at (${m0.x.toFixed(0)}, ${m0.y.toFixed(0)}), pointing at the light (cos ${cos.toFixed(5)})`);
+
+  // (b) Shift-drag across the canvas with real mouse events.
+  const canvasBefore = await pixels();
+  const before = await page.evaluate(() => ({ frames: window.polylight.state.frames, sent: window.__sent.length, v: window.polylight.lightVertices(), cam: window.polylight.view.cameraDesc(1, 1) }));
+  const at = (f) => ({ x: Math.round(c.x + f[0] * c.w), y: Math.round(c.y + f[1] * c.h) });
+  const [from, to] = [at(SHIFT_DRAG_FROM), at(SHIFT_DRAG_TO)];
+  await page.mouse.move(from.x, from.y);
+  const under = await page.evaluate(([x, y]) => ({ id: document.elementFromPoint(x, y).id, axis: window.polylight.gizmo.axis }), [from.x, from.y]);
+  check(under.id === 'view' && under.axis === null, `the drag starts at (${from.x.toFixed(0)}, ${from.y.toFixed(0)}) on the canvas, off the gizmo (element #${under.id}, gizmo axis ${under.axis})`);
+  await page.keyboard.down('Shift');
+  await page.mouse.down();
+  await page.mouse.move((from.x + to.x) / 2, (from.y + to.y) / 2, { steps: 6 });
+  const mid = await page.evaluate(() => window.polylight.lightDragging);
+  await page.screenshot({ path: path.join(out, 'shift_drag_mid.png') });
+  await page.mouse.move(to.x, to.y, { steps: 6 });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  const ended = await page.evaluate(() => !window.polylight.lightDragging);
+  check(mid && ended, 'the Shift-drag ran while the button was down and ended on release');
+  await settle(page, before.frames);
+  await page.screenshot({ path: path.join(out, 'shift_drag.png') });
+  const after = await page.evaluate((k) => ({ sent: window.__sent.slice(k), v: window.polylight.lightVertices(), cam: window.polylight.view.cameraDesc(1, 1) }), before.sent);
+  const updates = after.sent.filter((msg) => msg.type === 'update');
+  const lightUpdates = updates.filter((msg) => msg.lights);
+  const last = lightUpdates[lightUpdates.length - 1];
+  check(lightUpdates.length > 1 && updates.every((msg) => msg.lights && msg.lights.length === 1 && !msg.camera), `${lightUpdates.length} light updates sent during the drag (all lights each), none with a camera`);
+  check(sameJson(after.cam, before.cam), 'the camera did not change (no orbit, no Shift-pan)');
+  check(!after.sent.some((msg) => msg.type === 'vertex'), 'releasing the drag picked no vertex');
+  const n = newellNormal(before.v);
+  const t = inPlaneTranslation(before.v, last ? last.lights[0].vertices : before.v, n);
+  check(t.ok && t.len > 0.2, `the last update translates the light by (${t.d.map((x) => x.toFixed(3)).join(', ')}) m in its plane: vertices agree to ${t.spread.toExponential(1)} m, along the normal (${n.map((x) => x.toFixed(3)).join(', ')}) ${t.normal.toExponential(1)} m (≤ ${IN_PLANE_TOLERANCE} × ${t.len.toFixed(3)} m)`);
+  // The plane's point under the cursor followed the mouse: the move is that of the ray's hit on the light's plane.
+  const rays = await page.evaluate((pts) => pts.map(([x, y]) => {
+    const v = window.polylight.view;
+    v.raycaster.setFromCamera(v.ndc(x, y), v.camera);
+    return { o: v.raycaster.ray.origin.toArray(), d: v.raycaster.ray.direction.toArray() };
+  }), [[from.x, from.y], [to.x, to.y]]);
+  const centre0 = before.v[0].map((_, k) => before.v.reduce((a, p) => a + p[k], 0) / before.v.length);
+  const [h0, h1] = rays.map(({ o, d }) => {
+    const tt = n.reduce((a, x, k) => a + x * (centre0[k] - o[k]), 0) / n.reduce((a, x, k) => a + x * d[k], 0);
+    return o.map((x, k) => x + tt * d[k]);
+  });
+  const follow = Math.hypot(...t.d.map((x, k) => x - (h1[k] - h0[k])));
+  check(follow <= FOLLOW_TOLERANCE * t.len, `the light's plane point under the cursor followed the mouse from (${from.x}, ${from.y}) to (${to.x}, ${to.y}): the move differs from the hit's by ${follow.toExponential(1)} m`);
+  check(last && sameJson(last.lights[0].vertices, after.v) && sameJson(last.lights[0].radiance, [4, 4, 4]) && last.lights[0].two_sided === false, 'the last update has the light where the page shows it, radiance and two_sided kept');
+  const m1 = await markerState(page);
+  check(insideCanvas(m1.light, m1.canvas) && !m1.shown, `the light is now on screen at (${m1.light.x.toFixed(0)}, ${m1.light.y.toFixed(0)}) and the marker is hidden`);
+  const canvasAfter = await pixels();
+  const moved = path.join(dir, 'shift.toml');
+  fs.writeFileSync(moved, sceneToml(after.v));
+  fs.copyFileSync(path.join(dir, 'tiny.bspvt'), path.join(dir, 'shift.bspvt'));
+  const ref = render(moved, path.join(dir, 'render_shift.png'));
+  fs.copyFileSync(path.join(dir, 'render_shift.png'), path.join(out, 'render_shift.png'));
+  const e = rmse(canvasAfter, ref.rgb);
+  check(e <= CANVAS_RMSE_TOLERANCE, `Shift-dragged light: canvas vs polylight render RMSE ${e.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+  const renderChange = rmse(ref.rgb, refBefore.rgb);
+  const dd = changeRmse(canvasBefore, canvasAfter, refBefore.rgb, ref.rgb);
+  check(dd <= CHANGE_AGREEMENT * renderChange, `the canvas changed as the render did: RMSE of (canvas change − render change) ${dd.toFixed(4)} ≤ ${CHANGE_AGREEMENT} × the render's change ${renderChange.toFixed(4)}`);
+
+  // Esc during a Shift-drag puts the light back where the drag started.
+  const esc0 = await page.evaluate(() => ({ frames: window.polylight.state.frames, sent: window.__sent.length, v: window.polylight.lightVertices() }));
+  const far = { x: to.x + ESC_DRAG[0] * c.w, y: to.y + ESC_DRAG[1] * c.h };
+  await page.mouse.move(to.x, to.y);
+  await page.keyboard.down('Shift');
+  await page.mouse.down();
+  await page.mouse.move((to.x + far.x) / 2, (to.y + far.y) / 2, { steps: 5 });
+  const during = await page.evaluate(() => window.polylight.lightVertices());
+  await page.keyboard.press('Escape');
+  await page.mouse.move(far.x, far.y, { steps: 5 });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  await settle(page, esc0.frames);
+  const esc1 = await page.evaluate((k) => ({ sent: window.__sent.slice(k), v: window.polylight.lightVertices(), cam: window.polylight.view.cameraDesc(1, 1) }), esc0.sent);
+  const escUpdates = esc1.sent.filter((msg) => msg.type === 'update' && msg.lights);
+  check(!sameJson(during, esc0.v), 'the second drag moved the light before Esc');
+  check(sameJson(esc1.v, esc0.v) && escUpdates.length > 0 && sameJson(escUpdates[escUpdates.length - 1].lights[0].vertices, esc0.v), `Esc restored the start position: the page and its last update (of ${escUpdates.length}) have the vertices from before the drag`);
+  check(sameJson(esc1.cam, before.cam), 'the camera still did not change');
 }
 
 /** Renders the two-light scene with light 1 at `vertices` (null: as in the file) at W × H. */
@@ -416,6 +615,9 @@ async function twoLights(context, check, servers) {
 }
 
 async function main() {
+  let failed = false;
+  const check = (ok, what) => { console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`); if (!ok) failed = true; };
+  pureGeometry(check);
   const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'polylight-view-test-'));
   for (const f of ['blocker_floor.obj', 'blocker_square.obj']) fs.copyFileSync(path.join(root, 'scenes', f), path.join(dir, f));
   const light0 = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]];
@@ -424,8 +626,6 @@ async function main() {
 
   const { server, url: served } = startServer(scene);
   const servers = [server];
-  let failed = false;
-  const check = (ok, what) => { console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`); if (!ok) failed = true; };
   let context;
   try {
     const url = await served;
@@ -439,6 +639,7 @@ async function main() {
     const page = context.pages()[0] || (await context.newPage());
     page.on('console', (m) => { if (m.type() === 'error') console.log(`page: ${m.text()}`); });
     page.on('pageerror', (e) => { console.log(`page error: ${e}`); failed = true; });
+    await recordSent(page);
     await page.goto(`${url}?width=${W}&height=${H}&aa=0`);
     // Frame 1: the scene as loaded; frame 2: the page's own camera (the same view).
     await page.waitForFunction(() => window.polylight && window.polylight.state.frames >= 2, null, { timeout: 120000 });
@@ -494,6 +695,8 @@ async function main() {
     await page.locator('#vertex-figure').screenshot({ path: path.join(out, 'vertex_cubemap.png') });
     const vtx = await page.evaluate(() => ({ v: window.polylight.state.vertex, w: document.getElementById('vertex-image').naturalWidth }));
     check(vtx.w === 4 * vtx.v.face_pixels && Math.abs(vtx.v.position[1]) < 1e-6, `clicking the floor shows vertex ${vtx.v.index}'s cube map (${vtx.w} px wide)`);
+
+    await shiftDrag(page, check, dir, pixels, ref1);
     const errors = await page.evaluate(() => window.polylight.state.errors);
     check(errors.length === 0, `no error messages (${errors.join('; ')})`);
     await page.close();
