@@ -192,6 +192,9 @@ class Scene:
     @property
     def material_notes(self) -> list[str]: ...
     @property
+    def light_warnings(self) -> list[str]:
+        """One line per light with scene geometry behind it (visibility to infinity darkens it)."""
+    @property
     def lights(self) -> list[_LightInfo]: ...
     def precompute(
         self,

@@ -229,3 +229,14 @@ def test_scene_properties(blocker_precomputed):
     s.frame("bspvt")
     assert s.has_visibility
     assert "blocker.toml" in repr(s) and "298 points" in repr(s)
+
+
+def test_light_warnings_name_the_geometry_behind_a_light(tmp_path):
+    scene = copy_blocker(tmp_path / "s")
+    assert polylight.Scene.load(scene).light_warnings == []
+    # The floor again, as a ceiling 0.5 above the (downward) light.
+    text = scene.read_text() + '\n[[meshes]]\nfile = "blocker_floor.obj"\nmaterial = "white"\ntranslate = [0.0, 2.0, 0.0]\n'
+    room = tmp_path / "s" / "room.toml"
+    room.write_text(text)
+    (warning,) = polylight.Scene.load(room).light_warnings
+    assert warning.startswith("light 1 has geometry behind it: mesh 3 (blocker_floor.obj), 0.500 behind"), warning

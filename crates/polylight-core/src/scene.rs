@@ -403,6 +403,74 @@ impl Scene {
     }
 }
 
+/// Scene geometry found behind a light: where it is, visibility "to
+/// infinity" (the BSPVT's, the SH visibility's and the reference's default
+/// definition, `docs/method.md` §7.1) blocks light that a point in front of
+/// the light receives, so those methods see a light in a fixture, or under a
+/// ceiling, as (partly) dark.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BehindLight {
+    /// The light's index.
+    pub light: usize,
+    /// The mesh the first probe ray hit.
+    pub mesh: usize,
+    /// How far behind the light's plane the hit is.
+    pub distance: f64,
+}
+
+/// Probe directions per light point: straight back and tilted this far
+/// (radians, 60°) towards each of four tangent directions.
+pub const BEHIND_PROBE_TILT: f64 = std::f64::consts::FRAC_PI_3;
+
+impl Scene {
+    /// Every light with scene geometry behind it ([`BehindLight`]), at most
+    /// one report per light: rays leave the light's centroid and its
+    /// vertices pulled a tenth of the way towards the centroid, straight
+    /// back and tilted by [`BEHIND_PROBE_TILT`] towards four tangents, on
+    /// the side it does not emit to (both sides of a two-sided light); the
+    /// nearest hit is reported. A probe, not a proof: geometry behind a
+    /// light that no probe meets is missed.
+    #[must_use]
+    pub fn geometry_behind_lights(&self) -> Vec<BehindLight> {
+        let g = &self.geometry;
+        let mut out = Vec::new();
+        for (k, light) in self.lights.iter().enumerate() {
+            let v = light.vertices();
+            let centroid = v.iter().copied().sum::<DVec3>() / v.len() as f64;
+            let points: Vec<DVec3> =
+                std::iter::once(centroid).chain(v.iter().map(|&p| p + 0.1 * (centroid - p))).collect();
+            let n = light.normal();
+            let frame = polylight_math::frame::Frame::from_normal(n);
+            let (t1, t2) = (frame.t, frame.b);
+            let scale = v.iter().map(|p| p.distance(centroid)).fold(0.0, f64::max);
+            let sides: &[f64] = if light.two_sided() { &[-1.0, 1.0] } else { &[-1.0] };
+            let mut nearest: Option<(f64, u32)> = None;
+            for &side in sides {
+                let back = side * n;
+                let (c, s) = (BEHIND_PROBE_TILT.cos(), BEHIND_PROBE_TILT.sin());
+                let dirs = [back, c * back + s * t1, c * back - s * t1, c * back + s * t2, c * back - s * t2];
+                for &p in &points {
+                    for d in dirs {
+                        let origin = p + back * (1e-9 * scale.max(1e-300));
+                        if let Some(hit) = g.closest_hit(origin, d) {
+                            let depth = hit.t * d.dot(back);
+                            if nearest.is_none_or(|(best, _)| depth < best) {
+                                nearest = Some((depth, hit.triangle));
+                            }
+                        }
+                    }
+                }
+            }
+            if let Some((distance, triangle)) = nearest {
+                let first = g.triangles()[triangle as usize][0] as usize;
+                let mesh = g.mesh_vertex_ranges().iter().position(|r| r.contains(&first)).unwrap_or(0);
+                out.push(BehindLight { light: k, mesh, distance });
+            }
+        }
+        out
+    }
+}
+
 fn triangle_extent(positions: &[DVec3], t: [u32; 3]) -> f64 {
     let [a, b, c] = t.map(|i| positions[i as usize]);
     a.distance(b).max(b.distance(c)).max(c.distance(a))
@@ -421,6 +489,39 @@ mod tests {
     fn light(y: f64) -> PolygonLight {
         let v = [[0.2, y, 0.2], [0.8, y, 0.2], [0.8, y, 0.8], [0.2, y, 0.8]].map(DVec3::from_array).to_vec();
         PolygonLight::new(v, [1.0; 3], true).unwrap()
+    }
+
+    /// A light under a ceiling has geometry behind it; one facing an open
+    /// sky has none; a two-sided light sees the floor below it too.
+    #[test]
+    fn geometry_behind_a_light_is_found() {
+        let cam = Camera::look_at(DVec3::new(0.5, 2.0, 2.0), DVec3::ZERO, DVec3::Y, 45.0, 8, 8).unwrap();
+        let white = Material { name: "w".into(), brdf: Arc::new(Lambert { albedo: [0.5; 3] }) };
+        let one_sided_down = |y: f64| {
+            let v = [[0.2, y, 0.2], [0.8, y, 0.2], [0.8, y, 0.8], [0.2, y, 0.8]].map(DVec3::from_array).to_vec();
+            let l = PolygonLight::new(v, [1.0; 3], false).unwrap();
+            assert!(l.normal().y < 0.0, "emits downwards");
+            l
+        };
+        let ceiling = quad_mesh().transformed(1.0, glam::DMat3::IDENTITY, DVec3::new(0.0, 1.5, 0.0));
+        let floor_only =
+            Scene::new(cam, vec![white.clone()], vec![(quad_mesh(), 0)], vec![one_sided_down(1.0)]).unwrap();
+        assert!(floor_only.geometry_behind_lights().is_empty(), "nothing above a downward light");
+        let room = Scene::new(
+            cam,
+            vec![white.clone()],
+            vec![(quad_mesh(), 0), (ceiling, 0)],
+            vec![one_sided_down(1.0), one_sided_down(1.2)],
+        )
+        .unwrap();
+        let found = room.geometry_behind_lights();
+        assert_eq!(found.iter().map(|b| (b.light, b.mesh)).collect::<Vec<_>>(), [(0, 1), (1, 1)]);
+        assert!((found[0].distance - 0.5).abs() < 1e-9 && (found[1].distance - 0.3).abs() < 1e-9, "{found:?}");
+        // Two-sided: the floor under the light is behind its upper face.
+        let two = Scene::new(cam, vec![white], vec![(quad_mesh(), 0)], vec![light(1.0)]).unwrap();
+        let found = two.geometry_behind_lights();
+        assert_eq!(found.len(), 1);
+        assert!((found[0].distance - 1.0).abs() < 1e-9, "{found:?}");
     }
 
     /// Lights, camera and materials change without a new geometry (the BVH

@@ -318,6 +318,31 @@ impl Renderer {
         self.materials.iter().map(|m| m.note.clone()).collect()
     }
 
+    /// One line per light with scene geometry behind it
+    /// (`Scene::geometry_behind_lights`), naming the mesh: there the
+    /// methods' visibility "to infinity" darkens what the light lights.
+    #[must_use]
+    pub fn light_warnings(&self) -> Vec<String> {
+        self.scene
+            .geometry_behind_lights()
+            .iter()
+            .map(|b| {
+                let mesh = self.desc.meshes.get(b.mesh).map_or_else(
+                    || format!("mesh {}", b.mesh + 1),
+                    |m| format!("mesh {} ({})", b.mesh + 1, m.get_ref().file.get_ref().display()),
+                );
+                format!(
+                    "light {} has geometry behind it: {mesh}, {:.3} behind its plane. Visibility is traced to \
+infinity (the BSPVT's, the SH visibility's and the reference's default), so that geometry blocks light from \
+this light: a light in a fixture or under a ceiling renders too dark (the reference's `--visibility light` \
+stops rays at the light)",
+                    b.light + 1,
+                    b.distance
+                )
+            })
+            .collect()
+    }
+
     /// What happened to the BRDF tables loaded since the last call.
     pub fn take_table_notes(&mut self) -> Vec<TableNote> {
         std::mem::take(&mut self.table_notes)

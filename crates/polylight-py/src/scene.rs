@@ -277,6 +277,15 @@ impl Scene {
         self.with(py, |r| r.material_notes())
     }
 
+    /// One line per light with scene geometry behind it (a light in a
+    /// fixture or under a ceiling), naming the mesh: visibility traced to
+    /// infinity darkens what such a light lights (`polylight render` and
+    /// `precompute` print these as warnings).
+    #[getter]
+    fn light_warnings(&self, py: Python<'_>) -> Vec<String> {
+        self.with(py, |r| r.light_warnings())
+    }
+
     /// The lights, as a list of dicts with `vertices` (`(k, 3)` array),
     /// `radiance` (RGB tuple) and `two_sided`.
     #[getter]

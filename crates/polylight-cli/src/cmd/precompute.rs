@@ -189,6 +189,9 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         t_load.elapsed().as_secs_f64()
     );
     eprintln!("settings: {settings}");
+    for w in renderer.light_warnings() {
+        eprintln!("warning: {w}");
+    }
     let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
     let bar = Bar::deferred(!args.quiet);
     let outcome = pool.install(|| {

@@ -189,6 +189,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     for note in &notes {
         eprintln!("material {note}");
     }
+    for w in renderer.light_warnings() {
+        eprintln!("warning: {w}");
+    }
     renderer.load_visibility_for(&settings, args.cache.as_deref())?;
     if args.method == Method::Reference {
         return render_reference(args, &mut renderer, &notes, threads, load_s);
