@@ -204,6 +204,13 @@ pub struct Change {
 }
 
 impl Change {
+    /// A change to SH method `method` at order `order` (an interactive
+    /// loop's method switch).
+    #[must_use]
+    pub fn sh(method: ShMethod, order: usize) -> Self {
+        Self { method: Some(Method::Sh(method)), order: Some(order), ..Self::default() }
+    }
+
     /// Folds a later change into this one (the later wins field by field;
     /// materials merge by name).
     pub fn merge(&mut self, later: Self) {

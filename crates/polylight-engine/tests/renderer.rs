@@ -496,7 +496,7 @@ fn changes_are_checked_whole_and_render_covers_every_method() {
 
     // render() of an SH method = frame() + image(); radiance only after a
     // vertex-shaded frame.
-    r.apply(Change { method: Some(Method::Sh(ShMethod::Bspvt)), order: Some(4), ..Change::default() }).unwrap();
+    r.apply(Change::sh(ShMethod::Bspvt, 4)).unwrap();
     let f = r.render(&NoProgress).unwrap();
     assert!(matches!(f.stats, FrameKind::Sh(s) if s.visible_points > 0));
     assert_eq!(f.image.pixels, r.image().pixels);
@@ -551,10 +551,6 @@ fn sh_frame(
     method: polylight_core::methods::ShMethod,
     order: usize,
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
-    r.apply(polylight_engine::Change {
-        method: Some(polylight_engine::Method::Sh(method)),
-        order: Some(order),
-        ..polylight_engine::Change::default()
-    })?;
+    r.apply(polylight_engine::Change::sh(method, order))?;
     r.frame()
 }

@@ -392,10 +392,6 @@ fn sh_frame(
     method: polylight_core::methods::ShMethod,
     order: usize,
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
-    r.apply(polylight_engine::Change {
-        method: Some(polylight_engine::Method::Sh(method)),
-        order: Some(order),
-        ..polylight_engine::Change::default()
-    })?;
+    r.apply(polylight_engine::Change::sh(method, order))?;
     r.frame()
 }
