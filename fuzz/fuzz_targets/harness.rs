@@ -73,7 +73,7 @@ pub fn scene(data: &[u8]) -> Result<(), String> {
         }
     }
     for m in &checked.meshes {
-        assert!(m.material < checked.materials.len());
+        assert!(m.material.is_none_or(|i| i < checked.materials.len()));
         assert!(m.scale.is_finite() && m.scale > 0.0 && m.translate.is_finite());
         assert!(m.rotation.is_finite(), "{:?}", m.rotation);
         assert!(m.file.starts_with("/nonexistent-polylight-fuzz") || m.file.is_absolute());

@@ -181,6 +181,8 @@ struct View {
 pub struct Renderer {
     scene: Scene,
     desc: SceneDesc,
+    /// The `[[meshes]]` entry of each geometry mesh.
+    mesh_sources: Vec<usize>,
     scene_path: PathBuf,
     options: RendererOptions,
     materials: Vec<MaterialSlot>,
@@ -225,7 +227,7 @@ impl Renderer {
         options: RendererOptions,
     ) -> Result<Self, EngineError> {
         options.settings.validate()?;
-        let LoadedScene { scene, desc, material_notes } = build_scene(desc, scene_path, text)?;
+        let LoadedScene { scene, desc, material_notes, mesh_sources } = build_scene(desc, scene_path, text)?;
         let base = scene_path.parent().unwrap_or(Path::new(".")).to_path_buf();
         let materials = desc
             .materials
@@ -244,6 +246,7 @@ impl Renderer {
         Ok(Self {
             scene,
             desc,
+            mesh_sources,
             scene_path: scene_path.to_path_buf(),
             options,
             materials,
@@ -272,6 +275,7 @@ impl Renderer {
         Self {
             scene: self.scene.clone(),
             desc: self.desc.clone(),
+            mesh_sources: self.mesh_sources.clone(),
             scene_path: self.scene_path.clone(),
             options: self.options.clone(),
             materials: self.materials.clone(),
@@ -306,6 +310,13 @@ impl Renderer {
         &self.desc
     }
 
+    /// The `[[meshes]]` entry each mesh of the geometry comes from (an
+    /// OBJ's `usemtl` groups are meshes of their own).
+    #[must_use]
+    pub fn mesh_sources(&self) -> &[usize] {
+        &self.mesh_sources
+    }
+
     /// The scene file.
     #[must_use]
     pub fn scene_path(&self) -> &Path {
@@ -327,17 +338,30 @@ impl Renderer {
             .geometry_behind_lights()
             .iter()
             .map(|b| {
-                let mesh = self.desc.meshes.get(b.mesh).map_or_else(
-                    || format!("mesh {}", b.mesh + 1),
-                    |m| format!("mesh {} ({})", b.mesh + 1, m.get_ref().file.get_ref().display()),
+                let entry = self.mesh_sources.get(b.mesh).copied().unwrap_or(b.mesh);
+                let g = self.scene.geometry();
+                let material = g
+                    .mesh_vertex_ranges()
+                    .get(b.mesh)
+                    .and_then(|r| g.vertex_materials().get(r.start))
+                    .and_then(|&i| self.scene.materials().get(i as usize))
+                    .map_or(String::new(), |m| format!(", material `{}`", m.name));
+                let mesh = self.desc.meshes.get(entry).map_or_else(
+                    || format!("mesh {}{material}", entry + 1),
+                    |m| format!("mesh {} ({}{material})", entry + 1, m.get_ref().file.get_ref().display()),
                 );
+                let light = &self.scene.lights()[b.light];
+                let where_ = if b.distance <= COPLANAR_FRACTION * light.area().sqrt() {
+                    "in the light's own plane (is the light's polygon part of the mesh?)".to_string()
+                } else {
+                    format!("{:.3} behind its plane", b.distance)
+                };
                 format!(
-                    "light {} has geometry behind it: {mesh}, {:.3} behind its plane. Visibility is traced to \
-infinity (the BSPVT's, the SH visibility's and the reference's default), so that geometry blocks light from \
-this light: a light in a fixture or under a ceiling renders too dark (the reference's `--visibility light` \
-stops rays at the light)",
-                    b.light + 1,
-                    b.distance
+                    "light {} has geometry behind it: {mesh}, {where_}. Visibility is traced to infinity (the \
+BSPVT's, the SH visibility's and the reference's default), so that geometry blocks light from this light: a \
+light in a fixture or under a ceiling renders too dark (the reference's `--visibility light` stops rays at the \
+light)",
+                    b.light + 1
                 )
             })
             .collect()
@@ -1149,6 +1173,10 @@ stops rays at the light)",
         self.view.as_ref().map(|v| &v.hits)
     }
 }
+
+/// Geometry closer behind a light than this fraction of its size (the
+/// square root of its area) counts as lying in its plane.
+pub const COPLANAR_FRACTION: f64 = 1e-6;
 
 /// A frame of [`Renderer::render`].
 #[derive(Debug, Clone)]

@@ -9,10 +9,14 @@
 //! file and the header line, body line (ASCII) or element index (binary),
 //! and what was expected; corrupt or truncated files never panic.
 //!
-//! OBJ: all objects/groups are merged; faces are triangulated by `tobj`;
-//! `vn` normals are used when every vertex has one, computed otherwise.
-//! Materials (`mtllib`) are ignored: the scene file assigns materials.
+//! OBJ: faces are triangulated by `tobj`; `vn` normals are used when every
+//! vertex has one, computed otherwise. [`read_mesh`] merges all objects and
+//! groups into one mesh; [`read_mesh_file`] keeps them apart by material
+//! (`usemtl`), with what the file's MTL (`mtllib`) says of each material
+//! ([`MtlMaterial`]): the scene file maps them to its own materials by name,
+//! or makes Lambertian ones of their `Kd`.
 
+use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -111,8 +115,14 @@ pub const MAX_MESH_BYTES: u64 = 1 << 31;
 /// Any [`MeshFileError`]; files larger than [`MAX_MESH_BYTES`] are refused
 /// before they are read.
 pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
-    let io = |source| MeshFileError::Io { path: path.to_path_buf(), source };
     mesh_kind(path)?;
+    parse_mesh_bytes(&read_bounded(path)?, path)
+}
+
+/// A file's bytes, refused before they are read when larger than
+/// [`MAX_MESH_BYTES`].
+fn read_bounded(path: &Path) -> Result<Vec<u8>, MeshFileError> {
+    let io = |source| MeshFileError::Io { path: path.to_path_buf(), source };
     let len = std::fs::metadata(path).map_err(io)?.len();
     if len > MAX_MESH_BYTES {
         return Err(MeshFileError::Limit {
@@ -120,8 +130,179 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshFileError> {
             msg: format!("the file has {len} bytes, more than the limit MAX_MESH_BYTES = {MAX_MESH_BYTES}"),
         });
     }
-    let raw = std::fs::read(path).map_err(io)?;
-    parse_mesh_bytes(&raw, path)
+    std::fs::read(path).map_err(io)
+}
+
+/// One material's part of a mesh file: an OBJ object or group under one
+/// `usemtl` (named), or a whole file without materials (unnamed).
+#[derive(Debug, Clone)]
+pub struct MeshPart {
+    /// Its triangles, with their own vertices.
+    pub mesh: TriangleMesh,
+    /// The `usemtl` name, if any.
+    pub material: Option<String>,
+}
+
+/// What polylight reads of an MTL material.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MtlMaterial {
+    /// Diffuse reflectance `Kd`.
+    pub diffuse: Option<[f64; 3]>,
+    /// Emission: `Ke`, or a non-zero `Ka` (which some files, e.g. the
+    /// classic Cornell box, use for their light).
+    pub emission: Option<[f64; 3]>,
+}
+
+/// A mesh file read by material ([`read_mesh_file`]).
+#[derive(Debug, Clone)]
+pub struct MeshFile {
+    /// The parts, in file order.
+    pub parts: Vec<MeshPart>,
+    /// The materials the file's MTL files define, by name.
+    pub mtl: BTreeMap<String, MtlMaterial>,
+    /// The MTL files it names (`mtllib`, next to the OBJ), read or not.
+    pub mtl_files: Vec<PathBuf>,
+}
+
+/// Reads a mesh file by material: an OBJ's `usemtl` parts and its MTL
+/// materials (the `mtllib` files next to it; a missing one is an empty
+/// library, reported by name through [`MeshFile::mtl_files`]); a PLY, or an
+/// OBJ without `usemtl`, as one unnamed part.
+///
+/// # Errors
+/// As [`read_mesh`]; an unreadable MTL file that exists.
+pub fn read_mesh_file(path: &Path) -> Result<MeshFile, MeshFileError> {
+    if mesh_kind(path)? != MeshKind::Obj {
+        let mesh = read_mesh(path)?;
+        return Ok(MeshFile {
+            parts: vec![MeshPart { mesh, material: None }],
+            mtl: BTreeMap::new(),
+            mtl_files: vec![],
+        });
+    }
+    let raw = read_bounded(path)?;
+    let bytes = if is_gzip(&raw) { inflate(&raw, path)? } else { raw };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut mtl_text = String::new();
+    let mut mtl_files = Vec::new();
+    for name in obj_statements(&bytes, "mtllib") {
+        let file = dir.join(&name);
+        if file.is_file() {
+            let text = std::fs::read(&file).map_err(|source| MeshFileError::Io { path: file.clone(), source })?;
+            mtl_text.push_str(&String::from_utf8_lossy(&text));
+            mtl_text.push('\n');
+        }
+        mtl_files.push(file);
+    }
+    let (parts, mtl) = parse_obj_parts(&bytes, path, &mtl_text)?;
+    Ok(MeshFile { parts, mtl, mtl_files })
+}
+
+/// The arguments of every `keyword` statement of an OBJ (or MTL) text, in order.
+fn obj_statements(bytes: &[u8], keyword: &str) -> Vec<String> {
+    String::from_utf8_lossy(bytes)
+        .lines()
+        .filter_map(|l| {
+            let l = l.trim_start();
+            let rest = l.strip_prefix(keyword)?;
+            rest.starts_with(char::is_whitespace).then(|| rest.trim().to_string())
+        })
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+/// Parses an OBJ's contents by material ([`read_mesh_file`]) with the text
+/// of its MTL files (`mtl`, possibly empty); `path` only names errors. Every
+/// `usemtl` name keeps its parts apart, whether or not the MTL defines it.
+///
+/// # Errors
+/// As [`parse_obj`].
+pub fn parse_obj_parts(
+    bytes: &[u8],
+    path: &Path,
+    mtl: &str,
+) -> Result<(Vec<MeshPart>, BTreeMap<String, MtlMaterial>), MeshFileError> {
+    check_obj_indices(bytes).map_err(|msg| MeshFileError::Obj { path: path.to_path_buf(), msg })?;
+    // tobj resolves `usemtl` names against the materials of the `mtllib`
+    // statements before them, and forgets unknown ones: every name used is
+    // added to the library (empty), and the library is handed to the first
+    // `mtllib` (or to one put in front of the file when it has none).
+    let used = obj_statements(bytes, "usemtl");
+    let defined = obj_statements(mtl.as_bytes(), "newmtl");
+    let mut library = mtl.to_string();
+    for name in used.iter().filter(|n| !defined.contains(n)) {
+        library.push_str(&format!("\nnewmtl {name}\n"));
+    }
+    let mut text = Vec::with_capacity(bytes.len() + 32);
+    if !used.is_empty() && obj_statements(bytes, "mtllib").is_empty() {
+        text.extend_from_slice(b"mtllib polylight-usemtl-names\n");
+    }
+    text.extend_from_slice(bytes);
+    let handed = std::cell::Cell::new(false);
+    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
+    let mut reader = std::io::BufReader::new(&text[..]);
+    let (models, materials) = tobj::load_obj_buf(&mut reader, &opts, |_| {
+        if handed.replace(true) {
+            return Ok((Vec::new(), Default::default()));
+        }
+        tobj::load_mtl_buf(&mut library.as_bytes())
+    })
+    .map_err(|e| MeshFileError::Obj { path: path.to_path_buf(), msg: e.to_string() })?;
+    let materials = materials.map_err(|e| MeshFileError::Obj { path: path.to_path_buf(), msg: format!("MTL: {e}") })?;
+    // tobj reads MTL numbers as `f32`: the shortest decimal of each is the
+    // number as written (e.g. `0.6`, not 0.6000000238…).
+    let f3 = |v: [f32; 3]| v.map(|x| x.to_string().parse::<f64>().unwrap_or(f64::from(x)));
+    let mut mtl_out = BTreeMap::new();
+    for m in &materials {
+        if defined.contains(&m.name) {
+            let ke = m.unknown_param.get("Ke").and_then(|s| {
+                let v: Vec<f64> = s.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+                (v.len() == 3).then(|| [v[0], v[1], v[2]])
+            });
+            let ka = m.ambient.map(f3).filter(|a| a.iter().any(|&x| x > 0.0));
+            let emission = m.emissive.map(f3).or(ke).or(ka).filter(|e| e.iter().any(|&x| x > 0.0));
+            mtl_out.insert(m.name.clone(), MtlMaterial { diffuse: m.diffuse.map(f3), emission });
+        }
+    }
+    let (mut vertices, mut triangles) = (0usize, 0usize);
+    let mut parts = Vec::new();
+    for model in &models {
+        let mesh = &model.mesh;
+        if mesh.indices.is_empty() {
+            continue;
+        }
+        vertices += mesh.positions.len() / 3;
+        triangles += mesh.indices.len() / 3;
+        if vertices > MAX_MESH_VERTICES || triangles > MAX_MESH_TRIANGLES {
+            return Err(MeshFileError::Limit {
+                path: path.to_path_buf(),
+                msg: format!(
+                    "more than MAX_MESH_VERTICES = {MAX_MESH_VERTICES} vertices or MAX_MESH_TRIANGLES = {MAX_MESH_TRIANGLES} triangles"
+                ),
+            });
+        }
+        let positions: Vec<DVec3> = mesh
+            .positions
+            .chunks_exact(3)
+            .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+            .collect();
+        let normals = (mesh.normals.len() == mesh.positions.len()).then(|| {
+            mesh.normals
+                .chunks_exact(3)
+                .map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2])))
+                .collect()
+        });
+        let tris = mesh.indices.chunks_exact(3).map(|t| [u64::from(t[0]), u64::from(t[1]), u64::from(t[2])]).collect();
+        let mesh = TriangleMesh::new(positions, normals, tris)
+            .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
+        let material = model.mesh.material_id.and_then(|i| materials.get(i)).map(|m| m.name.clone());
+        parts.push(MeshPart { mesh, material });
+    }
+    if parts.is_empty() {
+        // As `parse_obj` reports a file without triangles.
+        parse_obj(bytes, path)?;
+    }
+    Ok((parts, mtl_out))
 }
 
 /// The two mesh formats, from a file name (`.gz` suffix stripped).
@@ -161,10 +342,7 @@ pub fn parse_mesh_bytes(raw: &[u8], path: &Path) -> Result<TriangleMesh, MeshFil
     }
     let inflated;
     let bytes = if is_gzip(raw) {
-        inflated = gunzip_bounded(raw, MAX_MESH_BYTES).map_err(|e| match e {
-            GunzipError::Corrupt(source) => MeshFileError::Gzip { path: path.to_path_buf(), source },
-            GunzipError::TooLarge { .. } => MeshFileError::Limit { path: path.to_path_buf(), msg: e.to_string() },
-        })?;
+        inflated = inflate(raw, path)?;
         &inflated[..]
     } else {
         raw
@@ -173,6 +351,14 @@ pub fn parse_mesh_bytes(raw: &[u8], path: &Path) -> Result<TriangleMesh, MeshFil
         MeshKind::Ply => parse_ply(bytes, path),
         MeshKind::Obj => parse_obj(bytes, path),
     }
+}
+
+/// A mesh file's gzip data inflated to at most [`MAX_MESH_BYTES`].
+fn inflate(raw: &[u8], path: &Path) -> Result<Vec<u8>, MeshFileError> {
+    gunzip_bounded(raw, MAX_MESH_BYTES).map_err(|e| match e {
+        GunzipError::Corrupt(source) => MeshFileError::Gzip { path: path.to_path_buf(), source },
+        GunzipError::TooLarge { .. } => MeshFileError::Limit { path: path.to_path_buf(), msg: e.to_string() },
+    })
 }
 
 /// Whether `raw` starts with the gzip magic bytes `1f 8b`.
@@ -784,6 +970,29 @@ pub fn write_ply(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn obj_parts_keep_usemtl_groups_and_read_their_mtl() {
+        let obj = b"mtllib x.mtl\no a\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\
+o b\nusemtl lamp\nv 0 0 1\nv 1 0 1\nv 0 1 1\nf 4 5 6\nusemtl red\nv 2 0 0\nv 3 0 0\nv 2 1 0\nf 7 8 9\n";
+        let mtl = "newmtl red\nKd 0.5 0.25 0.125\nnewmtl lamp\nKa 2 2 2\nKd 1 1 1\nnewmtl glow\nKe 0 3 0\n";
+        let (parts, lib) = parse_obj_parts(obj, Path::new("x.obj"), mtl).unwrap();
+        let names: Vec<Option<&str>> = parts.iter().map(|p| p.material.as_deref()).collect();
+        assert_eq!(names, [Some("red"), Some("lamp"), Some("red")]);
+        assert!(parts.iter().all(|p| p.mesh.positions().len() == 3 && p.mesh.triangles().len() == 1));
+        assert_eq!(lib["red"], MtlMaterial { diffuse: Some([0.5, 0.25, 0.125]), emission: None });
+        assert_eq!(lib["lamp"].emission, Some([2.0; 3]));
+        assert_eq!(lib["glow"].emission, Some([0.0, 3.0, 0.0]));
+        // Without an MTL (or a `mtllib`), the names are kept and nothing is known of them.
+        let bare = b"usemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let (parts, lib) = parse_obj_parts(bare, Path::new("y.obj"), "").unwrap();
+        assert_eq!(parts[0].material.as_deref(), Some("red"));
+        assert!(lib.is_empty());
+        // No `usemtl`: one unnamed part; a bad index is the same error as `parse_obj`'s.
+        let (parts, _) = parse_obj_parts(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", Path::new("z.obj"), "").unwrap();
+        assert_eq!((parts.len(), parts[0].material.is_none()), (1, true));
+        assert!(parse_obj_parts(b"v 0 0 0\nf 1 2 9\n", Path::new("z.obj"), "").is_err());
+    }
 
     const ASCII: &str = "ply\nformat ascii 1.0\ncomment tetra\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 1\n1 0 0 2\n0 1 0 3\n1 1 0 4\n3 0 1 2\n4 0 1 3 2\n";
 

@@ -21,7 +21,7 @@
 //!
 //! [[meshes]]
 //! file = "dragon_vrip_res2.ply.gz"   # .obj or .ply (ascii or binary), optionally gzipped
-//! material = "wood"
+//! material = "wood"            # optional for an OBJ with `usemtl` groups (below)
 //! scale = 1.0                   # optional, uniform, > 0
 //! rotate_deg = [0.0, 90.0, 0.0] # optional, Euler angles about x, then y, then z
 //! translate = [0.0, 0.0, 0.0]   # optional
@@ -36,6 +36,13 @@
 //! names, missing files, non-planar / non-convex / degenerate lights and NaN
 //! values are errors naming the file, line and column. A mesh transform maps
 //! `x ↦ translate + R·(scale·x)` with `R = R_z·R_y·R_x`.
+//!
+//! **OBJ materials.** A mesh without `material` takes its materials from its
+//! OBJ file: each `usemtl` group is a mesh of its own with the scene's
+//! `[materials.NAME]` of that name, or else — said in the material's note —
+//! a Lambertian material of the group's `Kd` in the OBJ's MTL files
+//! (`mtllib`, next to it), which joins the description. A group with
+//! neither, or a file without groups (a PLY), is an error.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -50,7 +57,8 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use crate::merl::{provenance_note, read_merl};
-use crate::mesh::{MeshFileError, read_mesh};
+use crate::mesh::{MeshFileError, read_mesh, read_mesh_file};
+use polylight_core::scene::geometry::TriangleMesh;
 
 /// Why a scene file cannot be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -191,8 +199,11 @@ pub enum MaterialDesc {
 pub struct MeshDesc {
     /// Mesh file, relative to the scene file.
     pub file: Spanned<PathBuf>,
-    /// Material name.
-    pub material: Spanned<String>,
+    /// Material name for the whole file. Without it, an OBJ's `usemtl`
+    /// groups each take the scene's material of that name, else a
+    /// Lambertian one of their MTL `Kd`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<Spanned<String>>,
     /// Uniform scale (> 0), default 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<Spanned<f64>>,
@@ -252,8 +263,11 @@ pub struct LoadedScene {
     /// The description it came from.
     pub desc: SceneDesc,
     /// One line per material: `name: description` (e.g. that a stand-in
-    /// BRDF is used).
+    /// BRDF is used, or that the material was made from an MTL file).
     pub material_notes: Vec<String>,
+    /// For each mesh of the geometry, the `[[meshes]]` entry it comes from
+    /// (an OBJ's `usemtl` groups are meshes of their own).
+    pub mesh_sources: Vec<usize>,
 }
 
 /// 1-based line and column of a byte offset.
@@ -346,8 +360,9 @@ pub struct CheckedMesh {
     pub file: PathBuf,
     /// Byte span of its `file` field in the scene text.
     pub file_span: std::ops::Range<usize>,
-    /// Index into [`CheckedScene::materials`].
-    pub material: usize,
+    /// Index into [`CheckedScene::materials`]; `None`: from the file's
+    /// `usemtl` groups ([`build_scene`]).
+    pub material: Option<usize>,
     /// Uniform scale (finite, > 0).
     pub scale: f64,
     /// `R = R_z·R_y·R_x`.
@@ -411,13 +426,19 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
     let mut meshes = Vec::new();
     for (k, m) in desc.meshes.iter().enumerate() {
         let md = m.get_ref();
-        let mat_name = md.material.get_ref();
-        let Some(&material) = index.get(mat_name) else {
-            let known: Vec<&str> = index.keys().map(String::as_str).collect();
-            return Err(ctx.at(
-                md.material.span(),
-                format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1),
-            ));
+        let material = match &md.material {
+            None => None,
+            Some(mat) => {
+                let mat_name = mat.get_ref();
+                let Some(&material) = index.get(mat_name) else {
+                    let known: Vec<&str> = index.keys().map(String::as_str).collect();
+                    return Err(ctx.at(
+                        mat.span(),
+                        format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1),
+                    ));
+                };
+                Some(material)
+            }
         };
         let scale = match &md.scale {
             None => 1.0,
@@ -485,9 +506,64 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
 ///
 /// # Errors
 /// Any [`SceneFileError`].
-pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedScene, SceneFileError> {
+pub fn build_scene(mut desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedScene, SceneFileError> {
     let checked = check_scene_desc(&desc, path, text)?;
     let ctx = Ctx { path, text };
+
+    // The meshes first: a mesh without a `material` brings its file's
+    // `usemtl` groups, whose materials may be new (from the MTL's `Kd`).
+    let mut parts: Vec<(TriangleMesh, MaterialRef, usize)> = Vec::new();
+    let mut from_mtl: BTreeMap<String, (MaterialDesc, String)> = BTreeMap::new();
+    for (k, m) in checked.meshes.iter().enumerate() {
+        if !m.file.exists() {
+            return Err(
+                ctx.at(m.file_span.clone(), format!("mesh {}: file {} does not exist", k + 1, m.file.display()))
+            );
+        }
+        let mesh_error = |source| {
+            let (line, col) = line_col(text, m.file_span.start);
+            SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
+        };
+        let place = |mesh: &TriangleMesh| mesh.transformed(m.scale, m.rotation, m.translate);
+        if let Some(material) = m.material {
+            let mesh = read_mesh(&m.file).map_err(mesh_error)?;
+            parts.push((place(&mesh), MaterialRef::Index(material), k));
+            continue;
+        }
+        let file = read_mesh_file(&m.file).map_err(mesh_error)?;
+        for part in file.parts {
+            let Some(name) = part.material else {
+                return Err(ctx.at(
+                    m.file_span.clone(),
+                    format!(
+                        "mesh {}: {} has no materials (no `usemtl`): give the mesh a `material`",
+                        k + 1,
+                        m.file.display()
+                    ),
+                ));
+            };
+            if !desc.materials.contains_key(&name) && !from_mtl.contains_key(&name) {
+                let Some(kd) = file.mtl.get(&name).and_then(|x| x.diffuse) else {
+                    let libs: Vec<String> = file.mtl_files.iter().map(|f| f.display().to_string()).collect();
+                    return Err(ctx.at(
+                        m.file_span.clone(),
+                        format!(
+                            "mesh {}: material `{name}` of {} is neither a [materials.{name}] of the scene nor has a `Kd` in its MTL files {libs:?}",
+                            k + 1,
+                            m.file.display()
+                        ),
+                    ));
+                };
+                let albedo = kd.map(|c| c.clamp(0.0, 1.0));
+                let source = file.mtl_files.iter().find(|f| f.is_file()).map_or_else(
+                    || m.file.display().to_string(),
+                    |f| f.file_name().map_or_else(|| f.display().to_string(), |n| n.to_string_lossy().into_owned()),
+                );
+                from_mtl.insert(name.clone(), (MaterialDesc::Lambert { albedo }, source));
+            }
+            parts.push((place(&part.mesh), MaterialRef::Name(name), k));
+        }
+    }
 
     let mut materials = Vec::new();
     let mut notes = Vec::new();
@@ -501,22 +577,44 @@ pub fn build_scene(desc: SceneDesc, path: &Path, text: &str) -> Result<LoadedSce
         notes.push(material_note(&name, m.get_ref(), brdf.as_ref()));
         materials.push(Material { name, brdf });
     }
-
-    let mut meshes = Vec::new();
-    for (k, m) in checked.meshes.into_iter().enumerate() {
-        if !m.file.exists() {
-            return Err(ctx.at(m.file_span, format!("mesh {}: file {} does not exist", k + 1, m.file.display())));
-        }
-        let mesh = read_mesh(&m.file).map_err(|source| {
-            let (line, col) = line_col(text, m.file_span.start);
-            SceneFileError::Mesh { path: path.to_path_buf(), line, col, source }
-        })?;
-        meshes.push((mesh.transformed(m.scale, m.rotation, m.translate), m.material));
+    // Materials made from MTL files join the description (so that it reads
+    // back as the scene that was rendered) in name order with the others.
+    let checked_names: Vec<String> = materials.iter().map(|m| m.name.clone()).collect();
+    for (name, (md, source)) in from_mtl {
+        let brdf = analytic_brdf(&md).map_err(|msg| ctx.at(0..0, msg))?.expect("Lambertian");
+        let note = format!(
+            "{} — made from {source} (its `Kd`; no [materials.{name}] in the scene)",
+            material_note(&name, &md, brdf.as_ref())
+        );
+        let at = materials.partition_point(|m: &Material| m.name < name);
+        materials.insert(at, Material { name: name.clone(), brdf });
+        notes.insert(at, note);
+        desc.materials.insert(name, Spanned::new(0..0, md));
     }
+    let index_of = |name: &str| materials.iter().position(|m| m.name == name).expect("every material is listed");
+    let mesh_sources = parts.iter().map(|p| p.2).collect();
+    let meshes = parts
+        .into_iter()
+        .map(|(mesh, material, _)| {
+            let i = match material {
+                MaterialRef::Index(i) => index_of(&checked_names[i]),
+                MaterialRef::Name(n) => index_of(&n),
+            };
+            (mesh, i)
+        })
+        .collect();
 
     let scene =
         Scene::new(checked.camera, materials, meshes, checked.lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
-    Ok(LoadedScene { scene, desc, material_notes: notes })
+    Ok(LoadedScene { scene, desc, material_notes: notes, mesh_sources })
+}
+
+/// How a mesh part names its material in [`build_scene`].
+enum MaterialRef {
+    /// Index into the checked materials.
+    Index(usize),
+    /// A material name (a `usemtl` group's).
+    Name(String),
 }
 
 /// The line that tells a user what material `name` is: the BRDF's
@@ -678,6 +776,85 @@ two_sided = false
         // One-sided light facing −y: (v1−v0)×(v2−v0) = (2,0,0)×(2,0,2) = (0,−4,0).
         assert!((s.lights()[0].normal() + DVec3::Y).length() < 1e-15);
         assert!((g.normals()[0] - DVec3::Y).length() < 1e-12);
+    }
+
+    /// An OBJ with `usemtl` groups and no `material`: a group whose name is
+    /// a scene material takes it, the others are Lambertian of their MTL
+    /// `Kd` (with a note, and written into the description); a group without
+    /// either, or a file without groups, is an error naming the mesh.
+    #[test]
+    fn obj_usemtl_groups_become_materials() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::write(
+            d.join("room.mtl"),
+            "newmtl red\nKd 0.6 0.05 0.05\nnewmtl white\nKd 0.9 0.9 0.9\nnewmtl lamp\nKa 20 20 20\nKd 1 1 1\n",
+        )
+        .unwrap();
+        let obj = "mtllib room.mtl\no floor\nusemtl white\nv 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 3 2\nf 1 4 3\n\
+o wall\nusemtl red\nv 0 0 0\nv 0 1 0\nv 0 1 1\nf 5 6 7\n";
+        std::fs::write(d.join("room.obj"), obj).unwrap();
+        let scene = |meshes: &str, materials: &str| {
+            format!(
+                "[camera]\neye = [0.5, 2.0, 2.0]\ntarget = [0.5, 0.0, 0.5]\nup = [0.0, 1.0, 0.0]\nfov_y = 45.0\nwidth = 8\nheight = 8\n\
+{materials}\n{meshes}\n[[lights]]\nvertices = [[0.2, 0.9, 0.2], [0.8, 0.9, 0.2], [0.8, 0.9, 0.8], [0.2, 0.9, 0.8]]\n\
+radiance = [1.0, 1.0, 1.0]\ntwo_sided = true\n"
+            )
+        };
+        let p = d.join("s.toml");
+        std::fs::write(
+            &p,
+            scene(
+                "[[meshes]]\nfile = \"room.obj\"\n",
+                "[materials.white]\ntype = \"lambert\"\nalbedo = [0.5, 0.5, 0.5]\n",
+            ),
+        )
+        .unwrap();
+        let loaded = load_scene(&p).unwrap();
+        let names: Vec<&str> = loaded.scene.materials().iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, ["red", "white"]);
+        assert_eq!(loaded.desc.materials["red"].get_ref(), &MaterialDesc::Lambert { albedo: [0.6, 0.05, 0.05] });
+        assert_eq!(
+            loaded.desc.materials["white"].get_ref(),
+            &MaterialDesc::Lambert { albedo: [0.5; 3] },
+            "the scene's own"
+        );
+        assert!(loaded.material_notes[0].contains("made from room.mtl"), "{:?}", loaded.material_notes);
+        assert!(!loaded.material_notes[1].contains("made from"));
+        assert_eq!(loaded.mesh_sources, [0, 0], "two groups of one entry");
+        let g = loaded.scene.geometry();
+        assert_eq!(g.vertex_materials(), [1, 1, 1, 1, 0, 0, 0], "floor white (index 1), wall red (0)");
+        // The written description reads back as the same scene.
+        let again = parse_scene_desc(&loaded.desc.to_toml().unwrap(), &p).unwrap();
+        assert_eq!(again.materials.len(), 2);
+        // A `material` makes the whole file one material.
+        std::fs::write(
+            &p,
+            scene(
+                "[[meshes]]\nfile = \"room.obj\"\nmaterial = \"white\"\n",
+                "[materials.white]\ntype = \"lambert\"\nalbedo = [0.5, 0.5, 0.5]\n",
+            ),
+        )
+        .unwrap();
+        let one = load_scene(&p).unwrap();
+        assert_eq!((one.scene.materials().len(), one.mesh_sources.len()), (1, 1));
+        // No MTL: the scene must define the groups' materials.
+        std::fs::remove_file(d.join("room.mtl")).unwrap();
+        std::fs::write(
+            &p,
+            scene(
+                "[[meshes]]\nfile = \"room.obj\"\n",
+                "[materials.white]\ntype = \"lambert\"\nalbedo = [0.5, 0.5, 0.5]\n",
+            ),
+        )
+        .unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("s.toml:") && e.contains("material `red`") && e.contains("room.mtl"), "{e}");
+        // A PLY has no groups.
+        std::fs::write(d.join("floor.ply"), PLY).unwrap();
+        std::fs::write(&p, scene("[[meshes]]\nfile = \"floor.ply\"\n", "")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("has no materials") && e.contains("give the mesh a `material`"), "{e}");
     }
 
     /// Each broken variant: the error names the file, the line and column of

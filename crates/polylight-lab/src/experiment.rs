@@ -401,7 +401,12 @@ pub fn effective_scene(settings: &PaperSettings) -> Result<SceneDesc, EngineErro
         *first.get_mut().file.get_mut() = absolute(mesh)?;
     }
     if let Some(brdf) = &settings.brdf {
-        let name = first.get_ref().material.get_ref().clone();
+        let name = first.get_ref().material.as_ref().map(|m| m.get_ref().clone()).ok_or_else(|| {
+            EngineError::Settings(
+                "--brdf replaces the first mesh's material, but it takes its materials from its file (no `material`)"
+                    .into(),
+            )
+        })?;
         let file = absolute(brdf)?;
         match desc.materials.get_mut(&name) {
             Some(m) => *m.get_mut() = MaterialDesc::Merl { file },

@@ -3,7 +3,8 @@
 //!
 //! Writes, each file atomically:
 //!
-//! * `mesh<k>.ply` per `[[meshes]]` entry `k`: the mesh after loading,
+//! * `mesh<k>.ply` per mesh `k` of the geometry (a `[[meshes]]` entry, or one
+//!   `usemtl` group of an OBJ entry without a `material`): the mesh after loading,
 //!   transforming and computing normals — per vertex `x y z nx ny nz` as
 //!   `float` (the engine's `f64` positions and unit normals rounded to
 //!   `f32`), and its triangles with vertex indices local to the mesh.
@@ -229,8 +230,9 @@ pub fn export_scene(scene: &Path, out: &Path, size: (Option<usize>, Option<usize
     let mut meshes = Vec::new();
     let mut next_triangle = 0;
     let mut dropped_total = 0;
-    for (k, (range, md)) in g.mesh_vertex_ranges().iter().zip(&desc.meshes).enumerate() {
-        let md = md.get_ref();
+    for (k, range) in g.mesh_vertex_ranges().iter().enumerate() {
+        // An OBJ's `usemtl` groups are meshes of their own, of one entry.
+        let md = desc.meshes[renderer.mesh_sources()[k]].get_ref();
         // The geometry concatenates the meshes' triangles in mesh order.
         let mut tris = Vec::new();
         let mut dropped = 0;
@@ -246,11 +248,12 @@ pub fn export_scene(scene: &Path, out: &Path, size: (Option<usize>, Option<usize
         let file = format!("mesh{k}.ply");
         let path = out.join(&file);
         write_ply(&path, &positions[range.clone()], &normals[range.clone()], &tris).map_err(EngineError::from)?;
-        let material = md.material.get_ref().clone();
+        let material_index = g.vertex_materials()[range.start] as usize;
+        let material = scene.materials()[material_index].name.clone();
         meshes.push(MeshExport {
             file,
             source: md.file.get_ref().display().to_string(),
-            material_index: names.iter().position(|n| **n == material).unwrap_or(usize::MAX),
+            material_index: names.iter().position(|n| **n == material).unwrap_or(material_index),
             material,
             vertices: range.len(),
             triangles: tris.len(),
