@@ -239,4 +239,4 @@ def test_light_warnings_name_the_geometry_behind_a_light(tmp_path):
     room = tmp_path / "s" / "room.toml"
     room.write_text(text)
     (warning,) = polylight.Scene.load(room).light_warnings
-    assert warning.startswith("light 1 has geometry behind it: mesh 3 (blocker_floor.obj), 0.500 behind"), warning
+    assert warning.startswith("light 1 has geometry behind it: mesh 3 (blocker_floor.obj, material `white`), 0.500 behind"), warning
