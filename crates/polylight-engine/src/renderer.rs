@@ -1086,9 +1086,6 @@ light)",
                     &traced
                 }
             };
-            let sm = scene.shading();
-            let seen = hits.visible_vertices(sm.triangles(), sm.len()).iter().filter(|s| **s).count();
-            progress.stage("shading points", seen as u64);
             let r = render_per_vertex(scene, hits, &reference, progress)?;
             return Ok(ReferenceFrame {
                 image: r.image.image,
@@ -1097,8 +1094,6 @@ light)",
                 point_values: Some(PointValues { mean: r.vertex_radiance, variance: r.vertex_variance }),
             });
         }
-        let cam = scene.camera();
-        progress.stage("pixels", (cam.width() * cam.height()) as u64);
         let r = render_per_pixel(scene, &reference, &film, progress)?;
         Ok(ReferenceFrame { image: r.image, stats: r.stats, seconds: t.elapsed().as_secs_f64(), point_values: None })
     }

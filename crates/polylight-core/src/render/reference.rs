@@ -350,7 +350,7 @@ const PIXEL_PERMUTATION_STREAM: u64 = 0x5045_524d; // "PERM"
 /// the light samples) and primary ray, and the pixel is their filter-weighted
 /// mean (`film.samples` is not used: the reference's samples are its
 /// positions). Runs on the current rayon pool; bit-identical for any thread
-/// count.
+/// count. Progress: one stage, `pixels`, counting rows' pixels.
 ///
 /// # Errors
 /// Invalid settings.
@@ -363,6 +363,7 @@ pub fn render_per_pixel(
     let k = strata(settings.spp)?;
     let cam = scene.camera();
     let (w, h) = (cam.width(), cam.height());
+    progress.stage("pixels", (w * h) as u64);
     let rows: Vec<Vec<Option<(Estimate, f32)>>> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -403,8 +404,8 @@ pub fn render_per_pixel(
 
 /// Per-vertex reference (`docs/method.md` §7.6): [`estimate`] at every vertex
 /// seen by some pixel, with `ωo` towards the eye and the vertex normal, then
-/// the shared image formation [`PrimaryHits::gather`]. Progress counts
-/// vertices.
+/// the shared image formation [`PrimaryHits::gather`]. Progress: one stage,
+/// `shading points`, counting the seen points.
 ///
 /// # Errors
 /// Invalid settings.
@@ -418,6 +419,7 @@ pub fn render_per_vertex(
     let eye = scene.camera().eye();
     let sm = scene.shading();
     let seen = hits.visible_vertices(sm.triangles(), sm.len());
+    progress.stage("shading points", seen.iter().filter(|s| **s).count() as u64);
     let estimates: Vec<Estimate> = (0..sm.len())
         .into_par_iter()
         .with_min_len(64)
