@@ -388,16 +388,10 @@ light)",
     /// Invalid settings (naming the field), an empty light list, an unknown
     /// material or an invalid material description.
     pub fn apply(&mut self, change: Change) -> Result<Invalidated, EngineError> {
-        let Change { lights, camera, method, order, shading, film, reference, per_vertex, materials } = change;
         let old = self.options.settings;
-        let mut settings = old;
-        settings.method = method.unwrap_or(old.method);
-        settings.order = order.unwrap_or(old.order);
-        settings.shading = shading.unwrap_or(old.shading);
-        settings.film = film.unwrap_or(old.film);
-        settings.reference = reference.unwrap_or(old.reference);
-        settings.per_vertex = per_vertex.unwrap_or(old.per_vertex);
+        let settings = old.changed_by(&change);
         settings.validate()?;
+        let Change { lights, camera, materials, .. } = change;
         if lights.as_ref().is_some_and(Vec::is_empty) {
             return Err(polylight_core::scene::SceneError::NoLights.into());
         }

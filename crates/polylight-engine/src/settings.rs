@@ -163,6 +163,20 @@ pub fn validate_order(order: usize) -> Result<(), SettingsError> {
 }
 
 impl RenderSettings {
+    /// These settings with the setting fields of `change` that are given
+    /// (its lights, camera and materials are not settings).
+    #[must_use]
+    pub fn changed_by(&self, change: &Change) -> Self {
+        Self {
+            method: change.method.unwrap_or(self.method),
+            order: change.order.unwrap_or(self.order),
+            shading: change.shading.unwrap_or(self.shading),
+            film: change.film.unwrap_or(self.film),
+            reference: change.reference.unwrap_or(self.reference),
+            per_vertex: change.per_vertex.unwrap_or(self.per_vertex),
+        }
+    }
+
     /// Checks every field (the order only for SH methods, the reference's
     /// samples only for the reference).
     ///
@@ -201,6 +215,22 @@ pub struct Change {
     pub per_vertex: Option<bool>,
     /// Materials replaced by name.
     pub materials: BTreeMap<String, MaterialDesc>,
+}
+
+impl From<RenderSettings> for Change {
+    /// The change to exactly these settings (lights, camera and materials
+    /// unchanged).
+    fn from(s: RenderSettings) -> Self {
+        Self {
+            method: Some(s.method),
+            order: Some(s.order),
+            shading: Some(s.shading),
+            film: Some(s.film),
+            reference: Some(s.reference),
+            per_vertex: Some(s.per_vertex),
+            ..Self::default()
+        }
+    }
 }
 
 impl Change {
@@ -289,6 +319,17 @@ mod tests {
         assert!(matches!(spp.validate(), Err(SettingsError::Spp(_))));
         let film = RenderSettings { film: FilmSettings { samples: 3, ..ok.film }, ..ok };
         assert!(matches!(film.validate(), Err(SettingsError::PixelSamples(_))));
+    }
+
+    #[test]
+    fn settings_take_the_fields_a_change_gives() {
+        let s = RenderSettings::default();
+        let c = Change { order: Some(16), shading: Some(ShadingMode::Pixel), ..Change::default() };
+        assert_eq!(s.changed_by(&c), RenderSettings { order: 16, shading: ShadingMode::Pixel, ..s });
+        assert_eq!(s.changed_by(&Change::default()), s);
+        let other = RenderSettings { method: Method::Reference, per_vertex: true, order: 8, ..s };
+        assert_eq!(s.changed_by(&Change::from(other)), other, "a change to settings gives those settings");
+        assert!(Change::from(other).lights.is_none() && Change::from(other).materials.is_empty());
     }
 
     #[test]

@@ -609,15 +609,7 @@ supersampling=1, refine_steps=2)"
             per_vertex,
         };
         settings.validate().map_err(|e| settings_error(&e))?;
-        let change = Change {
-            method: Some(settings.method),
-            order: Some(settings.order),
-            shading: Some(settings.shading),
-            film: Some(settings.film),
-            reference: Some(settings.reference),
-            per_vertex: Some(settings.per_vertex),
-            ..Change::default()
-        };
+        let change = Change::from(settings);
         let missing = self.with(py, |r| {
             // Loaded first: a failure changes nothing.
             r.load_visibility_for(&settings, cache.as_deref())?;
@@ -664,9 +656,9 @@ supersampling=1, refine_steps=2)"
         };
         check_order(order)?;
         let stats = self.with(py, |r| {
-            let settings = RenderSettings { method: m, order, ..*r.settings() };
-            r.load_visibility_for(&settings, None)?;
-            r.apply(Change { method: Some(m), order: Some(order), ..Change::default() })?;
+            let change = Change { method: Some(m), order: Some(order), ..Change::default() };
+            r.load_visibility_for(&r.settings().changed_by(&change), None)?;
+            r.apply(change)?;
             let stats = r.frame();
             r.take_table_notes();
             stats
