@@ -281,18 +281,7 @@ pub fn parse_obj_parts(
                 ),
             });
         }
-        let positions: Vec<DVec3> = mesh
-            .positions
-            .chunks_exact(3)
-            .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
-            .collect();
-        let normals = (mesh.normals.len() == mesh.positions.len()).then(|| {
-            mesh.normals
-                .chunks_exact(3)
-                .map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2])))
-                .collect()
-        });
-        let tris = mesh.indices.chunks_exact(3).map(|t| [u64::from(t[0]), u64::from(t[1]), u64::from(t[2])]).collect();
+        let (positions, normals, tris) = model_arrays(mesh);
         let mesh = TriangleMesh::new(positions, normals, tris)
             .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
         let material = model.mesh.material_id.and_then(|i| materials.get(i)).map(|m| m.name.clone());
@@ -437,20 +426,13 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     let mut triangles = Vec::new();
     for m in &models {
         let base = positions.len() as u64;
-        let mesh = &m.mesh;
-        positions.extend(
-            mesh.positions.chunks_exact(3).map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
-        );
-        if mesh.normals.len() == mesh.positions.len() {
-            normals.extend(
-                mesh.normals.chunks_exact(3).map(|n| DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]))),
-            );
-        } else {
-            all_normals = false;
+        let (p, n, t) = model_arrays(&m.mesh);
+        positions.extend(p);
+        match n {
+            Some(n) => normals.extend(n),
+            None => all_normals = false,
         }
-        for t in mesh.indices.chunks_exact(3) {
-            triangles.push([base + u64::from(t[0]), base + u64::from(t[1]), base + u64::from(t[2])]);
-        }
+        triangles.extend(t.iter().map(|t| t.map(|i| base + i)));
     }
     if positions.len() > MAX_MESH_VERTICES || triangles.len() > MAX_MESH_TRIANGLES {
         return Err(MeshFileError::Limit {
@@ -464,6 +446,17 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     }
     TriangleMesh::new(positions, all_normals.then_some(normals), triangles)
         .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
+}
+
+/// A tobj model's positions, its normals when every vertex has one, and its
+/// triangles (indices local to the model).
+fn model_arrays(mesh: &tobj::Mesh) -> (Vec<DVec3>, Option<Vec<DVec3>>, Vec<[u64; 3]>) {
+    let vec3 = |c: &[f32]| DVec3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+    let positions = mesh.positions.chunks_exact(3).map(vec3).collect();
+    let normals =
+        (mesh.normals.len() == mesh.positions.len()).then(|| mesh.normals.chunks_exact(3).map(vec3).collect());
+    let triangles = mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]].map(u64::from)).collect();
+    (positions, normals, triangles)
 }
 
 /// Checks every index of every `f` and `l` statement against the number of
