@@ -5,7 +5,7 @@
 //! Every shell builds these from its own input (arguments, keywords, a
 //! viewer message) and validates them here, once.
 
-use polylight_core::methods::{ShMethod, UnknownMethod};
+use polylight_core::methods::ShMethod;
 use polylight_core::render::ShadingMode;
 use polylight_core::render::film::FilmSettings;
 use polylight_core::render::reference::{ReferenceSettings, strata};
@@ -71,12 +71,6 @@ impl std::fmt::Display for Method {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown method `{0}` (expected {names})", names = Method::names().join(", "))]
 pub struct UnknownRenderMethod(pub String);
-
-impl From<UnknownMethod> for UnknownRenderMethod {
-    fn from(e: UnknownMethod) -> Self {
-        Self(e.0)
-    }
-}
 
 impl std::str::FromStr for Method {
     type Err = UnknownRenderMethod;
@@ -275,19 +269,6 @@ pub struct Invalidated {
     pub brdf_tables: bool,
     /// The radiance only: the next SH frame is a view step.
     pub view: bool,
-}
-
-impl Invalidated {
-    /// Either side's invalidations.
-    #[must_use]
-    pub fn or(self, o: Self) -> Self {
-        Self {
-            light_cache: self.light_cache || o.light_cache,
-            primary_hits: self.primary_hits || o.primary_hits,
-            brdf_tables: self.brdf_tables || o.brdf_tables,
-            view: self.view || o.view,
-        }
-    }
 }
 
 #[cfg(test)]
