@@ -147,9 +147,24 @@ pub fn bspvt(data: &[u8]) -> Result<(), String> {
 /// the nodes, so the bound only keeps each input fast).
 const WALKED_VERTICES: usize = 16;
 
-fn bspvt_promises((pre, key, shading): &Decoded) {
+fn bspvt_promises((pre, key, shading, planes): &Decoded) {
     let refined = shading.as_ref().map_or(0, |s| s.refined.len());
     let n = key.end - key.start + refined;
+    assert_eq!(pre.trees.num_vertices(), n);
+    for layer in planes {
+        trees_promises(&layer.visibility, n);
+        assert!((layer.plane.normal.length() - 1.0).abs() < 1e-6 && layer.plane.size > 0.0);
+    }
+    trees_promises(pre, n);
+    // Encoding what was decoded gives a payload that decodes to the same
+    // encoding (the JSON header need not match the input byte for byte).
+    let e1 = bspvt_cache::encode(pre, key, shading.as_ref(), planes);
+    let again = bspvt_cache::decode(&e1).unwrap_or_else(|e| panic!("a re-encoded payload does not decode: {e}"));
+    assert!(bspvt_cache::encode(&again.0, &again.1, again.2.as_ref(), &again.3) == e1, "encoding is not stable");
+}
+
+/// The trees (and SH visibility) of `n` points answer in range.
+fn trees_promises(pre: &polylight_core::visibility::Precomputed, n: usize) {
     assert_eq!(pre.trees.num_vertices(), n);
     let dirs = [DVec3::X, -DVec3::Y, DVec3::Z, DVec3::new(-0.3, 0.5, -0.8), DVec3::new(1.0, 1.0, 1.0)];
     for v in 0..n.min(WALKED_VERTICES) {
@@ -167,11 +182,6 @@ fn bspvt_promises((pre, key, shading): &Decoded) {
     if let Some(sh) = &pre.sh {
         assert_eq!(sh.raw().len(), n * sh.order() * sh.order());
     }
-    // Encoding what was decoded gives a payload that decodes to the same
-    // encoding (the JSON header need not match the input byte for byte).
-    let e1 = bspvt_cache::encode(pre, key, shading.as_ref());
-    let again = bspvt_cache::decode(&e1).unwrap_or_else(|e| panic!("a re-encoded payload does not decode: {e}"));
-    assert!(bspvt_cache::encode(&again.0, &again.1, again.2.as_ref()) == e1, "encoding is not stable");
 }
 
 /// The BRDF SH payload decoder (`brdf_cache::decode`): a table that decodes

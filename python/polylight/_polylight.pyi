@@ -193,7 +193,7 @@ class Scene:
     def material_notes(self) -> list[str]: ...
     @property
     def light_warnings(self) -> list[str]:
-        """One line per light with scene geometry behind it (visibility to infinity darkens it)."""
+        """One line per light with scene geometry behind it (there ``visibility="infinity"`` darkens it)."""
     @property
     def lights(self) -> list[_LightInfo]: ...
     def precompute(
@@ -270,7 +270,7 @@ class Scene:
         *,
         shading: Literal["pixel", "vertex", "sample"] = "pixel",
         seed: int = 0,
-        visibility: Literal["infinity", "light"] = "infinity",
+        visibility: Literal["infinity", "light"] = "light",
         per_vertex: bool = False,
         cache: Optional[_Path] = None,
         progress: bool = True,

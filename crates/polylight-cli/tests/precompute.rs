@@ -70,7 +70,7 @@ fn refinement_adds_vertices_and_render_uses_them() {
         "-o",
         s(&cache),
     ]));
-    assert!(out.contains("refined: 298 →"), "{out}");
+    assert!(out.contains("shading mesh: 298 → 600 vertices (refined where D > 0.06 sr"), "{out}");
     let stats = dir.path().join("s.json");
     ok(&polylight(&[
         "render",

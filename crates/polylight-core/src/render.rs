@@ -390,9 +390,9 @@ impl<'a> KernelFn<'a, LightStepStats> for Chunk<'_, '_> {
                     out[slot..slot + n2].fill(0.0);
                     continue;
                 }
-                stats = stats + kernel.zonal(v, x, &frame, light.vertices(), step);
+                stats = stats + kernel.zonal(v, j, x, &frame, light.vertices(), step);
                 zonal.push(step.zonal(), slot, out);
-                kernel.queued(lanes, slot, v);
+                kernel.queued(lanes, slot, v, j);
             }
         }
         zonal.flush(out);

@@ -252,6 +252,12 @@ impl Geometry {
         self.accel.closest_hit(origin, dir, f64::INFINITY)
     }
 
+    /// The ray-tracing structure (BVH of the triangles).
+    #[must_use]
+    pub fn accel(&self) -> &Accel {
+        &self.accel
+    }
+
     /// The closest surface point along a ray, `t ∈ [0, ∞)`.
     #[must_use]
     pub fn intersect(&self, origin: DVec3, dir: DVec3) -> Option<SurfacePoint> {

@@ -39,12 +39,14 @@ use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::mesh::ShadingMesh;
 use polylight_core::mesh::refine::{
-    REFINE_VERSION, RefineMode, RefineSettings, Signatures, round_cap, triangles_by_size, triangles_to_refine,
+    MAX_TESSELLATION_ROUNDS, REFINE_VERSION, RefineMode, RefineSettings, Signatures, default_max_edge, longest_edge,
+    needs_tessellation, round_cap, triangles_by_size, triangles_longer_than, triangles_to_refine,
 };
 use polylight_core::methods::sh::LightStepStats;
 use polylight_core::methods::{LightKernel, MethodData, MissingData, ShMethod};
 use polylight_core::progress::{NoProgress, Progress};
 use polylight_core::render::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
+use polylight_core::render::reference::Visibility;
 use polylight_core::render::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
 use polylight_core::render::{
     LightCache, ScratchPool, ShadingMode, ShadingPoints, light_step, pixel_view_step, view_step,
@@ -52,7 +54,11 @@ use polylight_core::render::{
 use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
 use polylight_core::scene::{Geometry, Material, Scene};
-use polylight_core::visibility::{PrecomputeSettings, Precomputed, VertexInput, precompute, scene_ray_origins};
+use polylight_core::visibility::light_plane::PlaneLayer;
+use polylight_core::visibility::{
+    LightPlane, LightVisibility, PrecomputeSettings, Precomputed, VertexInput, needs_plane_visibility, precompute,
+    precompute_plane_layer, scene_ray_origins,
+};
 use polylight_io::brdf_cache::{BrdfSource, CacheOutcome, load_or_project};
 use polylight_io::bspvt_cache::{
     BspvtCacheError, VisibilityKey, occluder_hash, parse_bspvt_cache, read_bspvt_cache, read_bspvt_cache_checked,
@@ -187,6 +193,13 @@ pub struct Renderer {
     options: RendererOptions,
     materials: Vec<MaterialSlot>,
     visibility: Option<Arc<Precomputed>>,
+    /// Plane layers of [`Self::visibility`]'s points: the visibility of
+    /// lights with geometry behind them (`visibility::light_plane`), per
+    /// plane: loaded with the cache, else computed on first use.
+    planes: Vec<Arc<PlaneLayer>>,
+    /// The cache file the visibility was loaded from or written to, and its
+    /// refinement: new plane layers are added to it.
+    visibility_file: Option<(PathBuf, Option<RefineSettings>)>,
     gaunt: BTreeMap<usize, Arc<GauntTable>>,
     /// Shared with forks made while it is current (never mutated once built).
     view: Option<Arc<View>>,
@@ -251,6 +264,8 @@ impl Renderer {
             options,
             materials,
             visibility: None,
+            planes: Vec::new(),
+            visibility_file: None,
             gaunt: BTreeMap::new(),
             view: None,
             cache: LightCache::new(),
@@ -280,6 +295,9 @@ impl Renderer {
             options: self.options.clone(),
             materials: self.materials.clone(),
             visibility: self.visibility.clone(),
+            planes: self.planes.clone(),
+            // A fork never writes the cache.
+            visibility_file: None,
             gaunt: self.gaunt.clone(),
             view: self.view.clone(),
             cache: LightCache::new(),
@@ -331,7 +349,8 @@ impl Renderer {
 
     /// One line per light with scene geometry behind it
     /// (`Scene::geometry_behind_lights`), naming the mesh: there the
-    /// methods' visibility "to infinity" darkens what the light lights.
+    /// visibility definition matters (to infinity, that geometry darkens
+    /// what the light lights; physical, the light's plane layer is needed).
     #[must_use]
     pub fn light_warnings(&self) -> Vec<String> {
         self.scene
@@ -356,13 +375,17 @@ impl Renderer {
                 } else {
                     format!("{:.3} behind its plane", b.distance)
                 };
-                format!(
-                    "light {} has geometry behind it: {mesh}, {where_}. Visibility is traced to infinity (the \
-BSPVT's, the SH visibility's and the reference's default), so that geometry blocks light from this light: a \
-light in a fixture or under a ceiling renders too dark (the reference's `--visibility light` stops rays at the \
-light)",
-                    b.light + 1
-                )
+                let consequence = match self.options.settings.reference.visibility {
+                    Visibility::ToLight => {
+                        "its visibility stops at its plane (`precompute` adds the trees and SH visibility of that \
+plane to the cache; a light moved to another plane gets them at its first frame)"
+                    }
+                    Visibility::ToInfinity => {
+                        "with visibility to infinity (`--visibility infinity`) that geometry blocks this light \
+and what it lights renders too dark"
+                    }
+                };
+                format!("light {} has geometry behind it: {mesh}, {where_}; {consequence}", b.light + 1)
             })
             .collect()
     }
@@ -431,6 +454,11 @@ light)",
         // The light cache is keyed by method, order and light polygons, so
         // it notices these changes itself; this says what they cost.
         done.light_cache |= settings.method != old.method || settings.order != old.order;
+        if settings.reference.visibility != old.reference.visibility {
+            // The light cache is not keyed by the visibility definition.
+            self.cache.invalidate();
+            done.light_cache = true;
+        }
         done.view |= settings != old;
         self.options.settings = settings;
         Ok(done)
@@ -585,6 +613,12 @@ light)",
         VisibilityKey { refine, versions, ..key }
     }
 
+    /// The plane layers loaded or computed so far (`visibility::light_plane`).
+    #[must_use]
+    pub fn loaded_plane_layers(&self) -> &[Arc<PlaneLayer>] {
+        &self.planes
+    }
+
     /// The loaded visibility, if any.
     #[must_use]
     pub fn visibility(&self) -> Option<&Arc<Precomputed>> {
@@ -606,6 +640,8 @@ light)",
             .into());
         }
         self.visibility = Some(pre);
+        self.planes.clear();
+        self.visibility_file = None;
         self.cache.invalidate();
         Ok(())
     }
@@ -648,7 +684,7 @@ light)",
         let n = self.geometry().positions().len();
         // Without settings, take the stored ones, but still check geometry
         // and points.
-        let (pre, key, parts) = read_bspvt_cache_checked(path, |stored| {
+        let (pre, key, parts, planes) = read_bspvt_cache_checked(path, |stored| {
             let (settings, refine) = settings.unwrap_or((stored.settings, stored.refine));
             stored.serves(&self.visibility_key(settings, refine, 0..n))
         })?;
@@ -659,6 +695,8 @@ light)",
             None => ShadingMesh::identity(self.geometry()),
         };
         self.set_shading(Arc::new(shading), Arc::new(pre))?;
+        self.planes = planes.into_iter().map(Arc::new).collect();
+        self.visibility_file = Some((path.to_path_buf(), key.refine));
         Ok(key)
     }
 
@@ -717,7 +755,8 @@ light)",
         let key = self.visibility_key(pre.settings, refine.filter(|_| self.scene.shading().is_refined()), 0..n);
         let shading = self.scene.shading();
         let parts = shading.is_refined().then(|| shading.parts());
-        write_bspvt_cache(path, pre, &key, parts.as_ref())?;
+        let planes: Vec<PlaneLayer> = self.planes.iter().map(|p| (**p).clone()).collect();
+        write_bspvt_cache(path, pre, &key, parts.as_ref(), &planes)?;
         Ok(())
     }
 
@@ -759,6 +798,7 @@ light)",
         refine: Option<RefineSettings>,
         progress: &dyn Progress,
     ) -> Result<VisibilityOutcome, EngineError> {
+        let refine = self.with_tessellation(refine);
         let stale = match self.load_visibility(path, Some((*settings, refine))) {
             Ok(_) => return Ok(VisibilityOutcome::Cached),
             Err(EngineError::NoVisibilityCache { .. }) => None,
@@ -783,6 +823,7 @@ light)",
         refine: Option<RefineSettings>,
         progress: &dyn Progress,
     ) -> Result<f64, EngineError> {
+        let refine = self.with_tessellation(refine);
         if let Some(r) = &refine {
             r.validate()?;
         }
@@ -800,9 +841,41 @@ light)",
         if let Some(r) = refine {
             self.refine(&r, progress)?;
         }
+        self.plane_layers(progress)?;
         let seconds = t.elapsed().as_secs_f64();
         self.write_visibility(path, refine)?;
+        self.visibility_file = Some((path.to_path_buf(), refine));
         Ok(seconds)
+    }
+
+    /// The refinement `refine` with this scene's tessellation: when the
+    /// input mesh has faces too large for per-point shading
+    /// ([`needs_tessellation`]), `refine` (or, without it, a refinement of
+    /// tessellation alone, [`DEFAULT_TESSELLATION_POINTS`] points at most)
+    /// gets the edge length [`default_max_edge`] of the scene's bounding box
+    /// unless it sets its own. Finely meshed scenes (the paper's) are left as
+    /// they are. What [`Self::ensure_visibility`] and
+    /// [`Self::compute_visibility`] refine with.
+    #[must_use]
+    pub fn with_tessellation(&self, refine: Option<RefineSettings>) -> Option<RefineSettings> {
+        if refine.is_some_and(|r| r.max_edge.is_some()) {
+            return refine;
+        }
+        let g = self.geometry();
+        let (lo, hi) = g
+            .positions()
+            .iter()
+            .fold((glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let diagonal = (hi - lo).length();
+        if !needs_tessellation(longest_edge(&ShadingMesh::identity(g)), diagonal) {
+            return refine;
+        }
+        let max_edge = default_max_edge(diagonal);
+        let n = g.positions().len();
+        Some(match refine {
+            Some(r) => RefineSettings { max_edge: Some(max_edge), ..r },
+            None => RefineSettings::tessellation(max_edge, n + DEFAULT_TESSELLATION_POINTS),
+        })
     }
 
     /// Precomputes shard `shard` of `shards` of the input points (a
@@ -850,8 +923,10 @@ light)",
         key.serves(&expected).map_err(|why| {
             EngineError::Merge(format!("the parts are not of this scene ({}): {why}", self.scene_path.display()))
         })?;
-        write_bspvt_cache(path, &pre, &key, None)?;
-        self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), Arc::new(pre))
+        write_bspvt_cache(path, &pre, &key, None, &[])?;
+        self.set_shading(Arc::new(ShadingMesh::identity(self.geometry())), Arc::new(pre))?;
+        self.visibility_file = Some((path.to_path_buf(), None));
+        Ok(())
     }
 
     /// Refines the shading mesh where per-vertex shading cannot be
@@ -865,39 +940,37 @@ light)",
     /// # Errors
     /// No visibility loaded; precomputation failures or cancellation.
     pub fn refine(&mut self, settings: &RefineSettings, progress: &dyn Progress) -> Result<RefineReport, EngineError> {
-        let mut pre =
-            (**self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?).clone();
+        let pre = (**self.visibility.as_ref().ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?).clone();
         let g = Arc::clone(self.geometry());
-        let mut mesh = (**self.scene.shading()).clone();
+        let mesh = (**self.scene.shading()).clone();
         let mut signatures = Signatures::new();
         if settings.mode == RefineMode::Visibility {
             signatures.extend_from(&pre.trees, 0);
         }
         let mut report = RefineReport { points_before: mesh.len(), ..RefineReport::default() };
+        let signatures = (settings.mode == RefineMode::Visibility).then_some(&mut signatures);
+        let mut grown = Grown { geometry: &g, mesh, pre, signatures, progress };
+        if let Some(max_edge) = settings.max_edge {
+            for _ in 0..MAX_TESSELLATION_ROUNDS {
+                let marked = triangles_longer_than(&grown.mesh, max_edge);
+                match grown.round(&marked, settings.max_points, "tessellated points")? {
+                    0 => break,
+                    added => report.tessellated += added,
+                }
+            }
+        }
         for _ in 0..settings.max_rounds {
-            let marked = match settings.mode {
-                RefineMode::Visibility => triangles_to_refine(&mesh, &signatures, settings),
-                RefineMode::Uniform => triangles_by_size(&mesh),
+            let marked = match &grown.signatures {
+                Some(s) => triangles_to_refine(&grown.mesh, s, settings),
+                None => triangles_by_size(&grown.mesh),
             };
-            if marked.is_empty() || mesh.len() >= settings.max_points {
+            let cap = round_cap(settings.mode, grown.mesh.len(), settings.max_points);
+            if grown.round(&marked, cap, "refined points")? == 0 {
                 break;
             }
-            let cap = round_cap(settings.mode, mesh.len(), settings.max_points);
-            let (next, _) = mesh.refine(&g, &marked, cap);
-            if next.len() == mesh.len() {
-                break;
-            }
-            let range = mesh.len()..next.len();
-            progress.stage("refined points", range.len() as u64);
-            let origins = next.ray_origins();
-            let new = precompute_points(&g, &origins, next.normals(), range, &pre.settings, progress)?;
-            pre.append(&new).map_err(EngineError::Settings)?;
-            if settings.mode == RefineMode::Visibility {
-                signatures.extend_from(&pre.trees, mesh.len());
-            }
-            mesh = next;
             report.rounds += 1;
         }
+        let Grown { mesh, pre, .. } = grown;
         report.points_after = mesh.len();
         self.set_shading(Arc::new(mesh), Arc::new(pre))?;
         Ok(report)
@@ -920,7 +993,7 @@ light)",
 
     /// The light-step kernel of `method` at `order`, with its data.
     fn kernel<'a>(
-        visibility: Option<&'a Precomputed>,
+        visibility: Option<LightVisibility<'a>>,
         gaunt: &'a GauntTable,
         method: ShMethod,
         order: usize,
@@ -929,6 +1002,49 @@ light)",
             MissingData::Visibility => EngineError::NoVisibility { method },
             MissingData::ShVisibility { order, have } => EngineError::NoShVisibility { order, have },
         })
+    }
+
+    /// The plane layer each light reads (`visibility::light_plane`): `None`
+    /// for a light whose rays to infinity are its physical visibility (nothing
+    /// behind it) or when the settings ask for rays to infinity; else the
+    /// layer of its plane — loaded with the cache, or computed now
+    /// (reporting one progress stage) and added to the cache file the
+    /// visibility came from, atomically. Without loaded visibility, no layers.
+    ///
+    /// # Errors
+    /// Precomputation failures or cancellation; a failure to rewrite the
+    /// cache file.
+    pub fn plane_layers(&mut self, progress: &dyn Progress) -> Result<Vec<Option<Arc<PlaneLayer>>>, EngineError> {
+        let Some(base) = self.visibility.clone() else { return Ok(Vec::new()) };
+        if self.options.settings.reference.visibility == Visibility::ToInfinity {
+            return Ok(vec![None; self.scene.lights().len()]);
+        }
+        let mut out = Vec::with_capacity(self.scene.lights().len());
+        let mut added = false;
+        for light in self.scene.lights().to_vec() {
+            if !needs_plane_visibility(&light, self.geometry()) {
+                out.push(None);
+                continue;
+            }
+            let plane = LightPlane::of(&light);
+            if let Some(layer) = self.planes.iter().find(|p| p.plane.same_as(&plane)) {
+                out.push(Some(Arc::clone(layer)));
+                continue;
+            }
+            let shading = self.scene.shading();
+            let origins = shading.ray_origins();
+            let input = VertexInput { origins: &origins, normals: shading.normals() };
+            progress.stage("points in front of the light's plane", origins.len() as u64);
+            let visibility = precompute_plane_layer(self.geometry(), input, plane, &base.settings, progress)?;
+            let layer = Arc::new(PlaneLayer { plane, visibility });
+            self.planes.push(Arc::clone(&layer));
+            out.push(Some(layer));
+            added = true;
+        }
+        if added && let Some((path, refine)) = self.visibility_file.clone() {
+            self.write_visibility(&path, refine)?;
+        }
+        Ok(out)
     }
 
     /// Traces the primary hits of the current camera if they are not cached.
@@ -989,15 +1105,21 @@ light)",
         let method = method.sh().ok_or(EngineError::NotIncremental)?;
         let primary_s = self.ensure_view()?;
         self.ensure_brdf_tables(order, &NoProgress)?;
+        let t = Instant::now();
+        let layers =
+            if self.options.settings.method.needs_visibility() { self.plane_layers(&NoProgress)? } else { Vec::new() };
+        let planes_s = t.elapsed().as_secs_f64();
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");
         let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, .. } = self;
         let view = view.as_ref().expect("just traced");
         let points = ShadingPoints::of(scene);
-        let kernel = Self::kernel(visibility.as_deref(), &gaunt, method, order)?;
+        let layers: Vec<Option<&Precomputed>> = layers.iter().map(|l| l.as_deref().map(|l| &l.visibility)).collect();
+        let light_visibility = visibility.as_deref().map(|base| LightVisibility { base, layers: &layers });
+        let kernel = Self::kernel(light_visibility, &gaunt, method, order)?;
         let t = Instant::now();
         let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
-        let light_s = t.elapsed().as_secs_f64();
+        let light_s = t.elapsed().as_secs_f64() + planes_s;
         let t = Instant::now();
         let eye = scene.camera().eye();
         match shading.samples() {
@@ -1049,6 +1171,9 @@ light)",
         if self.options.settings.method == Method::Reference {
             let r = self.reference(progress)?;
             return Ok(Frame { image: r.image, stats: FrameKind::Reference { stats: r.stats, seconds: r.seconds } });
+        }
+        if self.options.settings.method.needs_visibility() {
+            self.plane_layers(progress)?;
         }
         let mut stats = self.frame()?;
         let t = Instant::now();
@@ -1163,6 +1288,10 @@ light)",
     }
 }
 
+/// Most points [`Renderer::with_tessellation`] adds to a scene when no
+/// refinement budget is given.
+pub const DEFAULT_TESSELLATION_POINTS: usize = 200_000;
+
 /// Geometry closer behind a light than this fraction of its size (the
 /// square root of its area) counts as lying in its plane.
 pub const COPLANAR_FRACTION: f64 = 1e-6;
@@ -1222,6 +1351,51 @@ pub struct RefineReport {
     pub points_after: usize,
     /// Rounds that added points.
     pub rounds: usize,
+    /// Points the tessellation added (before the criterion's rounds).
+    pub tessellated: usize,
+}
+
+/// A shading mesh growing by bisection, with the trees (and visibility
+/// signatures) of its points.
+struct Grown<'a> {
+    geometry: &'a Geometry,
+    mesh: ShadingMesh,
+    pre: Precomputed,
+    signatures: Option<&'a mut Signatures>,
+    progress: &'a dyn Progress,
+}
+
+impl Grown<'_> {
+    /// Bisects the `marked` triangles (most urgent first) up to `cap` points
+    /// and computes the new points' trees, reporting a progress stage named
+    /// `stage`. Returns the points added (0: nothing was marked, the cap is
+    /// reached, or nothing could be split).
+    fn round(&mut self, marked: &[u32], cap: usize, stage: &str) -> Result<usize, EngineError> {
+        if marked.is_empty() || self.mesh.len() >= cap {
+            return Ok(0);
+        }
+        let (next, _) = self.mesh.refine(self.geometry, marked, cap);
+        let range = self.mesh.len()..next.len();
+        if range.is_empty() {
+            return Ok(0);
+        }
+        self.progress.stage(stage, range.len() as u64);
+        let origins = next.ray_origins();
+        let new = precompute_points(
+            self.geometry,
+            &origins,
+            next.normals(),
+            range.clone(),
+            &self.pre.settings,
+            self.progress,
+        )?;
+        self.pre.append(&new).map_err(EngineError::Settings)?;
+        if let Some(s) = &mut self.signatures {
+            s.extend_from(&self.pre.trees, self.mesh.len());
+        }
+        self.mesh = next;
+        Ok(range.len())
+    }
 }
 
 /// The precomputation of points `range` of a point list.

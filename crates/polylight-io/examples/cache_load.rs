@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut times = Vec::with_capacity(n);
     for _ in 0..n.max(1) {
         let t = Instant::now();
-        let (pre, key, _) = polylight_io::bspvt_cache::read_bspvt_cache(&path, None)?;
+        let (pre, key, ..) = polylight_io::bspvt_cache::read_bspvt_cache(&path, None)?;
         let dt = t.elapsed().as_secs_f64();
         let mapped = if pre.trees.is_shared() { "in place" } else { "copied" };
         println!("{:.3} s  {} points, {} nodes, trees {mapped}", dt, key.end - key.start, pre.trees.nodes().len());

@@ -23,6 +23,9 @@
 //!            (3 × f64 each), extents (f64), barycentrics (2 × f64),
 //!            triangles, materials (u32 each); then every shading triangle:
 //!            corners (3 × u32), parent (u32), corner barycentrics (6 × f64)
+//! planes     per plane layer (`polylight_core::visibility::light_plane`;
+//!            its plane and sizes in the header): nodes, roots of every
+//!            point, zero padding to 16, SH visibility
 //! ```
 //!
 //! `points` is `end − start` plus, for a refined cache, the refined points
@@ -45,6 +48,7 @@ use polylight_core::mesh::refine::RefineSettings;
 use polylight_core::mesh::{RefinedPoint, ShadingParts};
 use polylight_core::storage::{ByteSource, Slab};
 use polylight_core::visibility::bspvt::Bspvt;
+use polylight_core::visibility::light_plane::{LightPlane, PlaneLayer};
 use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
 use polylight_math::sphere::PlaneNode;
@@ -63,8 +67,10 @@ pub const BSPVT_CACHE_KIND: &[u8; 8] = b"BSPVT\0\0\0";
 /// large files are memory-mapped (the layout was already aligned for it).
 /// Format 8: the key has no light hash and its refinement settings no
 /// minimum edge or light fraction (a light-aware criterion that nothing
-/// used).
-pub const BSPVT_CACHE_VERSION: u32 = 8;
+/// used). Format 9: plane layers (visibility that stops at a light's
+/// plane) after the shading mesh, and tessellation in the refinement
+/// settings.
+pub const BSPVT_CACHE_VERSION: u32 = 9;
 
 /// Points per entry of [`VisibilityKey::points`]: shards start at multiples
 /// of it ([`shard_range`]), so their keys concatenate to the key of the
@@ -241,14 +247,17 @@ pub fn shard_range(k: usize, n: usize, total: usize) -> Range<usize> {
 /// Parts from other settings, geometry, versions or scenes, refined parts,
 /// or parts that overlap or leave points out.
 pub fn merge_parts(mut parts: Vec<(PathBuf, Decoded)>) -> Result<(Precomputed, VisibilityKey), String> {
-    parts.sort_by_key(|(_, (_, k, _))| k.start);
-    let Some((first_path, (_, first, _))) = parts.first() else { return Err("no parts to merge".into()) };
+    parts.sort_by_key(|(_, (_, k, ..))| k.start);
+    let Some((first_path, (_, first, ..))) = parts.first() else { return Err("no parts to merge".into()) };
     let first = first.clone();
     let mut end = 0;
-    for (path, (_, key, shading)) in &parts {
+    for (path, (_, key, shading, planes)) in &parts {
         let p = path.display();
         if shading.is_some() || key.refine.is_some() {
             return Err(format!("{p} is a refined cache; refinement runs after merging"));
+        }
+        if !planes.is_empty() {
+            return Err(format!("{p} has plane layers; they are computed after merging"));
         }
         if key.settings != first.settings || key.versions != first.versions {
             return Err(format!(
@@ -281,7 +290,7 @@ pub fn merge_parts(mut parts: Vec<(PathBuf, Decoded)>) -> Result<(Precomputed, V
     }
     let mut points = Vec::new();
     let mut merged: Option<Precomputed> = None;
-    for (_, (pre, key, _)) in parts {
+    for (_, (pre, key, ..)) in parts {
         points.extend(key.points);
         match &mut merged {
             None => merged = Some(pre),
@@ -318,6 +327,20 @@ struct Header {
     refined_points: usize,
     /// Shading triangles stored (0 for an unrefined cache).
     shading_triangles: usize,
+    /// Plane layers, in storage order.
+    planes: Vec<PlaneHeader>,
+}
+
+/// A plane layer in the header: its plane and array sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct PlaneHeader {
+    normal: [f64; 3],
+    offset: f64,
+    size: f64,
+    two_sided: bool,
+    nodes: usize,
+    sh_order: usize,
+    stats: PrecomputeStats,
 }
 
 fn pad16(b: &mut Vec<u8>) {
@@ -330,10 +353,18 @@ fn pad16(b: &mut Vec<u8>) {
 /// # Panics
 /// If `pre` does not cover exactly those points.
 #[must_use]
-pub fn encode(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingParts>) -> Vec<u8> {
+pub fn encode(
+    pre: &Precomputed,
+    key: &VisibilityKey,
+    shading: Option<&ShadingParts>,
+    planes: &[PlaneLayer],
+) -> Vec<u8> {
     let refined = shading.map_or(0, |s| s.refined.len());
     let count = key.end - key.start + refined;
     assert_eq!(pre.trees.num_vertices(), count, "trees for {} points, key for {count}", pre.trees.num_vertices());
+    for p in planes {
+        assert_eq!(p.visibility.trees.num_vertices(), count, "a plane layer of other points");
+    }
     let sh_order = pre.sh.as_ref().map_or(0, ShVisibility::order);
     let header = Header {
         key: key.clone(),
@@ -342,6 +373,18 @@ pub fn encode(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingPa
         stats: pre.stats,
         refined_points: refined,
         shading_triangles: shading.map_or(0, |s| s.triangles.len()),
+        planes: planes
+            .iter()
+            .map(|p| PlaneHeader {
+                normal: p.plane.normal.to_array(),
+                offset: p.plane.offset,
+                size: p.plane.size,
+                two_sided: p.plane.two_sided,
+                nodes: p.visibility.trees.nodes().len(),
+                sh_order: p.visibility.sh.as_ref().map_or(0, ShVisibility::order),
+                stats: p.visibility.stats,
+            })
+            .collect(),
     };
     let json = serde_json::to_vec(&header).expect("the header serialises");
     let mut b =
@@ -368,6 +411,15 @@ pub fn encode(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingPa
         b.extend_from_slice(bytemuck::cast_slice(&s.triangles));
         b.extend_from_slice(bytemuck::cast_slice(&s.parents));
         b.extend_from_slice(bytemuck::cast_slice(&s.corners));
+    }
+    for p in planes {
+        pad16(&mut b);
+        b.extend_from_slice(bytemuck::cast_slice(p.visibility.trees.nodes()));
+        b.extend_from_slice(bytemuck::cast_slice(p.visibility.trees.roots()));
+        pad16(&mut b);
+        if let Some(sh) = &p.visibility.sh {
+            b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
+        }
     }
     b
 }
@@ -436,9 +488,9 @@ fn decode_header(data: &[u8]) -> Result<(Header, usize), String> {
     Ok((header, r.pos))
 }
 
-/// A decoded cache: the precomputation, its key, and (refined caches) the
-/// shading mesh's parts.
-pub type Decoded = (Precomputed, VisibilityKey, Option<ShadingParts>);
+/// A decoded cache: the precomputation, its key, (refined caches) the
+/// shading mesh's parts, and the plane layers.
+pub type Decoded = (Precomputed, VisibilityKey, Option<ShadingParts>, Vec<PlaneLayer>);
 
 /// Parses a payload (see module docs).
 ///
@@ -476,16 +528,7 @@ fn decode_body(
     let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
     r.align16()?;
     let trees = Bspvt::from_parts(nodes, roots)?;
-    let sh = if header.sh_order == 0 {
-        None
-    } else {
-        let n2 = header.sh_order.checked_mul(header.sh_order).ok_or("SH order overflows")?;
-        let c: Slab<f32> = r.slab(count.checked_mul(n2).ok_or("SH size overflows")?, "SH visibility")?;
-        if let Some(k) = c.iter().position(|x| !x.is_finite()) {
-            return Err(format!("SH visibility coefficient {k} is not finite"));
-        }
-        Some(ShVisibility::from_parts(header.sh_order, c)?)
-    };
+    let sh = read_sh(&mut r, header.sh_order, count)?;
     let shading = if refined == 0 {
         None
     } else {
@@ -513,11 +556,43 @@ fn decode_body(
             corners,
         })
     };
+    let mut planes = Vec::with_capacity(header.planes.len());
+    for (k, p) in header.planes.iter().enumerate() {
+        r.align16()?;
+        let nodes: Slab<PlaneNode> = r.slab(p.nodes, "plane nodes")?;
+        let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, "plane roots")?;
+        r.align16()?;
+        let trees = Bspvt::from_parts(nodes, roots).map_err(|e| format!("plane layer {k}: {e}"))?;
+        let sh = read_sh(&mut r, p.sh_order, count).map_err(|e| format!("plane layer {k}: {e}"))?;
+        let normal = DVec3::from_array(p.normal);
+        if !(normal.is_finite() && (normal.length() - 1.0).abs() < 1e-9 && p.offset.is_finite() && p.size > 0.0) {
+            return Err(format!(
+                "plane layer {k}: plane {:?} · p = {} (size {}) is not a plane",
+                p.normal, p.offset, p.size
+            ));
+        }
+        let plane = LightPlane { normal, offset: p.offset, size: p.size, two_sided: p.two_sided };
+        let visibility = Precomputed { settings: header.key.settings, trees, sh, stats: p.stats };
+        planes.push(PlaneLayer { plane, visibility });
+    }
     if r.pos != data.len() {
         return Err(format!("{} trailing bytes", data.len() - r.pos));
     }
     let pre = Precomputed { settings: header.key.settings, trees, sh, stats: header.stats };
-    Ok((pre, header.key, shading))
+    Ok((pre, header.key, shading, planes))
+}
+
+/// The SH visibility of `count` points at `order` (none at order 0).
+fn read_sh(r: &mut Reader<'_>, order: usize, count: usize) -> Result<Option<ShVisibility>, String> {
+    if order == 0 {
+        return Ok(None);
+    }
+    let n2 = order.checked_mul(order).ok_or("SH order overflows")?;
+    let c: Slab<f32> = r.slab(count.checked_mul(n2).ok_or("SH size overflows")?, "SH visibility")?;
+    if let Some(k) = c.iter().position(|x| !x.is_finite()) {
+        return Err(format!("SH visibility coefficient {k} is not finite"));
+    }
+    Ok(Some(ShVisibility::from_parts(order, c)?))
 }
 
 /// Writes `pre` (covering `key`'s points, and the refined points of
@@ -530,15 +605,21 @@ pub fn write_bspvt_cache(
     pre: &Precomputed,
     key: &VisibilityKey,
     shading: Option<&ShadingParts>,
+    planes: &[PlaneLayer],
 ) -> Result<(), BspvtCacheError> {
-    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading))?;
+    write_cache(path, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading, planes))?;
     Ok(())
 }
 
 /// The bytes of the file [`write_bspvt_cache`] writes, in memory.
 #[must_use]
-pub fn bspvt_cache_bytes(pre: &Precomputed, key: &VisibilityKey, shading: Option<&ShadingParts>) -> Vec<u8> {
-    cache_bytes(BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading))
+pub fn bspvt_cache_bytes(
+    pre: &Precomputed,
+    key: &VisibilityKey,
+    shading: Option<&ShadingParts>,
+    planes: &[PlaneLayer],
+) -> Vec<u8> {
+    cache_bytes(BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION, &key_hash(key), &encode(pre, key, shading, planes))
 }
 
 /// The container's input hash of a file with `key`.
@@ -639,12 +720,12 @@ mod tests {
             let (pre, key) = sample(order);
             assert!(pre.trees.nodes().len() > 12);
             let p = dir.path().join(format!("c{order}.bspvt"));
-            write_bspvt_cache(&p, &pre, &key, None).unwrap();
-            assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone(), None));
+            write_bspvt_cache(&p, &pre, &key, None, &[]).unwrap();
+            assert_eq!(read_bspvt_cache(&p, Some(&key)).unwrap(), (pre.clone(), key.clone(), None, Vec::new()));
             assert_eq!(read_bspvt_cache(&p, None).unwrap().0, pre);
             // The check sees the stored key; its refusal makes the cache stale.
             let mut seen = None;
-            let (got, _, _) = read_bspvt_cache_checked(&p, |k| {
+            let (got, _, _, _) = read_bspvt_cache_checked(&p, |k| {
                 seen = Some(k.clone());
                 Ok(())
             })
@@ -666,7 +747,7 @@ mod tests {
         let (origins, normals) = points();
         let mut pre = one.clone();
         let (mut all_o, mut all_n) = (origins.clone(), normals.clone());
-        while encode(&pre, &VisibilityKey::new(pre.settings, [7; 32], &all_o, &all_n, 0..all_o.len()), None).len()
+        while encode(&pre, &VisibilityKey::new(pre.settings, [7; 32], &all_o, &all_n, 0..all_o.len()), None, &[]).len()
             < crate::cache::MIN_MAPPED_BYTES as usize
         {
             pre.append(&one).unwrap();
@@ -675,13 +756,13 @@ mod tests {
         }
         let key = VisibilityKey::new(pre.settings, [7; 32], &all_o, &all_n, 0..all_o.len());
         let p = dir.path().join("big.bspvt");
-        write_bspvt_cache(&p, &pre, &key, None).unwrap();
+        write_bspvt_cache(&p, &pre, &key, None, &[]).unwrap();
         let (hash, payload) = read_cache_any_inputs(&p, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION).unwrap();
         assert!(payload.is_mapped(), "{payload:?}");
         assert_eq!(hash, key_hash(&key));
-        let (mapped, mapped_key, _) = read_bspvt_cache(&p, Some(&key)).unwrap();
+        let (mapped, mapped_key, _, _) = read_bspvt_cache(&p, Some(&key)).unwrap();
         assert!(mapped.trees.is_shared() && mapped.sh.as_ref().unwrap().is_shared());
-        let (copied, _, _) = decode(&payload).unwrap();
+        let (copied, _, _, _) = decode(&payload).unwrap();
         assert!(!copied.trees.is_shared() && !copied.sh.as_ref().unwrap().is_shared());
         assert_eq!(mapped, copied);
         assert_eq!(mapped, pre);
@@ -706,13 +787,13 @@ mod tests {
     #[test]
     fn misaligned_payloads_are_copied_and_decode_alike() {
         let (pre, key) = sample(4);
-        let payload = encode(&pre, &key, None);
+        let payload = encode(&pre, &key, None, &[]);
         for skip in 0..8 {
             let mut buf = vec![0u8; skip];
             buf.extend_from_slice(&payload);
             let source: ByteSource = std::sync::Arc::new(buf);
             let data = &(*source).as_ref()[skip..];
-            let (got, got_key, _) = decode_in(data, Some((&source, skip))).unwrap();
+            let (got, got_key, _, _) = decode_in(data, Some((&source, skip))).unwrap();
             assert_eq!((&got, &got_key), (&pre, &key), "skip {skip}");
             let aligned = ((*source).as_ref().as_ptr() as usize + skip).is_multiple_of(16);
             if aligned {
@@ -748,7 +829,7 @@ mod tests {
         let (pre, key) = sample(0);
         let p = dir.path().join("old.bspvt");
         let hash = InputHasher::new().bytes("key", &serde_json::to_vec(&key).unwrap()).finish();
-        write_cache(&p, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION - 1, &hash, &encode(&pre, &key, None)).unwrap();
+        write_cache(&p, BSPVT_CACHE_KIND, BSPVT_CACHE_VERSION - 1, &hash, &encode(&pre, &key, None, &[])).unwrap();
         match read_bspvt_cache(&p, Some(&key)) {
             Err(BspvtCacheError::Cache(e @ CacheError::Version { .. })) => {
                 let msg = e.to_string();
@@ -766,7 +847,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (pre8, key8) = sample(8);
         let p = dir.path().join("c.bspvt");
-        write_bspvt_cache(&p, &pre8, &key8, None).unwrap();
+        write_bspvt_cache(&p, &pre8, &key8, None, &[]).unwrap();
         let stale = |e: &VisibilityKey| match read_bspvt_cache(&p, Some(e)) {
             Err(BspvtCacheError::Stale { reason, .. }) => reason,
             other => panic!("{other:?}"),
@@ -802,8 +883,8 @@ mod tests {
     #[test]
     fn malformed_payloads_are_errors_not_panics() {
         let (pre, key) = sample(4);
-        let bytes = encode(&pre, &key, None);
-        assert_eq!(decode(&bytes).unwrap(), (pre.clone(), key.clone(), None));
+        let bytes = encode(&pre, &key, None, &[]);
+        assert_eq!(decode(&bytes).unwrap(), (pre.clone(), key.clone(), None, Vec::new()));
         for cut in [0, 7, 20, bytes.len() / 2, bytes.len() - 3] {
             assert!(decode(&bytes[..cut]).is_err(), "cut at {cut}");
         }
@@ -831,11 +912,11 @@ mod tests {
         let (pre, key) = sample(4);
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("v.bspvt");
-        write_bspvt_cache(&p, &pre, &key, None).unwrap();
-        let bytes = bspvt_cache_bytes(&pre, &key, None);
+        write_bspvt_cache(&p, &pre, &key, None, &[]).unwrap();
+        let bytes = bspvt_cache_bytes(&pre, &key, None, &[]);
         assert_eq!(std::fs::read(&p).unwrap(), bytes);
         let name = Path::new("part 3");
-        assert_eq!(parse_bspvt_cache(bytes.clone(), name, Some(&key)).unwrap(), (pre, key.clone(), None));
+        assert_eq!(parse_bspvt_cache(bytes.clone(), name, Some(&key)).unwrap(), (pre, key.clone(), None, Vec::new()));
         let other = VisibilityKey { settings: PrecomputeSettings { resolution: 13, ..key.settings }, ..key.clone() };
         let e = parse_bspvt_cache(bytes.clone(), name, Some(&other)).unwrap_err().to_string();
         assert!(e.starts_with("part 3 is stale") && e.contains("R=12"), "{e}");
@@ -892,7 +973,7 @@ mod shard_tests {
             (pre.clone(), VisibilityKey::new(settings, [3; 32], &origins, &normals, r))
         };
         let (whole, key) = run(0..n);
-        let want = encode(&whole, &key, None);
+        let want = encode(&whole, &key, None, &[]);
         let shards: Vec<_> = (0..3).map(|k| shard_range(k, 3, n)).collect();
         assert_eq!(shards.first().unwrap().start, 0);
         assert_eq!(shards.last().unwrap().end, n);
@@ -901,11 +982,11 @@ mod shard_tests {
             .rev()
             .map(|r| {
                 let (p, k) = run(r.clone());
-                (PathBuf::from(format!("part{}", r.start)), (p, k, None))
+                (PathBuf::from(format!("part{}", r.start)), (p, k, None, Vec::new()))
             })
             .collect();
         let (merged, mkey) = merge_parts(parts.clone()).unwrap();
-        assert_eq!(encode(&merged, &mkey, None), want);
+        assert_eq!(encode(&merged, &mkey, None, &[]), want);
         // A missing part, a duplicated part, a part of other settings.
         let missing: Vec<_> = parts.iter().skip(1).cloned().collect();
         assert!(merge_parts(missing).unwrap_err().contains("in no part"));

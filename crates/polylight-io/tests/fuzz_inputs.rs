@@ -26,6 +26,7 @@ use glam::DVec3;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::brdf::{Lambert, MERL_SAMPLES, MerlLookup, MerlTable};
 use polylight_core::render::film::Image;
+use polylight_core::visibility::light_plane::{LightPlane, PlaneLayer};
 use polylight_io::image::{decode_exr, write_exr};
 use polylight_io::merl::{merl_bytes, parse_merl_bytes};
 use polylight_io::mesh::parse_mesh_bytes;
@@ -323,14 +324,21 @@ fn bspvt_sample(
     (pre, key, parts)
 }
 
+/// A plane layer for the refined samples (the trees of `pre` under a
+/// downward light's plane; any valid trees exercise the decoder).
+fn plane_layers(pre: &polylight_core::visibility::Precomputed, refined: bool) -> Vec<PlaneLayer> {
+    let plane = LightPlane { normal: -DVec3::Y, offset: -1.5, size: 0.5, two_sided: false };
+    if refined { vec![PlaneLayer { plane, visibility: pre.clone() }] } else { Vec::new() }
+}
+
 fn bspvt_payload(sh_order: usize, refined: bool) -> Vec<u8> {
     let (pre, key, parts) = bspvt_sample(sh_order, refined);
-    polylight_io::bspvt_cache::encode(&pre, &key, parts.as_ref())
+    polylight_io::bspvt_cache::encode(&pre, &key, parts.as_ref(), &plane_layers(&pre, refined))
 }
 
 fn bspvt_file(sh_order: usize, refined: bool) -> Vec<u8> {
     let (pre, key, parts) = bspvt_sample(sh_order, refined);
-    polylight_io::bspvt_cache::bspvt_cache_bytes(&pre, &key, parts.as_ref())
+    polylight_io::bspvt_cache::bspvt_cache_bytes(&pre, &key, parts.as_ref(), &plane_layers(&pre, refined))
 }
 
 fn brdf_table(order: usize, bins: usize) -> BrdfShTable {
@@ -567,7 +575,7 @@ fn exr_chunk_larger_than_the_block_limit() {
 /// in the header's reserved field): the container ignored the field, so
 /// files differing there read as the same cache (the `cache` target's
 /// round-trip check). The reader now requires it to be 0. (Its version
-/// field was later raised from 6 to 7, and to 8, with the format, so that this check,
+/// field was later raised from 6 to 7, 8 and 9 with the format, so that this check,
 /// not the version's, is what refuses it.)
 #[test]
 fn cache_reserved_field_must_be_zero() {

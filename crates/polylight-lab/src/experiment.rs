@@ -490,14 +490,16 @@ fn use_mesh(
 ) -> Result<PrecomputeInfo, EngineError> {
     let vis = PrecomputeSettings { sh_order: settings.max_order(), ..settings.visibility };
     if variant != MeshVariant::Input && renderer.scene().shading().is_refined() {
-        // Refine from the input trees, not from another refinement.
-        renderer.load_visibility(&cache_path(&settings.out, MeshVariant::Input), Some((vis, None)))?;
+        // Refine from the input trees, not from another refinement (the
+        // input mesh is tessellated when its faces are large).
+        let input = renderer.with_tessellation(None);
+        renderer.load_visibility(&cache_path(&settings.out, MeshVariant::Input), Some((vis, input)))?;
     }
     let n = renderer.geometry().positions().len();
     let bar = reporter.progress(&format!("precompute ({})", variant.name()), n as u64);
     let outcome = renderer.ensure_visibility(&cache_path(&settings.out, variant), &vis, refine, bar.as_ref())?;
     drop(bar);
-    let key = renderer.visibility_key(vis, refine, 0..n);
+    let key = renderer.visibility_key(vis, renderer.with_tessellation(refine), 0..n);
     let key = hex(&InputHasher::new().bytes("key", &serde_json::to_vec(&key).expect("serialises")).finish());
     let (seconds, cached) = match &outcome {
         VisibilityOutcome::Cached => (previous_precompute_seconds(&settings.out, &key), true),
@@ -822,7 +824,9 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let mut variants = vec![(MeshVariant::Input, None)];
     if let Some(mut r) = settings.refine {
         if r.max_points == 0 {
-            r.max_points = prepared.renderer.geometry().positions().len() + prepared.renderer.visible_points()?.len();
+            // The input's points (tessellated, for a scene of large faces)
+            // plus as many as the camera sees.
+            r.max_points = prepared.renderer.scene().shading().len() + prepared.renderer.visible_points()?.len();
         }
         variants.push((MeshVariant::Refined, Some(r)));
     }

@@ -278,9 +278,9 @@ impl Scene {
     }
 
     /// One line per light with scene geometry behind it (a light in a
-    /// fixture or under a ceiling), naming the mesh: visibility traced to
-    /// infinity darkens what such a light lights (`polylight render` and
-    /// `precompute` print these as warnings).
+    /// fixture or under a ceiling), naming the mesh: there the visibility
+    /// definition matters (`visibility="infinity"` darkens what such a light
+    /// lights; `polylight render` and `precompute` print these as notes).
     #[getter]
     fn light_warnings(&self, py: Python<'_>) -> Vec<String> {
         self.with(py, |r| r.light_warnings())
@@ -429,7 +429,7 @@ mode='image', supersampling=1, refine_steps=2)")]
         let bar = Bar::new("vertices", 0, progress);
         let bytes = progress::run_locked(py, &self.pool, &bar, &self.renderer, |r| {
             let (pre, key) = r.precompute_shard(&settings, shard, shards, &bar)?;
-            Ok::<_, EngineError>(bspvt_cache_bytes(&pre, &key, None))
+            Ok::<_, EngineError>(bspvt_cache_bytes(&pre, &key, None, &[]))
         })?
         .map_err(|e| with_context("precomputing visibility", e))?;
         drop(bar);
@@ -553,14 +553,17 @@ supersampling=1, refine_steps=2)"
     /// the pixels of the CLI's EXR.
     ///
     /// * `method="reference"`: the Monte Carlo ground truth with `spp`
-    ///   samples per pixel (a perfect square), `seed`, shadow rays to
-    ///   `visibility` (`"infinity"` or `"light"`), and with `per_vertex`
+    ///   samples per pixel (a perfect square), `seed`, and with `per_vertex`
     ///   shaded at the shading points and interpolated (the points of the
     ///   loaded visibility's shading mesh, or of `cache` if given).
     /// * `"bspvt"`, `"wang"`, `"unshadowed"`: the SH methods at `order`
     ///   (bands 0 … order−1) through one frame (`frame`, then `image`).
     ///   `bspvt` and `wang` need precomputed visibility: the one loaded by
     ///   `precompute`, else the file `cache` (default `cache_path`).
+    ///
+    /// `visibility` is every method's: `"light"` (physical: only geometry
+    /// between a point and the light blocks it) or `"infinity"` (the
+    /// paper's rays to infinity).
     ///
     /// `pixel_filter` (`"box"`, `"gaussian"` or `"point"`) and
     /// `pixel_samples` (a perfect square; default 4, 1 with `"point"`) set
@@ -576,7 +579,7 @@ supersampling=1, refine_steps=2)"
         *,
         shading = "pixel",
         seed = 0,
-        visibility = "infinity",
+        visibility = "light",
         per_vertex = false,
         cache = None,
         progress = true,

@@ -10,7 +10,7 @@ use polylight_core::visibility::bspvt::{DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
 use polylight_core::visibility::{CandidateMode, PrecomputeSettings, ShVisibility, TreeSettings};
-use polylight_engine::{Part, Renderer, RendererOptions, VisibilityOutcome, merge_parts};
+use polylight_engine::{DEFAULT_TESSELLATION_POINTS, Part, Renderer, RendererOptions, VisibilityOutcome, merge_parts};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -111,7 +111,7 @@ fn merge(args: &PrecomputeArgs) -> Result<()> {
     let Some(output) = &args.output else { bail!("--merge needs -o/--output for the joined cache") };
     let parts = args.merge.iter().cloned().map(Part::File).collect();
     let (pre, key) = merge_parts(parts)?;
-    polylight_io::bspvt_cache::write_bspvt_cache(output, &pre, &key, None)
+    polylight_io::bspvt_cache::write_bspvt_cache(output, &pre, &key, None, &[])
         .with_context(|| format!("writing {}", output.display()))?;
     println!("merged {} parts: {} vertices → {}", args.merge.len(), key.total, output.display());
     Ok(())
@@ -125,10 +125,19 @@ pub struct RefineArgs {
     /// new vertices; the refined mesh is stored in the cache.
     #[arg(long)]
     pub refine: bool,
-    /// Most vertices of the refined mesh [default: `precompute`: twice the
-    /// input's; `paper`: the input's plus as many as the camera sees].
+    /// Most vertices of the refined (or tessellated) mesh [default:
+    /// `precompute --refine`: twice the input's; tessellation alone: the
+    /// input's plus 200000; `paper`: the input's plus as many as the camera
+    /// sees].
     #[arg(long)]
     pub max_vertices: Option<usize>,
+    /// Tessellate first: split triangles until no edge is longer than this
+    /// (scene units), light-independently, so that a mesh of large faces
+    /// has shading points [default: the scene's bounding-box diagonal / 48,
+    /// when the mesh has a longer edge; the tessellated mesh is stored in
+    /// the cache].
+    #[arg(long)]
+    pub max_edge: Option<f64>,
     /// Split an edge whose endpoints' visibility differs on more than this
     /// solid angle (sr).
     #[arg(long, default_value_t = polylight_core::mesh::refine::DEFAULT_THRESHOLD)]
@@ -171,7 +180,7 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         let (pre, key) =
             pool.install(|| renderer.precompute_shard(&settings, k, n, &bar)).context("precomputing visibility")?;
         drop(bar);
-        polylight_io::bspvt_cache::write_bspvt_cache(&output, &pre, &key, None)
+        polylight_io::bspvt_cache::write_bspvt_cache(&output, &pre, &key, None, &[])
             .with_context(|| format!("writing {}", output.display()))?;
         println!(
             "shard {k}/{n}: vertices {}..{} of {nv} in {:.2} s → {}",
@@ -193,6 +202,19 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
+    let refine = match (refine, args.refine.max_edge) {
+        (r, Some(e)) => {
+            let budget = args.refine.max_vertices.unwrap_or(nv + DEFAULT_TESSELLATION_POINTS);
+            Some(RefineSettings { max_edge: Some(e), ..r.unwrap_or(RefineSettings::tessellation(e, budget)) })
+        }
+        (None, None) => renderer
+            .with_tessellation(None)
+            .map(|r| RefineSettings { max_points: args.refine.max_vertices.unwrap_or(r.max_points), ..r }),
+        (r, None) => renderer.with_tessellation(r),
+    };
+    if let Some(r) = &refine {
+        r.validate().map_err(|e| anyhow::anyhow!("--max-edge: {e}"))?;
+    }
     let bar = Bar::deferred(!args.quiet);
     let outcome = pool.install(|| {
         if args.force {
@@ -216,11 +238,29 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
         }
     };
     if let Some(r) = &refine {
+        let mut how = Vec::new();
+        if let Some(e) = r.max_edge {
+            how.push(format!("tessellated to edges ≤ {e:.4}"));
+        }
+        if r.max_rounds > 0 {
+            how.push(format!("refined where D > {} sr", r.threshold));
+        }
         println!(
-            "refined: {nv} → {} vertices (D > {} sr, at most {})",
+            "shading mesh: {nv} → {} vertices ({}, at most {})",
             renderer.scene().shading().len(),
-            r.threshold,
+            how.join(", then "),
             r.max_points
+        );
+    }
+    for layer in renderer.loaded_plane_layers() {
+        let n = layer.plane.normal;
+        println!(
+            "  plane layer for the light plane n·p = {:.4}, n = ({:.4}, {:.4}, {:.4}) (geometry lies behind it): {} nodes",
+            layer.plane.offset,
+            n.x,
+            n.y,
+            n.z,
+            layer.visibility.trees.nodes().len()
         );
     }
     let pre = renderer.visibility().expect("set above").clone();

@@ -51,9 +51,10 @@ pub struct RenderArgs {
     /// Seed of the reference's sample streams.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Shadow-ray definition of the reference: rays to `infinity` (lights
-    /// excluded; the BSPVT / SH definition) or to the sampled `light` point.
-    #[arg(long, value_parser = choice::parser::<Visibility>(), default_value = "infinity")]
+    /// Visibility of every method: only geometry between a point and the
+    /// `light` blocks it (physical), or rays to `infinity` block it wherever
+    /// they hit (the paper's definition; lights are never occluders).
+    #[arg(long, value_parser = choice::parser::<Visibility>(), default_value = "light")]
     pub visibility: Visibility,
     /// Exposure of the PNG in stops (the EXR is unaffected).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]

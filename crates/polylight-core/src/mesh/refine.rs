@@ -31,7 +31,10 @@ use rayon::prelude::*;
 
 /// Version of the refinement's results: bump whenever a change makes the
 /// same settings refine differently (visibility caches key on it).
-pub const REFINE_VERSION: u32 = 4;
+///
+/// 5: tessellation of long edges ([`RefineSettings::max_edge`]) before the
+/// criterion.
+pub const REFINE_VERSION: u32 = 5;
 
 /// Cube-map resolution of the signatures: `6 · 8² = 384` directions, ≈ 0.033 sr
 /// each — finer than the light sizes that matter, coarse enough that a
@@ -63,8 +66,15 @@ pub struct RefineSettings {
     /// An edge whose endpoints' visibility differs on more than this solid
     /// angle (sr) is split.
     pub threshold: f64,
-    /// Most rounds of criterion → bisection → new trees.
+    /// Most rounds of criterion → bisection → new trees (0: tessellation
+    /// only).
     pub max_rounds: usize,
+    /// Tessellation first: triangles with an edge longer than this are split
+    /// (longest-edge bisection, rounds until none is left or the budget is
+    /// spent), light-independently, so that a mesh of large faces (a room of
+    /// one quad per wall) has shading points to interpolate between
+    /// ([`default_max_edge`]). `None`: no tessellation.
+    pub max_edge: Option<f64>,
 }
 
 impl RefineSettings {
@@ -72,7 +82,20 @@ impl RefineSettings {
     /// [`DEFAULT_THRESHOLD`], [`DEFAULT_ROUNDS`] rounds.
     #[must_use]
     pub fn with_budget(max_points: usize) -> Self {
-        Self { mode: RefineMode::Visibility, max_points, threshold: DEFAULT_THRESHOLD, max_rounds: DEFAULT_ROUNDS }
+        Self {
+            mode: RefineMode::Visibility,
+            max_points,
+            threshold: DEFAULT_THRESHOLD,
+            max_rounds: DEFAULT_ROUNDS,
+            max_edge: None,
+        }
+    }
+
+    /// Tessellation alone: no edge longer than `max_edge`, at most
+    /// `max_points` points.
+    #[must_use]
+    pub fn tessellation(max_edge: f64, max_points: usize) -> Self {
+        Self { max_rounds: 0, max_edge: Some(max_edge), ..Self::with_budget(max_points) }
     }
 
     /// Checks every field.
@@ -83,8 +106,13 @@ impl RefineSettings {
         if !(self.threshold.is_finite() && self.threshold >= 0.0) {
             return Err(RefineError::Threshold(self.threshold));
         }
-        if self.max_rounds == 0 {
+        if self.max_rounds == 0 && self.max_edge.is_none() {
             return Err(RefineError::Rounds);
+        }
+        if let Some(e) = self.max_edge
+            && !(e.is_finite() && e > 0.0)
+        {
+            return Err(RefineError::MaxEdge(e));
         }
         Ok(())
     }
@@ -102,9 +130,73 @@ pub enum RefineError {
     /// A threshold that is not a finite number ≥ 0.
     #[error("refinement threshold must be a finite number ≥ 0, got {0}")]
     Threshold(f64),
-    /// No rounds.
-    #[error("refinement needs at least one round")]
+    /// No rounds and no tessellation.
+    #[error("refinement needs at least one round (or a tessellation edge length)")]
     Rounds,
+    /// A tessellation edge length that is not a finite number > 0.
+    #[error("tessellation edge length must be a finite number > 0, got {0}")]
+    MaxEdge(f64),
+}
+
+/// [`default_max_edge`]'s divisions of the scene's bounding-box diagonal:
+/// the Cornell box's 0.55 m walls get 28 edges a side.
+pub const DEFAULT_EDGE_DIVISIONS: f64 = 48.0;
+
+/// A scene is tessellated by default ([`needs_tessellation`]) when one of
+/// its edges is longer than its bounding-box diagonal / this: a model of
+/// faces spanning a sixth of the scene or more (a room of one quad per wall,
+/// a ground plane of two triangles) has too few shading points. The paper's
+/// dragon on its 120 × 120 floor grid (longest edge 0.035 m of 4.4 m) and the
+/// hand-tessellated blocker scenes (0.42 m of 2.9 m) are left alone.
+pub const TESSELLATION_TRIGGER_DIVISIONS: f64 = 6.0;
+
+/// Whether a scene whose bounding box has diagonal `diagonal` and whose
+/// longest edge is `longest` is tessellated by default
+/// ([`TESSELLATION_TRIGGER_DIVISIONS`]).
+#[must_use]
+pub fn needs_tessellation(longest: f64, diagonal: f64) -> bool {
+    longest > diagonal / TESSELLATION_TRIGGER_DIVISIONS
+}
+
+/// The longest edge of the shading mesh.
+#[must_use]
+pub fn longest_edge(mesh: &ShadingMesh) -> f64 {
+    let p = mesh.positions();
+    mesh.triangles()
+        .iter()
+        .flat_map(|t| (0..3).map(move |i| p[t[i] as usize].distance(p[t[(i + 1) % 3] as usize])))
+        .fold(0.0, f64::max)
+}
+
+/// Most rounds of tessellation (each one at least halves the longest edges,
+/// so 40 rounds take any edge of a finite scene below its diagonal / 2^20).
+pub const MAX_TESSELLATION_ROUNDS: usize = 40;
+
+/// The default tessellation edge length of a scene whose bounding box has
+/// diagonal `diagonal`: `diagonal / DEFAULT_EDGE_DIVISIONS`.
+#[must_use]
+pub fn default_max_edge(diagonal: f64) -> f64 {
+    diagonal / DEFAULT_EDGE_DIVISIONS
+}
+
+/// The shading triangles with an edge longer than `max_edge`, longest first
+/// (ties by id): one round of tessellation.
+#[must_use]
+pub fn triangles_longer_than(mesh: &ShadingMesh, max_edge: f64) -> Vec<u32> {
+    let p = mesh.positions();
+    let limit = max_edge * max_edge;
+    let mut long: Vec<(f64, u32)> = mesh
+        .triangles()
+        .iter()
+        .enumerate()
+        .filter_map(|(t, tri)| {
+            let l =
+                (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max);
+            (l > limit).then_some((l, t as u32))
+        })
+        .collect();
+    long.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    long.into_iter().map(|(_, t)| t).collect()
 }
 
 /// Default [`RefineSettings::threshold`]: about two signature texels.

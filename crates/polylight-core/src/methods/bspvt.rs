@@ -6,15 +6,15 @@
 use super::sh::{LightStepScratch, LightStepStats, light_zonal_bspvt};
 use super::{LightMethod, MethodData, MethodInfo, MissingData, Role};
 use crate::render::RenderError;
-use crate::visibility::Bspvt;
+use crate::visibility::LightVisibility;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 
-/// The `bspvt` kernel: the per-point visibility trees.
+/// The `bspvt` kernel: the per-point visibility trees of each light.
 #[derive(Debug, Clone, Copy)]
 pub struct Kernel<'a> {
-    /// The trees of every shading point.
-    pub trees: &'a Bspvt,
+    /// The trees of every shading point, per light.
+    pub visibility: LightVisibility<'a>,
 }
 
 impl<'a> LightMethod<'a> for Kernel<'a> {
@@ -26,32 +26,33 @@ impl<'a> LightMethod<'a> for Kernel<'a> {
     type Lanes = ();
 
     fn from_data(data: MethodData<'a>, _: usize) -> Result<Self, MissingData> {
-        data.visibility.map(|v| Self { trees: &v.trees }).ok_or(MissingData::Visibility)
+        data.visibility.map(|visibility| Self { visibility }).ok_or(MissingData::Visibility)
     }
 
     fn lanes(_: usize) -> Self::Lanes {}
 
     fn check(&self, points: usize, _: usize) -> Result<(), RenderError> {
-        if self.trees.num_vertices() == points {
-            Ok(())
-        } else {
-            Err(RenderError::PointCount {
+        match self.visibility.all().find(|p| p.trees.num_vertices() != points) {
+            None => Ok(()),
+            Some(p) => Err(RenderError::PointCount {
                 what: "the visibility trees",
                 expected: points,
-                found: self.trees.num_vertices(),
-            })
+                found: p.trees.num_vertices(),
+            }),
         }
     }
 
     fn zonal(
         &self,
         point: usize,
+        light_index: usize,
         x: DVec3,
         frame: &Frame,
         light: &[DVec3],
         step: &mut LightStepScratch,
     ) -> LightStepStats {
-        let roots = std::array::from_fn(|f| self.trees.root(point, f));
-        light_zonal_bspvt(x, frame, light, self.trees.nodes(), &roots, step)
+        let trees = &self.visibility.of(light_index).trees;
+        let roots = std::array::from_fn(|f| trees.root(point, f));
+        light_zonal_bspvt(x, frame, light, trees.nodes(), &roots, step)
     }
 }

@@ -20,7 +20,7 @@ pub mod unshadowed;
 pub mod wang;
 
 use crate::render::RenderError;
-use crate::visibility::Precomputed;
+use crate::visibility::LightVisibility;
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::{GauntTable, MAX_ORDER};
@@ -54,8 +54,9 @@ pub struct MethodInfo {
 /// the order-dependent tables of the render order.
 #[derive(Debug, Clone, Copy)]
 pub struct MethodData<'a> {
-    /// The loaded precomputation (trees, SH visibility).
-    pub visibility: Option<&'a Precomputed>,
+    /// The loaded precomputation (trees, SH visibility) of each light:
+    /// rays to infinity, or its plane's layer (`visibility::light_plane`).
+    pub visibility: Option<LightVisibility<'a>>,
     /// The real Gaunt coefficients of the render order.
     pub gaunt: &'a GauntTable,
 }
@@ -106,22 +107,24 @@ pub trait LightMethod<'a>: Sized + Sync {
     /// Data for other points or of too low an order.
     fn check(&self, points: usize, order: usize) -> Result<(), RenderError>;
 
-    /// The zonal sums of the light polygon `light` (world positions) as the
-    /// method sees it from point `point` at `x` with fixed frame `frame`,
-    /// left in [`LightStepScratch::zonal`].
+    /// The zonal sums of the light polygon `light` (world positions; the
+    /// frame's light number `light_index`) as the method sees it from point
+    /// `point` at `x` with fixed frame `frame`, left in
+    /// [`LightStepScratch::zonal`].
     fn zonal(
         &self,
         point: usize,
+        light_index: usize,
         x: DVec3,
         frame: &Frame,
         light: &[DVec3],
         step: &mut LightStepScratch,
     ) -> LightStepStats;
 
-    /// The zonal sums of point `point` went to `out[slot..slot + n²]`
-    /// (written by the time [`Self::finish`] runs).
-    fn queued(&self, lanes: &mut Self::Lanes, slot: usize, point: usize) {
-        let _ = (lanes, slot, point);
+    /// The zonal sums of point `point` and light `light_index` went to
+    /// `out[slot..slot + n²]` (written by the time [`Self::finish`] runs).
+    fn queued(&self, lanes: &mut Self::Lanes, slot: usize, point: usize, light_index: usize) {
+        let _ = (lanes, slot, point, light_index);
     }
 
     /// Finishes a chunk whose SH vectors are all in `out`.

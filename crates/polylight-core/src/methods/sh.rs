@@ -480,8 +480,8 @@ pub struct WangLanes {
     ell: Vec<Lanes8>,
     vis: Vec<Lanes8>,
     prod: Vec<Lanes8>,
-    /// `(slot in out, point id)` queued.
-    pending: Vec<(usize, usize)>,
+    /// `(slot in out, point id, light index)` queued.
+    pending: Vec<(usize, usize, usize)>,
 }
 
 impl WangLanes {
@@ -500,20 +500,21 @@ impl WangLanes {
 
     /// Queues the light SH vector at `out[slot..slot + order²]` (already
     /// written, e.g. by [`ZonalLanes::flush`]) to be multiplied in place with
-    /// the visibility of point `point`. Nothing is computed until
-    /// [`Self::finish`].
-    pub fn push(&mut self, slot: usize, point: usize) {
-        self.pending.push((slot, point));
+    /// the visibility of point `point` for light `light`. Nothing is
+    /// computed until [`Self::finish`].
+    pub fn push(&mut self, slot: usize, point: usize, light: usize) {
+        self.pending.push((slot, point, light));
     }
 
-    /// Multiplies everything queued, in place in `out`, and forgets it.
-    pub fn finish(&mut self, visibility: &ShVisibility, gaunt: &GauntTable, out: &mut [f64]) {
+    /// Multiplies everything queued, in place in `out`, with the SH
+    /// visibility `visibility(light)` of each entry's light, and forgets it.
+    pub fn finish<'v>(&mut self, visibility: impl Fn(usize) -> &'v ShVisibility, gaunt: &GauntTable, out: &mut [f64]) {
         let (order, n2) = (self.order, self.order * self.order);
         let Self { ell, vis, prod, pending, .. } = self;
         for block in pending.chunks(WANG_LANES) {
-            for (lane, &(slot, point)) in block.iter().enumerate() {
+            for (lane, &(slot, point, light)) in block.iter().enumerate() {
                 let o = &out[slot..slot + n2];
-                for (k, c) in visibility.coefficients(point, order)[..n2].iter().enumerate() {
+                for (k, c) in visibility(light).coefficients(point, order)[..n2].iter().enumerate() {
                     ell[k].0[lane] = o[k];
                     vis[k].0[lane] = f64::from(*c);
                 }
@@ -525,7 +526,7 @@ impl WangLanes {
             }
             let (a, b) = (bytemuck::cast_slice(ell), bytemuck::cast_slice(vis));
             gaunt.product_lanes::<WANG_LANES>(a, b, bytemuck::cast_slice_mut(prod));
-            for (lane, &(slot, _)) in block.iter().enumerate() {
+            for (lane, &(slot, ..)) in block.iter().enumerate() {
                 for (o, p) in out[slot..slot + n2].iter_mut().zip(prod.iter()) {
                     *o = p.0[lane];
                 }

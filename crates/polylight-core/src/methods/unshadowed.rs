@@ -39,7 +39,15 @@ impl<'a> LightMethod<'a> for Kernel<'a> {
         Ok(())
     }
 
-    fn zonal(&self, _: usize, x: DVec3, frame: &Frame, light: &[DVec3], step: &mut LightStepScratch) -> LightStepStats {
+    fn zonal(
+        &self,
+        _: usize,
+        _: usize,
+        x: DVec3,
+        frame: &Frame,
+        light: &[DVec3],
+        step: &mut LightStepScratch,
+    ) -> LightStepStats {
         light_zonal_unshadowed(x, frame, light, step)
     }
 }

@@ -7,17 +7,17 @@
 use super::sh::{LightStepScratch, LightStepStats, WangLanes, light_zonal_unshadowed};
 use super::{LightMethod, MethodData, MethodInfo, MissingData, Role};
 use crate::render::RenderError;
-use crate::visibility::ShVisibility;
+use crate::visibility::{LightVisibility, ShVisibility};
 use glam::DVec3;
 use polylight_math::frame::Frame;
 use polylight_math::sh::GauntTable;
 
-/// The `wang` kernel: SH visibility (at least the render order) and the
-/// Gaunt coefficients of the render order.
+/// The `wang` kernel: SH visibility (at least the render order) of each
+/// light and the Gaunt coefficients of the render order.
 #[derive(Debug, Clone, Copy)]
 pub struct Kernel<'a> {
-    /// Per-point SH visibility in the fixed tangent frame.
-    pub visibility: &'a ShVisibility,
+    /// Per-point SH visibility in the fixed tangent frame, per light.
+    pub visibility: LightVisibility<'a>,
     /// Real Gaunt coefficients.
     pub gaunt: &'a GauntTable,
 }
@@ -31,10 +31,12 @@ impl<'a> LightMethod<'a> for Kernel<'a> {
     type Lanes = WangLanes;
 
     fn from_data(data: MethodData<'a>, order: usize) -> Result<Self, MissingData> {
-        let v = data.visibility.ok_or(MissingData::Visibility)?;
-        let have = v.sh.as_ref().map_or(0, ShVisibility::order);
-        let sh = v.sh.as_ref().filter(|s| s.order() >= order).ok_or(MissingData::ShVisibility { order, have })?;
-        Ok(Self { visibility: sh, gaunt: data.gaunt })
+        let visibility = data.visibility.ok_or(MissingData::Visibility)?;
+        let have = visibility.all().map(|v| v.sh.as_ref().map_or(0, ShVisibility::order)).min().unwrap_or(0);
+        if have < order {
+            return Err(MissingData::ShVisibility { order, have });
+        }
+        Ok(Self { visibility, gaunt: data.gaunt })
     }
 
     fn lanes(order: usize) -> Self::Lanes {
@@ -42,16 +44,20 @@ impl<'a> LightMethod<'a> for Kernel<'a> {
     }
 
     fn check(&self, points: usize, order: usize) -> Result<(), RenderError> {
-        let v = self.visibility;
-        if v.num_vertices() != points {
-            return Err(RenderError::PointCount {
-                what: "the SH visibility",
-                expected: points,
-                found: v.num_vertices(),
-            });
-        }
-        if v.order() < order {
-            return Err(RenderError::WangOrder { order, what: "SH visibility", found: v.order() });
+        for p in self.visibility.all() {
+            let Some(v) = &p.sh else {
+                return Err(RenderError::WangOrder { order, what: "SH visibility", found: 0 });
+            };
+            if v.num_vertices() != points {
+                return Err(RenderError::PointCount {
+                    what: "the SH visibility",
+                    expected: points,
+                    found: v.num_vertices(),
+                });
+            }
+            if v.order() < order {
+                return Err(RenderError::WangOrder { order, what: "SH visibility", found: v.order() });
+            }
         }
         if self.gaunt.order() < order {
             return Err(RenderError::WangOrder { order, what: "Gaunt coefficients", found: self.gaunt.order() });
@@ -59,17 +65,26 @@ impl<'a> LightMethod<'a> for Kernel<'a> {
         Ok(())
     }
 
-    fn zonal(&self, _: usize, x: DVec3, frame: &Frame, light: &[DVec3], step: &mut LightStepScratch) -> LightStepStats {
+    fn zonal(
+        &self,
+        _: usize,
+        _: usize,
+        x: DVec3,
+        frame: &Frame,
+        light: &[DVec3],
+        step: &mut LightStepScratch,
+    ) -> LightStepStats {
         light_zonal_unshadowed(x, frame, light, step)
     }
 
-    fn queued(&self, lanes: &mut Self::Lanes, slot: usize, point: usize) {
+    fn queued(&self, lanes: &mut Self::Lanes, slot: usize, point: usize, light_index: usize) {
         // ℓ is transformed with the other lanes; the Gaunt product for
         // WANG_LANES pairs at once in `finish`.
-        lanes.push(slot, point);
+        lanes.push(slot, point, light_index);
     }
 
     fn finish(&self, lanes: &mut Self::Lanes, out: &mut [f64]) {
-        lanes.finish(self.visibility, self.gaunt, out);
+        let of = |j: usize| self.visibility.of(j).sh.as_ref().expect("checked: every light has SH visibility");
+        lanes.finish(of, self.gaunt, out);
     }
 }

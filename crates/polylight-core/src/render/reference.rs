@@ -12,10 +12,11 @@
 //! shadow ray per sample towards the sampled light point. No clamping, no
 //! other bias.
 //!
-//! * Visibility ([`Visibility`]): by default rays go to infinity with the
-//!   emitters excluded from the occluders, the definition shared with the
-//!   BSPVT and the SH visibility (`docs/method.md` §7.1); the
-//!   physically exact variant stops at the light plane.
+//! * Visibility ([`Visibility`]): by default shadow rays stop (a relative
+//!   [`LIGHT_PLANE_MARGIN`]) before the sampled light point — the physical
+//!   definition, which the BSPVT and SH visibility share through their plane
+//!   layers (`docs/method.md` §2.6, §7.1); the paper's variant sends them to
+//!   infinity with the emitters excluded from the occluders.
 //! * One-sided lights contribute nothing at points behind them.
 //! * Determinism: sample `s` of pixel (or vertex) `i` draws its jitter from
 //!   `Pcg32::from_key(&[i, s, seed])`, two numbers per light in scene order,
@@ -40,18 +41,23 @@ use crate::progress::Progress;
 use crate::render::film::{FilmSettings, Image, PixelFilter, PrimaryHits, view_direction};
 use crate::sampling::SphericalPolygonSampler;
 use crate::scene::Scene;
+use crate::visibility::light_plane::LIGHT_PLANE_MARGIN;
 
 /// Version of the estimator's results: bump whenever a change makes the
 /// same settings give other pixels (caches of reference images key on it).
 pub const REFERENCE_VERSION: u32 = 2;
 
-/// Which geometry blocks a shadow ray.
+/// Which geometry blocks a shadow ray: the visibility definition of every
+/// method (the engine's SH methods read the same setting,
+/// `visibility::light_plane`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Visibility {
-    /// Rays to infinity (emitters excluded): the BSPVT / SH definition.
-    #[default]
+    /// Rays to infinity (emitters excluded): the paper's definition, which
+    /// lets geometry behind a light block it.
     ToInfinity,
-    /// Rays stop at the sampled light point (physically exact).
+    /// Rays stop at the light (physically exact): only geometry between a
+    /// point and the light blocks it. The default.
+    #[default]
     ToLight,
 }
 
@@ -95,7 +101,7 @@ pub struct ReferenceSettings {
 
 impl Default for ReferenceSettings {
     fn default() -> Self {
-        Self { spp: 1024, seed: 0, visibility: Visibility::ToInfinity }
+        Self { spp: 1024, seed: 0, visibility: Visibility::ToLight }
     }
 }
 
@@ -231,7 +237,7 @@ impl<'a> Shading<'a> {
             }
             let t_max = match settings.visibility {
                 Visibility::ToInfinity => f64::INFINITY,
-                Visibility::ToLight => ls.distance,
+                Visibility::ToLight => ls.distance * (1.0 - LIGHT_PLANE_MARGIN),
             };
             rays += 1;
             if scene.geometry().occluded((self.origin_for)(ls.direction), ls.direction, t_max) {

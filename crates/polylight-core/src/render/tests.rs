@@ -15,12 +15,17 @@ use crate::scene::Scene;
 use crate::scene::camera::Camera;
 use crate::scene::geometry::TriangleMesh;
 use crate::scene::light::PolygonLight;
-use crate::visibility::ShVisibility;
 use crate::visibility::precompute::{CandidateMode, PrecomputeSettings, precompute};
 use crate::visibility::scene_occluder::{scene_ray_origins, scene_vertex_input};
+use crate::visibility::{LightVisibility, Precomputed, ShVisibility};
 use polylight_math::sh::GauntTable;
 use polylight_math::sphere::{Labels, NO_LABEL, SphericalPolygon, Verts, clip_by_plane};
 use std::f64::consts::PI;
+
+/// The visibility of `pre` for every light (no plane layers).
+fn every_light(pre: &Precomputed) -> LightVisibility<'_> {
+    LightVisibility { base: pre, layers: &[] }
+}
 
 const ALBEDO: f64 = 0.7;
 
@@ -178,12 +183,13 @@ fn unoccluded_scene_all_methods_agree() {
     for v in 0..nv {
         ones[v * n2] = (4.0 * PI).sqrt() as f32;
     }
-    let vis = ShVisibility::from_parts(order, ones).unwrap();
+    let vis = Precomputed { sh: Some(ShVisibility::from_parts(order, ones).unwrap()), ..pre.clone() };
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
     let (cu, ru) = radiance(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order);
-    let (cb, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
-    let (cw, rw) = radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: &vis, gaunt: &gaunt }), order);
+    let (cb, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), order);
+    let (cw, rw) =
+        radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: every_light(&vis), gaunt: &gaunt }), order);
     for s in 0..81u32 {
         let s_ = s as usize;
         let c = |cache: &LightCache| cache.coefficients(s, 0).unwrap().to_vec();
@@ -226,7 +232,7 @@ fn fully_blocked_light_is_black() {
     let sc = scene(Some(-3.0));
     let pre = precomputed(&sc, CandidateMode::Image, 16, 0);
     let tables = vec![lambert_table(4)];
-    let (cache, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), 4);
+    let (cache, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), 4);
     for v in 0..81 {
         assert_eq!(r[v], [0.0; 3], "vertex {v}");
     }
@@ -257,7 +263,7 @@ fn half_blocked_light_matches_exact_clipped_polygon() {
     let tables = vec![lambert_table(order)];
     for (mode, tol) in [(CandidateMode::Exact, EXACT_MODE_TOLERANCE), (CandidateMode::Image, IMAGE_MODE_TOLERANCE)] {
         let pre = precomputed(&sc, mode, 32, 0);
-        let (_, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
+        let (_, r) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), order);
         let mut partial = 0;
         for v in 0..81usize {
             let x = sc.geometry().positions()[v];
@@ -288,7 +294,13 @@ fn bspvt_matches_per_vertex_monte_carlo() {
     let mc = render_per_vertex(&sc, &hits, &settings, &NoProgress).unwrap();
     let vertices: Vec<u32> = (0..81u32).filter(|&v| mc.vertex_radiance[v as usize][0] > 0.0).collect();
     assert!(vertices.len() > 20);
-    let (_, r) = radiance_of(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order, &vertices);
+    let (_, r) = radiance_of(
+        &sc,
+        &tables,
+        LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }),
+        order,
+        &vertices,
+    );
     for &v in &vertices {
         let v = v as usize;
         let full = exact_lambert(&sc, sc.geometry().positions()[v], None);
@@ -313,9 +325,9 @@ fn wang_and_bspvt_agree_where_visibility_is_smooth() {
     let pre = precomputed(&sc, CandidateMode::Image, 32, order);
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
-    let vis = pre.sh.as_ref().unwrap();
-    let (_, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }), order);
-    let (_, rw) = radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }), order);
+    let (_, rb) = radiance(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), order);
+    let (_, rw) =
+        radiance(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: every_light(&pre), gaunt: &gaunt }), order);
     for v in 0..81 {
         let rel = (rb[v][0] - rw[v][0]).abs() / rb[v][0];
         assert!(rel < 0.03, "vertex {v}: bspvt {} vs wang {}", rb[v][0], rw[v][0]);
@@ -336,7 +348,7 @@ fn mismatched_inputs_are_clear_errors() {
     let e = light_step(
         points,
         lights,
-        LightKernel::Bspvt(bspvt::Kernel { trees: &other.trees }),
+        LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&other) }),
         4,
         &[0],
         &mut cache,
@@ -345,9 +357,8 @@ fn mismatched_inputs_are_clear_errors() {
     .unwrap_err();
     assert!(matches!(e, RenderError::PointCount { .. }), "{e}");
     let pre = precomputed(&sc, CandidateMode::Image, 8, 4);
-    let vis = pre.sh.as_ref().unwrap();
     let gaunt = GauntTable::new(8);
-    let wang = LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt });
+    let wang = LightKernel::Wang(wang::Kernel { visibility: every_light(&pre), gaunt: &gaunt });
     let e = light_step(points, lights, wang, 8, &[0], &mut cache, &pool).unwrap_err();
     assert!(e.to_string().contains("SH visibility of at least"), "{e}");
     let e = light_step(points, lights, LightKernel::Unshadowed(unshadowed::Kernel::new()), 0, &[0], &mut cache, &pool)
@@ -377,7 +388,7 @@ fn mismatched_inputs_are_clear_errors() {
 fn light_cache_is_incremental_and_keyed_by_the_light_step_inputs() {
     let mut sc = scene(Some(0.1));
     let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
-    let kernel = LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees });
+    let kernel = LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) });
     let points = ShadingPoints::of(&sc);
     let pool = ScratchPool::new();
     let all = floor_vertices();
@@ -427,10 +438,9 @@ fn frames_are_bit_identical_for_any_thread_count() {
     let pre = precomputed(&sc, CandidateMode::Image, 16, 4);
     let gaunt = GauntTable::new(4);
     let tables = vec![lambert_table(4)];
-    let vis = pre.sh.as_ref().unwrap();
     for kernel in [
-        LightKernel::Bspvt(bspvt::Kernel { trees: &pre.trees }),
-        LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }),
+        LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }),
+        LightKernel::Wang(wang::Kernel { visibility: every_light(&pre), gaunt: &gaunt }),
         LightKernel::Unshadowed(unshadowed::Kernel::new()),
     ] {
         let run = |threads: usize| {
@@ -456,8 +466,13 @@ fn batched_wang_light_step_equals_per_vertex_products() {
     let gaunt = GauntTable::new(order);
     let tables = vec![lambert_table(order)];
     let all: Vec<u32> = (0..sc.geometry().positions().len() as u32).collect();
-    let (wang, _) =
-        radiance_of(&sc, &tables, LightKernel::Wang(wang::Kernel { visibility: vis, gaunt: &gaunt }), order, &all);
+    let (wang, _) = radiance_of(
+        &sc,
+        &tables,
+        LightKernel::Wang(wang::Kernel { visibility: every_light(&pre), gaunt: &gaunt }),
+        order,
+        &all,
+    );
     let (plain, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order, &all);
     let n2 = order * order;
     let mut want = vec![0.0; n2];

@@ -322,16 +322,7 @@ impl Accel {
     /// unit; `t_max` may be infinite), refined in `f64`.
     #[must_use]
     pub fn closest_hit(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
-        if self.tris.is_empty() {
-            return None;
-        }
-        let ray = self.prepare(origin, dir, t_max);
-        let (primitive, t_hit) = self.bvh.closest(&ray, &self.tris)?;
-        let triangle = self.ids[primitive as usize];
-        let [p0, p1, p2] = self.triangles[triangle as usize].map(|k| self.positions[k as usize]);
-        let (b1, b2, t) = barycentric_f64(origin, dir, p0, p1, p2);
-        let t = if t.is_finite() { t } else { f64::from(t_hit) / self.scale };
-        Some(Hit { triangle, barycentric: [b1, b2], t })
+        self.closest_hit_between(origin, dir, 0.0, t_max)
     }
 
     /// Whether any triangle is hit by `origin + t·dir` for `0 ≤ t ≤ t_max`
@@ -340,16 +331,42 @@ impl Accel {
     /// when it lies on a surface.
     #[must_use]
     pub fn occluded(&self, origin: DVec3, dir: DVec3, t_max: f64) -> bool {
+        self.occluded_between(origin, dir, 0.0, t_max)
+    }
+
+    /// Whether any triangle is hit by `origin + t·dir` for
+    /// `t_min ≤ t ≤ t_max` (`dir` unit).
+    #[must_use]
+    pub fn occluded_between(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> bool {
         if self.tris.is_empty() {
             return false;
         }
-        self.bvh.occluded(&self.prepare(origin, dir, t_max), &self.tris)
+        self.bvh.occluded(&self.prepare(origin, dir, t_min, t_max), &self.tris)
     }
 
-    /// The scaled `f32` ray with `t ∈ [0, t_max]`.
+    /// The closest hit for `t_min ≤ t ≤ t_max` (`dir` unit), refined in `f64`.
+    #[must_use]
+    pub fn closest_hit_between(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let (primitive, t_hit) = self.bvh.closest(&self.prepare(origin, dir, t_min, t_max), &self.tris)?;
+        let triangle = self.ids[primitive as usize];
+        let [p0, p1, p2] = self.triangles[triangle as usize].map(|k| self.positions[k as usize]);
+        let (b1, b2, t) = barycentric_f64(origin, dir, p0, p1, p2);
+        let t = if t.is_finite() { t } else { f64::from(t_hit) / self.scale };
+        Some(Hit { triangle, barycentric: [b1, b2], t })
+    }
+
+    /// The scaled `f32` ray with `t ∈ [t_min, t_max]`.
     #[inline(always)]
-    fn prepare(&self, origin: DVec3, dir: DVec3, t_max: f64) -> PreparedRay {
-        PreparedRay::new(to_f32(origin * self.scale), dir_to_f32(dir), 0.0, (t_max * self.scale) as f32)
+    fn prepare(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> PreparedRay {
+        PreparedRay::new(
+            to_f32(origin * self.scale),
+            dir_to_f32(dir),
+            (t_min * self.scale) as f32,
+            (t_max * self.scale) as f32,
+        )
     }
 }
 
@@ -390,6 +407,23 @@ fn barycentric_f64(o: DVec3, d: DVec3, p0: DVec3, p1: DVec3, p2: DVec3) -> (f64,
         b2 /= sum;
     }
     (b1, b2, t)
+}
+
+/// The start `t_min` of a visibility ray of a plane layer
+/// (`visibility::light_plane`) from the offset vertex origin `origin`: the
+/// offset's error bound at that position. A vertex on a mesh's boundary
+/// edge that touches another surface (the corner where two walls of
+/// separate quads meet) has its origin moved along its own normal, which
+/// leaves it *in* the other surface's plane; that surface is then "hit" at
+/// `t ≈ 0` in every direction leaving it, darkening the corner in a zigzag
+/// of whichever rays round to a hit. Hits closer than the offset are the
+/// surface the point lies on, not occluders. (The trees to infinity keep
+/// `t ≥ 0`: this start would change them — on the res3 dragon scene, 1,112
+/// more nodes of 2.07 M — and the paper's results are kept bit for bit.)
+#[inline]
+#[must_use]
+pub fn vertex_ray_start(origin: DVec3) -> f64 {
+    RAY_OFFSET_ULPS * f64::from(f32::EPSILON) * origin.abs().max_element()
 }
 
 /// Moves a ray origin `p` on a surface with (unit) normal `n` off the surface
@@ -695,7 +729,7 @@ mod tests {
         let rays = brute_force_rays(&p, &t, &mut rng);
         let (mut hits, mut grazing_hits) = (0, 0);
         for (i, &(o, d, t_max)) in rays.iter().enumerate() {
-            let pr = accel.prepare(o, d, t_max);
+            let pr = accel.prepare(o, d, 0.0, t_max);
             let r = Ray::new(pr.origin, pr.direction, pr.t_min, pr.t_max);
             let brute = accel
                 .tris

@@ -23,6 +23,9 @@
 //!    frame `Frame::from_normal(n)` (`docs/method.md` §6.1), from the same cube map.
 //! 5. [`precompute`](fn@precompute) — all of it for every vertex in parallel, deterministic
 //!    for any thread count.
+//! 6. [`light_plane`] — visibility that stops at the light: the same stage
+//!    with rays that stop at a light's plane, for lights with geometry
+//!    behind them (`docs/method.md` §2.6).
 //!
 //! Ray casting is abstracted by [`Occluder`], so everything here is tested
 //! with analytic occluders and runs on any scene that implements it.
@@ -32,6 +35,7 @@ pub mod bspvt;
 pub mod cubemap;
 pub mod edges;
 pub mod exact;
+pub mod light_plane;
 pub mod precompute;
 pub mod scene_occluder;
 pub mod sh_visibility;
@@ -45,12 +49,14 @@ use glam::DVec3;
 
 pub use bspvt::{Bspvt, BspvtStats, LeafKind, TreeSettings};
 pub use cubemap::{TexelTable, VisibilityCubeMap};
+pub use light_plane::{LightPlane, LightVisibility, PlaneLimited, needs_plane_visibility, precompute_plane_layer};
 pub use precompute::{CandidateMode, PrecomputeSettings, PrecomputeStats, Precomputed, VertexInput, precompute};
 pub use scene_occluder::{scene_ray_origins, scene_vertex_input};
 pub use sh_visibility::ShVisibility;
 
 /// Answers "does anything block the ray from `origin` towards `dir`?" for
-/// rays to infinity. Lights are not occluders (`docs/method.md` §7.1). The
+/// rays to infinity (or, [`PlaneLimited`], to a light's plane). Lights are not
+/// occluders (`docs/method.md` §7.1). The
 /// caller offsets `origin` off the surface.
 pub trait Occluder: Sync {
     /// `true` if the ray `origin + t·dir`, `t > 0`, hits an occluder.

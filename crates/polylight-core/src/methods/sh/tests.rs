@@ -219,9 +219,9 @@ fn wang_lanes_equal_single_products_and_constant_visibility_is_identity() {
     let mut out: Vec<f64> = (0..points).flat_map(|_| ell.iter().copied()).collect();
     let mut lanes = WangLanes::new(order);
     for p in 0..points {
-        lanes.push(p * n2, p);
+        lanes.push(p * n2, p, 0);
     }
-    lanes.finish(&vis, &gaunt, &mut out);
+    lanes.finish(|_| &vis, &gaunt, &mut out);
     for p in 0..points {
         let v: Vec<f64> = vis.coefficients(p, order).iter().map(|c| f64::from(*c)).collect();
         let mut want = vec![0.0; n2];
