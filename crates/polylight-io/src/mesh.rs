@@ -4,7 +4,9 @@
 //!
 //! PLY: the `vertex` element must have `x`, `y`, `z` properties, and may have
 //! `nx`, `ny`, `nz`; the `face` element needs a list property
-//! `vertex_indices` (or `vertex_index`). Other elements and properties are
+//! `vertex_indices` (or `vertex_index`), and may have a scalar
+//! `material_index` (per-face materials: [`read_mesh_file`] splits the mesh
+//! by it). Other elements and properties are
 //! skipped. Polygons are fan-triangulated. Every problem is reported with the
 //! file and the header line, body line (ASCII) or element index (binary),
 //! and what was expected; corrupt or truncated files never panic.
@@ -134,13 +136,16 @@ fn read_bounded(path: &Path) -> Result<Vec<u8>, MeshFileError> {
 }
 
 /// One material's part of a mesh file: an OBJ object or group under one
-/// `usemtl` (named), or a whole file without materials (unnamed).
+/// `usemtl` (named), the faces of one PLY `material_index` (numbered), or a
+/// whole file without materials.
 #[derive(Debug, Clone)]
 pub struct MeshPart {
     /// Its triangles, with their own vertices.
     pub mesh: TriangleMesh,
     /// The `usemtl` name, if any.
     pub material: Option<String>,
+    /// The PLY faces' `material_index`, if any.
+    pub material_index: Option<u32>,
 }
 
 /// What polylight reads of an MTL material.
@@ -172,16 +177,19 @@ pub struct MeshFile {
 /// # Errors
 /// As [`read_mesh`]; an unreadable MTL file that exists.
 pub fn read_mesh_file(path: &Path) -> Result<MeshFile, MeshFileError> {
-    if mesh_kind(path)? != MeshKind::Obj {
-        let mesh = read_mesh(path)?;
-        return Ok(MeshFile {
-            parts: vec![MeshPart { mesh, material: None }],
-            mtl: BTreeMap::new(),
-            mtl_files: vec![],
-        });
-    }
     let raw = read_bounded(path)?;
     let bytes = if is_gzip(&raw) { inflate(&raw, path)? } else { raw };
+    if mesh_kind(path)? != MeshKind::Obj {
+        let (mesh, face_materials) = parse_ply_faces(&bytes, path)?;
+        let parts = match face_materials {
+            None => vec![MeshPart { mesh, material: None, material_index: None }],
+            Some(indices) => split_by_material(&mesh, &indices)
+                .into_iter()
+                .map(|(k, mesh)| MeshPart { mesh, material: None, material_index: Some(k) })
+                .collect(),
+        };
+        return Ok(MeshFile { parts, mtl: BTreeMap::new(), mtl_files: vec![] });
+    }
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut mtl_text = String::new();
     let mut mtl_files = Vec::new();
@@ -285,7 +293,7 @@ pub fn parse_obj_parts(
         let mesh = TriangleMesh::new(positions, normals, tris)
             .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
         let material = model.mesh.material_id.and_then(|i| materials.get(i)).map(|m| m.name.clone());
-        parts.push(MeshPart { mesh, material });
+        parts.push(MeshPart { mesh, material, material_index: None });
     }
     if parts.is_empty() {
         // As `parse_obj` reports a file without triangles.
@@ -575,6 +583,40 @@ struct Element {
 /// [`MeshFileError::Ply`], [`MeshFileError::Limit`] or
 /// [`MeshFileError::Mesh`].
 pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
+    parse_ply_faces(bytes, path).map(|(mesh, _)| mesh)
+}
+
+/// The triangles of each material index in increasing order of index, each
+/// part with its own vertices (those its triangles use, in their order).
+fn split_by_material(mesh: &TriangleMesh, indices: &[u32]) -> Vec<(u32, TriangleMesh)> {
+    let mut keys: Vec<u32> = indices.to_vec();
+    keys.sort_unstable();
+    keys.dedup();
+    keys.into_iter()
+        .map(|k| {
+            let mut map = vec![u64::MAX; mesh.positions().len()];
+            let (mut positions, mut normals, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
+            for (t, _) in mesh.triangles().iter().zip(indices).filter(|(_, i)| **i == k) {
+                triangles.push(t.map(|v| {
+                    let v = v as usize;
+                    if map[v] == u64::MAX {
+                        map[v] = positions.len() as u64;
+                        positions.push(mesh.positions()[v]);
+                        normals.push(mesh.normals()[v]);
+                    }
+                    map[v]
+                }));
+            }
+            let part = TriangleMesh::new(positions, Some(normals), triangles)
+                .expect("a part of a valid mesh, with the mesh's normals, is valid");
+            (k, part)
+        })
+        .collect()
+}
+
+/// [`parse_ply`], with each triangle's face `material_index` when the
+/// `face` element has that scalar property (a face's triangles share it).
+fn parse_ply_faces(bytes: &[u8], path: &Path) -> Result<(TriangleMesh, Option<Vec<u32>>), MeshFileError> {
     let err = |place: String, msg: String| MeshFileError::Ply { path: path.to_path_buf(), place, msg };
     // Header: ASCII lines up to and including `end_header`.
     let mut pos = 0;
@@ -694,6 +736,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
     else {
         return Err(err("header".into(), "the `face` element needs a list property `vertex_indices`".into()));
     };
+    let material_idx = find(fe, "material_index");
+    let mut face_materials: Vec<u32> = Vec::new();
     // Resource bounds, before allocating anything sized by the header: the
     // declared counts must be within the limits, and the body must be long
     // enough to hold them (every instance takes at least
@@ -799,11 +843,22 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileErro
                 for j in 1..idx.len() - 1 {
                     triangles.push([idx[0], idx[j], idx[j + 1]]);
                 }
+                if let Some(im) = material_idx {
+                    let v = values[im];
+                    if !(v >= 0.0 && v.fract() == 0.0 && v <= f64::from(u32::MAX)) {
+                        return Err(err(
+                            reader.place(&e.name, k),
+                            format!("material_index {v} is not a non-negative integer"),
+                        ));
+                    }
+                    face_materials.resize(triangles.len(), v as u32);
+                }
             }
         }
     }
-    TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles)
-        .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })
+    let mesh = TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles)
+        .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
+    Ok((mesh, material_idx.map(|_| face_materials)))
 }
 
 /// The fewest body bytes one instance of `e` can take: binary, the sizes of

@@ -22,6 +22,7 @@
 //! [[meshes]]
 //! file = "dragon_vrip_res2.ply.gz"   # .obj or .ply (ascii or binary), optionally gzipped
 //! material = "wood"            # optional for an OBJ with `usemtl` groups (below)
+//! # materials = ["wood", "floor"]  # or, for a PLY with a face `material_index`, one per index
 //! scale = 1.0                   # optional, uniform, > 0
 //! rotate_deg = [0.0, 90.0, 0.0] # optional, Euler angles about x, then y, then z
 //! translate = [0.0, 0.0, 0.0]   # optional
@@ -42,7 +43,9 @@
 //! `[materials.NAME]` of that name, or else — said in the material's note —
 //! a Lambertian material of the group's `Kd` in the OBJ's MTL files
 //! (`mtllib`, next to it), which joins the description. A group with
-//! neither, or a file without groups (a PLY), is an error.
+//! neither, or a file without groups, is an error. A PLY whose faces carry a
+//! `material_index` takes `materials = ["a", "b", …]`: faces of index `k`
+//! get the scene's material `materials[k]`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -204,6 +207,10 @@ pub struct MeshDesc {
     /// Lambertian one of their MTL `Kd`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub material: Option<Spanned<String>>,
+    /// Materials by index, for a PLY whose faces carry a `material_index`:
+    /// faces of index `k` take `materials[k]`. Not with `material`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub materials: Option<Spanned<Vec<String>>>,
     /// Uniform scale (> 0), default 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<Spanned<f64>>,
@@ -361,8 +368,10 @@ pub struct CheckedMesh {
     /// Byte span of its `file` field in the scene text.
     pub file_span: std::ops::Range<usize>,
     /// Index into [`CheckedScene::materials`]; `None`: from the file's
-    /// `usemtl` groups ([`build_scene`]).
+    /// `usemtl` groups or PLY `material_index` ([`build_scene`]).
     pub material: Option<usize>,
+    /// Per PLY `material_index`, an index into [`CheckedScene::materials`].
+    pub materials: Vec<usize>,
     /// Uniform scale (finite, > 0).
     pub scale: f64,
     /// `R = R_z·R_y·R_x`.
@@ -426,18 +435,26 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
     let mut meshes = Vec::new();
     for (k, m) in desc.meshes.iter().enumerate() {
         let md = m.get_ref();
-        let material = match &md.material {
-            None => None,
-            Some(mat) => {
-                let mat_name = mat.get_ref();
-                let Some(&material) = index.get(mat_name) else {
-                    let known: Vec<&str> = index.keys().map(String::as_str).collect();
+        let lookup = |mat_name: &str, span: std::ops::Range<usize>| {
+            index.get(mat_name).copied().ok_or_else(|| {
+                let known: Vec<&str> = index.keys().map(String::as_str).collect();
+                ctx.at(span, format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1))
+            })
+        };
+        let material = md.material.as_ref().map(|mat| lookup(mat.get_ref(), mat.span())).transpose()?;
+        let materials = match &md.materials {
+            None => Vec::new(),
+            Some(list) => {
+                if md.material.is_some() {
                     return Err(ctx.at(
-                        mat.span(),
-                        format!("mesh {}: unknown material `{mat_name}` (defined: {known:?})", k + 1),
+                        list.span(),
+                        format!(
+                            "mesh {}: `materials` (per PLY face) and `material` (the whole mesh) exclude each other",
+                            k + 1
+                        ),
                     ));
-                };
-                Some(material)
+                }
+                list.get_ref().iter().map(|name| lookup(name, list.span())).collect::<Result<_, _>>()?
             }
         };
         let scale = match &md.scale {
@@ -473,7 +490,7 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
             }
         };
         let file = ctx.resolve(md.file.get_ref());
-        meshes.push(CheckedMesh { file, file_span: md.file.span(), material, scale, rotation, translate });
+        meshes.push(CheckedMesh { file, file_span: md.file.span(), material, materials, scale, rotation, translate });
     }
     if meshes.is_empty() {
         return Err(ctx.at(0..0, "the scene needs at least one [[meshes]] entry"));
@@ -532,11 +549,27 @@ pub fn build_scene(mut desc: SceneDesc, path: &Path, text: &str) -> Result<Loade
         }
         let file = read_mesh_file(&m.file).map_err(mesh_error)?;
         for part in file.parts {
+            if let Some(index) = part.material_index {
+                let Some(&material) = m.materials.get(index as usize) else {
+                    return Err(ctx.at(
+                        m.file_span.clone(),
+                        format!(
+                            "mesh {}: faces of {} have material_index {index}, but the mesh's `materials` lists {} \
+(give `materials = [...]` with one scene material per index)",
+                            k + 1,
+                            m.file.display(),
+                            m.materials.len()
+                        ),
+                    ));
+                };
+                parts.push((place(&part.mesh), MaterialRef::Index(material), k));
+                continue;
+            }
             let Some(name) = part.material else {
                 return Err(ctx.at(
                     m.file_span.clone(),
                     format!(
-                        "mesh {}: {} has no materials (no `usemtl`): give the mesh a `material`",
+                        "mesh {}: {} has no materials (no `usemtl` groups, no PLY `material_index`): give the mesh a `material`",
                         k + 1,
                         m.file.display()
                     ),
@@ -855,6 +888,52 @@ radiance = [1.0, 1.0, 1.0]\ntwo_sided = true\n"
         std::fs::write(&p, scene("[[meshes]]\nfile = \"floor.ply\"\n", "")).unwrap();
         let e = load_scene(&p).unwrap_err().to_string();
         assert!(e.contains("has no materials") && e.contains("give the mesh a `material`"), "{e}");
+    }
+
+    /// A PLY whose faces carry a `material_index`: faces of index `k` take
+    /// the mesh entry's `materials[k]`, each index a mesh of its own with its
+    /// own vertices; a missing list or an index beyond it is an error naming
+    /// the fix, and `material` with `materials` is refused.
+    #[test]
+    fn ply_face_material_indices_select_the_listed_materials() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        // A quad floor (index 1, two faces) and a triangle wall (index 0).
+        let ply = "ply\nformat ascii 1.0\nelement vertex 7\nproperty float x\nproperty float y\nproperty float z\n\
+element face 3\nproperty list uchar int vertex_indices\nproperty uchar material_index\nend_header\n\
+0 0 0\n1 0 0\n1 0 1\n0 0 1\n0 0 0\n0 1 0\n0 1 1\n3 0 2 1 1\n3 0 3 2 1\n3 4 5 6 0\n";
+        std::fs::write(d.join("room.ply"), ply).unwrap();
+        let file = read_mesh_file(&d.join("room.ply")).unwrap();
+        let parts: Vec<(Option<u32>, usize, usize)> =
+            file.parts.iter().map(|p| (p.material_index, p.mesh.positions().len(), p.mesh.triangles().len())).collect();
+        assert_eq!(parts, [(Some(0), 3, 1), (Some(1), 4, 2)]);
+        let scene = |mesh: &str| {
+            format!(
+                "[camera]\neye = [0.5, 2.0, 2.0]\ntarget = [0.5, 0.0, 0.5]\nup = [0.0, 1.0, 0.0]\nfov_y = 45.0\nwidth = 8\nheight = 8\n\
+[materials.white]\ntype = \"lambert\"\nalbedo = [0.9, 0.9, 0.9]\n[materials.red]\ntype = \"lambert\"\nalbedo = [0.6, 0.1, 0.1]\n\
+[[meshes]]\nfile = \"room.ply\"\n{mesh}\n[[lights]]\nvertices = [[0.2, 0.9, 0.2], [0.8, 0.9, 0.2], [0.8, 0.9, 0.8], [0.2, 0.9, 0.8]]\n\
+radiance = [1.0, 1.0, 1.0]\ntwo_sided = true\n"
+            )
+        };
+        let p = d.join("s.toml");
+        std::fs::write(&p, scene("materials = [\"red\", \"white\"]")).unwrap();
+        let loaded = load_scene(&p).unwrap();
+        let names: Vec<&str> = loaded.scene.materials().iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, ["red", "white"]);
+        assert_eq!(loaded.mesh_sources, [0, 0]);
+        assert_eq!(loaded.scene.geometry().vertex_materials(), [0, 0, 0, 1, 1, 1, 1], "wall red, floor white");
+        std::fs::write(&p, scene("materials = [\"red\"]")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("material_index 1") && e.contains("`materials` lists 1"), "{e}");
+        std::fs::write(&p, scene("")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("material_index 0") && e.contains("lists 0"), "{e}");
+        std::fs::write(&p, scene("material = \"red\"\nmaterials = [\"red\"]")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("exclude each other"), "{e}");
+        std::fs::write(&p, scene("materials = [\"red\", \"blue\"]")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("unknown material `blue`"), "{e}");
     }
 
     /// Each broken variant: the error names the file, the line and column of
