@@ -37,10 +37,10 @@ What it does:
    operations, checked against `polylight brdf eval` at many directions.
 3. The reference: `polylight render --method reference` at --ref-spp with
    seeds 0 and 1 (box filter, one thread), averaged; its noise from the two
-   seeds. polylight's shadow rays go to infinity and lights block nothing;
-   Mitsuba's stop at the sampled light point and its emitter meshes block
-   rays. The two agree when one light has nothing above it, as in every scene
-   here.
+   seeds. polylight's shadow rays stop at the sampled light point (its
+   default, physical visibility), as Mitsuba's do; lights block nothing in
+   polylight, while Mitsuba's emitter meshes block rays: the two agree when
+   no light lies between a point and another light, as in every scene here.
 4. polylight's SH methods after `polylight precompute` (with `--refine`
    given: `precompute --refine`, so they shade the refined shading mesh,
    which lies on the same surface; timed separately, as is the BRDF
