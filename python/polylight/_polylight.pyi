@@ -268,6 +268,7 @@ class Scene:
         pixel_filter: Literal["box", "gaussian", "point"] = "box",
         pixel_samples: Optional[int] = None,
         *,
+        edge_samples: Optional[int] = None,
         shading: Literal["pixel", "vertex", "sample"] = "pixel",
         seed: int = 0,
         visibility: Literal["infinity", "light"] = "light",

@@ -93,6 +93,7 @@ QUAD = [[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]]
         (lambda s: s.render("reference", spp=15), "spp: samples per pixel must be a positive perfect square"),
         (lambda s: s.render("reference", spp=0), "spp: "),
         (lambda s: s.render("unshadowed", pixel_samples=3), "pixel_samples: pixel samples must be a perfect square"),
+        (lambda s: s.render("unshadowed", edge_samples=8), "edge_samples: edge samples must be 0 or a perfect square"),
         (lambda s: s.render("unshadowed", pixel_filter="tent"), "pixel_filter: unknown pixel filter `tent`"),
         (lambda s: s.render("reference", spp=4, visibility="x"), "visibility: unknown visibility `x`"),
         (lambda s: s.set_light(1, QUAD, [1, 1, 1]), "light index 1 is out of range \\(1 lights\\)"),

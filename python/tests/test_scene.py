@@ -56,6 +56,8 @@ def edited(scene, tmp_path, name, *replacements):
         ("wang", 2, []),
         ("bspvt", 4, ["--pixel-filter", "gaussian", "--pixel-samples", "9"]),
         ("bspvt", 3, ["--pixel-filter", "point"]),
+        ("bspvt", 4, ["--pixel-filter", "box", "--pixel-samples", "4", "--edge-samples", "0"]),
+        ("bspvt", 4, ["--pixel-filter", "box", "--pixel-samples", "1", "--edge-samples", "16"]),
     ],
 )
 def test_sh_methods_match_cli(cli, blocker_precomputed, tmp_path, method, order, film):
@@ -65,6 +67,8 @@ def test_sh_methods_match_cli(cli, blocker_precomputed, tmp_path, method, order,
         kwargs["pixel_filter"] = film[1]
     if len(film) > 2:
         kwargs["pixel_samples"] = int(film[3])
+    if len(film) > 4:
+        kwargs["edge_samples"] = int(film[5])
     got = polylight.Scene.load(blocker_precomputed).render(method, order, progress=False, **kwargs)
     assert got.shape == (48, 64, 4) and got.dtype == np.float32
     assert got[..., 3].max() == pytest.approx(1.0, abs=ALPHA_SLACK) and got[..., :3].max() > 0.1  # not empty

@@ -72,17 +72,25 @@ pub struct FilmArgs {
     /// own sub-pixel position instead [default: 4; 1 with `point`].
     #[arg(long)]
     pub pixel_samples: Option<u32>,
+    /// Samples of an edge pixel (a silhouette, crease or material boundary
+    /// among its samples), a perfect square, or 0 for none [default:
+    /// `render`: 64; `paper` and `bench`: 0, their image formation as
+    /// measured before].
+    #[arg(long)]
+    pub edge_samples: Option<u32>,
 }
 
 impl FilmArgs {
-    /// The film settings.
+    /// The film settings, with `default_edge` edge samples unless
+    /// `--edge-samples` is given (none with the `point` filter).
     #[must_use]
-    pub fn film(&self) -> polylight_core::render::film::FilmSettings {
-        let default = if self.pixel_filter == PixelFilter::Point { 1 } else { 4 };
+    pub fn film(&self, default_edge: u32) -> polylight_core::render::film::FilmSettings {
+        let point = self.pixel_filter == PixelFilter::Point;
         polylight_core::render::film::FilmSettings {
             filter: self.pixel_filter,
-            samples: self.pixel_samples.unwrap_or(default),
+            samples: self.pixel_samples.unwrap_or(if point { 1 } else { 4 }),
             seed: 0,
+            edge_samples: self.edge_samples.unwrap_or(if point { 0 } else { default_edge }),
         }
     }
 }
@@ -99,6 +107,7 @@ pub fn flag_error(e: &SettingsError) -> String {
     let flag = match e {
         SettingsError::Order(_) => "--order",
         SettingsError::PixelSamples(_) => "--pixel-samples",
+        SettingsError::EdgeSamples(_) => "--edge-samples",
         SettingsError::Spp(_) => "--spp",
     };
     format!("{flag}: {e}")

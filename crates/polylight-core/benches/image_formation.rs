@@ -77,7 +77,7 @@ fn bench(c: &mut Criterion) {
     let light = PolygonLight::new(light_v, [1.0; 3], false).unwrap();
     let meshes = vec![(floor(240, 3.0), 0), (sphere(128, 64, DVec3::new(0.0, 0.5, 0.0), 0.5), 0)];
     let scene = Scene::new(camera, materials, meshes, vec![light]).unwrap();
-    let film = FilmSettings { filter: PixelFilter::Box, samples: SAMPLES, seed: 0 };
+    let film = FilmSettings { filter: PixelFilter::Box, samples: SAMPLES, seed: 0, edge_samples: 0 };
     let triangles = scene.shading().triangles();
     let hits = pool.install(|| PrimaryHits::trace(&scene, &film)).unwrap();
     let radiance: Vec<[f32; 3]> =

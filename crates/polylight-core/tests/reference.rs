@@ -294,7 +294,7 @@ fn box_filtered_reference_converges_to_the_pixel_footprint_integral() {
     let width = 16;
     let s = scene(true, width);
     let settings = ReferenceSettings { spp: 1024, seed: 11, visibility: Visibility::ToInfinity };
-    let film = FilmSettings { filter: PixelFilter::Box, samples: 1, seed: 0 };
+    let film = FilmSettings { filter: PixelFilter::Box, samples: 1, seed: 0, edge_samples: 0 };
     let out = render_per_pixel(&s, &settings, &film, &NoProgress).unwrap();
     let occ = square_facing_down(0.3, 0.5);
     let cam = s.camera();
@@ -371,7 +371,7 @@ fn gather_plan_matches_direct_gather() {
     let f = |p: DVec3| [(p.x * 3.0).sin() + 1.5, 1.0 - 0.3 * p.x * p.z, 0.5 + p.y + p.z * p.z];
     let lin: Vec<[f32; 3]> = s.geometry().positions().iter().map(|p| f(*p).map(|v| v as f32)).collect();
     for filter in [PixelFilter::Box, PixelFilter::Gaussian] {
-        let film = FilmSettings { filter, samples: 9, seed: 2 };
+        let film = FilmSettings { filter, samples: 9, seed: 2, edge_samples: 0 };
         let hits = PrimaryHits::trace(&s, &film).unwrap();
         let direct = hits.gather(s.geometry().triangles(), &lin);
         let plan = GatherPlan::new(&hits, s.geometry().triangles());

@@ -7,7 +7,7 @@
 
 use polylight_core::methods::ShMethod;
 use polylight_core::render::ShadingMode;
-use polylight_core::render::film::FilmSettings;
+use polylight_core::render::film::{FilmError, FilmSettings};
 use polylight_core::render::reference::{ReferenceSettings, strata};
 use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
@@ -134,6 +134,13 @@ impl Default for RenderSettings {
     }
 }
 
+/// Edge samples of a whole render (`polylight render`, Python's
+/// `Scene.render`): a pixel at a silhouette, crease or material boundary is
+/// sampled with 64 (`FilmSettings::edge_samples`), so its coverage is
+/// resolved to 1/64 where the 4 samples of the others would leave it to
+/// 1/4. Interactive frames keep `FilmSettings::default()`'s none.
+pub const RENDER_EDGE_SAMPLES: u32 = 64;
+
 /// Settings that cannot be rendered, naming the field.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SettingsError {
@@ -143,6 +150,9 @@ pub enum SettingsError {
     /// Pixel samples that are not a valid perfect square.
     #[error("{0}")]
     PixelSamples(String),
+    /// Edge samples that are neither 0 nor a valid perfect square.
+    #[error("{0}")]
+    EdgeSamples(String),
     /// Reference samples that are not a positive perfect square.
     #[error("{0}")]
     Spp(String),
@@ -177,7 +187,10 @@ impl RenderSettings {
     /// # Errors
     /// The first invalid field.
     pub fn validate(&self) -> Result<(), SettingsError> {
-        self.film.strata().map_err(|e| SettingsError::PixelSamples(e.to_string()))?;
+        self.film.strata().map_err(|e| match e {
+            FilmError::Samples(_) => SettingsError::PixelSamples(e.to_string()),
+            FilmError::EdgeSamples(_) => SettingsError::EdgeSamples(e.to_string()),
+        })?;
         match self.method {
             Method::Reference => strata(self.reference.spp).map(|_| ()).map_err(|e| SettingsError::Spp(e.to_string())),
             Method::Sh(_) => validate_order(self.order),

@@ -179,7 +179,7 @@ fn refinement_lowers_the_interpolation_error_as_the_budget_grows() {
     use polylight_core::tonemap::ToneMap;
     use polylight_engine::{Change, Method, RenderSettings};
     let dir = tempfile::tempdir().unwrap();
-    let film = FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 };
+    let film = FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0, edge_samples: 0 };
     let settings_of = |spp, per_vertex| RenderSettings {
         method: Method::Reference,
         film,
@@ -424,7 +424,7 @@ fn pixel_shading_matches_sample_shading_to_second_order() {
     let (p, s) = both(&mut r);
     assert_eq!(p, s, "one sample per pixel: the same evaluations");
 
-    r.set_film(FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0 }).unwrap();
+    r.set_film(FilmSettings { filter: PixelFilter::Box, samples: 16, seed: 0, edge_samples: 0 }).unwrap();
     let (p, s) = both(&mut r);
     assert_eq!(p.alpha, s.alpha);
     let d = rel_difference(&p, &s);

@@ -46,6 +46,7 @@ fn settings_error(e: &SettingsError) -> PyErr {
     let keyword = match e {
         SettingsError::Order(_) => return value_error(e.to_string()),
         SettingsError::PixelSamples(_) => "pixel_samples",
+        SettingsError::EdgeSamples(_) => "edge_samples",
         SettingsError::Spp(_) => "spp",
     };
     value_error(format!("{keyword}: {e}"))
@@ -566,7 +567,10 @@ supersampling=1, refine_steps=2)"
     /// paper's rays to infinity).
     ///
     /// `pixel_filter` (`"box"`, `"gaussian"` or `"point"`) and
-    /// `pixel_samples` (a perfect square; default 4, 1 with `"point"`) set
+    /// `pixel_samples` (a perfect square; default 4, 1 with `"point"`) and
+    /// `edge_samples` (of a pixel at a silhouette, crease or material
+    /// boundary: 0 or a perfect square; default 64, the CLI's, 0 with
+    /// `"point"`) set
     /// the film; `shading` (`"pixel"`, `"vertex"` or `"sample"`, as the
     /// CLI's `--shading`) where the SH methods evaluate the BRDF. Both stay
     /// set for later frames. A progress bar on a terminal when `progress`.
@@ -577,6 +581,7 @@ supersampling=1, refine_steps=2)"
         pixel_filter = "box",
         pixel_samples = None,
         *,
+        edge_samples = None,
         shading = "pixel",
         seed = 0,
         visibility = "light",
@@ -592,6 +597,7 @@ supersampling=1, refine_steps=2)"
         spp: u32,
         pixel_filter: &str,
         pixel_samples: Option<u32>,
+        edge_samples: Option<u32>,
         shading: &str,
         seed: u64,
         visibility: &str,
@@ -607,7 +613,16 @@ supersampling=1, refine_steps=2)"
             method,
             order,
             shading: shading.parse().map_err(|e| value_error(format!("shading: {e}")))?,
-            film: FilmSettings { filter, samples: pixel_samples.unwrap_or(default_samples), seed: 0 },
+            film: FilmSettings {
+                filter,
+                samples: pixel_samples.unwrap_or(default_samples),
+                seed: 0,
+                edge_samples: edge_samples.unwrap_or(if filter == PixelFilter::Point {
+                    0
+                } else {
+                    polylight_engine::settings::RENDER_EDGE_SAMPLES
+                }),
+            },
             reference: ReferenceSettings { spp, seed, visibility },
             per_vertex,
         };

@@ -99,7 +99,7 @@ impl PaperArgs {
             spp: self.spp.unwrap_or(if q { 16 } else { 256 }),
             frames: self.frames.unwrap_or(if q { 1 } else { 3 }),
             visibility: self.vis.settings(if q { 8 } else { DEFAULT_RESOLUTION }, 0),
-            film: self.film.film(),
+            film: self.film.film(0),
             refine: (!self.no_refine).then(|| RefineSettings {
                 max_points: self.max_vertices.unwrap_or(0),
                 threshold: self.refine_threshold,

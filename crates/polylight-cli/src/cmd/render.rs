@@ -12,7 +12,7 @@ use clap::Args;
 use polylight_core::methods::ShMethod;
 use polylight_core::progress::NoProgress;
 use polylight_core::render::ShadingMode;
-use polylight_core::render::film::Image;
+use polylight_core::render::film::{Image, PrimaryHits};
 use polylight_core::render::reference::{ReferenceSettings, Visibility};
 use polylight_core::tonemap::ToneMap;
 use polylight_engine::{FrameKind, Method, RenderSettings, Renderer, RendererOptions};
@@ -135,6 +135,9 @@ struct ShReport<'a> {
     /// Points of the shading mesh (= `vertices` unless refined).
     shading_points: usize,
     primary_seconds: f64,
+    /// Pixels sampled with `--edge-samples` (silhouettes, creases, material
+    /// boundaries and their neighbours).
+    edge_pixels: usize,
     light_step_seconds: f64,
     view_step_seconds: f64,
     gather_seconds: f64,
@@ -172,7 +175,7 @@ fn settings(args: &RenderArgs) -> RenderSettings {
         method: args.method,
         order: args.order,
         shading: args.shading,
-        film: args.film.film(),
+        film: args.film.film(polylight_engine::settings::RENDER_EDGE_SAMPLES),
         reference: ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility },
         per_vertex: args.per_vertex,
     }
@@ -251,6 +254,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             vertices: g.positions().len(),
             shading_points: renderer.scene().shading().len(),
             primary_seconds: primary_s,
+            edge_pixels: renderer.primary_hits().map_or(0, PrimaryHits::edge_pixels),
             light_step_seconds: stats.light_s,
             view_step_seconds: stats.view_s,
             gather_seconds: stats.gather_s,

@@ -164,12 +164,19 @@ pub struct FilmSettings {
     pub samples: u32,
     /// Seed of the sub-pixel jitter.
     pub seed: u64,
+    /// Samples per **edge pixel**, a perfect square, or 0 for none: a pixel
+    /// whose `samples` see geometry and background, or surfaces at
+    /// different depths, facing different ways or of different materials
+    /// ([`is_edge_pixel`]), is sampled again with this many (its coverage
+    /// is then resolved to `1/edge_samples` instead of `1/samples`).
+    #[serde(default)]
+    pub edge_samples: u32,
 }
 
 impl Default for FilmSettings {
-    /// Box filter, 4 samples per pixel.
+    /// Box filter, 4 samples per pixel, no edge samples.
     fn default() -> Self {
-        Self { filter: PixelFilter::Box, samples: 4, seed: 0 }
+        Self { filter: PixelFilter::Box, samples: 4, seed: 0, edge_samples: 0 }
     }
 }
 
@@ -179,6 +186,16 @@ pub enum FilmError {
     /// Not a positive perfect square, or too many.
     #[error("pixel samples must be a perfect square between 1 and {MAX_PIXEL_SAMPLES} (stratified k × k), got {0}")]
     Samples(u32),
+    /// Not 0 or a perfect square, or too many.
+    #[error("edge samples must be 0 or a perfect square up to {MAX_PIXEL_SAMPLES} (stratified k × k), got {0}")]
+    EdgeSamples(u32),
+}
+
+/// The `k` of `k × k = n` samples, if `n` is a perfect square in
+/// `1..=MAX_PIXEL_SAMPLES`.
+fn square_root(n: u32) -> Option<u32> {
+    let k = f64::from(n).sqrt().round() as u32;
+    (n > 0 && n <= MAX_PIXEL_SAMPLES && k * k == n).then_some(k)
 }
 
 impl FilmSettings {
@@ -186,17 +203,17 @@ impl FilmSettings {
     /// each pixel centre.
     #[must_use]
     pub fn point() -> Self {
-        Self { filter: PixelFilter::Point, samples: 1, seed: 0 }
+        Self { filter: PixelFilter::Point, samples: 1, seed: 0, edge_samples: 0 }
     }
 
-    /// `k = √samples`.
+    /// `k = √samples`; checks `edge_samples` too.
     ///
     /// # Errors
-    /// [`FilmError::Samples`].
+    /// [`FilmError::Samples`], [`FilmError::EdgeSamples`].
     pub fn strata(&self) -> Result<u32, FilmError> {
-        let k = f64::from(self.samples).sqrt().round() as u32;
-        if self.samples == 0 || self.samples > MAX_PIXEL_SAMPLES || k * k != self.samples {
-            return Err(FilmError::Samples(self.samples));
+        let k = square_root(self.samples).ok_or(FilmError::Samples(self.samples))?;
+        if self.edge_samples != 0 && square_root(self.edge_samples).is_none() {
+            return Err(FilmError::EdgeSamples(self.edge_samples));
         }
         Ok(k)
     }
@@ -216,6 +233,49 @@ impl FilmSettings {
         let dx = -r + 2.0 * r * (i + rng.next_f64()) / f64::from(k);
         let dy = -r + 2.0 * r * (j + rng.next_f64()) / f64::from(k);
         ([dx, dy], self.filter.weight(dx, dy))
+    }
+}
+
+/// A sample that sees background (its weight set by the tracer).
+const MISS_HIT: SampleHit = SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: 0.0 };
+
+/// Traces the `k × k` samples `px` of pixel `i`, their weights normalised
+/// to sum to 1, and what each saw in `surfaces`.
+fn trace_samples(
+    scene: &Scene,
+    film: &FilmSettings,
+    k: u32,
+    i: usize,
+    px: &mut [SampleHit],
+    surfaces: &mut [Option<SampleSurface>],
+) {
+    let (geometry, shading, camera) = (scene.geometry(), scene.shading(), scene.camera());
+    let w = camera.width();
+    let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+    let mut total = 0.0;
+    for (s, (out, surface)) in px.iter_mut().zip(surfaces.iter_mut()).enumerate() {
+        let ([dx, dy], weight) = film.sample(k, i as u64, s as u32, s as u32);
+        let d = camera.direction(x + dx, y + dy);
+        (*out, *surface) = match geometry.closest_hit(camera.eye(), d) {
+            Some(h) => {
+                let (t, b) = shading.locate(h.triangle, h.barycentric);
+                let tri = geometry.triangles()[h.triangle as usize];
+                let [p0, p1, p2] = tri.map(|v| geometry.positions()[v as usize]);
+                let normal = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+                let material = geometry.vertex_materials()[tri[0] as usize];
+                (
+                    SampleHit { triangle: t, barycentric: b.map(|b| b as f32), weight: weight as f32 },
+                    Some(SampleSurface { t: h.t, normal, material }),
+                )
+            }
+            None => (SampleHit { weight: weight as f32, ..MISS_HIT }, None),
+        };
+        total += weight;
+    }
+    if total > 0.0 {
+        for out in px.iter_mut() {
+            out.weight = (f64::from(out.weight) / total) as f32;
+        }
     }
 }
 
@@ -240,51 +300,134 @@ impl SampleHit {
     pub const MISS: u32 = u32::MAX;
 }
 
-/// Cached primary hits of a camera: `S` samples per pixel, row-major, the
-/// samples of a pixel consecutive.
+/// What a sample's primary ray saw, for [`is_edge_pixel`]: the hit's
+/// distance, the hit triangle's unit geometric normal and its material.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleSurface {
+    /// Ray distance.
+    pub t: f64,
+    /// Unit geometric normal of the input triangle hit.
+    pub normal: DVec3,
+    /// Material index.
+    pub material: u32,
+}
+
+/// Two samples of a pixel see different surfaces when their distances
+/// differ by more than this fraction of the nearer one (a silhouette over
+/// something behind it)…
+pub const EDGE_DEPTH_FRACTION: f64 = 0.02;
+
+/// …or their geometric normals by more than this angle's cosine (a crease
+/// or a corner: about 25°, far above the normal change across a pixel of a
+/// smooth scanned surface at the paper's resolution)…
+pub const EDGE_NORMAL_COS: f64 = 0.9;
+
+/// Whether a pixel whose samples saw `surfaces` (`None`: background) is an
+/// edge pixel ([`FilmSettings::edge_samples`]): background and geometry, or
+/// surfaces of different materials, at distances differing by more than
+/// [`EDGE_DEPTH_FRACTION`] or with normals more than `acos(EDGE_NORMAL_COS)`
+/// apart.
+#[must_use]
+pub fn is_edge_pixel(surfaces: &[Option<SampleSurface>]) -> bool {
+    let Some(Some(first)) = surfaces.first() else { return surfaces.iter().any(Option::is_some) };
+    surfaces.iter().skip(1).any(|s| match s {
+        None => true,
+        Some(s) => {
+            s.material != first.material
+                || (s.t - first.t).abs() > EDGE_DEPTH_FRACTION * s.t.min(first.t)
+                || s.normal.dot(first.normal) < EDGE_NORMAL_COS
+        }
+    })
+}
+
+/// Cached primary hits of a camera: `S` samples per pixel (`edge_samples`
+/// in edge pixels), row-major, the samples of a pixel consecutive.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrimaryHits {
     width: usize,
     height: usize,
     samples: usize,
+    /// Pixel `i`'s samples are `hits[offsets[i] .. offsets[i + 1]]`.
+    offsets: Vec<u32>,
     hits: Vec<SampleHit>,
+    edge_pixels: usize,
 }
 
 impl PrimaryHits {
     /// Traces the primary rays of every sample of every pixel of the scene's
     /// camera and locates each hit in the shading mesh (in parallel on the
-    /// current rayon pool; deterministic).
+    /// current rayon pool; deterministic); edge pixels are traced again with
+    /// `film.edge_samples` samples, which replace their first ones.
     ///
     /// # Errors
     /// Invalid film settings.
     pub fn trace(scene: &Scene, film: &FilmSettings) -> Result<Self, FilmError> {
-        let (geometry, shading, camera) = (scene.geometry(), scene.shading(), scene.camera());
+        let (w, h) = (scene.camera().width(), scene.camera().height());
         let k = film.strata()?;
-        let (w, h) = (camera.width(), camera.height());
         let n = film.samples as usize;
-        let mut hits = vec![SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: 0.0 }; w * h * n];
-        hits.par_chunks_mut(n).enumerate().for_each(|(i, px)| {
-            let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-            let mut total = 0.0;
-            for (s, out) in px.iter_mut().enumerate() {
-                let ([dx, dy], weight) = film.sample(k, i as u64, s as u32, s as u32);
-                let d = camera.direction(x + dx, y + dy);
-                *out = match geometry.closest_hit(camera.eye(), d) {
-                    Some(h) => {
-                        let (t, b) = shading.locate(h.triangle, h.barycentric);
-                        SampleHit { triangle: t, barycentric: b.map(|b| b as f32), weight: weight as f32 }
-                    }
-                    None => SampleHit { triangle: SampleHit::MISS, barycentric: [0.0; 2], weight: weight as f32 },
-                };
-                total += weight;
+        let mut hits = vec![MISS_HIT; w * h * n];
+        let edge = film.edge_samples as usize;
+        if edge == 0 {
+            hits.par_chunks_mut(n)
+                .enumerate()
+                .for_each_init(|| vec![None; n], |surfaces, (i, px)| trace_samples(scene, film, k, i, px, surfaces));
+            assert!(u32::try_from(hits.len()).is_ok(), "a film of {} samples", hits.len());
+            let offsets = (0..=w * h).map(|i| (i * n) as u32).collect();
+            return Ok(Self { width: w, height: h, samples: n, offsets, hits, edge_pixels: 0 });
+        }
+        let mut flags = vec![false; w * h];
+        hits.par_chunks_mut(n).zip(flags.par_iter_mut()).enumerate().for_each_init(
+            || vec![None; n],
+            |surfaces, (i, (px, flag))| {
+                trace_samples(scene, film, k, i, px, surfaces);
+                *flag = is_edge_pixel(surfaces);
+            },
+        );
+        // An edge that crosses a pixel between its samples is seen by a
+        // neighbour's: the pixels next to an edge pixel are sampled again too.
+        let near_edge = |i: usize| {
+            let (x, y) = (i % w, i / w);
+            flags[i]
+                || (x > 0 && flags[i - 1])
+                || (x + 1 < w && flags[i + 1])
+                || (y > 0 && flags[i - w])
+                || (y + 1 < h && flags[i + w])
+        };
+        let flags: Vec<bool> = (0..w * h).map(near_edge).collect();
+        let edges: Vec<usize> = (0..w * h).filter(|&i| flags[i]).collect();
+        let ke = square_root(film.edge_samples).expect("checked by strata");
+        let mut extra = vec![MISS_HIT; edges.len() * edge];
+        extra
+            .par_chunks_mut(edge)
+            .zip(edges.par_iter())
+            .for_each_init(|| vec![None; edge], |surfaces, (px, &i)| trace_samples(scene, film, ke, i, px, surfaces));
+        let total = (w * h - edges.len()) * n + edges.len() * edge;
+        assert!(u32::try_from(total).is_ok(), "a film of {total} samples");
+        let (mut all, mut offsets) = (Vec::with_capacity(total), Vec::with_capacity(w * h + 1));
+        let mut next_edge = 0;
+        for i in 0..w * h {
+            offsets.push(all.len() as u32);
+            if flags[i] {
+                all.extend_from_slice(&extra[next_edge * edge..(next_edge + 1) * edge]);
+                next_edge += 1;
+            } else {
+                all.extend_from_slice(&hits[i * n..(i + 1) * n]);
             }
-            if total > 0.0 {
-                for out in px.iter_mut() {
-                    out.weight = (f64::from(out.weight) / total) as f32;
-                }
-            }
-        });
-        Ok(Self { width: w, height: h, samples: n, hits })
+        }
+        offsets.push(all.len() as u32);
+        Ok(Self { width: w, height: h, samples: n, offsets, hits: all, edge_pixels: edges.len() })
+    }
+
+    /// The samples of pixel `i` (row-major index).
+    #[must_use]
+    pub fn pixel(&self, i: usize) -> &[SampleHit] {
+        &self.hits[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Pixels sampled with the film's edge samples.
+    #[must_use]
+    pub fn edge_pixels(&self) -> usize {
+        self.edge_pixels
     }
 
     /// Image width.
@@ -299,7 +442,7 @@ impl PrimaryHits {
         self.height
     }
 
-    /// Samples per pixel.
+    /// Samples per pixel (outside edge pixels).
     #[must_use]
     pub fn samples(&self) -> usize {
         self.samples
@@ -333,25 +476,22 @@ impl PrimaryHits {
     #[must_use]
     pub fn gather(&self, triangles: &[[u32; 3]], vertex_radiance: &[[f32; 3]]) -> Image {
         let mut img = Image::new(self.width, self.height);
-        let n = self.samples;
-        img.pixels.par_iter_mut().zip(img.alpha.par_iter_mut()).zip(self.hits.par_chunks(n)).for_each(
-            |((px, alpha), samples)| {
-                let (mut acc, mut a) = ([0.0f32; 3], 0.0f32);
-                for h in samples.iter().filter(|h| h.triangle != SampleHit::MISS) {
-                    let [i0, i1, i2] = triangles[h.triangle as usize];
-                    let [b1, b2] = h.barycentric;
-                    let b0 = 1.0 - b1 - b2;
-                    let (l0, l1, l2) =
-                        (vertex_radiance[i0 as usize], vertex_radiance[i1 as usize], vertex_radiance[i2 as usize]);
-                    for c in 0..3 {
-                        acc[c] += h.weight * (b0 * l0[c] + b1 * l1[c] + b2 * l2[c]);
-                    }
-                    a += h.weight;
+        img.pixels.par_iter_mut().zip(img.alpha.par_iter_mut()).enumerate().for_each(|(i, (px, alpha))| {
+            let (mut acc, mut a) = ([0.0f32; 3], 0.0f32);
+            for h in self.pixel(i).iter().filter(|h| h.triangle != SampleHit::MISS) {
+                let [i0, i1, i2] = triangles[h.triangle as usize];
+                let [b1, b2] = h.barycentric;
+                let b0 = 1.0 - b1 - b2;
+                let (l0, l1, l2) =
+                    (vertex_radiance[i0 as usize], vertex_radiance[i1 as usize], vertex_radiance[i2 as usize]);
+                for c in 0..3 {
+                    acc[c] += h.weight * (b0 * l0[c] + b1 * l1[c] + b2 * l2[c]);
                 }
-                *px = acc;
-                *alpha = a;
-            },
-        );
+                a += h.weight;
+            }
+            *px = acc;
+            *alpha = a;
+        });
         img
     }
 }
@@ -394,13 +534,12 @@ impl GatherPlan {
     /// than `u32::MAX` terms.
     #[must_use]
     pub fn new(hits: &PrimaryHits, triangles: &[[u32; 3]]) -> Self {
-        let n = hits.samples;
-        let rows: Vec<(Vec<u32>, Vec<GatherTerm>, Vec<f32>)> = hits
-            .hits
-            .par_chunks(n * hits.width.max(1))
+        let w = hits.width;
+        let rows: Vec<(Vec<u32>, Vec<GatherTerm>, Vec<f32>)> = (0..if w == 0 { 0 } else { hits.height })
+            .into_par_iter()
             .map(|row| {
                 let (mut counts, mut terms, mut alpha) = (Vec::new(), Vec::new(), Vec::new());
-                for px in row.chunks(n) {
+                for px in (row * w..(row + 1) * w).map(|i| hits.pixel(i)) {
                     let start = terms.len();
                     let mut a = 0.0f32;
                     for h in px.iter().filter(|h| h.triangle != SampleHit::MISS) {
@@ -516,7 +655,7 @@ mod tests {
     /// over the support, deterministically; the point filter centres all.
     #[test]
     fn samples_are_stratified_and_deterministic() {
-        let film = FilmSettings { filter: PixelFilter::Box, samples: 9, seed: 3 };
+        let film = FilmSettings { filter: PixelFilter::Box, samples: 9, seed: 3, edge_samples: 0 };
         let k = film.strata().unwrap();
         let mut cells = vec![0; 9];
         for s in 0..9 {

@@ -223,7 +223,7 @@ pub fn pixel_view_step(
     out: &mut Image,
 ) -> Result<(), RenderError> {
     check_view(points, tables, lights, cache)?;
-    let (w, h, spp) = (hits.width(), hits.height(), hits.samples());
+    let (w, h) = (hits.width(), hits.height());
     if out.width != w || out.height != h {
         *out = Image::new(w, h);
     }
@@ -233,12 +233,12 @@ pub fn pixel_view_step(
     let missing = AtomicU32::new(u32::MAX);
     let rows = w.max(1) * PIXEL_ROWS;
     let view =
-        PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, spp, shading, missing: &missing };
+        PixelView { points, triangles, tables, cache, eye, le: &le, axes: &axes, hits, shading, missing: &missing };
     out.pixels
         .par_chunks_mut(rows)
         .zip(out.alpha.par_chunks_mut(rows))
-        .zip(hits.hits().par_chunks(rows * spp))
-        .for_each(|((pixels, alpha), samples)| dispatch(PixelRows { view: &view, pixels, alpha, samples }));
+        .enumerate()
+        .for_each(|(c, (pixels, alpha))| dispatch(PixelRows { view: &view, pixels, alpha, first: c * rows }));
     match missing.into_inner() {
         u32::MAX => Ok(()),
         p => Err(RenderError::NotCached(p)),
@@ -256,7 +256,7 @@ struct PixelView<'a> {
     le: &'a [[f64; 3]],
     /// [`tangent_axes`] of every cached point, by slot.
     axes: &'a [[DVec3; 2]],
-    spp: usize,
+    hits: &'a PrimaryHits,
     shading: SampleShading,
     /// The smallest corner the cache lacks (`u32::MAX`: none).
     missing: &'a AtomicU32,
@@ -269,7 +269,8 @@ struct PixelRows<'a, 'v> {
     view: &'v PixelView<'a>,
     pixels: &'v mut [[f32; 3]],
     alpha: &'v mut [f32],
-    samples: &'v [SampleHit],
+    /// Index of the band's first pixel.
+    first: usize,
 }
 
 impl Kernel for PixelRows<'_, '_> {
@@ -277,7 +278,7 @@ impl Kernel for PixelRows<'_, '_> {
 
     #[inline(always)]
     fn run<M: Madd>(self) {
-        let PixelRows { view: v, pixels, alpha, samples } = self;
+        let PixelRows { view: v, pixels, alpha, first } = self;
         let cache = v.cache;
         let order = cache.order();
         let (nl, n2) = (v.le.len(), order * order);
@@ -285,8 +286,9 @@ impl Kernel for PixelRows<'_, '_> {
         let coeffs = &cache.coeffs;
         let (positions, normals) = (v.points.positions, v.points.normals);
         // The evaluations of one pixel (`group_samples`).
-        let mut groups: Vec<Group> = Vec::with_capacity(v.spp);
-        for ((px, a), samples) in pixels.iter_mut().zip(alpha.iter_mut()).zip(samples.chunks(v.spp)) {
+        let mut groups: Vec<Group> = Vec::with_capacity(v.hits.samples());
+        for (j, (px, a)) in pixels.iter_mut().zip(alpha.iter_mut()).enumerate() {
+            let samples = v.hits.pixel(first + j);
             let mut acc = [0.0f64; 3];
             let cover = group_samples(samples, v.shading, &mut groups);
             for g in &groups {

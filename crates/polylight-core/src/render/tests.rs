@@ -8,7 +8,7 @@ use crate::brdf::sh_projection::ProjectionSettings;
 use crate::methods::sh::WANG_LANES;
 use crate::methods::{bspvt, unshadowed, wang};
 use crate::progress::NoProgress;
-use crate::render::film::PrimaryHits;
+use crate::render::film::{PrimaryHits, SampleHit};
 use crate::render::reference::{ReferenceSettings, render_per_vertex};
 use crate::scene::Material;
 use crate::scene::Scene;
@@ -489,4 +489,42 @@ fn batched_wang_light_step_equals_per_vertex_products() {
         checked += 1;
     }
     assert!(checked > WANG_LANES * 2, "{checked} lit vertices");
+}
+
+/// Edge samples resolve a pixel's coverage where its samples disagree:
+/// against 32 × 32 samples everywhere, the alpha of 4 samples plus 64 at
+/// edge pixels is much closer than that of 4 samples alone, only a minority
+/// of pixels pays for them, and every other pixel keeps the 4 samples' bits.
+#[test]
+fn edge_samples_resolve_coverage_at_silhouettes() {
+    use crate::render::film::{FilmSettings, PixelFilter};
+    let sc = scene(Some(0.1));
+    let base = FilmSettings { filter: PixelFilter::Box, samples: 4, seed: 0, edge_samples: 0 };
+    let four = PrimaryHits::trace(&sc, &base).unwrap();
+    let edged = PrimaryHits::trace(&sc, &FilmSettings { edge_samples: 64, ..base }).unwrap();
+    let fine = PrimaryHits::trace(&sc, &FilmSettings { samples: 1024, ..base }).unwrap();
+    let n = four.width() * four.height();
+    let alpha = |h: &PrimaryHits| -> Vec<f64> {
+        (0..n)
+            .map(|i| h.pixel(i).iter().filter(|s| s.triangle != SampleHit::MISS).map(|s| f64::from(s.weight)).sum())
+            .collect()
+    };
+    let rmse = |a: &[f64], b: &[f64]| (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let (a4, a64, exact) = (alpha(&four), alpha(&edged), alpha(&fine));
+    let (e4, e64) = (rmse(&a4, &exact), rmse(&a64, &exact));
+    assert!(e4 > 0.01 && e64 < 0.3 * e4, "coverage RMSE: 4 samples {e4}, with edge samples {e64}");
+    assert!(edged.edge_pixels() > 0 && 2 * edged.edge_pixels() < n, "{} edge pixels of {n}", edged.edge_pixels());
+    let mut kept = 0;
+    for i in 0..n {
+        if edged.pixel(i).len() == 4 {
+            assert_eq!(edged.pixel(i), four.pixel(i), "pixel {i}");
+            kept += 1;
+        } else {
+            assert_eq!(edged.pixel(i).len(), 64);
+        }
+    }
+    assert_eq!(kept, n - edged.edge_pixels());
+    // Without edge samples the hits are laid out as before: S per pixel.
+    assert_eq!(four.hits().len(), 4 * n);
+    assert!(FilmSettings { edge_samples: 8, ..base }.strata().is_err());
 }
