@@ -181,6 +181,9 @@ impl Scene {
     /// and validates it, loads the meshes and builds the BVH. Nothing is
     /// projected or precomputed yet.
     ///
+    /// Frames form their images with `render`'s film (4 samples per pixel,
+    /// 64 at silhouettes, creases and material boundaries).
+    ///
     /// `threads`: workers of the scene's pool (0 = all cores). `bins`: θo
     /// bins of the BRDF SH tables (`--bins`). `cache_dir`: folder of the
     /// BRDF table caches (default: the scene file's folder).
@@ -191,7 +194,12 @@ impl Scene {
     #[pyo3(signature = (path, *, threads = 0, bins = 90, cache_dir = None))]
     fn load(py: Python<'_>, path: PathBuf, threads: usize, bins: usize, cache_dir: Option<PathBuf>) -> PyResult<Self> {
         let pool = crate::pool(threads)?;
-        let options = RendererOptions { cache_dir, brdf_bins: bins, ..RendererOptions::default() };
+        // Frames form images with `render`'s film (edge samples included),
+        // so that `image()` after `frame()` is what `render` gives.
+        let film =
+            FilmSettings { edge_samples: polylight_engine::settings::RENDER_EDGE_SAMPLES, ..FilmSettings::default() };
+        let settings = RenderSettings { film, ..RenderSettings::default() };
+        let options = RendererOptions { cache_dir, brdf_bins: bins, settings };
         let renderer = progress::run_quick(py, &pool, || Renderer::open(&path, options))
             .map_err(|e| with_context(format!("loading scene {}", path.display()), e))?;
         Ok(Self { renderer: Mutex::new(renderer), pool, path, bins })

@@ -154,6 +154,17 @@ impl Progress for LoadProgress {
         self.done.fetch_add(n, Ordering::Relaxed);
     }
 
+    /// A stage of the current step (the engine's precomputation reports the
+    /// input points, the tessellated and refined points and the lights'
+    /// plane layers as stages): counted afresh, named after the step.
+    fn stage(&self, what: &str, total: u64) {
+        let step = {
+            let stage = self.stage.lock().expect("progress lock");
+            stage.0.split(": ").next().unwrap_or_default().to_string()
+        };
+        self.start(&format!("{step}: {what}"), total);
+    }
+
     fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
     }

@@ -82,8 +82,13 @@ struct Fixture {
 }
 
 async fn start() -> Fixture {
+    start_with(write_scene).await
+}
+
+/// The server on the scene `write` puts in a fresh folder.
+async fn start_with(write: fn(&Path) -> PathBuf) -> Fixture {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path());
+    let scene = write(dir.path());
     let web = dir.path().join("web");
     std::fs::create_dir(&web).unwrap();
     std::fs::write(web.join("index.html"), "<!doctype html><title>page</title>").unwrap();
@@ -240,6 +245,35 @@ async fn first_frame_equals_the_engine_bit_for_bit_and_moving_back_restores_it()
     r.set_material("grey", white).unwrap();
     sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
     assert_eq!(bits(&mat), bits(r.radiance().unwrap()));
+}
+
+/// The committed Cornell box (scenes/cornell.toml) in a fresh folder.
+fn write_cornell(dir: &Path) -> PathBuf {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    for f in ["cornell.toml", "cornell.obj", "cornell.mtl"] {
+        std::fs::copy(repo.join(f), dir.join(f)).unwrap();
+    }
+    dir.join("cornell.toml")
+}
+
+/// A plain OBJ room in the viewer: the server's precomputation tessellates
+/// it and makes its light's plane layer (the ceiling lies behind the
+/// light), and the first frame is the engine's, lit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_cornell_box_is_lit_in_the_viewer_as_in_the_engine() {
+    let f = start_with(write_cornell).await;
+    let mut ws = connect(f.addr).await;
+    handshake(&mut ws).await;
+    let (stats, first) = frame(&mut ws).await;
+    let r = &mut engine(&f);
+    assert!(r.scene().shading().len() > 10_000, "tessellated: {}", r.scene().shading().len());
+    assert_eq!(r.loaded_plane_layers().len(), 1, "the light's plane layer is in the server's cache");
+    let e = sh_frame(r, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&first), bits(r.radiance().unwrap()), "first frame = the engine's per-vertex radiance");
+    let seen = stats["points_shaded"].as_u64().unwrap() as usize;
+    assert_eq!(seen, e.visible_points);
+    let lit = first.iter().filter(|c| c[0] > 1e-3).count();
+    assert!(2 * lit > seen, "{lit} of {seen} seen points are lit");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
