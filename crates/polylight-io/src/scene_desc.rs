@@ -43,7 +43,9 @@
 //! `[materials.NAME]` of that name, or else — said in the material's note —
 //! a Lambertian material of the group's `Kd` in the OBJ's MTL files
 //! (`mtllib`, next to it), which joins the description. A group with
-//! neither, or a file without groups, is an error. A PLY whose faces carry a
+//! neither, or a file without groups, is an error. With `emitters = true`,
+//! groups whose MTL material emits (`Ke`, or a non-zero `Ka`) become
+//! polygon lights instead. A PLY whose faces carry a
 //! `material_index` takes `materials = ["a", "b", …]`: faces of index `k`
 //! get the scene's material `materials[k]`.
 
@@ -116,7 +118,8 @@ pub struct SceneDesc {
     pub materials: BTreeMap<String, Spanned<MaterialDesc>>,
     /// Meshes.
     pub meshes: Vec<Spanned<MeshDesc>>,
-    /// Polygon lights.
+    /// Polygon lights (may be empty when a mesh has `emitters`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub lights: Vec<Spanned<LightDesc>>,
 }
 
@@ -220,6 +223,12 @@ pub struct MeshDesc {
     /// Translation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub translate: Option<Spanned<[f64; 3]>>,
+    /// Opt-in: an OBJ's `usemtl` groups whose MTL material emits (`Ke`, or
+    /// a non-zero `Ka`) become polygon lights of that radiance instead of
+    /// geometry — one light per group when its faces form one convex planar
+    /// polygon, else one per triangle — emitting along their faces' normal.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub emitters: bool,
 }
 
 /// `[[lights]]`.
@@ -372,6 +381,8 @@ pub struct CheckedMesh {
     pub material: Option<usize>,
     /// Per PLY `material_index`, an index into [`CheckedScene::materials`].
     pub materials: Vec<usize>,
+    /// Emissive `usemtl` groups become lights ([`MeshDesc::emitters`]).
+    pub emitters: bool,
     /// Uniform scale (finite, > 0).
     pub scale: f64,
     /// `R = R_z·R_y·R_x`.
@@ -391,7 +402,8 @@ pub struct CheckedScene {
     pub materials: Vec<(String, CheckedBrdf)>,
     /// The meshes, in order (at least one).
     pub meshes: Vec<CheckedMesh>,
-    /// The lights, in order (at least one).
+    /// The `[[lights]]`, in order (at least one unless a mesh has
+    /// `emitters`; [`build_scene`] adds the emitters' lights after them).
     pub lights: Vec<PolygonLight>,
 }
 
@@ -490,7 +502,22 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
             }
         };
         let file = ctx.resolve(md.file.get_ref());
-        meshes.push(CheckedMesh { file, file_span: md.file.span(), material, materials, scale, rotation, translate });
+        if md.emitters && md.material.is_some() {
+            return Err(ctx.at(
+                md.file.span(),
+                format!("mesh {}: `emitters` takes lights from the file's `usemtl` groups, not with `material`", k + 1),
+            ));
+        }
+        meshes.push(CheckedMesh {
+            file,
+            file_span: md.file.span(),
+            material,
+            materials,
+            scale,
+            rotation,
+            translate,
+            emitters: md.emitters,
+        });
     }
     if meshes.is_empty() {
         return Err(ctx.at(0..0, "the scene needs at least one [[meshes]] entry"));
@@ -510,8 +537,8 @@ pub fn check_scene_desc(desc: &SceneDesc, path: &Path, text: &str) -> Result<Che
         })?;
         lights.push(light);
     }
-    if lights.is_empty() {
-        return Err(ctx.at(0..0, "the scene needs at least one [[lights]] entry"));
+    if lights.is_empty() && !meshes.iter().any(|m| m.emitters) {
+        return Err(ctx.at(0..0, "the scene needs at least one [[lights]] entry (or a mesh with `emitters = true`)"));
     }
     Ok(CheckedScene { camera, materials, meshes, lights })
 }
@@ -530,6 +557,7 @@ pub fn build_scene(mut desc: SceneDesc, path: &Path, text: &str) -> Result<Loade
     // The meshes first: a mesh without a `material` brings its file's
     // `usemtl` groups, whose materials may be new (from the MTL's `Kd`).
     let mut parts: Vec<(TriangleMesh, MaterialRef, usize)> = Vec::new();
+    let mut emitted: Vec<PolygonLight> = Vec::new();
     let mut from_mtl: BTreeMap<String, (MaterialDesc, String)> = BTreeMap::new();
     for (k, m) in checked.meshes.iter().enumerate() {
         if !m.file.exists() {
@@ -549,6 +577,12 @@ pub fn build_scene(mut desc: SceneDesc, path: &Path, text: &str) -> Result<Loade
         }
         let file = read_mesh_file(&m.file).map_err(mesh_error)?;
         for part in file.parts {
+            if m.emitters
+                && let Some(radiance) = part.material.as_ref().and_then(|n| file.mtl.get(n)).and_then(|x| x.emission)
+            {
+                emitted.extend(emitter_lights(&place(&part.mesh), radiance));
+                continue;
+            }
             if let Some(index) = part.material_index {
                 let Some(&material) = m.materials.get(index as usize) else {
                     return Err(ctx.at(
@@ -637,9 +671,59 @@ pub fn build_scene(mut desc: SceneDesc, path: &Path, text: &str) -> Result<Loade
         })
         .collect();
 
-    let scene =
-        Scene::new(checked.camera, materials, meshes, checked.lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
+    let mut lights = checked.lights;
+    lights.extend(emitted);
+    if lights.is_empty() {
+        return Err(
+            ctx.at(0..0, "the scene has no [[lights]] and its meshes' `emitters` found no emissive MTL material")
+        );
+    }
+    let scene = Scene::new(checked.camera, materials, meshes, lights).map_err(|e| ctx.at(0..0, e.to_string()))?;
     Ok(LoadedScene { scene, desc, material_notes: notes, mesh_sources })
+}
+
+/// The lights of an emissive mesh part ([`MeshDesc::emitters`]): its
+/// boundary as one polygon light when its triangles form one convex planar
+/// polygon (consistently wound), else one light per non-degenerate triangle.
+fn emitter_lights(mesh: &TriangleMesh, radiance: [f64; 3]) -> Vec<PolygonLight> {
+    let p = mesh.positions();
+    if let Some(light) = boundary_loop(mesh.triangles())
+        .and_then(|ring| PolygonLight::new(ring.iter().map(|&v| p[v as usize]).collect(), radiance, false).ok())
+    {
+        return vec![light];
+    }
+    mesh.triangles()
+        .iter()
+        .filter_map(|t| PolygonLight::new(t.iter().map(|&v| p[v as usize]).collect(), radiance, false).ok())
+        .collect()
+}
+
+/// The one boundary loop of a set of consistently wound triangles (edges
+/// used once, followed in their direction), or `None` when the boundary is
+/// not one simple loop.
+fn boundary_loop(triangles: &[[u32; 3]]) -> Option<Vec<u32>> {
+    let edges: std::collections::HashSet<(u32, u32)> =
+        triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).collect();
+    let mut boundary: Vec<(u32, u32)> = edges.iter().copied().filter(|&(a, b)| !edges.contains(&(b, a))).collect();
+    boundary.sort_unstable();
+    let next: BTreeMap<u32, u32> = boundary.iter().copied().collect();
+    if next.len() != boundary.len() {
+        return None; // a vertex with two boundary edges leaving it: not one simple loop
+    }
+    let (&start, _) = next.iter().next()?;
+    let mut ring = vec![start];
+    let mut at = start;
+    loop {
+        at = *next.get(&at)?;
+        if at == start {
+            break;
+        }
+        if ring.len() > boundary.len() {
+            return None;
+        }
+        ring.push(at);
+    }
+    (ring.len() == boundary.len()).then_some(ring)
 }
 
 /// How a mesh part names its material in [`build_scene`].
@@ -888,6 +972,48 @@ radiance = [1.0, 1.0, 1.0]\ntwo_sided = true\n"
         std::fs::write(&p, scene("[[meshes]]\nfile = \"floor.ply\"\n", "")).unwrap();
         let e = load_scene(&p).unwrap_err().to_string();
         assert!(e.contains("has no materials") && e.contains("give the mesh a `material`"), "{e}");
+    }
+
+    /// `emitters = true`: an emissive `usemtl` group (a quad of two
+    /// triangles, `Ka` as in the classic Cornell box OBJ) becomes one polygon
+    /// light emitting along its faces' normal and is no geometry; a group of
+    /// two separate triangles becomes two lights; without the flag the group
+    /// is geometry of its `Kd`, and the scene needs its own `[[lights]]`.
+    #[test]
+    fn emissive_groups_become_lights_when_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::write(d.join("room.mtl"), "newmtl white\nKd 0.8 0.8 0.8\nnewmtl lamp\nKa 20 10 5\nKd 1 1 1\n")
+            .unwrap();
+        // Floor facing up; lamp quad at y = 1 facing down; a second lamp
+        // group of two triangles apart from each other.
+        let obj = "mtllib room.mtl\no floor\nusemtl white\nv 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 3 2\nf 1 4 3\n\
+o lamp\nusemtl lamp\nv 0.25 1 0.25\nv 0.75 1 0.25\nv 0.75 1 0.75\nv 0.25 1 0.75\nf 5 6 7 8\n";
+        std::fs::write(d.join("room.obj"), obj).unwrap();
+        let camera = "[camera]\neye = [0.5, 2.0, 2.0]\ntarget = [0.5, 0.0, 0.5]\nup = [0.0, 1.0, 0.0]\nfov_y = 45.0\nwidth = 8\nheight = 8\n";
+        let p = d.join("s.toml");
+        std::fs::write(&p, format!("{camera}[[meshes]]\nfile = \"room.obj\"\nemitters = true\n")).unwrap();
+        let loaded = load_scene(&p).unwrap();
+        let lights = loaded.scene.lights();
+        assert_eq!(lights.len(), 1);
+        assert_eq!(lights[0].radiance(), [20.0, 10.0, 5.0]);
+        assert!((lights[0].normal() + DVec3::Y).length() < 1e-12, "emits down, along the quad's normal");
+        assert!((lights[0].area() - 0.25).abs() < 1e-12 && lights[0].vertices().len() == 4);
+        assert_eq!(loaded.scene.geometry().positions().len(), 4, "the lamp is no geometry");
+        let again = parse_scene_desc(&loaded.desc.to_toml().unwrap(), &p).unwrap();
+        assert!(again.meshes[0].get_ref().emitters, "the flag is written back");
+        // Two triangles that share no edge: two lights.
+        let apart = "mtllib room.mtl\no floor\nusemtl white\nv 0 0 0\nv 1 0 0\nv 1 0 1\nf 1 3 2\n\
+o lamp\nusemtl lamp\nv 0 1 0\nv 0.2 1 0\nv 0 1 0.2\nv 1 1 1\nv 0.8 1 1\nv 1 1 0.8\nf 4 5 6\nf 7 8 9\n";
+        std::fs::write(d.join("room.obj"), apart).unwrap();
+        assert_eq!(load_scene(&p).unwrap().scene.lights().len(), 2);
+        // Without the flag the lamp is geometry, and lights must be given.
+        std::fs::write(&p, format!("{camera}[[meshes]]\nfile = \"room.obj\"\n")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("at least one [[lights]]") && e.contains("emitters"), "{e}");
+        std::fs::write(&p, format!("{camera}[materials.w]\ntype = \"lambert\"\nalbedo = [0.5, 0.5, 0.5]\n[[meshes]]\nfile = \"room.obj\"\nmaterial = \"w\"\nemitters = true\n")).unwrap();
+        let e = load_scene(&p).unwrap_err().to_string();
+        assert!(e.contains("not with `material`"), "{e}");
     }
 
     /// A PLY whose faces carry a `material_index`: faces of index `k` take
