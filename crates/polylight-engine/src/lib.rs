@@ -26,7 +26,7 @@ pub mod settings;
 
 pub use error::EngineError;
 pub use renderer::{
-    DEFAULT_TESSELLATION_POINTS, Frame, FrameKind, FrameStats, Part, PointValues, ReferenceFrame, RefineReport,
-    Renderer, RendererOptions, TableNote, VisibilityOutcome, merge_parts,
+    DEFAULT_TESSELLATION_POINTS, Frame, FrameKind, FrameStats, MAX_PLANE_LAYERS, Part, PointValues, ReferenceFrame,
+    RefineReport, Renderer, RendererOptions, TableNote, VisibilityOutcome, merge_parts,
 };
 pub use settings::{Change, Invalidated, Method, RenderSettings, SettingsError};

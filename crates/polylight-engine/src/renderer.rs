@@ -200,6 +200,8 @@ pub struct Renderer {
     /// The cache file the visibility was loaded from or written to, and its
     /// refinement: new plane layers are added to it.
     visibility_file: Option<(PathBuf, Option<RefineSettings>)>,
+    /// Notes for [`Self::take_visibility_notes`].
+    visibility_notes: Vec<String>,
     gaunt: BTreeMap<usize, Arc<GauntTable>>,
     /// Shared with forks made while it is current (never mutated once built).
     view: Option<Arc<View>>,
@@ -266,6 +268,7 @@ impl Renderer {
             visibility: None,
             planes: Vec::new(),
             visibility_file: None,
+            visibility_notes: Vec::new(),
             gaunt: BTreeMap::new(),
             view: None,
             cache: LightCache::new(),
@@ -298,6 +301,7 @@ impl Renderer {
             planes: self.planes.clone(),
             // A fork never writes the cache.
             visibility_file: None,
+            visibility_notes: Vec::new(),
             gaunt: self.gaunt.clone(),
             view: self.view.clone(),
             cache: LightCache::new(),
@@ -356,6 +360,7 @@ impl Renderer {
         self.scene
             .geometry_behind_lights()
             .iter()
+            .filter(|b| needs_plane_visibility(&self.scene.lights()[b.light], self.geometry()))
             .map(|b| {
                 let entry = self.mesh_sources.get(b.mesh).copied().unwrap_or(b.mesh);
                 let g = self.scene.geometry();
@@ -800,7 +805,12 @@ and what it lights renders too dark"
     ) -> Result<VisibilityOutcome, EngineError> {
         let refine = self.with_tessellation(refine);
         let stale = match self.load_visibility(path, Some((*settings, refine))) {
-            Ok(_) => return Ok(VisibilityOutcome::Cached),
+            Ok(_) => {
+                // A valid cache may lack the layers of the current lights
+                // (a merged one, or lights moved since): add them.
+                self.plane_layers(progress)?;
+                return Ok(VisibilityOutcome::Cached);
+            }
             Err(EngineError::NoVisibilityCache { .. }) => None,
             Err(e) => Some(e.to_string()),
         };
@@ -876,6 +886,16 @@ and what it lights renders too dark"
             Some(r) => RefineSettings { max_edge: Some(max_edge), ..r },
             None => RefineSettings::tessellation(max_edge, n + DEFAULT_TESSELLATION_POINTS),
         })
+    }
+
+    /// The default point budget of a refinement (`precompute --refine`,
+    /// Python's `refine=True`): twice the input points, or, for a scene that
+    /// is tessellated, the input's plus [`DEFAULT_TESSELLATION_POINTS`], so
+    /// that the tessellation is not cut short.
+    #[must_use]
+    pub fn default_refine_budget(&self) -> usize {
+        let n = self.geometry().positions().len();
+        if self.with_tessellation(None).is_some() { n + DEFAULT_TESSELLATION_POINTS } else { 2 * n }
     }
 
     /// Precomputes shard `shard` of `shards` of the input points (a
@@ -1009,11 +1029,14 @@ and what it lights renders too dark"
     /// behind it) or when the settings ask for rays to infinity; else the
     /// layer of its plane — loaded with the cache, or computed now
     /// (reporting one progress stage) and added to the cache file the
-    /// visibility came from, atomically. Without loaded visibility, no layers.
+    /// visibility came from, atomically. At most [`MAX_PLANE_LAYERS`] are
+    /// kept: a new one replaces the oldest that no light reads. A cache file
+    /// that cannot be rewritten is no error: the layers stay in memory, and
+    /// [`Self::take_visibility_notes`] says why they were not saved. Without
+    /// loaded visibility, no layers.
     ///
     /// # Errors
-    /// Precomputation failures or cancellation; a failure to rewrite the
-    /// cache file.
+    /// Precomputation failures or cancellation.
     pub fn plane_layers(&mut self, progress: &dyn Progress) -> Result<Vec<Option<Arc<PlaneLayer>>>, EngineError> {
         let Some(base) = self.visibility.clone() else { return Ok(Vec::new()) };
         if self.options.settings.reference.visibility == Visibility::ToInfinity {
@@ -1034,17 +1057,35 @@ and what it lights renders too dark"
             let shading = self.scene.shading();
             let origins = shading.ray_origins();
             let input = VertexInput { origins: &origins, normals: shading.normals() };
-            progress.stage("points in front of the light's plane", origins.len() as u64);
             let visibility = precompute_plane_layer(self.geometry(), input, plane, &base.settings, progress)?;
             let layer = Arc::new(PlaneLayer { plane, visibility });
+            if self.planes.len() >= MAX_PLANE_LAYERS {
+                let read = |p: &Arc<PlaneLayer>| out.iter().flatten().any(|l| Arc::ptr_eq(l, p));
+                if let Some(oldest) = self.planes.iter().position(|p| !read(p)) {
+                    self.planes.remove(oldest);
+                }
+            }
             self.planes.push(Arc::clone(&layer));
             out.push(Some(layer));
             added = true;
         }
-        if added && let Some((path, refine)) = self.visibility_file.clone() {
-            self.write_visibility(&path, refine)?;
+        if added
+            && let Some((path, refine)) = self.visibility_file.clone()
+            && let Err(e) = self.write_visibility(&path, refine)
+        {
+            self.visibility_notes.push(format!(
+                "the light's plane layer could not be added to {}: {e}; it is kept for this session",
+                path.display()
+            ));
+            self.visibility_file = None;
         }
         Ok(out)
+    }
+
+    /// What happened to the visibility cache file since the last call (a
+    /// plane layer that could not be saved).
+    pub fn take_visibility_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.visibility_notes)
     }
 
     /// Traces the primary hits of the current camera if they are not cached.
@@ -1287,6 +1328,10 @@ and what it lights renders too dark"
         self.view.as_ref().map(|v| &v.hits)
     }
 }
+
+/// Most plane layers a renderer keeps ([`Renderer::plane_layers`]): a light
+/// dragged off its plane makes one per plane it stops in.
+pub const MAX_PLANE_LAYERS: usize = 8;
 
 /// Most points [`Renderer::with_tessellation`] adds to a scene when no
 /// refinement budget is given.

@@ -149,3 +149,24 @@ fn the_cornell_box_renders_right_from_its_plain_obj_with_the_default_precomputat
     third.load_visibility(&cache, None).unwrap();
     assert_eq!(third.loaded_plane_layers().len(), 2, "the new layer was added to the cache");
 }
+
+/// A valid cache without the lights' layers (made with rays to infinity)
+/// gets them when `precompute` keeps it; `--refine`'s default budget leaves
+/// room for the tessellation.
+#[test]
+fn a_kept_cache_gets_the_layers_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cornell.bspvt");
+    let mut r = cornell(dir.path(), 16);
+    r.apply(visibility(Visibility::ToInfinity, 16)).unwrap();
+    r.ensure_visibility(&cache, &settings(), None, &NoProgress).unwrap();
+    assert!(r.loaded_plane_layers().is_empty(), "rays to infinity need no layer");
+    let mut again = cornell(dir.path(), 16);
+    assert_eq!(again.ensure_visibility(&cache, &settings(), None, &NoProgress).unwrap(), VisibilityOutcome::Cached);
+    assert_eq!(again.loaded_plane_layers().len(), 1, "the kept cache gets the light's layer");
+    let mut third = cornell(dir.path(), 16);
+    third.load_visibility(&cache, None).unwrap();
+    assert_eq!(third.loaded_plane_layers().len(), 1, "and the file holds it");
+    let n = third.geometry().positions().len();
+    assert!(third.default_refine_budget() > third.scene().shading().len(), "{n} input points");
+}

@@ -48,7 +48,7 @@ use polylight_core::mesh::refine::RefineSettings;
 use polylight_core::mesh::{RefinedPoint, ShadingParts};
 use polylight_core::storage::{ByteSource, Slab};
 use polylight_core::visibility::bspvt::Bspvt;
-use polylight_core::visibility::light_plane::{LightPlane, PlaneLayer};
+use polylight_core::visibility::light_plane::{LIGHT_PLANE_VERSION, LightPlane, PlaneLayer};
 use polylight_core::visibility::precompute::PRECOMPUTE_VERSION;
 use polylight_core::visibility::{PrecomputeSettings, PrecomputeStats, Precomputed, ShVisibility};
 use polylight_math::sphere::PlaneNode;
@@ -334,6 +334,9 @@ struct Header {
 /// A plane layer in the header: its plane and array sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct PlaneHeader {
+    /// `LIGHT_PLANE_VERSION` of the code that made it (layers of another
+    /// version are dropped on reading, and made again).
+    version: u32,
     normal: [f64; 3],
     offset: f64,
     size: f64,
@@ -376,6 +379,7 @@ pub fn encode(
         planes: planes
             .iter()
             .map(|p| PlaneHeader {
+                version: LIGHT_PLANE_VERSION,
                 normal: p.plane.normal.to_array(),
                 offset: p.plane.offset,
                 size: p.plane.size,
@@ -565,11 +569,19 @@ fn decode_body(
         let trees = Bspvt::from_parts(nodes, roots).map_err(|e| format!("plane layer {k}: {e}"))?;
         let sh = read_sh(&mut r, p.sh_order, count).map_err(|e| format!("plane layer {k}: {e}"))?;
         let normal = DVec3::from_array(p.normal);
-        if !(normal.is_finite() && (normal.length() - 1.0).abs() < 1e-9 && p.offset.is_finite() && p.size > 0.0) {
+        if !(normal.is_finite()
+            && (normal.length() - 1.0).abs() < 1e-9
+            && p.offset.is_finite()
+            && p.size.is_finite()
+            && p.size > 0.0)
+        {
             return Err(format!(
                 "plane layer {k}: plane {:?} · p = {} (size {}) is not a plane",
                 p.normal, p.offset, p.size
             ));
+        }
+        if p.version != LIGHT_PLANE_VERSION {
+            continue; // made by other code: computed again when needed
         }
         let plane = LightPlane { normal, offset: p.offset, size: p.size, two_sided: p.two_sided };
         let visibility = Precomputed { settings: header.key.settings, trees, sh, stats: p.stats };

@@ -180,10 +180,10 @@ pub fn read_mesh_file(path: &Path) -> Result<MeshFile, MeshFileError> {
     let raw = read_bounded(path)?;
     let bytes = if is_gzip(&raw) { inflate(&raw, path)? } else { raw };
     if mesh_kind(path)? != MeshKind::Obj {
-        let (mesh, face_materials) = parse_ply_faces(&bytes, path)?;
+        let (mesh, face_materials, given_normals) = parse_ply_faces(&bytes, path)?;
         let parts = match face_materials {
             None => vec![MeshPart { mesh, material: None, material_index: None }],
-            Some(indices) => split_by_material(&mesh, &indices)
+            Some(indices) => split_by_material(&mesh, &indices, given_normals, path)?
                 .into_iter()
                 .map(|(k, mesh)| MeshPart { mesh, material: None, material_index: Some(k) })
                 .collect(),
@@ -583,40 +583,58 @@ struct Element {
 /// [`MeshFileError::Ply`], [`MeshFileError::Limit`] or
 /// [`MeshFileError::Mesh`].
 pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshFileError> {
-    parse_ply_faces(bytes, path).map(|(mesh, _)| mesh)
+    parse_ply_faces(bytes, path).map(|(mesh, ..)| mesh)
 }
 
 /// The triangles of each material index in increasing order of index, each
-/// part with its own vertices (those its triangles use, in their order).
-fn split_by_material(mesh: &TriangleMesh, indices: &[u32]) -> Vec<(u32, TriangleMesh)> {
-    let mut keys: Vec<u32> = indices.to_vec();
-    keys.sort_unstable();
-    keys.dedup();
-    keys.into_iter()
-        .map(|k| {
-            let mut map = vec![u64::MAX; mesh.positions().len()];
-            let (mut positions, mut normals, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
-            for (t, _) in mesh.triangles().iter().zip(indices).filter(|(_, i)| **i == k) {
-                triangles.push(t.map(|v| {
-                    let v = v as usize;
-                    if map[v] == u64::MAX {
-                        map[v] = positions.len() as u64;
-                        positions.push(mesh.positions()[v]);
-                        normals.push(mesh.normals()[v]);
-                    }
-                    map[v]
-                }));
+/// part with its own vertices (those its triangles use, in their order) and
+/// the file's normals (`given_normals`) or, without them, its own. A part
+/// whose faces all have zero area is an error naming its index.
+fn split_by_material(
+    mesh: &TriangleMesh,
+    indices: &[u32],
+    given_normals: bool,
+    path: &Path,
+) -> Result<Vec<(u32, TriangleMesh)>, MeshFileError> {
+    let mut order: Vec<usize> = (0..indices.len()).collect();
+    order.sort_by_key(|&t| (indices[t], t));
+    let mut map = vec![u64::MAX; mesh.positions().len()];
+    let mut parts = Vec::new();
+    for group in order.chunk_by(|&a, &b| indices[a] == indices[b]) {
+        let k = indices[group[0]];
+        let (mut positions, mut normals, mut triangles) = (Vec::new(), Vec::new(), Vec::with_capacity(group.len()));
+        let mut used = Vec::new();
+        for &t in group {
+            triangles.push(mesh.triangles()[t].map(|v| {
+                let v = v as usize;
+                if map[v] == u64::MAX {
+                    map[v] = positions.len() as u64;
+                    used.push(v);
+                    positions.push(mesh.positions()[v]);
+                    normals.push(mesh.normals()[v]);
+                }
+                map[v]
+            }));
+        }
+        for v in used {
+            map[v] = u64::MAX;
+        }
+        let part = TriangleMesh::new(positions, given_normals.then_some(normals), triangles).map_err(|e| {
+            MeshFileError::Ply {
+                path: path.to_path_buf(),
+                place: format!("faces of material_index {k}"),
+                msg: e.to_string(),
             }
-            let part = TriangleMesh::new(positions, Some(normals), triangles)
-                .expect("a part of a valid mesh, with the mesh's normals, is valid");
-            (k, part)
-        })
-        .collect()
+        })?;
+        parts.push((k, part));
+    }
+    Ok(parts)
 }
 
 /// [`parse_ply`], with each triangle's face `material_index` when the
-/// `face` element has that scalar property (a face's triangles share it).
-fn parse_ply_faces(bytes: &[u8], path: &Path) -> Result<(TriangleMesh, Option<Vec<u32>>), MeshFileError> {
+/// `face` element has that scalar property (a face's triangles share it),
+/// and whether the file gives normals.
+fn parse_ply_faces(bytes: &[u8], path: &Path) -> Result<(TriangleMesh, Option<Vec<u32>>, bool), MeshFileError> {
     let err = |place: String, msg: String| MeshFileError::Ply { path: path.to_path_buf(), place, msg };
     // Header: ASCII lines up to and including `end_header`.
     let mut pos = 0;
@@ -858,7 +876,7 @@ fn parse_ply_faces(bytes: &[u8], path: &Path) -> Result<(TriangleMesh, Option<Ve
     }
     let mesh = TriangleMesh::new(positions, normal_idx.map(|_| normals), triangles)
         .map_err(|source| MeshFileError::Mesh { path: path.to_path_buf(), source })?;
-    Ok((mesh, material_idx.map(|_| face_materials)))
+    Ok((mesh, material_idx.map(|_| face_materials), normal_idx.is_some()))
 }
 
 /// The fewest body bytes one instance of `e` can take: binary, the sizes of

@@ -1033,6 +1033,11 @@ element face 3\nproperty list uchar int vertex_indices\nproperty uchar material_
         let parts: Vec<(Option<u32>, usize, usize)> =
             file.parts.iter().map(|p| (p.material_index, p.mesh.positions().len(), p.mesh.triangles().len())).collect();
         assert_eq!(parts, [(Some(0), 3, 1), (Some(1), 4, 2)]);
+        // An index whose faces all have zero area is an error, not a panic.
+        let degenerate = ply.replace("element face 3", "element face 4") + "3 0 0 1 2\n";
+        std::fs::write(d.join("bad.ply"), degenerate).unwrap();
+        let e = read_mesh_file(&d.join("bad.ply")).unwrap_err().to_string();
+        assert!(e.contains("bad.ply") && e.contains("material_index 2"), "{e}");
         let scene = |mesh: &str| {
             format!(
                 "[camera]\neye = [0.5, 2.0, 2.0]\ntarget = [0.5, 0.0, 0.5]\nup = [0.0, 1.0, 0.0]\nfov_y = 45.0\nwidth = 8\nheight = 8\n\

@@ -371,9 +371,9 @@ mode='image', supersampling=1, refine_steps=2, max_vertices=None, refine_thresho
         let checked = RefineSettings { threshold: refine_threshold, ..RefineSettings::with_budget(0) };
         checked.validate().map_err(|e| value_error(format!("refine_threshold: {e}")))?;
         let path = cache.unwrap_or_else(|| default_cache_path(&self.path));
-        let nv = self.with(py, |r| r.geometry().positions().len());
+        let (nv, budget) = self.with(py, |r| (r.geometry().positions().len(), r.default_refine_budget()));
         let refine = refine.then(|| RefineSettings {
-            max_points: max_vertices.unwrap_or(2 * nv),
+            max_points: max_vertices.unwrap_or(budget),
             threshold: refine_threshold,
             ..RefineSettings::with_budget(0)
         });

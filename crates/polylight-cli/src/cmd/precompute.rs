@@ -126,9 +126,9 @@ pub struct RefineArgs {
     #[arg(long)]
     pub refine: bool,
     /// Most vertices of the refined (or tessellated) mesh [default:
-    /// `precompute --refine`: twice the input's; tessellation alone: the
-    /// input's plus 200000; `paper`: the input's plus as many as the camera
-    /// sees].
+    /// `precompute --refine`: twice the input's, or for a scene that is
+    /// tessellated the input's plus 200000; tessellation alone: the input's
+    /// plus 200000; `paper`: the input's plus as many as the camera sees].
     #[arg(long)]
     pub max_vertices: Option<usize>,
     /// Tessellate first: split triangles until no edge is longer than this
@@ -201,7 +201,7 @@ pub fn run(args: PrecomputeArgs) -> Result<()> {
     for w in renderer.light_warnings() {
         eprintln!("warning: {w}");
     }
-    let refine = args.refine.refine.then(|| args.refine.settings(2 * nv)).transpose()?;
+    let refine = args.refine.refine.then(|| args.refine.settings(renderer.default_refine_budget())).transpose()?;
     let refine = match (refine, args.refine.max_edge) {
         (r, Some(e)) => {
             let budget = args.refine.max_vertices.unwrap_or(nv + DEFAULT_TESSELLATION_POINTS);

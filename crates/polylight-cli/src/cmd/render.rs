@@ -210,6 +210,9 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
     let t = Instant::now();
     let frame = renderer.render(&NoProgress)?;
     let frame_s = t.elapsed().as_secs_f64();
+    for note in renderer.take_visibility_notes() {
+        eprintln!("note: {note}");
+    }
     let FrameKind::Sh(stats) = frame.stats else { unreachable!("an SH method renders SH frames") };
     let frame_cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let (mut timed, mut timed_cpu) = (Vec::new(), Vec::new());

@@ -168,8 +168,9 @@ pub fn longest_edge(mesh: &ShadingMesh) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Most rounds of tessellation (each one at least halves the longest edges,
-/// so 40 rounds take any edge of a finite scene below its diagonal / 2^20).
+/// Most rounds of tessellation (longest-edge bisection halves the longest
+/// edges every two rounds or so; 40 rounds are far more than any scene needs
+/// to reach the diagonal / 48, and the budget usually ends it first).
 pub const MAX_TESSELLATION_ROUNDS: usize = 40;
 
 /// The default tessellation edge length of a scene whose bounding box has

@@ -326,7 +326,7 @@ pub const EDGE_NORMAL_COS: f64 = 0.9;
 /// edge pixel ([`FilmSettings::edge_samples`]): background and geometry, or
 /// surfaces of different materials, at distances differing by more than
 /// [`EDGE_DEPTH_FRACTION`] or with normals more than `acos(EDGE_NORMAL_COS)`
-/// apart.
+/// apart (up to sign: a mesh's winding says nothing about the surface).
 #[must_use]
 pub fn is_edge_pixel(surfaces: &[Option<SampleSurface>]) -> bool {
     let Some(Some(first)) = surfaces.first() else { return surfaces.iter().any(Option::is_some) };
@@ -335,7 +335,7 @@ pub fn is_edge_pixel(surfaces: &[Option<SampleSurface>]) -> bool {
         Some(s) => {
             s.material != first.material
                 || (s.t - first.t).abs() > EDGE_DEPTH_FRACTION * s.t.min(first.t)
-                || s.normal.dot(first.normal) < EDGE_NORMAL_COS
+                || s.normal.dot(first.normal).abs() < EDGE_NORMAL_COS
         }
     })
 }
@@ -448,7 +448,8 @@ impl PrimaryHits {
         self.samples
     }
 
-    /// The samples of every pixel, row-major, a pixel's samples consecutive.
+    /// The samples of every pixel, row-major, a pixel's samples consecutive
+    /// (their number varies with edge samples: [`Self::pixel`]).
     #[must_use]
     pub fn hits(&self) -> &[SampleHit] {
         &self.hits

@@ -36,6 +36,11 @@ use crate::scene::light::PolygonLight;
 use glam::DVec3;
 use polylight_math::sphere::PlaneNode;
 
+/// Version of the plane layers' results: bump whenever a change makes the
+/// same settings give other layers (caches store it with each layer and
+/// drop layers of another version).
+pub const LIGHT_PLANE_VERSION: u32 = 1;
+
 /// Rays stop this fraction of their distance before the light's plane, so
 /// that geometry lying in the plane (the light's own quad left in a mesh, a
 /// panel flush with its ceiling) does not block it despite the BVH's `f32`
@@ -87,13 +92,16 @@ impl LightPlane {
     }
 
     /// Whether `other` is this plane within [`SAME_PLANE_TOLERANCE`] (and the
-    /// same sidedness).
+    /// same sidedness; a two-sided light's plane is the same whichever way
+    /// its polygon is wound).
     #[must_use]
     pub fn same_as(&self, other: &Self) -> bool {
         let tol = SAME_PLANE_TOLERANCE;
-        self.two_sided == other.two_sided
-            && (self.normal - other.normal).abs().max_element() < tol
-            && (self.offset - other.offset).abs() < tol * self.size.max(other.size)
+        let close = |sign: f64| {
+            (self.normal - sign * other.normal).abs().max_element() < tol
+                && (self.offset - sign * other.offset).abs() < tol * self.size.max(other.size)
+        };
+        self.two_sided == other.two_sided && (close(1.0) || (self.two_sided && close(-1.0)))
     }
 
     /// Where the ray `origin + t·dir` (unit `dir`) stops: [`LIGHT_PLANE_MARGIN`]
@@ -104,11 +112,13 @@ impl LightPlane {
         if t > 0.0 { t * (1.0 - LIGHT_PLANE_MARGIN) } else { f64::INFINITY }
     }
 
-    /// Whether a point at signed distance `s` can receive light from a light
-    /// in this plane (with the in-plane band of [`PLANE_FRACTION`]).
-    fn may_light(&self, s: f64) -> bool {
-        let band = PLANE_FRACTION * self.size;
-        if self.two_sided { s.abs() > band } else { s > band }
+    /// Whether a shading point whose ray origin is `origin` may be read by
+    /// the light step of a light in this plane, which lights points strictly
+    /// in front of it (one-sided) or off it (two-sided): every point but
+    /// those clearly behind a one-sided light, with a margin of the origin's
+    /// offset and [`PLANE_FRACTION`] of the light's size.
+    fn may_light(&self, origin: DVec3) -> bool {
+        self.two_sided || self.distance(origin) > -(PLANE_FRACTION * self.size + 2.0 * vertex_ray_start(origin))
     }
 }
 
@@ -167,10 +177,9 @@ impl Occluder for PlaneLimited<'_> {
 
 /// The plane layer of `plane` for the shading points `vertices`: the
 /// precomputation of the points a light in the plane can reach with rays
-/// that stop at it; the other points (behind a one-sided light, or in the
-/// plane) get `V ≡ 0` trees and zero SH visibility, which no light step
-/// reads. The same settings as the trees to infinity; reports one progress
-/// unit per computed point.
+/// that stop at it; the points behind a one-sided light get `V ≡ 0` trees
+/// and zero SH visibility, which no light step reads. The same settings as
+/// the trees to infinity; reports one progress stage of the computed points.
 ///
 /// # Errors
 /// As [`precompute`].
@@ -181,8 +190,8 @@ pub fn precompute_plane_layer(
     settings: &PrecomputeSettings,
     progress: &dyn Progress,
 ) -> Result<Precomputed, PrecomputeError> {
-    let lit: Vec<usize> =
-        (0..vertices.origins.len()).filter(|&v| plane.may_light(plane.distance(vertices.origins[v]))).collect();
+    let lit: Vec<usize> = (0..vertices.origins.len()).filter(|&v| plane.may_light(vertices.origins[v])).collect();
+    progress.stage("points in front of the light's plane", lit.len() as u64);
     let origins: Vec<DVec3> = lit.iter().map(|&v| vertices.origins[v]).collect();
     let normals: Vec<DVec3> = lit.iter().map(|&v| vertices.normals[v]).collect();
     let occluder = PlaneLimited { geometry, plane };
@@ -330,6 +339,11 @@ mod tests {
         assert!(plane.same_as(&slide(DVec3::new(0.123_456_789, 0.0, -0.3))));
         assert!(!plane.same_as(&slide(DVec3::new(0.0, 1e-3, 0.0))));
         assert!(!plane.same_as(&LightPlane::of(&light(1.0, true))), "sidedness is part of the plane");
+        let two = light(1.0, true);
+        let reversed: Vec<DVec3> = two.vertices().iter().rev().copied().collect();
+        let back = LightPlane::of(&PolygonLight::new(reversed, [1.0; 3], true).unwrap());
+        assert!(LightPlane::of(&two).same_as(&back), "a two-sided light wound the other way");
+        assert!(!plane.same_as(&LightPlane { normal: -plane.normal, offset: -plane.offset, ..plane }));
     }
 
     /// The trees of points `0..n` of `a` and `b` are the same trees.
