@@ -8,7 +8,7 @@ use crate::protocol::REFERENCE_MAGIC;
 use polylight_core::metrics::{compare, error_heatmap};
 use polylight_core::progress::Progress;
 use polylight_core::render::film::Image;
-use polylight_core::render::reference::{ReferenceSettings, Visibility};
+use polylight_core::render::reference::ReferenceSettings;
 use polylight_core::scene::Scene;
 use polylight_core::tonemap::{Rgb8Image, ToneMap};
 use polylight_engine::{Change, Method, Renderer};
@@ -104,7 +104,10 @@ pub(crate) fn run(
         if progress.cancelled() {
             return;
         }
-        let settings = ReferenceSettings { spp: pass, seed: 0, visibility: Visibility::ToInfinity };
+        // The visibility definition of the session's SH frames (physical by
+        // default), so that the check compares like with like.
+        let visibility = renderer.settings().reference.visibility;
+        let settings = ReferenceSettings { spp: pass, seed: 0, visibility };
         let change = Change {
             method: Some(Method::Reference),
             reference: Some(settings),

@@ -274,6 +274,17 @@ async fn the_cornell_box_is_lit_in_the_viewer_as_in_the_engine() {
     assert_eq!(seen, e.visible_points);
     let lit = first.iter().filter(|c| c[0] > 1e-3).count();
     assert!(2 * lit > seen, "{lit} of {seen} seen points are lit");
+    // The ground-truth check uses the session's (physical) visibility too:
+    // with rays to infinity its reference would be black (100 % off).
+    send(&mut ws, json!({"type": "reference", "spp": 16})).await;
+    let last = loop {
+        match next(&mut ws).await {
+            Ok(v) if v["type"] == "reference" && v["final"] == true => break v,
+            _ => {}
+        }
+    };
+    let rel = last["rel_rmse"].as_f64().unwrap();
+    assert!(rel < 0.3, "the check's reference agrees with the frame: {last}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
