@@ -396,12 +396,7 @@ pub fn encode(
     b.extend_from_slice(&(json.len() as u64).to_le_bytes());
     b.extend_from_slice(&json);
     pad16(&mut b);
-    b.extend_from_slice(bytemuck::cast_slice(pre.trees.nodes()));
-    b.extend_from_slice(bytemuck::cast_slice(pre.trees.roots()));
-    pad16(&mut b);
-    if let Some(sh) = &pre.sh {
-        b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
-    }
+    write_trees(&mut b, pre);
     if let Some(s) = shading {
         let vecs = |v: &[DVec3]| -> Vec<f64> { v.iter().flat_map(|p| p.to_array()).collect() };
         b.extend_from_slice(bytemuck::cast_slice(&vecs(&s.positions)));
@@ -418,14 +413,37 @@ pub fn encode(
     }
     for p in planes {
         pad16(&mut b);
-        b.extend_from_slice(bytemuck::cast_slice(p.visibility.trees.nodes()));
-        b.extend_from_slice(bytemuck::cast_slice(p.visibility.trees.roots()));
-        pad16(&mut b);
-        if let Some(sh) = &p.visibility.sh {
-            b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
-        }
+        write_trees(&mut b, &p.visibility);
     }
     b
+}
+
+/// The nodes, the roots (zero padding to 16) and the SH visibility of `pre`
+/// (read back by [`read_trees`]).
+fn write_trees(b: &mut Vec<u8>, pre: &Precomputed) {
+    b.extend_from_slice(bytemuck::cast_slice(pre.trees.nodes()));
+    b.extend_from_slice(bytemuck::cast_slice(pre.trees.roots()));
+    pad16(b);
+    if let Some(sh) = &pre.sh {
+        b.extend_from_slice(bytemuck::cast_slice(sh.raw()));
+    }
+}
+
+/// What [`write_trees`] wrote for `count` points, `nodes` nodes and SH
+/// visibility of `sh_order`; `what` prefixes the arrays' names in errors.
+fn read_trees(
+    r: &mut Reader<'_>,
+    nodes: usize,
+    sh_order: usize,
+    count: usize,
+    what: &str,
+) -> Result<(Bspvt, Option<ShVisibility>), String> {
+    // Never allocate more than the file holds.
+    let nodes: Slab<PlaneNode> = r.slab(nodes, &format!("{what}nodes"))?;
+    let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, &format!("{what}roots"))?;
+    r.align16()?;
+    let trees = Bspvt::from_parts(nodes, roots)?;
+    Ok((trees, read_sh(r, sh_order, count)?))
 }
 
 /// A bounds-checked cursor over the payload.
@@ -527,12 +545,7 @@ fn decode_body(
         return Err(format!("{refined} refined points but refinement {:?}", header.key.refine));
     }
     let count = (header.key.end - header.key.start).checked_add(refined).ok_or("point count overflows")?;
-    // Never allocate more than the file holds.
-    let nodes: Slab<PlaneNode> = r.slab(header.nodes, "nodes")?;
-    let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, "roots")?;
-    r.align16()?;
-    let trees = Bspvt::from_parts(nodes, roots)?;
-    let sh = read_sh(&mut r, header.sh_order, count)?;
+    let (trees, sh) = read_trees(&mut r, header.nodes, header.sh_order, count, "")?;
     let shading = if refined == 0 {
         None
     } else {
@@ -563,11 +576,8 @@ fn decode_body(
     let mut planes = Vec::with_capacity(header.planes.len());
     for (k, p) in header.planes.iter().enumerate() {
         r.align16()?;
-        let nodes: Slab<PlaneNode> = r.slab(p.nodes, "plane nodes")?;
-        let roots: Slab<u32> = r.slab(count.checked_mul(6).ok_or("root count overflows")?, "plane roots")?;
-        r.align16()?;
-        let trees = Bspvt::from_parts(nodes, roots).map_err(|e| format!("plane layer {k}: {e}"))?;
-        let sh = read_sh(&mut r, p.sh_order, count).map_err(|e| format!("plane layer {k}: {e}"))?;
+        let (trees, sh) =
+            read_trees(&mut r, p.nodes, p.sh_order, count, "plane ").map_err(|e| format!("plane layer {k}: {e}"))?;
         let normal = DVec3::from_array(p.normal);
         if !(normal.is_finite()
             && (normal.length() - 1.0).abs() < 1e-9
