@@ -202,6 +202,8 @@ pub struct Renderer {
     visibility_file: Option<(PathBuf, Option<RefineSettings>)>,
     /// Notes for [`Self::take_visibility_notes`].
     visibility_notes: Vec<String>,
+    /// [`Self::needs_plane`]'s answers, per light plane.
+    plane_checks: Vec<(LightPlane, bool)>,
     gaunt: BTreeMap<usize, Arc<GauntTable>>,
     /// Shared with forks made while it is current (never mutated once built).
     view: Option<Arc<View>>,
@@ -269,6 +271,7 @@ impl Renderer {
             planes: Vec::new(),
             visibility_file: None,
             visibility_notes: Vec::new(),
+            plane_checks: Vec::new(),
             gaunt: BTreeMap::new(),
             view: None,
             cache: LightCache::new(),
@@ -302,6 +305,7 @@ impl Renderer {
             // A fork never writes the cache.
             visibility_file: None,
             visibility_notes: Vec::new(),
+            plane_checks: self.plane_checks.clone(),
             gaunt: self.gaunt.clone(),
             view: self.view.clone(),
             cache: LightCache::new(),
@@ -877,7 +881,7 @@ and what it lights renders too dark"
             .iter()
             .fold((glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
         let diagonal = (hi - lo).length();
-        if !needs_tessellation(longest_edge(&ShadingMesh::identity(g)), diagonal) {
+        if !needs_tessellation(longest_edge(g.positions(), g.triangles()), diagonal) {
             return refine;
         }
         let max_edge = default_max_edge(diagonal);
@@ -1045,11 +1049,11 @@ and what it lights renders too dark"
         let mut out = Vec::with_capacity(self.scene.lights().len());
         let mut added = false;
         for light in self.scene.lights().to_vec() {
-            if !needs_plane_visibility(&light, self.geometry()) {
+            let plane = LightPlane::of(&light);
+            if !self.needs_plane(&light, plane) {
                 out.push(None);
                 continue;
             }
-            let plane = LightPlane::of(&light);
             if let Some(layer) = self.planes.iter().find(|p| p.plane.same_as(&plane)) {
                 out.push(Some(Arc::clone(layer)));
                 continue;
@@ -1080,6 +1084,21 @@ and what it lights renders too dark"
             self.visibility_file = None;
         }
         Ok(out)
+    }
+
+    /// [`needs_plane_visibility`] of `light` (whose plane is `plane`),
+    /// remembered per plane: the geometry never changes, and the test scans
+    /// every vertex, which a light drag would otherwise pay every frame.
+    fn needs_plane(&mut self, light: &PolygonLight, plane: LightPlane) -> bool {
+        if let Some(&(_, needs)) = self.plane_checks.iter().find(|(p, _)| p.same_as(&plane)) {
+            return needs;
+        }
+        let needs = needs_plane_visibility(light, self.geometry());
+        if self.plane_checks.len() >= MAX_PLANE_CHECKS {
+            self.plane_checks.remove(0);
+        }
+        self.plane_checks.push((plane, needs));
+        needs
     }
 
     /// What happened to the visibility cache file since the last call (a
@@ -1328,6 +1347,10 @@ and what it lights renders too dark"
         self.view.as_ref().map(|v| &v.hits)
     }
 }
+
+/// Most light planes whose need of a layer a renderer remembers
+/// (`Renderer::needs_plane`; a light drag makes one per frame).
+const MAX_PLANE_CHECKS: usize = 64;
 
 /// Most plane layers a renderer keeps ([`Renderer::plane_layers`]): a light
 /// dragged off its plane makes one per plane it stops in.

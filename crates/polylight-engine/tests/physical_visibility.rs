@@ -103,7 +103,8 @@ fn the_cornell_box_renders_right_from_its_plain_obj_with_the_default_precomputat
     assert!(r.scene().shading().len() > 100 * 60, "tessellated: {} points", r.scene().shading().len());
     // No edge longer than the scene's diagonal / 48 (the box is 556 × 548.8 × 559.2 mm).
     let diagonal = (556.0f64.powi(2) + 548.8f64.powi(2) + 559.2f64.powi(2)).sqrt();
-    let longest = longest_edge(r.scene().shading());
+    let shading = r.scene().shading();
+    let longest = longest_edge(shading.positions(), shading.triangles());
     assert!(
         longest <= diagonal / DEFAULT_EDGE_DIVISIONS && longest > 0.5 * diagonal / DEFAULT_EDGE_DIVISIONS,
         "{longest}"

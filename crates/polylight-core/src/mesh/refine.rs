@@ -26,6 +26,7 @@
 use crate::mesh::ShadingMesh;
 use crate::visibility::Bspvt;
 use crate::visibility::cubemap::TexelTable;
+use glam::DVec3;
 use polylight_math::cubemap::face_of;
 use rayon::prelude::*;
 
@@ -158,14 +159,16 @@ pub fn needs_tessellation(longest: f64, diagonal: f64) -> bool {
     longest > diagonal / TESSELLATION_TRIGGER_DIVISIONS
 }
 
-/// The longest edge of the shading mesh.
+/// The longest edge of the triangles `triangles` of points `positions`
+/// (a shading mesh's, or the input geometry's).
 #[must_use]
-pub fn longest_edge(mesh: &ShadingMesh) -> f64 {
-    let p = mesh.positions();
-    mesh.triangles()
-        .iter()
-        .flat_map(|t| (0..3).map(move |i| p[t[i] as usize].distance(p[t[(i + 1) % 3] as usize])))
-        .fold(0.0, f64::max)
+pub fn longest_edge(positions: &[DVec3], triangles: &[[u32; 3]]) -> f64 {
+    triangles.iter().map(|t| longest_edge_squared(positions, t)).fold(0.0, f64::max).sqrt()
+}
+
+/// The squared length of the longest edge of triangle `tri` of points `p`.
+fn longest_edge_squared(p: &[DVec3], tri: &[u32; 3]) -> f64 {
+    (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max)
 }
 
 /// Most rounds of tessellation (longest-edge bisection halves the longest
@@ -191,8 +194,7 @@ pub fn triangles_longer_than(mesh: &ShadingMesh, max_edge: f64) -> Vec<u32> {
         .iter()
         .enumerate()
         .filter_map(|(t, tri)| {
-            let l =
-                (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max);
+            let l = longest_edge_squared(p, tri);
             (l > limit).then_some((l, t as u32))
         })
         .collect();
@@ -281,11 +283,8 @@ impl Default for Signatures {
 #[must_use]
 pub fn triangles_by_size(mesh: &ShadingMesh) -> Vec<u32> {
     let p = mesh.positions();
-    let longest = |tri: &[u32; 3]| {
-        (0..3).map(|i| p[tri[i] as usize].distance_squared(p[tri[(i + 1) % 3] as usize])).fold(0.0, f64::max)
-    };
     let scored: Vec<(f64, u32)> =
-        mesh.triangles().iter().enumerate().map(|(t, tri)| (longest(tri), t as u32)).collect();
+        mesh.triangles().iter().enumerate().map(|(t, tri)| (longest_edge_squared(p, tri), t as u32)).collect();
     let top = scored.iter().map(|s| s.0).fold(0.0, f64::max);
     let mut level: Vec<(f64, u32)> = scored.into_iter().filter(|s| s.0 >= 0.5 * top).collect();
     level.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
