@@ -9,7 +9,7 @@ every run wrote the same bytes.
 Options: --workers 1,2 (worker processes of each run), --resolution R (16),
 --sh-orders 4,8 (none), -o DIR (out/distributed: the caches, one per run).
 On a real cluster, pass its `Client` to `polylight.distributed.precompute`
-instead (README § Precomputation on a cluster).
+instead (README § Precomputation on a cluster, docs/cluster.md).
 """
 
 import argparse
