@@ -20,7 +20,7 @@ export function statsLines(s, rate) {
   return [
     `${s.method} n=${s.order}  frame ${s.frame}`,
     `light step   ${fmt(s.light_ms)} ms`,
-    `view step    ${fmt(s.view_ms)} ms  (primary rays ${fmt(s.primary_ms)} ms)`,
+    `view step    ${fmt(s.view_ms)} ms  (points to shade ${fmt(s.primary_ms)} ms)`,
     `transfer     ${fmt(s.transfer_ms)} ms  (round trip ${fmt(s.round_trip_ms)} ms)`,
     `shaded       ${s.points_shaded} vertices (${s.light_points} light steps)`,
     `updates/s    ${rate}`,

@@ -26,6 +26,7 @@ use crate::brdf::sh_projection::BrdfShTable;
 use crate::methods::sh::{LightStepStats, shade_view, view_angles};
 use crate::methods::{KernelFn, LightKernel, LightMethod, ShMethod, SharedLanes};
 use crate::scene::Scene;
+use crate::scene::camera::Camera;
 use crate::scene::light::PolygonLight;
 use glam::DVec3;
 use polylight_math::frame::Frame;
@@ -469,7 +470,7 @@ pub fn view_step(
             let x = points.positions[v];
             let frame = Frame::from_normal(points.normals[v]);
             let wo = (eye - x).normalize_or_zero();
-            if frame.n.dot(wo) <= 0.0 {
+            if !faces(&frame, wo) {
                 *o = [0.0; 3];
                 continue;
             }
@@ -492,6 +493,70 @@ pub fn view_step(
         }
     });
     Ok(())
+}
+
+/// Whether a point with fixed frame `frame` faces the unit direction `wo`
+/// towards the eye: the view step shades it, else its radiance is zero (as
+/// in the reference).
+fn faces(frame: &Frame, wo: DVec3) -> bool {
+    frame.n.dot(wo) > 0.0
+}
+
+/// The shading points a camera may show when the image is formed elsewhere
+/// (the viewer rasterises the mesh): [`frustum_points`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FrustumPoints {
+    /// Points facing the eye, in increasing order: the light and view steps
+    /// shade them.
+    pub facing: Vec<u32>,
+    /// Points facing away, in increasing order: their radiance is zero
+    /// ([`view_step`]'s rule), no light step needed.
+    pub away: Vec<u32>,
+}
+
+/// Every point of every triangle of `triangles` that may meet the view
+/// frustum of `camera` (all four side planes through the eye, and the plane
+/// through it facing forward): a triangle is left out only when its three
+/// corners lie strictly outside one of these planes, so no part of it can
+/// show. A superset of the points whose triangles the primary rays hit, with
+/// no rays cast, split by [`view_step`]'s facing rule.
+#[must_use]
+pub fn frustum_points(points: ShadingPoints<'_>, triangles: &[[u32; 3]], camera: &Camera) -> FrustumPoints {
+    let eye = camera.eye();
+    let (w, h) = (camera.width() as f64, camera.height() as f64);
+    let corners =
+        [camera.direction(0.0, 0.0), camera.direction(w, 0.0), camera.direction(w, h), camera.direction(0.0, h)];
+    let forward = camera.forward();
+    let mut planes = [forward; 5];
+    for i in 0..4 {
+        let n = corners[i].cross(corners[(i + 1) % 4]);
+        planes[i] = if n.dot(forward) < 0.0 { -n } else { n };
+    }
+    // Bit i of a point's mask: strictly outside plane i.
+    let masks: Vec<u8> = points
+        .positions
+        .par_iter()
+        .map(|p| {
+            let d = *p - eye;
+            planes.iter().enumerate().fold(0u8, |m, (i, n)| m | u8::from(n.dot(d) < 0.0) << i)
+        })
+        .collect();
+    let mut inside = vec![false; points.positions.len()];
+    for t in triangles {
+        if masks[t[0] as usize] & masks[t[1] as usize] & masks[t[2] as usize] == 0 {
+            for &v in t {
+                inside[v as usize] = true;
+            }
+        }
+    }
+    let mut set = FrustumPoints::default();
+    for (v, _) in inside.iter().enumerate().filter(|(_, i)| **i) {
+        let x = points.positions[v];
+        let frame = Frame::from_normal(points.normals[v]);
+        let wo = (eye - x).normalize_or_zero();
+        if faces(&frame, wo) { &mut set.facing } else { &mut set.away }.push(v as u32);
+    }
+    set
 }
 
 pub mod film;

@@ -29,4 +29,4 @@ pub use renderer::{
     DEFAULT_TESSELLATION_POINTS, Frame, FrameKind, FrameStats, MAX_PLANE_LAYERS, Part, PointValues, ReferenceFrame,
     RefineReport, Renderer, RendererOptions, TableNote, VisibilityOutcome, merge_parts,
 };
-pub use settings::{Change, Invalidated, Method, RenderSettings, SettingsError};
+pub use settings::{Change, Invalidated, Method, PointSet, RenderSettings, SettingsError};

@@ -12,7 +12,7 @@
 //! |---|---|---|
 //! | `lights` (polygons) | the light cache | light step + view step |
 //! | `lights` (radiance only) | nothing | view step |
-//! | `camera` | the primary hits | primary rays, the light step of newly seen points, view step |
+//! | `camera` | the primary hits | primary rays, the light step of newly seen points, view step; with [`PointSet::Frustum`] the frustum test instead of rays |
 //! | `materials` | those materials' BRDF tables | their projection (cached on disk) + view step |
 //! | `method`, `order` | the light cache (it is keyed by both) | light step + view step |
 //! | `shading` | nothing | view step |
@@ -34,7 +34,7 @@
 //! The renderer never creates threads: it runs on the caller's rayon pool.
 
 use crate::EngineError;
-use crate::settings::{Change, Invalidated, Method, RenderSettings};
+use crate::settings::{Change, Invalidated, Method, PointSet, RenderSettings};
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
 use polylight_core::mesh::ShadingMesh;
@@ -49,7 +49,8 @@ use polylight_core::render::film::{FilmSettings, GatherPlan, Image, PrimaryHits}
 use polylight_core::render::reference::Visibility;
 use polylight_core::render::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
 use polylight_core::render::{
-    LightCache, ScratchPool, ShadingMode, ShadingPoints, light_step, pixel_view_step, view_step,
+    FrustumPoints, LightCache, ScratchPool, ShadingMode, ShadingPoints, frustum_points, light_step, pixel_view_step,
+    view_step,
 };
 use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
@@ -83,11 +84,18 @@ pub struct RendererOptions {
     /// Method, order, shading, film and reference of the first frame
     /// (changed later with [`Renderer::apply`]).
     pub settings: RenderSettings,
+    /// Which points a vertex-shaded frame shades ([`PointSet`]).
+    pub points: PointSet,
 }
 
 impl Default for RendererOptions {
     fn default() -> Self {
-        Self { cache_dir: None, brdf_bins: ProjectionSettings::default().bins, settings: RenderSettings::default() }
+        Self {
+            cache_dir: None,
+            brdf_bins: ProjectionSettings::default().bins,
+            settings: RenderSettings::default(),
+            points: PointSet::Seen,
+        }
     }
 }
 
@@ -155,7 +163,8 @@ impl std::fmt::Display for TableNote {
 /// Timings and counters of one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FrameStats {
-    /// Primary rays (only when the camera changed), seconds.
+    /// Primary rays (only when the camera changed), seconds; with
+    /// [`PointSet::Frustum`], the frustum test instead.
     pub primary_s: f64,
     /// Light step of the points not yet in the light cache, seconds.
     pub light_s: f64,
@@ -165,7 +174,8 @@ pub struct FrameStats {
     /// radiance, or the copy of the per-pixel image), seconds; 0 from
     /// [`Renderer::frame`].
     pub gather_s: f64,
-    /// Points the camera sees.
+    /// Points the camera sees (with [`PointSet::Frustum`]: the points of
+    /// its frustum that face it).
     pub visible_points: usize,
     /// Points whose light step this frame computed.
     pub light_points: usize,
@@ -207,6 +217,8 @@ pub struct Renderer {
     gaunt: BTreeMap<usize, Arc<GauntTable>>,
     /// Shared with forks made while it is current (never mutated once built).
     view: Option<Arc<View>>,
+    /// The points of the camera's frustum, in [`PointSet::Frustum`] mode.
+    frustum: Option<Arc<FrustumPoints>>,
     cache: LightCache,
     pool: ScratchPool,
     /// Per point (vertex) radiance of the last frame.
@@ -274,6 +286,7 @@ impl Renderer {
             plane_checks: Vec::new(),
             gaunt: BTreeMap::new(),
             view: None,
+            frustum: None,
             cache: LightCache::new(),
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; n],
@@ -308,6 +321,7 @@ impl Renderer {
             plane_checks: self.plane_checks.clone(),
             gaunt: self.gaunt.clone(),
             view: self.view.clone(),
+            frustum: self.frustum.clone(),
             cache: LightCache::new(),
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; self.scene.shading().len()],
@@ -1129,6 +1143,20 @@ and what it lights renders too dark"
         Ok(t.elapsed().as_secs_f64())
     }
 
+    /// Finds the points of the current camera's frustum
+    /// ([`PointSet::Frustum`]) if they are not cached. Returns the seconds it
+    /// took (0 when cached).
+    fn ensure_frustum(&mut self) -> f64 {
+        if self.frustum.is_some() {
+            return 0.0;
+        }
+        let t = Instant::now();
+        let points = ShadingPoints::of(&self.scene);
+        let set = frustum_points(points, self.scene.shading().triangles(), self.scene.camera());
+        self.frustum = Some(Arc::new(set));
+        t.elapsed().as_secs_f64()
+    }
+
     /// The points (vertices) the current camera sees, in increasing order.
     ///
     /// # Errors
@@ -1141,6 +1169,7 @@ and what it lights renders too dark"
     /// Forgets the primary hits and the image of the last frame.
     fn drop_view(&mut self) {
         self.view = None;
+        self.frustum = None;
         self.last_shading = None;
     }
 
@@ -1163,7 +1192,8 @@ and what it lights renders too dark"
     pub fn frame(&mut self) -> Result<FrameStats, EngineError> {
         let RenderSettings { method, order, shading, .. } = self.options.settings;
         let method = method.sh().ok_or(EngineError::NotIncremental)?;
-        let primary_s = self.ensure_view()?;
+        let frustum_mode = self.options.points == PointSet::Frustum && shading.samples().is_none();
+        let primary_s = if frustum_mode { self.ensure_frustum() } else { self.ensure_view()? };
         self.ensure_brdf_tables(order, &NoProgress)?;
         let t = Instant::now();
         let layers =
@@ -1171,26 +1201,35 @@ and what it lights renders too dark"
         let planes_s = t.elapsed().as_secs_f64();
         let gaunt = self.gaunt(order);
         let tables = self.brdf_tables().expect("just ensured");
-        let Self { scene, visibility, view, cache, pool, radiance, shaded, pixel_image, .. } = self;
-        let view = view.as_ref().expect("just traced");
+        let Self { scene, visibility, view, frustum, cache, pool, radiance, shaded, pixel_image, .. } = self;
+        let (ids, away): (&[u32], &[u32]) = if frustum_mode {
+            let f = frustum.as_ref().expect("just found");
+            (&f.facing, &f.away)
+        } else {
+            (&view.as_ref().expect("just traced").visible, &[])
+        };
         let points = ShadingPoints::of(scene);
         let layers: Vec<Option<&Precomputed>> = layers.iter().map(|l| l.as_deref().map(|l| &l.visibility)).collect();
         let light_visibility = visibility.as_deref().map(|base| LightVisibility { base, layers: &layers });
         let kernel = Self::kernel(light_visibility, &gaunt, method, order)?;
         let t = Instant::now();
-        let light = light_step(points, scene.lights(), kernel, order, &view.visible, cache, pool)?;
+        let light = light_step(points, scene.lights(), kernel, order, ids, cache, pool)?;
         let light_s = t.elapsed().as_secs_f64() + planes_s;
         let t = Instant::now();
         let eye = scene.camera().eye();
         match shading.samples() {
             None => {
-                shaded.resize(view.visible.len(), [0.0; 3]);
-                view_step(points, &tables, scene.lights(), cache, eye, &view.visible, shaded)?;
-                for (&v, s) in view.visible.iter().zip(shaded.iter()) {
+                shaded.resize(ids.len(), [0.0; 3]);
+                view_step(points, &tables, scene.lights(), cache, eye, ids, shaded)?;
+                for (&v, s) in ids.iter().zip(shaded.iter()) {
                     radiance[v as usize] = *s;
+                }
+                for &v in away {
+                    radiance[v as usize] = [0.0; 3];
                 }
             }
             Some(samples) => {
+                let view = view.as_ref().expect("just traced");
                 let triangles = scene.shading().triangles();
                 pixel_view_step(
                     points,
@@ -1212,7 +1251,7 @@ and what it lights renders too dark"
             light_s,
             view_s,
             gather_s: 0.0,
-            visible_points: view.visible.len(),
+            visible_points: ids.len(),
             light_points: cache.last_computed(),
             light,
         })
@@ -1279,7 +1318,8 @@ and what it lights renders too dark"
 
     /// Per-point radiance of the last frame, when it was vertex shaded
     /// (`None` after a pixel- or sample-shaded frame, which shades pixels,
-    /// not points); entries of points the camera does not see are stale.
+    /// not points); entries of points the camera does not see (with
+    /// [`PointSet::Frustum`]: of points outside its frustum) are stale.
     #[must_use]
     pub fn radiance(&self) -> Option<&[[f32; 3]]> {
         (self.last_shading == Some(ShadingMode::Vertex)).then_some(&self.radiance[..])
@@ -1335,7 +1375,8 @@ and what it lights renders too dark"
     }
 
     /// Whether a frame of the current camera and film was rendered, so that
-    /// [`Self::image`] has an image.
+    /// [`Self::image`] has an image (a [`PointSet::Frustum`] frame traces no
+    /// primary hits: [`Self::ensure_view`] traces them for the image).
     #[must_use]
     pub fn has_frame(&self) -> bool {
         self.view.is_some() && self.last_shading.is_some()

@@ -134,6 +134,24 @@ impl Default for RenderSettings {
     }
 }
 
+/// Which shading points a vertex-shaded frame shades.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub enum PointSet {
+    /// The points of the triangles the camera's primary rays hit: all the
+    /// image the engine forms needs (the CLI, Python, the lab).
+    #[default]
+    Seen,
+    /// Every point of every triangle that may meet the camera's view
+    /// frustum ([`polylight_core::render::frustum_points`]), found without
+    /// primary rays: for a shell that forms the image itself from the
+    /// per-point radiance (the viewer rasterises the mesh), where any such
+    /// point may show, occluded or not. A camera change then costs the
+    /// frustum test and the view step, plus the light step of points not
+    /// yet in the light cache. Pixel and sample shading trace primary rays
+    /// whatever this says.
+    Frustum,
+}
+
 /// Edge samples of a whole render (`polylight render`, Python's
 /// `Scene.render`): a pixel at a silhouette, crease or material boundary is
 /// sampled with 64 (`FilmSettings::edge_samples`), so its coverage is

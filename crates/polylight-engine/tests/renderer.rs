@@ -9,7 +9,8 @@ use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_engine::{
-    Change, EngineError, FrameKind, Invalidated, Method, RenderSettings, Renderer, RendererOptions, VisibilityOutcome,
+    Change, EngineError, FrameKind, Invalidated, Method, PointSet, RenderSettings, Renderer, RendererOptions,
+    VisibilityOutcome,
 };
 use polylight_io::scene_desc::MaterialDesc;
 use std::path::{Path, PathBuf};
@@ -553,4 +554,95 @@ fn sh_frame(
 ) -> Result<polylight_engine::FrameStats, polylight_engine::EngineError> {
     r.apply(polylight_engine::Change::sh(method, order))?;
     r.frame()
+}
+
+/// [`PointSet::Frustum`] (the viewer's): no primary rays; every point the
+/// rays see is shaded, with the bits of a frame of [`PointSet::Seen`]; and
+/// after a light move and orbits every point of the frustum holds exactly
+/// what a fresh renderer of that state gives it — nothing stale — while an
+/// orbit computes the light step of newly included points only.
+#[test]
+fn frustum_frames_shade_every_point_that_may_show_without_primary_rays() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut seen = renderer(dir.path());
+    let open = |points: PointSet| {
+        let mut r = Renderer::open(&scene(), RendererOptions { points, ..options(dir.path()) }).unwrap();
+        r.load_visibility(&dir.path().join("b.bspvt"), None).unwrap();
+        r
+    };
+    let mut frustum = open(PointSet::Frustum);
+    // Above the blocker, then lower, then under its plane: there its upper
+    // side faces away, after it was lit.
+    let eyes = [DVec3::new(0.0, 0.9, 2.4), DVec3::new(0.3, 0.6, 2.4), DVec3::new(0.0, 0.3, 2.4)];
+    let orbit = |k: usize| Camera::look_at(eyes[k], DVec3::new(0.0, 0.35, 0.0), DVec3::Y, 50.0, 96, 72).unwrap();
+    let cam = orbit(0);
+    seen.set_camera(cam);
+    frustum.set_camera(cam);
+    sh_frame(&mut seen, ShMethod::Bspvt, 4).unwrap();
+    let b = sh_frame(&mut frustum, ShMethod::Bspvt, 4).unwrap();
+    assert!(frustum.primary_hits().is_none(), "no primary rays in frustum mode");
+    let set = |r: &Renderer| {
+        let s = polylight_core::render::frustum_points(
+            polylight_core::render::ShadingPoints::of(r.scene()),
+            r.scene().shading().triangles(),
+            r.scene().camera(),
+        );
+        let all: std::collections::BTreeSet<u32> = s.facing.iter().chain(&s.away).copied().collect();
+        (s, all)
+    };
+    let (first_set, all) = set(&frustum);
+    assert_eq!(b.visible_points, first_set.facing.len());
+    let (ra, rb) = (seen.radiance().unwrap().to_vec(), frustum.radiance().unwrap().to_vec());
+    let rays = seen.visible_points().unwrap().to_vec();
+    let missing: Vec<u32> = rays.iter().filter(|v| !all.contains(v)).copied().collect();
+    assert!(
+        missing.is_empty(),
+        "the frustum holds what the rays see: {} vs {}, missing {missing:?}",
+        all.len(),
+        rays.len()
+    );
+    for &v in &rays {
+        assert_eq!(ra[v as usize], rb[v as usize], "point {v}");
+    }
+    // Move the light, then orbit twice: each frame shades the frustum and
+    // computes the light step only of points it did not hold.
+    let lights = moved(frustum.scene().lights(), 0.2);
+    frustum.set_lights(lights.clone()).unwrap();
+    let moved_frame = sh_frame(&mut frustum, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(moved_frame.light_points, moved_frame.visible_points);
+    for k in [1, 2] {
+        frustum.set_camera(orbit(k));
+        let f = sh_frame(&mut frustum, ShMethod::Bspvt, 4).unwrap();
+        assert!(f.light_points < f.visible_points, "an orbit keeps the light steps it has");
+        let mut fresh = open(PointSet::Seen);
+        fresh.set_lights(lights.clone()).unwrap();
+        fresh.set_camera(orbit(k));
+        sh_frame(&mut fresh, ShMethod::Bspvt, 4).unwrap();
+        let want = fresh.radiance().unwrap().to_vec();
+        let got = frustum.radiance().unwrap().to_vec();
+        let (set, _) = set(&frustum);
+        assert_eq!(set.facing.len(), f.visible_points);
+        assert!(k < 2 || !set.away.is_empty(), "the blocker faces away from the last eye");
+        for &v in &set.away {
+            assert_eq!(got[v as usize], [0.0; 3], "point {v} faces away");
+        }
+        for &v in fresh.visible_points().unwrap() {
+            assert_eq!(got[v as usize], want[v as usize], "eye {k}: point {v}");
+        }
+        // Points the rays miss but the frustum holds: as a fresh frustum frame gives them.
+        let mut fresh_f = open(PointSet::Frustum);
+        fresh_f.set_lights(lights.clone()).unwrap();
+        fresh_f.set_camera(orbit(k));
+        sh_frame(&mut fresh_f, ShMethod::Bspvt, 4).unwrap();
+        for &v in set.facing.iter().chain(&set.away) {
+            assert_eq!(got[v as usize], fresh_f.radiance().unwrap()[v as usize], "eye {k}: point {v}");
+        }
+    }
+    // The check's image needs the hits: traced on demand, the same image.
+    frustum.ensure_view().unwrap();
+    let mut fresh = open(PointSet::Seen);
+    fresh.set_lights(lights).unwrap();
+    fresh.set_camera(orbit(2));
+    sh_frame(&mut fresh, ShMethod::Bspvt, 4).unwrap();
+    assert_eq!(bits(&frustum), bits(&fresh));
 }

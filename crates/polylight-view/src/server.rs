@@ -17,7 +17,7 @@ use polylight_core::render::ShadingMode;
 use polylight_core::render::film::FilmSettings;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_core::visibility::sh_visibility::MAX_SH_VISIBILITY_ORDER;
-use polylight_engine::{Change, FrameStats, Method, Renderer, RendererOptions, VisibilityOutcome};
+use polylight_engine::{Change, FrameStats, Method, PointSet, Renderer, RendererOptions, VisibilityOutcome};
 use serde_json::json;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -49,12 +49,17 @@ pub struct ViewerConfig {
     pub threads: usize,
     /// Visibility settings (`sh_order` is replaced by the largest order).
     pub precompute: PrecomputeSettings,
-    /// Renderer options (BRDF bins, film, caches); the first frame of a
-    /// client (the scene's camera) uses this film, as `polylight render`.
+    /// Renderer options (BRDF bins, film, caches, which points a frame
+    /// shades); the first frame of a client (the scene's camera) uses this
+    /// film, as `polylight render`. The page forms the image itself, so by
+    /// default every frame shades the points of the camera's frustum
+    /// ([`PointSet::Frustum`]): no primary rays, and no point the page can
+    /// show is left with the radiance of an earlier light.
     pub options: RendererOptions,
-    /// Film of the cameras clients send: its primary rays only decide which
-    /// vertices are shaded (the page forms the image itself), so one sample
-    /// at each pixel centre ([`FilmSettings::point`]) by default.
+    /// Film of the cameras clients send: the ground-truth check's images
+    /// and, with [`PointSet::Seen`], the primary rays that decide which
+    /// vertices are shaded; one sample at each pixel centre
+    /// ([`FilmSettings::point`]) by default.
     pub view_film: FilmSettings,
 }
 
@@ -71,7 +76,7 @@ impl ViewerConfig {
             web_dir: PathBuf::from("web/dist"),
             threads: 0,
             precompute: PrecomputeSettings::default(),
-            options: RendererOptions::default(),
+            options: RendererOptions { points: PointSet::Frustum, ..RendererOptions::default() },
             view_film: FilmSettings::point(),
         }
     }
@@ -544,7 +549,13 @@ fn render(
     let stats = r.frame().map_err(|e| e.to_string())?;
     let radiance = r.radiance().ok_or("the viewer's frames are vertex shaded")?;
     let bytes = protocol::encode_frame(frame, radiance);
-    let snapshot = snapshot.then(|| Snapshot { renderer: r.fork(), sh: r.image() });
+    let snapshot = if snapshot {
+        // The check compares images: trace the hits the image needs.
+        r.ensure_view().map_err(|e| e.to_string())?;
+        Some(Snapshot { renderer: r.fork(), sh: r.image() })
+    } else {
+        None
+    };
     let settings = r.settings();
     Ok(FrameOut {
         stats,

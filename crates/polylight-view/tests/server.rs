@@ -98,16 +98,21 @@ async fn start_with(write: fn(&Path) -> PathBuf) -> Fixture {
     config.precompute = precompute_settings();
     config.web_dir = web;
     config.threads = 2;
-    config.options = RendererOptions { cache_dir: Some(dir.path().to_path_buf()), ..RendererOptions::default() };
+    config.options.cache_dir = Some(dir.path().to_path_buf());
     let viewer = Viewer::bind(config, "127.0.0.1:0".parse().unwrap()).await.unwrap();
     let (addr, handle) = (viewer.local_addr(), viewer.handle());
     tokio::spawn(viewer.serve());
     Fixture { dir, scene, addr, handle }
 }
 
+/// The renderer options of the viewer's sessions (its default point set).
+fn viewer_options() -> RendererOptions {
+    ViewerConfig::new(PathBuf::new()).options
+}
+
 /// The engine's renderer of the fixture's scene, from the cache the server wrote.
 fn engine(f: &Fixture) -> Renderer {
-    let options = RendererOptions { cache_dir: Some(f.dir.path().to_path_buf()), ..RendererOptions::default() };
+    let options = RendererOptions { cache_dir: Some(f.dir.path().to_path_buf()), ..viewer_options() };
     let mut r = Renderer::open(&f.scene, options).unwrap();
     let settings = PrecomputeSettings { sh_order: 8, ..precompute_settings() };
     let outcome = r.ensure_visibility(&f.scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap();
@@ -475,7 +480,7 @@ async fn a_stale_cache_is_rebuilt_never_used() {
     let hello = handshake(&mut ws).await;
     assert!(hello["precompute"].as_str().unwrap().contains("replacing a stale cache"), "{hello}");
     let (_, first) = frame(&mut ws).await;
-    let mut e = Renderer::open(&scene, RendererOptions::default()).unwrap();
+    let mut e = Renderer::open(&scene, viewer_options()).unwrap();
     let settings = PrecomputeSettings { sh_order: 4, ..precompute_settings() };
     assert_eq!(
         e.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap(),
@@ -570,7 +575,7 @@ async fn a_merl_file_from_the_brdf_folder_is_used_by_name() {
     frame(&mut ws).await;
     send(&mut ws, json!({"type": "update", "materials": {"grey": choice}})).await;
     let (_, got) = frame(&mut ws).await;
-    let mut r = Renderer::open(&scene, RendererOptions::default()).unwrap();
+    let mut r = Renderer::open(&scene, viewer_options()).unwrap();
     let settings = PrecomputeSettings { sh_order: 4, ..precompute_settings() };
     r.ensure_visibility(&scene.with_extension("bspvt"), &settings, None, &NoProgress).unwrap();
     r.set_material("grey", polylight_io::scene_desc::MaterialDesc::Merl { file: brdf_dir.join(name) }).unwrap();

@@ -3,8 +3,9 @@
 
 use crate::cmd::precompute::VisibilityArgs;
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use polylight_core::visibility::precompute::DEFAULT_RESOLUTION;
+use polylight_engine::PointSet;
 use polylight_view::{Viewer, ViewerConfig};
 use std::io::IsTerminal;
 use std::net::{SocketAddr, ToSocketAddrs};
@@ -13,6 +14,13 @@ use std::time::Duration;
 
 /// The default scene: the paper's (`polylight paper`'s default).
 const SCENE: &str = "scenes/dragon.toml";
+
+/// `--points`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Points {
+    Frustum,
+    Seen,
+}
 
 #[derive(Debug, Args)]
 pub struct ViewArgs {
@@ -44,6 +52,13 @@ pub struct ViewArgs {
     /// Worker threads of the rendering pool (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Which points a frame shades: `frustum`, every point of the camera's
+    /// view frustum, found without rays (no vertex the page can show keeps an
+    /// earlier light's radiance; a camera move is a view step); or `seen`, the
+    /// points the server's primary rays see (fewer points per light move, but
+    /// vertices the rays miss keep their last radiance).
+    #[arg(long, value_enum, default_value = "frustum")]
+    pub points: Points,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -80,6 +95,10 @@ pub fn run(args: ViewArgs) -> Result<()> {
     config.brdf_dir = args.brdf_dir.clone();
     config.web_dir = args.web_dir.clone();
     config.threads = args.threads;
+    config.options.points = match args.points {
+        Points::Frustum => PointSet::Frustum,
+        Points::Seen => PointSet::Seen,
+    };
     config.precompute = args.vis.settings(DEFAULT_RESOLUTION, 0);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

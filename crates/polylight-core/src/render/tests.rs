@@ -528,3 +528,38 @@ fn edge_samples_resolve_coverage_at_silhouettes() {
     assert_eq!(four.hits().len(), 4 * n);
     assert!(FilmSettings { edge_samples: 8, ..base }.strata().is_err());
 }
+
+/// The frustum test keeps a triangle that covers the whole view with every
+/// corner outside it (a vertex-projection test would drop it), drops one
+/// behind the eye and one beside the frustum, and splits by the view step's
+/// facing rule.
+#[test]
+fn frustum_points_keep_every_triangle_that_may_show() {
+    let camera = Camera::look_at(DVec3::ZERO, DVec3::new(0.0, 0.0, -1.0), DVec3::Y, 60.0, 64, 48).unwrap();
+    let positions = [
+        // A huge triangle across the view, at z = -2, facing the eye.
+        DVec3::new(-100.0, -100.0, -2.0),
+        DVec3::new(100.0, -100.0, -2.0),
+        DVec3::new(0.0, 100.0, -2.0),
+        // Behind the eye.
+        DVec3::new(-1.0, 0.0, 1.0),
+        DVec3::new(1.0, 0.0, 1.0),
+        DVec3::new(0.0, 1.0, 1.0),
+        // Far to the right of the view.
+        DVec3::new(50.0, 0.0, -1.0),
+        DVec3::new(51.0, 0.0, -1.0),
+        DVec3::new(50.0, 1.0, -1.0),
+        // In view, facing away from the eye (normals −z; the eye is at z = 0).
+        DVec3::new(-0.1, 0.0, -3.0),
+        DVec3::new(0.1, 0.0, -3.0),
+        DVec3::new(0.0, 0.1, -3.0),
+    ];
+    let mut normals = [DVec3::Z; 12];
+    normals[9..].fill(DVec3::NEG_Z);
+    let materials = [0u32; 12];
+    let points = ShadingPoints { positions: &positions, normals: &normals, materials: &materials, material_count: 1 };
+    let triangles = [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11]];
+    let set = frustum_points(points, &triangles, &camera);
+    assert_eq!(set.facing, [0, 1, 2]);
+    assert_eq!(set.away, [9, 10, 11]);
+}
