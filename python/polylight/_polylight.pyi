@@ -273,6 +273,7 @@ class Scene:
         seed: int = 0,
         visibility: Literal["infinity", "light"] = "light",
         per_vertex: bool = False,
+        brdf_window: bool = True,
         cache: Optional[_Path] = None,
         progress: bool = True,
     ) -> npt.NDArray[np.float32]:

@@ -532,18 +532,23 @@ pub fn frustum_points(points: ShadingPoints<'_>, triangles: &[[u32; 3]], camera:
         let n = corners[i].cross(corners[(i + 1) % 4]);
         planes[i] = if n.dot(forward) < 0.0 { -n } else { n };
     }
-    // Bit i of a point's mask: strictly outside plane i.
+    // Bit i < 5 of a point's mask: strictly outside plane i; bit 5: it
+    // faces the eye.
+    const FACING: u8 = 1 << 5;
     let masks: Vec<u8> = points
         .positions
         .par_iter()
-        .map(|p| {
+        .zip(points.normals)
+        .map(|(p, n)| {
             let d = *p - eye;
-            planes.iter().enumerate().fold(0u8, |m, (i, n)| m | u8::from(n.dot(d) < 0.0) << i)
+            let outside = planes.iter().enumerate().fold(0u8, |m, (i, n)| m | u8::from(n.dot(d) < 0.0) << i);
+            let facing = faces(&Frame::from_normal(*n), (eye - *p).normalize_or_zero());
+            outside | if facing { FACING } else { 0 }
         })
         .collect();
     let mut inside = vec![false; points.positions.len()];
     for t in triangles {
-        if masks[t[0] as usize] & masks[t[1] as usize] & masks[t[2] as usize] == 0 {
+        if masks[t[0] as usize] & masks[t[1] as usize] & masks[t[2] as usize] & !FACING == 0 {
             for &v in t {
                 inside[v as usize] = true;
             }
@@ -551,10 +556,7 @@ pub fn frustum_points(points: ShadingPoints<'_>, triangles: &[[u32; 3]], camera:
     }
     let mut set = FrustumPoints::default();
     for (v, _) in inside.iter().enumerate().filter(|(_, i)| **i) {
-        let x = points.positions[v];
-        let frame = Frame::from_normal(points.normals[v]);
-        let wo = (eye - x).normalize_or_zero();
-        if faces(&frame, wo) { &mut set.facing } else { &mut set.away }.push(v as u32);
+        if masks[v] & FACING != 0 { &mut set.facing } else { &mut set.away }.push(v as u32);
     }
     set
 }

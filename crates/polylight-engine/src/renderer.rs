@@ -15,7 +15,7 @@
 //! | `camera` | the primary hits | primary rays, the light step of newly seen points, view step; with [`PointSet::Frustum`] the frustum test instead of rays |
 //! | `materials` | those materials' BRDF tables | their projection (cached on disk) + view step |
 //! | `method`, `order` | the light cache (it is keyed by both) | light step + view step |
-//! | `shading` | nothing | view step |
+//! | `shading`, `brdf_window` | nothing | view step |
 //! | `film` | the primary hits | primary rays + view step |
 //! | `reference`, `per_vertex` | nothing | the reference |
 //! | [`Renderer::set_visibility`] | the light cache | light step + view step |
@@ -37,6 +37,7 @@ use crate::EngineError;
 use crate::settings::{Change, Invalidated, Method, PointSet, RenderSettings};
 use polylight_core::brdf::MerlLookup;
 use polylight_core::brdf::sh_projection::{BrdfShTable, ProjectionSettings};
+use polylight_core::brdf::window::non_negative_window;
 use polylight_core::mesh::ShadingMesh;
 use polylight_core::mesh::refine::{
     MAX_TESSELLATION_ROUNDS, REFINE_VERSION, RefineMode, RefineSettings, Signatures, default_max_edge, longest_edge,
@@ -115,6 +116,8 @@ struct MaterialSlot {
     note: String,
     /// The projected table, of at least the highest order asked so far.
     table: Option<Arc<BrdfShTable>>,
+    /// `table` made non-negative at each order used (`brdf::window`).
+    windowed: BTreeMap<usize, Arc<BrdfShTable>>,
 }
 
 /// A material built from its description, checked and ready to install.
@@ -269,6 +272,7 @@ impl Renderer {
                 },
                 note,
                 table: None,
+                windowed: BTreeMap::new(),
             })
             .collect();
         let n = scene.geometry().positions().len();
@@ -550,7 +554,7 @@ and what it lights renders too dark"
         Ok(BuiltMaterial {
             index,
             material: Material { name: name.to_string(), brdf },
-            slot: MaterialSlot { origin, note, table: None },
+            slot: MaterialSlot { origin, note, table: None, windowed: BTreeMap::new() },
             desc,
         })
     }
@@ -606,6 +610,7 @@ and what it lights renders too dark"
                 cache,
             });
             self.materials[k].table = Some(Arc::new(table));
+            self.materials[k].windowed.clear();
         }
         Ok(())
     }
@@ -614,6 +619,28 @@ and what it lights renders too dark"
     #[must_use]
     pub fn brdf_tables(&self) -> Option<Vec<Arc<BrdfShTable>>> {
         self.materials.iter().map(|m| m.table.clone()).collect()
+    }
+
+    /// The tables the view step of order `order` reads: each material's
+    /// table with its ringing view bins windowed to a non-negative
+    /// reconstruction at that order (`polylight_core::brdf::window`; made
+    /// once per material and order), or the tables as projected when
+    /// `RenderSettings::brdf_window` is off.
+    ///
+    /// # Panics
+    /// If a table is not loaded ([`Self::ensure_brdf_tables`]).
+    fn view_tables(&mut self, order: usize) -> Vec<Arc<BrdfShTable>> {
+        let window = self.options.settings.brdf_window;
+        self.materials
+            .iter_mut()
+            .map(|m| {
+                let table = m.table.clone().expect("tables ensured");
+                if !window {
+                    return table;
+                }
+                m.windowed.entry(order).or_insert_with(|| Arc::new(non_negative_window(&table, order).0)).clone()
+            })
+            .collect()
     }
 
     // ---- visibility ----
@@ -1200,7 +1227,7 @@ and what it lights renders too dark"
             if self.options.settings.method.needs_visibility() { self.plane_layers(&NoProgress)? } else { Vec::new() };
         let planes_s = t.elapsed().as_secs_f64();
         let gaunt = self.gaunt(order);
-        let tables = self.brdf_tables().expect("just ensured");
+        let tables = self.view_tables(order);
         let Self { scene, visibility, view, frustum, cache, pool, radiance, shaded, pixel_image, .. } = self;
         let (ids, away): (&[u32], &[u32]) = if frustum_mode {
             let f = frustum.as_ref().expect("just found");

@@ -117,6 +117,13 @@ pub struct RenderSettings {
     /// Reference only: shade the shading points and interpolate, as the
     /// per-point methods form their images.
     pub per_vertex: bool,
+    /// SH methods: window the view bins of the BRDF tables whose order-n
+    /// reconstruction of `f_r cos θi` rings negative, as weakly as makes it
+    /// non-negative (`polylight_core::brdf::window`; ours). Without it a
+    /// sharp lobe at low order clamps to dark, tinted contours. On by
+    /// default; `polylight paper` and `bench` turn it off, as the published
+    /// method has none.
+    pub brdf_window: bool,
 }
 
 impl Default for RenderSettings {
@@ -130,6 +137,7 @@ impl Default for RenderSettings {
             film: FilmSettings::default(),
             reference: ReferenceSettings::default(),
             per_vertex: false,
+            brdf_window: true,
         }
     }
 }
@@ -196,6 +204,7 @@ impl RenderSettings {
             film: change.film.unwrap_or(self.film),
             reference: change.reference.unwrap_or(self.reference),
             per_vertex: change.per_vertex.unwrap_or(self.per_vertex),
+            brdf_window: change.brdf_window.unwrap_or(self.brdf_window),
         }
     }
 
@@ -238,6 +247,8 @@ pub struct Change {
     pub reference: Option<ReferenceSettings>,
     /// Whether the reference is per vertex.
     pub per_vertex: Option<bool>,
+    /// Whether the BRDF tables are windowed to a non-negative reconstruction.
+    pub brdf_window: Option<bool>,
     /// Materials replaced by name.
     pub materials: BTreeMap<String, MaterialDesc>,
 }
@@ -253,6 +264,7 @@ impl From<RenderSettings> for Change {
             film: Some(s.film),
             reference: Some(s.reference),
             per_vertex: Some(s.per_vertex),
+            brdf_window: Some(s.brdf_window),
             ..Self::default()
         }
     }
@@ -269,7 +281,8 @@ impl Change {
     /// Folds a later change into this one (the later wins field by field;
     /// materials merge by name).
     pub fn merge(&mut self, later: Self) {
-        let Self { lights, camera, method, order, shading, film, reference, per_vertex, materials } = later;
+        let Self { lights, camera, method, order, shading, film, reference, per_vertex, brdf_window, materials } =
+            later;
         self.lights = lights.or(self.lights.take());
         self.camera = camera.or(self.camera.take());
         self.method = method.or(self.method);
@@ -278,6 +291,7 @@ impl Change {
         self.film = film.or(self.film);
         self.reference = reference.or(self.reference);
         self.per_vertex = per_vertex.or(self.per_vertex);
+        self.brdf_window = brdf_window.or(self.brdf_window);
         self.materials.extend(materials);
     }
 

@@ -445,7 +445,8 @@ pub fn prepare(settings: &PaperSettings, reporter: &dyn Reporter) -> Result<Prep
     write_bytes_atomic(&scene_path, scene_text.as_bytes())?;
     let options = RendererOptions {
         cache_dir: Some(settings.out.clone()),
-        settings: RenderSettings { film: settings.film, ..RenderSettings::default() },
+        // The published method: BRDF tables as projected.
+        settings: RenderSettings { film: settings.film, brdf_window: false, ..RenderSettings::default() },
         ..RendererOptions::default()
     };
     let mut renderer = Renderer::from_desc(desc, &scene_path, &scene_text, options)?;

@@ -199,7 +199,7 @@ impl Scene {
         let film =
             FilmSettings { edge_samples: polylight_engine::settings::RENDER_EDGE_SAMPLES, ..FilmSettings::default() };
         let settings = RenderSettings { film, ..RenderSettings::default() };
-        let options = RendererOptions { cache_dir, brdf_bins: bins, settings };
+        let options = RendererOptions { cache_dir, brdf_bins: bins, settings, ..RendererOptions::default() };
         let renderer = progress::run_quick(py, &pool, || Renderer::open(&path, options))
             .map_err(|e| with_context(format!("loading scene {}", path.display()), e))?;
         Ok(Self { renderer: Mutex::new(renderer), pool, path, bins })
@@ -581,7 +581,9 @@ supersampling=1, refine_steps=2)"
     /// `"point"`) set
     /// the film; `shading` (`"pixel"`, `"vertex"` or `"sample"`, as the
     /// CLI's `--shading`) where the SH methods evaluate the BRDF. Both stay
-    /// set for later frames. A progress bar on a terminal when `progress`.
+    /// set for later frames. `brdf_window=False` is the CLI's
+    /// `--no-brdf-window` (BRDF tables as projected, ringing and all). A
+    /// progress bar on a terminal when `progress`.
     #[pyo3(signature = (
         method,
         order = 4,
@@ -594,6 +596,7 @@ supersampling=1, refine_steps=2)"
         seed = 0,
         visibility = "light",
         per_vertex = false,
+        brdf_window = true,
         cache = None,
         progress = true,
     ))]
@@ -610,6 +613,7 @@ supersampling=1, refine_steps=2)"
         seed: u64,
         visibility: &str,
         per_vertex: bool,
+        brdf_window: bool,
         cache: Option<PathBuf>,
         progress: bool,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
@@ -633,6 +637,7 @@ supersampling=1, refine_steps=2)"
             },
             reference: ReferenceSettings { spp, seed, visibility },
             per_vertex,
+            brdf_window,
         };
         settings.validate().map_err(|e| settings_error(&e))?;
         let change = Change::from(settings);

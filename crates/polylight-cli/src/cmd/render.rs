@@ -45,6 +45,11 @@ pub struct RenderArgs {
     /// one is given.
     #[arg(long)]
     pub per_vertex: bool,
+    /// SH methods: use the BRDF tables as projected, without windowing the
+    /// view bins whose order-n reconstruction rings negative (the published
+    /// method; at low order a sharp lobe then clamps to dark contours).
+    #[arg(long)]
+    pub no_brdf_window: bool,
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -178,6 +183,7 @@ fn settings(args: &RenderArgs) -> RenderSettings {
         film: args.film.film(polylight_engine::settings::RENDER_EDGE_SAMPLES),
         reference: ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility },
         per_vertex: args.per_vertex,
+        brdf_window: !args.no_brdf_window,
     }
 }
 

@@ -17,6 +17,7 @@ mod ggx;
 mod measured;
 mod ngan;
 pub mod sh_projection;
+pub mod window;
 
 pub use ggx::{Fresnel, Ggx};
 pub use measured::{
