@@ -4,7 +4,8 @@
 # npm ci of web/ (pinned by web/package-lock.json, cache
 # ~/.cache/polylight-ci/npm), vite build, the release binary, then
 # web/tests/browser.mjs (canvas vs `polylight render`, light drag moves the
-# shadow; a two-light scene keeps both lights when a mouse drag moves one,
+# shadow, Shift-drag and orbit with mouse events settle on the render; a
+# two-light scene keeps both lights when a mouse drag moves one,
 # reconnects after a server restart, refuses a foreign binary version).
 # Screenshots: out/test_view/. The server's Rust tests are
 # `cargo test -p polylight-view`.

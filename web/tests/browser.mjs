@@ -10,7 +10,9 @@
 // plane into the frame (every vertex by one vector perpendicular to the
 // light's normal, no camera change, the marker hidden, the canvas as the
 // render of the moved light), and Esc during a second drag restores the
-// light. A second part serves
+// light. An orbit with real mouse events (a left-button drag) then sends
+// camera updates only, keeps the light and its computed light steps, and
+// settles on `polylight render` from the page's new camera. A second part serves
 // scenes/blocker_two_lights.toml: the page must show both lights, pick light 1
 // (the second), drag it with real mouse events on the gizmo's X arrow, send
 // BOTH lights in every update (light 0 exactly as the server described it),
@@ -70,6 +72,12 @@ export const FOLLOW_TOLERANCE = 1e-6;
  *  from the nearest canvas edge (web/src/offscreen.js MARKER_MARGIN_PX), within 1 px. */
 export const OFFSCREEN_TITLE = 'light off-screen: Shift-drag to move it';
 export const MARKER_EDGE_PX = 14;
+
+/** Mouse path of the orbit test (left button, no modifier, off the gizmo), as fractions
+ *  of the canvas `[x, y]`: a short sideways and upward drag that turns the camera
+ *  about its target while the light stays where it is. */
+export const ORBIT_FROM = [0.2, 0.8];
+export const ORBIT_TO = [0.28, 0.76];
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const root = path.resolve(here, '../..');
@@ -457,6 +465,57 @@ async function shiftDrag(page, check, dir, pixels, refBefore) {
   check(sameJson(esc1.cam, before.cam), 'the camera still did not change');
 }
 
+/** A scene file like `sceneToml(light)` seen through the page's camera `cam` (`cameraDesc`). */
+function withCamera(text, cam) {
+  const num = (x) => x.toPrecision(17);
+  const vec = (v) => `[${v.map(num).join(', ')}]`;
+  const block = `[camera]
+eye = ${vec(cam.eye)}
+target = ${vec(cam.target)}
+up = ${vec(cam.up)}
+fov_y = ${num(cam.fov_y)}
+width = ${W}
+height = ${H}
+`;
+  return text.replace(/\[camera\][\s\S]*?\n\n/, `${block}\n`);
+}
+
+/** An orbit with real mouse events: a left-button drag on the canvas, off the gizmo. Only
+ *  camera updates go out, the camera turns and the light stays; the settled frame's light
+ *  steps are those of points new to the frustum only (every computed light step is kept),
+ *  and the canvas matches `polylight render` from the page's new camera. */
+async function orbitDrag(page, check, dir, pixels) {
+  console.log('-- orbit: a mouse drag turns the camera, the light steps are kept');
+  const c = await page.evaluate(() => { const r = window.polylight.view.canvas.getBoundingClientRect(); return { x: r.left, y: r.top, w: r.width, h: r.height }; });
+  const at = (f) => ({ x: Math.round(c.x + f[0] * c.w), y: Math.round(c.y + f[1] * c.h) });
+  const [from, to] = [at(ORBIT_FROM), at(ORBIT_TO)];
+  const before = await page.evaluate(() => ({ frames: window.polylight.state.frames, sent: window.__sent.length, v: window.polylight.lightVertices(), cam: window.polylight.view.cameraDesc(1, 1) }));
+  await page.mouse.move(from.x, from.y);
+  const under = await page.evaluate(([x, y]) => ({ id: document.elementFromPoint(x, y).id, axis: window.polylight.gizmo.axis }), [from.x, from.y]);
+  check(under.id === 'view' && under.axis === null, `the orbit starts at (${from.x}, ${from.y}) on the canvas, off the gizmo (element #${under.id}, gizmo axis ${under.axis})`);
+  await page.mouse.down();
+  await page.mouse.move(to.x, to.y, { steps: 8 });
+  await page.mouse.up();
+  await settle(page, before.frames);
+  await page.screenshot({ path: path.join(out, 'orbit.png') });
+  const after = await page.evaluate((k) => ({ sent: window.__sent.slice(k), v: window.polylight.lightVertices(), cam: window.polylight.view.cameraDesc(1, 1), stats: window.polylight.state.lastStats }), before.sent);
+  const updates = after.sent.filter((msg) => msg.type === 'update');
+  check(updates.length > 0 && updates.every((msg) => msg.camera && !msg.lights), `${updates.length} camera updates sent during the orbit, none with a light`);
+  const moved = Math.hypot(...after.cam.eye.map((x, k) => x - before.cam.eye[k]));
+  check(moved > 0.1 && sameJson(after.cam.target, before.cam.target), `the eye moved ${moved.toFixed(3)} m about the unchanged target`);
+  check(sameJson(after.v, before.v), 'the light did not move');
+  const s = after.stats;
+  check(s && s.light_points < s.points_shaded, `the settled frame ran ${s && s.light_points} light steps for ${s && s.points_shaded} points shaded (the rest kept)`);
+  const canvas = await pixels();
+  const scene = path.join(dir, 'orbit.toml');
+  fs.writeFileSync(scene, withCamera(sceneToml(after.v), after.cam));
+  fs.copyFileSync(path.join(dir, 'tiny.bspvt'), path.join(dir, 'orbit.bspvt'));
+  const ref = render(scene, path.join(dir, 'render_orbit.png'));
+  fs.copyFileSync(path.join(dir, 'render_orbit.png'), path.join(out, 'render_orbit.png'));
+  const e = rmse(canvas, ref.rgb);
+  check(e <= CANVAS_RMSE_TOLERANCE, `orbited camera: canvas vs polylight render RMSE ${e.toFixed(4)} ≤ ${CANVAS_RMSE_TOLERANCE}`);
+}
+
 /** Renders the two-light scene with light 1 at `vertices` (null: as in the file) at W × H. */
 function renderTwoLights(dir, text, served, name, vertices) {
   const toml = path.join(dir, `${name}.toml`);
@@ -697,6 +756,7 @@ async function main() {
     check(vtx.w === 4 * vtx.v.face_pixels && Math.abs(vtx.v.position[1]) < 1e-6, `clicking the floor shows vertex ${vtx.v.index}'s cube map (${vtx.w} px wide)`);
 
     await shiftDrag(page, check, dir, pixels, ref1);
+    await orbitDrag(page, check, dir, pixels);
     const errors = await page.evaluate(() => window.polylight.state.errors);
     check(errors.length === 0, `no error messages (${errors.join('; ')})`);
     await page.close();
