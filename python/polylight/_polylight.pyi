@@ -13,8 +13,8 @@ import numpy.typing as npt
 
 _Path = Union[str, "os.PathLike[str]"]
 _Floats = npt.ArrayLike
-_Method = Literal["reference", "bspvt", "wang", "unshadowed"]
-_ShMethod = Literal["bspvt", "wang", "unshadowed"]
+_Method = Literal["reference", "bspvt", "wang", "unshadowed", "ratio", "hybrid"]
+_ShMethod = Literal["bspvt", "wang", "unshadowed", "ratio", "hybrid"]
 
 __all__ = [
     "Brdf",
@@ -130,6 +130,10 @@ class FrameStats:
     def integrated(self) -> int: ...
     @property
     def edges(self) -> int: ...
+    @property
+    def ray_evaluations(self) -> int: ...
+    @property
+    def shadow_rays(self) -> int: ...
 
 class _PrecomputeResult(TypedDict):
     """What ``Scene.precompute`` did (not a runtime class)."""
@@ -274,6 +278,7 @@ class Scene:
         visibility: Literal["infinity", "light"] = "light",
         per_vertex: bool = False,
         brdf_window: bool = True,
+        shadow_rays: int = 4,
         cache: Optional[_Path] = None,
         progress: bool = True,
     ) -> npt.NDArray[np.float32]:

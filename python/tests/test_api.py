@@ -85,7 +85,7 @@ def test_precompute_defaults_are_the_clis(cli, param, flag):
 @pytest.mark.parametrize(
     "param, flag",
     [("order", "--order"), ("spp", "--spp"), ("pixel_filter", "--pixel-filter"), ("seed", "--seed"),
-     ("visibility", "--visibility"), ("shading", "--shading")],
+     ("visibility", "--visibility"), ("shading", "--shading"), ("shadow_rays", "--shadow-rays")],
 )
 def test_render_defaults_are_the_clis(cli, param, flag):
     default = inspect.signature(polylight.Scene.render).parameters[param].default
@@ -97,6 +97,7 @@ def test_methods_are_the_engines_and_the_stubs_and_cli_list_them(cli):
     roles = dict(polylight.METHODS)
     assert names[0] == "reference" and roles["reference"] == "reference"
     assert roles["bspvt"] == "proposed" and roles["wang"] == "baseline" and roles["unshadowed"] == "floor"
+    assert roles["ratio"] == "baseline" and roles["hybrid"] == "proposed"
     stub = (Path(polylight.__file__).parent / "_polylight.pyi").read_text()
 
     def literal(name):

@@ -109,6 +109,7 @@ pub fn flag_error(e: &SettingsError) -> String {
         SettingsError::PixelSamples(_) => "--pixel-samples",
         SettingsError::EdgeSamples(_) => "--edge-samples",
         SettingsError::Spp(_) => "--spp",
+        SettingsError::ShadowRays(_) => "--shadow-rays",
     };
     format!("{flag}: {e}")
 }

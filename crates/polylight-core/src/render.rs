@@ -563,6 +563,7 @@ pub fn frustum_points(points: ShadingPoints<'_>, triangles: &[[u32; 3]], camera:
 
 pub mod film;
 mod pixel;
+pub mod ratio;
 pub mod reference;
 pub use pixel::{PIXEL_ROWS, SampleShading, SampleView, ShadingMode, UnknownShadingMode, pixel_view_step, sample_view};
 

@@ -47,6 +47,7 @@ use polylight_core::methods::sh::LightStepStats;
 use polylight_core::methods::{LightKernel, MethodData, MissingData, ShMethod};
 use polylight_core::progress::{NoProgress, Progress};
 use polylight_core::render::film::{FilmSettings, GatherPlan, Image, PrimaryHits};
+use polylight_core::render::ratio::{RatioMode, RatioStats, ShadowRays, ratio_pixel_view_step, ratio_view_step};
 use polylight_core::render::reference::Visibility;
 use polylight_core::render::reference::{ReferenceStats, render_per_pixel, render_per_vertex};
 use polylight_core::render::{
@@ -184,6 +185,9 @@ pub struct FrameStats {
     pub light_points: usize,
     /// Work of this frame's light step.
     pub light: LightStepStats,
+    /// Ratio and hybrid: the evaluations that paid for shadow rays, and
+    /// the rays (their time is in `view_s`).
+    pub ratio: RatioStats,
 }
 
 /// The primary hits of the current camera and the points they see.
@@ -223,6 +227,8 @@ pub struct Renderer {
     /// The points of the camera's frustum, in [`PointSet::Frustum`] mode.
     frustum: Option<Arc<FrustumPoints>>,
     cache: LightCache,
+    /// The hybrid's unshadowed light step (its `cache` holds the BSPVT's).
+    unshadowed: LightCache,
     pool: ScratchPool,
     /// Per point (vertex) radiance of the last frame.
     radiance: Vec<[f32; 3]>,
@@ -292,6 +298,7 @@ impl Renderer {
             view: None,
             frustum: None,
             cache: LightCache::new(),
+            unshadowed: LightCache::new(),
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; n],
             shaded: Vec::new(),
@@ -327,6 +334,7 @@ impl Renderer {
             view: self.view.clone(),
             frustum: self.frustum.clone(),
             cache: LightCache::new(),
+            unshadowed: LightCache::new(),
             pool: ScratchPool::new(),
             radiance: vec![[0.0; 3]; self.scene.shading().len()],
             shaded: Vec::new(),
@@ -484,6 +492,7 @@ and what it lights renders too dark"
         if settings.reference.visibility != old.reference.visibility {
             // The light cache is not keyed by the visibility definition.
             self.cache.invalidate();
+            self.unshadowed.invalidate();
             done.light_cache = true;
         }
         done.view |= settings != old;
@@ -693,6 +702,7 @@ and what it lights renders too dark"
         self.planes.clear();
         self.visibility_file = None;
         self.cache.invalidate();
+        self.unshadowed.invalidate();
         Ok(())
     }
 
@@ -1204,6 +1214,7 @@ and what it lights renders too dark"
     /// every visible point (as after a light move; benchmarks time it).
     pub fn invalidate_light_cache(&mut self) {
         self.cache.invalidate();
+        self.unshadowed.invalidate();
     }
 
     /// Renders the SH part of a frame of the current settings' SH method and
@@ -1217,18 +1228,19 @@ and what it lights renders too dark"
     /// The reference as method ([`Self::render`] renders it), missing
     /// precomputed data for the method, or BRDF table failures.
     pub fn frame(&mut self) -> Result<FrameStats, EngineError> {
-        let RenderSettings { method, order, shading, .. } = self.options.settings;
-        let method = method.sh().ok_or(EngineError::NotIncremental)?;
+        let RenderSettings { method: render_method, order, shading, reference, shadow_rays, .. } =
+            self.options.settings;
+        let method = render_method.light_method().ok_or(EngineError::NotIncremental)?;
         let frustum_mode = self.options.points == PointSet::Frustum && shading.samples().is_none();
         let primary_s = if frustum_mode { self.ensure_frustum() } else { self.ensure_view()? };
         self.ensure_brdf_tables(order, &NoProgress)?;
         let t = Instant::now();
-        let layers =
-            if self.options.settings.method.needs_visibility() { self.plane_layers(&NoProgress)? } else { Vec::new() };
+        let layers = if render_method.needs_visibility() { self.plane_layers(&NoProgress)? } else { Vec::new() };
         let planes_s = t.elapsed().as_secs_f64();
         let gaunt = self.gaunt(order);
         let tables = self.view_tables(order);
-        let Self { scene, visibility, view, frustum, cache, pool, radiance, shaded, pixel_image, .. } = self;
+        let Self { scene, visibility, view, frustum, cache, unshadowed, pool, radiance, shaded, pixel_image, .. } =
+            self;
         let (ids, away): (&[u32], &[u32]) = if frustum_mode {
             let f = frustum.as_ref().expect("just found");
             (&f.facing, &f.away)
@@ -1240,14 +1252,34 @@ and what it lights renders too dark"
         let light_visibility = visibility.as_deref().map(|base| LightVisibility { base, layers: &layers });
         let kernel = Self::kernel(light_visibility, &gaunt, method, order)?;
         let t = Instant::now();
-        let light = light_step(points, scene.lights(), kernel, order, ids, cache, pool)?;
+        let mut light = light_step(points, scene.lights(), kernel, order, ids, cache, pool)?;
+        if render_method == Method::Hybrid {
+            let kernel = Self::kernel(None, &gaunt, ShMethod::Unshadowed, order)?;
+            let u = light_step(points, scene.lights(), kernel, order, ids, unshadowed, pool)?;
+            light = light + u;
+        }
         let light_s = t.elapsed().as_secs_f64() + planes_s;
         let t = Instant::now();
         let eye = scene.camera().eye();
-        match shading.samples() {
-            None => {
+        let triangles = scene.shading().triangles();
+        let rays = ShadowRays { rays: shadow_rays, seed: reference.seed, visibility: reference.visibility };
+        // The ratio's unshadowed cache and what the hybrid trusts.
+        let ratio = match render_method {
+            Method::Ratio => Some((&*cache, RatioMode::Ratio)),
+            Method::Hybrid => Some((&*unshadowed, RatioMode::Hybrid(&*cache))),
+            Method::Reference | Method::Sh(_) => None,
+        };
+        let mut ratio_stats = RatioStats::default();
+        match (shading.samples(), ratio) {
+            (None, ratio) => {
                 shaded.resize(ids.len(), [0.0; 3]);
-                view_step(points, &tables, scene.lights(), cache, eye, ids, shaded)?;
+                match ratio {
+                    None => view_step(points, &tables, scene.lights(), cache, eye, ids, shaded)?,
+                    Some((u, mode)) => {
+                        ratio_stats =
+                            ratio_view_step(scene, points, triangles, &tables, u, mode, eye, ids, &rays, shaded)?;
+                    }
+                }
                 for (&v, s) in ids.iter().zip(shaded.iter()) {
                     radiance[v as usize] = *s;
                 }
@@ -1255,18 +1287,23 @@ and what it lights renders too dark"
                     radiance[v as usize] = [0.0; 3];
                 }
             }
-            Some(samples) => {
-                let view = view.as_ref().expect("just traced");
-                let triangles = scene.shading().triangles();
-                pixel_view_step(
+            (Some(samples), None) => {
+                let hits = &view.as_ref().expect("just traced").hits;
+                pixel_view_step(points, triangles, &tables, scene.lights(), cache, eye, hits, samples, pixel_image)?;
+            }
+            (Some(samples), Some((u, mode))) => {
+                let hits = &view.as_ref().expect("just traced").hits;
+                ratio_stats = ratio_pixel_view_step(
+                    scene,
                     points,
                     triangles,
                     &tables,
-                    scene.lights(),
-                    cache,
+                    u,
+                    mode,
                     eye,
-                    &view.hits,
+                    hits,
                     samples,
+                    &rays,
                     pixel_image,
                 )?;
             }
@@ -1281,6 +1318,7 @@ and what it lights renders too dark"
             visible_points: ids.len(),
             light_points: cache.last_computed(),
             light,
+            ratio: ratio_stats,
         })
     }
 

@@ -15,7 +15,8 @@ use polylight_io::scene_desc::MaterialDesc;
 use polylight_math::sh::MAX_ORDER;
 use std::collections::BTreeMap;
 
-/// A rendering method: the Monte Carlo reference or a per-point SH method.
+/// A rendering method: the Monte Carlo reference, a per-point SH method, or
+/// an SH light step times stochastic shadows (`polylight_core::render::ratio`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(into = "String", try_from = "String")]
 pub enum Method {
@@ -23,12 +24,24 @@ pub enum Method {
     Reference,
     /// A per-point SH method (paper eq. 5 and its baselines).
     Sh(ShMethod),
+    /// The unshadowed light step times a per-evaluation shadow ratio of
+    /// `shadow_rays` rays (Heitz, Hill & McGuire 2018): no precomputation.
+    Ratio,
+    /// The BSPVT where a triangle's corners agree about the visible light,
+    /// the ratio where they do not (ours).
+    Hybrid,
 }
 
 impl Method {
     /// Every method, the reference first.
-    pub const ALL: [Self; 4] =
-        [Self::Reference, Self::Sh(ShMethod::Bspvt), Self::Sh(ShMethod::Wang), Self::Sh(ShMethod::Unshadowed)];
+    pub const ALL: [Self; 6] = [
+        Self::Reference,
+        Self::Sh(ShMethod::Bspvt),
+        Self::Sh(ShMethod::Wang),
+        Self::Sh(ShMethod::Unshadowed),
+        Self::Ratio,
+        Self::Hybrid,
+    ];
 
     /// The name the CLI, Python and the viewer use.
     #[must_use]
@@ -36,6 +49,8 @@ impl Method {
         match self {
             Self::Reference => "reference",
             Self::Sh(m) => m.name(),
+            Self::Ratio => "ratio",
+            Self::Hybrid => "hybrid",
         }
     }
 
@@ -49,15 +64,33 @@ impl Method {
     #[must_use]
     pub fn sh(&self) -> Option<ShMethod> {
         match self {
+            Self::Sh(m) => Some(*m),
+            Self::Reference | Self::Ratio | Self::Hybrid => None,
+        }
+    }
+
+    /// The light step a frame of this method runs (the hybrid runs the
+    /// unshadowed one too); `None` for the reference.
+    #[must_use]
+    pub fn light_method(&self) -> Option<ShMethod> {
+        match self {
             Self::Reference => None,
             Self::Sh(m) => Some(*m),
+            Self::Ratio => Some(ShMethod::Unshadowed),
+            Self::Hybrid => Some(ShMethod::Bspvt),
         }
+    }
+
+    /// Whether this method casts shadow rays per frame (`shadow_rays`).
+    #[must_use]
+    pub fn casts_shadow_rays(&self) -> bool {
+        matches!(self, Self::Ratio | Self::Hybrid)
     }
 
     /// Whether frames of this method need precomputed visibility.
     #[must_use]
     pub fn needs_visibility(&self) -> bool {
-        matches!(self, Self::Sh(ShMethod::Bspvt | ShMethod::Wang))
+        matches!(self, Self::Sh(ShMethod::Bspvt | ShMethod::Wang) | Self::Hybrid)
     }
 }
 
@@ -124,7 +157,14 @@ pub struct RenderSettings {
     /// default; `polylight paper` and `bench` turn it off, as the published
     /// method has none.
     pub brdf_window: bool,
+    /// Ratio and hybrid: shadow rays per light and evaluation (the seed and
+    /// the ray's end are the reference's).
+    pub shadow_rays: u32,
 }
+
+/// Shadow rays per light and evaluation of [`Method::Ratio`] and
+/// [`Method::Hybrid`] by default.
+pub const DEFAULT_SHADOW_RAYS: u32 = 4;
 
 impl Default for RenderSettings {
     /// The proposed method at n = 4, vertex shading (the paper), the default
@@ -138,6 +178,7 @@ impl Default for RenderSettings {
             reference: ReferenceSettings::default(),
             per_vertex: false,
             brdf_window: true,
+            shadow_rays: DEFAULT_SHADOW_RAYS,
         }
     }
 }
@@ -182,6 +223,9 @@ pub enum SettingsError {
     /// Reference samples that are not a positive perfect square.
     #[error("{0}")]
     Spp(String),
+    /// No shadow rays for a method that casts them.
+    #[error("shadow rays must be at least 1 for method `{0}`")]
+    ShadowRays(Method),
 }
 
 /// `Ok` for an SH order of `1 ..= MAX_ORDER`.
@@ -205,6 +249,7 @@ impl RenderSettings {
             reference: change.reference.unwrap_or(self.reference),
             per_vertex: change.per_vertex.unwrap_or(self.per_vertex),
             brdf_window: change.brdf_window.unwrap_or(self.brdf_window),
+            shadow_rays: change.shadow_rays.unwrap_or(self.shadow_rays),
         }
     }
 
@@ -221,6 +266,8 @@ impl RenderSettings {
         match self.method {
             Method::Reference => strata(self.reference.spp).map(|_| ()).map_err(|e| SettingsError::Spp(e.to_string())),
             Method::Sh(_) => validate_order(self.order),
+            Method::Ratio | Method::Hybrid if self.shadow_rays == 0 => Err(SettingsError::ShadowRays(self.method)),
+            Method::Ratio | Method::Hybrid => validate_order(self.order),
         }
     }
 }
@@ -249,6 +296,8 @@ pub struct Change {
     pub per_vertex: Option<bool>,
     /// Whether the BRDF tables are windowed to a non-negative reconstruction.
     pub brdf_window: Option<bool>,
+    /// Shadow rays of the ratio and the hybrid.
+    pub shadow_rays: Option<u32>,
     /// Materials replaced by name.
     pub materials: BTreeMap<String, MaterialDesc>,
 }
@@ -265,6 +314,7 @@ impl From<RenderSettings> for Change {
             reference: Some(s.reference),
             per_vertex: Some(s.per_vertex),
             brdf_window: Some(s.brdf_window),
+            shadow_rays: Some(s.shadow_rays),
             ..Self::default()
         }
     }
@@ -281,8 +331,19 @@ impl Change {
     /// Folds a later change into this one (the later wins field by field;
     /// materials merge by name).
     pub fn merge(&mut self, later: Self) {
-        let Self { lights, camera, method, order, shading, film, reference, per_vertex, brdf_window, materials } =
-            later;
+        let Self {
+            lights,
+            camera,
+            method,
+            order,
+            shading,
+            film,
+            reference,
+            per_vertex,
+            brdf_window,
+            shadow_rays,
+            materials,
+        } = later;
         self.lights = lights.or(self.lights.take());
         self.camera = camera.or(self.camera.take());
         self.method = method.or(self.method);
@@ -292,6 +353,7 @@ impl Change {
         self.reference = reference.or(self.reference);
         self.per_vertex = per_vertex.or(self.per_vertex);
         self.brdf_window = brdf_window.or(self.brdf_window);
+        self.shadow_rays = shadow_rays.or(self.shadow_rays);
         self.materials.extend(materials);
     }
 
@@ -327,8 +389,10 @@ mod tests {
             let json = serde_json::to_string(&m).unwrap();
             assert_eq!(serde_json::from_str::<Method>(&json).unwrap(), m);
         }
-        assert_eq!("ratio".parse::<Method>(), Err(UnknownRenderMethod("ratio".into())));
-        assert_eq!(Method::names(), ["reference", "bspvt", "wang", "unshadowed"]);
+        assert_eq!("ratios".parse::<Method>(), Err(UnknownRenderMethod("ratios".into())));
+        assert_eq!(Method::names(), ["reference", "bspvt", "wang", "unshadowed", "ratio", "hybrid"]);
+        assert_eq!(Method::Ratio.light_method(), Some(ShMethod::Unshadowed));
+        assert!(Method::Hybrid.needs_visibility() && !Method::Ratio.needs_visibility());
     }
 
     #[test]
@@ -343,6 +407,9 @@ mod tests {
         assert_eq!(reference.validate(), Ok(()));
         let spp = RenderSettings { reference: ReferenceSettings { spp: 5, ..ok.reference }, ..reference };
         assert!(matches!(spp.validate(), Err(SettingsError::Spp(_))));
+        let rays = RenderSettings { method: Method::Ratio, shadow_rays: 0, ..ok };
+        assert_eq!(rays.validate(), Err(SettingsError::ShadowRays(Method::Ratio)));
+        assert_eq!(RenderSettings { shadow_rays: 0, ..ok }.validate(), Ok(()), "only methods that cast rays need them");
         let film = RenderSettings { film: FilmSettings { samples: 3, ..ok.film }, ..ok };
         assert!(matches!(film.validate(), Err(SettingsError::PixelSamples(_))));
     }

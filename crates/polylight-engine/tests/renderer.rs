@@ -9,8 +9,8 @@ use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
 use polylight_core::visibility::PrecomputeSettings;
 use polylight_engine::{
-    Change, EngineError, FrameKind, Invalidated, Method, PointSet, RenderSettings, Renderer, RendererOptions,
-    VisibilityOutcome,
+    Change, EngineError, FrameKind, FrameStats, Invalidated, Method, PointSet, RenderSettings, Renderer,
+    RendererOptions, VisibilityOutcome,
 };
 use polylight_io::scene_desc::MaterialDesc;
 use std::path::{Path, PathBuf};
@@ -662,4 +662,81 @@ fn the_brdf_window_is_a_view_step_and_leaves_lambert_alone() {
     let f = r.frame().unwrap();
     assert_eq!(f.light_points, 0);
     assert_eq!(bits(&r), on);
+}
+
+/// A whole frame of `method` with `rays` shadow rays, shaded as `shading` says.
+fn ratio_frame(
+    r: &mut Renderer,
+    method: Method,
+    rays: u32,
+    shading: polylight_core::render::ShadingMode,
+) -> (polylight_core::render::film::Image, FrameStats) {
+    let change = Change { method: Some(method), shading: Some(shading), shadow_rays: Some(rays), ..Change::default() };
+    r.load_visibility_for(&r.settings().changed_by(&change), None).unwrap();
+    r.apply(change).unwrap();
+    let f = r.render(&NoProgress).unwrap();
+    let FrameKind::Sh(stats) = f.stats else { panic!("an SH frame") };
+    (f.image, stats)
+}
+
+/// Rays of the high-count ratio frame, and the most relative RMSE it may
+/// keep against the per-vertex reference of the same points (the same image
+/// formation, so only the estimates differ): the ratio is consistent, so at
+/// S = 1024 what is left is the n = 16 SH truncation of the unshadowed light
+/// step on a Lambertian floor and the noise of both sides (1024 samples
+/// each), measured 0.24 %.
+const RATIO_RAYS_HIGH: u32 = 1024;
+const RATIO_HIGH_TOLERANCE: f64 = 0.015;
+
+/// The ratio method needs no precomputation and converges to the reference
+/// as its rays grow; the hybrid casts rays only for the triangles across
+/// shadow edges and lands nearer the per-pixel reference than the BSPVT it
+/// starts from; both are bit-identical for any thread count.
+#[test]
+fn ratio_converges_with_its_rays_and_the_hybrid_rays_only_shadow_edges() {
+    use polylight_core::render::ShadingMode::{Pixel, Vertex};
+    use polylight_core::render::reference::ReferenceSettings;
+    let dir = tempfile::tempdir().unwrap();
+    let mut bare = Renderer::open(&scene(), options(dir.path())).unwrap();
+    let mut reference = |per_vertex: bool| {
+        let change = Change {
+            method: Some(Method::Reference),
+            order: Some(16),
+            reference: Some(ReferenceSettings { spp: 1024, ..ReferenceSettings::default() }),
+            per_vertex: Some(per_vertex),
+            ..Change::default()
+        };
+        bare.apply(change).unwrap();
+        bare.render(&NoProgress).unwrap().image
+    };
+    let (per_point, per_pixel) = (reference(true), reference(false));
+    let (u, _) = ratio_frame(&mut bare, Method::Sh(ShMethod::Unshadowed), 1, Vertex);
+    let (r4, s4) = ratio_frame(&mut bare, Method::Ratio, 4, Vertex);
+    let (rh, _) = ratio_frame(&mut bare, Method::Ratio, RATIO_RAYS_HIGH, Vertex);
+    assert!(bare.visibility().is_none(), "the ratio needs no visibility");
+    assert!(s4.ratio.ray_evaluations == s4.ratio.evaluations && s4.ratio.shadow_rays > 0, "{:?}", s4.ratio);
+    let (eu, e4, eh) = [&u, &r4, &rh].map(|i| rel_difference(i, &per_point)).into();
+    eprintln!(
+        "blocker, per point, rel. RMSE vs the per-vertex reference: unshadowed {eu:.4}, ratio S = 4 {e4:.4}, S = {RATIO_RAYS_HIGH} {eh:.4}"
+    );
+    assert!(eh < RATIO_HIGH_TOLERANCE && eh < e4 && e4 < eu, "{eu} {e4} {eh}");
+
+    let mut r = renderer(dir.path());
+    let (b, _) = ratio_frame(&mut r, Method::Sh(ShMethod::Bspvt), 1, Pixel);
+    let (h, sh) = ratio_frame(&mut r, Method::Hybrid, 16, Pixel);
+    let (eb, eh) = (rel_difference(&b, &per_pixel), rel_difference(&h, &per_pixel));
+    let share = sh.ratio.ray_evaluations as f64 / sh.ratio.evaluations as f64;
+    eprintln!("per pixel: bspvt {eb:.4}, hybrid S = 16 {eh:.4} ({:.1} % of evaluations cast rays)", 100.0 * share);
+    assert!(share > 0.0 && share < 0.5, "{:?}", sh.ratio);
+    assert!(eh < eb, "hybrid {eh} vs bspvt {eb}");
+
+    for method in [Method::Ratio, Method::Hybrid] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            let mut r = renderer(dir.path());
+            pool.install(|| [Vertex, Pixel].map(|s| ratio_frame(&mut r, method, 4, s).0.pixels))
+        };
+        assert_eq!(run(1), run(2), "{method}");
+    }
 }

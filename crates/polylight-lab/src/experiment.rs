@@ -546,7 +546,7 @@ fn previous_precompute_seconds(out: &Path, key: &str) -> Option<f64> {
 #[derive(Debug, Clone)]
 pub struct MethodFrames {
     /// The method.
-    pub method: ShMethod,
+    pub method: Method,
     /// The shading mode.
     pub shading: ShadingMode,
     /// Light step of each frame, seconds.
@@ -576,7 +576,7 @@ pub struct MethodFrames {
 /// A method whose data is missing, an order out of range.
 pub fn time_frames(
     renderer: &mut Renderer,
-    methods: &[ShMethod],
+    methods: &[Method],
     order: usize,
     frames: usize,
     shadings: &[ShadingMode],
@@ -589,7 +589,7 @@ pub fn time_frames(
             let mut first = None;
             for (i, &shading) in shadings.iter().enumerate() {
                 renderer.apply(Change {
-                    method: Some(Method::Sh(method)),
+                    method: Some(method),
                     order: Some(order),
                     shading: Some(shading),
                     ..Change::default()
@@ -873,16 +873,17 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         });
         let suffix = if variant == MeshVariant::Input { String::new() } else { format!("_{}", variant.name()) };
         for &order in &settings.orders {
-            let timed =
-                time_frames(&mut prepared.renderer, &ShMethod::ALL, order, settings.frames, &settings.shadings)?;
+            let methods = ShMethod::ALL.map(Method::Sh);
+            let timed = time_frames(&mut prepared.renderer, &methods, order, settings.frames, &settings.shadings)?;
             for m in timed {
+                let method = m.method.sh().expect("the paper times the SH methods");
                 let cmp = compare(&m.image, &reference_img, &tone)?;
                 let (vs_pv, vertex_errors) = match m.shading {
                     ShadingMode::Vertex => {
                         let e = diagnostics.errors(&m.radiance, &pv_values.mean)?;
                         let stats = diagnostics.stats(&e, Some(&pv_values.variance))?;
-                        if variant == MeshVariant::Input && m.method != ShMethod::Unshadowed {
-                            error_maps.push((m.method, order, e));
+                        if variant == MeshVariant::Input && method != ShMethod::Unshadowed {
+                            error_maps.push((method, order, e));
                         }
                         (Some(compare(&m.image, &pv_img, &tone)?.linear.rmse), Some(VertexErrors::from(stats)))
                     }
@@ -906,7 +907,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                 runs.push(Run {
                     mesh: variant,
                     shading: m.shading,
-                    method: m.method,
+                    method,
                     order,
                     light_step_ms: l,
                     view_step_ms: v,

@@ -129,11 +129,22 @@ mod _polylight {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         // The engine's registered methods, the reference first, with their
         // roles (the stubs' `_Method` literal is checked against them).
-        let roles: Vec<(&str, &str)> = polylight_engine::Method::ALL
-            .iter()
-            .map(|m| (m.name(), m.sh().map_or("reference", |s| role_name(s.role()))))
-            .collect();
+        let roles: Vec<(&str, &str)> =
+            polylight_engine::Method::ALL.iter().map(|m| (m.name(), method_role(*m))).collect();
         m.add("METHODS", roles)
+    }
+
+    /// The role of a method in the package's comparisons: the SH methods'
+    /// own, the ratio a baseline (the real-time engines' peer), the hybrid
+    /// proposed (ours).
+    fn method_role(m: polylight_engine::Method) -> &'static str {
+        use polylight_engine::Method;
+        match m {
+            Method::Reference => "reference",
+            Method::Sh(s) => role_name(s.role()),
+            Method::Ratio => "baseline",
+            Method::Hybrid => "proposed",
+        }
     }
 
     fn role_name(role: polylight_core::methods::Role) -> &'static str {

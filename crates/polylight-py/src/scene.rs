@@ -116,6 +116,10 @@ pub struct FrameStats {
     integrated: u32,
     /// Edges of those polygons.
     edges: u32,
+    /// `ratio`, `hybrid`: evaluations (points or pixel groups) that cast
+    /// shadow rays, and the rays cast.
+    ray_evaluations: u64,
+    shadow_rays: u64,
 }
 
 impl From<EngineFrameStats> for FrameStats {
@@ -129,6 +133,8 @@ impl From<EngineFrameStats> for FrameStats {
             pieces: s.light.pieces,
             integrated: s.light.integrated,
             edges: s.light.edges,
+            ray_evaluations: s.ratio.ray_evaluations,
+            shadow_rays: s.ratio.shadow_rays,
         }
     }
 }
@@ -138,7 +144,7 @@ impl FrameStats {
     fn __repr__(&self) -> String {
         format!(
             "FrameStats(primary_s={:.6}, light_s={:.6}, view_s={:.6}, visible_points={}, light_points={}, \
-pieces={}, integrated={}, edges={})",
+pieces={}, integrated={}, edges={}, ray_evaluations={}, shadow_rays={})",
             self.primary_s,
             self.light_s,
             self.view_s,
@@ -146,7 +152,9 @@ pieces={}, integrated={}, edges={})",
             self.light_points,
             self.pieces,
             self.integrated,
-            self.edges
+            self.edges,
+            self.ray_evaluations,
+            self.shadow_rays
         )
     }
 }
@@ -569,6 +577,11 @@ supersampling=1, refine_steps=2)"
     ///   (bands 0 … order−1) through one frame (`frame`, then `image`).
     ///   `bspvt` and `wang` need precomputed visibility: the one loaded by
     ///   `precompute`, else the file `cache` (default `cache_path`).
+    /// * `"ratio"`: the unshadowed SH shading times a stochastic shadow
+    ///   ratio of `shadow_rays` rays per light and evaluation (Heitz et al.
+    ///   2018), seeded by `seed`; no precomputation. `"hybrid"`: `bspvt`
+    ///   where a triangle's trees agree about the visible light, the ratio
+    ///   where they do not (needs the visibility, as `bspvt`).
     ///
     /// `visibility` is every method's: `"light"` (physical: only geometry
     /// between a point and the light blocks it) or `"infinity"` (the
@@ -597,6 +610,7 @@ supersampling=1, refine_steps=2)"
         visibility = "light",
         per_vertex = false,
         brdf_window = true,
+        shadow_rays = polylight_engine::settings::DEFAULT_SHADOW_RAYS,
         cache = None,
         progress = true,
     ))]
@@ -614,6 +628,7 @@ supersampling=1, refine_steps=2)"
         visibility: &str,
         per_vertex: bool,
         brdf_window: bool,
+        shadow_rays: u32,
         cache: Option<PathBuf>,
         progress: bool,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
@@ -638,6 +653,7 @@ supersampling=1, refine_steps=2)"
             reference: ReferenceSettings { spp, seed, visibility },
             per_vertex,
             brdf_window,
+            shadow_rays,
         };
         settings.validate().map_err(|e| settings_error(&e))?;
         let change = Change::from(settings);
@@ -666,8 +682,9 @@ supersampling=1, refine_steps=2)"
         Ok(image_array(py, &frame.image))
     }
 
-    /// Renders a frame of SH method `method` (`"bspvt"`, `"wang"` or
-    /// `"unshadowed"`) at `order` with the current lights, camera and film:
+    /// Renders a frame of method `method` (`"bspvt"`, `"wang"`,
+    /// `"unshadowed"`, `"ratio"` or `"hybrid"`, with the shadow rays of the
+    /// last `render`) at `order` with the current lights, camera and film:
     /// primary hits (if the camera or film changed), BRDF tables (if
     /// missing), the light step of the visible points not in the light
     /// cache (all of them after a light move; none after a radiance-only
@@ -680,11 +697,12 @@ supersampling=1, refine_steps=2)"
     /// timings and counters.
     #[pyo3(signature = (method, order = 4))]
     fn frame(&self, py: Python<'_>, method: &str, order: usize) -> PyResult<FrameStats> {
-        let m @ Method::Sh(_) = parse_method(method)? else {
+        let m = parse_method(method)?;
+        if m == Method::Reference {
             return Err(value_error(
-                "frame() runs the SH methods (bspvt, wang, unshadowed); use render(\"reference\") for the reference",
+                "frame() runs the SH methods (bspvt, wang, unshadowed, ratio, hybrid); use render(\"reference\") for the reference",
             ));
-        };
+        }
         check_order(order)?;
         let stats = self.with(py, |r| {
             let change = Change { method: Some(m), order: Some(order), ..Change::default() };

@@ -6,7 +6,6 @@
 //! without a server.
 
 use glam::DVec3;
-use polylight_core::methods::ShMethod;
 use polylight_core::scene::camera::Camera;
 use polylight_core::scene::light::PolygonLight;
 use polylight_engine::{Change, Method};
@@ -273,11 +272,13 @@ pub fn parse_message(text: &str, rules: &Rules) -> Result<Request, ClientError> 
         change.camera = Some(validate_camera(&c)?);
     }
     if let Some(m) = method {
-        let known: Vec<&str> = ShMethod::ALL.iter().map(ShMethod::name).collect();
-        change.method = Some(Method::Sh(
-            m.parse::<ShMethod>()
-                .map_err(|_| ClientError::invalid(format!("method: unknown method `{m}` (known: {known:?})")))?,
-        ));
+        let known = frame_methods();
+        change.method = Some(
+            m.parse::<Method>()
+                .ok()
+                .filter(|m| known.contains(&m.name()))
+                .ok_or_else(|| ClientError::invalid(format!("method: unknown method `{m}` (known: {known:?})")))?,
+        );
     }
     if let Some(o) = order {
         if !rules.orders.contains(&o) {
@@ -457,9 +458,17 @@ pub fn decode_frame(bytes: &[u8]) -> Result<(u32, Vec<[f32; 3]>), String> {
     Ok((frame, (0..n).map(|v| [f(3 * v), f(3 * v + 1), f(3 * v + 2)]).collect()))
 }
 
+/// The methods a frame may use: every method of the engine but the Monte
+/// Carlo reference (the page asks for it apart, `reference` messages).
+#[must_use]
+pub fn frame_methods() -> Vec<&'static str> {
+    Method::ALL.iter().filter(|m| **m != Method::Reference).map(Method::name).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use polylight_core::methods::ShMethod;
 
     fn rules() -> Rules {
         let mut materials = BTreeMap::new();
@@ -496,6 +505,7 @@ mod tests {
             (r#"{"type":"update"}"#, ErrorKind::Invalid, "at least one"),
             (r#"{"type":"update","order":5}"#, ErrorKind::Invalid, "order: 5"),
             (r#"{"type":"update","method":"magic"}"#, ErrorKind::Invalid, "unknown method `magic`"),
+            (r#"{"type":"update","method":"reference"}"#, ErrorKind::Invalid, "unknown method `reference`"),
             (r#"{"type":"update","materials":{"white":"merl:../x.binary"}}"#, ErrorKind::Invalid, "bare file name"),
             (r#"{"type":"update","materials":{"white":"merl:a.binary"}}"#, ErrorKind::Invalid, "no --brdf-dir"),
             (r#"{"type":"update","materials":{"black":"scene:white"}}"#, ErrorKind::Invalid, "no material slot"),

@@ -432,7 +432,7 @@ fn hello(r: &Renderer, rules: &Rules, precompute: &str) -> String {
         "triangles": sm.triangles().len(),
         "camera": cam,
         "lights": lights,
-        "methods": ShMethod::ALL.iter().map(ShMethod::name).collect::<Vec<_>>(),
+        "methods": protocol::frame_methods(),
         "method": ShMethod::Bspvt.name(),
         "orders": rules.orders,
         "order": rules.orders[0],

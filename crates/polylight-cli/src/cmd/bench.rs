@@ -10,18 +10,23 @@
 use crate::choice;
 use crate::cmd::paper::PaperArgs;
 use crate::progress::Stderr;
-use anyhow::Result;
+use anyhow::{Result, bail};
 use polylight_core::methods::{Role, ShMethod};
 use polylight_core::render::ShadingMode;
+use polylight_engine::{Change, Method};
 use polylight_lab::experiment::{self, MethodFrames, median};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     #[command(flatten)]
     pub paper: PaperArgs,
-    /// Methods to time (ratios to a method not timed print as –).
-    #[arg(long, value_delimiter = ',', value_parser = choice::parser::<ShMethod>(), default_value = "bspvt,wang,unshadowed")]
-    pub methods: Vec<ShMethod>,
+    /// Methods to time (ratios to a method not timed print as –): any but
+    /// `reference`, e.g. `bspvt,unshadowed,ratio,hybrid`.
+    #[arg(long, value_delimiter = ',', value_parser = choice::parser::<Method>(), default_value = "bspvt,wang,unshadowed")]
+    pub methods: Vec<Method>,
+    /// `ratio` and `hybrid`: shadow rays per light and evaluation.
+    #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
+    pub shadow_rays: u32,
 }
 
 /// One row of the table.
@@ -37,11 +42,23 @@ struct Row {
 pub fn run(args: BenchArgs) -> Result<()> {
     let settings = args.paper.settings()?;
     settings.validate()?;
+    if args.methods.contains(&Method::Reference) {
+        bail!("--methods: `reference` has no frames to time (`polylight paper` times it)");
+    }
+    if args.shadow_rays == 0 {
+        bail!("--shadow-rays must be at least 1");
+    }
     let pool = crate::pool(args.paper.threads)?;
     let threads = pool.current_num_threads();
     let reporter = Stderr { quiet: args.paper.quiet };
     let (rows, visible, vertices, (w, h)) = pool.install(|| -> Result<_> {
         let mut prepared = experiment::prepare(&settings, &reporter)?;
+        if args.methods.contains(&Method::Hybrid) {
+            let hybrid =
+                prepared.renderer.settings().changed_by(&Change { method: Some(Method::Hybrid), ..Change::default() });
+            prepared.renderer.load_visibility_for(&hybrid, None)?;
+        }
+        prepared.renderer.apply(Change { shadow_rays: Some(args.shadow_rays), ..Change::default() })?;
         let mut rows = Vec::new();
         for &order in &settings.orders {
             let timed = experiment::time_frames(
@@ -62,9 +79,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     })?;
     println!("{visible} vertices seen of {vertices}, {w}×{h}, {threads} threads, median of {} frames", settings.frames);
     // The ratio columns: against the first registered baseline and floor.
-    let baseline = ShMethod::with_role(Role::Baseline).next();
-    let floor = ShMethod::with_role(Role::Floor).next();
-    let name = |m: Option<ShMethod>| m.map_or("–", |m| m.name());
+    let baseline = ShMethod::with_role(Role::Baseline).next().map(Method::Sh);
+    let floor = ShMethod::with_role(Role::Floor).next().map(Method::Sh);
+    let name = |m: Option<Method>| m.map_or("–", |m| m.name());
     println!(
         "| method | shading | n | light step | view step | frame | gather | frame / {} | frame / {} | pieces / vertex | integrated / vertex | edges / vertex |",
         name(baseline),
@@ -72,7 +89,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let frame = |r: &Row| median(&r.frames.light_s) * 1e3 + median(&r.frames.view_s) * 1e3;
-    let of = |m: Option<ShMethod>, s: ShadingMode, n: usize| {
+    let of = |m: Option<Method>, s: ShadingMode, n: usize| {
         rows.iter().find(|r| Some(r.frames.method) == m && r.frames.shading == s && r.order == n).map(frame)
     };
     let nv = visible.max(1) as f64;

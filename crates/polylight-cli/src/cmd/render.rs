@@ -9,7 +9,6 @@ use crate::choice::{self, FilmArgs};
 use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use polylight_core::methods::ShMethod;
 use polylight_core::progress::NoProgress;
 use polylight_core::render::ShadingMode;
 use polylight_core::render::film::{Image, PrimaryHits};
@@ -26,8 +25,10 @@ pub struct RenderArgs {
     pub scene: PathBuf,
     /// Rendering method: `reference` (Monte Carlo ground truth), `bspvt`
     /// (proposed: BSPVT visibility + SH BRDF, paper eq. 5), `wang` (SH
-    /// visibility × SH BRDF × SH light, triple products) or `unshadowed`
-    /// (SH shading with V ≡ 1).
+    /// visibility × SH BRDF × SH light, triple products), `unshadowed`
+    /// (SH shading with V ≡ 1), `ratio` (unshadowed × a stochastic shadow
+    /// ratio of --shadow-rays rays, Heitz et al. 2018; no precomputation) or
+    /// `hybrid` (bspvt where a triangle's trees agree, ratio where not).
     #[arg(long, value_parser = choice::parser::<Method>(), default_value = "reference")]
     pub method: Method,
     /// Samples per pixel (or per vertex) and per light of the reference: a perfect square.
@@ -50,6 +51,10 @@ pub struct RenderArgs {
     /// method; at low order a sharp lobe then clamps to dark contours).
     #[arg(long)]
     pub no_brdf_window: bool,
+    /// `ratio` and `hybrid`: shadow rays per light and shading evaluation
+    /// (seeded by --seed, ending as --visibility says).
+    #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
+    pub shadow_rays: u32,
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -129,7 +134,7 @@ struct ReferenceReport<'a> {
 #[derive(Debug, Serialize)]
 struct ShReport<'a> {
     scene: String,
-    method: ShMethod,
+    method: Method,
     shading: ShadingMode,
     order: usize,
     threads: usize,
@@ -161,6 +166,12 @@ struct ShReport<'a> {
     pieces: u32,
     integrated_polygons: u32,
     integrated_edges: u32,
+    /// `ratio`, `hybrid`: rays per light and evaluation, evaluations
+    /// shaded, those that cast rays, and the rays cast.
+    shadow_rays: u32,
+    evaluations: u64,
+    ray_evaluations: u64,
+    shadow_rays_cast: u64,
     materials: &'a [String],
     output: String,
 }
@@ -184,6 +195,7 @@ fn settings(args: &RenderArgs) -> RenderSettings {
         reference: ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility },
         per_vertex: args.per_vertex,
         brdf_window: !args.no_brdf_window,
+        shadow_rays: args.shadow_rays,
     }
 }
 
@@ -255,7 +267,7 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
         let g = renderer.geometry();
         let report = ShReport {
             scene: args.scene.display().to_string(),
-            method: args.method.sh().expect("an SH method"),
+            method: args.method,
             shading: args.shading,
             order: args.order,
             threads,
@@ -275,6 +287,10 @@ fn render(args: &RenderArgs, threads: usize) -> Result<()> {
             pieces: work.pieces,
             integrated_polygons: work.integrated,
             integrated_edges: work.edges,
+            shadow_rays: args.shadow_rays,
+            evaluations: stats.ratio.evaluations,
+            ray_evaluations: stats.ratio.ray_evaluations,
+            shadow_rays_cast: stats.ratio.shadow_rays,
             materials: &notes,
             output: args.output.display().to_string(),
         };

@@ -153,19 +153,19 @@ pub fn sample_view(
 
 /// The tangent and bitangent of a point's fixed (Duff) frame about its
 /// normal — the frame its light-step SH vector is expressed in.
-fn tangent_axes(n: DVec3) -> [DVec3; 2] {
+pub(super) fn tangent_axes(n: DVec3) -> [DVec3; 2] {
     let f = Frame::from_normal(n);
     [f.t, f.b]
 }
 
 /// One corner of a triangle: position, shading normal and the fixed tangent
 /// axes about it ([`tangent_axes`]).
-type Corner = (DVec3, DVec3, [DVec3; 2]);
+pub(super) type Corner = (DVec3, DVec3, [DVec3; 2]);
 
 /// [`sample_view`] from the corners' data (the axes computed once per cached point
 /// and frame by [`pixel_view_step`]).
 #[inline(always)]
-fn sample_view_in(corners: &[Corner; 3], b: [f64; 2], eye: DVec3) -> Option<SampleView> {
+pub(super) fn sample_view_in(corners: &[Corner; 3], b: [f64; 2], eye: DVec3) -> Option<SampleView> {
     let weights = [1.0 - b[0] - b[1], b[0], b[1]];
     let (mut x, mut n) = (DVec3::ZERO, DVec3::ZERO);
     for ((p, nv, _), &w) in corners.iter().zip(&weights) {
@@ -337,7 +337,7 @@ impl Kernel for PixelRows<'_, '_> {
 /// own group ([`SampleShading::PerSample`]), or one group per triangle hit,
 /// in the order of their first samples ([`SampleShading::PerTriangle`]).
 /// Returns the pixel's coverage: the summed weight of its samples that hit.
-fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec<Group>) -> f32 {
+pub(super) fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec<Group>) -> f32 {
     groups.clear();
     let mut cover = 0.0f32;
     for hit in samples.iter().filter(|s| s.triangle != SampleHit::MISS) {
@@ -357,10 +357,10 @@ fn group_samples(samples: &[SampleHit], shading: SampleShading, groups: &mut Vec
 
 /// The samples of one pixel shaded by one evaluation ([`pixel_view_step`]).
 #[derive(Debug, Clone, PartialEq)]
-struct Group {
-    triangle: u32,
+pub(super) struct Group {
+    pub(super) triangle: u32,
     /// Summed filter weight.
-    weight: f64,
+    pub(super) weight: f64,
     /// The first sample's barycentrics (the evaluation point of a group of
     /// one, bit for bit).
     first: [f64; 2],
@@ -379,7 +379,7 @@ impl Group {
 
     /// Where the group is shaded: its sample, or the weighted mean of its
     /// samples (`None` when they all weigh nothing: they add nothing).
-    fn centroid(&self) -> Option<[f64; 2]> {
+    pub(super) fn centroid(&self) -> Option<[f64; 2]> {
         if self.n == 1 {
             return Some(self.first);
         }

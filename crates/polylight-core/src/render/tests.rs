@@ -563,3 +563,157 @@ fn frustum_points_keep_every_triangle_that_may_show() {
     assert_eq!(set.facing, [0, 1, 2]);
     assert_eq!(set.away, [9, 10, 11]);
 }
+
+// ---- the shadow ratio and the hybrid (render::ratio) ----
+
+use crate::render::film::{FilmSettings, Image};
+use crate::render::ratio::{RatioMode, RatioStats, ShadowRays, light_ratio, ratio_pixel_view_step, ratio_view_step};
+use crate::render::reference::Visibility;
+
+/// Shadow rays of the convergence test, and its tolerance on the ratio:
+/// for a Lambertian point the resampled rays follow the cosine, so the
+/// ratio is the fraction of `S` rays that reach the light, of standard
+/// deviation at most `0.5/√S` = 0.0156 (less with systematic resampling);
+/// 4σ.
+const CONVERGENCE_RAYS: u32 = 1024;
+const CONVERGENCE_TOLERANCE: f64 = 4.0 * 0.5 / 32.0;
+
+fn shadow_rays(rays: u32) -> ShadowRays {
+    ShadowRays { rays, seed: 7, visibility: Visibility::ToLight }
+}
+
+/// Every shading point of a scene (floor and occluder).
+fn all_points(sc: &Scene) -> Vec<u32> {
+    (0..sc.shading().len() as u32).collect()
+}
+
+/// The ratio estimate converges to the exact shadowed / unshadowed ratio of
+/// Lambert's formula on the clipped light, across the penumbra.
+#[test]
+fn the_shadow_ratio_converges_to_the_exact_visible_fraction() {
+    let x0 = 0.1;
+    let sc = scene(Some(x0));
+    let brdf = Lambert { albedo: [ALBEDO; 3] };
+    let frame = Frame::from_normal(DVec3::Y);
+    let mut partial = 0;
+    for (k, x) in [-0.6, -0.3, -0.1, 0.1, 0.3, 0.5, 0.8].into_iter().enumerate() {
+        let p = DVec3::new(x, 0.0, 0.1);
+        let exact = exact_lambert(&sc, p, Some(x0)) / exact_lambert(&sc, p, None);
+        partial += usize::from(exact > 0.05 && exact < 0.95);
+        let wo = frame.to_local((sc.camera().eye() - p).normalize());
+        let origin_for = |_: DVec3| p + 1e-9 * DVec3::Y;
+        let (r, cast) = light_ratio(
+            &sc,
+            &sc.lights()[0],
+            p,
+            &frame,
+            wo,
+            &brdf,
+            &origin_for,
+            [k as u64, 0, 0],
+            &shadow_rays(CONVERGENCE_RAYS),
+        );
+        assert!(cast >= 1 && cast <= u64::from(CONVERGENCE_RAYS));
+        for c in r {
+            assert!((c - exact).abs() <= CONVERGENCE_TOLERANCE, "x = {x}: ratio {c} vs exact {exact}");
+        }
+    }
+    assert!(partial >= 3, "the points must cross the penumbra ({partial} partial)");
+}
+
+/// Where the light is wholly visible the ratio frame is the unshadowed frame
+/// bit for bit (every ray reaches the light: R = 1 exactly), and where it is
+/// wholly blocked it is black (R = 0 exactly): no noise in either.
+#[test]
+fn the_ratio_is_exact_where_the_light_is_wholly_visible_or_wholly_blocked() {
+    let order = 8;
+    let tables = vec![lambert_table(order)];
+    let ids = floor_vertices();
+    for (occluder, blocked) in [(None, false), (Some(-3.0), true)] {
+        let sc = scene(occluder);
+        let (cu, ru) = radiance(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order);
+        let mut out = vec![[0.0f32; 3]; ids.len()];
+        let points = ShadingPoints::of(&sc);
+        let triangles = sc.shading().triangles();
+        let eye = sc.camera().eye();
+        let st = ratio_view_step(
+            &sc,
+            points,
+            triangles,
+            &tables,
+            &cu,
+            RatioMode::Ratio,
+            eye,
+            &ids,
+            &shadow_rays(4),
+            &mut out,
+        )
+        .unwrap();
+        assert!(st.evaluations == 81 && st.ray_evaluations == 81 && st.shadow_rays > 81, "{st:?}");
+        for (&v, o) in ids.iter().zip(&out) {
+            let want = if blocked { [0.0; 3] } else { ru[v as usize] };
+            assert_eq!(*o, want, "vertex {v}, occluder {occluder:?}");
+            assert!(blocked || o[0] > 0.0);
+        }
+    }
+}
+
+/// Ratio and hybrid frames, per point and per pixel, are bit-identical for
+/// any thread count; the hybrid casts rays only for the points (pixels) of
+/// triangles across the shadow edge, and equals the BSPVT where it casts none.
+#[test]
+fn ratio_and_hybrid_frames_are_deterministic_and_the_hybrid_rays_only_the_edge() {
+    let sc = scene(Some(0.1));
+    let order = 4;
+    let tables = vec![lambert_table(order)];
+    let pre = precomputed(&sc, CandidateMode::Image, 16, 0);
+    let ids = all_points(&sc);
+    let (cu, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order, &ids);
+    let (cb, rb) =
+        radiance_of(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), order, &ids);
+    let hits = PrimaryHits::trace(&sc, &FilmSettings::default()).unwrap();
+    let (points, triangles, eye) = (ShadingPoints::of(&sc), sc.shading().triangles(), sc.camera().eye());
+    let frame = |mode: RatioMode<'_>| {
+        let mut out = vec![[0.0f32; 3]; ids.len()];
+        let sv =
+            ratio_view_step(&sc, points, triangles, &tables, &cu, mode, eye, &ids, &shadow_rays(8), &mut out).unwrap();
+        let mut img = Image::new(0, 0);
+        let sp = ratio_pixel_view_step(
+            &sc,
+            points,
+            triangles,
+            &tables,
+            &cu,
+            mode,
+            eye,
+            &hits,
+            SampleShading::PerTriangle,
+            &shadow_rays(8),
+            &mut img,
+        )
+        .unwrap();
+        (out, img.pixels, sv, sp)
+    };
+    let run = |threads: usize, mode| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| frame(mode))
+    };
+    let bits = |v: &[[f32; 3]]| v.iter().map(|x| x.map(f32::to_bits)).collect::<Vec<_>>();
+    for mode in [RatioMode::Ratio, RatioMode::Hybrid(&cb)] {
+        let (a, b) = (run(1, mode), run(2, mode));
+        assert_eq!(bits(&a.0), bits(&b.0), "points, {mode:?}");
+        assert_eq!(bits(&a.1), bits(&b.1), "pixels, {mode:?}");
+        assert_eq!((a.2, a.3), (b.2, b.3));
+    }
+    let (out, _, sv, sp): (_, _, RatioStats, RatioStats) = frame(RatioMode::Hybrid(&cb));
+    for s in [sv, sp] {
+        assert!(s.ray_evaluations > 0 && s.ray_evaluations < s.evaluations, "the hybrid's rays: {s:?}");
+    }
+    // Floor points at x = −1 (wholly lit, their triangles too) and x = 1 (in the umbra) shade as the BSPVT.
+    for v in 0..81usize {
+        let x = sc.geometry().positions()[v].x;
+        if x.abs() > 0.99 {
+            assert_eq!(out[v], rb[v], "vertex {v} at x = {x}");
+        }
+    }
+}
