@@ -1266,7 +1266,10 @@ and what it lights renders too dark"
         // The ratio's unshadowed cache and what the hybrid trusts.
         let ratio = match render_method {
             Method::Ratio => Some((&*cache, RatioMode::Ratio)),
-            Method::Hybrid => Some((&*unshadowed, RatioMode::Hybrid(&*cache))),
+            Method::Hybrid => {
+                let trees = light_visibility.ok_or(EngineError::NoVisibility { method: ShMethod::Bspvt })?;
+                Some((&*unshadowed, RatioMode::Hybrid(&*cache, trees)))
+            }
             Method::Reference | Method::Sh(_) => None,
         };
         let mut ratio_stats = RatioStats::default();

@@ -27,8 +27,9 @@ pub enum Method {
     /// The unshadowed light step times a per-evaluation shadow ratio of
     /// `shadow_rays` rays (Heitz, Hill & McGuire 2018): no precomputation.
     Ratio,
-    /// The BSPVT where a triangle's corners agree about the visible light,
-    /// the ratio where they do not (ours).
+    /// The BSPVT where a triangle's corners agree about the visible light;
+    /// where they do not, corrected by shadow rays with the trees as control
+    /// variate (ours).
     Hybrid,
 }
 

@@ -580,8 +580,9 @@ supersampling=1, refine_steps=2)"
     /// * `"ratio"`: the unshadowed SH shading times a stochastic shadow
     ///   ratio of `shadow_rays` rays per light and evaluation (Heitz et al.
     ///   2018), seeded by `seed`; no precomputation. `"hybrid"`: `bspvt`
-    ///   where a triangle's trees agree about the visible light, the ratio
-    ///   where they do not (needs the visibility, as `bspvt`).
+    ///   where a triangle's trees agree about the visible light; where they
+    ///   do not, corrected by the rays with the trees as control variate
+    ///   (needs the visibility, as `bspvt`).
     ///
     /// `visibility` is every method's: `"light"` (physical: only geometry
     /// between a point and the light blocks it) or `"infinity"` (the

@@ -28,7 +28,8 @@ pub struct RenderArgs {
     /// visibility × SH BRDF × SH light, triple products), `unshadowed`
     /// (SH shading with V ≡ 1), `ratio` (unshadowed × a stochastic shadow
     /// ratio of --shadow-rays rays, Heitz et al. 2018; no precomputation) or
-    /// `hybrid` (bspvt where a triangle's trees agree, ratio where not).
+    /// `hybrid` (bspvt where a triangle's trees agree; where not, corrected by
+    /// the rays with the trees as control variate).
     #[arg(long, value_parser = choice::parser::<Method>(), default_value = "reference")]
     pub method: Method,
     /// Samples per pixel (or per vertex) and per light of the reference: a perfect square.

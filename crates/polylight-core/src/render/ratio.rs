@@ -1,7 +1,7 @@
 //! Analytic unshadowed shading times a stochastic shadow ratio (Heitz,
 //! Hill & McGuire 2018, "Combining analytic direct illumination and
 //! stochastic shadows"), and the hybrid of it with the BSPVT
-//! (`docs/method.md` §8).
+//! (`docs/method.md` §9).
 //!
 //! Per light `j` and shading evaluation (a point in vertex shading, a
 //! triangle's samples of a pixel or one sample in the per-pixel modes):
@@ -33,15 +33,19 @@
 //! is consistent (biased for finite `S`, as every ratio estimator).
 //!
 //! **Hybrid** ([`RatioMode::Hybrid`]): the BSPVT's analytic visibility
-//! where the trees are trustworthy, the ratio only where they are not. A
+//! where the trees are trustworthy, corrected by rays where they are not. A
 //! triangle's corners are trusted when they agree about the visible part of
 //! every light: the visible fractions `v_i = s^V_i,00 / s^U_i,00` (the DC
 //! coefficients of the BSPVT's and the unshadowed light vectors: visible
-//! over whole solid angle) differ by at most [`HYBRID_SPREAD`]. Where they
-//! agree, visibility varies little across the triangle and interpolating
-//! it is what the paper does; where they disagree a shadow edge crosses the
-//! triangle, and a per-pixel ratio resolves it. In vertex shading a point
-//! pays for rays when any triangle around it is untrusted.
+//! over whole solid angle) differ by at most [`HYBRID_SPREAD`]; it is then
+//! shaded by the BSPVT alone, `B_j`. Elsewhere the trees are a control
+//! variate of the rays: `L_j = B_j + max(0, U_j)·(R_j − T_j)`, with `T_j` the
+//! same weighted mean as `R_j` of the trees' own visibility at the picked
+//! light points (each corner's leaf value in its direction to the point,
+//! blended with the barycentrics). The correction removes the trees' error
+//! in expectation, and its noise is that of `V − V_tree`: none where the
+//! rays agree with the leaves. In vertex shading a point pays for rays when
+//! any triangle around it is untrusted; its own tree is the control.
 //!
 //! **Determinism.** The stream of light `j` at evaluation `g` of pixel (or
 //! point) `i` is `Pcg32::from_key(&[i, g, j, seed, RATIO_STREAM])`: every
@@ -59,6 +63,7 @@ use crate::sampling::SphericalPolygonSampler;
 use crate::scene::Scene;
 use crate::scene::geometry::offset_ray_origin;
 use crate::scene::light::PolygonLight;
+use crate::visibility::LightVisibility;
 use crate::visibility::light_plane::LIGHT_PLANE_MARGIN;
 use glam::DVec3;
 use polylight_math::frame::Frame;
@@ -104,9 +109,10 @@ pub struct ShadowRays {
 pub enum RatioMode<'a> {
     /// Every evaluation pays for rays: the ratio estimator of Heitz et al.
     Ratio,
-    /// Only where the corners' BSPVT light vectors (this cache, of the same
-    /// order and lights) disagree (module docs); elsewhere they shade.
-    Hybrid(&'a LightCache),
+    /// The BSPVT (its light cache, of the same order and lights, and its
+    /// trees), corrected by rays with the trees as control variate where a
+    /// triangle's corners disagree (module docs).
+    Hybrid(&'a LightCache, LightVisibility<'a>),
 }
 
 /// Counters of a ratio view step.
@@ -135,6 +141,8 @@ impl RatioStats {
 struct Candidate {
     direction: DVec3,
     distance: f64,
+    /// The sampled point of the light.
+    point: DVec3,
     /// `g_c / ĝ` per channel.
     a: [f64; 3],
     /// Resampling weight `ĝ / p`.
@@ -143,12 +151,26 @@ struct Candidate {
     visible: Option<bool>,
 }
 
+/// What [`light_ratio`] estimated.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RatioEstimate {
+    /// `R_c`: the ratio of the rays' visibility, per channel.
+    pub ratio: [f64; 3],
+    /// `T_c`: the same weighted mean of the control visibility at the
+    /// picked light points (0 without a control).
+    pub control: [f64; 3],
+    /// Rays cast.
+    pub rays: u64,
+}
+
 /// The shadow ratio `R_c` of `light` at the point `x` with shading frame
 /// `frame`, seen from `wo_local` (in `frame`), for `brdf` (module docs);
 /// `origin_for(dir)` is the offset ray origin, `key` the stream's
-/// `[evaluation id, group, light]`. Returns the ratio per channel and the
-/// rays cast; zero when no candidate carries any of the integrand (the
-/// light is then below the horizon or outside the BRDF's support).
+/// `[evaluation id, group, light]`, and `control(q)`, if given, a
+/// visibility model of the light point `q` whose ratio over the same picks
+/// is returned too (the hybrid's trees). Zero when no candidate carries any
+/// of the integrand (the light is then below the horizon or outside the
+/// BRDF's support).
 #[allow(clippy::too_many_arguments)]
 #[must_use]
 pub fn light_ratio(
@@ -159,10 +181,11 @@ pub fn light_ratio(
     wo_local: DVec3,
     brdf: &dyn Brdf,
     origin_for: &dyn Fn(DVec3) -> DVec3,
+    control: Option<&dyn Fn(DVec3) -> f64>,
     key: [u64; 3],
     rays: &ShadowRays,
-) -> ([f64; 3], u64) {
-    let zero = ([0.0; 3], 0);
+) -> RatioEstimate {
+    let zero = RatioEstimate::default();
     if rays.rays == 0 || !light.illuminates(x) {
         return zero;
     }
@@ -195,6 +218,7 @@ pub fn light_ratio(
         cands.push(Candidate {
             direction: ls.direction,
             distance: ls.distance,
+            point: x + ls.distance * ls.direction,
             a: g.map(|c| c / target),
             w,
             visible: None,
@@ -206,7 +230,7 @@ pub fn light_ratio(
     // Systematic resampling: picks at (u0 + s)/S of the cumulative weight.
     let u0 = rng.next_f64();
     let step = total / f64::from(rays.rays);
-    let (mut num, mut den) = ([0.0f64; 3], [0.0f64; 3]);
+    let (mut num, mut den, mut tree) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
     let (mut c, mut cum, mut cast) = (0usize, cands[0].w, 0u64);
     for s in 0..rays.rays {
         let t = (u0 + f64::from(s)) * step;
@@ -223,14 +247,17 @@ pub fn light_ratio(
             };
             !scene.geometry().occluded(origin_for(pick.direction), pick.direction, t_max)
         });
+        let v_t = control.map_or(0.0, |c| c(pick.point));
         for ch in 0..3 {
             den[ch] += pick.a[ch];
+            tree[ch] += pick.a[ch] * v_t;
             if visible {
                 num[ch] += pick.a[ch];
             }
         }
     }
-    (std::array::from_fn(|ch| if den[ch] > 0.0 { num[ch] / den[ch] } else { 0.0 }), cast)
+    let of = |x: [f64; 3]| std::array::from_fn(|ch| if den[ch] > 0.0 { x[ch] / den[ch] } else { 0.0 });
+    RatioEstimate { ratio: of(num), control: of(tree), rays: cast }
 }
 
 /// `x > 0` and finite (false for NaN).
@@ -274,7 +301,7 @@ fn check_hybrid(
     mode: RatioMode<'_>,
 ) -> Result<(), RenderError> {
     check_view(points, tables, lights, unshadowed)?;
-    if let RatioMode::Hybrid(v) = mode {
+    if let RatioMode::Hybrid(v, _) = mode {
         check_view(points, tables, lights, v)?;
         if v.order() != unshadowed.order() {
             return Err(RenderError::Order(v.order()));
@@ -311,7 +338,7 @@ pub fn ratio_view_step(
     check_hybrid(points, tables, lights, unshadowed, mode)?;
     let cached = |c: &LightCache| ids.iter().find(|&&p| c.slot(p).is_none()).copied();
     if let Some(p) = cached(unshadowed).or(match mode {
-        RatioMode::Hybrid(v) => cached(v),
+        RatioMode::Hybrid(v, _) => cached(v),
         RatioMode::Ratio => None,
     }) {
         return Err(RenderError::NotCached(p));
@@ -319,7 +346,7 @@ pub fn ratio_view_step(
     // Hybrid: the points of an untrusted triangle pay for rays.
     let untrusted: Option<Vec<bool>> = match mode {
         RatioMode::Ratio => None,
-        RatioMode::Hybrid(v) => {
+        RatioMode::Hybrid(v, _) => {
             let flags: Vec<bool> =
                 triangles.par_iter().map(|&tri| corners_disagree(unshadowed, v, tri).unwrap_or(false)).collect();
             let mut mark = vec![false; points.len()];
@@ -355,53 +382,55 @@ pub fn ratio_view_step(
                 let table = &tables[points.materials[v] as usize];
                 let (t0, t1, u) = table.interpolation(theta_o);
                 let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
-                let analytic = match (mode, &untrusted) {
-                    (RatioMode::Hybrid(c), Some(mark)) if !mark[v] => Some(c),
-                    _ => None,
+                // The BSPVT's cache and trees (hybrid), and whether this point casts rays.
+                let trees = match mode {
+                    RatioMode::Hybrid(c, vis) => Some((c, vis)),
+                    RatioMode::Ratio => None,
                 };
-                let mut acc = [0.0f64; 3];
-                if let Some(c) = analytic {
-                    let slot = c.slot(p).expect("checked");
-                    for (j, light) in lights.iter().enumerate() {
-                        if c.lit[slot * nl + j] {
-                            let l = shade_view(order, &c.coeffs[(slot * nl + j) * n2..][..n2], fa, fb, u, phi_o);
-                            let le = light.radiance();
-                            for ch in 0..3 {
-                                acc[ch] += le[ch] * l[ch];
-                            }
-                        }
-                    }
-                    *o = acc.map(|a| a.max(0.0) as f32);
-                    continue;
-                }
-                stats.ray_evaluations += 1;
-                let slot = unshadowed.slot(p).expect("checked");
+                let cast = untrusted.as_ref().is_none_or(|mark| mark[v]);
+                stats.ray_evaluations += u64::from(cast);
                 let brdf = scene.materials()[points.materials[v] as usize].brdf.as_ref();
                 let wo_local = frame.to_local(wo);
                 let origin_for = |dir: DVec3| sm.ray_origin_towards(v, dir);
+                let su = unshadowed.slot(p).expect("checked");
+                let mut acc = [0.0f64; 3];
                 for (j, light) in lights.iter().enumerate() {
-                    if !unshadowed.lit[slot * nl + j] {
+                    let shade = |c: &LightCache| {
+                        let s = c.slot(p).expect("checked");
+                        if c.lit[s * nl + j] {
+                            shade_view(order, &c.coeffs[(s * nl + j) * n2..][..n2], fa, fb, u, phi_o)
+                        } else {
+                            [0.0; 3]
+                        }
+                    };
+                    let analytic = trees.map(|(c, _)| shade(c));
+                    let le = light.radiance();
+                    if !cast {
+                        let b = analytic.expect("only the hybrid trusts");
+                        for ch in 0..3 {
+                            acc[ch] += le[ch] * b[ch];
+                        }
                         continue;
                     }
-                    let l = shade_view(order, &unshadowed.coeffs[(slot * nl + j) * n2..][..n2], fa, fb, u, phi_o);
-                    let (r, cast) = light_ratio(
-                        scene,
-                        light,
-                        x,
-                        &frame,
-                        wo_local,
-                        brdf,
-                        &origin_for,
-                        [p.into(), 0, j as u64],
-                        rays,
-                    );
-                    stats.shadow_rays += cast;
-                    let le = light.radiance();
+                    if !unshadowed.lit[su * nl + j] {
+                        continue;
+                    }
+                    let un = shade(unshadowed);
+                    let tree_at = trees.map(|(_, vis)| {
+                        let t = &vis.of(j).trees;
+                        move |q: DVec3| f64::from(t.visibility(v, q - x))
+                    });
+                    let control = tree_at.as_ref().map(|f| f as &dyn Fn(DVec3) -> f64);
+                    let key = [p.into(), 0, j as u64];
+                    let e = light_ratio(scene, light, x, &frame, wo_local, brdf, &origin_for, control, key, rays);
+                    stats.shadow_rays += e.rays;
                     for ch in 0..3 {
-                        acc[ch] += le[ch] * l[ch].max(0.0) * r[ch];
+                        // Ratio: U·R. Hybrid: B + U·(R − T), the trees' error estimated with the same rays.
+                        let b = analytic.map_or(0.0, |b| b[ch]);
+                        acc[ch] += le[ch] * (b + un[ch].max(0.0) * (e.ratio[ch] - e.control[ch]));
                     }
                 }
-                *o = acc.map(|a| a as f32);
+                *o = acc.map(|a| a.max(0.0) as f32);
             }
             stats
         })
@@ -488,55 +517,66 @@ pub fn ratio_pixel_view_step(
                     let (t0, t1, u) = table.interpolation(view.theta_o);
                     let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
                     let corners_of = |c, j| view_corners(c, tri, &view, j);
-                    let analytic = match mode {
-                        RatioMode::Hybrid(c) => match corners_disagree(unshadowed, c, tri) {
-                            Some(false) => Some(c),
-                            Some(true) => None,
+                    // The BSPVT's cache and trees (hybrid), and whether this group casts rays.
+                    let (trees, cast) = match mode {
+                        RatioMode::Hybrid(c, vis) => match corners_disagree(unshadowed, c, tri) {
+                            Some(disagree) => (Some((c, vis)), disagree),
                             None => {
                                 let first = tri.into_iter().find(|&p| c.slot(p).is_none()).unwrap_or(0);
                                 missing.fetch_min(first, Ordering::Relaxed);
                                 continue;
                             }
                         },
-                        RatioMode::Ratio => None,
+                        RatioMode::Ratio => (None, true),
                     };
+                    stats.ray_evaluations += u64::from(cast);
+                    let [p0, p1, p2] = tri.map(|p| points.positions[p as usize]);
+                    let [w0, w1, w2] = view.weights;
+                    let xs = w0 * p0 + w1 * p1 + w2 * p2;
+                    let ns =
+                        tri.iter().zip(view.weights).map(|(&p, wk)| wk * points.normals[p as usize]).sum::<DVec3>();
+                    let frame = Frame::from_normal(ns.normalize());
+                    let wo_local = frame.to_local((eye - xs).normalize());
+                    let ng = (p1 - p0).cross(p2 - p0).try_normalize().unwrap_or(frame.n);
+                    let extent = (p1 - p0).length().max((p2 - p1).length()).max((p0 - p2).length());
+                    let origin_for = |dir: DVec3| offset_ray_origin(xs, ng, extent, dir);
+                    let brdf = scene.materials()[material].brdf.as_ref();
                     let mut l = [0.0f64; 3];
-                    if let Some(c) = analytic {
-                        for (j, light) in lights.iter().enumerate() {
-                            let corners = corners_of(c, j).expect("checked");
-                            let r = shade_view_corners(order, &corners, fa, fb, u);
-                            let le = light.radiance();
+                    for (j, light) in lights.iter().enumerate() {
+                        let analytic = trees
+                            .map(|(c, _)| shade_view_corners(order, &corners_of(c, j).expect("checked"), fa, fb, u));
+                        let le = light.radiance();
+                        if !cast {
+                            let b = analytic.expect("only the hybrid trusts");
                             for ch in 0..3 {
-                                l[ch] += le[ch] * r[ch];
+                                l[ch] += le[ch] * b[ch];
                             }
+                            continue;
                         }
-                    } else {
-                        stats.ray_evaluations += 1;
-                        let [p0, p1, p2] = tri.map(|p| points.positions[p as usize]);
-                        let [w0, w1, w2] = view.weights;
-                        let xs = w0 * p0 + w1 * p1 + w2 * p2;
-                        let ns =
-                            tri.iter().zip(view.weights).map(|(&p, wk)| wk * points.normals[p as usize]).sum::<DVec3>();
-                        let frame = Frame::from_normal(ns.normalize());
-                        let wo_local = frame.to_local((eye - xs).normalize());
-                        let ng = (p1 - p0).cross(p2 - p0).try_normalize().unwrap_or(frame.n);
-                        let extent = (p1 - p0).length().max((p2 - p1).length()).max((p0 - p2).length());
-                        let origin_for = |dir: DVec3| offset_ray_origin(xs, ng, extent, dir);
-                        let brdf = scene.materials()[material].brdf.as_ref();
-                        for (j, light) in lights.iter().enumerate() {
-                            if slots.iter().all(|&s| !unshadowed.lit[s * nl + j]) {
-                                continue;
+                        if slots.iter().all(|&s| !unshadowed.lit[s * nl + j]) {
+                            continue;
+                        }
+                        let un = shade_view_corners(order, &corners_of(unshadowed, j).expect("checked"), fa, fb, u);
+                        // The trees at a light point: each corner's own (its
+                        // direction to the point), blended as the light vectors are.
+                        let tree_at = trees.map(|(_, vis)| {
+                            let t = &vis.of(j).trees;
+                            move |q: DVec3| {
+                                (0..3)
+                                    .map(|k| {
+                                        view.weights[k] * f64::from(t.visibility(tri[k] as usize, q - [p0, p1, p2][k]))
+                                    })
+                                    .sum::<f64>()
                             }
-                            let corners = corners_of(unshadowed, j).expect("checked");
-                            let un = shade_view_corners(order, &corners, fa, fb, u);
-                            let key = [i as u64, g as u64, j as u64];
-                            let (r, cast) =
-                                light_ratio(scene, light, xs, &frame, wo_local, brdf, &origin_for, key, rays);
-                            stats.shadow_rays += cast;
-                            let le = light.radiance();
-                            for ch in 0..3 {
-                                l[ch] += le[ch] * un[ch].max(0.0) * r[ch];
-                            }
+                        });
+                        let control = tree_at.as_ref().map(|f| f as &dyn Fn(DVec3) -> f64);
+                        let key = [i as u64, g as u64, j as u64];
+                        let e = light_ratio(scene, light, xs, &frame, wo_local, brdf, &origin_for, control, key, rays);
+                        stats.shadow_rays += e.rays;
+                        for ch in 0..3 {
+                            // Ratio: U·R. Hybrid: B + U·(R − T), the trees' error estimated with the same rays.
+                            let b = analytic.map_or(0.0, |b| b[ch]);
+                            l[ch] += le[ch] * (b + un[ch].max(0.0) * (e.ratio[ch] - e.control[ch]));
                         }
                     }
                     for ch in 0..3 {

@@ -602,19 +602,10 @@ fn the_shadow_ratio_converges_to_the_exact_visible_fraction() {
         partial += usize::from(exact > 0.05 && exact < 0.95);
         let wo = frame.to_local((sc.camera().eye() - p).normalize());
         let origin_for = |_: DVec3| p + 1e-9 * DVec3::Y;
-        let (r, cast) = light_ratio(
-            &sc,
-            &sc.lights()[0],
-            p,
-            &frame,
-            wo,
-            &brdf,
-            &origin_for,
-            [k as u64, 0, 0],
-            &shadow_rays(CONVERGENCE_RAYS),
-        );
-        assert!(cast >= 1 && cast <= u64::from(CONVERGENCE_RAYS));
-        for c in r {
+        let rays = shadow_rays(CONVERGENCE_RAYS);
+        let e = light_ratio(&sc, &sc.lights()[0], p, &frame, wo, &brdf, &origin_for, None, [k as u64, 0, 0], &rays);
+        assert!(e.rays >= 1 && e.rays <= u64::from(CONVERGENCE_RAYS) && e.control == [0.0; 3]);
+        for c in e.ratio {
             assert!((c - exact).abs() <= CONVERGENCE_TOLERANCE, "x = {x}: ratio {c} vs exact {exact}");
         }
     }
@@ -699,13 +690,13 @@ fn ratio_and_hybrid_frames_are_deterministic_and_the_hybrid_rays_only_the_edge()
         pool.install(|| frame(mode))
     };
     let bits = |v: &[[f32; 3]]| v.iter().map(|x| x.map(f32::to_bits)).collect::<Vec<_>>();
-    for mode in [RatioMode::Ratio, RatioMode::Hybrid(&cb)] {
+    for mode in [RatioMode::Ratio, RatioMode::Hybrid(&cb, every_light(&pre))] {
         let (a, b) = (run(1, mode), run(2, mode));
         assert_eq!(bits(&a.0), bits(&b.0), "points, {mode:?}");
         assert_eq!(bits(&a.1), bits(&b.1), "pixels, {mode:?}");
         assert_eq!((a.2, a.3), (b.2, b.3));
     }
-    let (out, _, sv, sp): (_, _, RatioStats, RatioStats) = frame(RatioMode::Hybrid(&cb));
+    let (out, _, sv, sp): (_, _, RatioStats, RatioStats) = frame(RatioMode::Hybrid(&cb, every_light(&pre)));
     for s in [sv, sp] {
         assert!(s.ray_evaluations > 0 && s.ray_evaluations < s.evaluations, "the hybrid's rays: {s:?}");
     }
@@ -716,4 +707,46 @@ fn ratio_and_hybrid_frames_are_deterministic_and_the_hybrid_rays_only_the_edge()
             assert_eq!(out[v], rb[v], "vertex {v} at x = {x}");
         }
     }
+}
+
+/// Rays of the hybrid's convergence test and the most RMS error (relative
+/// to the unoccluded value) it may keep over the points that cast rays: the
+/// correction `U·(R − T)` removes the trees' error in expectation, leaving
+/// the SH truncation of `B − U·T` at n = 16 and the noise of 1024 rays on
+/// `V − V_tree` (measured 0.31 %, against the trees' 2.28 % at R = 8).
+const HYBRID_RAYS: u32 = 1024;
+const HYBRID_TOLERANCE: f64 = 0.01;
+
+/// The hybrid's rays correct the trees: on the half-blocked floor, with
+/// coarse trees (R = 8), the points across the penumbra converge to Lambert's
+/// exact value, well below the BSPVT's own error there.
+#[test]
+fn the_hybrid_corrects_the_trees_towards_the_exact_value() {
+    let x0 = 0.1;
+    let sc = scene(Some(x0));
+    let order = 16;
+    let tables = vec![lambert_table(order)];
+    let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
+    let ids = all_points(&sc);
+    let (cu, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), order, &ids);
+    let (cb, rb) =
+        radiance_of(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), order, &ids);
+    let mut out = vec![[0.0f32; 3]; ids.len()];
+    let (points, triangles, eye) = (ShadingPoints::of(&sc), sc.shading().triangles(), sc.camera().eye());
+    let mode = RatioMode::Hybrid(&cb, every_light(&pre));
+    ratio_view_step(&sc, points, triangles, &tables, &cu, mode, eye, &ids, &shadow_rays(HYBRID_RAYS), &mut out)
+        .unwrap();
+    let (mut e_tree, mut e_hybrid, mut n) = (0.0, 0.0, 0);
+    for v in 0..81usize {
+        let x = sc.geometry().positions()[v];
+        let (exact, full) = (exact_lambert(&sc, x, Some(x0)), exact_lambert(&sc, x, None));
+        if exact > 0.02 * full && exact < 0.98 * full {
+            e_tree += ((f64::from(rb[v][0]) - exact) / full).powi(2);
+            e_hybrid += ((f64::from(out[v][0]) - exact) / full).powi(2);
+            n += 1;
+        }
+    }
+    let (e_tree, e_hybrid) = ((e_tree / f64::from(n)).sqrt(), (e_hybrid / f64::from(n)).sqrt());
+    eprintln!("penumbra ({n} points): bspvt R = 8 RMS {e_tree:.4}, hybrid S = {HYBRID_RAYS} {e_hybrid:.4}");
+    assert!(n >= 9 && e_hybrid < HYBRID_TOLERANCE && e_hybrid < 0.5 * e_tree, "{e_tree} {e_hybrid}");
 }
