@@ -108,6 +108,9 @@ pub struct PaperSettings {
     pub shadings: Vec<ShadingMode>,
     /// Zoomed crop of the figure `[x, y, w, h]` (default: under the claws).
     pub crop: Option<[usize; 4]>,
+    /// Shadow rays of the `ratio` column (Heitz et al. 2018, the peer of
+    /// real-time engines); 0: no ratio column.
+    pub shadow_rays: u32,
     /// Output folder.
     pub out: PathBuf,
     /// The command line, for the report.
@@ -274,6 +277,36 @@ pub struct Run {
     pub image: String,
 }
 
+/// The `ratio` method (the unshadowed SH light step times a stochastic
+/// shadow ratio) at one order: the column beside Wang et al.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RatioRun {
+    /// The shading mesh.
+    pub mesh: MeshVariant,
+    /// Where the BRDF side was evaluated (and the rays cast: per point or per pixel).
+    pub shading: ShadingMode,
+    /// SH order of the unshadowed light step.
+    pub order: usize,
+    /// Shadow rays per light and evaluation.
+    pub shadow_rays: u32,
+    /// Median light step (the unshadowed one), ms.
+    pub light_step_ms: f64,
+    /// Median view step (with the rays), ms.
+    pub view_step_ms: f64,
+    /// `light_step_ms + view_step_ms`.
+    pub frame_ms: f64,
+    /// RMSE against the per-pixel reference, linear RGB over covered pixels.
+    pub rmse_linear: f64,
+    /// The same after the PNG tone map.
+    pub rmse_tonemapped: f64,
+    /// Relative RMSE, linear.
+    pub rel_rmse_linear: f64,
+    /// Shadow rays cast in the last frame.
+    pub rays: u64,
+    /// The image file (EXR; a PNG beside it).
+    pub image: String,
+}
+
 /// The references.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ReferenceInfo {
@@ -346,6 +379,9 @@ pub struct PaperResults {
     pub meshes: Vec<MeshInfo>,
     /// Every method at every order on every mesh.
     pub runs: Vec<Run>,
+    /// The `ratio` column's runs (none in results written before).
+    #[serde(default)]
+    pub ratio_runs: Vec<RatioRun>,
     /// The paper's RMSE at n = 4.
     pub paper: PaperRmse,
     /// Seconds of the whole run.
@@ -369,6 +405,12 @@ impl PaperResults {
     #[must_use]
     pub fn run_shaded(&self, mesh: MeshVariant, shading: ShadingMode, method: ShMethod, order: usize) -> Option<&Run> {
         self.runs.iter().find(|r| r.mesh == mesh && r.shading == shading && r.method == method && r.order == order)
+    }
+
+    /// The `ratio` run at `order` on mesh `mesh` with shading `shading`.
+    #[must_use]
+    pub fn ratio_run(&self, mesh: MeshVariant, shading: ShadingMode, order: usize) -> Option<&RatioRun> {
+        self.ratio_runs.iter().find(|r| r.mesh == mesh && r.shading == shading && r.order == order)
     }
 
     /// The shading modes that were run, in order.
@@ -821,6 +863,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
     let pv_spp = settings.spp * PER_VERTEX_SPP_FACTOR;
     let tone = ToneMap::default();
     let mut runs = Vec::new();
+    let mut ratio_runs = Vec::new();
     let mut meshes = Vec::new();
     let mut variants = vec![(MeshVariant::Input, None)];
     if let Some(mut r) = settings.refine {
@@ -923,6 +966,45 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
                 });
             }
         }
+        if settings.shadow_rays > 0 {
+            let r = &mut prepared.renderer;
+            r.apply(Change { shadow_rays: Some(settings.shadow_rays), ..Change::default() })?;
+            for &order in &settings.orders {
+                for m in time_frames(r, &[Method::Ratio], order, settings.frames, &settings.shadings)? {
+                    let cmp = compare(&m.image, &reference_img, &tone)?;
+                    let mode =
+                        if m.shading == ShadingMode::Vertex { String::new() } else { format!("_{}", m.shading.name()) };
+                    let name = format!("ratio_s{}_n{order}{suffix}{mode}.exr", settings.shadow_rays);
+                    write_exr(&out.join(&name), &m.image)?;
+                    write_png(&out.join(&name).with_extension("png"), &m.image, &tone)?;
+                    let (l, v) = (median(&m.light_s) * 1e3, median(&m.view_s) * 1e3);
+                    reporter.note(&format!(
+                        "{:>10} n={order:>2} {:>7} {:>6}: frame {:.1} ms (light {l:.1} + view {v:.1}, {} shadow rays), RMSE {:.4e} (tone-mapped {:.4e})",
+                        format!("ratio S={}", settings.shadow_rays),
+                        variant.name(),
+                        m.shading.name(),
+                        l + v,
+                        m.last.ratio.shadow_rays,
+                        cmp.linear.rmse,
+                        cmp.tone_mapped.rmse
+                    ));
+                    ratio_runs.push(RatioRun {
+                        mesh: variant,
+                        shading: m.shading,
+                        order,
+                        shadow_rays: settings.shadow_rays,
+                        light_step_ms: l,
+                        view_step_ms: v,
+                        frame_ms: l + v,
+                        rmse_linear: cmp.linear.rmse,
+                        rmse_tonemapped: cmp.tone_mapped.rmse,
+                        rel_rmse_linear: cmp.linear.rel_rmse,
+                        rays: m.last.ratio.shadow_rays,
+                        image: name,
+                    });
+                }
+            }
+        }
         if variant == MeshVariant::Input && !error_maps.is_empty() {
             write_vertex_error_figure(&prepared.renderer, diagnostics.mask(), &error_maps, out)?;
         }
@@ -947,6 +1029,7 @@ pub fn run(settings: &PaperSettings, threads: usize, reporter: &dyn Reporter) ->
         reference: ReferenceInfo { spp: settings.spp, seconds: ref_secs, cached: ref_cached, per_vertex_spp: pv_spp },
         meshes,
         runs,
+        ratio_runs,
         paper: PAPER_RMSE,
         total_seconds: t_all.elapsed().as_secs_f64(),
     };

@@ -24,9 +24,6 @@ pub struct BenchArgs {
     /// `reference`, e.g. `bspvt,unshadowed,ratio,hybrid`.
     #[arg(long, value_delimiter = ',', value_parser = choice::parser::<Method>(), default_value = "bspvt,wang,unshadowed")]
     pub methods: Vec<Method>,
-    /// `ratio` and `hybrid`: shadow rays per light and evaluation.
-    #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
-    pub shadow_rays: u32,
 }
 
 /// One row of the table.
@@ -45,7 +42,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.methods.contains(&Method::Reference) {
         bail!("--methods: `reference` has no frames to time (`polylight paper` times it)");
     }
-    if args.shadow_rays == 0 {
+    if args.paper.shadow_rays == 0 {
         bail!("--shadow-rays must be at least 1");
     }
     let pool = crate::pool(args.paper.threads)?;
@@ -58,7 +55,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 prepared.renderer.settings().changed_by(&Change { method: Some(Method::Hybrid), ..Change::default() });
             prepared.renderer.load_visibility_for(&hybrid, None)?;
         }
-        prepared.renderer.apply(Change { shadow_rays: Some(args.shadow_rays), ..Change::default() })?;
+        prepared.renderer.apply(Change { shadow_rays: Some(args.paper.shadow_rays), ..Change::default() })?;
         let mut rows = Vec::new();
         for &order in &settings.orders {
             let timed = experiment::time_frames(

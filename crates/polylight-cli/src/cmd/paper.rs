@@ -40,6 +40,11 @@ pub struct PaperArgs {
     /// Timed repetitions of each frame; the median is reported [default: 3; with --quick: 1].
     #[arg(long)]
     pub frames: Option<usize>,
+    /// Shadow rays per light and evaluation of the `ratio` column (the
+    /// unshadowed SH light step times a stochastic shadow ratio, Heitz et al.
+    /// 2018); 0 leaves it out. `bench`: of `ratio` and `hybrid`.
+    #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
+    pub shadow_rays: u32,
     /// Small and fast: the res3 dragon at 480×270, 16 spp, cube maps R = 8
     /// (each only where not given explicitly).
     #[arg(long)]
@@ -108,6 +113,7 @@ impl PaperArgs {
             uniform: !self.no_refine,
             shadings: self.shading.clone(),
             crop,
+            shadow_rays: self.shadow_rays,
             out: self.out.clone(),
             command: command.join(" "),
         })

@@ -137,19 +137,24 @@ pub fn markdown(results: &PaperResults) -> String {
         r,
         "\nThe input mesh is the paper's set-up. The refined mesh bisects triangles where neighbouring points disagree about their visibility (light-independent; `ARCHITECTURE.md` § Refinement); the uniform mesh has the same number of points spread evenly, for comparison.\n"
     );
+    // The ratio column's heading: the peer of real-time engines (Heitz et al. 2018).
+    let ratio =
+        results.ratio_runs.first().map_or_else(|| "ratio".to_string(), |x| format!("ratio, S = {}", x.shadow_rays));
     let _ = writeln!(r, "## RMSE against the Monte Carlo reference (linear RGB over covered pixels)\n");
     let _ = writeln!(
         r,
-        "| mesh | shading | n | proposed (BSPVT) | Wang et al. | unshadowed | proposed / Wang | proposed, rel. | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
+        "| mesh | shading | n | proposed (BSPVT) | Wang et al. | {ratio} | unshadowed | proposed / Wang | proposed, rel. | proposed, tone-mapped | Wang, tone-mapped | proposed vs per-vertex MC | Wang vs per-vertex MC |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (v, s, n, [b, w, u]) in method_rows(results) {
+        let ratio_rmse = results.ratio_run(v, s, n).map(|x| x.rmse_linear);
         let _ = writeln!(
             r,
-            "| {} | {s} | {n} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.2} % | {:.4e} | {:.4e} | {} | {} |",
+            "| {} | {s} | {n} | {:.4e} | {:.4e} | {} | {:.4e} | {:.3} | {:.2} % | {:.4e} | {:.4e} | {} | {} |",
             v.name(),
             b.rmse_linear,
             w.rmse_linear,
+            sci(ratio_rmse),
             u.rmse_linear,
             b.rmse_linear / w.rmse_linear,
             100.0 * b.rel_rmse_linear,
@@ -168,6 +173,12 @@ pub fn markdown(results: &PaperResults) -> String {
             let _ = writeln!(r, "\n![vertex vs pixel shading](figure_shading.png)");
         }
     }
+    if !results.ratio_runs.is_empty() {
+        let _ = writeln!(
+            r,
+            "\n*{ratio}*: the unshadowed SH light step times a stochastic shadow ratio of S rays per light and shading evaluation (Heitz, Hill & McGuire 2018; `docs/method.md` §9): no precomputation; noise-free where the light is wholly visible or blocked. Its rays are cast per point in vertex shading, per pixel and triangle in pixel shading (— where it was not run)."
+        );
+    }
     vertex_diagnostics(&mut r, results);
     let p = results.paper;
     let _ = writeln!(
@@ -184,9 +195,9 @@ pub fn markdown(results: &PaperResults) -> String {
     );
     let _ = writeln!(
         r,
-        "| mesh | shading | n | proposed: light+view | Wang et al.: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
+        "| mesh | shading | n | proposed: light+view | Wang et al.: light+view | {ratio}: light+view | proposed / Wang | unshadowed | proposed / unshadowed | camera-only frame (view step, proposed) | paper: proposed | paper: Wang et al. |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (v, s, n, [b, w, u]) in method_rows(results) {
         let paper = PAPER_TABLE1
             .iter()
@@ -194,10 +205,11 @@ pub fn markdown(results: &PaperResults) -> String {
             .map_or(("—", "—"), |p| (p.1, p.2));
         let _ = writeln!(
             r,
-            "| {} | {s} | {n} | {:.1} ms | {:.1} ms | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
+            "| {} | {s} | {n} | {:.1} ms | {:.1} ms | {} | {:.3} | {:.1} ms | {:.2} | {:.1} ms | {} | {} |",
             v.name(),
             b.frame_ms,
             w.frame_ms,
+            results.ratio_run(v, s, n).map_or_else(|| "—".to_string(), |x| format!("{:.1} ms", x.frame_ms)),
             b.frame_ms / w.frame_ms,
             u.frame_ms,
             b.frame_ms / u.frame_ms,
@@ -475,6 +487,7 @@ mod tests {
                 reference_noise: Some(ReferenceNoise { rmse: 2e-4, edge_noise: 3e-4 }),
             }],
             runs,
+            ratio_runs: Vec::new(),
             paper: PAPER_RMSE,
             total_seconds: 80.0,
         }
@@ -508,8 +521,29 @@ mod tests {
         for n in [4, 8, 16] {
             assert_eq!(md.matches(&format!("\n| input | vertex | {n} |")).count(), 2, "{md}");
         }
-        assert!(md.contains("| input | vertex | 4 | 44.0 ms | 16.0 ms | 2.750 | 12.0 ms | 3.67 |"), "{md}");
-        assert!(md.contains("| input | vertex | 4 | 1.5000e-2 | 3.5000e-2 | 8.8000e-2 | 0.429 | 4.50 % |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 44.0 ms | 16.0 ms | — | 2.750 | 12.0 ms | 3.67 |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 1.5000e-2 | 3.5000e-2 | — | 8.8000e-2 | 0.429 | 4.50 % |"), "{md}");
+        // The ratio column, where it was run (here n = 4 only).
+        let mut with_ratio = results();
+        with_ratio.ratio_runs.push(super::super::RatioRun {
+            mesh: MeshVariant::Input,
+            shading: ShadingMode::Vertex,
+            order: 4,
+            shadow_rays: 4,
+            light_step_ms: 10.0,
+            view_step_ms: 30.0,
+            frame_ms: 40.0,
+            rmse_linear: 2.5e-2,
+            rmse_tonemapped: 5e-2,
+            rel_rmse_linear: 7.5e-2,
+            rays: 1000,
+            image: "ratio_s4_n4.exr".into(),
+        });
+        let md = markdown(&with_ratio);
+        assert!(md.contains("| ratio, S = 4 |") && md.contains("| ratio, S = 4: light+view |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 44.0 ms | 16.0 ms | 40.0 ms | 2.750 |"), "{md}");
+        assert!(md.contains("| input | vertex | 4 | 1.5000e-2 | 3.5000e-2 | 2.5000e-2 | 8.8000e-2 |"), "{md}");
+        assert!(md.contains("| input | vertex | 8 | 9.1000e-3 | 1.4000e-2 | — |"), "{md}");
         assert!(md.contains("time not recorded"), "{md}");
         // The per-vertex section: one row per order, from the runs.
         assert!(
