@@ -684,7 +684,7 @@ fn ratio_frame(
 /// formation, so only the estimates differ): the ratio is consistent, so at
 /// S = 1024 what is left is the n = 16 SH truncation of the unshadowed light
 /// step on a Lambertian floor and the noise of both sides (1024 samples
-/// each), measured 0.24 %.
+/// each), measured 0.22 %.
 const RATIO_RAYS_HIGH: u32 = 1024;
 const RATIO_HIGH_TOLERANCE: f64 = 0.015;
 

@@ -16,21 +16,17 @@
 //! noise) wherever the light is wholly visible or wholly blocked.
 //!
 //! **Sampling** ([`light_ratio`]): `S` shadow rays per light, towards
-//! directions distributed in proportion to `g·L_e` within the polygon, by
-//! resampled importance sampling (Talbot et al. 2005): `M =`
-//! [`CANDIDATES_PER_RAY`]` · S` candidates (rounded up to a square)
-//! stratified over the light's solid angle (the reference's sampler,
-//! [`SphericalPolygonSampler`]) and weighted by `ĝ/p` with `ĝ = Σ_c L_e,c
-//! g_c`, then `S` of them chosen by systematic resampling of those weights.
-//! With candidates `x_m ~ p` and picks `y_s`, the candidates' weight sum
-//! estimates `∫ ĝ` in numerator and denominator alike and cancels, leaving
-//! `R_c = Σ_s V(y_s) a_c(y_s) / Σ_s a_c(y_s)` with `a_c = g_c / ĝ` (for a
-//! grey BRDF and light: the fraction of the `S` rays that reach the
-//! light). Why not uniform solid angle: the ratio's weights are then
-//! `g(y_s)`, so on a glossy lobe a few samples carry it and the effective
-//! ray count falls far below `S`; candidates cost a BRDF evaluation, rays a
-//! BVH traversal, so resampling is cheap variance reduction. The estimator
-//! is consistent (biased for finite `S`, as every ratio estimator).
+//! directions stratified over the light's solid angle (the reference's
+//! sampler, [`SphericalPolygonSampler`]: a `k × k` jittered grid when
+//! `S = k²`, else `S` Latin-hypercube strata), each weighted by
+//! `g/p` in numerator and denominator: `R_c = Σ_s V_s g_c,s/p_s / Σ_s
+//! g_c,s/p_s`. Resampling the directions in proportion to `g` (importance
+//! resampling of 1–8 candidates per ray) was measured and not kept: on the
+//! paper's dragon (a diffuse-dominated stand-in) and on a gold metallic-paint
+//! dragon the picks lose the strata, and a shadow edge sampled by strata
+//! converges faster than one sampled by the lobe (`docs/method.md` §9.2).
+//! The estimator is consistent (biased for finite `S`, as every ratio
+//! estimator).
 //!
 //! **Hybrid** ([`RatioMode::Hybrid`]): the BSPVT's analytic visibility
 //! where the trees are trustworthy, corrected by rays where they are not. A
@@ -72,12 +68,6 @@ use rayon::prelude::*;
 use smallvec::SmallVec;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
-
-/// Candidates drawn per shadow ray for the resampling of [`light_ratio`]
-/// (module docs): enough that the picks follow a glossy lobe inside the
-/// polygon, few enough that the candidates (one BRDF evaluation each) cost
-/// less than the rays.
-pub const CANDIDATES_PER_RAY: u32 = 8;
 
 /// Most spread of the corners' visible fractions of a light for which
 /// [`RatioMode::Hybrid`] trusts a triangle's trees (module docs): 2 % of the
@@ -136,21 +126,6 @@ impl RatioStats {
     }
 }
 
-/// One candidate of [`light_ratio`].
-#[derive(Clone, Copy)]
-struct Candidate {
-    direction: DVec3,
-    distance: f64,
-    /// The sampled point of the light.
-    point: DVec3,
-    /// `g_c / ĝ` per channel.
-    a: [f64; 3],
-    /// Resampling weight `ĝ / p`.
-    w: f64,
-    /// Visibility, once a pick cast its ray.
-    visible: Option<bool>,
-}
-
 /// What [`light_ratio`] estimated.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RatioEstimate {
@@ -190,15 +165,27 @@ pub fn light_ratio(
         return zero;
     }
     let Some(sampler) = SphericalPolygonSampler::new(light.vertices(), x) else { return zero };
-    let le = light.radiance();
-    let k = f64::from(CANDIDATES_PER_RAY * rays.rays).sqrt().ceil() as u32;
-    let inv_k = 1.0 / f64::from(k);
+    let n = rays.rays;
     let mut rng = Pcg32::from_key(&[key[0], key[1], key[2], rays.seed, RATIO_STREAM]);
-    let mut cands: SmallVec<[Candidate; 64]> = SmallVec::new();
-    let mut total = 0.0;
-    for s in 0..k * k {
-        let (i, j) = (f64::from(s % k), f64::from(s / k));
-        let u = [(i + rng.next_f64()) * inv_k, (j + rng.next_f64()) * inv_k];
+    // Strata: a k × k jittered grid when S = k², else S Latin-hypercube
+    // strata (one sample per row and per column of an S × S grid).
+    let k = f64::from(n).sqrt().round() as u32;
+    let square = k * k == n;
+    let mut columns: SmallVec<[u32; 64]> = (0..n).collect();
+    if !square {
+        for a in (1..columns.len()).rev() {
+            let b = ((rng.next_f64() * (a + 1) as f64) as usize).min(a);
+            columns.swap(a, b);
+        }
+    }
+    let (mut num, mut den, mut tree, mut cast) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3], 0u64);
+    for s in 0..n {
+        let (xi, eta) = (rng.next_f64(), rng.next_f64());
+        let u = if square {
+            [(f64::from(s % k) + xi) / f64::from(k), (f64::from(s / k) + eta) / f64::from(k)]
+        } else {
+            [(f64::from(s) + xi) / f64::from(n), (f64::from(columns[s as usize]) + eta) / f64::from(n)]
+        };
         let Some(ls) = sampler.sample(u) else { continue };
         if !positive_finite(ls.pdf_sa) {
             continue;
@@ -207,52 +194,24 @@ pub fn light_ratio(
         if wi.z <= 0.0 {
             continue;
         }
-        let f = brdf.eval(wo_local, wi);
-        let g = f.map(|c| c * wi.z);
-        let target = (0..3).map(|c| le[c] * g[c]).sum::<f64>();
-        if !positive_finite(target) {
+        // The sample's weight g / p per channel (the light's radiance, a
+        // constant, cancels in the ratio).
+        let g = brdf.eval(wo_local, wi).map(|c| c * wi.z / ls.pdf_sa);
+        if !g.iter().any(|&c| positive_finite(c)) {
             continue;
         }
-        let w = target / ls.pdf_sa;
-        total += w;
-        cands.push(Candidate {
-            direction: ls.direction,
-            distance: ls.distance,
-            point: x + ls.distance * ls.direction,
-            a: g.map(|c| c / target),
-            w,
-            visible: None,
-        });
-    }
-    if !positive_finite(total) {
-        return zero;
-    }
-    // Systematic resampling: picks at (u0 + s)/S of the cumulative weight.
-    let u0 = rng.next_f64();
-    let step = total / f64::from(rays.rays);
-    let (mut num, mut den, mut tree) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
-    let (mut c, mut cum, mut cast) = (0usize, cands[0].w, 0u64);
-    for s in 0..rays.rays {
-        let t = (u0 + f64::from(s)) * step;
-        while cum < t && c + 1 < cands.len() {
-            c += 1;
-            cum += cands[c].w;
-        }
-        let pick = &mut cands[c];
-        let visible = *pick.visible.get_or_insert_with(|| {
-            cast += 1;
-            let t_max = match rays.visibility {
-                Visibility::ToInfinity => f64::INFINITY,
-                Visibility::ToLight => pick.distance * (1.0 - LIGHT_PLANE_MARGIN),
-            };
-            !scene.geometry().occluded(origin_for(pick.direction), pick.direction, t_max)
-        });
-        let v_t = control.map_or(0.0, |c| c(pick.point));
+        cast += 1;
+        let t_max = match rays.visibility {
+            Visibility::ToInfinity => f64::INFINITY,
+            Visibility::ToLight => ls.distance * (1.0 - LIGHT_PLANE_MARGIN),
+        };
+        let visible = !scene.geometry().occluded(origin_for(ls.direction), ls.direction, t_max);
+        let v_t = control.map_or(0.0, |c| c(x + ls.distance * ls.direction));
         for ch in 0..3 {
-            den[ch] += pick.a[ch];
-            tree[ch] += pick.a[ch] * v_t;
+            den[ch] += g[ch];
+            tree[ch] += g[ch] * v_t;
             if visible {
-                num[ch] += pick.a[ch];
+                num[ch] += g[ch];
             }
         }
     }

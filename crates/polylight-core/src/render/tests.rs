@@ -571,10 +571,10 @@ use crate::render::ratio::{RatioMode, RatioStats, ShadowRays, light_ratio, ratio
 use crate::render::reference::Visibility;
 
 /// Shadow rays of the convergence test, and its tolerance on the ratio:
-/// for a Lambertian point the resampled rays follow the cosine, so the
-/// ratio is the fraction of `S` rays that reach the light, of standard
-/// deviation at most `0.5/√S` = 0.0156 (less with systematic resampling);
-/// 4σ.
+/// for a Lambertian point under a light of small solid angle the weights
+/// `cos/p` vary little, so the ratio is nearly the fraction of `S` rays
+/// that reach the light, of standard deviation at most `0.5/√S` = 0.0156
+/// (far less with the stratified directions); 4σ.
 const CONVERGENCE_RAYS: u32 = 1024;
 const CONVERGENCE_TOLERANCE: f64 = 4.0 * 0.5 / 32.0;
 
@@ -713,7 +713,7 @@ fn ratio_and_hybrid_frames_are_deterministic_and_the_hybrid_rays_only_the_edge()
 /// to the unoccluded value) it may keep over the points that cast rays: the
 /// correction `U·(R − T)` removes the trees' error in expectation, leaving
 /// the SH truncation of `B − U·T` at n = 16 and the noise of 1024 rays on
-/// `V − V_tree` (measured 0.31 %, against the trees' 2.28 % at R = 8).
+/// `V − V_tree` (measured 0.27 %, against the trees' 2.28 % at R = 8).
 const HYBRID_RAYS: u32 = 1024;
 const HYBRID_TOLERANCE: f64 = 0.01;
 
