@@ -3,7 +3,8 @@
 
     scripts/vs_mitsuba.py SCENE.toml [-o DIR] [--width 320 --height 180]
         [--ref-spp 4096] [--mi-spp 16,64,256,1024,4096] [--orders 4,8,16]
-        [--methods bspvt,wang] [--shadings vertex,pixel] [--threads 1]
+        [--methods bspvt,wang,ratio,hybrid] [--shadow-rays 4,16] [--mis] [--shadings vertex,pixel]
+        [--threads 1]
     scripts/vs_mitsuba.py SCENE.toml --agree [--ref-spp 1024 --agree-mi-spp 1024]
 
 The script runs in its own virtual environment,
@@ -469,11 +470,14 @@ def write_fan_ply(path: Path, verts, reverse: bool):
     tmp.replace(path)
 
 
-def mitsuba_scene(exp: dict, exp_dir: Path, materials: dict, spp: int, sampler: str, scale: float = 1.0):
+def mitsuba_scene(exp: dict, exp_dir: Path, materials: dict, spp: int, sampler: str, scale: float = 1.0,
+                  bsdf_samples: int = 0):
+    """The Mitsuba scene; `bsdf_samples=1` is the `direct` integrator's default MIS of one light and one BSDF
+    sample, 0 light sampling only (polylight's reference)."""
     cam = exp["camera"]
     d = {
         "type": "scene",
-        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0, "hide_emitters": True},
+        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": bsdf_samples, "hide_emitters": True},
         "sensor": {
             "type": "perspective", "fov_axis": "y", "fov": float(cam["fov_y"]),
             "near_clip": 1e-4, "far_clip": 1e7,
@@ -642,7 +646,13 @@ def main(argv=None):
     ap.add_argument("--mi-spp", default="1,4,16,64,256,1024,4096", help="Mitsuba sweep [1,4,...,4096]")
     ap.add_argument("--mi-sampler", default="stratified", help="Mitsuba sampler [stratified]")
     ap.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant [llvm_ad_rgb]")
-    ap.add_argument("--methods", default="bspvt,wang")
+    ap.add_argument("--methods", default="bspvt,wang",
+                    help="polylight methods (any but reference; ratio and hybrid once per --shadow-rays) [bspvt,wang]")
+    ap.add_argument("--shadow-rays", default="4,16",
+                    help="shadow rays per light and evaluation of the ratio and hybrid methods, a list [4,16]")
+    ap.add_argument("--mis", action="store_true",
+                    help="also sweep Mitsuba with its default MIS (emitter_samples=1, bsdf_samples=1); each row's "
+                         "Mitsuba is then the faster of the two integrators at that row's error")
     ap.add_argument("--orders", default="4,8,16")
     ap.add_argument("--shadings", default="vertex,pixel")
     ap.add_argument("--timed-frames", type=int, default=3, help="timed frames per polylight method [3]")
@@ -763,7 +773,7 @@ def main(argv=None):
         rows = [{k: v for k, v in r.items() if k in REUSED_ROW_KEYS} for r in prev["table"]]
         pre = prev["precompute"]
         report["reused_from"] = str(args.reuse)
-    if methods:
+    if any(m in ("bspvt", "wang", "hybrid") for m in methods):
         sh = ["--sh-orders", ",".join(map(str, orders))] if "wang" in methods else []
         t0, c0 = time.perf_counter(), child_cpu()
         refine = ["--refine"] if args.refine else []
@@ -773,13 +783,17 @@ def main(argv=None):
         print(f"precompute: visibility {pre['visibility_wall_seconds']:.1f} s wall, "
               f"{pre['visibility_cpu_seconds']:.1f} s CPU")
     rows = [] if not prev else rows
+    rays_list = [int(x) for x in args.shadow_rays.split(",") if x]
+    runs = [(meth, s_rays) for meth in methods
+            for s_rays in (rays_list if meth in ("ratio", "hybrid") else [None])]
     for n in sorted(orders, reverse=True) if methods else []:  # the highest order's table serves the lower ones
-        for meth in methods:
+        for meth, s_rays in runs:
             for sh in shadings:
-                name = f"{meth}_n{n}_{sh}"
+                name = f"{meth}_n{n}_{sh}" + (f"_s{s_rays}" if s_rays else "")
+                rays_arg = ["--shadow-rays", s_rays] if s_rays else []
                 img, st, err_text = pl_render(exe, scene_toml, out, name,
                                               ["--method", meth, "--order", n, "--shading", sh,
-                                               "--pixel-samples", args.pixel_samples,
+                                               "--pixel-samples", args.pixel_samples, *rays_arg,
                                                "--timed-frames", args.timed_frames], args.threads)
                 pre["brdf_projection_seconds"] += sum(
                     float(l.split("projected in ")[1].split(" s")[0]) for l in err_text.splitlines()
@@ -788,6 +802,8 @@ def main(argv=None):
                 frames = st["timed_frame_seconds"] or [st["frame_seconds"]]
                 cpus = [c for c in (st["timed_frame_cpu_seconds"] or [st["frame_cpu_seconds"]]) if c is not None]
                 rows.append({"method": meth, "order": n, "shading": sh, "pixel_samples": args.pixel_samples,
+                             "shadow_rays": s_rays, "ray_evaluations": st.get("ray_evaluations"),
+                             "evaluations": st.get("evaluations"),
                              "frame_seconds": float(np.median(frames)),
                              "frame_cpu_seconds": float(np.median(cpus)) if cpus else None,
                              "first_frame_seconds": st["frame_seconds"],
@@ -817,16 +833,36 @@ def main(argv=None):
             print(f"agreement at {spp} spp: rel RMSE / sqrt(noise_mi^2 + noise_ref^2) = {agree_ratio:.2f}")
     report["mitsuba_sweep"] = sweep
     save_png(out / "reference_mean.png", ref)
+    sweeps = {"light sampling": sweep}
+    if args.mis:
+        mis_scene = mitsuba_scene(exp, exp_dir, materials, 16, args.mi_sampler, args.diag_mi_light_scale,
+                                  bsdf_samples=1)
+        mis = []
+        for spp in [int(s) for s in args.mi_spp.split(",") if s]:
+            a, _, _ = mi_render(mis_scene, spp, SEED_WARM + spp)
+            b, wall, cpu = mi_render(mis_scene, spp, SEED_TIMED + spp)
+            e = rel_rmse(b, ref)
+            mis.append({"spp": spp, "cpu_seconds": cpu, "wall_seconds": wall, "rel_rmse": e,
+                        "rel_rmse_without_ref_noise": without(e, s_ref), "noise_rel": noise_rel(a, b, ref)})
+            print(f"mitsuba MIS {spp} spp: {cpu:.3f} s CPU ({wall:.3f} s wall), rel RMSE {e:.4e}")
+        report["mitsuba_mis_sweep"] = mis
+        sweeps["MIS"] = mis
 
-    spps = np.array([r["spp"] for r in sweep], dtype=float)
-    cpus = np.array([r["cpu_seconds"] for r in sweep])
-    errs = np.array([r["rel_rmse_without_ref_noise"] for r in sweep])
     for r in rows:
         target = r["rel_rmse_without_ref_noise"]
-        spp_eq, ext = interp_loglog(spps, errs, target)
-        t_eq, _ = interp_loglog(cpus, errs, target)
+        best = None
+        for label, sw in sweeps.items():
+            spps = np.array([x["spp"] for x in sw], dtype=float)
+            cpus = np.array([x["cpu_seconds"] for x in sw])
+            errs = np.array([x["rel_rmse_without_ref_noise"] for x in sw])
+            spp_eq, ext = interp_loglog(spps, errs, target)
+            t_eq, _ = interp_loglog(cpus, errs, target)
+            r[f"mitsuba_cpu_seconds_same_error_{label.replace(' ', '_')}"] = t_eq
+            if best is None or t_eq < best[1]:
+                best = (spp_eq, t_eq, ext, label)
+        spp_eq, t_eq, ext, label = best
         r.update({"mitsuba_spp_same_error": spp_eq, "mitsuba_cpu_seconds_same_error": t_eq,
-                  "extrapolated": ext,
+                  "extrapolated": ext, "mitsuba_integrator": label,
                   "speedup_cpu": t_eq / r["frame_cpu_seconds"] if r["frame_cpu_seconds"] else None})
     report["table"] = rows
     report["load_average_end"] = load_average()
@@ -838,7 +874,7 @@ def main(argv=None):
 
 
 # The polylight measurements of a row (--reuse); Mitsuba's columns are recomputed.
-REUSED_ROW_KEYS = ("method", "order", "shading", "pixel_samples", "frame_seconds", "frame_cpu_seconds", "first_frame_seconds",
+REUSED_ROW_KEYS = ("method", "order", "shading", "pixel_samples", "shadow_rays", "ray_evaluations", "evaluations", "frame_seconds", "frame_cpu_seconds", "first_frame_seconds",
                    "primary_seconds", "visible_vertices", "rel_rmse", "rel_rmse_without_ref_noise")
 
 
@@ -858,8 +894,8 @@ def markdown(rep: dict) -> str:
         f"BRDF SH projection {p.get('brdf_projection_seconds', 0):.1f} s.",
         "",
         "| method | n | shading | pl frame CPU (wall) | rel RMSE | Mitsuba spp, same error | Mitsuba CPU s | "
-        "speed-up | frames amortising the precomputation |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "Mitsuba integrator | speed-up | frames amortising the precomputation |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     pre_total = p.get("visibility_cpu_seconds", 0) + p.get("brdf_projection_seconds", 0)
     for r in rep["table"]:
@@ -867,11 +903,12 @@ def markdown(rep: dict) -> str:
         fc = r["frame_cpu_seconds"] or float("nan")
         gain = r["mitsuba_cpu_seconds_same_error"] - fc
         amort = f"{math.ceil(pre_total / gain)}" if gain > 0 else "never"
+        meth = r["method"] + (f", {r['shadow_rays']} rays" if r.get("shadow_rays") else "")
         lines.append(
-            f"| {r['method']} | {r['order']} | {r['shading']}, S = {r.get('pixel_samples', 4)} | "
+            f"| {meth} | {r['order']} | {r['shading']}, S = {r.get('pixel_samples', 4)} | "
             f"{fc * 1e3:.1f} ms ({r['frame_seconds'] * 1e3:.1f}) | "
             f"{r['rel_rmse_without_ref_noise']:.3e} | {r['mitsuba_spp_same_error']:.3g}{mark} | "
-            f"{r['mitsuba_cpu_seconds_same_error']:.3g}{mark} | "
+            f"{r['mitsuba_cpu_seconds_same_error']:.3g}{mark} | {r.get('mitsuba_integrator', 'light sampling')} | "
             f"{(r['speedup_cpu'] or float('nan')):.3g}× | {amort} |")
     lines += ["", "Mitsuba sweep (timed render; the first render of each spp, another seed, warms the kernel "
               "cache and gives the noise):", "",
@@ -879,6 +916,12 @@ def markdown(rep: dict) -> str:
     for s in rep["mitsuba_sweep"]:
         lines.append(f"| {s['spp']} | {s['cpu_seconds']:.3f} | {s['wall_seconds']:.3f} | "
                      f"{s['rel_rmse_without_ref_noise']:.3e} | {s['noise_rel']:.3e} |")
+    if rep.get("mitsuba_mis_sweep"):
+        lines += ["", "Mitsuba with MIS (`emitter_samples = 1, bsdf_samples = 1`):", "",
+                  "| spp | CPU s | wall s | rel RMSE vs reference | own noise |", "|---|---|---|---|---|"]
+        for s in rep["mitsuba_mis_sweep"]:
+            lines.append(f"| {s['spp']} | {s['cpu_seconds']:.3f} | {s['wall_seconds']:.3f} | "
+                         f"{s['rel_rmse_without_ref_noise']:.3e} | {s['noise_rel']:.3e} |")
     a = rep.get("agreement_at_top_spp")
     if a:
         lines += ["", f"Agreement at {a['spp']} spp: rel RMSE {a['rel_rmse']:.3e} against "
