@@ -3,7 +3,7 @@
 
     scripts/vs_mitsuba.py SCENE.toml [-o DIR] [--width 320 --height 180]
         [--ref-spp 4096] [--mi-spp 16,64,256,1024,4096] [--orders 4,8,16]
-        [--methods bspvt,wang,ratio,hybrid] [--shadow-rays 4,16] [--mis] [--shadings vertex,pixel]
+        [--methods bspvt,wang,ratio,hybrid] [--shadow-rays 4,16] [--mis] [--oidn] [--shadings vertex,pixel]
         [--threads 1]
     scripts/vs_mitsuba.py SCENE.toml --agree [--ref-spp 1024 --agree-mi-spp 1024]
 
@@ -359,6 +359,12 @@ def bsdf_class():
             bs.pdf = dr.select(ok, pdf, 0.0)
             return bs, dr.select(ok, v / dr.select(ok, pdf, 1.0), mi.Color3f(0.0))
 
+        def eval_diffuse_reflectance(self, si, active=True):
+            # The albedo guide of the denoiser (the `aov` integrator's
+            # `albedo`): pi f_r at normal view and light, clamped to [0, 1].
+            n = mi.Vector3f(0.0, 0.0, 1.0)
+            return dr.clip(self.f(n, n) * dr.pi, 0.0, 1.0)
+
         def traverse(self, callback):
             pass
 
@@ -471,13 +477,16 @@ def write_fan_ply(path: Path, verts, reverse: bool):
 
 
 def mitsuba_scene(exp: dict, exp_dir: Path, materials: dict, spp: int, sampler: str, scale: float = 1.0,
-                  bsdf_samples: int = 0):
+                  bsdf_samples: int = 0, aov: bool = False):
     """The Mitsuba scene; `bsdf_samples=1` is the `direct` integrator's default MIS of one light and one BSDF
-    sample, 0 light sampling only (polylight's reference)."""
+    sample, 0 light sampling only (polylight's reference); `aov`: the denoiser's guides instead (the `aov`
+    integrator's albedo and shading normal)."""
     cam = exp["camera"]
+    integrator = ({"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"} if aov else
+                  {"type": "direct", "emitter_samples": 1, "bsdf_samples": bsdf_samples, "hide_emitters": True})
     d = {
         "type": "scene",
-        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": bsdf_samples, "hide_emitters": True},
+        "integrator": integrator,
         "sensor": {
             "type": "perspective", "fov_axis": "y", "fov": float(cam["fov_y"]),
             "near_clip": 1e-4, "far_clip": 1e7,
@@ -650,6 +659,10 @@ def main(argv=None):
                     help="polylight methods (any but reference; ratio and hybrid once per --shadow-rays) [bspvt,wang]")
     ap.add_argument("--shadow-rays", default="4,16",
                     help="shadow rays per light and evaluation of the ratio and hybrid methods, a list [4,16]")
+    ap.add_argument("--oidn", action="store_true",
+                    help="also denoise each light-sampling render of the sweep with Intel Open Image Denoise "
+                         "(pyoidn; albedo and normal guides from the aov integrator at the same spp, their "
+                         "render and the denoise counted in the time)")
     ap.add_argument("--mis", action="store_true",
                     help="also sweep Mitsuba with its default MIS (emitter_samples=1, bsdf_samples=1); each row's "
                          "Mitsuba is then the faster of the two integrators at that row's error")
@@ -767,7 +780,7 @@ def main(argv=None):
     methods = [m for m in args.methods.split(",") if m]
     orders = [int(n) for n in args.orders.split(",") if n]
     shadings = [s for s in args.shadings.split(",") if s]
-    pre = {}
+    pre = {"brdf_projection_seconds": 0.0}
     if prev:
         methods = []
         rows = [{k: v for k, v in r.items() if k in REUSED_ROW_KEYS} for r in prev["table"]]
@@ -816,12 +829,13 @@ def main(argv=None):
     report["precompute"] = pre
 
     # Mitsuba sweep.
-    sweep = []
+    sweep, timed_renders = [], {}
     for spp in [int(s) for s in args.mi_spp.split(",") if s]:
         a, wall_a, cpu_a = mi_render(scene, spp, SEED_WARM + spp)
         b, wall, cpu = mi_render(scene, spp, SEED_TIMED + spp)
         e = rel_rmse(b, ref)
         s_mi = noise_rel(a, b, ref)
+        timed_renders[spp] = (b, wall, cpu)
         sweep.append({"spp": spp, "cpu_seconds": cpu, "wall_seconds": wall, "first_cpu_seconds": cpu_a,
                       "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref), "noise_rel": s_mi})
         print(f"mitsuba {spp} spp: {cpu:.3f} s CPU ({wall:.3f} s wall), rel RMSE {e:.4e}, own noise {s_mi:.4e}")
@@ -848,6 +862,32 @@ def main(argv=None):
         report["mitsuba_mis_sweep"] = mis
         sweeps["MIS"] = mis
 
+    if args.oidn:
+        import pyoidn
+        aov_scene = mitsuba_scene(exp, exp_dir, materials, 16, args.mi_sampler, aov=True)
+        den = []
+        for spp in [int(s) for s in args.mi_spp.split(",") if s]:
+            b, wall, cpu = timed_renders[spp]  # the sweep's timed render
+            mi_render(aov_scene, spp, SEED_WARM + spp)  # warms the guides' kernel, as the sweep does
+            guides, wall_g, cpu_g = mi_render(aov_scene, spp, SEED_TIMED + spp)
+            t0, c0 = time.perf_counter(), self_cpu()
+            albedo = np.ascontiguousarray(guides[..., -6:-3], dtype=np.float32)
+            normal = np.ascontiguousarray(guides[..., -3:], dtype=np.float32)
+            out_rgb = pyoidn.denoise(np.ascontiguousarray(np.maximum(b[..., :3], 0.0), dtype=np.float32),
+                                     albedo, normal, hdr=True, quality="high")
+            wall_d, cpu_d = time.perf_counter() - t0, self_cpu() - c0
+            img = b.copy()
+            img[..., :3] = out_rgb
+            e = rel_rmse(img, ref)
+            den.append({"spp": spp, "cpu_seconds": cpu + cpu_g + cpu_d, "wall_seconds": wall + wall_g + wall_d,
+                        "render_cpu_seconds": cpu, "guides_cpu_seconds": cpu_g, "denoise_cpu_seconds": cpu_d,
+                        "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref)})
+            print(f"mitsuba {spp} spp + OIDN: {den[-1]['cpu_seconds']:.3f} s CPU (render {cpu:.3f}, guides "
+                  f"{cpu_g:.3f}, denoise {cpu_d:.3f}), rel RMSE {e:.4e}")
+            if spp == max(int(s) for s in args.mi_spp.split(",")):
+                save_png(out / f"mitsuba_{spp}spp_oidn.png", img)
+        report["mitsuba_oidn_sweep"] = den
+
     for r in rows:
         target = r["rel_rmse_without_ref_noise"]
         best = None
@@ -860,6 +900,12 @@ def main(argv=None):
             r[f"mitsuba_cpu_seconds_same_error_{label.replace(' ', '_')}"] = t_eq
             if best is None or t_eq < best[1]:
                 best = (spp_eq, t_eq, ext, label)
+        if report.get("mitsuba_oidn_sweep"):
+            sw = report["mitsuba_oidn_sweep"]
+            t_oidn, ext_oidn = interp_loglog(np.array([x["cpu_seconds"] for x in sw]),
+                                             np.array([x["rel_rmse_without_ref_noise"] for x in sw]), target)
+            r.update({"mitsuba_oidn_cpu_seconds_same_error": t_oidn, "mitsuba_oidn_extrapolated": ext_oidn,
+                      "speedup_cpu_oidn": t_oidn / r["frame_cpu_seconds"] if r["frame_cpu_seconds"] else None})
         spp_eq, t_eq, ext, label = best
         r.update({"mitsuba_spp_same_error": spp_eq, "mitsuba_cpu_seconds_same_error": t_eq,
                   "extrapolated": ext, "mitsuba_integrator": label,
@@ -894,8 +940,9 @@ def markdown(rep: dict) -> str:
         f"BRDF SH projection {p.get('brdf_projection_seconds', 0):.1f} s.",
         "",
         "| method | n | shading | pl frame CPU (wall) | rel RMSE | Mitsuba spp, same error | Mitsuba CPU s | "
-        "Mitsuba integrator | speed-up | frames amortising the precomputation |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "Mitsuba integrator | speed-up | Mitsuba + OIDN CPU s | speed-up vs + OIDN | "
+        "frames amortising the precomputation |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     pre_total = p.get("visibility_cpu_seconds", 0) + p.get("brdf_projection_seconds", 0)
     for r in rep["table"]:
@@ -904,18 +951,32 @@ def markdown(rep: dict) -> str:
         gain = r["mitsuba_cpu_seconds_same_error"] - fc
         amort = f"{math.ceil(pre_total / gain)}" if gain > 0 else "never"
         meth = r["method"] + (f", {r['shadow_rays']} rays" if r.get("shadow_rays") else "")
+        if "mitsuba_oidn_cpu_seconds_same_error" in r:
+            om = " (extrap.)" if r["mitsuba_oidn_extrapolated"] else ""
+            oidn_t = f"{r['mitsuba_oidn_cpu_seconds_same_error']:.3g}{om}"
+            oidn_s = f"{(r['speedup_cpu_oidn'] or float('nan')):.3g}×"
+        else:
+            oidn_t = oidn_s = "—"
         lines.append(
             f"| {meth} | {r['order']} | {r['shading']}, S = {r.get('pixel_samples', 4)} | "
             f"{fc * 1e3:.1f} ms ({r['frame_seconds'] * 1e3:.1f}) | "
             f"{r['rel_rmse_without_ref_noise']:.3e} | {r['mitsuba_spp_same_error']:.3g}{mark} | "
             f"{r['mitsuba_cpu_seconds_same_error']:.3g}{mark} | {r.get('mitsuba_integrator', 'light sampling')} | "
-            f"{(r['speedup_cpu'] or float('nan')):.3g}× | {amort} |")
+            f"{(r['speedup_cpu'] or float('nan')):.3g}× | {oidn_t} | {oidn_s} | {amort} |")
     lines += ["", "Mitsuba sweep (timed render; the first render of each spp, another seed, warms the kernel "
               "cache and gives the noise):", "",
               "| spp | CPU s | wall s | rel RMSE vs reference | own noise |", "|---|---|---|---|---|"]
     for s in rep["mitsuba_sweep"]:
         lines.append(f"| {s['spp']} | {s['cpu_seconds']:.3f} | {s['wall_seconds']:.3f} | "
                      f"{s['rel_rmse_without_ref_noise']:.3e} | {s['noise_rel']:.3e} |")
+    if rep.get("mitsuba_oidn_sweep"):
+        lines += ["", "Mitsuba (light sampling) + Intel Open Image Denoise (`high` quality, HDR; albedo and normal "
+                  "guides from the `aov` integrator at the same spp), every part timed:", "",
+                  "| spp | CPU s (render + guides + denoise) | rel RMSE vs reference |", "|---|---|---|"]
+        for s in rep["mitsuba_oidn_sweep"]:
+            lines.append(f"| {s['spp']} | {s['cpu_seconds']:.3f} ({s['render_cpu_seconds']:.3f} + "
+                         f"{s['guides_cpu_seconds']:.3f} + {s['denoise_cpu_seconds']:.3f}) | "
+                         f"{s['rel_rmse_without_ref_noise']:.3e} |")
     if rep.get("mitsuba_mis_sweep"):
         lines += ["", "Mitsuba with MIS (`emitter_samples = 1, bsdf_samples = 1`):", "",
                   "| spp | CPU s | wall s | rel RMSE vs reference | own noise |", "|---|---|---|---|---|"]
