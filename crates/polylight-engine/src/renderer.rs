@@ -16,6 +16,7 @@
 //! | `materials` | those materials' BRDF tables | their projection (cached on disk) + view step |
 //! | `method`, `order` | the light cache (it is keyed by both) | light step + view step |
 //! | `shading`, `brdf_window` | nothing | view step |
+//! | `shadow_rays` | nothing | view step (`ratio` and `hybrid` cast their rays in every view step) |
 //! | `film` | the primary hits | primary rays + view step |
 //! | `reference`, `per_vertex` | nothing | the reference |
 //! | [`Renderer::set_visibility`] | the light cache | light step + view step |
