@@ -277,7 +277,7 @@ class Scene:
         seed: int = 0,
         visibility: Literal["infinity", "light"] = "light",
         per_vertex: bool = False,
-        brdf_window: bool = True,
+        brdf_window: bool = False,
         shadow_rays: int = 4,
         cache: Optional[_Path] = None,
         progress: bool = True,

@@ -154,9 +154,10 @@ pub struct RenderSettings {
     /// SH methods: window the view bins of the BRDF tables whose order-n
     /// reconstruction of `f_r cos θi` rings negative, as weakly as makes it
     /// non-negative (`polylight_core::brdf::window`; ours). Without it a
-    /// sharp lobe at low order clamps to dark, tinted contours. On by
-    /// default; `polylight paper` and `bench` turn it off, as the published
-    /// method has none.
+    /// sharp lobe at low order clamps to dark, tinted contours; with it a
+    /// glossy lobe is blurred (on a gold dragon at 1280×720 it raised the
+    /// error from 0.92 to 11.1 % at n = 8), so it is off by default, an
+    /// opt-in for diffuse-dominated materials at n = 4.
     pub brdf_window: bool,
     /// Ratio and hybrid: shadow rays per light and evaluation (the seed and
     /// the ray's end are the reference's).
@@ -178,7 +179,7 @@ impl Default for RenderSettings {
             film: FilmSettings::default(),
             reference: ReferenceSettings::default(),
             per_vertex: false,
-            brdf_window: true,
+            brdf_window: false,
             shadow_rays: DEFAULT_SHADOW_RAYS,
         }
     }

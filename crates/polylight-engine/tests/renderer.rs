@@ -647,21 +647,21 @@ fn frustum_frames_shade_every_point_that_may_show_without_primary_rays() {
     assert_eq!(bits(&frustum), bits(&fresh));
 }
 
-/// Turning the BRDF window off is a view step (the light cache is kept); on
+/// Turning the BRDF window on is a view step (the light cache is kept); on
 /// the blocker scene's Lambertian materials, whose order-n clamped cosine
 /// never rings negative, the frames are the same bits either way.
 #[test]
 fn the_brdf_window_is_a_view_step_and_leaves_lambert_alone() {
     let dir = tempfile::tempdir().unwrap();
     let mut r = renderer(dir.path());
-    assert!(r.settings().brdf_window, "on by default");
+    assert!(!r.settings().brdf_window, "off by default");
     sh_frame(&mut r, ShMethod::Bspvt, 4).unwrap();
-    let on = bits(&r);
-    let done = r.apply(Change { brdf_window: Some(false), ..Change::default() }).unwrap();
+    let off = bits(&r);
+    let done = r.apply(Change { brdf_window: Some(true), ..Change::default() }).unwrap();
     assert!(done.view && !done.light_cache, "{done:?}");
     let f = r.frame().unwrap();
     assert_eq!(f.light_points, 0);
-    assert_eq!(bits(&r), on);
+    assert_eq!(bits(&r), off);
 }
 
 /// A whole frame of `method` with `rays` shadow rays, shaded as `shading` says.

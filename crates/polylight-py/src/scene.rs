@@ -595,8 +595,9 @@ supersampling=1, refine_steps=2)"
     /// `"point"`) set
     /// the film; `shading` (`"pixel"`, `"vertex"` or `"sample"`, as the
     /// CLI's `--shading`) where the SH methods evaluate the BRDF. Both stay
-    /// set for later frames. `brdf_window=False` is the CLI's
-    /// `--no-brdf-window` (BRDF tables as projected, ringing and all). A
+    /// set for later frames. `brdf_window=True` is the CLI's
+    /// `--brdf-window` (the non-negative window of the BRDF tables: no dark
+    /// contours at low order, blurred glossy lobes; off by default). A
     /// progress bar on a terminal when `progress`.
     #[pyo3(signature = (
         method,
@@ -610,7 +611,7 @@ supersampling=1, refine_steps=2)"
         seed = 0,
         visibility = "light",
         per_vertex = false,
-        brdf_window = true,
+        brdf_window = false,
         shadow_rays = polylight_engine::settings::DEFAULT_SHADOW_RAYS,
         cache = None,
         progress = true,

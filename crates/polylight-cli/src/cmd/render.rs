@@ -47,11 +47,13 @@ pub struct RenderArgs {
     /// one is given.
     #[arg(long)]
     pub per_vertex: bool,
-    /// SH methods: use the BRDF tables as projected, without windowing the
-    /// view bins whose order-n reconstruction rings negative (the published
-    /// method; at low order a sharp lobe then clamps to dark contours).
+    /// SH methods: window the view bins of the BRDF tables whose order-n
+    /// reconstruction rings negative, as weakly as makes them non-negative:
+    /// removes the dark contours of a sharp lobe at low order, but blurs
+    /// glossy lobes (off by default: the tables as projected, the published
+    /// method).
     #[arg(long)]
-    pub no_brdf_window: bool,
+    pub brdf_window: bool,
     /// `ratio` and `hybrid`: shadow rays per light and shading evaluation
     /// (seeded by --seed, ending as --visibility says).
     #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
@@ -195,7 +197,7 @@ fn settings(args: &RenderArgs) -> RenderSettings {
         film: args.film.film(polylight_engine::settings::RENDER_EDGE_SAMPLES),
         reference: ReferenceSettings { spp: args.spp, seed: args.seed, visibility: args.visibility },
         per_vertex: args.per_vertex,
-        brdf_window: !args.no_brdf_window,
+        brdf_window: args.brdf_window,
         shadow_rays: args.shadow_rays,
     }
 }
