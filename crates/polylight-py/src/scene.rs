@@ -48,6 +48,7 @@ fn settings_error(e: &SettingsError) -> PyErr {
         SettingsError::PixelSamples(_) => "pixel_samples",
         SettingsError::EdgeSamples(_) => "edge_samples",
         SettingsError::Spp(_) => "spp",
+        SettingsError::ShadowRays(_) => "shadow_rays",
     };
     value_error(format!("{keyword}: {e}"))
 }
