@@ -118,8 +118,9 @@ pub struct FrameStats {
     /// Edges of those polygons.
     edges: u32,
     /// `ratio`, `hybrid`: evaluations (points or pixel groups) that cast
-    /// shadow rays, and the rays cast.
+    /// shadow rays.
     ray_evaluations: u64,
+    /// `ratio`, `hybrid`: shadow rays this frame cast.
     shadow_rays: u64,
 }
 
@@ -613,7 +614,7 @@ supersampling=1, refine_steps=2)"
         visibility = "light",
         per_vertex = false,
         brdf_window = false,
-        shadow_rays = polylight_engine::settings::DEFAULT_SHADOW_RAYS,
+        shadow_rays = 4, // polylight_engine::settings::DEFAULT_SHADOW_RAYS (a literal: the text signature shows it)
         cache = None,
         progress = true,
     ))]

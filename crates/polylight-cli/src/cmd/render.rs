@@ -55,7 +55,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub brdf_window: bool,
     /// `ratio` and `hybrid`: shadow rays per light and shading evaluation
-    /// (seeded by --seed, ending as --visibility says).
+    /// (seeded and ended as the reference's rays are).
     #[arg(long, default_value_t = polylight_engine::settings::DEFAULT_SHADOW_RAYS)]
     pub shadow_rays: u32,
     /// Worker threads (0 = all cores).
