@@ -27,7 +27,7 @@ pub struct RenderArgs {
     /// (proposed: BSPVT visibility + SH BRDF, paper eq. 5), `wang` (SH
     /// visibility × SH BRDF × SH light, triple products), `unshadowed`
     /// (SH shading with V ≡ 1), `ratio` (unshadowed × a stochastic shadow
-    /// ratio of --shadow-rays rays, Heitz et al. 2018; no precomputation) or
+    /// ratio of S shadow rays, Heitz et al. 2018; no precomputation) or
     /// `hybrid` (bspvt where a triangle's trees agree; where not, corrected by
     /// the rays with the trees as control variate).
     #[arg(long, value_parser = choice::parser::<Method>(), default_value = "reference")]
