@@ -123,6 +123,14 @@ pub enum RenderError {
     /// The view step was asked for a point the light step did not cache.
     #[error("point {0} has no light-step result in the cache (run the light step for it first)")]
     NotCached(u32),
+    /// The hybrid's two light caches are of different orders.
+    #[error("the unshadowed light cache is of order {unshadowed}, the BSPVT's of order {bspvt}")]
+    CacheOrders {
+        /// Order of the unshadowed cache.
+        unshadowed: usize,
+        /// Order of the BSPVT cache.
+        bspvt: usize,
+    },
     /// The lights passed to the view step are not the ones the cache holds.
     #[error("the light cache holds {cached} lights, {given} were given")]
     LightCount {

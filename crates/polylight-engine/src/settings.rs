@@ -82,12 +82,6 @@ impl Method {
         }
     }
 
-    /// Whether this method casts shadow rays per frame (`shadow_rays`).
-    #[must_use]
-    pub fn casts_shadow_rays(&self) -> bool {
-        matches!(self, Self::Ratio | Self::Hybrid)
-    }
-
     /// Whether frames of this method need precomputed visibility.
     #[must_use]
     pub fn needs_visibility(&self) -> bool {

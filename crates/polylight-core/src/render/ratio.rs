@@ -263,7 +263,7 @@ fn check_hybrid(
     if let RatioMode::Hybrid(v, _) = mode {
         check_view(points, tables, lights, v)?;
         if v.order() != unshadowed.order() {
-            return Err(RenderError::Order(v.order()));
+            return Err(RenderError::CacheOrders { unshadowed: unshadowed.order(), bspvt: v.order() });
         }
     }
     Ok(())
@@ -272,8 +272,9 @@ fn check_hybrid(
 /// The ratio view step in vertex shading: the radiance towards `eye` of
 /// every point of `ids` into `out` (parallel to `ids`), from the unshadowed
 /// light cache `unshadowed` and `S` shadow rays per light at the point
-/// ([`RatioMode::Ratio`]), or from the BSPVT cache where every triangle of
-/// `triangles` around the point is trusted ([`RatioMode::Hybrid`]).
+/// ([`RatioMode::Ratio`]); with [`RatioMode::Hybrid`] from the BSPVT cache,
+/// corrected by the rays with the point's tree as control variate where a
+/// triangle of `triangles` around it is untrusted (module docs).
 ///
 /// # Errors
 /// As [`super::view_step`], for either cache.
@@ -322,6 +323,11 @@ pub fn ratio_view_step(
     let order = unshadowed.order();
     let (nl, n2) = (lights.len(), order * order);
     let sm = scene.shading();
+    // The BSPVT's cache and trees (hybrid).
+    let trees = match mode {
+        RatioMode::Hybrid(c, vis) => Some((c, vis)),
+        RatioMode::Ratio => None,
+    };
     let stats = out[..ids.len()]
         .par_chunks_mut(super::POINT_CHUNK)
         .zip(ids.par_chunks(super::POINT_CHUNK))
@@ -341,11 +347,7 @@ pub fn ratio_view_step(
                 let table = &tables[points.materials[v] as usize];
                 let (t0, t1, u) = table.interpolation(theta_o);
                 let (fa, fb) = (table.bin_coeffs_m_nonneg(t0), table.bin_coeffs_m_nonneg(t1));
-                // The BSPVT's cache and trees (hybrid), and whether this point casts rays.
-                let trees = match mode {
-                    RatioMode::Hybrid(c, vis) => Some((c, vis)),
-                    RatioMode::Ratio => None,
-                };
+                // Whether this point casts rays.
                 let cast = untrusted.as_ref().is_none_or(|mark| mark[v]);
                 stats.ray_evaluations += u64::from(cast);
                 let brdf = scene.materials()[points.materials[v] as usize].brdf.as_ref();
@@ -413,8 +415,9 @@ fn view_corners<'c>(c: &'c LightCache, tri: [u32; 3], view: &SampleView, j: usiz
 /// groups of samples, the same corner blend of the light vectors), with
 /// each group's light `j` shaded as `max(0, U_j) · R_j` from the
 /// unshadowed cache and `S` shadow rays at the group's point
-/// ([`RatioMode::Ratio`]), or by the BSPVT cache where the group's triangle
-/// is trusted ([`RatioMode::Hybrid`]).
+/// ([`RatioMode::Ratio`]); with [`RatioMode::Hybrid`] as the BSPVT's
+/// `B_j`, plus `max(0, U_j) · (R_j − T_j)` where the group's triangle is
+/// untrusted (module docs).
 ///
 /// # Errors
 /// As [`super::pixel_view_step`], for either cache.
@@ -458,13 +461,16 @@ pub fn ratio_pixel_view_step(
                 let mut acc = [0.0f64; 3];
                 for (g, group) in groups.iter().enumerate() {
                     let tri = triangles[group.triangle as usize];
-                    let Some(slots) = tri.iter().map(|&p| unshadowed.slot(p)).collect::<Option<Vec<_>>>() else {
+                    let (Some(s0), Some(s1), Some(s2)) =
+                        (unshadowed.slot(tri[0]), unshadowed.slot(tri[1]), unshadowed.slot(tri[2]))
+                    else {
                         missing.fetch_min(
                             tri.into_iter().find(|&p| unshadowed.slot(p).is_none()).unwrap_or(0),
                             Ordering::Relaxed,
                         );
                         continue;
                     };
+                    let slots = [s0, s1, s2];
                     let Some(b) = group.centroid() else { continue };
                     let corner_data: [Corner; 3] = std::array::from_fn(|k| {
                         (points.positions[tri[k] as usize], points.normals[tri[k] as usize], axes[slots[k]])

@@ -750,3 +750,22 @@ fn the_hybrid_corrects_the_trees_towards_the_exact_value() {
     eprintln!("penumbra ({n} points): bspvt R = 8 RMS {e_tree:.4}, hybrid S = {HYBRID_RAYS} {e_hybrid:.4}");
     assert!(n >= 9 && e_hybrid < HYBRID_TOLERANCE && e_hybrid < 0.5 * e_tree, "{e_tree} {e_hybrid}");
 }
+
+/// A hybrid whose two light caches are of different orders is refused,
+/// naming both orders.
+#[test]
+fn the_hybrid_refuses_caches_of_two_orders() {
+    let sc = scene(Some(0.1));
+    let pre = precomputed(&sc, CandidateMode::Image, 8, 0);
+    let ids = all_points(&sc);
+    let tables = vec![lambert_table(8)];
+    let (cu, _) = radiance_of(&sc, &tables, LightKernel::Unshadowed(unshadowed::Kernel::new()), 8, &ids);
+    let (cb, _) =
+        radiance_of(&sc, &tables, LightKernel::Bspvt(bspvt::Kernel { visibility: every_light(&pre) }), 4, &ids);
+    let mut out = vec![[0.0f32; 3]; ids.len()];
+    let (points, triangles, eye) = (ShadingPoints::of(&sc), sc.shading().triangles(), sc.camera().eye());
+    let mode = RatioMode::Hybrid(&cb, every_light(&pre));
+    let e =
+        ratio_view_step(&sc, points, triangles, &tables, &cu, mode, eye, &ids, &shadow_rays(4), &mut out).unwrap_err();
+    assert_eq!(e, RenderError::CacheOrders { unshadowed: 8, bspvt: 4 }, "{e}");
+}
