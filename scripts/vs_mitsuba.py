@@ -620,6 +620,23 @@ def mi_render(scene, spp: int, seed: int):
     return img, time.perf_counter() - t0, self_cpu() - c0
 
 
+def mi_sweep(scene, spps, ref, s_ref, label: str):
+    """Mitsuba at each spp: a first render (another seed) warms the kernel cache and gives the noise, the
+    second is timed. Returns the sweep's entries and the timed renders by spp."""
+    rows, renders = [], {}
+    for spp in spps:
+        a, _, cpu_a = mi_render(scene, spp, SEED_WARM + spp)
+        b, wall, cpu = mi_render(scene, spp, SEED_TIMED + spp)
+        e = rel_rmse(b, ref)
+        s_mi = noise_rel(a, b, ref)
+        renders[spp] = (b, wall, cpu)
+        rows.append({"spp": spp, "cpu_seconds": cpu, "wall_seconds": wall, "first_cpu_seconds": cpu_a,
+                     "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref), "noise_rel": s_mi})
+        print(f"mitsuba {label}{spp} spp: {cpu:.3f} s CPU ({wall:.3f} s wall), rel RMSE {e:.4e}, "
+              f"own noise {s_mi:.4e}")
+    return rows, renders
+
+
 def interp_loglog(xs, ys, y):
     """x where the piecewise log-log line through (xs, ys) (ys decreasing)
     reaches y; extrapolated from the end segments outside the range.
@@ -829,36 +846,22 @@ def main(argv=None):
     report["precompute"] = pre
 
     # Mitsuba sweep.
-    sweep, timed_renders = [], {}
-    for spp in [int(s) for s in args.mi_spp.split(",") if s]:
-        a, wall_a, cpu_a = mi_render(scene, spp, SEED_WARM + spp)
-        b, wall, cpu = mi_render(scene, spp, SEED_TIMED + spp)
-        e = rel_rmse(b, ref)
-        s_mi = noise_rel(a, b, ref)
-        timed_renders[spp] = (b, wall, cpu)
-        sweep.append({"spp": spp, "cpu_seconds": cpu, "wall_seconds": wall, "first_cpu_seconds": cpu_a,
-                      "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref), "noise_rel": s_mi})
-        print(f"mitsuba {spp} spp: {cpu:.3f} s CPU ({wall:.3f} s wall), rel RMSE {e:.4e}, own noise {s_mi:.4e}")
-        if spp == max(int(s) for s in args.mi_spp.split(",")):
-            save_png(out / f"mitsuba_{spp}spp.png", b)
-            agree_ratio = e / math.hypot(s_mi, s_ref)
-            report["agreement_at_top_spp"] = {"spp": spp, "rel_rmse": e, "noise_mi": s_mi, "noise_ref": s_ref,
-                                              "ratio": agree_ratio}
-            print(f"agreement at {spp} spp: rel RMSE / sqrt(noise_mi^2 + noise_ref^2) = {agree_ratio:.2f}")
+    spps_mi = [int(s) for s in args.mi_spp.split(",") if s]
+    sweep, timed_renders = mi_sweep(scene, spps_mi, ref, s_ref, "")
+    if sweep:
+        top = max(sweep, key=lambda x: x["spp"])
+        save_png(out / f"mitsuba_{top['spp']}spp.png", timed_renders[top["spp"]][0])
+        agree_ratio = top["rel_rmse"] / math.hypot(top["noise_rel"], s_ref)
+        report["agreement_at_top_spp"] = {"spp": top["spp"], "rel_rmse": top["rel_rmse"],
+                                          "noise_mi": top["noise_rel"], "noise_ref": s_ref, "ratio": agree_ratio}
+        print(f"agreement at {top['spp']} spp: rel RMSE / sqrt(noise_mi^2 + noise_ref^2) = {agree_ratio:.2f}")
     report["mitsuba_sweep"] = sweep
     save_png(out / "reference_mean.png", ref)
     sweeps = {"light sampling": sweep}
     if args.mis:
         mis_scene = mitsuba_scene(exp, exp_dir, materials, 16, args.mi_sampler, args.diag_mi_light_scale,
                                   bsdf_samples=1)
-        mis = []
-        for spp in [int(s) for s in args.mi_spp.split(",") if s]:
-            a, _, _ = mi_render(mis_scene, spp, SEED_WARM + spp)
-            b, wall, cpu = mi_render(mis_scene, spp, SEED_TIMED + spp)
-            e = rel_rmse(b, ref)
-            mis.append({"spp": spp, "cpu_seconds": cpu, "wall_seconds": wall, "rel_rmse": e,
-                        "rel_rmse_without_ref_noise": without(e, s_ref), "noise_rel": noise_rel(a, b, ref)})
-            print(f"mitsuba MIS {spp} spp: {cpu:.3f} s CPU ({wall:.3f} s wall), rel RMSE {e:.4e}")
+        mis, _ = mi_sweep(mis_scene, spps_mi, ref, s_ref, "MIS ")
         report["mitsuba_mis_sweep"] = mis
         sweeps["MIS"] = mis
 
@@ -866,7 +869,7 @@ def main(argv=None):
         import pyoidn
         aov_scene = mitsuba_scene(exp, exp_dir, materials, 16, args.mi_sampler, aov=True)
         den = []
-        for spp in [int(s) for s in args.mi_spp.split(",") if s]:
+        for spp in spps_mi:
             b, wall, cpu = timed_renders[spp]  # the sweep's timed render
             mi_render(aov_scene, spp, SEED_WARM + spp)  # warms the guides' kernel, as the sweep does
             guides, wall_g, cpu_g = mi_render(aov_scene, spp, SEED_TIMED + spp)
@@ -884,7 +887,7 @@ def main(argv=None):
                         "rel_rmse": e, "rel_rmse_without_ref_noise": without(e, s_ref)})
             print(f"mitsuba {spp} spp + OIDN: {den[-1]['cpu_seconds']:.3f} s CPU (render {cpu:.3f}, guides "
                   f"{cpu_g:.3f}, denoise {cpu_d:.3f}), rel RMSE {e:.4e}")
-            if spp == max(int(s) for s in args.mi_spp.split(",")):
+            if spp == max(spps_mi):
                 save_png(out / f"mitsuba_{spp}spp_oidn.png", img)
         report["mitsuba_oidn_sweep"] = den
 
